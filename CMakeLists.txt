@@ -1,0 +1,32 @@
+# relit: one build for the C++ engine, the SPIR-V kernels and the Rust workspace.
+#   cmake -S . -B build -G Ninja && cmake --build build && ctest --test-dir build
+# After the build the command-line tool is build/bin/relit.
+cmake_minimum_required(VERSION 3.25)
+project(relit VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+enable_testing()
+
+# Vulkan tests run on Mesa lavapipe only, whatever other drivers the machine has
+# (TOOLCHAIN.md). The manifest's name differs between Mesa versions: find it.
+file(GLOB RELIT_LVP_ICD /usr/share/vulkan/icd.d/lvp_icd*.json)
+list(LENGTH RELIT_LVP_ICD _lvp_count)
+if(_lvp_count EQUAL 0)
+  message(FATAL_ERROR "Mesa lavapipe not found under /usr/share/vulkan/icd.d (run scripts/setup.sh)")
+endif()
+list(GET RELIT_LVP_ICD 0 RELIT_LVP_ICD)
+set(RELIT_TEST_ENV "VK_DRIVER_FILES=${RELIT_LVP_ICD}")
+
+add_subdirectory(engine)
+add_subdirectory(compute)
+add_subdirectory(server)
+add_subdirectory(bench)

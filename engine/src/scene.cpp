@@ -1,0 +1,69 @@
+#include "relit/scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "relit/error.hpp"
+
+namespace relit {
+
+size_t Scene::triangle_count() const {
+    size_t n = 0;
+    for (const Mesh& m : meshes) n += m.indices.size() / 3;
+    return n;
+}
+
+const Camera& Scene::camera(const std::string& name) const {
+    if (cameras.empty()) throw fail(ErrorKind::InvalidArgument, source, ": the scene has no camera");
+    if (name.empty()) return cameras.front();
+    for (const Camera& c : cameras)
+        if (c.name == name) return c;
+    std::string names;
+    for (const Camera& c : cameras) names += (names.empty() ? "" : ", ") + c.name;
+    throw fail(ErrorKind::InvalidArgument, source, ": no camera named '", name, "' (cameras: ", names, ")");
+}
+
+void Scene::validate(const std::string& where) const {
+    if (cameras.empty()) throw fail(ErrorKind::Format, where, ": the scene has no camera");
+    for (const Camera& c : cameras) {
+        if (!(c.yfov > 0.0f && c.yfov < 3.14159f))
+            throw fail(ErrorKind::Format, where, ": camera '", c.name, "' has a vertical field of view of ",
+                       c.yfov, " rad (must be in (0, pi))");
+        if (!(c.znear >= 0.0f) || !std::isfinite(c.znear))
+            throw fail(ErrorKind::Format, where, ": camera '", c.name, "' has znear ", c.znear);
+    }
+    for (size_t i = 0; i < meshes.size(); ++i) {
+        const Mesh& m = meshes[i];
+        const std::string what = where + ": mesh " + std::to_string(i) + " '" + m.name + "'";
+        if (m.indices.size() % 3 != 0)
+            throw fail(ErrorKind::Format, what, ": ", m.indices.size(), " indices is not a whole number of triangles");
+        if (!m.normals.empty() && m.normals.size() != m.positions.size())
+            throw fail(ErrorKind::Format, what, ": ", m.normals.size(), " normals for ", m.positions.size(), " positions");
+        if (!m.uvs.empty() && m.uvs.size() != m.positions.size())
+            throw fail(ErrorKind::Format, what, ": ", m.uvs.size(), " uvs for ", m.positions.size(), " positions");
+        for (uint32_t idx : m.indices)
+            if (idx >= m.positions.size())
+                throw fail(ErrorKind::Format, what, ": index ", idx, " out of range (", m.positions.size(), " vertices)");
+        for (const glm::vec3& p : m.positions)
+            if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
+                throw fail(ErrorKind::Format, what, ": a vertex position is not finite");
+        if (m.material >= materials.size())
+            throw fail(ErrorKind::Format, what, ": material ", m.material, " out of range (", materials.size(), " materials)");
+    }
+    for (const Material& mat : materials)
+        for (const Layer& l : mat.layers)
+            if (!l.params) throw fail(ErrorKind::Internal, where, ": material '", mat.name, "' layer '", l.name, "' has no parameters");
+}
+
+Scene load_scene(const std::string& spec) {
+    if (spec == "demo") return make_demo_scene();
+    auto ends_with = [&](const char* suffix) {
+        std::string s = spec, x = suffix;
+        std::transform(s.begin(), s.end(), s.begin(), ::tolower);
+        return s.size() >= x.size() && s.compare(s.size() - x.size(), x.size(), x) == 0;
+    };
+    if (ends_with(".gltf") || ends_with(".glb")) return load_gltf(spec);
+    throw fail(ErrorKind::InvalidArgument, "scene '", spec, "': expected 'demo' or a .gltf/.glb file");
+}
+
+}  // namespace relit
