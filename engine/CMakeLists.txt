@@ -18,7 +18,7 @@ target_link_libraries(relit_engine_core
   PUBLIC glm::glm OpenEXR::OpenEXR Imath::Imath
   PRIVATE embree TBB::tbb nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(relit_engine_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
-target_compile_definitions(relit_engine_core PUBLIC GLM_FORCE_XYZW_ONLY
+target_compile_definitions(relit_engine_core PUBLIC
   RELIT_MAPPINGS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/mappings")
 
 # The C ABI (include/relit/relit.h) as the shared library the Rust crates link.
@@ -28,7 +28,7 @@ set_target_properties(relit_engine PROPERTIES C_VISIBILITY_PRESET hidden CXX_VIS
 
 file(GLOB RELIT_ENGINE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.cpp)
 add_executable(engine_tests ${RELIT_ENGINE_TESTS})
-target_link_libraries(engine_tests PRIVATE relit_engine_core embree TBB::tbb nlohmann_json::nlohmann_json GTest::gtest GTest::gtest_main)
+target_link_libraries(engine_tests PRIVATE relit_engine_core embree TBB::tbb nlohmann_json::nlohmann_json GTest::gtest GTest::gmock GTest::gtest_main)
 target_compile_definitions(engine_tests PRIVATE RELIT_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/tests/data")
 include(GoogleTest)
 gtest_discover_tests(engine_tests DISCOVERY_MODE PRE_TEST PROPERTIES LABELS "cpp")

@@ -1,0 +1,65 @@
+// The cache baker: primary rays from the scene camera through Embree, layered materials
+// evaluated at each hit and combined into the cache's single illumination model.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include <glm/glm.hpp>
+
+#include "relit/cache.hpp"
+#include "relit/scene.hpp"
+
+namespace relit {
+
+struct BakeOptions {
+    int width = 720;
+    int height = 301;
+    std::string camera;  // empty: the scene's first camera
+    // Samples per pixel. 1 traces the pixel centre. N > 1 traces a Hammersley point set in
+    // the pixel and averages the parameters over the samples that hit a surface; A is the
+    // fraction that hit. At silhouettes P, N, Z and the material parameters are therefore
+    // the mean of the covered part of the pixel only (not blended with the background), and
+    // where two surfaces share a pixel they are the coverage-weighted mean of both: P may lie
+    // between them and N is the renormalised mean. Lights then treat the pixel as one
+    // surface with coverage A.
+    int spp = 1;
+    // Ambient occlusion: cosine-weighted rays over the hemisphere around N, up to
+    // ao_distance (world units; <= 0: 10% of the scene's bounding-box diagonal). 0 samples:
+    // ao = 1 everywhere.
+    int ao_samples = 16;
+    float ao_distance = 0.0f;
+    // Called with (rows done, rows total) as rows finish, never concurrently.
+    std::function<void(uint64_t, uint64_t)> progress;
+};
+
+struct BakeStats {
+    double bvh_seconds = 0.0;
+    double trace_seconds = 0.0;  // primary rays, shading and AO
+    double total_seconds = 0.0;
+    uint64_t primary_rays = 0;
+    uint64_t ao_rays = 0;
+    uint64_t triangles = 0;
+};
+
+// Camera geometry for a bake: how pixels map to rays and the OpenEXR header matrices.
+struct CameraFrame {
+    glm::vec3 origin{0.0f};
+    glm::mat3 basis{1.0f};  // columns: right, up, backward (camera local +X, +Y, +Z), world space
+    float tan_half_y = 0.0f;
+    float aspect = 1.0f;
+    float znear = 0.0f;
+    int width = 1, height = 1;
+    glm::mat4 world_to_camera{1.0f};  // OpenEXR camera space (+z forward)
+    glm::mat4 world_to_ndc{1.0f};
+
+    CameraFrame(const Camera& camera, int width, int height);
+    // Unnormalised direction through image point (x, y) in pixels (0,0 = top-left corner);
+    // its component along the view axis is 1, so the ray parameter t is camera-space depth.
+    glm::vec3 direction(float x, float y) const;
+};
+
+Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats = nullptr);
+
+}  // namespace relit

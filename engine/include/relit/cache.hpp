@@ -1,0 +1,114 @@
+// The lighting cache, v1 (DESIGN.md, "The cache"): one scanline OpenEXR file per camera view
+// holding, per pixel, everything the illumination model needs.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+namespace relit {
+
+constexpr int kCacheVersion = 1;
+
+enum class ChannelType { Float, Half, Uint };
+
+struct ChannelSpec {
+    const char* name;
+    ChannelType type;   // as written by relit
+    bool required;      // a reader refuses a native cache without it
+    float fallback;     // value used for an optional channel that is absent
+};
+
+// The v1 channel table, in the order of Cache::planes. `id` is not in it: it is the one
+// uint channel and lives in Cache::ids.
+const std::vector<ChannelSpec>& cache_channels();
+// Index of a float channel in cache_channels(), or -1.
+int cache_channel_index(const std::string& name);
+constexpr const char* kIdChannel = "id";
+
+struct CacheHeader {
+    int version = kCacheVersion;
+    bool has_camera = false;       // false for a mapped cache without camera matrices
+    // Row-vector matrices, exactly as OpenEXR stores them (p_row * M); glm's column-major
+    // storage of the column-vector matrix has the same memory layout, so these are the
+    // column-vector matrices read with glm: p_cam = world_to_camera * p_world.
+    // Camera space is OpenEXR's: +x right, +y up, +z the viewing direction (left-handed).
+    // NDC is OpenEXR's: (0,0) the upper-left corner of the display window, (1,1) the
+    // lower-right; after the homogeneous divide, x right, y down, z discarded.
+    glm::mat4 world_to_camera{1.0f};
+    glm::mat4 world_to_ndc{1.0f};
+    glm::vec3 camera_position{0.0f};  // world space
+    std::string camera;               // camera name in the source scene
+    std::string scene;                // what it was baked from ("demo" or a path)
+};
+
+// One channel as it was found in the file (for `relit info`).
+struct SourceChannel {
+    std::string name;      // name in the file
+    std::string type;      // "float" / "half" / "uint"
+    std::string used_for;  // relit channel it feeds, or "" if unused
+};
+
+struct Cache {
+    int width = 0;
+    int height = 0;
+    CacheHeader header;
+    // One plane per entry of cache_channels(), width*height floats each, row 0 at the top.
+    // Half channels hold values exactly representable as half (see quantize()), so that
+    // write -> read is bit-exact.
+    std::vector<std::vector<float>> planes;
+    std::vector<uint32_t> ids;  // object id per pixel, 0 = no object
+    std::vector<SourceChannel> source;  // filled by read_cache
+    std::string compression = "zip";    // filled by read_cache
+
+    // Allocates every plane with each channel's fallback value.
+    static Cache blank(int width, int height);
+    std::vector<float>& plane(const std::string& name);
+    const std::vector<float>& plane(const std::string& name) const;
+    size_t pixel_count() const { return size_t(width) * size_t(height); }
+    // Rounds every half channel through IEEE half, as writing would.
+    void quantize();
+};
+
+// A channel-name mapping for caches written by other renderers (engine/mappings/*.map):
+//   # comment
+//   prefix ViewLayer.            (optional: prepended to every source name)
+//   Kd.R   DiffCol.R|albedo.R    (relit channel, then alternatives tried in order)
+//   A      A|=1                  (=VALUE is a constant)
+// A relit channel the mapping does not name is read under its own name, else its fallback.
+struct ChannelMapping {
+    std::string name;  // the preset or file it came from
+    std::string prefix;
+    struct Source {
+        std::string channel;  // empty when constant
+        float constant = 0.0f;
+    };
+    std::vector<std::pair<std::string, std::vector<Source>>> entries;
+
+    const std::vector<Source>* find(const std::string& target) const;
+};
+
+// Parses mapping text; `where` names it in errors.
+ChannelMapping parse_channel_mapping(const std::string& text, const std::string& where);
+// A preset name ("generic", "cycles": files in engine/mappings, or $RELIT_MAPPINGS_DIR) or a file path.
+ChannelMapping load_channel_mapping(const std::string& preset_or_path);
+std::vector<std::string> channel_mapping_presets();
+
+// Writes the cache atomically (a temporary file in the same directory, then rename), ZIP
+// compression (lossless for float and half; never DWA, which is lossy on *.R/G/B).
+void write_cache(const Cache& cache, const std::string& path);
+
+// Reads a cache. Without a mapping the file must be a relit cache of a known version;
+// with one it may come from any renderer. Refuses with Error(Io/Format) naming the file
+// and the problem: missing file, not EXR, truncated, missing required channel, unknown
+// version, subsampled (mismatched-size) channels.
+Cache read_cache(const std::string& path, const ChannelMapping* mapping = nullptr);
+
+// The text `relit info` prints: resolution, channels, camera, value ranges.
+std::string describe_cache(const Cache& cache, const std::string& path);
+
+}  // namespace relit

@@ -1,0 +1,125 @@
+/* relit engine C ABI.
+ *
+ * Every function that can fail returns a RelitStatus; on failure relit_last_error() gives a
+ * message naming what was wrong and where (the file, the channel, the argument). No C++
+ * exception ever crosses this interface. Handles are owned by the caller and freed with the
+ * matching *_free function; freeing NULL is a no-op. Strings passed in are UTF-8 and are
+ * copied; pointers returned point into the handle and live as long as it does.
+ *
+ * Room is left for the shadow queries of a later issue: they will take a RelitScene.
+ */
+#ifndef RELIT_H
+#define RELIT_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define RELIT_API __attribute__((visibility("default")))
+#define RELIT_ABI_VERSION 1
+
+typedef enum RelitStatus {
+    RELIT_OK = 0,
+    RELIT_ERROR_IO = 1,               /* a file could not be opened, read or written */
+    RELIT_ERROR_FORMAT = 2,           /* a file's content is wrong */
+    RELIT_ERROR_INVALID_ARGUMENT = 3, /* a caller passed a bad value */
+    RELIT_ERROR_INTERNAL = 4          /* a bug or an unexpected library failure */
+} RelitStatus;
+
+typedef struct RelitScene RelitScene;
+typedef struct RelitCache RelitCache;
+
+RELIT_API uint32_t relit_abi_version(void);
+
+/* The message of the last failure on this thread ("" if none). Valid until the next call
+ * into relit on the same thread. */
+RELIT_API const char* relit_last_error(void);
+
+/* ---- scenes ---- */
+
+/* spec: "demo" or a .gltf/.glb path. */
+RELIT_API RelitStatus relit_scene_load(const char* spec, RelitScene** out);
+RELIT_API void relit_scene_free(RelitScene* scene);
+
+typedef struct RelitSceneInfo {
+    uint64_t triangles;
+    uint32_t meshes;
+    uint32_t materials;
+    uint32_t cameras;
+} RelitSceneInfo;
+RELIT_API RelitStatus relit_scene_info(const RelitScene* scene, RelitSceneInfo* out);
+/* Name of camera i (NULL if out of range). */
+RELIT_API const char* relit_scene_camera_name(const RelitScene* scene, uint32_t i);
+
+/* ---- baking ---- */
+
+/* Called with (user, rows done, rows total) from a baker thread, never concurrently. */
+typedef void (*RelitProgressFn)(void* user, uint64_t done, uint64_t total);
+
+typedef struct RelitBakeOptions {
+    uint32_t width;
+    uint32_t height;
+    const char* camera;   /* NULL or "": the scene's first camera */
+    uint32_t spp;         /* samples per pixel, >= 1 */
+    uint32_t ao_samples;  /* ambient-occlusion rays per pixel, 0 = none (ao = 1) */
+    float ao_distance;    /* world units; <= 0: 10% of the scene's bounding-box diagonal */
+    RelitProgressFn progress; /* may be NULL */
+    void* progress_user;
+} RelitBakeOptions;
+
+typedef struct RelitBakeStats {
+    double bvh_seconds;
+    double trace_seconds;
+    double total_seconds;
+    uint64_t primary_rays;
+    uint64_t ao_rays;
+    uint64_t triangles;
+} RelitBakeStats;
+
+/* Fills options with the defaults (720x301, first camera, 1 spp, 16 AO rays). */
+RELIT_API void relit_bake_options_default(RelitBakeOptions* options);
+/* stats may be NULL. */
+RELIT_API RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions* options, RelitCache** out,
+                                 RelitBakeStats* stats);
+
+/* ---- caches ---- */
+
+/* mapping: NULL for a relit cache, else a preset name ("generic", "cycles") or a .map file. */
+RELIT_API RelitStatus relit_cache_read(const char* path, const char* mapping, RelitCache** out);
+/* Atomic: written to a temporary file beside path, then renamed. */
+RELIT_API RelitStatus relit_cache_write(const RelitCache* cache, const char* path);
+RELIT_API void relit_cache_free(RelitCache* cache);
+
+RELIT_API uint32_t relit_cache_width(const RelitCache* cache);
+RELIT_API uint32_t relit_cache_height(const RelitCache* cache);
+
+/* The float channels of the v1 cache, in storage order (P.X ... Z); id is separate. */
+RELIT_API uint32_t relit_cache_channel_count(void);
+RELIT_API const char* relit_cache_channel_name(uint32_t i);
+
+/* width*height floats of a channel, row 0 at the top; NULL (and an error) for an unknown name. */
+RELIT_API const float* relit_cache_plane(const RelitCache* cache, const char* channel);
+/* width*height object ids, 0 = no object. */
+RELIT_API const uint32_t* relit_cache_ids(const RelitCache* cache);
+
+typedef struct RelitCacheHeader {
+    int32_t version;
+    int32_t has_camera;
+    /* Column-vector matrices in column-major order (= OpenEXR's row-vector storage). */
+    float world_to_camera[16];
+    float world_to_ndc[16];
+    float camera_position[3];
+} RelitCacheHeader;
+RELIT_API RelitStatus relit_cache_header(const RelitCache* cache, RelitCacheHeader* out);
+
+/* The report `relit info` prints; owned by the cache handle. */
+RELIT_API const char* relit_cache_describe(RelitCache* cache, const char* path);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* RELIT_H */

@@ -1,0 +1,298 @@
+#include "relit/bake.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <mutex>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "relit/embree_scene.hpp"
+#include "relit/error.hpp"
+
+namespace relit {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Van der Corput radical inverse in base 2: the second coordinate of the Hammersley set.
+float radical_inverse2(uint32_t i) {
+    i = (i << 16u) | (i >> 16u);
+    i = ((i & 0x55555555u) << 1u) | ((i & 0xAAAAAAAAu) >> 1u);
+    i = ((i & 0x33333333u) << 2u) | ((i & 0xCCCCCCCCu) >> 2u);
+    i = ((i & 0x0F0F0F0Fu) << 4u) | ((i & 0xF0F0F0F0u) >> 4u);
+    i = ((i & 0x00FF00FFu) << 8u) | ((i & 0xFF00FF00u) >> 8u);
+    return float(i) * 2.3283064365386963e-10f;
+}
+
+glm::vec2 pixel_sample(int i, int n) {
+    if (n == 1) return {0.5f, 0.5f};
+    return {(float(i) + 0.5f) / float(n), radical_inverse2(uint32_t(i))};
+}
+
+// A small integer hash (PCG output permutation) for per-pixel AO sample rotation: the bake is
+// deterministic, the same input always gives the same cache.
+uint32_t hash32(uint32_t v) {
+    uint32_t state = v * 747796405u + 2891336453u;
+    uint32_t word = ((state >> ((state >> 28u) + 4u)) ^ state) * 277803737u;
+    return (word >> 22u) ^ word;
+}
+
+float to_unit(uint32_t v) { return float(v >> 8) * (1.0f / 16777216.0f); }
+
+// Orthonormal basis around a unit normal (Duff et al. 2017, "Building an Orthonormal Basis, Revisited").
+void basis_around(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
+    const float sign = std::copysign(1.0f, n.z);
+    const float a = -1.0f / (sign + n.z);
+    const float c = n.x * n.y * a;
+    t = glm::vec3(1.0f + sign * n.x * n.x * a, sign * c, -sign * n.x);
+    b = glm::vec3(c, sign + n.y * n.y * a, -n.y);
+}
+
+struct Accum {
+    glm::dvec3 P{0.0}, N{0.0};
+    glm::dvec3 Kd{0.0}, Ks{0.0}, Kr{0.0}, Ke{0.0};
+    double rough = 0.0, ao = 0.0, Z = 0.0;
+    int hits = 0;
+};
+
+}  // namespace
+
+CameraFrame::CameraFrame(const Camera& camera, int width, int height) {
+    const glm::mat4& c2w = camera.camera_to_world;
+    origin = glm::vec3(c2w[3]);
+    basis = glm::mat3(glm::normalize(glm::vec3(c2w[0])), glm::normalize(glm::vec3(c2w[1])),
+                      glm::normalize(glm::vec3(c2w[2])));
+    tan_half_y = std::tan(0.5f * camera.yfov);
+    aspect = float(width) / float(height);
+    znear = camera.znear;
+    this->width = width;
+    this->height = height;
+
+    // OpenEXR camera space is glTF camera space with z negated (+z looks forward).
+    glm::mat4 exr_to_world(1.0f);
+    exr_to_world[0] = glm::vec4(basis[0], 0.0f);
+    exr_to_world[1] = glm::vec4(basis[1], 0.0f);
+    exr_to_world[2] = glm::vec4(-basis[2], 0.0f);
+    exr_to_world[3] = glm::vec4(origin, 1.0f);
+    world_to_camera = glm::inverse(exr_to_world);
+    // Projection to OpenEXR NDC: x' = 0.5 + 0.5 x / (z tan * aspect), y' = 0.5 - 0.5 y / (z tan),
+    // after dividing by w = z. z' = 1 (OpenEXR discards it).
+    glm::mat4 proj(0.0f);  // column-major: proj[col][row]
+    proj[0][0] = 0.5f / (tan_half_y * aspect);
+    proj[1][1] = -0.5f / tan_half_y;
+    proj[2][0] = 0.5f;
+    proj[2][1] = 0.5f;
+    proj[2][2] = 1.0f;
+    proj[2][3] = 1.0f;
+    world_to_ndc = proj * world_to_camera;
+}
+
+glm::vec3 CameraFrame::direction(float x, float y) const {
+    // Pixel edges map to NDC 0..1 (the OpenEXR display window corners); y grows downwards.
+    const float u = (2.0f * x / float(width) - 1.0f) * tan_half_y * aspect;
+    const float v = (1.0f - 2.0f * y / float(height)) * tan_half_y;
+    return basis[0] * u + basis[1] * v - basis[2];
+}
+
+Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
+    const auto t_start = Clock::now();
+    const int W = options.width, H = options.height;
+    if (W < 1 || H < 1 || W > 16384 || H > 16384)
+        throw fail(ErrorKind::InvalidArgument, "bake resolution ", W, "x", H, " is outside 1x1 .. 16384x16384");
+    if (options.spp < 1 || options.spp > 4096)
+        throw fail(ErrorKind::InvalidArgument, "--spp ", options.spp, " is outside 1 .. 4096");
+    if (options.ao_samples < 0 || options.ao_samples > 4096)
+        throw fail(ErrorKind::InvalidArgument, "--ao-samples ", options.ao_samples, " is outside 0 .. 4096");
+    if (!std::isfinite(options.ao_distance))
+        throw fail(ErrorKind::InvalidArgument, "--ao-distance must be finite");
+    scene.validate(scene.source);
+    const Camera& camera = scene.camera(options.camera);
+    const CameraFrame frame(camera, W, H);
+
+    const auto t_bvh = Clock::now();
+    EmbreeDevice device;
+    EmbreeScene rtc(device, scene);
+    const double bvh_seconds = seconds_since(t_bvh);
+
+    float ao_distance = options.ao_distance;
+    if (ao_distance <= 0.0f) ao_distance = 0.1f * glm::length(rtc.upper() - rtc.lower());
+    if (!(ao_distance > 0.0f)) ao_distance = 1.0f;
+    const int spp = options.spp;
+    const int ao_per_sample = options.ao_samples == 0 ? 0 : std::max(1, options.ao_samples / spp);
+
+    Cache cache = Cache::blank(W, H);
+    cache.header.has_camera = true;
+    cache.header.world_to_camera = frame.world_to_camera;
+    cache.header.world_to_ndc = frame.world_to_ndc;
+    cache.header.camera_position = frame.origin;
+    cache.header.camera = camera.name;
+    cache.header.scene = scene.source;
+    const std::vector<std::string> names = {"P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "Kd.R", "Kd.G", "Kd.B",
+                                            "Ks.R", "Ks.G", "Ks.B", "rough", "Kr.R", "Kr.G", "Kr.B", "Ke.R",
+                                            "Ke.G", "Ke.B", "ao", "A", "Z"};
+    std::vector<float*> out;
+    for (const auto& n : names) out.push_back(cache.plane(n).data());
+    enum { PX, PY, PZ, NX, NY, NZ, KDR, KDG, KDB, KSR, KSG, KSB, ROUGH, KRR, KRG, KRB, KER, KEG, KEB, AO, A, Z };
+
+    std::atomic<uint64_t> rows_done{0};
+    std::atomic<uint64_t> ao_rays{0};
+    std::mutex progress_mutex;
+    const auto t_trace = Clock::now();
+
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 4), [&](const tbb::blocked_range<int>& rows) {
+        RTCIntersectContext ctx;
+        uint64_t local_ao = 0;
+        std::vector<std::pair<uint32_t, int>> votes;
+        for (int y = rows.begin(); y < rows.end(); ++y) {
+            for (int x = 0; x < W; ++x) {
+                const size_t pix = size_t(y) * size_t(W) + size_t(x);
+                Accum acc;
+                votes.clear();
+                for (int s = 0; s < spp; ++s) {
+                    const glm::vec2 off = pixel_sample(s, spp);
+                    const glm::vec3 dir = frame.direction(float(x) + off.x, float(y) + off.y);
+                    RTCRayHit rh{};
+                    rh.ray.org_x = frame.origin.x;
+                    rh.ray.org_y = frame.origin.y;
+                    rh.ray.org_z = frame.origin.z;
+                    rh.ray.dir_x = dir.x;
+                    rh.ray.dir_y = dir.y;
+                    rh.ray.dir_z = dir.z;
+                    rh.ray.tnear = frame.znear;  // |dir . forward| = 1, so t is view depth
+                    rh.ray.tfar = std::numeric_limits<float>::infinity();
+                    rh.ray.mask = ~0u;
+                    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                    rtcInitIntersectContext(&ctx);
+                    rtcIntersect1(rtc.get(), &ctx, &rh);
+                    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+
+                    const Mesh& mesh = scene.meshes[rh.hit.geomID];
+                    const uint32_t* tri = &mesh.indices[3 * size_t(rh.hit.primID)];
+                    const float bu = rh.hit.u, bv = rh.hit.v, bw = 1.0f - bu - bv;
+                    const glm::vec3& v0 = mesh.positions[tri[0]];
+                    const glm::vec3& v1 = mesh.positions[tri[1]];
+                    const glm::vec3& v2 = mesh.positions[tri[2]];
+                    ShadingPoint sp;
+                    // Barycentric interpolation is exact on the triangle, unlike org + t * dir.
+                    sp.P = bw * v0 + bu * v1 + bv * v2;
+                    sp.Ng = glm::normalize(glm::cross(v1 - v0, v2 - v0));
+                    if (!mesh.normals.empty()) {
+                        sp.N = bw * mesh.normals[tri[0]] + bu * mesh.normals[tri[1]] + bv * mesh.normals[tri[2]];
+                        const float len = glm::length(sp.N);
+                        sp.N = len > 0.0f ? sp.N / len : sp.Ng;
+                    } else {
+                        sp.N = sp.Ng;
+                    }
+                    // Face the camera: the cache stores normals on the viewer's side.
+                    if (glm::dot(sp.Ng, dir) > 0.0f) sp.Ng = -sp.Ng;
+                    if (glm::dot(sp.N, dir) > 0.0f) sp.N = -sp.N;
+                    if (!mesh.uvs.empty())
+                        sp.uv = bw * mesh.uvs[tri[0]] + bu * mesh.uvs[tri[1]] + bv * mesh.uvs[tri[2]];
+                    sp.object = rh.hit.geomID + 1;
+                    const SurfaceParams p = combine_layers(scene.materials[mesh.material], sp);
+
+                    double ao = 1.0;
+                    if (ao_per_sample > 0) {
+                        // Offset along the geometric normal, scaled with the magnitude of P, so
+                        // the occlusion ray does not hit its own triangle (float spacing grows with |P|).
+                        const float scale = std::max({1.0f, std::abs(sp.P.x), std::abs(sp.P.y), std::abs(sp.P.z)});
+                        const glm::vec3 org = sp.P + sp.Ng * (1e-4f * scale);
+                        glm::vec3 t, b;
+                        basis_around(sp.N, t, b);
+                        int open = 0;
+                        for (int k = 0; k < ao_per_sample; ++k) {
+                            // Cosine-weighted hemisphere (Malley's method) over a stratified
+                            // Hammersley set, rotated per pixel by a hash.
+                            const uint32_t h = hash32(uint32_t(pix) * 9781u + uint32_t(s) * 131u);
+                            const float u1 = (float(k) + 0.5f) / float(ao_per_sample);
+                            const float u2 = std::fmod(radical_inverse2(uint32_t(k)) + to_unit(h), 1.0f);
+                            const float r = std::sqrt(u1), phi = 6.28318530718f * u2;
+                            const glm::vec3 d = t * (r * std::cos(phi)) + b * (r * std::sin(phi)) +
+                                                sp.N * std::sqrt(std::max(0.0f, 1.0f - u1));
+                            if (glm::dot(d, sp.Ng) <= 0.0f) continue;  // below the surface: blocked
+                            RTCRay ray{};
+                            ray.org_x = org.x;
+                            ray.org_y = org.y;
+                            ray.org_z = org.z;
+                            ray.dir_x = d.x;
+                            ray.dir_y = d.y;
+                            ray.dir_z = d.z;
+                            ray.tnear = 0.0f;
+                            ray.tfar = ao_distance;
+                            ray.mask = ~0u;
+                            rtcInitIntersectContext(&ctx);
+                            rtcOccluded1(rtc.get(), &ctx, &ray);
+                            if (ray.tfar >= 0.0f) ++open;  // Embree sets tfar = -inf when occluded
+                        }
+                        local_ao += uint64_t(ao_per_sample);
+                        ao = double(open) / double(ao_per_sample);
+                    }
+
+                    acc.P += glm::dvec3(sp.P);
+                    acc.N += glm::dvec3(sp.N);
+                    acc.Kd += glm::dvec3(p.Kd);
+                    acc.Ks += glm::dvec3(p.Ks);
+                    acc.Kr += glm::dvec3(p.Kr);
+                    acc.Ke += glm::dvec3(p.Ke);
+                    acc.rough += p.rough;
+                    acc.ao += ao;
+                    acc.Z += double(glm::dot(sp.P - frame.origin, -frame.basis[2]));
+                    acc.hits += 1;
+                    auto it = std::find_if(votes.begin(), votes.end(), [&](auto& v) { return v.first == sp.object; });
+                    if (it == votes.end()) votes.emplace_back(sp.object, 1);
+                    else it->second += 1;
+                }
+                if (acc.hits == 0) continue;  // the blank cache already says "no surface"
+                const double inv = 1.0 / acc.hits;
+                glm::dvec3 n = acc.N * inv;
+                const double nl = glm::length(n);
+                n = nl > 0.0 ? n / nl : glm::dvec3(0.0);
+                const float vals[] = {float(acc.P.x * inv),  float(acc.P.y * inv),  float(acc.P.z * inv),
+                                      float(n.x),            float(n.y),            float(n.z),
+                                      float(acc.Kd.x * inv), float(acc.Kd.y * inv), float(acc.Kd.z * inv),
+                                      float(acc.Ks.x * inv), float(acc.Ks.y * inv), float(acc.Ks.z * inv),
+                                      float(acc.rough * inv), float(acc.Kr.x * inv), float(acc.Kr.y * inv),
+                                      float(acc.Kr.z * inv), float(acc.Ke.x * inv), float(acc.Ke.y * inv),
+                                      float(acc.Ke.z * inv), float(acc.ao * inv),   float(acc.hits) / float(spp),
+                                      float(acc.Z * inv)};
+                for (int c = 0; c <= Z; ++c) out[size_t(c)][pix] = vals[c];
+                // The id is the object covering most of the pixel (first seen wins ties).
+                auto best = std::max_element(votes.begin(), votes.end(),
+                                             [](auto& a, auto& b) { return a.second < b.second; });
+                cache.ids[pix] = best->first;
+            }
+        }
+        ao_rays += local_ao;
+        const uint64_t done = rows_done += uint64_t(rows.size());
+        if (options.progress && done < uint64_t(H)) {
+            std::unique_lock<std::mutex> lock(progress_mutex, std::try_to_lock);
+            if (lock.owns_lock()) options.progress(done, uint64_t(H));
+        }
+    });
+    if (options.progress) {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        options.progress(uint64_t(H), uint64_t(H));
+    }
+    const double trace_seconds = seconds_since(t_trace);
+    cache.quantize();  // in memory exactly what the file will hold
+
+    if (stats) {
+        stats->bvh_seconds = bvh_seconds;
+        stats->trace_seconds = trace_seconds;
+        stats->total_seconds = seconds_since(t_start);
+        stats->primary_rays = uint64_t(W) * uint64_t(H) * uint64_t(spp);
+        stats->ao_rays = ao_rays;
+        stats->triangles = scene.triangle_count();
+    }
+    return cache;
+}
+
+}  // namespace relit

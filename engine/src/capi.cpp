@@ -1,0 +1,198 @@
+// The C ABI: every entry point catches everything and reports through relit_last_error().
+#include "relit/relit.h"
+
+#include <cstring>
+#include <new>
+#include <string>
+
+#include "relit/bake.hpp"
+#include "relit/cache.hpp"
+#include "relit/error.hpp"
+#include "relit/scene.hpp"
+
+struct RelitScene {
+    relit::Scene scene;
+};
+
+struct RelitCache {
+    relit::Cache cache;
+    std::string description;
+};
+
+namespace {
+
+thread_local std::string g_last_error;
+
+template <typename F>
+RelitStatus guarded(F&& body) {
+    try {
+        g_last_error.clear();
+        body();
+        return RELIT_OK;
+    } catch (const relit::Error& e) {
+        g_last_error = e.what();
+        return RelitStatus(int(e.kind()));
+    } catch (const std::bad_alloc&) {
+        g_last_error = "out of memory";
+        return RELIT_ERROR_INTERNAL;
+    } catch (const std::exception& e) {
+        g_last_error = std::string("internal error: ") + e.what();
+        return RELIT_ERROR_INTERNAL;
+    } catch (...) {
+        g_last_error = "internal error: unknown exception";
+        return RELIT_ERROR_INTERNAL;
+    }
+}
+
+void require(const void* p, const char* what) {
+    if (!p) throw relit::fail(relit::ErrorKind::InvalidArgument, what, " is NULL");
+}
+
+}  // namespace
+
+extern "C" {
+
+uint32_t relit_abi_version(void) { return RELIT_ABI_VERSION; }
+
+const char* relit_last_error(void) { return g_last_error.c_str(); }
+
+RelitStatus relit_scene_load(const char* spec, RelitScene** out) {
+    return guarded([&] {
+        require(spec, "scene spec");
+        require(out, "output pointer");
+        *out = nullptr;
+        auto* s = new RelitScene{relit::load_scene(spec)};
+        *out = s;
+    });
+}
+
+void relit_scene_free(RelitScene* scene) { delete scene; }
+
+RelitStatus relit_scene_info(const RelitScene* scene, RelitSceneInfo* out) {
+    return guarded([&] {
+        require(scene, "scene");
+        require(out, "output pointer");
+        out->triangles = scene->scene.triangle_count();
+        out->meshes = uint32_t(scene->scene.meshes.size());
+        out->materials = uint32_t(scene->scene.materials.size());
+        out->cameras = uint32_t(scene->scene.cameras.size());
+    });
+}
+
+const char* relit_scene_camera_name(const RelitScene* scene, uint32_t i) {
+    if (!scene || i >= scene->scene.cameras.size()) return nullptr;
+    return scene->scene.cameras[i].name.c_str();
+}
+
+void relit_bake_options_default(RelitBakeOptions* o) {
+    if (!o) return;
+    const relit::BakeOptions d;
+    *o = RelitBakeOptions{};
+    o->width = uint32_t(d.width);
+    o->height = uint32_t(d.height);
+    o->spp = uint32_t(d.spp);
+    o->ao_samples = uint32_t(d.ao_samples);
+    o->ao_distance = d.ao_distance;
+}
+
+RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions* options, RelitCache** out,
+                       RelitBakeStats* stats) {
+    return guarded([&] {
+        require(scene, "scene");
+        require(options, "bake options");
+        require(out, "output pointer");
+        *out = nullptr;
+        relit::BakeOptions o;
+        o.width = int(std::min<uint32_t>(options->width, 1u << 30));
+        o.height = int(std::min<uint32_t>(options->height, 1u << 30));
+        o.camera = options->camera ? options->camera : "";
+        o.spp = int(std::min<uint32_t>(options->spp, 1u << 30));
+        o.ao_samples = int(std::min<uint32_t>(options->ao_samples, 1u << 30));
+        o.ao_distance = options->ao_distance;
+        if (options->progress) {
+            auto fn = options->progress;
+            void* user = options->progress_user;
+            o.progress = [fn, user](uint64_t done, uint64_t total) { fn(user, done, total); };
+        }
+        relit::BakeStats s;
+        auto* c = new RelitCache{relit::bake(scene->scene, o, &s), {}};
+        *out = c;
+        if (stats) {
+            stats->bvh_seconds = s.bvh_seconds;
+            stats->trace_seconds = s.trace_seconds;
+            stats->total_seconds = s.total_seconds;
+            stats->primary_rays = s.primary_rays;
+            stats->ao_rays = s.ao_rays;
+            stats->triangles = s.triangles;
+        }
+    });
+}
+
+RelitStatus relit_cache_read(const char* path, const char* mapping, RelitCache** out) {
+    return guarded([&] {
+        require(path, "cache path");
+        require(out, "output pointer");
+        *out = nullptr;
+        if (mapping) {
+            const relit::ChannelMapping m = relit::load_channel_mapping(mapping);
+            *out = new RelitCache{relit::read_cache(path, &m), {}};
+        } else {
+            *out = new RelitCache{relit::read_cache(path, nullptr), {}};
+        }
+    });
+}
+
+RelitStatus relit_cache_write(const RelitCache* cache, const char* path) {
+    return guarded([&] {
+        require(cache, "cache");
+        require(path, "cache path");
+        relit::write_cache(cache->cache, path);
+    });
+}
+
+void relit_cache_free(RelitCache* cache) { delete cache; }
+
+uint32_t relit_cache_width(const RelitCache* cache) { return cache ? uint32_t(cache->cache.width) : 0; }
+uint32_t relit_cache_height(const RelitCache* cache) { return cache ? uint32_t(cache->cache.height) : 0; }
+
+uint32_t relit_cache_channel_count(void) { return uint32_t(relit::cache_channels().size()); }
+
+const char* relit_cache_channel_name(uint32_t i) {
+    const auto& t = relit::cache_channels();
+    return i < t.size() ? t[i].name : nullptr;
+}
+
+const float* relit_cache_plane(const RelitCache* cache, const char* channel) {
+    const float* result = nullptr;
+    guarded([&] {
+        require(cache, "cache");
+        require(channel, "channel name");
+        result = cache->cache.plane(channel).data();
+    });
+    return result;
+}
+
+const uint32_t* relit_cache_ids(const RelitCache* cache) { return cache ? cache->cache.ids.data() : nullptr; }
+
+RelitStatus relit_cache_header(const RelitCache* cache, RelitCacheHeader* out) {
+    return guarded([&] {
+        require(cache, "cache");
+        require(out, "output pointer");
+        const relit::CacheHeader& h = cache->cache.header;
+        out->version = h.version;
+        out->has_camera = h.has_camera ? 1 : 0;
+        std::memcpy(out->world_to_camera, &h.world_to_camera[0][0], sizeof out->world_to_camera);
+        std::memcpy(out->world_to_ndc, &h.world_to_ndc[0][0], sizeof out->world_to_ndc);
+        out->camera_position[0] = h.camera_position.x;
+        out->camera_position[1] = h.camera_position.y;
+        out->camera_position[2] = h.camera_position.z;
+    });
+}
+
+const char* relit_cache_describe(RelitCache* cache, const char* path) {
+    if (!cache) return "";
+    guarded([&] { cache->description = relit::describe_cache(cache->cache, path ? path : "cache"); });
+    return cache->description.c_str();
+}
+
+}  // extern "C"

@@ -1,0 +1,279 @@
+// Cache v1 I/O: bit-exact round trips, every refusal the reader makes, channel mappings.
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <Imath/half.h>
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfIntAttribute.h>
+#include <ImfOutputFile.h>
+#include <ImfStandardAttributes.h>
+
+#include "relit/cache.hpp"
+#include "relit/error.hpp"
+#include "test_util.hpp"
+
+using relit::Cache;
+using relit::ErrorKind;
+using testing::HasSubstr;
+
+namespace {
+
+Cache random_cache(int w, int h, uint32_t seed) {
+    Cache c = Cache::blank(w, h);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(-100.0f, 100.0f);
+    for (auto& p : c.planes)
+        for (float& v : p) v = u(rng);
+    for (auto& id : c.ids) id = rng();
+    c.quantize();
+    c.header.has_camera = true;
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) {
+            c.header.world_to_camera[i][j] = u(rng);
+            c.header.world_to_ndc[i][j] = u(rng);
+        }
+    c.header.camera_position = {u(rng), u(rng), u(rng)};
+    c.header.camera = "cam";
+    c.header.scene = "test";
+    return c;
+}
+
+// Expects `body` to throw relit::Error of `kind` whose message contains every piece.
+template <typename F>
+void expect_error(F&& body, ErrorKind kind, std::initializer_list<std::string> pieces) {
+    try {
+        body();
+        ADD_FAILURE() << "no error thrown";
+    } catch (const relit::Error& e) {
+        EXPECT_EQ(int(e.kind()), int(kind)) << e.what();
+        for (const auto& p : pieces) EXPECT_THAT(e.what(), HasSubstr(p));
+    }
+}
+
+// Writes an EXR by hand: float channels filled with `value`, optional relit.cache version.
+void write_raw_exr(const std::string& path, const std::vector<std::string>& channels, int w, int h,
+                   std::optional<int> version, float value = 0.5f, int subsample_index = -1) {
+    Imf::Header header(w, h);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    if (version) header.insert("relit.cache", Imf::IntAttribute(*version));
+    Imath::M44f m;  // identity
+    Imf::addWorldToCamera(header, m);
+    Imf::addWorldToNDC(header, m);
+    std::vector<std::vector<float>> data(channels.size(), std::vector<float>(size_t(w) * size_t(h), value));
+    Imf::FrameBuffer fb;
+    for (size_t i = 0; i < channels.size(); ++i) {
+        const int s = int(i) == subsample_index ? 2 : 1;
+        header.channels().insert(channels[i], Imf::Channel(Imf::FLOAT, s, s));
+        fb.insert(channels[i], Imf::Slice(Imf::FLOAT, (char*)data[i].data(), sizeof(float) * s,
+                                          sizeof(float) * size_t(w) * s, s, s));
+    }
+    Imf::OutputFile out(path.c_str(), header);
+    out.setFrameBuffer(fb);
+    out.writePixels(h);
+}
+
+std::vector<std::string> all_channels() {
+    std::vector<std::string> names;
+    for (const auto& s : relit::cache_channels()) names.push_back(s.name);
+    return names;
+}
+
+}  // namespace
+
+TEST(Cache, RoundTripIsBitExact) {
+    relit::test::TempDir dir;
+    const Cache a = random_cache(37, 23, 1);
+    relit::write_cache(a, dir.file("a.exr"));
+    const Cache b = relit::read_cache(dir.file("a.exr"));
+    ASSERT_EQ(b.width, a.width);
+    ASSERT_EQ(b.height, a.height);
+    ASSERT_EQ(b.planes.size(), a.planes.size());
+    for (size_t i = 0; i < a.planes.size(); ++i)
+        EXPECT_EQ(0, std::memcmp(a.planes[i].data(), b.planes[i].data(), a.planes[i].size() * sizeof(float)))
+            << "channel " << relit::cache_channels()[i].name;
+    EXPECT_EQ(a.ids, b.ids);
+    EXPECT_EQ(0, std::memcmp(&a.header.world_to_camera, &b.header.world_to_camera, sizeof(glm::mat4)));
+    EXPECT_EQ(0, std::memcmp(&a.header.world_to_ndc, &b.header.world_to_ndc, sizeof(glm::mat4)));
+    EXPECT_EQ(a.header.camera_position, b.header.camera_position);
+    EXPECT_EQ(b.header.camera, "cam");
+    EXPECT_EQ(b.header.scene, "test");
+    EXPECT_EQ(b.header.version, relit::kCacheVersion);
+    EXPECT_EQ(b.compression, "zip");
+}
+
+TEST(Cache, HalfChannelsAreStoredAsHalfAndFloatAsFloat) {
+    relit::test::TempDir dir;
+    Cache a = Cache::blank(4, 4);
+    a.header.has_camera = true;
+    a.plane("P.X")[0] = 1.0f + 1e-7f;   // not representable as half
+    a.plane("Kd.R")[0] = 0.1f;          // rounds to half on quantize
+    a.quantize();
+    EXPECT_EQ(a.plane("P.X")[0], 1.0f + 1e-7f);
+    EXPECT_EQ(a.plane("Kd.R")[0], float(half(0.1f)));
+    EXPECT_NE(a.plane("Kd.R")[0], 0.1f);
+    relit::write_cache(a, dir.file("t.exr"));
+    const Cache b = relit::read_cache(dir.file("t.exr"));
+    for (const auto& s : b.source) {
+        const int i = relit::cache_channel_index(s.name);
+        if (i < 0) {
+            EXPECT_EQ(s.name, "id");
+            EXPECT_EQ(s.type, "uint");
+        } else {
+            EXPECT_EQ(s.type, relit::cache_channels()[size_t(i)].type == relit::ChannelType::Float ? "float" : "half")
+                << s.name;
+        }
+    }
+    EXPECT_EQ(b.source.size(), relit::cache_channels().size() + 1);
+}
+
+TEST(Cache, WriteLeavesNoTemporaryFiles) {
+    relit::test::TempDir dir;
+    relit::write_cache(random_cache(8, 8, 2), dir.file("c.exr"));
+    int files = 0;
+    for (const auto& e : std::filesystem::directory_iterator(dir.path())) {
+        (void)e;
+        ++files;
+    }
+    EXPECT_EQ(files, 1);
+}
+
+TEST(Cache, WriteToMissingDirectoryNamesThePath) {
+    relit::test::TempDir dir;
+    expect_error([&] { relit::write_cache(random_cache(4, 4, 3), dir.file("no/such/dir/c.exr")); }, ErrorKind::Io,
+                 {dir.file("no/such/dir/c.exr"), "cannot write"});
+}
+
+TEST(CacheRefusal, MissingFile) {
+    relit::test::TempDir dir;
+    expect_error([&] { relit::read_cache(dir.file("nope.exr")); }, ErrorKind::Io, {dir.file("nope.exr"), "no such file"});
+}
+
+TEST(CacheRefusal, NotAnExrFile) {
+    relit::test::TempDir dir;
+    std::ofstream(dir.file("text.exr")) << "this is not an image\n";
+    expect_error([&] { relit::read_cache(dir.file("text.exr")); }, ErrorKind::Format,
+                 {dir.file("text.exr"), "not an OpenEXR file"});
+}
+
+TEST(CacheRefusal, TruncatedFile) {
+    relit::test::TempDir dir;
+    const std::string path = dir.file("cut.exr");
+    relit::write_cache(random_cache(64, 48, 4), path);
+    std::filesystem::resize_file(path, std::filesystem::file_size(path) / 2);
+    expect_error([&] { relit::read_cache(path); }, ErrorKind::Format, {path, "truncated"});
+}
+
+TEST(CacheRefusal, MissingRequiredChannel) {
+    relit::test::TempDir dir;
+    auto names = all_channels();
+    names.erase(std::find(names.begin(), names.end(), "N.Y"));
+    write_raw_exr(dir.file("non.exr"), names, 8, 8, 1);
+    expect_error([&] { relit::read_cache(dir.file("non.exr")); }, ErrorKind::Format,
+                 {dir.file("non.exr"), "missing required channel N.Y"});
+}
+
+TEST(CacheRefusal, OptionalChannelsMayBeAbsent) {
+    relit::test::TempDir dir;
+    auto names = all_channels();
+    names.erase(std::find(names.begin(), names.end(), "ao"));
+    write_raw_exr(dir.file("noao.exr"), names, 8, 8, 1);
+    const Cache c = relit::read_cache(dir.file("noao.exr"));
+    EXPECT_EQ(c.plane("ao")[0], 1.0f);  // the documented fallback
+    EXPECT_EQ(c.plane("Kd.G")[5], 0.5f);
+}
+
+TEST(CacheRefusal, UnknownVersion) {
+    relit::test::TempDir dir;
+    write_raw_exr(dir.file("v7.exr"), all_channels(), 8, 8, 7);
+    expect_error([&] { relit::read_cache(dir.file("v7.exr")); }, ErrorKind::Format,
+                 {dir.file("v7.exr"), "unknown cache version 7"});
+}
+
+TEST(CacheRefusal, NoVersionWithoutMapping) {
+    relit::test::TempDir dir;
+    write_raw_exr(dir.file("foreign.exr"), all_channels(), 8, 8, std::nullopt);
+    expect_error([&] { relit::read_cache(dir.file("foreign.exr")); }, ErrorKind::Format,
+                 {dir.file("foreign.exr"), "not a relit cache", "--mapping"});
+}
+
+TEST(CacheRefusal, MismatchedChannelSizes) {
+    relit::test::TempDir dir;
+    const auto names = all_channels();
+    const int kd_g = relit::cache_channel_index("Kd.G");
+    write_raw_exr(dir.file("sub.exr"), names, 8, 8, 1, 0.5f, kd_g);
+    expect_error([&] { relit::read_cache(dir.file("sub.exr")); }, ErrorKind::Format,
+                 {dir.file("sub.exr"), "channel Kd.G is subsampled"});
+}
+
+TEST(CacheMapping, GenericPresetReadsAlbedoAovs) {
+    relit::test::TempDir dir;
+    // A renderer's AOVs: P, N (not unit length), albedo, Z; nothing else.
+    write_raw_exr(dir.file("aov.exr"), {"P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "albedo.R", "albedo.G", "albedo.B", "Z"},
+                  6, 4, std::nullopt, 0.5f);
+    const relit::ChannelMapping m = relit::load_channel_mapping("generic");
+    const Cache c = relit::read_cache(dir.file("aov.exr"), &m);
+    EXPECT_EQ(c.plane("Kd.R")[3], 0.5f);
+    EXPECT_EQ(c.plane("Ks.G")[3], float(half(0.04f)));  // the preset's constant
+    EXPECT_EQ(c.plane("A")[3], 1.0f);
+    // (0.5,0.5,0.5) normalised, then flipped to face the camera at the origin from P = (0.5,0.5,0.5).
+    EXPECT_NEAR(c.plane("N.X")[3], -0.57735f, 1e-3f);  // 1e-3: half precision of a unit vector
+    bool used = false;
+    for (const auto& s : c.source)
+        if (s.name == "albedo.G") used = s.used_for == "Kd.G";
+    EXPECT_TRUE(used);
+}
+
+TEST(CacheMapping, CyclesPresetReadsViewLayerPasses) {
+    relit::test::TempDir dir;
+    write_raw_exr(dir.file("cycles.exr"),
+                  {"ViewLayer.Position.X", "ViewLayer.Position.Y", "ViewLayer.Position.Z", "ViewLayer.Normal.X",
+                   "ViewLayer.Normal.Y", "ViewLayer.Normal.Z", "ViewLayer.DiffCol.R", "ViewLayer.DiffCol.G",
+                   "ViewLayer.DiffCol.B", "ViewLayer.GlossCol.R", "ViewLayer.GlossCol.G", "ViewLayer.GlossCol.B",
+                   "ViewLayer.Depth.Z", "ViewLayer.Combined.A", "ViewLayer.IndexOB.X"},
+                  5, 3, std::nullopt, 0.25f);
+    const relit::ChannelMapping m = relit::load_channel_mapping("cycles");
+    const Cache c = relit::read_cache(dir.file("cycles.exr"), &m);
+    EXPECT_EQ(c.plane("P.Y")[7], 0.25f);
+    EXPECT_EQ(c.plane("Kd.B")[7], 0.25f);
+    EXPECT_EQ(c.plane("Ks.B")[7], 0.25f);
+    EXPECT_EQ(c.plane("rough")[7], float(half(0.4f)));
+    EXPECT_EQ(c.plane("A")[7], 0.25f);
+    EXPECT_EQ(c.plane("Z")[7], 0.25f);
+    EXPECT_EQ(c.ids[7], 0u);  // 0.25 read as uint
+}
+
+TEST(CacheMapping, MissingMappedChannelSaysWhatWasLookedFor) {
+    relit::test::TempDir dir;
+    write_raw_exr(dir.file("bad.exr"), {"P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z"}, 4, 4, std::nullopt);
+    const relit::ChannelMapping m = relit::load_channel_mapping("cycles");
+    expect_error([&] { relit::read_cache(dir.file("bad.exr"), &m); }, ErrorKind::Format,
+                 {dir.file("bad.exr"), "missing required channel P.X", "ViewLayer.Position.X"});
+}
+
+TEST(CacheMapping, ParseErrorsNameTheLine) {
+    expect_error([] { relit::parse_channel_mapping("P.X P.X\nFoo bar\n", "m.map"); }, ErrorKind::Format,
+                 {"m.map:2", "'Foo' is not a relit cache channel"});
+    expect_error([] { relit::parse_channel_mapping("A =abc\n", "m.map"); }, ErrorKind::Format,
+                 {"m.map:1", "'=abc' is not a finite constant"});
+    expect_error([] { relit::parse_channel_mapping("A x\nA y\n", "m.map"); }, ErrorKind::Format,
+                 {"m.map:2", "mapped twice"});
+    expect_error([] { relit::load_channel_mapping("nosuchpreset"); }, ErrorKind::Io, {"nosuchpreset", "generic", "cycles"});
+}
+
+TEST(Cache, DescribeNamesResolutionCameraAndRanges) {
+    Cache c = random_cache(9, 7, 5);
+    for (float& a : c.plane("A")) a = 1.0f;
+    c.plane("P.X")[0] = -123.0f;
+    const std::string text = relit::describe_cache(c, "x.exr");
+    EXPECT_THAT(text, HasSubstr("9 x 7"));
+    EXPECT_THAT(text, HasSubstr("camera:   cam"));
+    EXPECT_THAT(text, HasSubstr("-123"));
+    EXPECT_THAT(text, HasSubstr("Kd.R"));
+}
