@@ -28,5 +28,5 @@ set(RELIT_TEST_ENV "VK_DRIVER_FILES=${RELIT_LVP_ICD}")
 
 add_subdirectory(engine)
 add_subdirectory(compute)
-add_subdirectory(server)
+include(cmake/cargo.cmake)
 add_subdirectory(bench)

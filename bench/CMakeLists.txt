@@ -1,0 +1,10 @@
+# Benchmarks print figures and name the device; they never pass or fail on time.
+# Run them with: cmake --build build --target bench
+add_executable(bench_bake bake_bench.cpp)
+target_link_libraries(bench_bake PRIVATE relit_engine_core)
+
+add_custom_target(bench
+  COMMAND $<TARGET_FILE:bench_bake>
+  DEPENDS bench_bake
+  USES_TERMINAL
+  COMMENT "relit benchmarks")

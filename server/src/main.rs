@@ -1,1 +1,45 @@
-fn main() {}
+//! `relit`: the relighting tool. Subcommands live in `commands/`, one file each.
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+mod exit;
+mod image_out;
+mod progress;
+
+#[derive(Parser)]
+#[command(name = "relit", version, about = "Lpics-style relighting: bake lighting caches, relight them on the GPU")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Bake a lighting cache from a scene (Embree primary rays, layered materials).
+    Bake(commands::bake::Args),
+    /// Print a cache's resolution, channels, camera and value ranges.
+    Info(commands::info::Args),
+    /// Write a PNG of one cache channel, through the GPU display kernel.
+    Preview(commands::preview::Args),
+    /// The main job on the built-in demo: bake it, write its cache and a diffuse preview.
+    Demo(commands::demo::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Bake(a) => commands::bake::run(a),
+        Command::Info(a) => commands::info::run(a),
+        Command::Preview(a) => commands::preview::run(a),
+        Command::Demo(a) => commands::demo::run(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("relit: error: {}", e.message);
+            ExitCode::from(e.code as u8)
+        }
+    }
+}

@@ -1,1 +1,305 @@
-//! stub
+//! Safe Rust over the relit C++ engine (`engine/include/relit/relit.h`): scene loading, the
+//! Embree cache baker, and lighting-cache I/O. Handles own their C++ objects and free them in
+//! `Drop`; every failure comes back as an [`Error`] carrying the engine's message, which names
+//! the file, channel or argument at fault.
+
+mod ffi;
+
+use std::ffi::{c_void, CStr, CString};
+use std::os::unix::ffi::OsStrExt;
+use std::path::Path;
+use std::ptr::NonNull;
+
+/// What went wrong, with the engine's message.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Error {
+    #[error("{0}")]
+    Io(String),
+    #[error("{0}")]
+    Format(String),
+    #[error("{0}")]
+    InvalidArgument(String),
+    #[error("{0}")]
+    Internal(String),
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+fn last_error() -> String {
+    // SAFETY: relit_last_error returns a valid NUL-terminated thread-local string.
+    unsafe { CStr::from_ptr(ffi::relit_last_error()) }.to_string_lossy().into_owned()
+}
+
+fn check(status: ffi::RelitStatus) -> Result<()> {
+    match status {
+        ffi::RELIT_OK => Ok(()),
+        ffi::RELIT_ERROR_IO => Err(Error::Io(last_error())),
+        ffi::RELIT_ERROR_FORMAT => Err(Error::Format(last_error())),
+        ffi::RELIT_ERROR_INVALID_ARGUMENT => Err(Error::InvalidArgument(last_error())),
+        _ => Err(Error::Internal(last_error())),
+    }
+}
+
+fn c_string(what: &str, s: &[u8]) -> Result<CString> {
+    CString::new(s).map_err(|_| Error::InvalidArgument(format!("{what} contains a NUL byte")))
+}
+
+fn c_path(path: &Path) -> Result<CString> {
+    c_string(&format!("path {}", path.display()), path.as_os_str().as_bytes())
+}
+
+/// The engine's C ABI version this crate was written against.
+pub const ABI_VERSION: u32 = 1;
+
+/// The ABI version of the linked engine library.
+pub fn abi_version() -> u32 {
+    // SAFETY: no arguments, no state.
+    unsafe { ffi::relit_abi_version() }
+}
+
+/// A scene loaded for baking (and, later, shadow queries).
+pub struct Scene {
+    raw: NonNull<ffi::RelitScene>,
+}
+
+// SAFETY: the C++ scene has no thread affinity and is only read after loading; the engine's
+// bake takes it by const reference and may run from any thread, several at once.
+unsafe impl Send for Scene {}
+unsafe impl Sync for Scene {}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SceneInfo {
+    pub triangles: u64,
+    pub meshes: u32,
+    pub materials: u32,
+    pub cameras: u32,
+}
+
+/// Options for [`Scene::bake`]; `Default` gives the engine's defaults (720x301, 1 spp, 16 AO rays).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BakeOptions {
+    pub width: u32,
+    pub height: u32,
+    /// Camera name; `None` takes the scene's first camera.
+    pub camera: Option<String>,
+    pub spp: u32,
+    pub ao_samples: u32,
+    /// World units; `<= 0` takes 10% of the scene's bounding-box diagonal.
+    pub ao_distance: f32,
+}
+
+impl Default for BakeOptions {
+    fn default() -> Self {
+        let mut raw = std::mem::MaybeUninit::<ffi::RelitBakeOptions>::zeroed();
+        // SAFETY: fills every field of the struct.
+        let raw = unsafe {
+            ffi::relit_bake_options_default(raw.as_mut_ptr());
+            raw.assume_init()
+        };
+        BakeOptions {
+            width: raw.width,
+            height: raw.height,
+            camera: None,
+            spp: raw.spp,
+            ao_samples: raw.ao_samples,
+            ao_distance: raw.ao_distance,
+        }
+    }
+}
+
+pub type BakeStats = ffi::RelitBakeStats;
+
+type Progress<'a> = &'a mut (dyn FnMut(u64, u64) + Send);
+
+unsafe extern "C" fn progress_trampoline(user: *mut c_void, done: u64, total: u64) {
+    // SAFETY: `user` is the `&mut Progress` that Scene::bake passed, alive for the whole bake;
+    // the engine never calls this concurrently.
+    let f = unsafe { &mut *(user as *mut Progress) };
+    // A panic must not unwind into C++.
+    let _ = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(done, total)));
+}
+
+impl Scene {
+    /// Loads `"demo"` (the built-in set) or a `.gltf` / `.glb` file.
+    pub fn load(spec: &str) -> Result<Scene> {
+        let spec = c_string("scene spec", spec.as_bytes())?;
+        let mut raw = std::ptr::null_mut();
+        // SAFETY: valid C string and out pointer.
+        check(unsafe { ffi::relit_scene_load(spec.as_ptr(), &mut raw) })?;
+        Ok(Scene { raw: NonNull::new(raw).ok_or_else(|| Error::Internal("relit_scene_load returned NULL".into()))? })
+    }
+
+    pub fn info(&self) -> SceneInfo {
+        let mut i = ffi::RelitSceneInfo::default();
+        // SAFETY: valid handle and out pointer; cannot fail for a valid handle.
+        let _ = unsafe { ffi::relit_scene_info(self.raw.as_ptr(), &mut i) };
+        SceneInfo { triangles: i.triangles, meshes: i.meshes, materials: i.materials, cameras: i.cameras }
+    }
+
+    pub fn camera_names(&self) -> Vec<String> {
+        (0..self.info().cameras)
+            .filter_map(|i| {
+                // SAFETY: in-range index; the pointer lives as long as the scene.
+                let p = unsafe { ffi::relit_scene_camera_name(self.raw.as_ptr(), i) };
+                (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+            })
+            .collect()
+    }
+
+    /// Bakes a cache. `progress` gets (rows done, rows total) from a baker thread.
+    pub fn bake(
+        &self,
+        options: &BakeOptions,
+        progress: Option<&mut (dyn FnMut(u64, u64) + Send)>,
+    ) -> Result<(Cache, BakeStats)> {
+        let camera = options.camera.as_deref().map(|c| c_string("camera name", c.as_bytes())).transpose()?;
+        let mut progress: Option<Progress> = progress;
+        let (cb, user): (ffi::RelitProgressFn, *mut c_void) = match progress.as_mut() {
+            Some(p) => (Some(progress_trampoline), p as *mut Progress as *mut c_void),
+            None => (None, std::ptr::null_mut()),
+        };
+        let raw_options = ffi::RelitBakeOptions {
+            width: options.width,
+            height: options.height,
+            camera: camera.as_ref().map_or(std::ptr::null(), |c| c.as_ptr()),
+            spp: options.spp,
+            ao_samples: options.ao_samples,
+            ao_distance: options.ao_distance,
+            progress: cb,
+            progress_user: user,
+        };
+        let mut raw = std::ptr::null_mut();
+        let mut stats = BakeStats::default();
+        // SAFETY: all pointers are valid for the duration of the call; `user` outlives it.
+        check(unsafe { ffi::relit_bake(self.raw.as_ptr(), &raw_options, &mut raw, &mut stats) })?;
+        let raw = NonNull::new(raw).ok_or_else(|| Error::Internal("relit_bake returned NULL".into()))?;
+        Ok((Cache { raw }, stats))
+    }
+}
+
+impl Drop for Scene {
+    fn drop(&mut self) {
+        // SAFETY: we own the handle.
+        unsafe { ffi::relit_scene_free(self.raw.as_ptr()) }
+    }
+}
+
+/// Camera information from a cache header (see `engine/include/relit/cache.hpp`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CacheHeader {
+    pub version: i32,
+    pub has_camera: bool,
+    /// Column-vector matrices, column-major: `m[col * 4 + row]`.
+    pub world_to_camera: [f32; 16],
+    pub world_to_ndc: [f32; 16],
+    pub camera_position: [f32; 3],
+}
+
+/// A lighting cache in host memory: one f32 plane per channel plus object ids.
+pub struct Cache {
+    raw: NonNull<ffi::RelitCache>,
+}
+
+// SAFETY: the C++ cache has no thread affinity; shared access only reads it (describe, the one
+// mutating call, takes &mut self).
+unsafe impl Send for Cache {}
+unsafe impl Sync for Cache {}
+
+impl Cache {
+    /// Reads a relit cache, or another renderer's file through a channel mapping (a preset
+    /// name such as `"generic"` or `"cycles"`, or a `.map` file).
+    pub fn read(path: &Path, mapping: Option<&str>) -> Result<Cache> {
+        let p = c_path(path)?;
+        let m = mapping.map(|m| c_string("mapping", m.as_bytes())).transpose()?;
+        let mut raw = std::ptr::null_mut();
+        // SAFETY: valid C strings (or NULL) and out pointer.
+        check(unsafe { ffi::relit_cache_read(p.as_ptr(), m.as_ref().map_or(std::ptr::null(), |m| m.as_ptr()), &mut raw) })?;
+        Ok(Cache { raw: NonNull::new(raw).ok_or_else(|| Error::Internal("relit_cache_read returned NULL".into()))? })
+    }
+
+    /// Writes atomically (temporary file, then rename).
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let p = c_path(path)?;
+        // SAFETY: valid handle and C string.
+        check(unsafe { ffi::relit_cache_write(self.raw.as_ptr(), p.as_ptr()) })
+    }
+
+    pub fn width(&self) -> u32 {
+        // SAFETY: valid handle.
+        unsafe { ffi::relit_cache_width(self.raw.as_ptr()) }
+    }
+
+    pub fn height(&self) -> u32 {
+        // SAFETY: valid handle.
+        unsafe { ffi::relit_cache_height(self.raw.as_ptr()) }
+    }
+
+    fn pixels(&self) -> usize {
+        self.width() as usize * self.height() as usize
+    }
+
+    /// The float channels of the v1 cache in storage order (`P.X` ... `Z`).
+    pub fn channel_names() -> Vec<&'static str> {
+        // SAFETY: no state; names are static strings in the engine.
+        let n = unsafe { ffi::relit_cache_channel_count() };
+        (0..n)
+            .map(|i| unsafe { CStr::from_ptr(ffi::relit_cache_channel_name(i)) }.to_str().unwrap_or("?"))
+            .collect()
+    }
+
+    /// One channel, width*height values, row 0 at the top.
+    pub fn plane(&self, channel: &str) -> Result<&[f32]> {
+        let c = c_string("channel name", channel.as_bytes())?;
+        // SAFETY: valid handle and C string.
+        let p = unsafe { ffi::relit_cache_plane(self.raw.as_ptr(), c.as_ptr()) };
+        if p.is_null() {
+            return Err(Error::InvalidArgument(last_error()));
+        }
+        // SAFETY: the engine guarantees width*height floats that live as long as the handle.
+        Ok(unsafe { std::slice::from_raw_parts(p, self.pixels()) })
+    }
+
+    /// Object id per pixel, 0 where no surface.
+    pub fn ids(&self) -> &[u32] {
+        // SAFETY: valid handle; width*height ids living as long as the handle.
+        unsafe { std::slice::from_raw_parts(ffi::relit_cache_ids(self.raw.as_ptr()), self.pixels()) }
+    }
+
+    pub fn header(&self) -> CacheHeader {
+        let mut h = ffi::RelitCacheHeader {
+            version: 0,
+            has_camera: 0,
+            world_to_camera: [0.0; 16],
+            world_to_ndc: [0.0; 16],
+            camera_position: [0.0; 3],
+        };
+        // SAFETY: valid handle and out pointer; cannot fail for a valid handle.
+        let _ = unsafe { ffi::relit_cache_header(self.raw.as_ptr(), &mut h) };
+        CacheHeader {
+            version: h.version,
+            has_camera: h.has_camera != 0,
+            world_to_camera: h.world_to_camera,
+            world_to_ndc: h.world_to_ndc,
+            camera_position: h.camera_position,
+        }
+    }
+
+    /// The report `relit info` prints: resolution, channels, camera, value ranges.
+    pub fn describe(&mut self, path: &Path) -> String {
+        let p = c_path(path).unwrap_or_else(|_| CString::new("cache").unwrap());
+        // SAFETY: valid handle; the returned string lives in the handle until the next call.
+        unsafe { CStr::from_ptr(ffi::relit_cache_describe(self.raw.as_ptr(), p.as_ptr())) }
+            .to_string_lossy()
+            .into_owned()
+    }
+}
+
+impl Drop for Cache {
+    fn drop(&mut self) {
+        // SAFETY: we own the handle.
+        unsafe { ffi::relit_cache_free(self.raw.as_ptr()) }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,64 @@
+// Bake benchmark: time and primary rays/s for the demo scene at the Lpics paper's 720x301
+// and at 1920x1080. Prints figures; never passes or fails on time.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "relit/bake.hpp"
+#include "relit/scene.hpp"
+
+namespace {
+
+std::string cpu_name() {
+    std::ifstream f("/proc/cpuinfo");
+    for (std::string line; std::getline(f, line);)
+        if (line.rfind("model name", 0) == 0) return line.substr(line.find(':') + 2);
+    return "unknown CPU";
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    const int repeats = argc > 1 ? std::max(1, std::atoi(argv[1])) : 3;
+    std::printf("bench_bake: device %s, %u hardware threads, %d runs each (median, min-max)\n", cpu_name().c_str(),
+                std::thread::hardware_concurrency(), repeats);
+    const auto t0 = std::chrono::steady_clock::now();
+    const relit::Scene scene = relit::make_demo_scene();
+    const double gen = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("demo scene: %zu triangles, generated in %.3f s\n", scene.triangle_count(), gen);
+
+    struct Case {
+        int w, h, spp, ao;
+    };
+    for (const Case c : {Case{720, 301, 1, 0}, Case{720, 301, 1, 16}, Case{1920, 1080, 1, 0}, Case{1920, 1080, 1, 16}}) {
+        std::vector<double> total, trace, bvh, mrays;
+        for (int r = 0; r < repeats; ++r) {
+            relit::BakeOptions o;
+            o.width = c.w;
+            o.height = c.h;
+            o.spp = c.spp;
+            o.ao_samples = c.ao;
+            relit::BakeStats s;
+            relit::bake(scene, o, &s);
+            total.push_back(s.total_seconds);
+            trace.push_back(s.trace_seconds);
+            bvh.push_back(s.bvh_seconds);
+            mrays.push_back(double(s.primary_rays) / s.trace_seconds / 1e6);
+        }
+        std::printf("%4dx%-4d spp %d ao %2d: bake %.3f s (%.3f-%.3f), BVH %.3f s, trace+shade %.3f s, "
+                    "%.2f M primary rays/s (incl. shading%s)\n",
+                    c.w, c.h, c.spp, c.ao, median(total), *std::min_element(total.begin(), total.end()),
+                    *std::max_element(total.begin(), total.end()), median(bvh), median(trace), median(mrays),
+                    c.ao ? " and AO" : "");
+    }
+    return 0;
+}

@@ -1,0 +1,29 @@
+# The cargo workspace, driven from CMake (no Corrosion here: TOOLCHAIN.md). Cargo builds into
+# the CMake build tree and gets the C++ engine library and the SPIR-V directory from it.
+find_program(CARGO cargo HINTS $ENV{HOME}/.cargo/bin REQUIRED)
+
+set(RELIT_CARGO_TARGET_DIR ${CMAKE_BINARY_DIR}/cargo)
+set(RELIT_CARGO_ENV
+  CARGO_TARGET_DIR=${RELIT_CARGO_TARGET_DIR}
+  RELIT_ENGINE_LIB_DIR=${CMAKE_BINARY_DIR}/lib
+  RELIT_SPIRV_DIR=${CMAKE_BINARY_DIR}/spirv)
+
+# Builds the binaries and the test executables (so ctest only runs them), then puts the tool
+# at build/bin/relit. Cargo decides itself what is up to date, so this always runs.
+add_custom_target(relit_cargo ALL
+  COMMAND ${CMAKE_COMMAND} -E env ${RELIT_CARGO_ENV} ${CARGO} build --release --workspace --bins
+  COMMAND ${CMAKE_COMMAND} -E env ${RELIT_CARGO_ENV} ${CARGO} test --release --workspace --no-run --quiet
+  COMMAND ${CMAKE_COMMAND} -E copy_if_different ${RELIT_CARGO_TARGET_DIR}/release/relit ${CMAKE_BINARY_DIR}/bin/relit
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+  USES_TERMINAL
+  COMMENT "cargo: building the Rust workspace")
+add_dependencies(relit_cargo relit_engine)
+if(TARGET relit_spirv)
+  add_dependencies(relit_cargo relit_spirv)
+endif()
+
+add_test(NAME cargo_test
+  COMMAND ${CMAKE_COMMAND} -E env ${RELIT_CARGO_ENV} ${RELIT_TEST_ENV} RELIT_BIN=${CMAKE_BINARY_DIR}/bin/relit
+          ${CARGO} test --release --workspace
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+set_tests_properties(cargo_test PROPERTIES LABELS "rust" TIMEOUT 1500)

@@ -1,0 +1,90 @@
+//! Raw declarations of `engine/include/relit/relit.h`. Keep in step with that header.
+#![allow(non_camel_case_types)]
+
+use std::ffi::{c_char, c_void};
+
+pub type RelitStatus = i32;
+pub const RELIT_OK: RelitStatus = 0;
+pub const RELIT_ERROR_IO: RelitStatus = 1;
+pub const RELIT_ERROR_FORMAT: RelitStatus = 2;
+pub const RELIT_ERROR_INVALID_ARGUMENT: RelitStatus = 3;
+
+#[repr(C)]
+pub struct RelitScene {
+    _private: [u8; 0],
+}
+#[repr(C)]
+pub struct RelitCache {
+    _private: [u8; 0],
+}
+
+#[repr(C)]
+#[derive(Default, Clone, Copy)]
+pub struct RelitSceneInfo {
+    pub triangles: u64,
+    pub meshes: u32,
+    pub materials: u32,
+    pub cameras: u32,
+}
+
+pub type RelitProgressFn = Option<unsafe extern "C" fn(user: *mut c_void, done: u64, total: u64)>;
+
+#[repr(C)]
+pub struct RelitBakeOptions {
+    pub width: u32,
+    pub height: u32,
+    pub camera: *const c_char,
+    pub spp: u32,
+    pub ao_samples: u32,
+    pub ao_distance: f32,
+    pub progress: RelitProgressFn,
+    pub progress_user: *mut c_void,
+}
+
+#[repr(C)]
+#[derive(Default, Clone, Copy, Debug)]
+pub struct RelitBakeStats {
+    pub bvh_seconds: f64,
+    pub trace_seconds: f64,
+    pub total_seconds: f64,
+    pub primary_rays: u64,
+    pub ao_rays: u64,
+    pub triangles: u64,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct RelitCacheHeader {
+    pub version: i32,
+    pub has_camera: i32,
+    pub world_to_camera: [f32; 16],
+    pub world_to_ndc: [f32; 16],
+    pub camera_position: [f32; 3],
+}
+
+extern "C" {
+    pub fn relit_abi_version() -> u32;
+    pub fn relit_last_error() -> *const c_char;
+    pub fn relit_scene_load(spec: *const c_char, out: *mut *mut RelitScene) -> RelitStatus;
+    pub fn relit_scene_free(scene: *mut RelitScene);
+    pub fn relit_scene_info(scene: *const RelitScene, out: *mut RelitSceneInfo) -> RelitStatus;
+    pub fn relit_scene_camera_name(scene: *const RelitScene, i: u32) -> *const c_char;
+    pub fn relit_bake_options_default(options: *mut RelitBakeOptions);
+    pub fn relit_bake(
+        scene: *const RelitScene,
+        options: *const RelitBakeOptions,
+        out: *mut *mut RelitCache,
+        stats: *mut RelitBakeStats,
+    ) -> RelitStatus;
+    pub fn relit_cache_read(path: *const c_char, mapping: *const c_char, out: *mut *mut RelitCache) -> RelitStatus;
+    pub fn relit_cache_write(cache: *const RelitCache, path: *const c_char) -> RelitStatus;
+    pub fn relit_cache_free(cache: *mut RelitCache);
+    pub fn relit_cache_width(cache: *const RelitCache) -> u32;
+    pub fn relit_cache_height(cache: *const RelitCache) -> u32;
+    pub fn relit_cache_channel_count() -> u32;
+    pub fn relit_cache_channel_name(i: u32) -> *const c_char;
+    pub fn relit_cache_plane(cache: *const RelitCache, channel: *const c_char) -> *const f32;
+    pub fn relit_cache_ids(cache: *const RelitCache) -> *const u32;
+    pub fn relit_cache_header(cache: *const RelitCache, out: *mut RelitCacheHeader) -> RelitStatus;
+    pub fn relit_cache_describe(cache: *mut RelitCache, path: *const c_char) -> *const c_char;
+}

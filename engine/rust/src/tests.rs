@@ -1,0 +1,78 @@
+//! The safe wrapper over the real engine library: errors carry the engine's messages, handles
+//! round-trip through files, progress arrives.
+use super::*;
+
+fn temp_dir(tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("relit-engine-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn abi_version_matches() {
+    assert_eq!(abi_version(), ABI_VERSION);
+}
+
+#[test]
+fn missing_cache_is_an_io_error_naming_the_file() {
+    let err = Cache::read(Path::new("/nonexistent/relit/x.exr"), None).err().unwrap();
+    match err {
+        Error::Io(m) => assert!(m.contains("/nonexistent/relit/x.exr") && m.contains("no such file"), "{m}"),
+        e => panic!("wrong kind: {e:?}"),
+    }
+}
+
+#[test]
+fn unknown_scene_and_camera_are_invalid_arguments() {
+    assert!(matches!(Scene::load("mystery.obj"), Err(Error::InvalidArgument(m)) if m.contains("mystery.obj")));
+    let scene = Scene::load("demo").unwrap();
+    let opts = BakeOptions { camera: Some("nope".into()), width: 8, height: 4, ..Default::default() };
+    match scene.bake(&opts, None) {
+        Err(Error::InvalidArgument(m)) => assert!(m.contains("no camera named 'nope'"), "{m}"),
+        Err(e) => panic!("wrong kind: {e:?}"),
+        Ok(_) => panic!("baked with a camera that does not exist"),
+    }
+}
+
+#[test]
+fn nul_bytes_are_refused_before_reaching_c() {
+    assert!(matches!(Scene::load("de\0mo"), Err(Error::InvalidArgument(_))));
+}
+
+#[test]
+fn demo_bakes_writes_and_reads_back_bit_exact() {
+    let scene = Scene::load("demo").unwrap();
+    let info = scene.info();
+    assert!(info.triangles > 1_000_000, "demo has {} triangles", info.triangles);
+    assert!(scene.camera_names().iter().any(|c| c == "main"));
+    let opts = BakeOptions { width: 72, height: 30, ao_samples: 4, ..Default::default() };
+    let mut calls = 0u32;
+    let mut last = (0, 0);
+    let mut progress = |d: u64, t: u64| {
+        calls += 1;
+        last = (d, t);
+    };
+    let (cache, stats) = scene.bake(&opts, Some(&mut progress)).unwrap();
+    assert!(calls >= 1);
+    assert_eq!(last, (30, 30));
+    assert_eq!(stats.primary_rays, 72 * 30);
+    assert_eq!((cache.width(), cache.height()), (72, 30));
+    let covered = cache.plane("A").unwrap().iter().filter(|&&a| a > 0.0).count();
+    assert!(covered > 72 * 30 / 2, "demo camera sees surfaces in only {covered} pixels");
+
+    let dir = temp_dir("roundtrip");
+    let path = dir.join("demo.exr");
+    cache.write(&path).unwrap();
+    let mut back = Cache::read(&path, None).unwrap();
+    for name in Cache::channel_names() {
+        let a = cache.plane(name).unwrap();
+        let b = back.plane(name).unwrap();
+        assert!(a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits()), "channel {name} differs");
+    }
+    assert_eq!(cache.ids(), back.ids());
+    assert_eq!(cache.header(), back.header());
+    let text = back.describe(&path);
+    assert!(text.contains("72 x 30") && text.contains("camera:   main"), "{text}");
+    assert!(matches!(back.plane("Q.X"), Err(Error::InvalidArgument(m)) if m.contains("Q.X")));
+    std::fs::remove_dir_all(dir).unwrap();
+}

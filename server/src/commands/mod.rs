@@ -1,0 +1,4 @@
+pub mod bake;
+pub mod demo;
+pub mod info;
+pub mod preview;

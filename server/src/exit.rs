@@ -1,0 +1,48 @@
+//! Errors of the command-line tool and their exit codes, which farm managers and scripts
+//! can rely on: 0 success, 2 bad arguments (clap uses 2 as well), 3 bad or missing input
+//! (files), 4 failure while working (GPU, internal).
+use std::fmt::Display;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Code {
+    Usage = 2,
+    Input = 3,
+    Failure = 4,
+}
+
+#[derive(Debug)]
+pub struct CliError {
+    pub code: Code,
+    pub message: String,
+}
+
+pub type CliResult<T = ()> = Result<T, CliError>;
+
+impl CliError {
+    pub fn usage(m: impl Display) -> Self {
+        CliError { code: Code::Usage, message: m.to_string() }
+    }
+    pub fn input(m: impl Display) -> Self {
+        CliError { code: Code::Input, message: m.to_string() }
+    }
+    pub fn failure(m: impl Display) -> Self {
+        CliError { code: Code::Failure, message: m.to_string() }
+    }
+}
+
+impl From<relit_engine::Error> for CliError {
+    fn from(e: relit_engine::Error) -> Self {
+        use relit_engine::Error as E;
+        match e {
+            E::InvalidArgument(m) => CliError::usage(m),
+            E::Io(m) | E::Format(m) => CliError::input(m),
+            E::Internal(m) => CliError::failure(m),
+        }
+    }
+}
+
+impl From<relit_compute::Error> for CliError {
+    fn from(e: relit_compute::Error) -> Self {
+        CliError::failure(format!("GPU: {e}"))
+    }
+}

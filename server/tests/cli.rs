@@ -1,0 +1,116 @@
+//! The `relit` binary as a user runs it: real files, real exit codes, messages that name
+//! what was wrong.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn relit(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_relit")).args(args).output().expect("run relit")
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+struct TempDir(PathBuf);
+impl TempDir {
+    fn new(tag: &str) -> Self {
+        let d = std::env::temp_dir().join(format!("relit-cli-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        TempDir(d)
+    }
+    fn join(&self, p: &str) -> PathBuf {
+        self.0.join(p)
+    }
+}
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn png_size(path: &Path) -> (u32, u32) {
+    let decoder = png::Decoder::new(std::fs::File::open(path).unwrap());
+    let reader = decoder.read_info().unwrap();
+    let info = reader.info();
+    (info.width, info.height)
+}
+
+#[test]
+fn bake_info_and_preview_round_trip() {
+    let dir = TempDir::new("bake");
+    let cache = dir.join("demo.exr");
+    let preview = dir.join("kd.png");
+    let o = relit(&[
+        "bake", "--scene", "demo", "--res", "96x40", "--out", cache.to_str().unwrap(), "--ao-samples", "2",
+        "--preview", preview.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("M primary rays/s"), "{}", text(&o));
+    assert_eq!(png_size(&preview), (96, 40));
+
+    let o = relit(&["info", cache.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let t = text(&o);
+    for want in ["96 x 40", "camera:   main", "Kd.R", "value ranges", "scene:    demo"] {
+        assert!(t.contains(want), "info lacks '{want}':\n{t}");
+    }
+
+    let normals = dir.join("n.png");
+    let o = relit(&["preview", cache.to_str().unwrap(), "--out", normals.to_str().unwrap(), "--channel", "N"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(png_size(&normals), (96, 40));
+}
+
+#[test]
+fn demo_writes_cache_and_previews_and_says_where() {
+    let dir = TempDir::new("demo");
+    let out = dir.join("out");
+    let o = relit(&["demo", "--out-dir", out.to_str().unwrap(), "--res", "72x30", "--spp", "1"]);
+    assert!(o.status.success(), "{}", text(&o));
+    for f in ["demo.exr", "demo_diffuse.png", "demo_normals.png", "demo_ao.png"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+        assert!(text(&o).contains(f), "output does not say where {f} went:\n{}", text(&o));
+    }
+}
+
+#[test]
+fn bad_arguments_exit_2_with_the_reason() {
+    let dir = TempDir::new("badarg");
+    let x = dir.join("x.exr");
+    let x = x.to_str().unwrap();
+    let o = relit(&["bake", "--scene", "demo", "--res", "72", "--out", x]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("not WIDTHxHEIGHT"), "{}", text(&o));
+
+    let o = relit(&["bake", "--scene", "demo", "--res", "8x8", "--out", x, "--camera", "nope"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("no camera named 'nope' (cameras: main, closeup)"), "{}", text(&o));
+
+    let o = relit(&["bake", "--scene", "demo", "--res", "8x8", "--out", "/no/such/dir/x.exr"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("/no/such/dir"), "{}", text(&o));
+
+    let o = relit(&["bake", "--scene", "demo", "--res", "8x8", "--out", x, "--spp", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(!dir.join("x.exr").exists(), "a refused bake left an output file");
+}
+
+#[test]
+fn bad_input_files_exit_3_naming_the_file() {
+    let dir = TempDir::new("badin");
+    let o = relit(&["info", dir.join("missing.exr").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(text(&o).contains("missing.exr: no such file"), "{}", text(&o));
+
+    let junk = dir.join("junk.exr");
+    std::fs::write(&junk, b"not an image").unwrap();
+    let o = relit(&["info", junk.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(text(&o).contains("not an OpenEXR file"), "{}", text(&o));
+
+    let o = relit(&["bake", "--scene", dir.join("nope.gltf").to_str().unwrap(), "--out", dir.join("c.exr").to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(text(&o).contains("nope.gltf"), "{}", text(&o));
+    assert!(!dir.join("c.exr").exists(), "a failed bake left an output file");
+}
