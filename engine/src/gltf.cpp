@@ -1,0 +1,948 @@
+// glTF 2.0 scene loader: .gltf (JSON; buffers as base64 `data:` URIs or files beside the .gltf)
+// and .glb (binary container: 12-byte header, JSON chunk, optional BIN chunk). Every mesh
+// primitive is flattened to world space into one relit::Mesh.
+//
+// Material mapping (glTF metallic-roughness to the cache's illumination model, DESIGN.md
+// "The cache"; all values linear):
+//
+//   baseColor = pbrMetallicRoughness.baseColorFactor.rgb      (alpha ignored: no transparency)
+//   metallic  = pbrMetallicRoughness.metallicFactor
+//   Kd    = baseColor * (1 - metallic)
+//   Ks    = mix(vec3(0.04), baseColor, metallic)              (F0 of a dielectric is 0.04)
+//   rough = pbrMetallicRoughness.roughnessFactor
+//   Kr    = Ks * (1 - rough)^2                                (mirror-like reflection fades with roughness)
+//   Ke    = emissiveFactor * emissive_strength                (KHR_materials_emissive_strength, default 1)
+//
+// Textures are not sampled yet: texture references (baseColorTexture, metallicRoughnessTexture,
+// normalTexture, occlusionTexture, emissiveTexture) are ignored and only the factors are used.
+// Factors outside their spec range ([0,1], emissive >= 0) are clamped with a warning.
+// A primitive without a material gets the glTF default material (spec, "Default Material":
+// baseColor 1, metallic 1, roughness 1, no emission), built once and named "default".
+// Each glTF material i becomes Scene::materials[i], named after the material or "material<i>".
+//
+// Supported:
+//   - buffers: base64 data: URIs, relative file URIs (percent-decoded, relative to the .gltf's
+//     folder), the GLB BIN chunk (buffer 0 without uri);
+//   - accessors: componentType float for POSITION / NORMAL / TEXCOORD_0; unsigned byte/short
+//     (normalized) for TEXCOORD_0; unsigned byte/short/int for indices; types SCALAR, VEC2,
+//     VEC3; byteOffset, bufferView byteStride. Every read is bounds-checked against its
+//     bufferView and buffer before any byte is touched;
+//   - primitives with mode 4 (triangles, the default), POSITION, optional NORMAL, TEXCOORD_0
+//     and indices (non-indexed primitives get 0..n-1);
+//   - the node hierarchy (matrix, or TRS with rotation as an xyzw quaternion) of the default
+//     `scene`, else scene 0, else every root node when the file has no scenes. Normals go
+//     through the inverse transpose and are renormalized; a transform with a negative
+//     determinant flips triangle winding so front faces stay counter-clockwise;
+//   - perspective cameras on nodes (camera_to_world = the node's world matrix with scale and
+//     shear removed; yfov, znear; aspectRatio and zfar are not used by relit);
+//   - KHR_materials_emissive_strength (the only extension accepted in extensionsRequired).
+//
+// Skipped with a warning on stderr (the rest of the file still loads):
+//   - primitives with another mode (points, lines, strips, fans) or without POSITION;
+//   - primitives under a singular world transform (zero scale: no area, no normal);
+//   - orthographic cameras (relit's Camera is a pinhole).
+// Ignored silently: texture references, skins, morph targets, animations, extras, uv sets
+// other than TEXCOORD_0, accessor min/max. UVs are kept as glTF stores them (origin top left).
+//
+// Refused with relit::Error (ErrorKind::Format, the message names the file and the accessor /
+// buffer / mesh / node / camera): malformed JSON or GLB, missing or out-of-range references,
+// reads outside a buffer, index values past the vertex count, sparse accessors, accessors
+// without a bufferView, any other component type or normalization than listed above, node
+// hierarchies that are not trees, extensionsRequired naming anything but the extension above,
+// URIs with a scheme (http:, file:, ...), and asset.version other than 2.x. A file that cannot
+// be opened or read is ErrorKind::Io.
+//
+// Cameras are named after the glTF camera, else its node, else "camera<N>" with N the glTF
+// camera index; a repeated name gets "#2", "#3", ... appended. Cameras are listed in node
+// traversal order (depth first, children in file order): the first is the default.
+// If the file has no usable (perspective) camera, one named "auto" is synthesized: yfov 0.6,
+// placed on +Z of the centre of the world-space bounding box of all meshes, looking down -Z at
+// that centre, at the distance where the box's bounding sphere fits the vertical field of view
+// (an empty scene gets a unit sphere at the origin).
+#include <algorithm>
+#include <bit>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <optional>
+#include <set>
+#include <sstream>
+#include <string_view>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <glm/glm.hpp>
+#include <nlohmann/json.hpp>
+
+#include "relit/error.hpp"
+#include "relit/material.hpp"
+#include "relit/scene.hpp"
+
+namespace relit {
+
+namespace {
+
+using json = nlohmann::json;
+namespace fs = std::filesystem;
+
+// glTF binary data is little-endian; the reader copies it straight into host values.
+static_assert(std::endian::native == std::endian::little, "the glTF loader assumes a little-endian host");
+
+constexpr uint32_t kGlbMagic = 0x46546C67;      // "glTF"
+constexpr uint32_t kGlbChunkJson = 0x4E4F534A;  // "JSON"
+constexpr uint32_t kGlbChunkBin = 0x004E4942;   // "BIN\0"
+
+constexpr int kUnsignedByte = 5121;
+constexpr int kUnsignedShort = 5123;
+constexpr int kUnsignedInt = 5125;
+constexpr int kFloat = 5126;
+
+constexpr int kModeTriangles = 4;
+
+const std::set<std::string> kSupportedRequiredExtensions = {"KHR_materials_emissive_strength"};
+
+uint32_t component_size(int type) {
+    switch (type) {
+        case 5120: case kUnsignedByte: return 1;   // BYTE, UNSIGNED_BYTE
+        case 5122: case kUnsignedShort: return 2;  // SHORT, UNSIGNED_SHORT
+        case kUnsignedInt: case kFloat: return 4;
+        default: return 0;
+    }
+}
+
+const char* component_name(int type) {
+    switch (type) {
+        case 5120: return "BYTE";
+        case kUnsignedByte: return "UNSIGNED_BYTE";
+        case 5122: return "SHORT";
+        case kUnsignedShort: return "UNSIGNED_SHORT";
+        case kUnsignedInt: return "UNSIGNED_INT";
+        case kFloat: return "FLOAT";
+        default: return "unknown";
+    }
+}
+
+template <typename T>
+T load_le(const uint8_t* p) {
+    T v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+}
+
+std::string quoted_name(const json& obj) {
+    auto it = obj.find("name");
+    if (it == obj.end() || !it->is_string() || it->get_ref<const std::string&>().empty()) return "";
+    return " '" + it->get<std::string>() + "'";
+}
+
+std::string name_of(const json& obj) {
+    auto it = obj.find("name");
+    return (it != obj.end() && it->is_string()) ? it->get<std::string>() : std::string();
+}
+
+// Reads a whole file. `shown` is how the file is named in messages.
+std::vector<uint8_t> read_file(const fs::path& file, const std::string& shown) {
+    std::error_code ec;
+    if (fs::is_directory(file, ec)) throw fail(ErrorKind::Io, shown, ": is a directory, not a file");
+    std::ifstream in(file, std::ios::binary);
+    if (!in) throw fail(ErrorKind::Io, shown, ": cannot open (", std::strerror(errno), ")");
+    in.seekg(0, std::ios::end);
+    const std::streamoff size = in.tellg();
+    if (size < 0) throw fail(ErrorKind::Io, shown, ": cannot determine the file size");
+    in.seekg(0, std::ios::beg);
+    std::vector<uint8_t> data(static_cast<size_t>(size));
+    if (size > 0 && !in.read(reinterpret_cast<char*>(data.data()), size))
+        throw fail(ErrorKind::Io, shown, ": read failed after ", in.gcount(), " of ", size, " bytes");
+    return data;
+}
+
+// RFC 4648 base64, standard alphabet, optional '=' padding, no whitespace (glTF data URIs).
+std::optional<std::vector<uint8_t>> decode_base64(std::string_view s) {
+    while (!s.empty() && s.back() == '=') s.remove_suffix(1);
+    auto value = [](char c) -> int {
+        if (c >= 'A' && c <= 'Z') return c - 'A';
+        if (c >= 'a' && c <= 'z') return c - 'a' + 26;
+        if (c >= '0' && c <= '9') return c - '0' + 52;
+        if (c == '+') return 62;
+        if (c == '/') return 63;
+        return -1;
+    };
+    if (s.size() % 4 == 1) return std::nullopt;
+    std::vector<uint8_t> out;
+    out.reserve(s.size() / 4 * 3 + 2);
+    uint32_t acc = 0;
+    int bits = 0;
+    for (char c : s) {
+        const int v = value(c);
+        if (v < 0) return std::nullopt;
+        acc = (acc << 6) | static_cast<uint32_t>(v);
+        bits += 6;
+        if (bits >= 8) {
+            bits -= 8;
+            out.push_back(static_cast<uint8_t>((acc >> bits) & 0xFF));
+        }
+    }
+    return out;
+}
+
+std::optional<std::string> percent_decode(const std::string& s) {
+    std::string out;
+    out.reserve(s.size());
+    auto hex = [](char c) -> int {
+        if (c >= '0' && c <= '9') return c - '0';
+        if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+        if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+        return -1;
+    };
+    for (size_t i = 0; i < s.size(); ++i) {
+        if (s[i] != '%') {
+            out += s[i];
+            continue;
+        }
+        if (i + 2 >= s.size() || hex(s[i + 1]) < 0 || hex(s[i + 2]) < 0) return std::nullopt;
+        out += static_cast<char>(hex(s[i + 1]) * 16 + hex(s[i + 2]));
+        i += 2;
+    }
+    return out;
+}
+
+// A URI scheme is two or more letters/digits/+-. before ':' (one letter would be a drive).
+bool has_scheme(const std::string& uri) {
+    const size_t colon = uri.find(':');
+    if (colon == std::string::npos || colon < 2) return false;
+    if (!std::isalpha(static_cast<unsigned char>(uri[0]))) return false;
+    for (size_t i = 0; i < colon; ++i) {
+        const unsigned char c = static_cast<unsigned char>(uri[i]);
+        if (!std::isalnum(c) && c != '+' && c != '-' && c != '.') return false;
+    }
+    return true;
+}
+
+// Where an accessor's elements lie, after every bound has been checked.
+struct AccessorView {
+    const uint8_t* data = nullptr;  // first element
+    uint64_t stride = 0;            // bytes between elements
+    uint64_t count = 0;
+    int component_type = 0;
+    uint32_t components = 0;
+    bool normalized = false;
+
+    // Component c of element i as a float, normalized integers mapped to [0,1].
+    float get(uint64_t i, uint32_t c) const {
+        const uint8_t* p = data + i * stride + c * component_size(component_type);
+        switch (component_type) {
+            case kFloat: return load_le<float>(p);
+            case kUnsignedByte: return normalized ? load_le<uint8_t>(p) / 255.0f : load_le<uint8_t>(p);
+            case kUnsignedShort: return normalized ? load_le<uint16_t>(p) / 65535.0f : load_le<uint16_t>(p);
+            default: return static_cast<float>(load_le<uint32_t>(p));
+        }
+    }
+    uint32_t get_uint(uint64_t i) const {
+        const uint8_t* p = data + i * stride;
+        switch (component_type) {
+            case kUnsignedByte: return load_le<uint8_t>(p);
+            case kUnsignedShort: return load_le<uint16_t>(p);
+            default: return load_le<uint32_t>(p);
+        }
+    }
+};
+
+// What an accessor may be for one use (POSITION, NORMAL, ...).
+struct AccessorRule {
+    const char* type;                   // "SCALAR", "VEC2", "VEC3"
+    std::vector<std::pair<int, bool>> components;  // allowed (componentType, normalized) pairs
+};
+
+const AccessorRule kRuleVec3Float{"VEC3", {{kFloat, false}}};
+const AccessorRule kRuleTexcoord{"VEC2", {{kFloat, false}, {kUnsignedByte, true}, {kUnsignedShort, true}}};
+const AccessorRule kRuleIndices{"SCALAR", {{kUnsignedByte, false}, {kUnsignedShort, false}, {kUnsignedInt, false}}};
+
+class Loader {
+public:
+    explicit Loader(std::string path) : path_(std::move(path)) {}
+
+    Scene load() {
+        dir_ = fs::path(path_).parent_path();
+        parse_container(read_file(path_, path_));  // the file's bytes are freed once parsed
+        if (!doc_.is_object()) throw bad("the top-level JSON value is not an object");
+        check_asset();
+        check_required_extensions();
+        buffers_.resize(top_array("buffers").size());
+
+        scene_.source = path_;
+        load_materials();
+        traverse_nodes();
+        if (scene_.cameras.empty()) add_auto_camera();
+        scene_.validate(path_);
+        return std::move(scene_);
+    }
+
+private:
+    std::string path_;
+    fs::path dir_;
+    json doc_;
+    bool is_glb_ = false;
+    std::optional<std::vector<uint8_t>> glb_bin_;
+    std::vector<std::optional<std::vector<uint8_t>>> buffers_;  // loaded on first use
+    Scene scene_;
+    std::optional<uint32_t> default_material_;
+    std::set<std::string> camera_names_;
+
+    template <typename... Args>
+    Error bad(const Args&... args) const {
+        return fail(ErrorKind::Format, path_, ": ", args...);
+    }
+    template <typename... Args>
+    void warn(const Args&... args) const {
+        std::ostringstream os;
+        (os << ... << args);
+        std::cerr << "relit: warning: " << path_ << ": " << os.str() << "\n";
+    }
+
+    // ---- the container --------------------------------------------------------------------
+
+    void parse_container(const std::vector<uint8_t>& file) {
+        std::string ext = fs::path(path_).extension().string();
+        std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+        const bool glb_magic = file.size() >= 4 && load_le<uint32_t>(file.data()) == kGlbMagic;
+        if (glb_magic) {
+            parse_glb(file);
+            return;
+        }
+        if (ext == ".glb")
+            throw bad("not a GLB file (", file.size() < 4 ? "shorter than its 4-byte magic" : "the magic is not 'glTF'", ")");
+        parse_json(file.data(), file.data() + file.size(), "");
+    }
+
+    void parse_json(const uint8_t* begin, const uint8_t* end, const char* where) {
+        try {
+            doc_ = json::parse(begin, end);
+        } catch (const json::exception& e) {
+            throw bad(where, "not valid glTF JSON (", e.what(), ")");
+        }
+    }
+
+    // GLB: header {magic, version, length}, then chunks {length, type, data}; the first is JSON,
+    // an optional BIN chunk follows, unknown chunk types are skipped (glTF 2.0 spec, "GLB File Format").
+    void parse_glb(const std::vector<uint8_t>& file) {
+        is_glb_ = true;
+        const uint64_t size = file.size();
+        if (size < 12) throw bad("truncated GLB: ", size, " bytes is shorter than the 12-byte header");
+        const uint32_t version = load_le<uint32_t>(file.data() + 4);
+        const uint32_t length = load_le<uint32_t>(file.data() + 8);
+        if (version != 2) throw bad("GLB container version ", version, " (only version 2 is supported)");
+        if (length > size)
+            throw bad("truncated GLB: the header says ", length, " bytes but the file has ", size);
+        if (length < size)
+            throw bad("GLB length mismatch: the header says ", length, " bytes but the file has ", size);
+        uint64_t offset = 12;
+        int index = 0;
+        bool have_json = false;
+        while (offset < length) {
+            if (length - offset < 8)
+                throw bad("truncated GLB: ", length - offset, " trailing bytes after chunk ", index - 1,
+                          " are too few for a chunk header");
+            const uint32_t chunk_length = load_le<uint32_t>(file.data() + offset);
+            const uint32_t chunk_type = load_le<uint32_t>(file.data() + offset + 4);
+            offset += 8;
+            if (chunk_length > length - offset)
+                throw bad("truncated GLB: chunk ", index, " of ", chunk_length, " bytes at offset ", offset,
+                          " runs past the end of the file (", length, " bytes)");
+            const uint8_t* data = file.data() + offset;
+            if (index == 0) {
+                if (chunk_type != kGlbChunkJson) throw bad("GLB chunk 0 is not a JSON chunk");
+                parse_json(data, data + chunk_length, "GLB JSON chunk: ");
+                have_json = true;
+            } else if (chunk_type == kGlbChunkJson) {
+                throw bad("GLB chunk ", index, " is a second JSON chunk");
+            } else if (chunk_type == kGlbChunkBin) {
+                if (index != 1) throw bad("GLB chunk ", index, ": the BIN chunk must directly follow the JSON chunk");
+                glb_bin_.emplace(data, data + chunk_length);
+            }
+            offset += chunk_length;
+            ++index;
+        }
+        if (!have_json) throw bad("GLB file has no JSON chunk");
+    }
+
+    // ---- JSON access with located messages -----------------------------------------------
+
+    // doc_[key] as an array; an empty array when absent.
+    const json& top_array(const char* key) const {
+        static const json empty = json::array();
+        auto it = doc_.find(key);
+        if (it == doc_.end()) return empty;
+        if (!it->is_array()) throw bad("'", key, "' is not an array");
+        return *it;
+    }
+
+    // doc_[key][index] as an object; `who` says who referred to it.
+    const json& element(const char* key, uint64_t index, const std::string& who) const {
+        const json& arr = top_array(key);
+        if (index >= arr.size())
+            throw bad(who, " refers to ", key, " ", index, " but the file has ", arr.size());
+        const json& e = arr[index];
+        if (!e.is_object()) throw bad(key, " ", index, " is not an object");
+        return e;
+    }
+
+    static const json* find(const json& obj, const char* key) {
+        auto it = obj.find(key);
+        return it == obj.end() ? nullptr : &*it;
+    }
+
+    uint64_t get_uint(const json& obj, const char* key, const std::string& where, std::optional<uint64_t> def = {}) const {
+        const json* v = find(obj, key);
+        if (!v) {
+            if (def) return *def;
+            throw bad(where, ": '", key, "' is missing");
+        }
+        if (v->is_number_unsigned()) return v->get<uint64_t>();
+        if (v->is_number_integer() && v->get<int64_t>() >= 0) return static_cast<uint64_t>(v->get<int64_t>());
+        throw bad(where, ": '", key, "' is not a non-negative integer (", v->dump(), ")");
+    }
+
+    double get_number(const json& obj, const char* key, const std::string& where, std::optional<double> def = {}) const {
+        const json* v = find(obj, key);
+        if (!v) {
+            if (def) return *def;
+            throw bad(where, ": '", key, "' is missing");
+        }
+        if (!v->is_number()) throw bad(where, ": '", key, "' is not a number (", v->dump(), ")");
+        return v->get<double>();
+    }
+
+    std::string get_string(const json& obj, const char* key, const std::string& where, std::optional<std::string> def = {}) const {
+        const json* v = find(obj, key);
+        if (!v) {
+            if (def) return *def;
+            throw bad(where, ": '", key, "' is missing");
+        }
+        if (!v->is_string()) throw bad(where, ": '", key, "' is not a string (", v->dump(), ")");
+        return v->get<std::string>();
+    }
+
+    const json& get_object(const json& obj, const char* key, const std::string& where) const {
+        static const json empty = json::object();
+        const json* v = find(obj, key);
+        if (!v) return empty;
+        if (!v->is_object()) throw bad(where, ": '", key, "' is not an object");
+        return *v;
+    }
+
+    // A fixed-size array of numbers, or nullopt when absent.
+    std::optional<std::vector<double>> get_numbers(const json& obj, const char* key, size_t n, const std::string& where) const {
+        const json* v = find(obj, key);
+        if (!v) return std::nullopt;
+        if (!v->is_array() || v->size() != n) throw bad(where, ": '", key, "' is not an array of ", n, " numbers");
+        std::vector<double> out;
+        for (const json& x : *v) {
+            if (!x.is_number()) throw bad(where, ": '", key, "' is not an array of ", n, " numbers");
+            out.push_back(x.get<double>());
+        }
+        return out;
+    }
+
+    // ---- header checks -----------------------------------------------------------------
+
+    void check_asset() const {
+        const json* asset = find(doc_, "asset");
+        if (!asset || !asset->is_object()) throw bad("'asset' is missing (not a glTF 2.0 file?)");
+        const std::string version = get_string(*asset, "version", "asset");
+        if (version.rfind("2.", 0) != 0) throw bad("glTF version '", version, "' (only 2.x is supported)");
+        const std::string min_version = get_string(*asset, "minVersion", "asset", std::string("2.0"));
+        if (min_version != "2.0") throw bad("asset.minVersion '", min_version, "' (only 2.0 is supported)");
+    }
+
+    void check_required_extensions() const {
+        const json* req = find(doc_, "extensionsRequired");
+        if (!req) return;
+        if (!req->is_array()) throw bad("'extensionsRequired' is not an array");
+        std::string unknown;
+        for (const json& e : *req) {
+            if (!e.is_string()) throw bad("'extensionsRequired' holds a non-string (", e.dump(), ")");
+            if (!kSupportedRequiredExtensions.count(e.get<std::string>()))
+                unknown += (unknown.empty() ? "" : ", ") + e.get<std::string>();
+        }
+        if (!unknown.empty())
+            throw bad("requires unsupported glTF extension(s): ", unknown, " (relit supports: KHR_materials_emissive_strength)");
+    }
+
+    // ---- buffers and accessors ---------------------------------------------------------
+
+    // The bytes of buffer `index` (at least its byteLength), loaded on first use.
+    const std::vector<uint8_t>& buffer(uint64_t index, const std::string& who) {
+        const json& b = element("buffers", index, who);
+        if (buffers_[index]) return *buffers_[index];
+        const std::string where = "buffer " + std::to_string(index) + quoted_name(b);
+        const uint64_t byte_length = get_uint(b, "byteLength", where);
+        std::vector<uint8_t> data;
+        const json* uri_json = find(b, "uri");
+        if (!uri_json) {
+            if (!is_glb_ || index != 0) throw bad(where, " has no uri (only buffer 0 of a .glb may use the BIN chunk)");
+            if (!glb_bin_) throw bad(where, " refers to the GLB BIN chunk but the file has none");
+            data = std::move(*glb_bin_);  // only buffer 0 uses it, and buffers_ caches the result
+        } else {
+            if (!uri_json->is_string()) throw bad(where, ": 'uri' is not a string");
+            const std::string& uri = uri_json->get_ref<const std::string&>();
+            if (uri.rfind("data:", 0) == 0) {
+                const size_t comma = uri.find(',');
+                if (comma == std::string::npos || comma < 12 || uri.compare(comma - 7, 7, ";base64") != 0)
+                    throw bad(where, ": data URI is not base64 (expected 'data:<type>;base64,...')");
+                auto decoded = decode_base64(std::string_view(uri).substr(comma + 1));
+                if (!decoded) throw bad(where, ": data URI holds invalid base64");
+                data = std::move(*decoded);
+            } else {
+                if (has_scheme(uri)) throw bad(where, ": URI '", uri, "' has a scheme (only data: URIs and relative file paths are supported)");
+                auto decoded = percent_decode(uri);
+                if (!decoded) throw bad(where, ": URI '", uri, "' has an invalid percent escape");
+                const fs::path file = dir_ / fs::path(*decoded);
+                data = read_file(file, path_ + ": " + where + " ('" + file.string() + "')");
+            }
+        }
+        if (data.size() < byte_length)
+            throw bad(where, ": byteLength is ", byte_length, " but its data has only ", data.size(), " bytes");
+        data.resize(byte_length);  // reads are bounded by byteLength, not by padding after it
+        buffers_[index] = std::move(data);
+        return *buffers_[index];
+    }
+
+    // Resolves and bounds-checks accessor `index` for one use. `who` names the use
+    // ("mesh 0 'Quad' primitive 1 POSITION").
+    AccessorView accessor(uint64_t index, const std::string& who, const AccessorRule& rule) {
+        const json& a = element("accessors", index, who);
+        const std::string where = "accessor " + std::to_string(index) + quoted_name(a) + " (" + who + ")";
+        if (find(a, "sparse")) throw bad(where, ": sparse accessors are not supported");
+        if (!find(a, "bufferView")) throw bad(where, ": accessors without a bufferView are not supported");
+
+        AccessorView v;
+        const uint64_t ct = get_uint(a, "componentType", where);
+        v.component_type = ct <= 0xFFFF ? static_cast<int>(ct) : 0;
+        const json* norm = find(a, "normalized");
+        if (norm && !norm->is_boolean()) throw bad(where, ": 'normalized' is not a boolean");
+        v.normalized = norm && norm->get<bool>();
+        const std::string type = get_string(a, "type", where);
+        if (type != rule.type) throw bad(where, ": type is ", type, " but ", rule.type, " is required");
+        v.components = type == "SCALAR" ? 1 : type == "VEC2" ? 2 : 3;
+        bool allowed = false;
+        for (const auto& [t, n] : rule.components) allowed |= (t == v.component_type && n == v.normalized);
+        if (!allowed) {
+            std::string list;
+            for (const auto& [t, n] : rule.components)
+                list += (list.empty() ? "" : ", ") + std::string(n ? "normalized " : "") + component_name(t);
+            throw bad(where, ": componentType ", ct, " (", component_name(v.component_type), v.normalized ? ", normalized" : "",
+                      ") is not supported here (expected ", list, ")");
+        }
+        v.count = get_uint(a, "count", where);
+        const uint64_t offset = get_uint(a, "byteOffset", where, 0);
+
+        const uint64_t view_index = get_uint(a, "bufferView", where);
+        const json& bv = element("bufferViews", view_index, where);
+        const std::string view_where = "bufferView " + std::to_string(view_index) + quoted_name(bv) + " (used by " + where + ")";
+        const uint64_t buffer_index = get_uint(bv, "buffer", view_where);
+        const uint64_t view_offset = get_uint(bv, "byteOffset", view_where, 0);
+        const uint64_t view_length = get_uint(bv, "byteLength", view_where);
+        const std::vector<uint8_t>& buf = buffer(buffer_index, view_where);
+        if (view_offset > buf.size() || view_length > buf.size() - view_offset)
+            throw bad(view_where, ": bytes [", view_offset, ", ", view_offset + view_length, ") lie outside buffer ",
+                      buffer_index, " (", buf.size(), " bytes)");
+
+        const uint64_t element_size = uint64_t{component_size(v.component_type)} * v.components;
+        v.stride = element_size;
+        if (const json* s = find(bv, "byteStride"); s) {
+            const uint64_t stride = get_uint(bv, "byteStride", view_where);
+            if (stride < 4 || stride > 252 || stride % 4 != 0)
+                throw bad(view_where, ": byteStride ", stride, " is not a multiple of 4 in [4, 252]");
+            if (stride < element_size)
+                throw bad(where, ": byteStride ", stride, " of bufferView ", view_index, " is smaller than an element (",
+                          element_size, " bytes)");
+            v.stride = stride;
+        }
+        if (v.count > 0) {
+            // Last byte read: offset + stride * (count - 1) + element_size, checked without overflow.
+            const bool fits = offset <= view_length && element_size <= view_length - offset &&
+                              (v.count - 1) <= (view_length - offset - element_size) / v.stride;
+            if (!fits)
+                throw bad(where, ": ", v.count, " elements of ", element_size, " bytes (stride ", v.stride, ") from byteOffset ",
+                          offset, " run out of bounds of bufferView ", view_index, " (", view_length, " bytes)");
+        }
+        v.data = buf.data() + view_offset + offset;
+        return v;
+    }
+
+    std::vector<glm::vec3> read_vec3(uint64_t index, const std::string& who) {
+        const AccessorView v = accessor(index, who, kRuleVec3Float);
+        std::vector<glm::vec3> out(v.count);
+        for (uint64_t i = 0; i < v.count; ++i) out[i] = {v.get(i, 0), v.get(i, 1), v.get(i, 2)};
+        return out;
+    }
+
+    std::vector<glm::vec2> read_texcoord(uint64_t index, const std::string& who) {
+        const AccessorView v = accessor(index, who, kRuleTexcoord);
+        std::vector<glm::vec2> out(v.count);
+        for (uint64_t i = 0; i < v.count; ++i) out[i] = {v.get(i, 0), v.get(i, 1)};
+        return out;
+    }
+
+    std::vector<uint32_t> read_indices(uint64_t index, const std::string& who) {
+        const AccessorView v = accessor(index, who, kRuleIndices);
+        std::vector<uint32_t> out(v.count);
+        for (uint64_t i = 0; i < v.count; ++i) out[i] = v.get_uint(i);
+        return out;
+    }
+
+    // ---- materials ------------------------------------------------------------------------
+
+    float factor01(double x, const std::string& where, const char* what) const {
+        if (!(x >= 0.0 && x <= 1.0)) {
+            warn(where, ": ", what, " ", x, " is outside [0, 1]; clamped");
+            x = std::clamp(std::isnan(x) ? 0.0 : x, 0.0, 1.0);
+        }
+        return static_cast<float>(x);
+    }
+
+    // The mapping documented at the top of this file.
+    static SurfaceParams map_metallic_roughness(glm::vec3 base, float metallic, float rough, glm::vec3 emissive) {
+        SurfaceParams p;
+        p.Kd = base * (1.0f - metallic);
+        p.Ks = glm::mix(glm::vec3(0.04f), base, metallic);
+        p.rough = rough;
+        p.Kr = p.Ks * (1.0f - rough) * (1.0f - rough);
+        p.Ke = emissive;
+        return p;
+    }
+
+    void load_materials() {
+        const json& mats = top_array("materials");
+        for (size_t i = 0; i < mats.size(); ++i) {
+            const json& m = element("materials", i, "materials");
+            const std::string where = "material " + std::to_string(i) + quoted_name(m);
+            const json& pbr = get_object(m, "pbrMetallicRoughness", where);
+            const std::string pbr_where = where + " pbrMetallicRoughness";
+            glm::vec3 base(1.0f);
+            if (auto c = get_numbers(pbr, "baseColorFactor", 4, pbr_where))
+                for (int k = 0; k < 3; ++k) base[k] = factor01((*c)[k], pbr_where, "baseColorFactor component");
+            const float metallic = factor01(get_number(pbr, "metallicFactor", pbr_where, 1.0), pbr_where, "metallicFactor");
+            const float rough = factor01(get_number(pbr, "roughnessFactor", pbr_where, 1.0), pbr_where, "roughnessFactor");
+            glm::vec3 emissive(0.0f);
+            if (auto e = get_numbers(m, "emissiveFactor", 3, where))
+                for (int k = 0; k < 3; ++k) emissive[k] = factor01((*e)[k], where, "emissiveFactor component");
+            const json& ext = get_object(m, "extensions", where);
+            const json& strength_ext = get_object(ext, "KHR_materials_emissive_strength", where + " extensions");
+            double strength = get_number(strength_ext, "emissiveStrength", where + " KHR_materials_emissive_strength", 1.0);
+            if (!(strength >= 0.0) || !std::isfinite(strength)) {
+                warn(where, ": emissiveStrength ", strength, " is not a finite value >= 0; using 1");
+                strength = 1.0;
+            }
+            std::string name = name_of(m);
+            if (name.empty()) name = "material" + std::to_string(i);
+            scene_.materials.push_back(
+                constant_material(name, map_metallic_roughness(base, metallic, rough, emissive * static_cast<float>(strength))));
+        }
+    }
+
+    uint32_t default_material() {
+        if (!default_material_) {
+            default_material_ = static_cast<uint32_t>(scene_.materials.size());
+            scene_.materials.push_back(constant_material("default", map_metallic_roughness(glm::vec3(1.0f), 1.0f, 1.0f, glm::vec3(0.0f))));
+        }
+        return *default_material_;
+    }
+
+    // ---- nodes ----------------------------------------------------------------------------
+
+    glm::dmat4 local_matrix(const json& node, const std::string& where) const {
+        if (auto m = get_numbers(node, "matrix", 16, where)) {
+            glm::dmat4 out;
+            for (int c = 0; c < 4; ++c)
+                for (int r = 0; r < 4; ++r) out[c][r] = (*m)[c * 4 + r];  // glTF stores column-major, like GLM
+            return out;
+        }
+        glm::dmat4 t(1.0), r(1.0), s(1.0);
+        if (auto v = get_numbers(node, "translation", 3, where)) t[3] = glm::dvec4((*v)[0], (*v)[1], (*v)[2], 1.0);
+        if (auto q = get_numbers(node, "rotation", 4, where)) {
+            double x = (*q)[0], y = (*q)[1], z = (*q)[2], w = (*q)[3];  // glTF order: x, y, z, w
+            const double len = std::sqrt(x * x + y * y + z * z + w * w);
+            if (!(len > 0.0) || !std::isfinite(len)) throw bad(where, ": rotation is not a unit quaternion");
+            x /= len, y /= len, z /= len, w /= len;
+            // Rotation matrix of a unit quaternion, written by columns (r[column][row]).
+            r[0] = glm::dvec4(1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y), 0);
+            r[1] = glm::dvec4(2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x), 0);
+            r[2] = glm::dvec4(2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y), 0);
+        }
+        if (auto v = get_numbers(node, "scale", 3, where)) {
+            s[0][0] = (*v)[0];
+            s[1][1] = (*v)[1];
+            s[2][2] = (*v)[2];
+        }
+        return t * r * s;
+    }
+
+    std::vector<uint64_t> root_nodes() const {
+        const json& nodes = top_array("nodes");
+        const json& scenes = top_array("scenes");
+        if (!scenes.empty() || find(doc_, "scene")) {
+            const uint64_t si = get_uint(doc_, "scene", "the file", 0);
+            const json& sc = element("scenes", si, find(doc_, "scene") ? "'scene'" : "the default scene 0");
+            const std::string where = "scene " + std::to_string(si) + quoted_name(sc);
+            std::vector<uint64_t> roots;
+            if (const json* list = find(sc, "nodes")) {
+                if (!list->is_array()) throw bad(where, ": 'nodes' is not an array");
+                for (const json& n : *list) {
+                    if (!n.is_number_unsigned()) throw bad(where, ": 'nodes' holds a non-index (", n.dump(), ")");
+                    roots.push_back(n.get<uint64_t>());
+                }
+            }
+            return roots;
+        }
+        // No scenes: every node that is nobody's child.
+        std::vector<bool> is_child(nodes.size(), false);
+        for (size_t i = 0; i < nodes.size(); ++i)
+            for (uint64_t c : children(element("nodes", i, "nodes"), "node " + std::to_string(i)))
+                if (c < nodes.size()) is_child[c] = true;
+        std::vector<uint64_t> roots;
+        for (size_t i = 0; i < nodes.size(); ++i)
+            if (!is_child[i]) roots.push_back(i);
+        return roots;
+    }
+
+    std::vector<uint64_t> children(const json& node, const std::string& where) const {
+        std::vector<uint64_t> out;
+        const json* list = find(node, "children");
+        if (!list) return out;
+        if (!list->is_array()) throw bad(where, ": 'children' is not an array");
+        for (const json& c : *list) {
+            if (!c.is_number_unsigned()) throw bad(where, ": 'children' holds a non-index (", c.dump(), ")");
+            out.push_back(c.get<uint64_t>());
+        }
+        return out;
+    }
+
+    // Depth first, children in file order, with an explicit stack (no recursion limit).
+    void traverse_nodes() {
+        const json& nodes = top_array("nodes");
+        std::vector<bool> visited(nodes.size(), false);
+        struct Item {
+            uint64_t node;
+            glm::dmat4 parent;
+            std::string via;  // who refers to this node, for messages
+        };
+        std::vector<Item> stack;
+        const std::vector<uint64_t> roots = root_nodes();
+        for (auto it = roots.rbegin(); it != roots.rend(); ++it) stack.push_back({*it, glm::dmat4(1.0), "the scene"});
+        while (!stack.empty()) {
+            Item item = std::move(stack.back());
+            stack.pop_back();
+            const json& node = element("nodes", item.node, item.via);
+            const std::string where = "node " + std::to_string(item.node) + quoted_name(node);
+            if (visited[item.node]) throw bad(where, " is reached more than once (the node hierarchy must be a tree)");
+            visited[item.node] = true;
+            const glm::dmat4 world = item.parent * local_matrix(node, where);
+            if (find(node, "mesh")) add_mesh(get_uint(node, "mesh", where), item.node, node, world);
+            if (find(node, "camera")) add_camera(get_uint(node, "camera", where), item.node, node, world);
+            const std::vector<uint64_t> kids = children(node, where);
+            for (auto it = kids.rbegin(); it != kids.rend(); ++it) stack.push_back({*it, world, where});
+        }
+    }
+
+    // ---- meshes ---------------------------------------------------------------------------
+
+    void add_mesh(uint64_t mesh_index, uint64_t node_index, const json& node, const glm::dmat4& world) {
+        const std::string node_where = "node " + std::to_string(node_index) + quoted_name(node);
+        const json& mesh = element("meshes", mesh_index, node_where);
+        const std::string mesh_where = "mesh " + std::to_string(mesh_index) + quoted_name(mesh);
+        const json* prims = find(mesh, "primitives");
+        if (!prims || !prims->is_array()) throw bad(mesh_where, ": 'primitives' is missing or not an array");
+
+        std::string base = name_of(node);
+        if (base.empty()) base = name_of(mesh);
+        if (base.empty()) base = "mesh" + std::to_string(mesh_index);
+
+        const glm::dmat3 linear(world);
+        const double det = glm::determinant(linear);
+        const glm::dmat3 normal_matrix = det != 0.0 ? glm::transpose(glm::inverse(linear)) : glm::dmat3(0.0);
+
+        for (size_t p = 0; p < prims->size(); ++p) {
+            const json& prim = (*prims)[p];
+            const std::string where = mesh_where + " primitive " + std::to_string(p) + " (" + node_where + ")";
+            if (!prim.is_object()) throw bad(where, " is not an object");
+            const uint64_t mode = get_uint(prim, "mode", where, kModeTriangles);
+            if (mode != kModeTriangles) {
+                // Skipped rather than refused: points and lines have no area to bake, and a file
+                // mixing them with triangles should still load.
+                warn(where, ": mode ", mode, " is not triangles (4); primitive skipped");
+                continue;
+            }
+            if (det == 0.0 || !std::isfinite(det)) {
+                warn(where, ": the node's world transform is singular or not finite; primitive skipped");
+                continue;
+            }
+            const json& attrs = get_object(prim, "attributes", where);
+            if (!find(attrs, "POSITION")) {
+                warn(where, ": no POSITION attribute; primitive skipped");
+                continue;
+            }
+            Mesh m;
+            m.name = base + "/" + std::to_string(p);
+            m.positions = read_vec3(get_uint(attrs, "POSITION", where), mesh_where + " primitive " + std::to_string(p) + " POSITION");
+            const size_t n = m.positions.size();
+            if (n > UINT32_MAX) throw bad(where, ": ", n, " vertices is more than 32-bit indices can address");
+            if (find(attrs, "NORMAL")) {
+                const uint64_t ai = get_uint(attrs, "NORMAL", where);
+                m.normals = read_vec3(ai, mesh_where + " primitive " + std::to_string(p) + " NORMAL");
+                if (m.normals.size() != n)
+                    throw bad(where, ": NORMAL accessor ", ai, " has ", m.normals.size(), " elements but POSITION has ", n);
+            }
+            if (find(attrs, "TEXCOORD_0")) {
+                const uint64_t ai = get_uint(attrs, "TEXCOORD_0", where);
+                m.uvs = read_texcoord(ai, mesh_where + " primitive " + std::to_string(p) + " TEXCOORD_0");
+                if (m.uvs.size() != n)
+                    throw bad(where, ": TEXCOORD_0 accessor ", ai, " has ", m.uvs.size(), " elements but POSITION has ", n);
+            }
+            if (find(prim, "indices")) {
+                const uint64_t ai = get_uint(prim, "indices", where);
+                m.indices = read_indices(ai, mesh_where + " primitive " + std::to_string(p) + " indices");
+                for (size_t k = 0; k < m.indices.size(); ++k)
+                    if (m.indices[k] >= n)
+                        throw bad(where, ": index ", m.indices[k], " (element ", k, " of accessor ", ai,
+                                  ") is out of range (", n, " vertices)");
+            } else {
+                m.indices.resize(n);
+                for (size_t k = 0; k < n; ++k) m.indices[k] = static_cast<uint32_t>(k);
+            }
+            if (m.indices.size() % 3 != 0)
+                throw bad(where, ": ", m.indices.size(), " indices is not a whole number of triangles");
+            if (m.indices.empty()) {
+                warn(where, ": no triangles; primitive skipped");
+                continue;
+            }
+            if (find(prim, "material")) {
+                // glTF material i is Scene::materials[i] (load_materials); the default comes after them.
+                const uint64_t mi = get_uint(prim, "material", where);
+                const size_t file_materials = top_array("materials").size();
+                if (mi >= file_materials) throw bad(where, " refers to material ", mi, " but the file has ", file_materials);
+                m.material = static_cast<uint32_t>(mi);
+            } else {
+                m.material = default_material();
+            }
+
+            for (glm::vec3& pos : m.positions) pos = glm::vec3(world * glm::dvec4(pos, 1.0));
+            bool normals_ok = true;
+            for (glm::vec3& nrm : m.normals) {
+                const glm::dvec3 t = normal_matrix * glm::dvec3(nrm);
+                const double len = glm::length(t);
+                if (!(len > 0.0) || !std::isfinite(len)) {
+                    normals_ok = false;
+                    break;
+                }
+                nrm = glm::vec3(t / len);
+            }
+            if (!normals_ok) {
+                warn(where, ": a NORMAL is zero or not finite; the primitive uses geometric normals");
+                m.normals.clear();
+            }
+            // A mirroring transform turns counter-clockwise triangles clockwise: swap two corners.
+            if (det < 0.0)
+                for (size_t k = 0; k + 2 < m.indices.size(); k += 3) std::swap(m.indices[k + 1], m.indices[k + 2]);
+            scene_.meshes.push_back(std::move(m));
+        }
+    }
+
+    // ---- cameras --------------------------------------------------------------------------
+
+    std::string unique_camera_name(const std::string& name) {
+        std::string out = name;
+        for (int k = 2; camera_names_.count(out); ++k) out = name + "#" + std::to_string(k);
+        camera_names_.insert(out);
+        return out;
+    }
+
+    void add_camera(uint64_t camera_index, uint64_t node_index, const json& node, const glm::dmat4& world) {
+        const std::string node_where = "node " + std::to_string(node_index) + quoted_name(node);
+        const json& cam = element("cameras", camera_index, node_where);
+        const std::string where = "camera " + std::to_string(camera_index) + quoted_name(cam) + " (" + node_where + ")";
+        const std::string type = get_string(cam, "type", where);
+        if (type == "orthographic") {
+            // Skipped, not refused: relit's Camera is a pinhole; the scene still loads with its
+            // other cameras (or the synthesized "auto" one).
+            warn(where, ": orthographic cameras are not supported; camera skipped");
+            return;
+        }
+        if (type != "perspective") throw bad(where, ": unknown camera type '", type, "'");
+        const json* persp = find(cam, "perspective");
+        if (!persp || !persp->is_object()) throw bad(where, ": 'perspective' is missing");
+        Camera c;
+        c.yfov = static_cast<float>(get_number(*persp, "yfov", where + " perspective"));
+        c.znear = static_cast<float>(get_number(*persp, "znear", where + " perspective"));
+
+        // Remove scale (and shear): keep the view axis, then make up orthogonal to it.
+        glm::dvec3 z(world[2]), y(world[1]);
+        const double zl = glm::length(z);
+        if (!(zl > 0.0) || !std::isfinite(zl)) throw bad(where, ": the node's world transform is singular");
+        z /= zl;
+        y -= glm::dot(y, z) * z;
+        const double yl = glm::length(y);
+        if (!(yl > 1e-12 * zl) || !std::isfinite(yl)) throw bad(where, ": the node's world transform is singular");
+        y /= yl;
+        const glm::dvec3 x = glm::cross(y, z);
+        glm::dmat4 m(1.0);
+        m[0] = glm::dvec4(x, 0.0);
+        m[1] = glm::dvec4(y, 0.0);
+        m[2] = glm::dvec4(z, 0.0);
+        m[3] = glm::dvec4(glm::dvec3(world[3]), 1.0);
+        c.camera_to_world = glm::mat4(m);
+
+        std::string name = name_of(cam);
+        if (name.empty()) name = name_of(node);
+        if (name.empty()) name = "camera" + std::to_string(camera_index);
+        c.name = unique_camera_name(name);
+        scene_.cameras.push_back(std::move(c));
+    }
+
+    // The synthesized camera documented at the top of this file.
+    void add_auto_camera() {
+        glm::dvec3 lo(std::numeric_limits<double>::infinity()), hi(-std::numeric_limits<double>::infinity());
+        for (const Mesh& m : scene_.meshes)
+            for (const glm::vec3& p : m.positions) {
+                lo = glm::min(lo, glm::dvec3(p));
+                hi = glm::max(hi, glm::dvec3(p));
+            }
+        glm::dvec3 centre(0.0);
+        double radius = 1.0;
+        if (lo.x <= hi.x) {
+            centre = 0.5 * (lo + hi);
+            radius = 0.5 * glm::length(hi - lo);
+            if (!(radius > 0.0)) radius = 1.0;
+        }
+        Camera c;
+        c.name = unique_camera_name("auto");
+        c.yfov = 0.6f;
+        const double distance = radius / std::sin(0.5 * c.yfov);
+        c.camera_to_world = glm::mat4(1.0f);
+        c.camera_to_world[3] = glm::vec4(glm::vec3(centre + glm::dvec3(0.0, 0.0, distance)), 1.0f);
+        c.znear = static_cast<float>(std::min(0.01, 0.5 * (distance - radius)));
+        warn("no perspective camera; using 'auto' at (", c.camera_to_world[3].x, ", ", c.camera_to_world[3].y, ", ",
+             c.camera_to_world[3].z, ") looking down -Z");
+        scene_.cameras.push_back(std::move(c));
+    }
+};
+
+}  // namespace
+
+Scene load_gltf(const std::string& path) {
+    try {
+        return Loader(path).load();
+    } catch (const json::exception& e) {
+        // The accessors above check types first; this is a safety net for anything they missed.
+        throw fail(ErrorKind::Format, path, ": malformed glTF JSON (", e.what(), ")");
+    }
+}
+
+}  // namespace relit

@@ -1,0 +1,652 @@
+// Tests of the glTF 2.0 loader (engine/src/gltf.cpp). Every file is written by the test into its
+// own fresh temporary folder, so the expected values are visible here beside the data.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+#include <nlohmann/json.hpp>
+
+#include "relit/error.hpp"
+#include "relit/material.hpp"
+#include "relit/scene.hpp"
+
+namespace {
+
+using json = nlohmann::json;
+namespace fs = std::filesystem;
+
+constexpr int kUnsignedByte = 5121;
+constexpr int kUnsignedShort = 5123;
+constexpr int kUnsignedInt = 5125;
+constexpr int kFloat = 5126;
+
+// Values are stored as float32 and transformed in double: 1e-5 covers the float rounding of
+// coordinates of magnitude ~10.
+constexpr float kTol = 1e-5f;
+
+std::string base64(const std::vector<uint8_t>& data) {
+    static const char* abc = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    std::string out;
+    size_t i = 0;
+    for (; i + 2 < data.size(); i += 3) {
+        const uint32_t v = (data[i] << 16) | (data[i + 1] << 8) | data[i + 2];
+        out += abc[(v >> 18) & 63], out += abc[(v >> 12) & 63], out += abc[(v >> 6) & 63], out += abc[v & 63];
+    }
+    if (i + 1 == data.size()) {
+        const uint32_t v = data[i] << 16;
+        out += abc[(v >> 18) & 63], out += abc[(v >> 12) & 63], out += "==";
+    } else if (i + 2 == data.size()) {
+        const uint32_t v = (data[i] << 16) | (data[i + 1] << 8);
+        out += abc[(v >> 18) & 63], out += abc[(v >> 12) & 63], out += abc[(v >> 6) & 63], out += '=';
+    }
+    return out;
+}
+
+void write_bytes(const fs::path& p, const std::vector<uint8_t>& bytes) {
+    std::ofstream out(p, std::ios::binary);
+    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    ASSERT_TRUE(out.good()) << p;
+}
+
+void write_text(const fs::path& p, const std::string& text) {
+    std::ofstream out(p, std::ios::binary);
+    out << text;
+    ASSERT_TRUE(out.good()) << p;
+}
+
+void put_u32(std::vector<uint8_t>& out, uint32_t v) {
+    for (int k = 0; k < 4; ++k) out.push_back(static_cast<uint8_t>(v >> (8 * k)));
+}
+
+// Accumulates one binary buffer and the JSON that describes it.
+struct Builder {
+    std::vector<uint8_t> bin;
+    json doc = {{"asset", {{"version", "2.0"}}}, {"bufferViews", json::array()}, {"accessors", json::array()}};
+
+    int add_view(const void* data, size_t bytes, int stride = 0) {
+        while (bin.size() % 4) bin.push_back(0);
+        const size_t offset = bin.size();
+        bin.insert(bin.end(), static_cast<const uint8_t*>(data), static_cast<const uint8_t*>(data) + bytes);
+        json v = {{"buffer", 0}, {"byteOffset", offset}, {"byteLength", bytes}};
+        if (stride) v["byteStride"] = stride;
+        doc["bufferViews"].push_back(v);
+        return static_cast<int>(doc["bufferViews"].size() - 1);
+    }
+    int add_accessor(int view, int component_type, size_t count, const char* type, size_t offset = 0, bool normalized = false) {
+        json a = {{"bufferView", view}, {"componentType", component_type}, {"count", count}, {"type", type}};
+        if (offset) a["byteOffset"] = offset;
+        if (normalized) a["normalized"] = true;
+        doc["accessors"].push_back(a);
+        return static_cast<int>(doc["accessors"].size() - 1);
+    }
+    int vec3(const std::vector<glm::vec3>& v) {
+        return add_accessor(add_view(v.data(), v.size() * sizeof(glm::vec3)), kFloat, v.size(), "VEC3");
+    }
+    int vec2(const std::vector<glm::vec2>& v) {
+        return add_accessor(add_view(v.data(), v.size() * sizeof(glm::vec2)), kFloat, v.size(), "VEC2");
+    }
+    template <typename T>
+    int scalars(const std::vector<T>& v, int component_type) {
+        return add_accessor(add_view(v.data(), v.size() * sizeof(T)), component_type, v.size(), "SCALAR");
+    }
+
+    // The JSON with buffer 0 set to `buffer`.
+    json with_buffer(json buffer) const {
+        json d = doc;
+        buffer["byteLength"] = bin.size();
+        d["buffers"] = json::array({buffer});
+        return d;
+    }
+    std::string gltf_embedded() const {
+        return with_buffer({{"uri", "data:application/octet-stream;base64," + base64(bin)}}).dump(1);
+    }
+    std::vector<uint8_t> glb() const {
+        std::string js = with_buffer(json::object()).dump();
+        while (js.size() % 4) js += ' ';
+        std::vector<uint8_t> b = bin;
+        while (b.size() % 4) b.push_back(0);
+        std::vector<uint8_t> out;
+        put_u32(out, 0x46546C67);  // "glTF"
+        put_u32(out, 2);
+        put_u32(out, static_cast<uint32_t>(12 + 8 + js.size() + 8 + b.size()));
+        put_u32(out, static_cast<uint32_t>(js.size()));
+        put_u32(out, 0x4E4F534A);  // "JSON"
+        out.insert(out.end(), js.begin(), js.end());
+        put_u32(out, static_cast<uint32_t>(b.size()));
+        put_u32(out, 0x004E4942);  // "BIN\0"
+        out.insert(out.end(), b.begin(), b.end());
+        return out;
+    }
+};
+
+json quat_y90() { return json::array({0.0, std::sqrt(0.5), 0.0, std::sqrt(0.5)}); }
+
+// The reference scene:
+//   node 0 "Root": translation (1,2,3), children 1 and 2
+//   node 1 "Quad": rotation +90 deg about Y, scale 2, mesh 0
+//       primitive 0: unit quad in z = 0, normals +Z, uvs, ushort indices, material 0 "Copper"
+//       primitive 1: non-indexed triangle, no normals, no material
+//   node 2 "CamNode": translation (5,1,0), rotation +90 deg about Y, scale 3, camera 0 "MainCam"
+// The rotation maps (x,y,z) to (z,y,-x), so a quad vertex (x,y,0) lands at (1, 2+2y, 3-2x).
+Builder reference_scene() {
+    Builder b;
+    const int pos = b.vec3({{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}});
+    const int nrm = b.vec3({{0, 0, 1}, {0, 0, 1}, {0, 0, 1}, {0, 0, 1}});
+    const int uv = b.vec2({{0, 0}, {1, 0}, {1, 1}, {0, 1}});
+    const int idx = b.scalars<uint16_t>({0, 1, 2, 0, 2, 3}, kUnsignedShort);
+    const int tri = b.vec3({{0, 0, 0}, {0, 0, 1}, {0, 1, 0}});
+    b.doc["meshes"] = json::array({{{"name", "QuadMesh"},
+                                    {"primitives", json::array({
+                                                       {{"attributes", {{"POSITION", pos}, {"NORMAL", nrm}, {"TEXCOORD_0", uv}}},
+                                                        {"indices", idx},
+                                                        {"material", 0}},
+                                                       {{"attributes", {{"POSITION", tri}}}},
+                                                   })}}});
+    b.doc["materials"] = json::array({{{"name", "Copper"},
+                                       {"pbrMetallicRoughness",
+                                        {{"baseColorFactor", {0.8, 0.4, 0.2, 0.5}}, {"metallicFactor", 0.25}, {"roughnessFactor", 0.5}}},
+                                       {"emissiveFactor", {1.0, 0.5, 0.0}},
+                                       {"extensions", {{"KHR_materials_emissive_strength", {{"emissiveStrength", 4.0}}}}}}});
+    b.doc["cameras"] = json::array(
+        {{{"name", "MainCam"}, {"type", "perspective"}, {"perspective", {{"yfov", 0.8}, {"znear", 0.05}, {"aspectRatio", 1.5}}}}});
+    b.doc["nodes"] = json::array({
+        {{"name", "Root"}, {"translation", {1, 2, 3}}, {"children", {1, 2}}},
+        {{"name", "Quad"}, {"rotation", quat_y90()}, {"scale", {2, 2, 2}}, {"mesh", 0}},
+        {{"name", "CamNode"}, {"translation", {5, 1, 0}}, {"rotation", quat_y90()}, {"scale", {3, 3, 3}}, {"camera", 0}},
+    });
+    b.doc["scenes"] = json::array({{{"nodes", {0}}}});
+    b.doc["scene"] = 0;
+    b.doc["extensionsUsed"] = {"KHR_materials_emissive_strength"};
+    b.doc["extensionsRequired"] = {"KHR_materials_emissive_strength"};
+    return b;
+}
+
+void expect_vec3(const glm::vec3& got, const glm::vec3& want, const std::string& what) {
+    EXPECT_NEAR(got.x, want.x, kTol) << what;
+    EXPECT_NEAR(got.y, want.y, kTol) << what;
+    EXPECT_NEAR(got.z, want.z, kTol) << what;
+}
+
+void expect_reference_scene(const relit::Scene& s, const std::string& path) {
+    EXPECT_EQ(s.source, path);
+    ASSERT_EQ(s.meshes.size(), 2u);
+    const relit::Mesh& quad = s.meshes[0];
+    EXPECT_EQ(quad.name, "Quad/0");
+    ASSERT_EQ(quad.positions.size(), 4u);
+    expect_vec3(quad.positions[0], {1, 2, 3}, "quad vertex 0");
+    expect_vec3(quad.positions[1], {1, 2, 1}, "quad vertex 1");
+    expect_vec3(quad.positions[2], {1, 4, 1}, "quad vertex 2");
+    expect_vec3(quad.positions[3], {1, 4, 3}, "quad vertex 3");
+    ASSERT_EQ(quad.normals.size(), 4u);
+    for (const glm::vec3& n : quad.normals) expect_vec3(n, {1, 0, 0}, "quad normal (rotated +Z, unit despite scale 2)");
+    ASSERT_EQ(quad.uvs.size(), 4u);
+    EXPECT_EQ(quad.uvs[2], glm::vec2(1, 1));
+    EXPECT_EQ(quad.indices, (std::vector<uint32_t>{0, 1, 2, 0, 2, 3}));
+    EXPECT_EQ(quad.material, 0u);
+
+    const relit::Mesh& tri = s.meshes[1];
+    EXPECT_EQ(tri.name, "Quad/1");
+    ASSERT_EQ(tri.positions.size(), 3u);
+    expect_vec3(tri.positions[0], {1, 2, 3}, "triangle vertex 0");
+    expect_vec3(tri.positions[1], {3, 2, 3}, "triangle vertex 1");
+    expect_vec3(tri.positions[2], {1, 4, 3}, "triangle vertex 2");
+    EXPECT_TRUE(tri.normals.empty());
+    EXPECT_TRUE(tri.uvs.empty());
+    EXPECT_EQ(tri.indices, (std::vector<uint32_t>{0, 1, 2}));
+    ASSERT_EQ(s.materials.size(), 2u);  // Copper, then the default built for primitive 1
+    EXPECT_EQ(tri.material, 1u);
+    EXPECT_EQ(s.materials[1].name, "default");
+
+    ASSERT_EQ(s.cameras.size(), 1u);
+    const relit::Camera& c = s.cameras[0];
+    EXPECT_EQ(c.name, "MainCam");
+    EXPECT_NEAR(c.yfov, 0.8f, 1e-6f);
+    EXPECT_NEAR(c.znear, 0.05f, 1e-6f);
+    // Root * CamNode: position (1,2,3) + (5,1,0); rotation columns x->(0,0,-1), y->(0,1,0),
+    // z->(1,0,0); scale 3 removed.
+    const glm::mat4 want{{0, 0, -1, 0}, {0, 1, 0, 0}, {1, 0, 0, 0}, {6, 3, 3, 1}};
+    for (int col = 0; col < 4; ++col)
+        for (int row = 0; row < 4; ++row)
+            EXPECT_NEAR(c.camera_to_world[col][row], want[col][row], kTol) << "camera_to_world[" << col << "][" << row << "]";
+}
+
+class GltfTest : public ::testing::Test {
+protected:
+    fs::path dir;
+
+    void SetUp() override {
+        const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+        std::random_device rd;
+        dir = fs::temp_directory_path() /
+              ("relit-gltf-" + std::string(info->name()) + "-" + std::to_string(rd()) + std::to_string(rd()));
+        ASSERT_TRUE(fs::create_directories(dir)) << dir;
+    }
+    void TearDown() override {
+        std::error_code ec;
+        fs::remove_all(dir, ec);
+    }
+
+    std::string file(const std::string& name) const { return (dir / name).string(); }
+
+    std::string write_gltf(const std::string& name, const std::string& text) {
+        write_text(dir / name, text);
+        return file(name);
+    }
+    std::string write_glb(const std::string& name, const std::vector<uint8_t>& bytes) {
+        write_bytes(dir / name, bytes);
+        return file(name);
+    }
+
+    // Loads `path`, expects a relit::Error of `kind`, returns its message.
+    static std::string load_error(const std::string& path, relit::ErrorKind kind = relit::ErrorKind::Format) {
+        try {
+            relit::load_gltf(path);
+        } catch (const relit::Error& e) {
+            EXPECT_EQ(static_cast<int>(e.kind()), static_cast<int>(kind)) << e.what();
+            return e.what();
+        }
+        ADD_FAILURE() << path << " loaded but should have been refused";
+        return "";
+    }
+};
+
+// The message names the file and each of the given pieces.
+#define EXPECT_MESSAGE(msg, path, ...)                                                   \
+    do {                                                                                 \
+        const std::string m_ = (msg);                                                    \
+        EXPECT_NE(m_.find(path), std::string::npos) << "no file name in: " << m_;        \
+        for (const char* piece : {__VA_ARGS__})                                          \
+            EXPECT_NE(m_.find(piece), std::string::npos) << "no '" << piece << "' in: " << m_; \
+    } while (0)
+
+TEST_F(GltfTest, EmbeddedBuffersLoadInWorldSpace) {
+    const std::string path = write_gltf("scene.gltf", reference_scene().gltf_embedded());
+    expect_reference_scene(relit::load_gltf(path), path);
+}
+
+TEST_F(GltfTest, GlbLoadsTheSameScene) {
+    const std::string path = write_glb("scene.glb", reference_scene().glb());
+    expect_reference_scene(relit::load_gltf(path), path);
+}
+
+TEST_F(GltfTest, ExternalBufferRelativeToTheGltf) {
+    const Builder b = reference_scene();
+    fs::create_directories(dir / "bin files");
+    write_bytes(dir / "bin files" / "scene data.bin", b.bin);
+    const std::string path = write_gltf("scene.gltf", b.with_buffer({{"uri", "bin%20files/scene%20data.bin"}}).dump());
+    expect_reference_scene(relit::load_gltf(path), path);
+}
+
+TEST_F(GltfTest, LoadSceneDispatchesOnExtension) {
+    const std::string path = write_glb("scene.GLB", reference_scene().glb());
+    expect_reference_scene(relit::load_scene(path), path);
+}
+
+TEST_F(GltfTest, MetallicRoughnessMapsToTheCacheModel) {
+    const relit::Scene s = relit::load_gltf(write_gltf("scene.gltf", reference_scene().gltf_embedded()));
+    ASSERT_EQ(s.materials.size(), 2u);
+    EXPECT_EQ(s.materials[0].name, "Copper");
+    // baseColor (0.8,0.4,0.2), metallic 0.25, rough 0.5, emissive (1,0.5,0) x strength 4.
+    const relit::SurfaceParams p = relit::combine_layers(s.materials[0], relit::ShadingPoint{});
+    expect_vec3(p.Kd, {0.6f, 0.3f, 0.15f}, "Kd = base * (1 - metallic)");
+    expect_vec3(p.Ks, {0.23f, 0.13f, 0.08f}, "Ks = mix(0.04, base, metallic)");
+    EXPECT_NEAR(p.rough, 0.5f, 1e-6f);
+    expect_vec3(p.Kr, {0.0575f, 0.0325f, 0.02f}, "Kr = Ks * (1 - rough)^2");
+    expect_vec3(p.Ke, {4.0f, 2.0f, 0.0f}, "Ke = emissive * strength");
+
+    // glTF default material: baseColor 1, metallic 1, roughness 1.
+    const relit::SurfaceParams d = relit::combine_layers(s.materials[1], relit::ShadingPoint{});
+    expect_vec3(d.Kd, {0, 0, 0}, "default Kd");
+    expect_vec3(d.Ks, {1, 1, 1}, "default Ks");
+    EXPECT_NEAR(d.rough, 1.0f, 1e-6f);
+    expect_vec3(d.Kr, {0, 0, 0}, "default Kr");
+    expect_vec3(d.Ke, {0, 0, 0}, "default Ke");
+}
+
+TEST_F(GltfTest, DefaultMaterialIsBuiltOnce) {
+    Builder b = reference_scene();
+    b.doc["nodes"].push_back({{"name", "Second"}, {"mesh", 0}});
+    b.doc["nodes"][0]["children"].push_back(3);
+    const relit::Scene s = relit::load_gltf(write_gltf("scene.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.meshes.size(), 4u);
+    EXPECT_EQ(s.materials.size(), 2u);
+    EXPECT_EQ(s.meshes[1].material, 1u);
+    EXPECT_EQ(s.meshes[3].material, 1u);
+    EXPECT_EQ(s.meshes[3].name, "Second/1");
+}
+
+TEST_F(GltfTest, MirroringTransformFlipsWinding) {
+    Builder b;
+    const int pos = b.vec3({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}});
+    const int nrm = b.vec3({{0, 0, 1}, {0, 0, 1}, {0, 0, 1}});
+    b.doc["meshes"] = json::array({{{"primitives", {{{"attributes", {{"POSITION", pos}, {"NORMAL", nrm}}}}}}}});
+    b.doc["nodes"] = json::array({{{"scale", {-1, 1, 1}}, {"mesh", 0}}});
+    const relit::Scene s = relit::load_gltf(write_gltf("mirror.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    const relit::Mesh& m = s.meshes[0];
+    EXPECT_EQ(m.name, "mesh0/0");
+    expect_vec3(m.positions[1], {-1, 0, 0}, "mirrored vertex");
+    EXPECT_EQ(m.indices, (std::vector<uint32_t>{0, 2, 1}));
+    expect_vec3(m.normals[0], {0, 0, 1}, "normal through the inverse transpose");
+    // The winding's geometric normal agrees with the shading normal again.
+    const glm::vec3 ng = glm::cross(m.positions[m.indices[1]] - m.positions[m.indices[0]],
+                                    m.positions[m.indices[2]] - m.positions[m.indices[0]]);
+    EXPECT_GT(glm::dot(ng, m.normals[0]), 0.0f);
+}
+
+TEST_F(GltfTest, NonUniformScaleUsesInverseTransposeForNormals) {
+    Builder b;
+    // A 45-degree slope in the xy plane, normal (1,1,0)/sqrt2; scaling x by 2 makes the
+    // surface flatter, so its normal turns towards +y: inverse transpose gives (1/2, 1, 0).
+    const int pos = b.vec3({{0, 0, 0}, {1, -1, 0}, {0, 0, 1}});
+    const float r = std::sqrt(0.5f);
+    const int nrm = b.vec3({{r, r, 0}, {r, r, 0}, {r, r, 0}});
+    b.doc["meshes"] = json::array({{{"primitives", {{{"attributes", {{"POSITION", pos}, {"NORMAL", nrm}}}}}}}});
+    b.doc["nodes"] = json::array({{{"name", "Squash"}, {"matrix", {2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}}, {"mesh", 0}}});
+    const relit::Scene s = relit::load_gltf(write_gltf("scale.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    const glm::vec3 want = glm::normalize(glm::vec3(0.5f, 1.0f, 0.0f));
+    expect_vec3(s.meshes[0].normals[0], want, "normal");
+    expect_vec3(s.meshes[0].positions[1], {2, -1, 0}, "scaled vertex");
+}
+
+TEST_F(GltfTest, InterleavedStrideAndQuantizedTexcoords) {
+    Builder b;
+    // Interleaved position + normal, 24-byte stride.
+    const std::vector<float> inter = {0, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0, 0, 1};
+    const int view = b.add_view(inter.data(), inter.size() * 4, 24);
+    const int pos = b.add_accessor(view, kFloat, 3, "VEC3");
+    const int nrm = b.add_accessor(view, kFloat, 3, "VEC3", 12);
+    const std::vector<uint16_t> uv16 = {0, 0, 65535, 0, 0, 32768};
+    const int uv = b.add_accessor(b.add_view(uv16.data(), uv16.size() * 2), kUnsignedShort, 3, "VEC2", 0, true);
+    const std::vector<uint8_t> idx8 = {2, 1, 0};
+    const int idx = b.scalars<uint8_t>(idx8, kUnsignedByte);
+    b.doc["meshes"] = json::array({{{"name", "M"},
+                                    {"primitives", {{{"attributes", {{"POSITION", pos}, {"NORMAL", nrm}, {"TEXCOORD_0", uv}}},
+                                                     {"indices", idx}}}}}});
+    b.doc["nodes"] = json::array({{{"mesh", 0}}});
+    const relit::Scene s = relit::load_gltf(write_gltf("stride.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    const relit::Mesh& m = s.meshes[0];
+    EXPECT_EQ(m.name, "M/0");
+    expect_vec3(m.positions[2], {0, 1, 0}, "third position");
+    expect_vec3(m.normals[2], {0, 0, 1}, "third normal");
+    EXPECT_NEAR(m.uvs[1].x, 1.0f, 1e-6f);
+    EXPECT_NEAR(m.uvs[2].y, 32768.0f / 65535.0f, 1e-6f);
+    EXPECT_EQ(m.indices, (std::vector<uint32_t>{2, 1, 0}));
+}
+
+TEST_F(GltfTest, NoScenesUsesEveryRootNode) {
+    Builder b = reference_scene();
+    b.doc.erase("scenes");
+    b.doc.erase("scene");
+    // Node 3 is a second root with the mesh; nodes 1 and 2 are children of 0 and not roots.
+    b.doc["nodes"].push_back({{"name", "Loose"}, {"translation", {0, 0, -10}}, {"mesh", 0}});
+    const relit::Scene s = relit::load_gltf(write_gltf("roots.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.meshes.size(), 4u);
+    EXPECT_EQ(s.meshes[2].name, "Loose/0");
+    expect_vec3(s.meshes[2].positions[1], {1, 0, -10}, "untransformed quad vertex 1, moved");
+}
+
+TEST_F(GltfTest, DefaultSceneIsHonoured) {
+    Builder b = reference_scene();
+    b.doc["nodes"].push_back({{"name", "Other"}, {"mesh", 0}});
+    b.doc["scenes"].push_back({{"nodes", {3}}});
+    b.doc["scene"] = 1;
+    const relit::Scene s = relit::load_gltf(write_gltf("scene1.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.meshes.size(), 2u);
+    EXPECT_EQ(s.meshes[0].name, "Other/0");
+    ASSERT_EQ(s.cameras.size(), 1u);
+    EXPECT_EQ(s.cameras[0].name, "auto");  // scene 1 has no camera
+}
+
+TEST_F(GltfTest, NoCameraSynthesizesAutoFramingTheBounds) {
+    Builder b = reference_scene();
+    b.doc["nodes"][0]["children"] = {1};  // drop the camera node
+    const relit::Scene s = relit::load_gltf(write_gltf("nocam.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.cameras.size(), 1u);
+    const relit::Camera& c = s.cameras[0];
+    EXPECT_EQ(c.name, "auto");
+    EXPECT_FLOAT_EQ(c.yfov, 0.6f);
+    // World bounds of both primitives: x [1,3], y [2,4], z [1,3]; centre (2,3,2).
+    expect_vec3(glm::vec3(c.camera_to_world[0]), {1, 0, 0}, "auto camera x axis");
+    expect_vec3(glm::vec3(c.camera_to_world[1]), {0, 1, 0}, "auto camera y axis");
+    expect_vec3(glm::vec3(c.camera_to_world[2]), {0, 0, 1}, "auto camera z axis (looks down -Z)");
+    const glm::vec3 eye(c.camera_to_world[3]);
+    EXPECT_NEAR(eye.x, 2.0f, kTol);
+    EXPECT_NEAR(eye.y, 3.0f, kTol);
+    EXPECT_GT(eye.z, 3.0f);
+    // Every vertex is in front of the camera, past znear, and inside the vertical field of view.
+    for (const relit::Mesh& m : s.meshes)
+        for (const glm::vec3& p : m.positions) {
+            const glm::vec3 d = p - eye;
+            EXPECT_GT(-d.z, c.znear);
+            EXPECT_LT(std::abs(d.y) / -d.z, std::tan(0.5f * c.yfov));
+        }
+}
+
+TEST_F(GltfTest, OrthographicCameraIsSkipped) {
+    Builder b = reference_scene();
+    b.doc["cameras"][0] = {{"type", "orthographic"}, {"orthographic", {{"xmag", 1}, {"ymag", 1}, {"znear", 0.1}, {"zfar", 10}}}};
+    const relit::Scene s = relit::load_gltf(write_gltf("ortho.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.cameras.size(), 1u);
+    EXPECT_EQ(s.cameras[0].name, "auto");
+}
+
+TEST_F(GltfTest, CameraNamesFallBackAndStayUnique) {
+    Builder b = reference_scene();
+    b.doc["cameras"][0].erase("name");  // node name "CamNode" is used
+    b.doc["cameras"].push_back({{"type", "perspective"}, {"perspective", {{"yfov", 0.5}, {"znear", 0.1}}}});
+    b.doc["nodes"].push_back({{"camera", 1}});
+    b.doc["nodes"].push_back({{"name", "CamNode"}, {"camera", 1}});
+    b.doc["nodes"][0]["children"].push_back(3);
+    b.doc["nodes"][0]["children"].push_back(4);
+    const relit::Scene s = relit::load_gltf(write_gltf("names.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.cameras.size(), 3u);
+    EXPECT_EQ(s.cameras[0].name, "CamNode");
+    EXPECT_EQ(s.cameras[1].name, "camera1");
+    EXPECT_EQ(s.cameras[2].name, "CamNode#2");
+    EXPECT_EQ(&s.camera("camera1"), &s.cameras[1]);
+}
+
+TEST_F(GltfTest, NonTriangleModesAreSkipped) {
+    Builder b = reference_scene();
+    b.doc["meshes"][0]["primitives"][1]["mode"] = 1;  // lines
+    const relit::Scene s = relit::load_gltf(write_gltf("lines.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    EXPECT_EQ(s.meshes[0].name, "Quad/0");
+    EXPECT_EQ(s.materials.size(), 1u);  // no primitive needed the default
+}
+
+// ---- refusals ---------------------------------------------------------------------------
+
+TEST_F(GltfTest, MissingFileIsAnIoError) {
+    const std::string path = file("does-not-exist.gltf");
+    EXPECT_MESSAGE(load_error(path, relit::ErrorKind::Io), path, "cannot open");
+}
+
+TEST_F(GltfTest, NotJsonIsRefused) {
+    const std::string path = write_gltf("junk.gltf", "this is not { json");
+    EXPECT_MESSAGE(load_error(path), path, "not valid glTF JSON");
+}
+
+TEST_F(GltfTest, NotGltfJsonIsRefused) {
+    const std::string path = write_gltf("other.gltf", R"({"hello": "world"})");
+    EXPECT_MESSAGE(load_error(path), path, "'asset' is missing");
+    const std::string v1 = write_gltf("v1.gltf", R"({"asset": {"version": "1.0"}})");
+    EXPECT_MESSAGE(load_error(v1), v1, "version '1.0'");
+}
+
+TEST_F(GltfTest, TruncatedGlbIsRefused) {
+    std::vector<uint8_t> bytes = reference_scene().glb();
+    ASSERT_GT(bytes.size(), 10u);
+    bytes.erase(bytes.end() - 10, bytes.end());
+    const std::string path = write_glb("cut.glb", bytes);
+    EXPECT_MESSAGE(load_error(path), path, "truncated GLB", "header says");
+}
+
+TEST_F(GltfTest, GlbChunkPastTheEndIsRefused) {
+    std::vector<uint8_t> bytes = reference_scene().glb();
+    // Make the JSON chunk claim more bytes than the file has (header length stays consistent).
+    const uint32_t huge = 0x7FFFFFF0;
+    std::memcpy(bytes.data() + 12, &huge, 4);
+    const std::string path = write_glb("chunk.glb", bytes);
+    EXPECT_MESSAGE(load_error(path), path, "chunk 0", "runs past the end");
+}
+
+TEST_F(GltfTest, GlbWithWrongMagicIsRefused) {
+    const std::string path = write_glb("fake.glb", {'n', 'o', 'p', 'e', 0, 0, 0, 0, 0, 0, 0, 0});
+    EXPECT_MESSAGE(load_error(path), path, "not a GLB file");
+}
+
+TEST_F(GltfTest, AccessorOutOfBoundsIsRefused) {
+    Builder b = reference_scene();
+    b.doc["accessors"][0]["count"] = 5;  // POSITION: 5 x 12 bytes in a 48-byte view
+    const std::string path = write_gltf("oob.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "accessor 0", "mesh 0 'QuadMesh' primitive 0 POSITION", "out of bounds");
+
+    b = reference_scene();
+    b.doc["accessors"][1]["byteOffset"] = uint64_t{1} << 62;  // overflow bait
+    const std::string p2 = write_gltf("oob2.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(p2), p2, "accessor 1", "NORMAL", "out of bounds");
+
+    b = reference_scene();
+    b.doc["bufferViews"][2]["byteLength"] = 1000000;  // view past the end of the buffer
+    const std::string p3 = write_gltf("oob3.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(p3), p3, "bufferView 2", "outside buffer 0");
+}
+
+TEST_F(GltfTest, IndexOutOfRangeIsRefused) {
+    Builder b = reference_scene();
+    const int idx = b.scalars<uint32_t>({0, 1, 7}, kUnsignedInt);
+    b.doc["meshes"][0]["primitives"][0]["indices"] = idx;
+    const std::string path = write_gltf("badindex.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "mesh 0 'QuadMesh' primitive 0", "node 1 'Quad'", "index 7", "out of range");
+
+    // The boundary: index == vertex count (4) is already one past the end.
+    b = reference_scene();
+    b.doc["meshes"][0]["primitives"][0]["indices"] = b.scalars<uint8_t>({0, 1, 4}, kUnsignedByte);
+    const std::string p2 = write_gltf("badindex4.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(p2), p2, "node 1 'Quad'", "index 4", "out of range (4 vertices)");
+}
+
+TEST_F(GltfTest, RequiredUnknownExtensionIsRefused) {
+    Builder b = reference_scene();
+    b.doc["extensionsRequired"] = {"KHR_materials_emissive_strength", "KHR_draco_mesh_compression", "EXT_meshopt_compression"};
+    const std::string path = write_gltf("draco.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "KHR_draco_mesh_compression", "EXT_meshopt_compression", "unsupported");
+}
+
+TEST_F(GltfTest, UnsupportedAccessorsAreRefused) {
+    Builder b = reference_scene();
+    b.doc["accessors"][0]["sparse"] = {{"count", 1}};
+    std::string path = write_gltf("sparse.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "accessor 0", "sparse");
+
+    b = reference_scene();
+    b.doc["accessors"][0]["componentType"] = kUnsignedShort;
+    path = write_gltf("ushortpos.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "accessor 0", "POSITION", "componentType 5123");
+
+    b = reference_scene();
+    b.doc["accessors"][0]["type"] = "VEC4";
+    path = write_gltf("vec4.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "accessor 0", "VEC4");
+}
+
+TEST_F(GltfTest, BadReferencesAreRefused) {
+    Builder b = reference_scene();
+    b.doc["nodes"][1]["mesh"] = 9;
+    std::string path = write_gltf("mesh9.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "node 1 'Quad'", "meshes 9");
+
+    b = reference_scene();
+    b.doc["meshes"][0]["primitives"][0]["material"] = 3;
+    path = write_gltf("mat3.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "primitive 0", "material 3");
+
+    b = reference_scene();
+    b.doc["nodes"][1]["children"] = {0};  // cycle 0 -> 1 -> 0
+    path = write_gltf("cycle.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "node 0 'Root'", "more than once");
+
+    b = reference_scene();
+    b.doc["cameras"][0]["perspective"].erase("yfov");
+    path = write_gltf("noyfov.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "camera 0 'MainCam'", "yfov", "missing");
+}
+
+TEST_F(GltfTest, BufferProblemsAreRefused) {
+    const Builder b = reference_scene();
+    std::string path = write_gltf("short.gltf", b.with_buffer({{"uri", "data:application/octet-stream;base64," + base64({1, 2, 3})}}).dump());
+    EXPECT_MESSAGE(load_error(path), path, "buffer 0", "byteLength");
+
+    path = write_gltf("b64.gltf", b.with_buffer({{"uri", "data:application/octet-stream;base64,@@@@"}}).dump());
+    EXPECT_MESSAGE(load_error(path), path, "buffer 0", "invalid base64");
+
+    path = write_gltf("http.gltf", b.with_buffer({{"uri", "https://example.com/scene.bin"}}).dump());
+    EXPECT_MESSAGE(load_error(path), path, "buffer 0", "scheme");
+
+    path = write_gltf("nobin.gltf", b.with_buffer({{"uri", "missing.bin"}}).dump());
+    EXPECT_MESSAGE(load_error(path, relit::ErrorKind::Io), path, "buffer 0", "missing.bin", "cannot open");
+
+    path = write_gltf("nouri.gltf", b.with_buffer(json::object()).dump());
+    EXPECT_MESSAGE(load_error(path), path, "buffer 0", "no uri");
+}
+
+// Damaged files must end in relit::Error, never a crash, a hang or another exception type.
+// (Run under AddressSanitizer this also checks that no read leaves the file's bytes.)
+TEST_F(GltfTest, DamagedFilesOnlyEverThrowRelitErrors) {
+    auto load_quietly = [&](const std::string& path) -> int {
+        try {
+            relit::load_gltf(path);
+            return 0;
+        } catch (const relit::Error&) {
+            return 1;
+        } catch (const std::exception& e) {
+            ADD_FAILURE() << path << ": non-relit exception: " << e.what();
+            return 2;
+        }
+    };
+    const std::vector<uint8_t> glb = reference_scene().glb();
+    // Every truncation point, and the GLB header length patched to match, so the chunk checks
+    // (not only the file-size check) are exercised.
+    for (size_t n = 0; n < glb.size(); n += 3) {
+        std::vector<uint8_t> cut(glb.begin(), glb.begin() + static_cast<std::ptrdiff_t>(n));
+        EXPECT_EQ(load_quietly(write_glb("cut.glb", cut)), 1) << "cut at " << n;
+        if (n >= 12) {
+            const uint32_t len = static_cast<uint32_t>(n);
+            std::memcpy(cut.data() + 8, &len, 4);
+            EXPECT_EQ(load_quietly(write_glb("cutlen.glb", cut)), 1) << "cut at " << n << " with patched length";
+        }
+    }
+    // Random byte damage in the binary payload and header (seeded: reproducible).
+    std::mt19937 rng(1234);
+    for (int trial = 0; trial < 300; ++trial) {
+        std::vector<uint8_t> bad = glb;
+        for (int k = 0; k < 4; ++k) bad[rng() % bad.size()] = static_cast<uint8_t>(rng());
+        load_quietly(write_glb("damaged.glb", bad));
+    }
+    // Hostile numbers in every integer field of accessors and buffer views.
+    const Builder ref = reference_scene();
+    for (const char* array : {"accessors", "bufferViews"})
+        for (size_t i = 0; i < ref.doc[array].size(); ++i)
+            for (const auto& [key, value] : ref.doc[array][i].items()) {
+                if (!value.is_number()) continue;
+                for (json hostile : {json(uint64_t{0xFFFFFFFFFFFFFFFF}), json(-1), json(0x7FFFFFFF), json(3), json(1.5)}) {
+                    Builder b = ref;
+                    b.doc[array][i][key] = hostile;
+                    load_quietly(write_gltf("hostile.gltf", b.gltf_embedded()));
+                }
+            }
+}
+
+}  // namespace
