@@ -17,10 +17,7 @@ add_custom_target(relit_cargo ALL
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
   USES_TERMINAL
   COMMENT "cargo: building the Rust workspace")
-add_dependencies(relit_cargo relit_engine)
-if(TARGET relit_spirv)
-  add_dependencies(relit_cargo relit_spirv)
-endif()
+add_dependencies(relit_cargo relit_engine relit_spirv)
 
 add_test(NAME cargo_test
   COMMAND ${CMAKE_COMMAND} -E env ${RELIT_CARGO_ENV} ${RELIT_TEST_ENV} RELIT_BIN=${CMAKE_BINARY_DIR}/bin/relit

@@ -1,0 +1,143 @@
+//! The entry point: a headless Vulkan device with one compute queue.
+
+use std::sync::{Arc, Mutex, PoisonError};
+
+use crate::device::Device;
+use crate::device_select::{DeviceKind, DeviceSelector, PhysicalDeviceInfo};
+use crate::dispatch::{Dispatch, Submitter};
+use crate::error::Result;
+use crate::kernel::Kernel;
+use crate::pipeline::Pipeline;
+use crate::pipeline_cache::PipelineCache;
+use crate::spec::SpecConstants;
+
+/// A Vulkan 1.2 device chosen by a [`DeviceSelector`], its compute queue, the submission state
+/// (command buffer, fence, descriptor and query pools) and the pipeline cache.
+///
+/// `Context` is `Send + Sync`: submissions from several threads are serialised on one queue.
+/// Dropping it waits for the device to go idle; buffers and pipelines made from it stay valid
+/// (they keep the device alive) but can no longer be dispatched.
+pub struct Context {
+    // Fields drop in declaration order after Drop::drop ran: the submission state, then the
+    // pipeline cache, then (with the last reference) the device: reverse creation order.
+    submitter: Mutex<Submitter>,
+    pipelines: PipelineCache,
+    device: Arc<Device>,
+}
+
+impl Context {
+    /// Opens the device `selector` picks. Tests pass an explicit selector; programs usually pass
+    /// [`DeviceSelector::from_env`] (see [`Context::from_env`]).
+    pub fn new(selector: DeviceSelector) -> Result<Self> {
+        let device = Arc::new(Device::new(&selector)?);
+        let pipelines = PipelineCache::new(&device)?;
+        let submitter = Mutex::new(Submitter::new(&device)?);
+        Ok(Self {
+            submitter,
+            pipelines,
+            device,
+        })
+    }
+
+    /// Opens the device `RELIT_DEVICE` names (an index or part of a name), else the best one.
+    pub fn from_env() -> Result<Self> {
+        Self::new(DeviceSelector::from_env())
+    }
+
+    /// The device's name as the driver reports it (`llvmpipe (LLVM 15.0.6, 256 bits)`).
+    pub fn device_name(&self) -> &str {
+        &self.device.info.name
+    }
+
+    /// Index, name, kind and Vulkan version in one line, for logs and benchmark reports.
+    pub fn describe(&self) -> String {
+        self.device.info.describe()
+    }
+
+    pub fn device_info(&self) -> &PhysicalDeviceInfo {
+        &self.device.info
+    }
+
+    pub fn device_kind(&self) -> DeviceKind {
+        self.device.info.kind
+    }
+
+    /// Nanoseconds per timestamp tick, or None when the compute queue has no timestamps (then
+    /// dispatches report no GPU time).
+    pub fn timestamp_period_ns(&self) -> Option<f32> {
+        self.lock_submitter()
+            .timestamps_supported()
+            .then_some(self.device.properties.limits.timestamp_period)
+    }
+
+    /// Largest storage buffer a kernel can bind, in bytes (`maxStorageBufferRange`).
+    pub fn max_storage_buffer_range(&self) -> u64 {
+        u64::from(self.device.properties.limits.max_storage_buffer_range)
+    }
+
+    /// Most storage buffers one kernel can bind (`maxPerStageDescriptorStorageBuffers`).
+    pub fn max_storage_buffers_per_kernel(&self) -> u32 {
+        self.device
+            .properties
+            .limits
+            .max_per_stage_descriptor_storage_buffers
+    }
+
+    /// The pipeline for `kernel` specialized with `constants`, created on first use and shared
+    /// afterwards: the same (kernel, constants) always returns the same `Arc`.
+    pub fn pipeline<S: SpecConstants>(
+        &self,
+        kernel: &Kernel,
+        constants: &S,
+    ) -> Result<Arc<Pipeline>> {
+        self.pipelines.get(kernel, constants)
+    }
+
+    /// Number of distinct pipelines in the cache.
+    pub fn cached_pipelines(&self) -> usize {
+        self.pipelines.len()
+    }
+
+    /// Runs one dispatch and waits for it. Returns its GPU time in nanoseconds (timestamp delta
+    /// times `timestampPeriod`), or None without timestamp support.
+    pub fn dispatch(&self, dispatch: &Dispatch) -> Result<Option<u64>> {
+        let times = self.submit(std::slice::from_ref(dispatch))?;
+        Ok(times.map(|t| t[0]))
+    }
+
+    /// Runs dispatches in order in one submission, with a memory barrier between consecutive
+    /// ones (each sees the writes of those before it), and waits for all of them. Returns each
+    /// one's GPU time in nanoseconds, or None without timestamp support.
+    pub fn submit(&self, dispatches: &[Dispatch]) -> Result<Option<Vec<u64>>> {
+        self.lock_submitter().submit(dispatches)
+    }
+
+    pub(crate) fn device(&self) -> &Arc<Device> {
+        &self.device
+    }
+
+    fn lock_submitter(&self) -> std::sync::MutexGuard<'_, Submitter> {
+        // Submitter marks itself lost when a submission fails half-way; a panic elsewhere while
+        // holding the lock leaves it consistent, so poisoning is ignored.
+        self.submitter
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+    }
+}
+
+impl Drop for Context {
+    fn drop(&mut self) {
+        // SAFETY: the device is valid (we hold an Arc); waiting makes destroying the submission
+        // state and the pipeline cache safe even if a thread panicked mid-submission.
+        // An error (device lost) leaves nothing better to do than to destroy anyway.
+        let _ = unsafe { self.device.raw.device_wait_idle() };
+    }
+}
+
+impl std::fmt::Debug for Context {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Context")
+            .field("device", &self.describe())
+            .finish_non_exhaustive()
+    }
+}

@@ -1,0 +1,171 @@
+//! The Vulkan instance and logical device, shared by everything created from a context.
+//!
+//! Every GPU object (buffer, pipeline, the context itself) holds an `Arc<Device>`, so the
+//! `VkDevice` and `VkInstance` are destroyed only after the last object made from them: objects
+//! may be dropped in any order, including after their `Context`.
+
+use std::ffi::CStr;
+
+use ash::vk;
+
+use crate::device_select::{self, DeviceSelector, PhysicalDeviceInfo};
+use crate::error::{Error, Result};
+
+pub(crate) struct Device {
+    // Field order is irrelevant to destruction (Drop below does it explicitly), but `entry`
+    // must live as long as the instance: it keeps libvulkan.so.1 loaded.
+    _entry: ash::Entry,
+    instance: ash::Instance,
+    pub(crate) raw: ash::Device,
+    pub(crate) info: PhysicalDeviceInfo,
+    pub(crate) properties: vk::PhysicalDeviceProperties,
+    pub(crate) memory_properties: vk::PhysicalDeviceMemoryProperties,
+    /// The one queue family used: supports compute.
+    pub(crate) queue_family: u32,
+    /// `timestampValidBits` of that family; 0 means no timestamps.
+    pub(crate) timestamp_valid_bits: u32,
+}
+
+impl Device {
+    pub(crate) fn new(selector: &DeviceSelector) -> Result<Self> {
+        // SAFETY: loading libvulkan runs its initialisers; the loader is designed for that.
+        let entry = unsafe { ash::Entry::load() }.map_err(Error::LoadVulkan)?;
+
+        // Headless compute: no surface or window-system extensions, no layers (enable the
+        // validation layer from outside with VK_INSTANCE_LAYERS=VK_LAYER_KHRONOS_validation).
+        let app = vk::ApplicationInfo::default()
+            .application_name(c"relit")
+            .engine_name(c"relit-compute")
+            .api_version(vk::API_VERSION_1_2);
+        let create_info = vk::InstanceCreateInfo::default().application_info(&app);
+        // SAFETY: create_info and what it points to outlive the call.
+        let instance =
+            unsafe { entry.create_instance(&create_info, None) }.map_err(Error::CreateInstance)?;
+
+        match Self::open_device(&instance, selector) {
+            Ok(opened) => Ok(Self {
+                _entry: entry,
+                instance,
+                raw: opened.device,
+                info: opened.info,
+                properties: opened.properties,
+                memory_properties: opened.memory_properties,
+                queue_family: opened.queue_family,
+                timestamp_valid_bits: opened.timestamp_valid_bits,
+            }),
+            Err(e) => {
+                // SAFETY: nothing was created from the instance (open_device cleans up after
+                // itself), and it is not used again.
+                unsafe { instance.destroy_instance(None) };
+                Err(e)
+            }
+        }
+    }
+
+    fn open_device(instance: &ash::Instance, selector: &DeviceSelector) -> Result<Opened> {
+        // SAFETY: instance is a valid instance for every call below.
+        let physicals = unsafe { instance.enumerate_physical_devices() }
+            .map_err(Error::EnumeratePhysicalDevices)?;
+        let infos: Vec<PhysicalDeviceInfo> = physicals
+            .iter()
+            .enumerate()
+            .map(|(index, &pd)| {
+                let properties = unsafe { instance.get_physical_device_properties(pd) };
+                let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
+                PhysicalDeviceInfo {
+                    index,
+                    name: device_name(&properties),
+                    kind: properties.device_type.into(),
+                    api_version: properties.api_version,
+                    has_compute_queue: compute_family(&families).is_some(),
+                }
+            })
+            .collect();
+        let chosen = device_select::select(&infos, selector)?;
+        let physical = physicals[chosen];
+        let info = infos[chosen].clone();
+
+        let properties = unsafe { instance.get_physical_device_properties(physical) };
+        let memory_properties = unsafe { instance.get_physical_device_memory_properties(physical) };
+        let families = unsafe { instance.get_physical_device_queue_family_properties(physical) };
+        let queue_family =
+            compute_family(&families).expect("select() only returns compute devices");
+        let timestamp_valid_bits = families[queue_family as usize].timestamp_valid_bits;
+
+        let priorities = [1.0f32];
+        let queue_info = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(queue_family)
+            .queue_priorities(&priorities)];
+        // No features or extensions: kernels use core Vulkan 1.2 storage buffers only.
+        let device_info = vk::DeviceCreateInfo::default().queue_create_infos(&queue_info);
+        let device =
+            unsafe { instance.create_device(physical, &device_info, None) }.map_err(|result| {
+                Error::CreateDevice {
+                    device: info.describe(),
+                    result,
+                }
+            })?;
+
+        log::info!(
+            "relit-compute: using Vulkan device {} (set RELIT_DEVICE to choose among: {})",
+            info.describe(),
+            infos
+                .iter()
+                .map(|d| d.describe())
+                .collect::<Vec<_>>()
+                .join("; ")
+        );
+        Ok(Opened {
+            device,
+            info,
+            properties,
+            memory_properties,
+            queue_family,
+            timestamp_valid_bits,
+        })
+    }
+}
+
+struct Opened {
+    device: ash::Device,
+    info: PhysicalDeviceInfo,
+    properties: vk::PhysicalDeviceProperties,
+    memory_properties: vk::PhysicalDeviceMemoryProperties,
+    queue_family: u32,
+    timestamp_valid_bits: u32,
+}
+
+/// The queue family to use: the first that supports compute, preferring one with timestamps.
+/// On lavapipe there is one family (graphics | compute | transfer).
+fn compute_family(families: &[vk::QueueFamilyProperties]) -> Option<u32> {
+    let compute = |f: &vk::QueueFamilyProperties| {
+        f.queue_flags.contains(vk::QueueFlags::COMPUTE) && f.queue_count > 0
+    };
+    let with_timestamps = families
+        .iter()
+        .position(|f| compute(f) && f.timestamp_valid_bits > 0);
+    with_timestamps
+        .or_else(|| families.iter().position(compute))
+        .map(|i| i as u32)
+}
+
+fn device_name(properties: &vk::PhysicalDeviceProperties) -> String {
+    properties
+        .device_name_as_c_str()
+        .map(CStr::to_string_lossy)
+        .map(Into::into)
+        .unwrap_or_else(|_| "<unnamed device>".into())
+}
+
+impl Drop for Device {
+    fn drop(&mut self) {
+        // SAFETY: this runs when the last Arc<Device> goes, so every object created from the
+        // device (buffers, pipelines, pools) has already been destroyed by its owner.
+        unsafe {
+            // An error here (device lost) leaves nothing better to do than destroy anyway.
+            let _ = self.raw.device_wait_idle();
+            self.raw.destroy_device(None);
+            self.instance.destroy_instance(None);
+        }
+    }
+}

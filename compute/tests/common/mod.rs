@@ -1,0 +1,72 @@
+//! Shared by the integration tests: the device and test images.
+#![allow(dead_code)] // each test binary uses a different part
+
+use relit_compute::{Context, DeviceSelector};
+
+/// The device the tests run on: lavapipe when the caller pins it (VK_DRIVER_FILES, as ctest
+/// does), or what RELIT_DEVICE names. No test in these binaries changes the environment.
+pub fn context() -> Context {
+    Context::new(DeviceSelector::from_env())
+        .expect("a Vulkan 1.2 device (is mesa-vulkan-drivers installed?)")
+}
+
+/// xorshift64* (Vigna 2016): deterministic test data without a crate.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Self(seed.max(1))
+    }
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+    /// Uniform in [lo, hi).
+    pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
+        let unit = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
+        lo + (hi - lo) * unit
+    }
+}
+
+/// An HDR test image as four planes: a horizontal ramp over [-0.25, 1.25] in R, a vertical one
+/// in G, random values over [-0.5, 4) in B and A, and every 17th pixel of each plane replaced by a
+/// special value (NaN, +inf, -inf, -0, a denormal, or exactly 0.5/255).
+pub fn test_image(width: u32, height: u32, seed: u64) -> [Vec<f32>; 4] {
+    let mut rng = Rng::new(seed);
+    let n = (width * height) as usize;
+    let mut planes: [Vec<f32>; 4] = Default::default();
+    for y in 0..height {
+        for x in 0..width {
+            let u = if width > 1 {
+                x as f32 / (width - 1) as f32
+            } else {
+                0.0
+            };
+            let v = if height > 1 {
+                y as f32 / (height - 1) as f32
+            } else {
+                0.0
+            };
+            planes[0].push(-0.25 + 1.5 * u);
+            planes[1].push(-0.25 + 1.5 * v);
+            planes[2].push(rng.range(-0.5, 4.0));
+            planes[3].push(rng.range(-0.5, 1.5));
+        }
+    }
+    let specials = [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        -0.0,
+        1e-40,
+        0.5 / 255.0,
+    ];
+    for (p, plane) in planes.iter_mut().enumerate() {
+        for i in (p * 5..n).step_by(17) {
+            plane[i] = specials[(i / 17 + p) % specials.len()];
+        }
+    }
+    planes
+}
