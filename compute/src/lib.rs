@@ -28,6 +28,7 @@ pub mod display;
 mod error;
 mod kernel;
 pub mod kernels;
+pub mod light;
 mod memory;
 mod pipeline;
 mod pipeline_cache;

@@ -1,0 +1,1 @@
+//! The GPU side of lights: cache and light buffers, the uberlight kernels.

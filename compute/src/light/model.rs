@@ -1,0 +1,297 @@
+//! The light model as data: what a rig file describes and what the kernels compute
+//! (`docs/lights.md` is the normative description; keep the two in step).
+//!
+//! A component is present (`Some`, or a non-empty list) exactly when the rig switched it on;
+//! [`Light::components`] turns that into the specialization mask the kernel is compiled with.
+
+/// Light types (docs/lights.md, "Types").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LightType {
+    Spot,
+    Omni,
+    Distant,
+    Rect,
+    Dome,
+}
+
+impl LightType {
+    pub fn name(self) -> &'static str {
+        match self {
+            LightType::Spot => "spot",
+            LightType::Omni => "omni",
+            LightType::Distant => "distant",
+            LightType::Rect => "rect",
+            LightType::Dome => "dome",
+        }
+    }
+
+    /// The value of the kernel's `LIGHT_TYPE` specialization constant.
+    pub fn code(self) -> u32 {
+        match self {
+            LightType::Spot => 0,
+            LightType::Omni => 1,
+            LightType::Distant => 2,
+            LightType::Rect => 3,
+            LightType::Dome => 4,
+        }
+    }
+}
+
+/// Component bits of the kernel's `COMPONENTS` specialization constant.
+pub struct Components;
+
+impl Components {
+    pub const SHAPE: u32 = 1 << 0;
+    pub const ZRANGE: u32 = 1 << 1;
+    pub const FALLOFF: u32 = 1 << 2;
+    pub const BARNDOORS: u32 = 1 << 3;
+    pub const COOKIE: u32 = 1 << 4;
+    pub const NOISE: u32 = 1 << 5;
+    pub const BLOCKERS: u32 = 1 << 6;
+    pub const SHADOW: u32 = 1 << 7;
+    pub const LINKING: u32 = 1 << 8;
+    /// The light has a specular term (its `specular` multiplier is not 0).
+    pub const SPECULAR: u32 = 1 << 9;
+    /// The light has a diffuse term (its `diffuse` multiplier is not 0).
+    pub const DIFFUSE: u32 = 1 << 10;
+    pub const ALL: u32 = (1 << 11) - 1;
+}
+
+/// Superellipse cross-section (Barzel 1997), in the projection plane.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shape {
+    pub width: f32,
+    pub height: f32,
+    pub wedge: f32,
+    pub hedge: f32,
+    pub roundness: f32,
+    pub shearx: f32,
+    pub sheary: f32,
+    pub beamdistribution: f32,
+}
+
+impl Default for Shape {
+    fn default() -> Self {
+        // A 45-degree-wide cone (tan 22.5 deg ~ 0.414) with a soft edge, as a TD would start.
+        Shape { width: 0.414, height: 0.414, wedge: 0.1, hedge: 0.1, roundness: 1.0, shearx: 0.0, sheary: 0.0, beamdistribution: 0.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZRange {
+    pub cuton: f32,
+    pub cutoff: f32,
+    pub nearedge: f32,
+    pub faredge: f32,
+}
+
+impl Default for ZRange {
+    fn default() -> Self {
+        ZRange { cuton: 0.0, cutoff: 1.0e30, nearedge: 0.0, faredge: 0.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Falloff {
+    pub falloff: f32,
+    pub falloffdist: f32,
+    pub maxintensity: f32,
+}
+
+impl Default for Falloff {
+    fn default() -> Self {
+        // Inverse square from 1 unit, clamped at 1 inside it (the safe branch).
+        Falloff { falloff: 2.0, falloffdist: 1.0, maxintensity: 1.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct BarnDoors {
+    pub left: f32,
+    pub right: f32,
+    pub top: f32,
+    pub bottom: f32,
+    pub softness: f32,
+}
+
+impl Default for BarnDoors {
+    fn default() -> Self {
+        BarnDoors { left: 1.0, right: 1.0, top: 1.0, bottom: 1.0, softness: 0.05 }
+    }
+}
+
+/// An RGB image: a cookie (slide) or a dome's environment. Row 0 is the top.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    /// Where it came from (for messages and light-group names).
+    pub source: String,
+    pub width: u32,
+    pub height: u32,
+    /// width * height RGB triples, linear.
+    pub rgb: Vec<f32>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Noise {
+    pub noiseamp: f32,
+    pub noisefreq: f32,
+    pub noiseoffset: [f32; 2],
+}
+
+impl Default for Noise {
+    fn default() -> Self {
+        Noise { noiseamp: 0.0, noisefreq: 4.0, noiseoffset: [0.0, 0.0] }
+    }
+}
+
+/// A superellipse blocker in its own plane (world space).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Blocker {
+    pub name: String,
+    pub center: [f32; 3],
+    pub xaxis: [f32; 3],
+    pub yaxis: [f32; 3],
+    pub width: f32,
+    pub height: f32,
+    pub wedge: f32,
+    pub hedge: f32,
+    pub roundness: f32,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shadow {
+    pub shadowcolor: [f32; 3],
+}
+
+impl Default for Shadow {
+    fn default() -> Self {
+        Shadow { shadowcolor: [0.0, 0.0, 0.0] }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Linking {
+    /// Only these object ids receive the light.
+    Include(Vec<u32>),
+    /// Every object but these receives the light.
+    Exclude(Vec<u32>),
+}
+
+/// One light of a rig.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Light {
+    pub name: String,
+    pub kind: LightType,
+    pub position: [f32; 3],
+    /// A world-space point the light aims at.
+    pub aim: [f32; 3],
+    pub up: [f32; 3],
+    pub color: [f32; 3],
+    pub intensity: f32,
+    pub exposure: f32,
+    pub mute: bool,
+    pub solo: bool,
+    /// Contribution multipliers (docs/lights.md): 0 makes a nonspecular / nondiffuse light.
+    pub diffuse: f32,
+    pub specular: f32,
+    pub shape: Option<Shape>,
+    pub zrange: Option<ZRange>,
+    pub falloff: Option<Falloff>,
+    pub barndoors: Option<BarnDoors>,
+    pub cookie: Option<Image>,
+    pub noise: Option<Noise>,
+    pub blockers: Vec<Blocker>,
+    pub shadow: Option<Shadow>,
+    pub linking: Option<Linking>,
+    /// Rect lights: the emitter's size in world units along light-space x and y.
+    pub area_size: [f32; 2],
+    /// Dome lights: the environment.
+    pub environment: Option<Image>,
+}
+
+impl Light {
+    /// A white light of intensity 1 at `position` aimed at the origin, no components.
+    pub fn new(name: &str, kind: LightType, position: [f32; 3]) -> Self {
+        Light {
+            name: name.to_string(),
+            kind,
+            position,
+            aim: [0.0, 0.0, 0.0],
+            up: [0.0, 1.0, 0.0],
+            color: [1.0, 1.0, 1.0],
+            intensity: 1.0,
+            exposure: 0.0,
+            mute: false,
+            solo: false,
+            diffuse: 1.0,
+            specular: 1.0,
+            shape: None,
+            zrange: None,
+            falloff: None,
+            barndoors: None,
+            cookie: None,
+            noise: None,
+            blockers: Vec::new(),
+            shadow: None,
+            linking: None,
+            area_size: [1.0, 1.0],
+            environment: None,
+        }
+    }
+
+    /// The specialization mask this light's kernel is compiled with.
+    pub fn components(&self) -> u32 {
+        let mut m = 0;
+        if self.shape.is_some() {
+            m |= Components::SHAPE;
+        }
+        if self.zrange.is_some() {
+            m |= Components::ZRANGE;
+        }
+        if self.falloff.is_some() {
+            m |= Components::FALLOFF;
+        }
+        if self.barndoors.is_some() {
+            m |= Components::BARNDOORS;
+        }
+        if self.cookie.is_some() {
+            m |= Components::COOKIE;
+        }
+        if self.noise.is_some() {
+            m |= Components::NOISE;
+        }
+        if !self.blockers.is_empty() {
+            m |= Components::BLOCKERS;
+        }
+        if self.shadow.is_some() {
+            m |= Components::SHADOW;
+        }
+        if self.linking.is_some() {
+            m |= Components::LINKING;
+        }
+        if self.specular != 0.0 {
+            m |= Components::SPECULAR;
+        }
+        if self.diffuse != 0.0 {
+            m |= Components::DIFFUSE;
+        }
+        m
+    }
+}
+
+/// A rig: the lights of a shot, in a canonical order (the file's), which is also the
+/// summation order of the frame.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Rig {
+    pub lights: Vec<Light>,
+}
+
+impl Rig {
+    /// Whether light `i` contributes to the frame: not muted, and either no light is soloed or
+    /// this one is.
+    pub fn is_active(&self, i: usize) -> bool {
+        let any_solo = self.lights.iter().any(|l| l.solo);
+        let l = &self.lights[i];
+        !l.mute && (!any_solo || l.solo)
+    }
+}

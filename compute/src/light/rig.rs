@@ -1,0 +1,1 @@
+//! Rig files (JSON): parsing and validation. See docs/rig.md.
