@@ -1,17 +1,24 @@
 // The C ABI: every entry point catches everything and reports through relit_last_error().
 #include "relit/relit.h"
 
+#include <algorithm>
 #include <cstring>
+#include <vector>
 #include <new>
 #include <string>
 
 #include "relit/bake.hpp"
 #include "relit/cache.hpp"
 #include "relit/error.hpp"
+#include "relit/image_io.hpp"
 #include "relit/scene.hpp"
 
 struct RelitScene {
     relit::Scene scene;
+};
+
+struct RelitImage {
+    relit::RgbImage image;
 };
 
 struct RelitCache {
@@ -194,5 +201,34 @@ const char* relit_cache_describe(RelitCache* cache, const char* path) {
     guarded([&] { cache->description = relit::describe_cache(cache->cache, path ? path : "cache"); });
     return cache->description.c_str();
 }
+
+RelitStatus relit_image_write_exr(const char* path, uint32_t width, uint32_t height, const RelitImageChannel* channels,
+                                  uint32_t count, int32_t half_float) {
+    return guarded([&] {
+        require(path, "image path");
+        require(channels, "channels");
+        std::vector<relit::ImageChannel> cs;
+        for (uint32_t i = 0; i < count; ++i) {
+            require(channels[i].name, "channel name");
+            cs.push_back({channels[i].name, channels[i].data});
+        }
+        relit::write_exr(path, int(std::min<uint32_t>(width, 1u << 30)), int(std::min<uint32_t>(height, 1u << 30)), cs,
+                         half_float != 0);
+    });
+}
+
+RelitStatus relit_image_read_exr_rgb(const char* path, RelitImage** out) {
+    return guarded([&] {
+        require(path, "image path");
+        require(out, "output pointer");
+        *out = nullptr;
+        *out = new RelitImage{relit::read_exr_rgb(path)};
+    });
+}
+
+void relit_image_free(RelitImage* image) { delete image; }
+uint32_t relit_image_width(const RelitImage* image) { return image ? uint32_t(image->image.width) : 0; }
+uint32_t relit_image_height(const RelitImage* image) { return image ? uint32_t(image->image.height) : 0; }
+const float* relit_image_rgb(const RelitImage* image) { return image ? image->image.rgb.data() : nullptr; }
 
 }  // extern "C"

@@ -118,6 +118,26 @@ RELIT_API RelitStatus relit_cache_header(const RelitCache* cache, RelitCacheHead
 /* The report `relit info` prints; owned by the cache handle. */
 RELIT_API const char* relit_cache_describe(RelitCache* cache, const char* path);
 
+/* ---- images (frames, light groups, cookies, environments) ---- */
+
+typedef struct RelitImageChannel {
+    const char* name;   /* "R", "G", "B", "A" or "layer.R" */
+    const float* data;  /* width*height values, row 0 at the top */
+} RelitImageChannel;
+
+/* ZIP-compressed scanline EXR, half (half_float != 0) or float, written atomically. */
+RELIT_API RelitStatus relit_image_write_exr(const char* path, uint32_t width, uint32_t height,
+                                            const RelitImageChannel* channels, uint32_t count, int32_t half_float);
+
+typedef struct RelitImage RelitImage;
+/* Reads R, G, B (or Y) of an EXR as interleaved RGB floats. */
+RELIT_API RelitStatus relit_image_read_exr_rgb(const char* path, RelitImage** out);
+RELIT_API void relit_image_free(RelitImage* image);
+RELIT_API uint32_t relit_image_width(const RelitImage* image);
+RELIT_API uint32_t relit_image_height(const RelitImage* image);
+/* width*height*3 floats. */
+RELIT_API const float* relit_image_rgb(const RelitImage* image);
+
 #ifdef __cplusplus
 }
 #endif

@@ -62,7 +62,32 @@ pub struct RelitCacheHeader {
     pub camera_position: [f32; 3],
 }
 
+#[repr(C)]
+pub struct RelitImageChannel {
+    pub name: *const c_char,
+    pub data: *const f32,
+}
+
+#[repr(C)]
+pub struct RelitImage {
+    _private: [u8; 0],
+}
+
 extern "C" {
+    pub fn relit_image_write_exr(
+        path: *const c_char,
+        width: u32,
+        height: u32,
+        channels: *const RelitImageChannel,
+        count: u32,
+        half_float: i32,
+    ) -> RelitStatus;
+    pub fn relit_image_read_exr_rgb(path: *const c_char, out: *mut *mut RelitImage) -> RelitStatus;
+    pub fn relit_image_free(image: *mut RelitImage);
+    pub fn relit_image_width(image: *const RelitImage) -> u32;
+    pub fn relit_image_height(image: *const RelitImage) -> u32;
+    pub fn relit_image_rgb(image: *const RelitImage) -> *const f32;
+
     pub fn relit_abi_version() -> u32;
     pub fn relit_last_error() -> *const c_char;
     pub fn relit_scene_load(spec: *const c_char, out: *mut *mut RelitScene) -> RelitStatus;

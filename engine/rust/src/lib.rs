@@ -301,5 +301,47 @@ impl Drop for Cache {
     }
 }
 
+/// Writes a ZIP-compressed scanline EXR (half or float) atomically. Each channel is
+/// `(name, width*height values)`; names like `key.R` make layers (light groups).
+pub fn write_exr(path: &Path, width: u32, height: u32, channels: &[(&str, &[f32])], half_float: bool) -> Result<()> {
+    let n = width as usize * height as usize;
+    let names = channels
+        .iter()
+        .map(|(name, data)| {
+            if data.len() != n {
+                return Err(Error::InvalidArgument(format!(
+                    "{}: channel {name} has {} values for {width}x{height}",
+                    path.display(),
+                    data.len()
+                )));
+            }
+            c_string("channel name", name.as_bytes())
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let raw: Vec<ffi::RelitImageChannel> = names
+        .iter()
+        .zip(channels)
+        .map(|(n, (_, d))| ffi::RelitImageChannel { name: n.as_ptr(), data: d.as_ptr() })
+        .collect();
+    let p = c_path(path)?;
+    // SAFETY: every pointer is valid for the call; each data slice holds width*height floats.
+    check(unsafe { ffi::relit_image_write_exr(p.as_ptr(), width, height, raw.as_ptr(), raw.len() as u32, half_float as i32) })
+}
+
+/// An RGB image read from an EXR: (width, height, interleaved RGB).
+pub fn read_exr_rgb(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
+    let p = c_path(path)?;
+    let mut raw = std::ptr::null_mut();
+    // SAFETY: valid C string and out pointer.
+    check(unsafe { ffi::relit_image_read_exr_rgb(p.as_ptr(), &mut raw) })?;
+    // SAFETY: a successful read returned a valid handle, freed below; rgb holds w*h*3 floats.
+    unsafe {
+        let (w, h) = (ffi::relit_image_width(raw), ffi::relit_image_height(raw));
+        let rgb = std::slice::from_raw_parts(ffi::relit_image_rgb(raw), w as usize * h as usize * 3).to_vec();
+        ffi::relit_image_free(raw);
+        Ok((w, h, rgb))
+    }
+}
+
 #[cfg(test)]
 mod tests;

@@ -76,3 +76,20 @@ fn demo_bakes_writes_and_reads_back_bit_exact() {
     assert!(matches!(back.plane("Q.X"), Err(Error::InvalidArgument(m)) if m.contains("Q.X")));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn exr_images_round_trip_and_refuse_bad_sizes() {
+    let dir = temp_dir("image");
+    let path = dir.join("frame.exr");
+    let r = [0.5f32, 1.5, 2.5, 3.5];
+    let g = [0.0f32; 4];
+    let b = [1.0f32; 4];
+    write_exr(&path, 2, 2, &[("R", &r), ("G", &g), ("B", &b), ("key.R", &r)], false).unwrap();
+    let (w, h, rgb) = read_exr_rgb(&path).unwrap();
+    assert_eq!((w, h), (2, 2));
+    assert_eq!(&rgb[..6], &[0.5, 0.0, 1.0, 1.5, 0.0, 1.0]);
+    let short = [0.0f32; 3];
+    assert!(matches!(write_exr(&path, 2, 2, &[("R", &short)], false), Err(Error::InvalidArgument(m)) if m.contains("3 values")));
+    assert!(matches!(read_exr_rgb(&dir.join("none.exr")), Err(Error::Io(_))));
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -1,0 +1,112 @@
+#include "relit/image_io.hpp"
+
+#include <filesystem>
+#include <set>
+#include <unistd.h>
+
+#include <Imath/half.h>
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <ImfTestFile.h>
+
+#include "relit/error.hpp"
+
+namespace relit {
+
+namespace fs = std::filesystem;
+
+void write_exr(const std::string& path, int width, int height, const std::vector<ImageChannel>& channels,
+               bool half_float) {
+    if (width <= 0 || height <= 0)
+        throw fail(ErrorKind::InvalidArgument, path, ": image size ", width, "x", height, " is not positive");
+    if (channels.empty()) throw fail(ErrorKind::InvalidArgument, path, ": no channels to write");
+    std::set<std::string> seen;
+    for (const auto& c : channels) {
+        if (c.name.empty()) throw fail(ErrorKind::InvalidArgument, path, ": empty channel name");
+        if (!c.data) throw fail(ErrorKind::InvalidArgument, path, ": channel ", c.name, " has no data");
+        if (!seen.insert(c.name).second)
+            throw fail(ErrorKind::InvalidArgument, path, ": channel ", c.name, " given twice");
+    }
+    const size_t n = size_t(width) * size_t(height);
+    Imf::Header header(width, height);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    Imf::FrameBuffer fb;
+    std::vector<std::vector<half>> halves;
+    halves.reserve(channels.size());
+    for (const auto& c : channels) {
+        if (half_float) {
+            auto& h = halves.emplace_back(n);
+            for (size_t i = 0; i < n; ++i) h[i] = half(c.data[i]);
+            header.channels().insert(c.name, Imf::Channel(Imf::HALF));
+            fb.insert(c.name, Imf::Slice(Imf::HALF, (char*)h.data(), sizeof(half), sizeof(half) * size_t(width)));
+        } else {
+            header.channels().insert(c.name, Imf::Channel(Imf::FLOAT));
+            fb.insert(c.name, Imf::Slice(Imf::FLOAT, (char*)c.data, sizeof(float), sizeof(float) * size_t(width)));
+        }
+    }
+    const fs::path final_path = path;
+    const fs::path tmp = final_path.parent_path() /
+                         (".~" + final_path.filename().string() + "." + std::to_string(::getpid()) + ".tmp");
+    try {
+        Imf::OutputFile out(tmp.c_str(), header);
+        out.setFrameBuffer(fb);
+        out.writePixels(height);
+    } catch (const std::exception& e) {
+        std::error_code ec;
+        fs::remove(tmp, ec);
+        throw fail(ErrorKind::Io, path, ": cannot write image: ", e.what());
+    }
+    std::error_code ec;
+    fs::rename(tmp, final_path, ec);
+    if (ec) {
+        fs::remove(tmp, ec);
+        throw fail(ErrorKind::Io, path, ": cannot write image: ", ec.message());
+    }
+}
+
+RgbImage read_exr_rgb(const std::string& path) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) throw fail(ErrorKind::Io, path, ": no such file");
+    if (!Imf::isOpenExrFile(path.c_str())) throw fail(ErrorKind::Format, path, ": not an OpenEXR file");
+    try {
+        Imf::InputFile file(path.c_str());
+        const Imath::Box2i dw = file.header().dataWindow();
+        RgbImage img;
+        img.width = dw.max.x - dw.min.x + 1;
+        img.height = dw.max.y - dw.min.y + 1;
+        const auto& ch = file.header().channels();
+        const bool rgb = ch.findChannel("R") && ch.findChannel("G") && ch.findChannel("B");
+        const bool grey = !rgb && ch.findChannel("Y");
+        if (!rgb && !grey) throw fail(ErrorKind::Format, path, ": no R, G, B (or Y) channels");
+        for (auto it = ch.begin(); it != ch.end(); ++it)
+            if (it.channel().xSampling != 1 || it.channel().ySampling != 1)
+                throw fail(ErrorKind::Format, path, ": channel ", it.name(), " is subsampled");
+        img.rgb.assign(size_t(img.width) * size_t(img.height) * 3, 0.0f);
+        const long origin = long(dw.min.x) + long(dw.min.y) * long(img.width);
+        char* base = (char*)img.rgb.data() - origin * long(3 * sizeof(float));
+        const size_t xs = 3 * sizeof(float), ys = xs * size_t(img.width);
+        Imf::FrameBuffer fb;
+        if (rgb) {
+            fb.insert("R", Imf::Slice(Imf::FLOAT, base, xs, ys));
+            fb.insert("G", Imf::Slice(Imf::FLOAT, base + sizeof(float), xs, ys));
+            fb.insert("B", Imf::Slice(Imf::FLOAT, base + 2 * sizeof(float), xs, ys));
+        } else {
+            fb.insert("Y", Imf::Slice(Imf::FLOAT, base, xs, ys));
+        }
+        file.setFrameBuffer(fb);
+        if (!file.isComplete()) throw fail(ErrorKind::Format, path, ": truncated (the file ends before all pixel data)");
+        file.readPixels(dw.min.y, dw.max.y);
+        if (grey)
+            for (size_t i = 0; i < img.rgb.size(); i += 3) img.rgb[i + 1] = img.rgb[i + 2] = img.rgb[i];
+        return img;
+    } catch (const Error&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw fail(ErrorKind::Format, path, ": cannot read image: ", e.what());
+    }
+}
+
+}  // namespace relit

@@ -1,0 +1,54 @@
+// Frame / light-group EXR writing and RGB image reading.
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include <Imath/half.h>
+
+#include "relit/error.hpp"
+#include "relit/image_io.hpp"
+#include "test_util.hpp"
+
+TEST(ImageIo, FloatLayersRoundTripExactlyAndHalfRounds) {
+    relit::test::TempDir dir;
+    std::vector<float> r = {0.1f, 2.5f, -1.0f, 1e-3f, 7.0f, 0.0f}, g(6, 0.25f), b(6, 3.0f);
+    relit::write_exr(dir.file("f.exr"), 3, 2, {{"R", r.data()}, {"G", g.data()}, {"B", b.data()}}, false);
+    const relit::RgbImage f = relit::read_exr_rgb(dir.file("f.exr"));
+    ASSERT_EQ(f.width, 3);
+    ASSERT_EQ(f.height, 2);
+    for (int i = 0; i < 6; ++i) {
+        EXPECT_EQ(f.rgb[size_t(3 * i)], r[size_t(i)]);
+        EXPECT_EQ(f.rgb[size_t(3 * i + 1)], 0.25f);
+        EXPECT_EQ(f.rgb[size_t(3 * i + 2)], 3.0f);
+    }
+    relit::write_exr(dir.file("h.exr"), 3, 2, {{"R", r.data()}, {"G", g.data()}, {"B", b.data()}, {"key.R", r.data()}}, true);
+    const relit::RgbImage h = relit::read_exr_rgb(dir.file("h.exr"));
+    EXPECT_EQ(h.rgb[0], float(half(0.1f)));
+}
+
+TEST(ImageIo, RefusesDuplicateChannelsAndBadFiles) {
+    relit::test::TempDir dir;
+    std::vector<float> v(4, 1.0f);
+    try {
+        relit::write_exr(dir.file("d.exr"), 2, 2, {{"R", v.data()}, {"R", v.data()}}, false);
+        ADD_FAILURE();
+    } catch (const relit::Error& e) {
+        EXPECT_NE(std::string(e.what()).find("channel R given twice"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(std::filesystem::exists(dir.file("d.exr")));
+    std::ofstream(dir.file("x.exr")) << "nope";
+    try {
+        relit::read_exr_rgb(dir.file("x.exr"));
+        ADD_FAILURE();
+    } catch (const relit::Error& e) {
+        EXPECT_NE(std::string(e.what()).find("not an OpenEXR file"), std::string::npos) << e.what();
+    }
+    relit::write_exr(dir.file("a.exr"), 2, 2, {{"A", v.data()}}, false);
+    try {
+        relit::read_exr_rgb(dir.file("a.exr"));
+        ADD_FAILURE();
+    } catch (const relit::Error& e) {
+        EXPECT_NE(std::string(e.what()).find("no R, G, B"), std::string::npos) << e.what();
+    }
+}
