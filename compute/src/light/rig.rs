@@ -1,1 +1,194 @@
-//! Rig files (JSON): parsing and validation. See docs/rig.md.
+//! Rig files (JSON): parsing, validation and writing back. The format is docs/rig.md; the
+//! model it fills is [`crate::light::model`] (docs/lights.md).
+//!
+//! A rig file is untrusted input (it comes from TDs' editors and over the network): nothing in
+//! it can panic the reader, every value is checked against docs/lights.md, nothing is clamped,
+//! and all problems of a file come back together in one [`RigError`].
+//!
+//! - `json`: a small JSON reader that keeps positions and reads `NaN` / `Infinity` as numbers
+//!   so they can be reported as a light's field rather than as a syntax error.
+//! - `fields`: typed, range-checked reads of one object's fields.
+//! - `light`: one light: components, type rules, light space.
+//! - `write`: [`rig_to_json`].
+
+mod error;
+mod fields;
+mod json;
+mod light;
+mod write;
+
+use std::collections::HashMap;
+use std::path::Path;
+
+pub use error::{LightRef, Problem, RigError};
+pub use light::constant_image;
+pub use write::rig_to_json;
+
+use self::fields::{record, Fields, Problems};
+use self::json::Value;
+use crate::light::model::{Image, Light, Rig};
+
+/// The rig file format version this reader understands (`"relit_rig": 1`).
+pub const RIG_VERSION: u32 = 1;
+
+/// Parses and validates a rig file's text.
+///
+/// `source` names the file in messages. `load_image` is called with each image path exactly as
+/// the file writes it (`cookie`, dome `environment`) and returns the image or a message; the
+/// loaded image's `source` is then set to that path (so [`rig_to_json`] writes it back).
+/// [`load_rig`] resolves the paths against the rig file's folder.
+pub fn parse_rig(
+    text: &str,
+    source: &str,
+    load_image: &dyn Fn(&Path) -> Result<Image, String>,
+) -> Result<Rig, RigError> {
+    let root = json::parse(text).map_err(|e| RigError::Syntax {
+        file: source.to_string(),
+        line: e.pos.line,
+        column: e.pos.column,
+        message: e.message,
+    })?;
+    let mut problems = Problems::new();
+    let lights = read_rig(&root, load_image, &mut problems);
+    // File order, as a TD reads the file (stable: problems at one place keep their order).
+    problems.sort_by_key(|p| (p.line, p.column));
+    if problems.is_empty() {
+        Ok(Rig { lights })
+    } else {
+        Err(RigError::Invalid {
+            file: source.to_string(),
+            problems,
+        })
+    }
+}
+
+/// Reads and parses a rig file. Relative image paths in it are relative to the file's folder;
+/// messages name the file as `path` displays.
+pub fn load_rig(
+    path: &Path,
+    load_image: &dyn Fn(&Path) -> Result<Image, String>,
+) -> Result<Rig, RigError> {
+    let file = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| RigError::Read {
+        file: file.clone(),
+        message: e.to_string(),
+    })?;
+    let text = String::from_utf8(bytes).map_err(|e| RigError::Read {
+        file: file.clone(),
+        message: format!(
+            "not UTF-8 text (invalid byte at offset {})",
+            e.utf8_error().valid_up_to()
+        ),
+    })?;
+    let folder = path.parent().unwrap_or(Path::new(""));
+    let resolve = |image: &Path| {
+        if image.is_relative() {
+            load_image(&folder.join(image))
+        } else {
+            load_image(image)
+        }
+    };
+    parse_rig(&text, &file, &resolve)
+}
+
+/// The top level: `{"relit_rig": 1, "lights": [...]}`.
+fn read_rig(
+    root: &json::Node,
+    load_image: &dyn Fn(&Path) -> Result<Image, String>,
+    problems: &mut Problems,
+) -> Vec<Light> {
+    let Value::Object(members) = &root.value else {
+        let reason = format!(
+            "expected an object {{\"relit_rig\": 1, \"lights\": [...]}}, found {}",
+            root.value.kind()
+        );
+        record(problems, None, None, root.pos, reason);
+        return Vec::new();
+    };
+    let mut top = Fields::new(
+        members,
+        &["relit_rig", "lights"],
+        None,
+        "",
+        root.pos,
+        problems,
+    );
+
+    match top.node("relit_rig").map(|n| &n.value) {
+        None => top.missing("relit_rig", "a rig file starts with \"relit_rig\": 1"),
+        Some(Value::Number(n)) if n.value == RIG_VERSION as f64 => {}
+        Some(Value::Number(n)) => {
+            // Another version's lights would only produce misleading problems: stop here.
+            top.problem(
+                "relit_rig",
+                format!(
+                    "version {} is not supported (this relit reads version {RIG_VERSION})",
+                    n.text
+                ),
+            );
+            return Vec::new();
+        }
+        Some(other) => top.problem(
+            "relit_rig",
+            format!(
+                "expected the format version (the number {RIG_VERSION}), found {}",
+                other.kind()
+            ),
+        ),
+    }
+
+    let items = match top.node("lights") {
+        None => {
+            top.missing("lights", "the rig's lights, a list");
+            return Vec::new();
+        }
+        Some(json::Node {
+            value: Value::Array(items),
+            ..
+        }) => items,
+        Some(other) => {
+            top.problem(
+                "lights",
+                format!("expected an array of lights, found {}", other.value.kind()),
+            );
+            return Vec::new();
+        }
+    };
+
+    let mut lights = Vec::with_capacity(items.len());
+    // Name -> index of the first light with it.
+    let mut seen: HashMap<&str, usize> = HashMap::new();
+    for (index, item) in items.iter().enumerate() {
+        let name = light::usable_name(item);
+        let first = name.and_then(|n| seen.get(n).copied());
+        if let (Some(n), None) = (name, first) {
+            seen.insert(n, index);
+        }
+        let label = LightRef {
+            index,
+            name: name.map(str::to_string),
+            show_index: first.is_some(),
+        };
+        if let (Some(first), Some(n)) = (first, name) {
+            let pos = match &item.value {
+                Value::Object(m) => m
+                    .iter()
+                    .find(|m| m.key == "name")
+                    .map_or(item.pos, |m| m.value.pos),
+                _ => item.pos,
+            };
+            let reason = format!("duplicate name: lights[{first}] is also called \"{n}\" (names must be unique in a rig)");
+            record(
+                top.problems,
+                Some(&label),
+                Some("name".to_string()),
+                pos,
+                reason,
+            );
+        }
+        if let Some(l) = light::parse_light(item, label, load_image, top.problems) {
+            lights.push(l);
+        }
+    }
+    lights
+}

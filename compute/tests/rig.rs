@@ -1,0 +1,1581 @@
+//! Rig files (docs/rig.md): every refusal names the light, the field and the reason; all
+//! problems of a file come back together; defaults and component detection; the example rigs
+//! parse; writing a rig and reading it back gives the same rig. CPU only (no Vulkan).
+
+use std::path::{Path, PathBuf};
+
+use relit_compute::light::model::{
+    BarnDoors, Blocker, Components, Falloff, Image, Light, LightType, Linking, Noise, Rig, Shadow,
+    Shape, ZRange,
+};
+use relit_compute::light::rig::{load_rig, parse_rig, rig_to_json, RigError};
+
+// ---------------------------------------------------------------------------------------------
+// helpers
+
+/// A loader for rigs that must not load images: any call fails the parse with a clear problem.
+fn no_images(path: &Path) -> Result<Image, String> {
+    Err(format!(
+        "this test loads no images (asked for {})",
+        path.display()
+    ))
+}
+
+/// A 2 x 1 image whose pixels depend on the path, so different paths give different images.
+fn synthetic(path: &Path) -> Result<Image, String> {
+    let h = path
+        .to_string_lossy()
+        .bytes()
+        .fold(7u32, |h, b| h.wrapping_mul(31).wrapping_add(b as u32));
+    let v = (h % 1000) as f32 / 1000.0;
+    Ok(Image {
+        source: format!("synthetic:{}", path.display()),
+        width: 2,
+        height: 1,
+        rgb: vec![v, 0.5, 1.0 - v, 1.0, v, 0.25],
+    })
+}
+
+/// A real PNG decoder (8-bit sRGB to linear RGB), for the example files.
+fn png_loader(path: &Path) -> Result<Image, String> {
+    let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let mut decoder = png::Decoder::new(file);
+    decoder.set_transformations(png::Transformations::normalize_to_color8());
+    let mut reader = decoder.read_info().map_err(|e| e.to_string())?;
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).map_err(|e| e.to_string())?;
+    let samples = info.color_type.samples();
+    let to_linear = |v: u8| {
+        let c = v as f32 / 255.0;
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let mut rgb = Vec::with_capacity((info.width * info.height * 3) as usize);
+    for px in buf[..info.buffer_size()].chunks(samples) {
+        let (r, g, b) = if samples >= 3 {
+            (px[0], px[1], px[2])
+        } else {
+            (px[0], px[0], px[0])
+        };
+        rgb.extend([to_linear(r), to_linear(g), to_linear(b)]);
+    }
+    Ok(Image {
+        source: path.display().to_string(),
+        width: info.width,
+        height: info.height,
+        rgb,
+    })
+}
+
+fn examples() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/rigs")
+}
+
+/// A rig file holding these lights (JSON object texts).
+fn rig_of(lights: &[&str]) -> String {
+    format!(
+        "{{\n  \"relit_rig\": 1,\n  \"lights\": [\n    {}\n  ]\n}}\n",
+        lights.join(",\n    ")
+    )
+}
+
+/// A valid spot named "key" with `extra` fields (", ..."), aimed down and forward.
+fn spot(extra: &str) -> String {
+    format!(r#"{{"name": "key", "type": "spot", "position": [0, 2, 4], "aim": [0, 1, 0]{extra}}}"#)
+}
+
+/// A valid light of `kind` named "key" with the fields its type requires, plus `extra`.
+fn light(kind: &str, extra: &str) -> String {
+    let place = match kind {
+        "dome" => "",
+        "omni" => r#", "position": [0, 2, 4]"#,
+        _ => r#", "position": [0, 2, 4], "aim": [0, 1, 0]"#,
+    };
+    let env = if kind == "dome" && !extra.contains("environment") {
+        r#", "environment_color": [1, 1, 1]"#
+    } else {
+        ""
+    };
+    format!(r#"{{"name": "key", "type": "{kind}"{place}{env}{extra}}}"#)
+}
+
+fn parse(text: &str) -> Result<Rig, RigError> {
+    parse_rig(text, "rig.json", &no_images)
+}
+
+fn parse_ok(text: &str) -> Rig {
+    match parse(text) {
+        Ok(rig) => rig,
+        Err(e) => panic!("expected the rig to parse, got:\n{e}\nfrom:\n{text}"),
+    }
+}
+
+fn only_light(text: &str) -> Light {
+    let rig = parse_ok(text);
+    assert_eq!(rig.lights.len(), 1);
+    rig.lights.into_iter().next().unwrap()
+}
+
+/// The Display of a refused (Invalid) rig.
+fn refuse(text: &str) -> (String, usize) {
+    match parse(text) {
+        Ok(_) => panic!("expected the rig to be refused:\n{text}"),
+        Err(e @ RigError::Invalid { .. }) => {
+            let n = e.problems().len();
+            (e.to_string(), n)
+        }
+        Err(e) => panic!("expected validation problems, got another error: {e}"),
+    }
+}
+
+/// Asserts that one line of `message` contains every part.
+fn assert_line(message: &str, parts: &[&str]) {
+    assert!(
+        message
+            .lines()
+            .any(|line| parts.iter().all(|p| line.contains(p))),
+        "no line of the message contains all of {parts:?}; message:\n{message}"
+    );
+}
+
+/// Each refusal: the file is refused with exactly one problem, and its line names the light,
+/// the field and the reason.
+macro_rules! refusal {
+    ($test:ident, $light:expr, [$($part:expr),+ $(,)?]) => {
+        #[test]
+        fn $test() {
+            let (message, count) = refuse(&rig_of(&[&$light]));
+            assert_line(&message, &[$($part),+]);
+            assert_eq!(count, 1, "expected exactly one problem:\n{message}");
+            assert!(message.starts_with("rig.json: "), "{message}");
+        }
+    };
+}
+
+// ---------------------------------------------------------------------------------------------
+// unknown fields, JSON types, non-finite numbers
+
+refusal!(
+    unknown_field_suggests_the_closest_name,
+    spot(r#", "roudness": 1"#),
+    [
+        "light \"key\"",
+        "field \"roudness\"",
+        "unknown field (did you mean \"roundness\"?)"
+    ]
+);
+refusal!(
+    unknown_field_with_a_transposition_suggests,
+    spot(r#", "intesnity": 1"#),
+    [
+        "light \"key\"",
+        "field \"intesnity\"",
+        "did you mean \"intensity\"?"
+    ]
+);
+// The misspelt required field is not reported missing as well: one mistake, one line.
+refusal!(
+    unknown_blocker_field_suggests,
+    spot(r#", "blockers": [{"centre": [0, 1, 1]}]"#),
+    [
+        "light \"key\"",
+        "field \"blockers[0].centre\"",
+        "did you mean \"center\"?"
+    ]
+);
+
+#[test]
+fn unknown_field_far_from_every_name_gets_no_suggestion() {
+    let (message, _) = refuse(&rig_of(&[&spot(r#", "colour_temperature": 5600"#)]));
+    assert_line(
+        &message,
+        &[
+            "light \"key\"",
+            "field \"colour_temperature\"",
+            "unknown field",
+        ],
+    );
+    assert!(!message.contains("did you mean"), "{message}");
+}
+
+#[test]
+fn unknown_top_level_field_suggests() {
+    let (message, count) = refuse(r#"{"relit_rig": 1, "ligths": [], "lights": []}"#);
+    assert_eq!(
+        message,
+        r#"rig.json: field "ligths": unknown field (did you mean "lights"?)"#
+    );
+    assert_eq!(count, 1);
+}
+
+refusal!(
+    misspelt_required_field_is_one_problem,
+    r#"{"name": "key", "type": "omni", "positon": [0, 1, 0]}"#,
+    [
+        "light \"key\"",
+        "field \"positon\"",
+        "did you mean \"position\"?"
+    ]
+);
+refusal!(
+    string_for_a_number,
+    spot(r#", "intensity": "40""#),
+    [
+        "light \"key\"",
+        "field \"intensity\"",
+        "expected a number, found a string"
+    ]
+);
+refusal!(
+    number_for_a_string,
+    spot(r#", "cookie": 3"#),
+    [
+        "light \"key\"",
+        "field \"cookie\"",
+        "expected a string, found a number"
+    ]
+);
+refusal!(
+    number_for_a_boolean,
+    spot(r#", "mute": 1"#),
+    [
+        "light \"key\"",
+        "field \"mute\"",
+        "expected true or false, found a number"
+    ]
+);
+refusal!(
+    two_elements_for_a_vector,
+    spot(r#", "up": [0, 1]"#),
+    [
+        "light \"key\"",
+        "field \"up\"",
+        "expected 3 numbers, found 2"
+    ]
+);
+refusal!(
+    scalar_for_a_vector,
+    spot(r#", "color": 1"#),
+    [
+        "light \"key\"",
+        "field \"color\"",
+        "expected an array of 3 numbers, found a number"
+    ]
+);
+refusal!(
+    string_in_a_vector,
+    spot(r#", "color": [1, "red", 1]"#),
+    [
+        "light \"key\"",
+        "field \"color\"",
+        "element 1: expected a number, found a string"
+    ]
+);
+refusal!(
+    nan_is_not_finite,
+    spot(r#", "intensity": NaN"#),
+    [
+        "light \"key\"",
+        "field \"intensity\"",
+        "NaN is not a finite number"
+    ]
+);
+refusal!(
+    infinity_is_not_finite,
+    spot(r#", "exposure": Infinity"#),
+    [
+        "light \"key\"",
+        "field \"exposure\"",
+        "Infinity is not a finite number"
+    ]
+);
+refusal!(
+    minus_infinity_in_a_vector_is_not_finite,
+    spot(r#", "color": [1, -Infinity, 1]"#),
+    [
+        "light \"key\"",
+        "field \"color\"",
+        "element 1: -Infinity is not a finite number"
+    ]
+);
+refusal!(
+    overflowing_literal_is_not_finite,
+    spot(r#", "width": 1e999"#),
+    [
+        "light \"key\"",
+        "field \"width\"",
+        "1e999 is not a finite number"
+    ]
+);
+refusal!(
+    beyond_f32_is_not_finite,
+    spot(r#", "falloffdist": 1e39"#),
+    [
+        "light \"key\"",
+        "field \"falloffdist\"",
+        "1e39 is not a finite number (beyond the 32-bit float range)"
+    ]
+);
+refusal!(
+    nan_in_a_blocker_is_not_finite,
+    spot(r#", "blockers": [{"center": [0, nan, 1]}]"#),
+    [
+        "light \"key\"",
+        "field \"blockers[0].center\"",
+        "element 1: nan is not a finite number"
+    ]
+);
+refusal!(
+    field_given_twice,
+    spot(r#", "intensity": 2, "intensity": 3"#),
+    [
+        "light \"key\"",
+        "field \"intensity\"",
+        "given twice (first at line"
+    ]
+);
+
+// ---------------------------------------------------------------------------------------------
+// ranges (nothing is clamped)
+
+#[test]
+fn out_of_range_message_is_exact() {
+    let err = parse(&rig_of(&[&spot(r#", "roundness": -1"#)])).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        r#"rig.json: light "key": field "roundness": -1 is out of range (must be >= 0)"#
+    );
+    // The problem also says where the value is: line 4 of rig_of's layout.
+    let p = &err.problems()[0];
+    assert_eq!(p.line, 4);
+    assert_eq!(
+        &rig_of(&[&spot(r#", "roundness": -1"#)])
+            .lines()
+            .nth(3)
+            .unwrap()[p.column as usize - 1..][..2],
+        "-1"
+    );
+}
+
+refusal!(
+    intensity_negative,
+    spot(r#", "intensity": -0.5"#),
+    [
+        "light \"key\"",
+        "field \"intensity\"",
+        "-0.5 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    color_component_negative,
+    spot(r#", "color": [1, -0.1, 1]"#),
+    [
+        "light \"key\"",
+        "field \"color\"",
+        "element 1: -0.1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    width_zero,
+    spot(r#", "width": 0"#),
+    [
+        "light \"key\"",
+        "field \"width\"",
+        "0 is out of range (must be > 0)"
+    ]
+);
+refusal!(
+    height_negative,
+    spot(r#", "height": -0.2"#),
+    [
+        "light \"key\"",
+        "field \"height\"",
+        "-0.2 is out of range (must be > 0)"
+    ]
+);
+refusal!(
+    wedge_negative,
+    spot(r#", "wedge": -0.1"#),
+    [
+        "light \"key\"",
+        "field \"wedge\"",
+        "-0.1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    hedge_negative,
+    spot(r#", "hedge": -0.1"#),
+    [
+        "light \"key\"",
+        "field \"hedge\"",
+        "-0.1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    roundness_negative,
+    spot(r#", "roundness": -2"#),
+    [
+        "light \"key\"",
+        "field \"roundness\"",
+        "-2 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    beamdistribution_negative,
+    spot(r#", "beamdistribution": -1"#),
+    [
+        "light \"key\"",
+        "field \"beamdistribution\"",
+        "-1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    nearedge_negative,
+    spot(r#", "nearedge": -1"#),
+    [
+        "light \"key\"",
+        "field \"nearedge\"",
+        "-1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    faredge_negative,
+    spot(r#", "faredge": -1"#),
+    [
+        "light \"key\"",
+        "field \"faredge\"",
+        "-1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    cutoff_below_cuton,
+    spot(r#", "cuton": 2, "cutoff": 1"#),
+    [
+        "light \"key\"",
+        "field \"cutoff\"",
+        "1 is less than cuton (2) (must be >= cuton)"
+    ]
+);
+refusal!(
+    cutoff_below_default_cuton,
+    spot(r#", "cutoff": -1"#),
+    [
+        "light \"key\"",
+        "field \"cutoff\"",
+        "-1 is less than cuton (0)"
+    ]
+);
+refusal!(
+    falloff_negative,
+    spot(r#", "falloff": -2"#),
+    [
+        "light \"key\"",
+        "field \"falloff\"",
+        "-2 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    falloffdist_zero,
+    spot(r#", "falloffdist": 0"#),
+    [
+        "light \"key\"",
+        "field \"falloffdist\"",
+        "0 is out of range (must be > 0)"
+    ]
+);
+refusal!(
+    maxintensity_zero,
+    spot(r#", "maxintensity": 0"#),
+    [
+        "light \"key\"",
+        "field \"maxintensity\"",
+        "0 is out of range (must be > 0)"
+    ]
+);
+refusal!(
+    barnsoftness_negative,
+    spot(r#", "barnsoftness": -0.01"#),
+    [
+        "light \"key\"",
+        "field \"barnsoftness\"",
+        "-0.01 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    noisefreq_negative,
+    spot(r#", "noisefreq": -4"#),
+    [
+        "light \"key\"",
+        "field \"noisefreq\"",
+        "-4 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    blocker_width_zero,
+    spot(r#", "blockers": [{"center": [0, 1, 1], "width": 0}]"#),
+    [
+        "light \"key\"",
+        "field \"blockers[0].width\"",
+        "0 is out of range (must be > 0)"
+    ]
+);
+refusal!(
+    blocker_height_negative,
+    spot(r#", "blockers": [{"center": [0, 1, 1]}, {"center": [0, 1, 1], "height": -1}]"#),
+    [
+        "light \"key\"",
+        "field \"blockers[1].height\"",
+        "-1 is out of range (must be > 0)"
+    ]
+);
+refusal!(
+    blocker_axis_zero,
+    spot(r#", "blockers": [{"center": [0, 1, 1], "xaxis": [0, 0, 0]}]"#),
+    [
+        "light \"key\"",
+        "field \"blockers[0].xaxis\"",
+        "is a zero vector"
+    ]
+);
+refusal!(
+    blocker_axes_parallel,
+    spot(r#", "blockers": [{"center": [0, 1, 1], "xaxis": [1, 0, 0], "yaxis": [-2, 0, 0]}]"#),
+    [
+        "light \"key\"",
+        "field \"blockers[0].yaxis\"",
+        "is parallel to xaxis"
+    ]
+);
+refusal!(
+    blocker_without_center,
+    spot(r#", "blockers": [{"width": 1}]"#),
+    ["light \"key\"", "field \"blockers[0].center\"", "missing"]
+);
+refusal!(
+    blocker_not_an_object,
+    spot(r#", "blockers": [3]"#),
+    [
+        "light \"key\"",
+        "field \"blockers\"",
+        "element 0: expected an object (a blocker), found a number"
+    ]
+);
+refusal!(
+    diffuse_negative,
+    spot(r#", "diffuse": -1"#),
+    [
+        "light \"key\"",
+        "field \"diffuse\"",
+        "-1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    specular_negative,
+    spot(r#", "specular": -1"#),
+    [
+        "light \"key\"",
+        "field \"specular\"",
+        "-1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    size_component_zero,
+    light("rect", r#", "size": [1, 0]"#),
+    [
+        "light \"key\"",
+        "field \"size\"",
+        "element 1: 0 is out of range (must be > 0)"
+    ]
+);
+refusal!(
+    shadowcolor_negative,
+    spot(r#", "shadowcolor": [0, 0, -1]"#),
+    [
+        "light \"key\"",
+        "field \"shadowcolor\"",
+        "element 2: -1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    environment_color_negative,
+    light("dome", r#", "environment_color": [0.5, -1, 0.5]"#),
+    [
+        "light \"key\"",
+        "field \"environment_color\"",
+        "element 1: -1 is out of range (must be >= 0)"
+    ]
+);
+
+// ---------------------------------------------------------------------------------------------
+// light space
+
+refusal!(
+    aim_equal_to_position,
+    r#"{"name": "key", "type": "spot", "position": [1, 2, 3], "aim": [1, 2, 3]}"#,
+    [
+        "light \"key\"",
+        "field \"aim\"",
+        "is the same point as position"
+    ]
+);
+refusal!(
+    up_parallel_to_aim,
+    r#"{"name": "key", "type": "distant", "position": [0, 5, 0], "aim": [0, 0, 0], "up": [0, -1, 0]}"#,
+    [
+        "light \"key\"",
+        "field \"up\"",
+        "is parallel to the aim direction"
+    ]
+);
+refusal!(
+    up_parallel_to_default_omni_aim,
+    r#"{"name": "key", "type": "omni", "position": [0, 5, 0], "up": [0, 0, 2]}"#,
+    [
+        "light \"key\"",
+        "field \"up\"",
+        "is parallel to the aim direction (world -Z"
+    ]
+);
+refusal!(
+    up_zero,
+    spot(r#", "up": [0, 0, 0]"#),
+    ["light \"key\"", "field \"up\"", "is a zero vector"]
+);
+
+// ---------------------------------------------------------------------------------------------
+// components a type does not take (docs/lights.md, "Types")
+
+refusal!(
+    shape_on_omni,
+    light("omni", r#", "width": 0.5"#),
+    [
+        "light \"key\"",
+        "field \"width\"",
+        "the shape component is not allowed on an omni light"
+    ]
+);
+refusal!(
+    barn_doors_on_omni,
+    light("omni", r#", "barnleft": 0.5"#),
+    [
+        "light \"key\"",
+        "field \"barnleft\"",
+        "the barn doors component is not allowed on an omni light"
+    ]
+);
+refusal!(
+    falloff_on_distant,
+    light("distant", r#", "falloff": 2"#),
+    [
+        "light \"key\"",
+        "field \"falloff\"",
+        "the falloff component is not allowed on a distant light"
+    ]
+);
+refusal!(
+    noise_on_rect,
+    light("rect", r#", "noiseamp": 0.5"#),
+    [
+        "light \"key\"",
+        "field \"noiseamp\"",
+        "the noise component is not allowed on a rect light"
+    ]
+);
+refusal!(
+    shape_on_rect_points_to_size,
+    light("rect", r#", "width": 2"#),
+    [
+        "light \"key\"",
+        "field \"width\"",
+        "not allowed on a rect light",
+        "\"size\": [width, height]"
+    ]
+);
+refusal!(
+    shadow_on_dome,
+    light("dome", r#", "shadow": true"#),
+    [
+        "light \"key\"",
+        "field \"shadow\"",
+        "the shadow component is not allowed on a dome light"
+    ]
+);
+refusal!(
+    zrange_on_dome,
+    light("dome", r#", "cuton": 1"#),
+    [
+        "light \"key\"",
+        "field \"cuton\"",
+        "the z range component is not allowed on a dome light"
+    ]
+);
+refusal!(
+    blockers_on_dome,
+    light("dome", r#", "blockers": [{"center": [0, 1, 0]}]"#),
+    [
+        "light \"key\"",
+        "field \"blockers\"",
+        "the blockers component is not allowed on a dome light"
+    ]
+);
+refusal!(
+    size_on_spot,
+    spot(r#", "size": [1, 1]"#),
+    [
+        "light \"key\"",
+        "field \"size\"",
+        "\"size\" is for rect lights only, not a spot light"
+    ]
+);
+refusal!(
+    environment_on_spot,
+    spot(r#", "environment_color": [1, 1, 1]"#),
+    [
+        "light \"key\"",
+        "field \"environment_color\"",
+        "is for dome lights only, not a spot light"
+    ]
+);
+
+#[test]
+fn cookie_on_omni_is_refused_without_loading_it() {
+    let loaded = std::cell::Cell::new(false);
+    let loader = |p: &Path| {
+        loaded.set(true);
+        synthetic(p)
+    };
+    let err = parse_rig(
+        &rig_of(&[&light("omni", r#", "cookie": "c.png""#)]),
+        "rig.json",
+        &loader,
+    )
+    .unwrap_err();
+    assert_line(
+        &err.to_string(),
+        &[
+            "light \"key\"",
+            "field \"cookie\"",
+            "the cookie component is not allowed on an omni light",
+        ],
+    );
+    assert!(!loaded.get(), "a refused cookie must not be loaded");
+}
+
+#[test]
+fn fields_that_leave_a_component_off_are_fine_on_any_type() {
+    let l = only_light(&rig_of(&[&light(
+        "dome",
+        r#", "shadow": false, "blockers": []"#,
+    )]));
+    assert_eq!(
+        l.components() & (Components::SHADOW | Components::BLOCKERS),
+        0
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// linking
+
+refusal!(
+    include_and_exclude,
+    spot(r#", "include": [1], "exclude": [2]"#),
+    [
+        "light \"key\"",
+        "field \"exclude\"",
+        "both \"include\" and \"exclude\" are given"
+    ]
+);
+refusal!(
+    negative_id,
+    spot(r#", "include": [4, -1]"#),
+    [
+        "light \"key\"",
+        "field \"include\"",
+        "element 1: -1 is not an object id (ids are non-negative integers)"
+    ]
+);
+refusal!(
+    fractional_id,
+    spot(r#", "exclude": [1.5]"#),
+    [
+        "light \"key\"",
+        "field \"exclude\"",
+        "element 0: 1.5 is not an object id"
+    ]
+);
+refusal!(
+    string_id,
+    spot(r#", "include": ["4"]"#),
+    [
+        "light \"key\"",
+        "field \"include\"",
+        "element 0: expected an object id (a non-negative integer), found a string"
+    ]
+);
+refusal!(
+    id_beyond_32_bits,
+    spot(r#", "include": [4294967296]"#),
+    [
+        "light \"key\"",
+        "field \"include\"",
+        "4294967296 is not an object id"
+    ]
+);
+refusal!(
+    ids_not_a_list,
+    spot(r#", "include": 4"#),
+    [
+        "light \"key\"",
+        "field \"include\"",
+        "expected an array of object ids, found a number"
+    ]
+);
+
+#[test]
+fn ids_are_read_in_order() {
+    let l = only_light(&rig_of(&[&spot(r#", "exclude": [9, 0, 4294967295, 2.0]"#)]));
+    assert_eq!(l.linking, Some(Linking::Exclude(vec![9, 0, u32::MAX, 2])));
+    let l = only_light(&rig_of(&[&spot(r#", "include": []"#)]));
+    assert_eq!(l.linking, Some(Linking::Include(vec![])));
+}
+
+// ---------------------------------------------------------------------------------------------
+// names, types, required fields, version
+
+refusal!(
+    duplicate_names,
+    format!("{}, {}", spot(""), spot("")),
+    [
+        "light \"key\" (lights[1])",
+        "field \"name\"",
+        "duplicate name: lights[0] is also called \"key\""
+    ]
+);
+refusal!(
+    missing_name_is_reported_by_index,
+    r#"{"type": "omni", "position": [0, 1, 0]}"#,
+    ["lights[0]", "field \"name\"", "missing"]
+);
+refusal!(
+    empty_name_is_reported_by_index,
+    r#"{"name": "", "type": "omni", "position": [0, 1, 0]}"#,
+    ["lights[0]", "field \"name\"", "is empty"]
+);
+refusal!(
+    name_not_a_string,
+    r#"{"name": 7, "type": "omni", "position": [0, 1, 0]}"#,
+    [
+        "lights[0]",
+        "field \"name\"",
+        "expected a string, found a number"
+    ]
+);
+refusal!(
+    missing_type,
+    r#"{"name": "key", "position": [0, 1, 0]}"#,
+    [
+        "light \"key\"",
+        "field \"type\"",
+        "missing (one of spot, omni, distant, rect, dome)"
+    ]
+);
+refusal!(
+    unknown_type_suggests,
+    r#"{"name": "key", "type": "sport", "position": [0, 1, 0], "aim": [0, 0, -1]}"#,
+    [
+        "light \"key\"",
+        "field \"type\"",
+        "unknown light type \"sport\" (did you mean \"spot\"?)"
+    ]
+);
+refusal!(
+    missing_position,
+    r#"{"name": "key", "type": "spot", "aim": [0, 0, 0]}"#,
+    [
+        "light \"key\"",
+        "field \"position\"",
+        "missing (required for a spot light)"
+    ]
+);
+refusal!(
+    missing_aim,
+    r#"{"name": "key", "type": "rect", "position": [0, 1, 0]}"#,
+    [
+        "light \"key\"",
+        "field \"aim\"",
+        "missing (required for a rect light"
+    ]
+);
+refusal!(
+    dome_without_environment,
+    r#"{"name": "key", "type": "dome"}"#,
+    [
+        "light \"key\"",
+        "field \"environment\"",
+        "missing (a dome needs"
+    ]
+);
+refusal!(
+    dome_with_both_environments,
+    light(
+        "dome",
+        r#", "environment": "sky.png", "environment_color": [1, 1, 1]"#
+    ),
+    [
+        "light \"key\"",
+        "field \"environment_color\"",
+        "both \"environment\" and \"environment_color\" are given"
+    ]
+);
+refusal!(
+    light_not_an_object,
+    "42",
+    ["lights[0]", "expected an object (a light), found a number"]
+);
+refusal!(
+    shadow_false_with_shadowcolor,
+    spot(r#", "shadow": false, "shadowcolor": [0, 0, 0]"#),
+    [
+        "light \"key\"",
+        "field \"shadowcolor\"",
+        "is given but \"shadow\" is false"
+    ]
+);
+
+#[test]
+fn unnamed_light_problems_are_reported_by_index() {
+    let (message, count) = refuse(&rig_of(&[
+        &spot(""),
+        r#"{"type": "omni", "position": [0, 1, 0], "intensity": -1}"#,
+    ]));
+    assert_eq!(count, 2, "{message}");
+    assert_line(
+        &message,
+        &["rig.json: lights[1]: field \"intensity\": -1 is out of range"],
+    );
+}
+
+#[test]
+fn version_other_than_1_is_refused() {
+    let text = rig_of(&[&spot("")]).replace("\"relit_rig\": 1", "\"relit_rig\": 2");
+    let err = parse(&text).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "rig.json: field \"relit_rig\": version 2 is not supported (this relit reads version 1)"
+    );
+    let text = rig_of(&[&spot("")]).replace("\"relit_rig\": 1", "\"relit_rig\": \"1\"");
+    assert_line(
+        &refuse(&text).0,
+        &[
+            "field \"relit_rig\"",
+            "expected the format version (the number 1), found a string",
+        ],
+    );
+}
+
+#[test]
+fn missing_version_is_refused_and_the_lights_still_checked() {
+    let text = rig_of(&[&spot(r#", "intensity": -1"#)]).replace("\"relit_rig\": 1,", "");
+    let (message, count) = refuse(&text);
+    assert_eq!(count, 2, "{message}");
+    assert_line(
+        &message,
+        &[
+            "field \"relit_rig\"",
+            "missing (a rig file starts with \"relit_rig\": 1)",
+        ],
+    );
+    assert_line(&message, &["light \"key\"", "field \"intensity\""]);
+}
+
+#[test]
+fn top_level_must_be_a_rig_object() {
+    assert_line(
+        &refuse("[1, 2]").0,
+        &["rig.json: expected an object {\"relit_rig\": 1, \"lights\": [...]}, found an array"],
+    );
+    assert_line(
+        &refuse(r#"{"relit_rig": 1, "lights": {}}"#).0,
+        &[
+            "field \"lights\"",
+            "expected an array of lights, found an object",
+        ],
+    );
+    assert_line(
+        &refuse(r#"{"relit_rig": 1}"#).0,
+        &["field \"lights\"", "missing"],
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// images
+
+#[test]
+fn unloadable_image_names_the_light_the_field_and_the_loader_message() {
+    let text = rig_of(&[&spot(r#", "cookie": "does_not_exist.png""#)]);
+    let err = parse_rig(&text, "rig.json", &png_loader).unwrap_err();
+    assert_line(
+        &err.to_string(),
+        &["rig.json: light \"key\": field \"cookie\": cannot load image \"does_not_exist.png\": does_not_exist.png:"],
+    );
+    let text = rig_of(&[&light("dome", r#", "environment": "env.exr""#)]);
+    let err = parse_rig(&text, "rig.json", &|_: &Path| {
+        Err("EXR is not supported yet".to_string())
+    })
+    .unwrap_err();
+    assert_line(
+        &err.to_string(),
+        &[
+            "light \"key\"",
+            "field \"environment\"",
+            "cannot load image \"env.exr\": EXR is not supported yet",
+        ],
+    );
+}
+
+#[test]
+fn empty_image_from_the_loader_is_refused() {
+    let text = rig_of(&[&spot(r#", "cookie": "empty.png""#)]);
+    let loader = |_: &Path| {
+        Ok(Image {
+            source: String::new(),
+            width: 0,
+            height: 0,
+            rgb: vec![],
+        })
+    };
+    let err = parse_rig(&text, "rig.json", &loader).unwrap_err();
+    assert_line(
+        &err.to_string(),
+        &[
+            "light \"key\"",
+            "field \"cookie\"",
+            "image \"empty.png\" is unusable: 0 x 0 pixels",
+        ],
+    );
+}
+
+#[test]
+fn images_are_loaded_by_the_path_the_file_gives_and_keep_it_as_source() {
+    let asked = std::cell::RefCell::new(Vec::new());
+    let loader = |p: &Path| {
+        asked.borrow_mut().push(p.to_path_buf());
+        synthetic(p)
+    };
+    let text = rig_of(&[
+        &spot(r#", "cookie": "slides/window.png""#),
+        r#"{"name": "env", "type": "dome", "environment": "sky.png"}"#,
+    ]);
+    let rig = parse_rig(&text, "rig.json", &loader).unwrap();
+    assert_eq!(
+        *asked.borrow(),
+        vec![PathBuf::from("slides/window.png"), PathBuf::from("sky.png")]
+    );
+    let cookie = rig.lights[0].cookie.as_ref().unwrap();
+    assert_eq!(cookie.source, "slides/window.png");
+    assert_eq!(
+        cookie.rgb,
+        synthetic(Path::new("slides/window.png")).unwrap().rgb
+    );
+    assert_eq!(
+        rig.lights[1].environment.as_ref().unwrap().source,
+        "sky.png"
+    );
+}
+
+#[test]
+fn environment_color_becomes_a_1x1_image() {
+    let l = only_light(&rig_of(&[
+        r#"{"name": "sky", "type": "dome", "environment_color": [0.25, 0.5, 2]}"#,
+    ]));
+    let env = l.environment.unwrap();
+    assert_eq!(
+        (
+            env.width,
+            env.height,
+            env.rgb.as_slice(),
+            env.source.as_str()
+        ),
+        (1, 1, &[0.25f32, 0.5, 2.0][..], "")
+    );
+}
+
+#[test]
+fn load_rig_resolves_images_against_the_rig_folder_and_reports_missing_files() {
+    let rig = load_rig(&examples().join("all_components.json"), &png_loader).unwrap();
+    let cookie = rig.lights[0].cookie.as_ref().unwrap();
+    assert_eq!((cookie.width, cookie.height), (32, 32));
+    assert_eq!(cookie.source, "cookie.png");
+    let err = load_rig(&examples().join("no_such_rig.json"), &png_loader).unwrap_err();
+    assert!(matches!(err, RigError::Read { .. }), "{err}");
+    assert!(
+        err.to_string()
+            .contains("no_such_rig.json: cannot read the rig file"),
+        "{err}"
+    );
+}
+
+// ---------------------------------------------------------------------------------------------
+// all problems at once
+
+#[test]
+fn every_problem_of_a_file_is_reported_one_per_line() {
+    let text = rig_of(&[
+        &spot(r#", "roundness": -1, "intensity": NaN, "roudness": 2"#),
+        r#"{"name": "fill", "type": "omni", "position": [0, 1, 0], "width": 0.4, "include": [1], "exclude": [2]}"#,
+        r#"{"type": "distant", "position": [0, 1, 0], "aim": [0, 1, 0]}"#,
+        r#"{"name": "sky", "type": "dome", "environment_color": [1, 1], "shadow": true}"#,
+        &spot(r#", "falloffdist": 0"#),
+    ]);
+    let err = parse(&text).unwrap_err();
+    let message = err.to_string();
+    // In file order; each names the light, the field and the reason.
+    let expected = [
+        r#"rig.json: light "key": field "roundness": -1 is out of range (must be >= 0)"#,
+        r#"rig.json: light "key": field "intensity": NaN is not a finite number"#,
+        r#"rig.json: light "key": field "roudness": unknown field (did you mean "roundness"?)"#,
+        r#"rig.json: light "fill": field "width": the shape component is not allowed on an omni light"#,
+        r#"rig.json: light "fill": field "exclude": both "include" and "exclude" are given"#,
+        r#"rig.json: lights[2]: field "name": missing"#,
+        r#"rig.json: lights[2]: field "aim": is the same point as position"#,
+        r#"rig.json: light "sky": field "environment_color": expected 3 numbers, found 2"#,
+        r#"rig.json: light "sky": field "shadow": the shadow component is not allowed on a dome light"#,
+        r#"rig.json: light "key" (lights[4]): field "name": duplicate name"#,
+        r#"rig.json: light "key" (lights[4]): field "falloffdist": 0 is out of range (must be > 0)"#,
+    ];
+    let lines: Vec<&str> = message.lines().collect();
+    assert_eq!(lines.len(), expected.len(), "{message}");
+    assert_eq!(err.problems().len(), expected.len(), "{message}");
+    for (line, want) in lines.iter().zip(expected) {
+        assert!(
+            line.starts_with(want),
+            "expected a line starting with\n{want}\nin:\n{message}"
+        );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// JSON syntax errors name line and column
+
+fn syntax(text: &str) -> (u32, u32, String) {
+    match parse(text) {
+        Err(RigError::Syntax {
+            line,
+            column,
+            message,
+            ..
+        }) => (line, column, message),
+        other => panic!("expected a syntax error, got {other:?}"),
+    }
+}
+
+#[test]
+fn syntax_error_names_line_and_column() {
+    let text = "{\n  \"relit_rig\": 1,\n  \"lights\": [\n    {\"name\": \"key\" \"type\": \"spot\"}\n  ]\n}\n";
+    let (line, column, message) = syntax(text);
+    assert_eq!((line, column), (4, 20), "{message}");
+    assert!(message.contains("expected ',' or '}'"), "{message}");
+    let err = parse(text).unwrap_err().to_string();
+    assert!(
+        err.starts_with("rig.json: line 4, column 20: JSON syntax error: "),
+        "{err}"
+    );
+}
+
+#[test]
+fn syntax_errors_of_several_kinds() {
+    assert_eq!(syntax("{\"relit_rig\": 1,\n \"lights\": [1,]}").0, 2);
+    let (l, c, m) = syntax("{\"relit_rig\": 1, \"lights\": [1,]}");
+    assert_eq!((l, c), (1, 31), "{m}");
+    assert!(m.contains("trailing ','"), "{m}");
+    let (l, c, m) = syntax("{\"lights\": [{\"name\": hello}]}");
+    assert_eq!((l, c), (1, 22), "{m}");
+    assert!(
+        m.contains("unexpected word 'hello' (strings need double quotes)"),
+        "{m}"
+    );
+    let (_, _, m) = syntax("{\"name\": \"unterminated}");
+    assert!(m.contains("unterminated string"), "{m}");
+    let (l, c, m) = syntax("");
+    assert_eq!((l, c), (1, 1));
+    assert!(m.contains("end of file"), "{m}");
+    let (l, c, _) = syntax("{} x");
+    assert_eq!((l, c), (1, 4));
+    // Columns count characters, not bytes.
+    let (l, c, _) = syntax("{\"é\": 1 2}");
+    assert_eq!((l, c), (1, 9));
+}
+
+#[test]
+fn hostile_nesting_is_a_syntax_error_not_a_crash() {
+    let text = "[".repeat(100_000);
+    let (_, _, m) = syntax(&text);
+    assert!(m.contains("nested deeper than"), "{m}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// defaults, components, order
+
+#[test]
+fn defaults_fill_in() {
+    let l = only_light(&rig_of(&[&spot("")]));
+    assert_eq!(l.name, "key");
+    assert_eq!(l.kind, LightType::Spot);
+    assert_eq!(l.position, [0.0, 2.0, 4.0]);
+    assert_eq!(l.aim, [0.0, 1.0, 0.0]);
+    assert_eq!(l.up, [0.0, 1.0, 0.0]);
+    assert_eq!(l.color, [1.0, 1.0, 1.0]);
+    assert_eq!(
+        (l.intensity, l.exposure, l.diffuse, l.specular),
+        (1.0, 0.0, 1.0, 1.0)
+    );
+    assert_eq!((l.mute, l.solo), (false, false));
+    assert_eq!(l.components(), Components::DIFFUSE | Components::SPECULAR);
+    assert!(l.blockers.is_empty() && l.cookie.is_none() && l.environment.is_none());
+
+    // An enabled component's missing fields take the model's defaults.
+    let l = only_light(&rig_of(&[&spot(
+        r#", "width": 0.3, "cutoff": 9, "maxintensity": 2, "barntop": 0.2, "noiseamp": 0.5, "shadow": true"#,
+    )]));
+    assert_eq!(
+        l.shape,
+        Some(Shape {
+            width: 0.3,
+            ..Shape::default()
+        })
+    );
+    assert_eq!(
+        l.zrange,
+        Some(ZRange {
+            cutoff: 9.0,
+            ..ZRange::default()
+        })
+    );
+    assert_eq!(
+        l.falloff,
+        Some(Falloff {
+            maxintensity: 2.0,
+            ..Falloff::default()
+        })
+    );
+    assert_eq!(
+        l.barndoors,
+        Some(BarnDoors {
+            top: 0.2,
+            ..BarnDoors::default()
+        })
+    );
+    assert_eq!(
+        l.noise,
+        Some(Noise {
+            noiseamp: 0.5,
+            ..Noise::default()
+        })
+    );
+    assert_eq!(l.shadow, Some(Shadow::default()));
+
+    // A blocker needs only its centre.
+    let l = only_light(&rig_of(&[&spot(
+        r#", "blockers": [{"center": [1, 2, 3]}]"#,
+    )]));
+    let b = &l.blockers[0];
+    assert_eq!(
+        (b.name.as_str(), b.center, b.xaxis, b.yaxis),
+        ("", [1.0, 2.0, 3.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    );
+    assert!(
+        b.width > 0.0 && b.height > 0.0 && b.wedge >= 0.0 && b.hedge >= 0.0 && b.roundness >= 0.0
+    );
+
+    // Omni and dome lights may leave out aim (and a dome its position): they look down -Z.
+    let l = only_light(&rig_of(&[
+        r#"{"name": "bulb", "type": "omni", "position": [1, 2, 3]}"#,
+    ]));
+    assert_eq!(l.aim, [1.0, 2.0, 2.0]);
+    let l = only_light(&rig_of(&[
+        r#"{"name": "sky", "type": "dome", "environment_color": [1, 1, 1]}"#,
+    ]));
+    assert_eq!((l.position, l.aim), ([0.0; 3], [0.0, 0.0, -1.0]));
+    // A rect without size is 1 x 1.
+    assert_eq!(
+        only_light(&rig_of(&[&light("rect", "")])).area_size,
+        [1.0, 1.0]
+    );
+    assert_eq!(
+        only_light(&rig_of(&[&light("rect", r#", "size": [2, 0.5]"#)])).area_size,
+        [2.0, 0.5]
+    );
+}
+
+#[test]
+fn each_component_is_detected_from_any_of_its_fields() {
+    let base = Components::DIFFUSE | Components::SPECULAR;
+    let cases: &[(&str, &str, u32)] = &[
+        ("spot", r#", "width": 0.5"#, Components::SHAPE),
+        ("spot", r#", "beamdistribution": 1"#, Components::SHAPE),
+        ("distant", r#", "sheary": 0.1"#, Components::SHAPE),
+        ("spot", r#", "faredge": 1"#, Components::ZRANGE),
+        ("omni", r#", "cuton": 1"#, Components::ZRANGE),
+        ("spot", r#", "falloffdist": 2"#, Components::FALLOFF),
+        ("rect", r#", "falloff": 1"#, Components::FALLOFF),
+        ("spot", r#", "barnsoftness": 0.1"#, Components::BARNDOORS),
+        ("distant", r#", "barnleft": 0.1"#, Components::BARNDOORS),
+        ("spot", r#", "cookie": "c.png""#, Components::COOKIE),
+        ("spot", r#", "noiseoffset": [1, 2]"#, Components::NOISE),
+        ("omni", r#", "noisefreq": 2"#, Components::NOISE),
+        (
+            "spot",
+            r#", "blockers": [{"center": [0, 1, 1]}]"#,
+            Components::BLOCKERS,
+        ),
+        (
+            "rect",
+            r#", "blockers": [{"center": [0, 1, 1]}]"#,
+            Components::BLOCKERS,
+        ),
+        ("spot", r#", "blockers": []"#, 0),
+        ("spot", r#", "shadow": true"#, Components::SHADOW),
+        (
+            "spot",
+            r#", "shadowcolor": [0.1, 0.1, 0.1]"#,
+            Components::SHADOW,
+        ),
+        ("spot", r#", "shadow": false"#, 0),
+        ("spot", r#", "include": [4]"#, Components::LINKING),
+        ("dome", r#", "exclude": [4]"#, Components::LINKING),
+        ("spot", r#", "mute": true, "exposure": 1"#, 0),
+    ];
+    for (kind, extra, bits) in cases {
+        let rig = parse_rig(&rig_of(&[&light(kind, extra)]), "rig.json", &synthetic)
+            .unwrap_or_else(|e| panic!("{kind} with {extra}: {e}"));
+        assert_eq!(
+            rig.lights[0].components(),
+            base | bits,
+            "{kind} with {extra}"
+        );
+    }
+    // The contribution multipliers switch the diffuse / specular terms.
+    assert_eq!(
+        only_light(&rig_of(&[&spot(r#", "specular": 0"#)])).components(),
+        Components::DIFFUSE
+    );
+    assert_eq!(
+        only_light(&rig_of(&[&spot(r#", "diffuse": 0"#)])).components(),
+        Components::SPECULAR
+    );
+    // Every component at once.
+    let all = parse_rig(
+        &std::fs::read_to_string(examples().join("all_components.json")).unwrap(),
+        "all",
+        &synthetic,
+    )
+    .unwrap();
+    assert_eq!(
+        all.lights[0].components(),
+        Components::ALL,
+        "spot_everything"
+    );
+}
+
+#[test]
+fn lights_keep_file_order() {
+    let names = ["zeta", "alpha", "mid", "beta"];
+    let lights: Vec<String> = names
+        .iter()
+        .map(|n| format!(r#"{{"name": "{n}", "type": "omni", "position": [0, 1, 0]}}"#))
+        .collect();
+    let refs: Vec<&str> = lights.iter().map(String::as_str).collect();
+    let rig = parse_ok(&rig_of(&refs));
+    assert_eq!(
+        rig.lights
+            .iter()
+            .map(|l| l.name.as_str())
+            .collect::<Vec<_>>(),
+        names
+    );
+}
+
+#[test]
+fn an_empty_rig_is_valid() {
+    assert!(parse_ok(r#"{"relit_rig": 1, "lights": []}"#)
+        .lights
+        .is_empty());
+}
+
+// ---------------------------------------------------------------------------------------------
+// the example files
+
+#[test]
+fn demo_rig_parses() {
+    let rig = load_rig(&examples().join("demo.json"), &no_images).unwrap_or_else(|e| panic!("{e}"));
+    assert!((5..=8).contains(&rig.lights.len()));
+    let by = |name: &str| {
+        rig.lights
+            .iter()
+            .find(|l| l.name == name)
+            .unwrap_or_else(|| panic!("no light {name}"))
+    };
+    let key = by("key");
+    assert_eq!(key.kind, LightType::Spot);
+    assert!(
+        key.components() & Components::SHAPE != 0 && key.components() & Components::BARNDOORS != 0
+    );
+    let kinds: Vec<LightType> = rig.lights.iter().map(|l| l.kind).collect();
+    for k in [LightType::Spot, LightType::Dome] {
+        assert!(kinds.contains(&k), "{k:?}");
+    }
+    assert!(kinds.contains(&LightType::Distant) || kinds.contains(&LightType::Rect));
+    let has = |bit| rig.lights.iter().any(|l| l.components() & bit != 0);
+    assert!(
+        has(Components::BLOCKERS)
+            && has(Components::NOISE)
+            && has(Components::LINKING)
+            && has(Components::SHADOW)
+    );
+    assert!(rig
+        .lights
+        .iter()
+        .any(|l| matches!(&l.linking, Some(Linking::Include(ids)) if ids.contains(&4))));
+    // The dome is a constant colour: no image file needed.
+    assert_eq!(
+        by("sky").environment.as_ref().map(|e| (e.width, e.height)),
+        Some((1, 1))
+    );
+}
+
+#[test]
+fn all_components_rig_parses_with_real_images() {
+    let rig = load_rig(&examples().join("all_components.json"), &png_loader)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let types: Vec<LightType> = rig.lights.iter().map(|l| l.kind).collect();
+    for k in [
+        LightType::Spot,
+        LightType::Omni,
+        LightType::Distant,
+        LightType::Rect,
+        LightType::Dome,
+    ] {
+        assert!(types.contains(&k), "{k:?}");
+    }
+    let everything = &rig.lights[0];
+    assert_eq!(everything.components(), Components::ALL);
+    assert_eq!(everything.blockers.len(), 2);
+    assert_eq!(everything.linking, Some(Linking::Include(vec![4, 5])));
+    // cookie.png: a window, black frame and mullions, bright panes (row 0 is the top).
+    let c = everything.cookie.as_ref().unwrap();
+    let at = |x: u32, y: u32| c.rgb[((y * c.width + x) * 3) as usize];
+    assert_eq!((at(0, 0), at(15, 8), at(8, 15)), (0.0, 0.0, 0.0));
+    assert!(at(8, 8) > 0.9 && at(24, 24) > 0.9);
+    let env = rig
+        .lights
+        .iter()
+        .find(|l| l.name == "dome_image")
+        .unwrap()
+        .environment
+        .as_ref()
+        .unwrap();
+    assert_eq!(
+        (env.width, env.height, env.source.as_str()),
+        (32, 16, "sky.png")
+    );
+    // Rows go from the zenith (blue) to the ground (brown).
+    let (top_b, bottom_b) = (env.rgb[2], env.rgb[(15 * 32) as usize * 3 + 2]);
+    assert!(top_b > bottom_b);
+}
+
+// ---------------------------------------------------------------------------------------------
+// writing back
+
+fn round_trip(rig: &Rig) {
+    let text = rig_to_json(rig);
+    let back =
+        parse_rig(&text, "written.json", &synthetic).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert_eq!(&back, rig, "written as:\n{text}");
+    // Writing is stable.
+    assert_eq!(rig_to_json(&back), text);
+}
+
+#[test]
+fn example_rigs_round_trip() {
+    for file in ["demo.json", "all_components.json"] {
+        // parse_rig, not load_rig: the synthetic images are keyed by the path as written, and
+        // the written rig must give the same paths.
+        let text = std::fs::read_to_string(examples().join(file)).unwrap();
+        let rig = parse_rig(&text, file, &synthetic).unwrap_or_else(|e| panic!("{e}"));
+        round_trip(&rig);
+    }
+}
+
+#[test]
+fn a_rig_built_in_code_round_trips() {
+    let mut spot = Light::new("quote \" and \\ back", LightType::Spot, [0.1, 2.0, 3.0]);
+    spot.aim = [0.0, 1.0 / 3.0, -1.0];
+    spot.color = [1.0e-7, 0.3, 123456.79];
+    spot.exposure = -1.5;
+    spot.shape = Some(Shape::default());
+    spot.zrange = Some(ZRange::default());
+    spot.falloff = Some(Falloff::default());
+    spot.barndoors = Some(BarnDoors::default());
+    spot.noise = Some(Noise::default());
+    spot.shadow = Some(Shadow {
+        shadowcolor: [0.1, 0.2, 0.3],
+    });
+    spot.linking = Some(Linking::Exclude(vec![1, 2, 3]));
+    spot.blockers = vec![
+        Blocker {
+            name: "b".into(),
+            center: [1.0, 2.0, 3.0],
+            xaxis: [1.0, 0.0, 0.0],
+            yaxis: [0.0, 0.0, 1.0],
+            width: 0.5,
+            height: 0.25,
+            wedge: 0.0,
+            hedge: 0.1,
+            roundness: 0.0,
+        },
+        Blocker {
+            name: String::new(),
+            center: [0.0; 3],
+            xaxis: [0.0, 1.0, 0.0],
+            yaxis: [0.0, 0.0, 1.0],
+            width: 1.0,
+            height: 1.0,
+            wedge: 0.1,
+            hedge: 0.1,
+            roundness: 3.0,
+        },
+    ];
+    let mut cookie = synthetic(Path::new("c.png")).unwrap();
+    cookie.source = "c.png".into();
+    spot.cookie = Some(cookie);
+    spot.mute = true;
+    let mut rect = Light::new("rect", LightType::Rect, [0.0, 3.0, 0.0]);
+    rect.area_size = [2.0, 0.5];
+    rect.up = [0.0, 0.0, 1.0];
+    let mut dome = Light::new("dome", LightType::Dome, [0.0; 3]);
+    dome.environment = Some(relit_compute::light::rig::constant_image([0.2, 0.3, 0.4]));
+    dome.solo = true;
+    dome.diffuse = 0.0;
+    round_trip(&Rig {
+        lights: vec![spot, rect, dome],
+    });
+    round_trip(&Rig::default());
+}
+
+#[test]
+fn the_example_in_docs_rig_md_parses() {
+    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/rig.md"))
+        .unwrap();
+    let start = doc
+        .find("```json\n")
+        .expect("docs/rig.md has a json example")
+        + "```json\n".len();
+    let text = &doc[start..start + doc[start..].find("```").unwrap()];
+    let rig = parse_rig(text, "docs/rig.md", &synthetic).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(rig.lights.len(), 5);
+    assert_eq!(rig.lights[0].components(), Components::ALL);
+    round_trip(&rig);
+}
