@@ -5,6 +5,7 @@ target_link_libraries(bench_bake PRIVATE relit_engine_core)
 
 add_custom_target(bench
   COMMAND $<TARGET_FILE:bench_bake>
-  DEPENDS bench_bake
+  COMMAND ${CMAKE_BINARY_DIR}/cargo/release/relit-bench
+  DEPENDS bench_bake relit_cargo
   USES_TERMINAL
   COMMENT "relit benchmarks")

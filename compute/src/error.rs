@@ -169,6 +169,8 @@ pub enum Error {
     GetQueryPoolResults(vk::Result),
 
     // --- kernels' own inputs ---
+    #[error("invalid light: {0}")]
+    InvalidLight(String),
     #[error("{what}: expected {expected} values for {width}x{height}, got {got}")]
     ImageSize {
         what: &'static str,

@@ -25,6 +25,8 @@ mod device;
 mod device_select;
 mod dispatch;
 pub mod display;
+pub mod frame;
+pub mod scheduler;
 mod error;
 mod kernel;
 pub mod kernels;

@@ -7,6 +7,7 @@ mod commands;
 mod exit;
 mod image_out;
 mod progress;
+mod scene_data;
 
 #[derive(Parser)]
 #[command(name = "relit", version, about = "Lpics-style relighting: bake lighting caches, relight them on the GPU")]
@@ -23,6 +24,8 @@ enum Command {
     Info(commands::info::Args),
     /// Write a PNG of one cache channel, through the GPU display kernel.
     Preview(commands::preview::Args),
+    /// Render one frame of a rig over a cache (PNG or EXR, optional per-light layers).
+    Render(commands::render::Args),
     /// The main job on the built-in demo: bake it, write its cache and a diffuse preview.
     Demo(commands::demo::Args),
 }
@@ -34,6 +37,7 @@ fn main() -> ExitCode {
         Command::Info(a) => commands::info::run(a),
         Command::Preview(a) => commands::preview::run(a),
         Command::Demo(a) => commands::demo::run(a),
+        Command::Render(a) => commands::render::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -68,7 +68,7 @@ fn demo_writes_cache_and_previews_and_says_where() {
     let out = dir.join("out");
     let o = relit(&["demo", "--out-dir", out.to_str().unwrap(), "--res", "72x30", "--spp", "1"]);
     assert!(o.status.success(), "{}", text(&o));
-    for f in ["demo.exr", "demo_diffuse.png", "demo_normals.png", "demo_ao.png"] {
+    for f in ["demo.exr", "demo_diffuse.png", "demo_normals.png", "demo_ao.png", "demo_lit.png", "demo_lit_key_moved.png"] {
         assert!(out.join(f).is_file(), "{f} missing");
         assert!(text(&o).contains(f), "output does not say where {f} went:\n{}", text(&o));
     }

@@ -1,1 +1,630 @@
-//! The GPU side of lights: cache and light buffers, the uberlight kernels.
+//! The GPU side of lights: the cache and light buffers, and the uberlight kernel
+//! (`compute/kernels/light.comp`) specialized per (light type, component mask).
+//!
+//! - [`GpuCache`]: a lighting cache uploaded once, as the kernel's bindings 0-6 (plus Ke for the
+//!   reduction).
+//! - [`GpuLight`]: one light's parameters, blockers, link ids, shadow mask, cookie and
+//!   environment (bindings 7-12), rewritten in place by [`GpuLight::update`] when the light is
+//!   edited.
+//! - [`LightDispatch`]: one light's dispatch into a caller-provided output buffer (binding 13),
+//!   checked; a scheduler builds many and submits them with one `ctx.submit(&[...])`.
+//!   [`render_light`] is the one-light convenience.
+//! - [`warm`]: creates every pipeline a rig needs and pays lavapipe's lazy JIT (TOOLCHAIN.md:
+//!   shaders compile at their first dispatch, 25-45 ms cold) before any edit needs them.
+//!
+//! Performance notes (lavapipe, Mesa 22.3, 2 cores, 720x301; figures in `light.comp`): 8x8
+//! workgroups beat 64x1 by 3-5% on lights with edges; the per-pixel-hot light fields travel in
+//! push constants because lavapipe loads storage buffers lane by lane (a simple light became
+//! about 2x faster); small branches are flattened, so a kernel costs about the sum of every path
+//! its specialization keeps, which is why specialization by component matters so much there.
+
+use std::collections::BTreeSet;
+use std::sync::Arc;
+
+use super::cache::CacheData;
+use super::model::{Components, Image, Light, LightType};
+use super::params::{
+    allowed_components, link_ids, validate, BlockerParams, LightParams, LightPush, FLAG_SHADOW_MASK,
+};
+use super::sh::{self, Sh9};
+use crate::buffer::Buffer;
+use crate::context::Context;
+use crate::dispatch::Dispatch;
+use crate::error::{Error, Result};
+use crate::kernel::Kernel;
+use crate::kernels;
+use crate::pipeline::Pipeline;
+
+/// Number of storage buffers the light kernel binds.
+pub const BINDINGS: usize = 14;
+
+/// `light.comp`: bindings 0-13 as [`GpuLight::bindings`] lists them, push constants
+/// [`LightPush`], specialization [`LightSpec`].
+pub const KERNEL: Kernel = Kernel::new(
+    kernels::LIGHT,
+    BINDINGS as u32,
+    size_of::<LightPush>() as u32,
+);
+
+crate::spec_constants! {
+    /// The light kernel's specialization constants: a pipeline per (type, components).
+    #[derive(Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+    pub struct LightSpec {
+        #[id = 0]
+        /// [`LightType::code`].
+        pub light_type: u32,
+        #[id = 1]
+        /// [`Components`] bits.
+        pub components: u32,
+    }
+}
+
+impl LightSpec {
+    /// The specialization a light runs with: its components that its type has (for a valid
+    /// light, all of [`Light::components`]).
+    pub fn of(light: &Light) -> Self {
+        LightSpec {
+            light_type: light.kind.code(),
+            components: light.components() & allowed_components(light.kind),
+        }
+    }
+}
+
+/// The cached pipeline of the light kernel for `spec` (created, not yet JIT-compiled by lavapipe,
+/// on first use: see [`warm`]).
+pub fn light_pipeline(ctx: &Context, spec: LightSpec) -> Result<Arc<Pipeline>> {
+    ctx.pipeline(&KERNEL, &spec)
+}
+
+/// A lighting cache on the device, laid out for the light kernel: planar f32 (plane stride =
+/// pixels), XYZ or RGB as three consecutive planes.
+pub struct GpuCache {
+    width: u32,
+    height: u32,
+    camera_position: [f32; 3],
+    p: Buffer,
+    n: Buffer,
+    kd: Buffer,
+    ks: Buffer,
+    kr: Buffer,
+    /// rough, ao, A, Z planes.
+    misc: Buffer,
+    ids: Buffer,
+    ke: Buffer,
+}
+
+impl GpuCache {
+    /// Uploads `cache`. Fails with [`Error::ImageSize`] naming the first channel whose length is
+    /// not width * height (after [`CacheData::check`]), [`Error::EmptyBuffer`] for an empty
+    /// image, and [`Error::BufferTooLarge`] before allocating anything when the largest buffer
+    /// (misc: 4 floats per pixel) would exceed the device's `maxStorageBufferRange` (lavapipe:
+    /// 128 MiB, i.e. at most 8 388 608 pixels).
+    pub fn upload(ctx: &Context, cache: &CacheData) -> Result<GpuCache> {
+        check_cache(cache)?;
+        let pixels = cache.pixels();
+        if pixels == 0 {
+            return Err(Error::EmptyBuffer);
+        }
+        let max = ctx.max_storage_buffer_range();
+        let largest = (pixels as u64).saturating_mul(4 * 4);
+        if largest > max {
+            return Err(Error::BufferTooLarge { size: largest, max });
+        }
+        let planes3 = |planes: &[Vec<f32>; 3]| -> Result<Buffer> {
+            let mut b = Buffer::zeroed::<f32>(ctx, 3 * pixels)?;
+            for (k, plane) in planes.iter().enumerate() {
+                b.write_at((k * pixels * 4) as u64, plane)?;
+            }
+            Ok(b)
+        };
+        let mut misc = Buffer::zeroed::<f32>(ctx, 4 * pixels)?;
+        for (k, plane) in [&cache.rough, &cache.ao, &cache.a, &cache.z]
+            .into_iter()
+            .enumerate()
+        {
+            misc.write_at((k * pixels * 4) as u64, plane)?;
+        }
+        Ok(GpuCache {
+            width: cache.width,
+            height: cache.height,
+            camera_position: cache.camera_position,
+            p: planes3(&cache.p)?,
+            n: planes3(&cache.n)?,
+            kd: planes3(&cache.kd)?,
+            ks: planes3(&cache.ks)?,
+            kr: planes3(&cache.kr)?,
+            misc,
+            ids: Buffer::from_slice(ctx, &cache.ids)?,
+            ke: planes3(&cache.ke)?,
+        })
+    }
+
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    pub fn pixels(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+
+    /// World-space camera position of the cache header (V points towards it).
+    pub fn camera_position(&self) -> [f32; 3] {
+        self.camera_position
+    }
+
+    pub fn p(&self) -> &Buffer {
+        &self.p
+    }
+
+    pub fn n(&self) -> &Buffer {
+        &self.n
+    }
+
+    pub fn kd(&self) -> &Buffer {
+        &self.kd
+    }
+
+    pub fn ks(&self) -> &Buffer {
+        &self.ks
+    }
+
+    pub fn kr(&self) -> &Buffer {
+        &self.kr
+    }
+
+    /// rough, ao, A, Z: four planes.
+    pub fn misc(&self) -> &Buffer {
+        &self.misc
+    }
+
+    pub fn ids(&self) -> &Buffer {
+        &self.ids
+    }
+
+    /// Emission Ke, three planes (not read by the light kernel: the frame adds Ke * A once).
+    pub fn ke(&self) -> &Buffer {
+        &self.ke
+    }
+}
+
+/// [`CacheData::check`] as this crate's error, naming the channel.
+fn check_cache(cache: &CacheData) -> Result<()> {
+    if cache.check().is_ok() {
+        return Ok(());
+    }
+    let n = cache.pixels();
+    let planes: [(&'static str, usize); 24] = [
+        ("cache P.X", cache.p[0].len()),
+        ("cache P.Y", cache.p[1].len()),
+        ("cache P.Z", cache.p[2].len()),
+        ("cache N.X", cache.n[0].len()),
+        ("cache N.Y", cache.n[1].len()),
+        ("cache N.Z", cache.n[2].len()),
+        ("cache Kd.R", cache.kd[0].len()),
+        ("cache Kd.G", cache.kd[1].len()),
+        ("cache Kd.B", cache.kd[2].len()),
+        ("cache Ks.R", cache.ks[0].len()),
+        ("cache Ks.G", cache.ks[1].len()),
+        ("cache Ks.B", cache.ks[2].len()),
+        ("cache Kr.R", cache.kr[0].len()),
+        ("cache Kr.G", cache.kr[1].len()),
+        ("cache Kr.B", cache.kr[2].len()),
+        ("cache Ke.R", cache.ke[0].len()),
+        ("cache Ke.G", cache.ke[1].len()),
+        ("cache Ke.B", cache.ke[2].len()),
+        ("cache rough", cache.rough.len()),
+        ("cache ao", cache.ao.len()),
+        ("cache A", cache.a.len()),
+        ("cache Z", cache.z.len()),
+        ("cache id", cache.ids.len()),
+        ("cache", n), // unreachable: check() failed, so some channel differs
+    ];
+    let (what, got) = planes
+        .into_iter()
+        .find(|&(_, len)| len != n)
+        .unwrap_or(("cache", 0));
+    Err(Error::ImageSize {
+        what,
+        width: cache.width,
+        height: cache.height,
+        expected: n,
+        got,
+    })
+}
+
+/// One light's buffers on the device (bindings 7-12 of the light kernel).
+pub struct GpuLight {
+    spec: LightSpec,
+    kind: LightType,
+    camera: [f32; 3],
+    /// The light's part of the push constants (frame, colour, contribution, falloff).
+    push: LightPush,
+    /// One [`LightParams`] (the kernel indexes it with `LightPush::light` = 0).
+    params: Buffer,
+    /// At least one [`BlockerParams`] (a zeroed dummy when there are none).
+    blockers: Buffer,
+    /// At least one u32.
+    links: Buffer,
+    /// A shadow mask of `shadow_len` values, or a 1-value dummy.
+    shadow: Buffer,
+    shadow_len: Option<usize>,
+    /// The cookie's texels as RGBA (A unused: one 16-byte load per texel), or a dummy.
+    cookie: Buffer,
+    cookie_image: Option<Image>,
+    /// The environment's texels as RGBA, or a dummy.
+    environment: Buffer,
+    environment_image: Option<Image>,
+    /// The dome's SH9 irradiance of `environment_image`, kept across edits of other parameters.
+    sh: Option<Sh9>,
+}
+
+impl GpuLight {
+    /// Uploads `light` as seen from `camera_position` (the cache's, world space): its parameters,
+    /// blockers, link ids, cookie and environment (with the dome's SH9 irradiance computed on the
+    /// host by [`sh::irradiance_coefficients`], as the reference does). No shadow mask yet.
+    /// [`Error::InvalidLight`] when [`validate`] refuses the light.
+    pub fn new(ctx: &Context, light: &Light, camera_position: [f32; 3]) -> Result<GpuLight> {
+        validate(light).map_err(Error::InvalidLight)?;
+        let sh = dome_sh(light);
+        let params = LightParams::new(light, sh.as_ref());
+        Ok(GpuLight {
+            spec: LightSpec::of(light),
+            kind: light.kind,
+            camera: camera_position,
+            push: LightPush::for_light(light, camera_position),
+            params: Buffer::from_slice(ctx, &[params])?,
+            blockers: Buffer::from_slice(ctx, &blocker_params(light))?,
+            links: Buffer::from_slice(ctx, &link_values(light))?,
+            shadow: Buffer::zeroed::<f32>(ctx, 1)?,
+            shadow_len: None,
+            cookie: image_buffer(ctx, light.cookie.as_ref())?,
+            cookie_image: light.cookie.clone(),
+            environment: image_buffer(ctx, light.environment.as_ref())?,
+            environment_image: light.environment.clone(),
+            sh,
+        })
+    }
+
+    /// Rewrites the light's buffers for its edited version `light` (any parameter, its type or
+    /// its components may have changed). Buffers are written in place; one is reallocated only
+    /// when the new data no longer fits (more blockers or link ids, a larger image). The cookie,
+    /// the environment and the SH9 projection are redone only when the image changed. An invalid
+    /// light is refused before anything is written.
+    pub fn update(&mut self, ctx: &Context, light: &Light) -> Result<()> {
+        validate(light).map_err(Error::InvalidLight)?;
+        let is_dome = light.kind == LightType::Dome;
+        if light.environment != self.environment_image || is_dome != self.sh.is_some() {
+            self.sh = dome_sh(light);
+        }
+        let params = LightParams::new(light, self.sh.as_ref());
+        self.params.write(&[params])?;
+        self.push = LightPush::for_light(light, self.camera);
+        write_or_grow(ctx, &mut self.blockers, &blocker_params(light))?;
+        write_or_grow(ctx, &mut self.links, &link_values(light))?;
+        if light.cookie != self.cookie_image {
+            if let Some(c) = &light.cookie {
+                write_or_grow(ctx, &mut self.cookie, &rgba(c))?;
+            }
+            self.cookie_image = light.cookie.clone();
+        }
+        if light.environment != self.environment_image {
+            if let Some(e) = &light.environment {
+                write_or_grow(ctx, &mut self.environment, &rgba(e))?;
+            }
+            self.environment_image = light.environment.clone();
+        }
+        self.spec = LightSpec::of(light);
+        self.kind = light.kind;
+        Ok(())
+    }
+
+    /// Sets (or with `None` removes) the light's shadow mask: one value per cache pixel in [0, 1],
+    /// 1 = unoccluded, from the shadow engine. Written in place when it fits. Without a mask a
+    /// light with the shadow component renders unoccluded (the shadow is not computed yet).
+    /// The length is checked against the cache when the dispatch is built.
+    pub fn set_shadow_mask(&mut self, ctx: &Context, mask: Option<&[f32]>) -> Result<()> {
+        match mask {
+            Some(m) if !m.is_empty() => {
+                write_or_grow(ctx, &mut self.shadow, m)?;
+                self.shadow_len = Some(m.len());
+            }
+            _ => self.shadow_len = None,
+        }
+        Ok(())
+    }
+
+    pub fn kind(&self) -> LightType {
+        self.kind
+    }
+
+    /// The component mask the light's pipeline is specialized with.
+    pub fn components(&self) -> u32 {
+        self.spec.components
+    }
+
+    pub fn spec(&self) -> LightSpec {
+        self.spec
+    }
+
+    /// Length of the shadow mask set, if any.
+    pub fn shadow_mask_len(&self) -> Option<usize> {
+        self.shadow_len
+    }
+
+    /// This light's cached pipeline.
+    pub fn pipeline(&self, ctx: &Context) -> Result<Arc<Pipeline>> {
+        light_pipeline(ctx, self.spec)
+    }
+
+    /// The kernel's 14 bindings for this light over `cache`, writing into `out` (at least 3 *
+    /// pixels floats). Unchecked building block: [`LightDispatch::new`] checks the sizes.
+    pub fn bindings<'a>(&'a self, cache: &'a GpuCache, out: &'a Buffer) -> [&'a Buffer; BINDINGS] {
+        [
+            &cache.p,
+            &cache.n,
+            &cache.kd,
+            &cache.ks,
+            &cache.kr,
+            &cache.misc,
+            &cache.ids,
+            &self.params,
+            &self.blockers,
+            &self.links,
+            &self.shadow,
+            &self.cookie,
+            &self.environment,
+            out,
+        ]
+    }
+
+    /// The push constants for this light over `cache`. The shadow-mask flag is set only when the
+    /// mask set has exactly one value per pixel of `cache`, so the kernel can never read past it.
+    pub fn push(&self, cache: &GpuCache) -> LightPush {
+        let mask_fits = self.shadow_len == Some(cache.pixels());
+        LightPush {
+            width: cache.width,
+            height: cache.height,
+            pixels: cache.pixels() as u32,
+            light: 0,
+            flags: if mask_fits { FLAG_SHADOW_MASK } else { 0 },
+            ..self.push
+        }
+    }
+}
+
+/// The dome's SH9 irradiance (None for other types).
+fn dome_sh(light: &Light) -> Option<Sh9> {
+    match light.kind {
+        LightType::Dome => light.environment.as_ref().map(sh::irradiance_coefficients),
+        _ => None,
+    }
+}
+
+fn blocker_params(light: &Light) -> Vec<BlockerParams> {
+    if light.blockers.is_empty() {
+        return vec![BlockerParams::default()];
+    }
+    light.blockers.iter().map(BlockerParams::new).collect()
+}
+
+fn link_values(light: &Light) -> Vec<u32> {
+    let (_, ids) = link_ids(light);
+    if ids.is_empty() {
+        vec![0]
+    } else {
+        ids.to_vec()
+    }
+}
+
+/// An image's texels as RGBA (A = 0), or a one-texel dummy (Vulkan has no empty buffers).
+fn image_buffer(ctx: &Context, image: Option<&Image>) -> Result<Buffer> {
+    match image {
+        Some(im) => Buffer::from_slice(ctx, &rgba(im)),
+        None => Buffer::zeroed::<[f32; 4]>(ctx, 1),
+    }
+}
+
+fn rgba(image: &Image) -> Vec<[f32; 4]> {
+    image
+        .rgb
+        .chunks_exact(3)
+        .map(|t| [t[0], t[1], t[2], 0.0])
+        .collect()
+}
+
+/// Writes `data` at the start of `buffer`, replacing the buffer by a new one when it is too small.
+fn write_or_grow<T: crate::Pod>(ctx: &Context, buffer: &mut Buffer, data: &[T]) -> Result<()> {
+    if data.is_empty() {
+        return Ok(());
+    }
+    let bytes = std::mem::size_of_val(data) as u64;
+    if bytes > buffer.size() {
+        *buffer = Buffer::from_slice(ctx, data)?;
+        Ok(())
+    } else {
+        buffer.write(data)
+    }
+}
+
+/// A new output buffer for one light over `cache`: 3 planes (R, G, B) of `pixels` floats.
+pub fn output_buffer(ctx: &Context, cache: &GpuCache) -> Result<Buffer> {
+    Buffer::zeroed::<f32>(ctx, 3 * cache.pixels())
+}
+
+/// Reads the three planes of a light output (or any planar RGB buffer) of `pixels` pixels.
+pub fn read_planes(buffer: &Buffer, pixels: usize) -> Result<[Vec<f32>; 3]> {
+    let mut planes = [
+        vec![0.0f32; pixels],
+        vec![0.0f32; pixels],
+        vec![0.0f32; pixels],
+    ];
+    for (k, plane) in planes.iter_mut().enumerate() {
+        buffer.read_into((k * pixels * 4) as u64, plane)?;
+    }
+    Ok(planes)
+}
+
+/// One light's dispatch over a cache into an output buffer, checked and ready to submit. Holds
+/// the pipeline and borrows the buffers; [`LightDispatch::dispatch`] gives the [`Dispatch`] for
+/// `ctx.submit`, so a scheduler can collect many and submit them in one go:
+///
+/// ```ignore
+/// let parts = lights.iter().zip(&outs)
+///     .map(|(l, out)| LightDispatch::new(ctx, &cache, l, out))
+///     .collect::<Result<Vec<_>>>()?;
+/// let dispatches: Vec<Dispatch> = parts.iter().map(LightDispatch::dispatch).collect();
+/// let times = ctx.submit(&dispatches)?;
+/// ```
+pub struct LightDispatch<'a> {
+    pipeline: Arc<Pipeline>,
+    buffers: [&'a Buffer; BINDINGS],
+    push: LightPush,
+    width: u32,
+    height: u32,
+}
+
+impl<'a> LightDispatch<'a> {
+    /// Checks that `out` holds 3 * pixels floats and that a shadow mask, when the light has one
+    /// and the shadow component, has one value per pixel ([`Error::ImageSize`] otherwise).
+    pub fn new(
+        ctx: &Context,
+        cache: &'a GpuCache,
+        light: &'a GpuLight,
+        out: &'a Buffer,
+    ) -> Result<LightDispatch<'a>> {
+        let pixels = cache.pixels();
+        let size_error = |what, expected, got| Error::ImageSize {
+            what,
+            width: cache.width,
+            height: cache.height,
+            expected,
+            got,
+        };
+        if out.len::<f32>() < 3 * pixels {
+            return Err(size_error(
+                "light output (3 planes)",
+                3 * pixels,
+                out.len::<f32>(),
+            ));
+        }
+        if let Some(len) = light.shadow_len {
+            if light.components() & Components::SHADOW != 0 && len != pixels {
+                return Err(size_error("shadow mask", pixels, len));
+            }
+        }
+        Ok(LightDispatch {
+            pipeline: light.pipeline(ctx)?,
+            buffers: light.bindings(cache, out),
+            push: light.push(cache),
+            width: cache.width,
+            height: cache.height,
+        })
+    }
+
+    /// The dispatch, borrowing this value.
+    pub fn dispatch(&self) -> Dispatch<'_> {
+        Dispatch::new(&self.pipeline, &self.buffers, self.width, self.height).push(&self.push)
+    }
+
+    /// Runs it alone; the GPU time in ns when the device has timestamps.
+    pub fn run(&self, ctx: &Context) -> Result<Option<u64>> {
+        ctx.dispatch(&self.dispatch())
+    }
+}
+
+/// Renders one light over `cache` into `out` (3 * pixels floats, planar RGB: the light's
+/// premultiplied contribution, no Ke). Returns the kernel's GPU time in ns when available.
+pub fn render_light(
+    ctx: &Context,
+    cache: &GpuCache,
+    light: &GpuLight,
+    out: &Buffer,
+) -> Result<Option<u64>> {
+    LightDispatch::new(ctx, cache, light, out)?.run(ctx)
+}
+
+/// Creates the pipeline of every (type, components) that `lights` need and runs one 1x1 dispatch
+/// of each pipeline that was not in the context's cache yet (all in one submission), so that
+/// lavapipe's JIT compilation (at the first dispatch of a pipeline) is paid here rather than on
+/// the first edit. Returns how many pipelines were new. "Not cached yet" stands for "not
+/// compiled yet": a light pipeline is otherwise only created right before its first dispatch
+/// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline`]).
+pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
+    let specs: BTreeSet<LightSpec> = lights.iter().map(|l| LightSpec::of(l)).collect();
+    let mut new = Vec::new();
+    for spec in specs {
+        let before = ctx.cached_pipelines();
+        let pipeline = light_pipeline(ctx, spec)?;
+        // Another thread creating a pipeline at the same time can only make this over-count
+        // (an extra tiny dispatch), never miss a new pipeline.
+        if ctx.cached_pipelines() > before {
+            new.push(pipeline);
+        }
+    }
+    if new.is_empty() {
+        return Ok(0);
+    }
+    let dummy = WarmBuffers::new(ctx)?;
+    let buffers = dummy.bindings();
+    let push = LightPush {
+        width: 1,
+        height: 1,
+        pixels: 1,
+        ..Default::default()
+    };
+    let dispatches: Vec<Dispatch> = new
+        .iter()
+        .map(|p| Dispatch::new(p, &buffers, 1, 1).push(&push))
+        .collect();
+    ctx.submit(&dispatches)?;
+    Ok(new.len())
+}
+
+/// A 1x1 empty cache (A = 0: the kernel writes 0 and returns) and zeroed light buffers.
+struct WarmBuffers {
+    planes3: Buffer,
+    misc: Buffer,
+    ids: Buffer,
+    params: Buffer,
+    blockers: Buffer,
+    scalar: Buffer,
+    out: Buffer,
+}
+
+impl WarmBuffers {
+    fn new(ctx: &Context) -> Result<Self> {
+        Ok(WarmBuffers {
+            planes3: Buffer::zeroed::<f32>(ctx, 3)?,
+            misc: Buffer::zeroed::<f32>(ctx, 4)?,
+            ids: Buffer::zeroed::<u32>(ctx, 1)?,
+            params: Buffer::zeroed::<LightParams>(ctx, 1)?,
+            blockers: Buffer::zeroed::<BlockerParams>(ctx, 1)?,
+            scalar: Buffer::zeroed::<[f32; 4]>(ctx, 1)?,
+            out: Buffer::zeroed::<f32>(ctx, 3)?,
+        })
+    }
+
+    fn bindings(&self) -> [&Buffer; BINDINGS] {
+        let p3 = &self.planes3;
+        [
+            p3,
+            p3,
+            p3,
+            p3,
+            p3,
+            &self.misc,
+            &self.ids,
+            &self.params,
+            &self.blockers,
+            &self.scalar,
+            &self.scalar,
+            &self.scalar,
+            &self.scalar,
+            &self.out,
+        ]
+    }
+}

@@ -5,8 +5,12 @@
 pub mod cache;
 pub mod gpu;
 pub mod model;
+pub mod noise;
+pub mod params;
 pub mod reference;
 pub mod rig;
+pub mod sh;
+pub mod vec3;
 
 pub use cache::CacheData;
 pub use model::{Components, Light, LightType, Rig};

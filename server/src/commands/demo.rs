@@ -1,9 +1,19 @@
-//! `relit demo`: the main job on the built-in demo scene. For now: bake the demo, write its
-//! cache and a PNG preview of its diffuse channel, and say where they went. Later issues grow
-//! this into a full relighting session.
+//! `relit demo`: the main job on the built-in demo scene: bake the demo, write its cache and
+//! previews of its channels, relight it with the demo rig (examples/rigs/demo.json) on the GPU,
+//! drag the key light through a scripted edit session timing each edit to the frame, and say
+//! where everything went. (The service issue turns the edit session into a remote one.)
 use std::path::PathBuf;
+use std::time::Instant;
 
+use relit_compute::frame::PixelFormat;
+use relit_compute::scheduler::Scheduler;
+use relit_compute::Context;
 use relit_engine::BakeOptions;
+
+use crate::image_out::write_png_rgba8;
+
+/// The demo rig, built into the binary so the demo needs no files.
+const DEMO_RIG: &str = include_str!("../../../examples/rigs/demo.json");
 
 use crate::exit::{CliError, CliResult};
 use crate::image_out::parse_resolution;
@@ -34,17 +44,68 @@ pub fn run(args: Args) -> CliResult {
     for (channel, file) in [("Kd", "demo_diffuse.png"), ("N", "demo_normals.png"), ("ao", "demo_ao.png")] {
         let path = args.out_dir.join(file);
         let device = super::preview::write_preview(&cache, channel, &path)?;
-        if channel == "Kd" {
-            println!("display kernel ran on: {device}");
+        if channel == "Kd" && !args.quiet {
+            eprintln!("relit: display kernel ran on {device}");
         }
         written.push(path);
     }
+
+    // Relight: the whole rig once, then a drag of the key light, one edit per frame.
+    let rig = relit_compute::light::rig::parse_rig(DEMO_RIG, "examples/rigs/demo.json", &crate::scene_data::load_image)
+        .map_err(|e| CliError::failure(format!("built-in demo rig: {e}")))?;
+    let data = crate::scene_data::cache_data(&cache)?;
+    let ctx = Context::from_env()?;
+    let t = Instant::now();
+    let mut scheduler = Scheduler::new(&ctx, &data, &rig)?;
+    let setup = t.elapsed().as_secs_f64();
+    let (w, h) = (scheduler.width(), scheduler.height());
+    let srgb = PixelFormat::Rgba8 { srgb: true };
+    let (rgba, _) = scheduler.read_pixels(&ctx, 0.0, srgb)?;
+    let lit = args.out_dir.join("demo_lit.png");
+    write_png_rgba8(&lit, w, h, &rgba)?;
+    written.push(lit);
+
+    let key = scheduler.find("key").ok_or_else(|| CliError::failure("the demo rig has no light named key"))?;
+    let start = scheduler.lights().nth(key).cloned().unwrap();
+    let mut latencies = Vec::new();
+    const EDITS: usize = 40;
+    for k in 0..EDITS {
+        // Swing the key around the set: 40 edits over 0.8 rad.
+        let mut light = start.clone();
+        let a = 0.02 * k as f32;
+        let (dx, dz) = (light.position[0] - light.aim[0], light.position[2] - light.aim[2]);
+        light.position[0] = light.aim[0] + dx * a.cos() - dz * a.sin();
+        light.position[2] = light.aim[2] + dx * a.sin() + dz * a.cos();
+        let t = Instant::now();
+        scheduler.set_light(&ctx, key, light)?;
+        scheduler.render(&ctx)?;
+        let _frame = scheduler.read_pixels(&ctx, 0.0, srgb)?;
+        latencies.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    scheduler.settle(&ctx)?;
+    let (rgba, _) = scheduler.read_pixels(&ctx, 0.0, srgb)?;
+    let dragged = args.out_dir.join("demo_lit_key_moved.png");
+    write_png_rgba8(&dragged, w, h, &rgba)?;
+    written.push(dragged);
+    latencies.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let pick = |p: f64| latencies[((latencies.len() - 1) as f64 * p).round() as usize];
+    println!(
+        "relit {} lights at {w}x{h} on {}: setup and pipeline warm-up {:.2} s; dragging the key, \
+         edit -> RGBA8 frame in host memory: median {:.2} ms, p95 {:.2} ms over {EDITS} edits",
+        rig.lights.len(),
+        ctx.device_name(),
+        setup,
+        pick(0.5),
+        pick(0.95)
+    );
+
     let abs = |p: &PathBuf| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
+    let names = ["cache", "diffuse preview", "normals preview", "ao preview", "relit frame", "after the key drag"];
     println!("wrote:");
-    println!("  cache            {}", abs(&written[0]).display());
-    println!("  diffuse preview  {}", abs(&written[1]).display());
-    println!("  normals preview  {}", abs(&written[2]).display());
-    println!("  ao preview       {}", abs(&written[3]).display());
-    println!("inspect it with: relit info {}", written[0].display());
+    for (name, path) in names.iter().zip(&written) {
+        println!("  {name:<20} {}", abs(path).display());
+    }
+    let exe = std::env::current_exe().map(|p| p.display().to_string()).unwrap_or_else(|_| "relit".into());
+    println!("inspect the cache with: {exe} info {}", abs(&written[0]).display());
     Ok(())
 }

@@ -2,3 +2,4 @@ pub mod bake;
 pub mod demo;
 pub mod info;
 pub mod preview;
+pub mod render;

@@ -1,0 +1,188 @@
+//! Lighting benchmarks (issue 3): on the chosen Vulkan device (lavapipe unless RELIT_DEVICE or a
+//! GPU says otherwise), over the demo scene's cache baked at 720x301 and 1920x1080:
+//! - kernel GPU time of a simple, an average and a heavy light (Lpics' Table 2 in spirit);
+//! - the whole rig from scratch with 10, 100 and 1000 lights;
+//! - one light edit to the RGBA8 frame in host memory: median and p95 over repeated edits.
+//! Figures only: nothing here passes or fails on time.
+use std::time::Instant;
+
+use relit_compute::frame::PixelFormat;
+use relit_compute::light::gpu::{GpuCache, GpuLight};
+use relit_compute::light::model::{BarnDoors, Blocker, Falloff, Image, Linking, Noise, Shadow, Shape, ZRange};
+use relit_compute::light::{CacheData, Light, LightType, Rig};
+use relit_compute::scheduler::Scheduler;
+use relit_compute::{Buffer, Context};
+use relit_engine::{BakeOptions, Scene};
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn stats(mut v: Vec<f64>) -> (f64, f64, f64, f64) {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    (percentile(&v, 0.5), percentile(&v, 0.95), v[0], v[v.len() - 1])
+}
+
+fn bake(scene: &Scene, w: u32, h: u32) -> CacheData {
+    let (cache, _) = scene.bake(&BakeOptions { width: w, height: h, ao_samples: 4, ..Default::default() }, None).expect("bake");
+    let hd = cache.header();
+    let p = |n: &str| cache.plane(n).unwrap().to_vec();
+    CacheData {
+        width: w,
+        height: h,
+        camera_position: hd.camera_position,
+        p: [p("P.X"), p("P.Y"), p("P.Z")],
+        n: [p("N.X"), p("N.Y"), p("N.Z")],
+        kd: [p("Kd.R"), p("Kd.G"), p("Kd.B")],
+        ks: [p("Ks.R"), p("Ks.G"), p("Ks.B")],
+        kr: [p("Kr.R"), p("Kr.G"), p("Kr.B")],
+        ke: [p("Ke.R"), p("Ke.G"), p("Ke.B")],
+        rough: p("rough"),
+        ao: p("ao"),
+        a: p("A"),
+        z: p("Z"),
+        ids: cache.ids().to_vec(),
+    }
+}
+
+/// Colour + falloff only.
+fn simple(i: usize) -> Light {
+    let a = i as f32 * 0.37;
+    let mut l = Light::new(&format!("omni{i}"), LightType::Omni, [3.0 * a.cos(), 1.5 + (i % 5) as f32 * 0.3, 1.0 + 2.0 * a.sin()]);
+    l.intensity = 2.0;
+    l.falloff = Some(Falloff::default());
+    l
+}
+
+/// Shape, z range, falloff, barn doors.
+fn average(i: usize) -> Light {
+    let a = i as f32 * 0.61;
+    let mut l = Light::new(&format!("spot{i}"), LightType::Spot, [3.0 * a.cos(), 3.0, 2.0 + a.sin()]);
+    l.aim = [0.0, 0.8, -1.2];
+    l.intensity = 8.0;
+    l.shape = Some(Shape::default());
+    l.zrange = Some(ZRange { cuton: 0.5, cutoff: 20.0, nearedge: 0.2, faredge: 2.0 });
+    l.falloff = Some(Falloff::default());
+    l.barndoors = Some(BarnDoors { left: 0.3, right: 0.35, top: 0.3, bottom: 0.25, softness: 0.05 });
+    l
+}
+
+/// Every component: 4 blockers, cookie, noise, shadow, linking.
+fn heavy(i: usize) -> Light {
+    let mut l = average(i);
+    l.name = format!("heavy{i}");
+    let mut rgb = Vec::new();
+    for y in 0..64 {
+        for x in 0..64 {
+            let v = if (x / 8 + y / 8) % 2 == 0 { 1.0 } else { 0.3 };
+            rgb.extend([v, v * 0.9, v * 0.8]);
+        }
+    }
+    l.cookie = Some(Image { source: "checker".into(), width: 64, height: 64, rgb });
+    l.noise = Some(Noise { noiseamp: 0.4, noisefreq: 6.0, noiseoffset: [0.3, 0.1] });
+    l.blockers = (0..4)
+        .map(|k| Blocker {
+            name: format!("b{k}"),
+            center: [-1.5 + k as f32, 2.0, 0.5],
+            xaxis: [1.0, 0.0, 0.0],
+            yaxis: [0.0, 0.0, 1.0],
+            width: 0.2,
+            height: 0.15,
+            wedge: 0.05,
+            hedge: 0.05,
+            roundness: 1.0,
+        })
+        .collect();
+    l.shadow = Some(Shadow { shadowcolor: [0.05, 0.05, 0.1] });
+    l.linking = Some(Linking::Exclude(vec![2, 3]));
+    l
+}
+
+fn rig_of(n: usize) -> Rig {
+    Rig { lights: (0..n).map(|i| if i % 3 == 0 { simple(i) } else { average(i) }).collect() }
+}
+
+fn kernel_ms(ctx: &Context, cache: &GpuCache, light: &Light, camera: [f32; 3], mask: Option<&[f32]>) -> Option<(f64, f64)> {
+    let mut gpu = GpuLight::new(ctx, light, camera).expect("light");
+    if mask.is_some() {
+        gpu.set_shadow_mask(ctx, mask).expect("mask");
+    }
+    let out = Buffer::zeroed::<f32>(ctx, 3 * cache.pixels()).expect("buffer");
+    let mut times = Vec::new();
+    for k in 0..25 {
+        let t = relit_compute::light::gpu::render_light(ctx, cache, &gpu, &out).expect("render")?;
+        if k >= 5 {
+            times.push(t as f64 / 1e6);
+        }
+    }
+    let (med, p95, _, _) = stats(times);
+    Some((med, p95))
+}
+
+fn main() {
+    let ctx = Context::from_env().expect("Vulkan device");
+    println!("relit-bench: device {}", ctx.describe());
+    println!("(figures only; the machine is shared, so medians and p95 are what to compare)");
+    let scene = Scene::load("demo").expect("demo scene");
+    let edits = std::env::var("RELIT_BENCH_EDITS").ok().and_then(|v| v.parse().ok()).unwrap_or(60usize);
+    for (w, h) in [(720u32, 301u32), (1920, 1080)] {
+        let cache = bake(&scene, w, h);
+        println!("\n== {w}x{h} ({} pixels) ==", w * h);
+        let gpu_cache = GpuCache::upload(&ctx, &cache).expect("upload");
+        let mask = vec![0.7f32; cache.pixels()];
+        for (label, light, m) in [
+            ("simple  (colour + falloff)", simple(0), None),
+            ("average (shape, z range, falloff, barn doors)", average(1), None),
+            ("heavy   (all: 4 blockers, cookie, noise, shadow, linking)", heavy(2), Some(mask.as_slice())),
+        ] {
+            match kernel_ms(&ctx, &gpu_cache, &light, cache.camera_position, m) {
+                Some((med, p95)) => println!("kernel {label}: median {med:.2} ms, p95 {p95:.2} ms (GPU timestamps)"),
+                None => println!("kernel {label}: the device has no timestamps"),
+            }
+        }
+        drop(gpu_cache);
+        for n in [10usize, 100, 1000] {
+            // 3 floats per pixel per light: 1000 lights at 1080p would need 25 GB of buffers.
+            let bytes = n as u64 * 3 * 4 * (w * h) as u64;
+            if bytes > 8 << 30 {
+                println!("{n:4} lights: skipped: {:.1} GB of per-light buffers exceeds this machine", bytes as f64 / 1e9);
+                continue;
+            }
+            let rig = rig_of(n);
+            let t = Instant::now();
+            let mut s = Scheduler::new(&ctx, &cache, &rig).expect("scheduler");
+            let setup = t.elapsed().as_secs_f64();
+            let mut whole = Vec::new();
+            for _ in 0..3 {
+                s.invalidate();
+                let t = Instant::now();
+                s.settle(&ctx).expect("settle");
+                s.read_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("read");
+                whole.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+            let (whole_med, _, whole_min, whole_max) = stats(whole);
+            // Drag light 0 (a light kept hot): position changes every edit.
+            let mut lat = Vec::new();
+            let mut dispatched = 0;
+            for k in 0..edits {
+                let mut l = s.lights().next().unwrap().clone();
+                l.position[0] += if k % 2 == 0 { 0.05 } else { -0.05 };
+                let t = Instant::now();
+                s.set_light(&ctx, 0, l).expect("edit");
+                let r = s.render(&ctx).expect("render");
+                let (_px, _) = s.read_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("read");
+                let ms = t.elapsed().as_secs_f64() * 1e3;
+                if k >= 5 {
+                    lat.push(ms);
+                    dispatched = r.lights_dispatched;
+                }
+            }
+            let (med, p95, lo, hi) = stats(lat);
+            println!(
+                "{n:4} lights: setup {setup:.2} s; whole rig {whole_med:.1} ms ({whole_min:.1}-{whole_max:.1}); \
+                 one edit -> RGBA8 in host memory: median {med:.2} ms, p95 {p95:.2} ms (min {lo:.2}, max {hi:.2}; {dispatched} kernel per edit)"
+            );
+        }
+    }
+}

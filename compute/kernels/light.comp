@@ -1,0 +1,499 @@
+#version 450
+#extension GL_GOOGLE_include_directive : require
+// One light's contribution to every pixel of a lighting cache: A * (diffuse + specular) in
+// planar RGB (docs/lights.md is the normative description; compute/src/light/reference.rs is the
+// CPU reference the tests compare this with, step for step). Emission Ke is not added here.
+//
+// One light per dispatch. LIGHT_TYPE and COMPONENTS are specialization constants: every
+// component is behind `if (HAS_X)` on a constant, so a pipeline compiled for a light carries only
+// the code of its components (the Lpics macro-preprocessor specialization, done by the driver).
+// Components a type does not allow (docs/lights.md, "Types") are compiled out as well.
+//
+// Spaces: P, N, the light frame and the camera are world space; Q is light space (origin at the
+// light, +z along the aim); p is the projection plane (spot: Q.xy / Q.z, distant: Q.xy, omni:
+// longitude / latitude of Q in radians).
+//
+// Pixel layout (DESIGN.md): row-major, row 0 at the top, pixel (x, y) at i = y * width + x; a
+// plane of N = width * height floats; an RGB or XYZ quantity is three consecutive planes.
+
+#include "light_params.glsl"
+#include "uberlight.glsl"
+#include "noise.glsl"
+#include "brdf.glsl"
+
+// 8x8: on lavapipe (Mesa 22.3, 2 cores) at 720x301, best-of-32 GPU times with the same code were
+// 8x8 3.14 / 6.15 / 12.7 ms (simple / average / heavy light, compute/tests/lights.rs
+// kernel_time_report), 64x1 3.17 / 6.48 / 13.3 ms, 16x16 3.00 / 6.12 / 12.7 ms: square tiles keep
+// the SIMD lanes of a cone or door edge coherent; 8x8 is as fast as 16x16 and wastes less at the
+// image border (301 rows).
+layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
+
+// model.rs LightType::code and Components bits.
+layout(constant_id = 0) const uint LIGHT_TYPE = 0u;
+layout(constant_id = 1) const uint COMPONENTS = 2047u;
+
+const uint T_SPOT = 0u;
+const uint T_OMNI = 1u;
+const uint T_DISTANT = 2u;
+const uint T_RECT = 3u;
+const uint T_DOME = 4u;
+
+const uint C_SHAPE = 1u;
+const uint C_ZRANGE = 2u;
+const uint C_FALLOFF = 4u;
+const uint C_BARNDOORS = 8u;
+const uint C_COOKIE = 16u;
+const uint C_NOISE = 32u;
+const uint C_BLOCKERS = 64u;
+const uint C_SHADOW = 128u;
+const uint C_LINKING = 256u;
+const uint C_SPECULAR = 512u;
+const uint C_DIFFUSE = 1024u;
+
+const bool IS_SPOT = LIGHT_TYPE == T_SPOT;
+const bool IS_OMNI = LIGHT_TYPE == T_OMNI;
+const bool IS_DISTANT = LIGHT_TYPE == T_DISTANT;
+const bool IS_RECT = LIGHT_TYPE == T_RECT;
+const bool IS_DOME = LIGHT_TYPE == T_DOME;
+
+// docs/lights.md "Types": which components each type has, as sets of type bits. Every HAS_X is
+// one comparison of an integer specialization-constant expression: glslang turns `&&` / `||`
+// between specialization constants into short-circuit control flow whose result does not
+// dominate later uses (invalid SPIR-V that lavapipe miscompiles), so the sets are combined by
+// multiplying bit masks instead: (component bit) * (type bit & types having it) != 0.
+const uint TYPE_BIT = 1u << LIGHT_TYPE;
+const uint POINT_TYPES = (1u << T_SPOT) | (1u << T_OMNI) | (1u << T_DISTANT);
+const uint PROJECTING_TYPES = (1u << T_SPOT) | (1u << T_DISTANT);  // have a projection plane
+const uint NON_DOME_TYPES = POINT_TYPES | (1u << T_RECT);
+const uint FALLOFF_TYPES = (1u << T_SPOT) | (1u << T_OMNI) | (1u << T_RECT);
+const uint ALL_TYPES = NON_DOME_TYPES | (1u << T_DOME);
+
+const bool HAS_SHAPE = (COMPONENTS & C_SHAPE) * (TYPE_BIT & PROJECTING_TYPES) != 0u;
+const bool HAS_ZRANGE = (COMPONENTS & C_ZRANGE) * (TYPE_BIT & NON_DOME_TYPES) != 0u;
+const bool HAS_FALLOFF = (COMPONENTS & C_FALLOFF) * (TYPE_BIT & FALLOFF_TYPES) != 0u;
+const bool HAS_BARNDOORS = (COMPONENTS & C_BARNDOORS) * (TYPE_BIT & PROJECTING_TYPES) != 0u;
+const bool HAS_COOKIE = (COMPONENTS & C_COOKIE) * (TYPE_BIT & PROJECTING_TYPES) != 0u;
+const bool HAS_NOISE = (COMPONENTS & C_NOISE) * (TYPE_BIT & POINT_TYPES) != 0u;
+const bool HAS_BLOCKERS = (COMPONENTS & C_BLOCKERS) * (TYPE_BIT & NON_DOME_TYPES) != 0u;
+const bool HAS_SHADOW = (COMPONENTS & C_SHADOW) * (TYPE_BIT & NON_DOME_TYPES) != 0u;
+const bool HAS_LINKING = (COMPONENTS & C_LINKING) * (TYPE_BIT & ALL_TYPES) != 0u;
+const bool HAS_SPECULAR = (COMPONENTS & C_SPECULAR) * (TYPE_BIT & ALL_TYPES) != 0u;
+const bool HAS_DIFFUSE = (COMPONENTS & C_DIFFUSE) * (TYPE_BIT & ALL_TYPES) != 0u;
+
+layout(std430, set = 0, binding = 0) readonly buffer CacheP { float cache_p[]; };
+layout(std430, set = 0, binding = 1) readonly buffer CacheN { float cache_n[]; };
+layout(std430, set = 0, binding = 2) readonly buffer CacheKd { float cache_kd[]; };
+layout(std430, set = 0, binding = 3) readonly buffer CacheKs { float cache_ks[]; };
+layout(std430, set = 0, binding = 4) readonly buffer CacheKr { float cache_kr[]; };
+// rough plane, ao plane, A plane, Z plane
+layout(std430, set = 0, binding = 5) readonly buffer CacheMisc { float cache_misc[]; };
+layout(std430, set = 0, binding = 6) readonly buffer CacheIds { uint cache_ids[]; };
+layout(std430, set = 0, binding = 7) readonly buffer Lights { LightParams lights[]; };
+layout(std430, set = 0, binding = 8) readonly buffer Blockers { BlockerParams blockers[]; };
+layout(std430, set = 0, binding = 9) readonly buffer Links { uint links[]; };
+layout(std430, set = 0, binding = 10) readonly buffer ShadowMask { float shadow_mask[]; };
+// Cookie and environment: width * height texels, row 0 at the top, each a vec4 (rgb, w unused)
+// so that a texel is one 16-byte load.
+layout(std430, set = 0, binding = 11) readonly buffer Cookie { vec4 cookie_texels[]; };
+layout(std430, set = 0, binding = 12) readonly buffer Environment { vec4 env_texels[]; };
+layout(std430, set = 0, binding = 13) writeonly buffer Result { float result[]; };
+
+// Push constants: the grid and everything every pixel of a light reads (its frame, colour,
+// contribution multipliers, falloff), 128 bytes, the most every Vulkan device offers. On
+// lavapipe (Mesa 22.3) a push constant is one scalar load broadcast to the SIMD lanes while a
+// storage-buffer value is loaded lane by lane: moving these here made a simple light about 2x
+// faster (~6 ms -> ~3 ms at 720x301). Twin of LightPush in compute/src/light/params.rs (std430: a float after a vec3 fills
+// its fourth slot).
+layout(push_constant) uniform Push {
+    uint width;          // pixels
+    uint height;         // pixels
+    uint pixels;         // width * height: the plane stride
+    uint light;          // index of this light in `lights`
+    uint flags;          // FLAG_SHADOW_MASK: binding 10 holds `pixels` mask values
+    float diffuse;       // contribution multipliers
+    float specular;
+    float falloff;       // falloff exponent
+    vec3 position;       // world-space light position (rect: its centre)
+    float falloffdist;   // world units
+    vec3 axis_x;         // light-space x, y, z in world space (unit; z = aim direction)
+    float maxintensity;
+    vec3 axis_y;
+    float falloff_s;     // s = ln(1 / maxintensity), for maxintensity > 1
+    vec3 axis_z;
+    float falloff_beta;  // beta = -falloff / s
+    vec3 color;          // color * intensity * 2^exposure (linear RGB)
+    float unused0;
+    vec3 camera;         // world-space camera position (V points towards it)
+    float unused1;
+} pc;
+
+const uint FLAG_SHADOW_MASK = 1u;
+
+// This light's component parameters (binding 7).
+#define LP lights[pc.light]
+
+vec3 plane3(uint i, uint n, uint which) {
+    if (which == 0u) {
+        return vec3(cache_p[i], cache_p[n + i], cache_p[2u * n + i]);
+    } else if (which == 1u) {
+        return vec3(cache_n[i], cache_n[n + i], cache_n[2u * n + i]);
+    } else if (which == 2u) {
+        return vec3(cache_kd[i], cache_kd[n + i], cache_kd[2u * n + i]);
+    } else if (which == 3u) {
+        return vec3(cache_ks[i], cache_ks[n + i], cache_ks[2u * n + i]);
+    }
+    return vec3(cache_kr[i], cache_kr[n + i], cache_kr[2u * n + i]);
+}
+
+// Light linking: whether object `id` receives this light.
+bool linked(uint id) {
+    uvec4 counts = LP.counts;
+    bool found = false;
+    for (uint k = 0u; k < counts.y && !found; ++k) {
+        found = links[k] == id;
+    }
+    return (counts.z == LINK_EXCLUDE) ? !found : found;
+}
+
+// Blockers: the segment from P along `dir` (t in (0, 1), or (0, inf) when `unbounded`) crosses
+// each blocker's plane at most once; there the blocker's superellipse clip (0 inside) multiplies.
+float blocker_attenuation(vec3 P, vec3 dir, bool unbounded) {
+    float atten = 1.0;
+    uint count = LP.counts.x;
+    for (uint k = 0u; k < count; ++k) {
+        vec4 c = blockers[k].center;
+        vec4 bx = blockers[k].xaxis;
+        vec4 by = blockers[k].yaxis;
+        vec4 f = blockers[k].form;
+        vec3 nb = unit(cross(bx.xyz, by.xyz));
+        float denom = dot(dir, nb);
+        if (denom == 0.0) {
+            continue;  // parallel to the plane: never crosses it
+        }
+        float t = dot(c.xyz - P, nb) / denom;
+        if (t > 0.0 && (unbounded || t < 1.0)) {
+            vec3 rel = P + t * dir - c.xyz;
+            float u = abs(dot(rel, bx.xyz));
+            float v = abs(dot(rel, by.xyz));
+            atten *= superellipse_clip(u, v, c.w, bx.w, c.w + by.w, bx.w + f.x, f.y);
+        }
+    }
+    return atten;
+}
+
+// Bilinear lookup between texel centres of an RGB image, rows from the top.
+// Cookie: clamped at the border, black outside [0,1]^2. Environment: wraps in u (longitude),
+// clamped in v (latitude).
+vec3 texel(uint image, uint w, int x, int y) {
+    uint k = uint(y) * w + uint(x);
+    return (image == 0u) ? cookie_texels[k].rgb : env_texels[k].rgb;
+}
+
+vec3 bilinear(uint image, uint w, uint h, float u, float v, bool wrap_u) {
+    float x = u * float(w) - 0.5;
+    float y = v * float(h) - 0.5;
+    float x0f = floor(x);
+    float y0f = floor(y);
+    float fx = x - x0f;
+    float fy = y - y0f;
+    int iw = int(w);
+    int ih = int(h);
+    int x0 = int(x0f);
+    int y0 = int(y0f);
+    int x1 = x0 + 1;
+    int y1 = y0 + 1;
+    if (wrap_u) {
+        // u in [0, 1] puts x0 in [-1, w - 1] and x1 in [0, w]: one period at most. (GLSL's %
+        // is undefined for negative operands.) The clamp below guards u a rounding outside.
+        x0 = (x0 < 0) ? x0 + iw : x0;
+        x1 = (x1 >= iw) ? x1 - iw : x1;
+    }
+    x0 = clamp(x0, 0, iw - 1);
+    x1 = clamp(x1, 0, iw - 1);
+    y0 = clamp(y0, 0, ih - 1);
+    y1 = clamp(y1, 0, ih - 1);
+    vec3 t00 = texel(image, w, x0, y0);
+    vec3 t10 = texel(image, w, x1, y0);
+    vec3 t01 = texel(image, w, x0, y1);
+    vec3 t11 = texel(image, w, x1, y1);
+    vec3 top = t00 + fx * (t10 - t00);
+    vec3 bottom = t01 + fx * (t11 - t01);
+    return top + fy * (bottom - top);
+}
+
+vec3 cookie_lookup(vec2 p, float A, float B) {
+    float u = 0.5 + 0.5 * p.x / A;
+    float v = 0.5 - 0.5 * p.y / B;
+    if (!(u >= 0.0 && u <= 1.0 && v >= 0.0 && v <= 1.0)) {
+        return vec3(0.0);
+    }
+    uvec4 images = LP.images;
+    return bilinear(0u, images.x, images.y, u, v, false);
+}
+
+// Lat-long of a world direction (+Y up): u = 0.5 + atan2(x, -z) / (2 pi), v = acos(y) / pi.
+// acos(y) is evaluated as atan2(|(x, z)|, y): equal for a unit d, accurate near the poles, and
+// lavapipe's acos is a short polynomial (~5e-5 rad) while its atan is good to ~1e-6.
+vec3 env_lookup(vec3 d) {
+    float u = 0.5 + atan(d.x, -d.z) / (2.0 * PI);
+    float v = atan(sqrt(d.x * d.x + d.z * d.z), d.y) / PI;
+    uvec4 images = LP.images;
+    return bilinear(1u, images.z, images.w, u, v, true);
+}
+
+float shadow_value(uint i) {
+    return ((pc.flags & FLAG_SHADOW_MASK) != 0u) ? shadow_mask[i] : 1.0;
+}
+
+// mix(shadowcolor, 1, m), written out as in the reference.
+vec3 shadow_tint(float m) {
+    vec3 sc = LP.shadowcolor.rgb;
+    return sc + (vec3(1.0) - sc) * m;
+}
+
+// Spot, omni and distant: a point (or direction) source with the uberlight attenuations.
+// A distant light reaches points on both sides of its position (only its z range limits it);
+// docs/lights.md cuts off Q.z <= 0 for spot and rect lights only.
+vec3 shade_point(uint i, uint n) {
+    vec3 P = plane3(i, n, 0u);
+    vec3 d = P - pc.position;
+    vec3 Q = vec3(dot(d, pc.axis_x), dot(d, pc.axis_y), dot(d, pc.axis_z));
+    if (IS_SPOT && Q.z <= 0.0) {
+        return vec3(0.0);  // behind the spot
+    }
+    float dist = sqrt(dot(d, d));
+    if (!IS_DISTANT && dist == 0.0) {
+        return vec3(0.0);  // at the light itself: no direction
+    }
+    vec3 L = IS_DISTANT ? -pc.axis_z : -d / dist;
+
+    vec2 p = vec2(0.0);
+    if (IS_SPOT) {
+        p = Q.xy / Q.z;
+    } else if (IS_DISTANT) {
+        p = Q.xy;
+    } else if (HAS_NOISE) {
+        // Omni: longitude around light-space y (0 along the aim) and latitude, in radians, so
+        // that near the aim axis p matches a spot's tangent plane and noisefreq means the same.
+        float h = sqrt(Q.x * Q.x + Q.z * Q.z);
+        p = vec2(h > 0.0 ? atan(Q.x, Q.z) : 0.0, atan(Q.y, h));
+    }
+
+    float atten = 1.0;
+    // Outer frustum half-sizes for the cookie; [-1, 1]^2 without a shape.
+    float outer_a = 1.0;
+    float outer_b = 1.0;
+    if (HAS_SHAPE) {
+        vec4 s = LP.shape_size;
+        vec4 f = LP.shape_form;
+        p -= f.yz;
+        outer_a = s.x + s.z;
+        outer_b = s.y + s.w;
+        atten *= 1.0 - superellipse_clip(abs(p.x), abs(p.y), s.x, s.y, outer_a, outer_b, f.x);
+        if (IS_SPOT && f.w != 0.0) {
+            atten *= pow(Q.z / dist, f.w);  // beamdistribution
+        }
+    }
+    if (HAS_ZRANGE) {
+        vec4 z = LP.zrange;
+        atten *= soft_step(z.x - z.z, z.x, Q.z) * (1.0 - soft_step(z.y, z.y + z.w, Q.z));
+    }
+    if (HAS_FALLOFF) {
+        atten *= distance_falloff(dist, pc.falloff, pc.falloffdist, pc.maxintensity, pc.falloff_s,
+                                  pc.falloff_beta);
+    }
+    if (HAS_BARNDOORS) {
+        vec4 b = LP.barndoors;
+        float s = LP.shadowcolor.w;
+        atten *= (1.0 - soft_step(b.x, b.x + s, -p.x)) * (1.0 - soft_step(b.y, b.y + s, p.x))
+               * (1.0 - soft_step(b.z, b.z + s, p.y)) * (1.0 - soft_step(b.w, b.w + s, -p.y));
+    }
+    if (atten == 0.0) {
+        return vec3(0.0);  // outside the cone, range or doors: skip the rest
+    }
+    if (HAS_NOISE) {
+        vec4 nz = LP.noise;
+        // precise: the reference multiplies, then adds (no FMA), and noise2 is bit-exact.
+        precise vec2 np = nz.y * p + nz.zw;
+        atten *= max(0.0, 1.0 + nz.x * noise2(np));
+    }
+    if (HAS_BLOCKERS) {
+        atten *= blocker_attenuation(P, IS_DISTANT ? L : -d, IS_DISTANT);
+    }
+    vec3 C = pc.color * atten;
+    if (HAS_COOKIE) {
+        C *= cookie_lookup(p, outer_a, outer_b);
+    }
+    float m = HAS_SHADOW ? shadow_value(i) : 1.0;
+    vec3 N = plane3(i, n, 1u);
+
+    vec3 rgb = vec3(0.0);
+    if (HAS_DIFFUSE) {
+        vec3 diff = plane3(i, n, 2u) * max(0.0, dot(N, L)) * C;
+        if (HAS_SHADOW) {
+            diff *= shadow_tint(m);
+        }
+        rgb += diff * pc.diffuse;
+    }
+    if (HAS_SPECULAR) {
+        vec3 V = unit(pc.camera - P);
+        float s = ggx_specular(N, L, V, cache_misc[i]);
+        rgb += plane3(i, n, 3u) * s * C * m * pc.specular;
+    }
+    return rgb;
+}
+
+// Rect area light: one-sided, W x H centred at the light position in its x-y plane, emitting
+// towards +z, intensity spread evenly over the area, each element Lambertian (cos theta_e).
+vec3 shade_rect(uint i, uint n) {
+    vec3 P = plane3(i, n, 0u);
+    vec3 pos = pc.position;
+    vec3 ax = pc.axis_x;
+    vec3 ay = pc.axis_y;
+    vec3 az = pc.axis_z;
+    vec3 d = P - pos;
+    float qz = dot(d, az);
+    if (qz <= 0.0) {
+        return vec3(0.0);  // behind the emitting face
+    }
+    float dist = sqrt(dot(d, d));
+    float atten = 1.0;
+    if (HAS_ZRANGE) {
+        vec4 z = LP.zrange;
+        atten *= soft_step(z.x - z.z, z.x, qz) * (1.0 - soft_step(z.y, z.y + z.w, qz));
+    }
+    if (HAS_FALLOFF) {
+        atten *= distance_falloff(dist, pc.falloff, pc.falloffdist, pc.maxintensity, pc.falloff_s,
+                                  pc.falloff_beta);  // from the centre
+    }
+    if (atten == 0.0) {
+        return vec3(0.0);
+    }
+    if (HAS_BLOCKERS) {
+        atten *= blocker_attenuation(P, -d, false);  // through the centre
+    }
+    vec3 C = pc.color * atten;
+    float m = HAS_SHADOW ? shadow_value(i) : 1.0;
+    vec3 N = plane3(i, n, 1u);
+    vec4 area = LP.area;
+    float hw = 0.5 * area.x;
+    float hh = 0.5 * area.y;
+
+    vec3 rgb = vec3(0.0);
+    if (HAS_DIFFUSE) {
+        // Lambert's polygon formula (Lambert 1760; Arvo 1995, "Applications of Irradiance
+        // Tensors"): the form factor of the rectangle, clipped to the surface's upper hemisphere
+        // (Sutherland-Hodgman against the plane N.v = 0), is (1/2pi) sum_i angle_i N.unit(v_i x
+        // v_{i+1}). Corners are wound so that the sum is positive seen from the lit side. (The
+        // docs' light frame is left-handed: x = cross(z, up), y = cross(x, z) give x X y = -z.)
+        // angle_i = atan2(|v_i x v_{i+1}|, v_i . v_{i+1}), accurate for the small angles of a
+        // distant light (acos is not).
+        vec3 corner[4];
+        corner[0] = pos - hw * ax - hh * ay - P;
+        corner[1] = pos + hw * ax - hh * ay - P;
+        corner[2] = pos + hw * ax + hh * ay - P;
+        corner[3] = pos - hw * ax + hh * ay - P;
+        vec3 poly[5];
+        uint count = 0u;
+        for (uint k = 0u; k < 4u; ++k) {
+            vec3 a = corner[k];
+            vec3 b = corner[(k + 1u) & 3u];
+            float ha = dot(a, N);
+            float hb = dot(b, N);
+            if (ha >= 0.0) {
+                poly[count] = a;
+                count += 1u;
+            }
+            if ((ha >= 0.0) != (hb >= 0.0)) {
+                poly[count] = a + (ha / (ha - hb)) * (b - a);
+                count += 1u;
+            }
+        }
+        float sum = 0.0;
+        if (count >= 3u) {
+            for (uint k = 0u; k < count; ++k) {
+                vec3 a = poly[k];
+                vec3 b = poly[(k + 1u) % count];
+                vec3 c = cross(a, b);
+                float lc = sqrt(dot(c, c));
+                if (lc > 0.0) {
+                    sum += atan(lc, dot(a, b)) * (dot(N, c) / lc);
+                }
+            }
+        }
+        // Kd * C * (pi / (W H)) * sum / (2 pi) = Kd * C * sum / (2 W H); area.z = 1 / (2 W H).
+        vec3 diff = plane3(i, n, 2u) * (max(sum, 0.0) * area.z) * C;
+        if (HAS_SHADOW) {
+            diff *= shadow_tint(m);
+        }
+        rgb += diff * pc.diffuse;
+    }
+    if (HAS_SPECULAR) {
+        // 8 x 8 stratified samples at the cell centres, each a point light of intensity
+        // I cos(theta_e) / 64 with the inverse square of its distance (the area integral's
+        // 1/r^2, as in the analytic diffuse), through the same GGX as the point lights.
+        vec3 V = unit(pc.camera - P);
+        float rough = cache_misc[i];
+        float s = 0.0;
+        for (uint jy = 0u; jy < 8u; ++jy) {
+            float oy = ((float(jy) + 0.5) / 8.0 - 0.5) * area.y;
+            for (uint jx = 0u; jx < 8u; ++jx) {
+                float ox = ((float(jx) + 0.5) / 8.0 - 0.5) * area.x;
+                vec3 ls = pos + ox * ax + oy * ay - P;
+                float d2 = dot(ls, ls);
+                float dl = sqrt(d2);
+                vec3 L = ls / dl;
+                float cos_e = -dot(L, az);
+                if (cos_e > 0.0) {
+                    s += ggx_specular(N, L, V, rough) * (cos_e / d2);
+                }
+            }
+        }
+        rgb += plane3(i, n, 3u) * (s / 64.0) * C * m * pc.specular;
+    }
+    return rgb;
+}
+
+// Dome: SH9 irradiance diffuse and a mirror reflection of the environment, both scaled by ao.
+vec3 shade_dome(uint i, uint n) {
+    vec3 N = plane3(i, n, 1u);
+    float ao = cache_misc[n + i];
+    vec3 C = pc.color;
+    vec3 rgb = vec3(0.0);
+    if (HAS_DIFFUSE) {
+        vec3 e = sh9_irradiance_over_pi(LP.sh, N);
+        rgb += plane3(i, n, 2u) * ao * C * e * pc.diffuse;
+    }
+    if (HAS_SPECULAR) {
+        vec3 P = plane3(i, n, 0u);
+        vec3 V = unit(pc.camera - P);
+        vec3 R = 2.0 * dot(N, V) * N - V;  // reflect(-V, N)
+        rgb += plane3(i, n, 4u) * C * env_lookup(R) * ao * pc.specular;
+    }
+    return rgb;
+}
+
+void main() {
+    uvec2 g = gl_GlobalInvocationID.xy;
+    // The grid is rounded up to whole workgroups: the extra invocations must not touch memory.
+    if (g.x >= pc.width || g.y >= pc.height) {
+        return;
+    }
+    uint n = pc.pixels;
+    uint i = g.y * pc.width + g.x;
+    float a = cache_misc[2u * n + i];
+    vec3 rgb = vec3(0.0);
+    if (a != 0.0 && (!HAS_LINKING || linked(cache_ids[i]))) {
+        if (IS_DOME) {
+            rgb = shade_dome(i, n);
+        } else if (IS_RECT) {
+            rgb = shade_rect(i, n);
+        } else {
+            rgb = shade_point(i, n);
+        }
+        rgb = a * rgb;  // premultiplied by coverage
+    }
+    result[i] = rgb.r;
+    result[n + i] = rgb.g;
+    result[2u * n + i] = rgb.b;
+}

@@ -1,0 +1,225 @@
+//! The dirty-light scheduler on lavapipe: it dispatches only what changed, an edit costs the
+//! same with 10 lights or 100, and a settled frame is bit-identical to a batch render.
+mod common;
+
+use relit_compute::light::model::{Falloff, Shape};
+use relit_compute::light::{CacheData, Light, LightType, Rig};
+use relit_compute::scheduler::{render_batch, Scheduler};
+use relit_compute::frame::PixelFormat;
+
+/// A 40x30 cache: a tilted plane facing the camera, varied coefficients, a few empty pixels.
+fn cache() -> CacheData {
+    let (w, h) = (40u32, 30u32);
+    let mut c = CacheData::blank(w, h);
+    c.camera_position = [0.0, 0.0, 5.0];
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            if x == 0 && y % 3 == 0 {
+                continue; // no surface: A = 0
+            }
+            let (fx, fy) = (x as f32 / w as f32 * 4.0 - 2.0, 1.5 - y as f32 / h as f32 * 3.0);
+            c.p[0][i] = fx;
+            c.p[1][i] = fy;
+            c.p[2][i] = -0.2 * fx;
+            let n = [0.196, 0.0, 0.981];
+            for k in 0..3 {
+                c.n[k][i] = n[k];
+            }
+            c.kd[0][i] = 0.2 + 0.6 * (x as f32 / w as f32);
+            c.kd[1][i] = 0.5;
+            c.kd[2][i] = 0.8 - 0.5 * (y as f32 / h as f32);
+            for k in 0..3 {
+                c.ks[k][i] = 0.04 + 0.01 * k as f32;
+                c.ke[k][i] = if x > 35 { 0.25 } else { 0.0 };
+            }
+            c.rough[i] = 0.3 + 0.4 * (y as f32 / h as f32);
+            c.a[i] = if x == w - 1 { 0.5 } else { 1.0 };
+            c.z[i] = 5.0 + 0.2 * fx;
+            c.ids[i] = 1 + (x / 10);
+        }
+    }
+    c
+}
+
+fn light(i: usize) -> Light {
+    let a = i as f32 * 0.9;
+    if i % 2 == 0 {
+        let mut l = Light::new(&format!("omni{i}"), LightType::Omni, [2.0 * a.cos(), 2.0 * a.sin(), 2.0 + (i % 3) as f32]);
+        l.intensity = 1.0 + (i % 4) as f32;
+        l.falloff = Some(Falloff::default());
+        l
+    } else {
+        let mut l = Light::new(&format!("spot{i}"), LightType::Spot, [1.5 * a.cos(), 1.0, 4.0]);
+        l.aim = [0.3 * a.sin(), 0.0, 0.0];
+        l.intensity = 5.0;
+        l.shape = Some(Shape::default());
+        l
+    }
+}
+
+fn rig(n: usize) -> Rig {
+    Rig { lights: (0..n).map(light).collect() }
+}
+
+fn moved(l: &Light, dx: f32) -> Light {
+    let mut l = l.clone();
+    l.position[0] += dx;
+    l
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+#[test]
+fn one_edit_dispatches_one_light_kernel() {
+    let ctx = common::context();
+    let rig = rig(10);
+    let mut s = Scheduler::new(&ctx, &cache(), &rig).unwrap();
+    // Nothing changed: nothing to dispatch.
+    let r = s.render(&ctx).unwrap();
+    assert_eq!(r.lights_dispatched, 0);
+    s.set_light(&ctx, 3, moved(&rig.lights[3], 0.2)).unwrap();
+    let r = s.render(&ctx).unwrap();
+    assert_eq!(r.lights_dispatched, 1);
+    assert!(r.cold_rebuilt, "the first edit of a light builds the cold sum");
+    // Dragging the same light: one kernel, one buffer added to the cold sum.
+    for k in 0..3 {
+        s.set_light(&ctx, 3, moved(&rig.lights[3], 0.1 * k as f32)).unwrap();
+        let r = s.render(&ctx).unwrap();
+        assert_eq!((r.lights_dispatched, r.buffers_summed, r.cold_rebuilt), (1, 1, false));
+        assert!(!r.settled);
+    }
+    // Grabbing a second light rebuilds the cold sum once, then both are hot.
+    s.set_light(&ctx, 7, moved(&rig.lights[7], -0.3)).unwrap();
+    let r = s.render(&ctx).unwrap();
+    assert_eq!((r.lights_dispatched, r.cold_rebuilt), (1, true));
+    s.set_light(&ctx, 7, moved(&rig.lights[7], -0.4)).unwrap();
+    let r = s.render(&ctx).unwrap();
+    assert_eq!((r.lights_dispatched, r.buffers_summed, r.cold_rebuilt), (1, 2, false));
+    // Settling re-sums everything but dispatches nothing new.
+    let r = s.settle(&ctx).unwrap();
+    assert_eq!((r.lights_dispatched, r.buffers_summed, r.settled), (0, 10, true));
+}
+
+#[test]
+fn an_edit_sums_the_same_number_of_buffers_with_10_or_100_lights() {
+    let ctx = common::context();
+    let c = cache();
+    for n in [10usize, 100] {
+        let rig = rig(n);
+        let mut s = Scheduler::new(&ctx, &c, &rig).unwrap();
+        s.set_light(&ctx, 1, moved(&rig.lights[1], 0.1)).unwrap();
+        s.render(&ctx).unwrap();
+        s.set_light(&ctx, 1, moved(&rig.lights[1], 0.2)).unwrap();
+        let r = s.render(&ctx).unwrap();
+        assert_eq!((r.lights_dispatched, r.buffers_summed), (1, 1), "with {n} lights");
+    }
+}
+
+#[test]
+fn settled_frame_after_any_edits_equals_a_fresh_batch_render_bit_for_bit() {
+    let ctx = common::context();
+    let c = cache();
+    let start = rig(12);
+    let mut s = Scheduler::new(&ctx, &c, &start).unwrap();
+    let mut current = start.clone();
+    // A scripted session: drags, a mute, a solo and its release, an add and a remove.
+    let apply = |s: &mut Scheduler, current: &mut Rig, i: usize, l: Light| {
+        s.set_light(&ctx, i, l.clone()).unwrap();
+        current.lights[i] = l;
+        s.render(&ctx).unwrap();
+    };
+    for k in 0..5 {
+        let l = moved(&current.lights[2], 0.07 * k as f32);
+        apply(&mut s, &mut current, 2, l);
+    }
+    let mut l = current.lights[5].clone();
+    l.intensity *= 3.0;
+    apply(&mut s, &mut current, 5, l);
+    let mut l = current.lights[8].clone();
+    l.mute = true;
+    apply(&mut s, &mut current, 8, l);
+    let mut l = current.lights[4].clone();
+    l.solo = true;
+    apply(&mut s, &mut current, 4, l);
+    let mut l = current.lights[4].clone();
+    l.solo = false;
+    apply(&mut s, &mut current, 4, l);
+    let extra = light(31);
+    s.add_light(&ctx, extra.clone()).unwrap();
+    current.lights.push(extra);
+    s.render(&ctx).unwrap();
+    s.remove_light(0).unwrap();
+    current.lights.remove(0);
+    let interactive = {
+        s.render(&ctx).unwrap();
+        s.read_frame().unwrap()
+    };
+    s.settle(&ctx).unwrap();
+    let settled = s.read_frame().unwrap();
+    let batch = render_batch(&ctx, &c, &current).unwrap();
+    assert_eq!(bits(&settled), bits(&batch), "settled frame differs from the batch render");
+    // The interactive frame sums in another order: equal up to float reassociation
+    // (12 terms of magnitude <= ~10: 1e-5 relative is ~100 ulp of headroom).
+    for (a, b) in interactive.iter().zip(&batch) {
+        assert!((a - b).abs() <= 1e-5 * b.abs().max(1.0), "interactive {a} vs batch {b}");
+    }
+    // And the frame is not trivially zero.
+    assert!(batch.iter().any(|&v| v > 0.01));
+}
+
+#[test]
+fn muted_and_soloed_lights_follow_the_rig() {
+    let ctx = common::context();
+    let c = cache();
+    let mut r = rig(4);
+    let all = render_batch(&ctx, &c, &r).unwrap();
+    r.lights[1].solo = true;
+    let solo = render_batch(&ctx, &c, &r).unwrap();
+    let mut only = Rig { lights: vec![r.lights[1].clone()] };
+    only.lights[0].solo = false;
+    let single = render_batch(&ctx, &c, &only).unwrap();
+    assert_eq!(bits(&solo), bits(&single));
+    assert_ne!(bits(&solo), bits(&all));
+    r.lights[1].solo = false;
+    for l in &mut r.lights {
+        l.mute = true;
+    }
+    // Everything muted: only emission Ke * A remains.
+    let dark = render_batch(&ctx, &c, &r).unwrap();
+    let n = c.pixels();
+    for i in 0..n {
+        assert_eq!(dark[i], c.ke[0][i] * c.a[i]);
+    }
+}
+
+#[test]
+fn pixels_come_back_in_both_formats() {
+    let ctx = common::context();
+    let c = cache();
+    let mut s = Scheduler::new(&ctx, &c, &rig(3)).unwrap();
+    let (rgba8, _) = s.read_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).unwrap();
+    assert_eq!(rgba8.len(), c.pixels() * 4);
+    let (half, _) = s.read_pixels(&ctx, 1.0, PixelFormat::Rgba16f).unwrap();
+    assert_eq!(half.len(), c.pixels() * 8);
+    let frame = s.read_frame().unwrap();
+    // Pixel 5: R as a half at exposure +1 is 2 * frame within half precision (2^-11 relative).
+    let r = half_to_f32(u16::from_le_bytes([half[5 * 8], half[5 * 8 + 1]]));
+    assert!((r - 2.0 * frame[5]).abs() <= 2.0 * frame[5].abs() * 1.0 / 1024.0 + 1e-6, "{r} vs {}", 2.0 * frame[5]);
+    // Alpha is coverage.
+    assert_eq!(rgba8[3], 0, "pixel 0 has no surface");
+    assert_eq!(rgba8[4 * 1 + 3], 255);
+}
+
+fn half_to_f32(h: u16) -> f32 {
+    let s = if h >> 15 == 1 { -1.0 } else { 1.0 };
+    let e = ((h >> 10) & 31) as i32;
+    let m = (h & 1023) as f32;
+    match e {
+        0 => s * m * 2f32.powi(-24),
+        31 => f32::NAN,
+        _ => s * (1.0 + m / 1024.0) * 2f32.powi(e - 15),
+    }
+}

@@ -1,0 +1,116 @@
+//! `relit render`: one frame of a rig over a cache, on the chosen Vulkan device.
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use relit_compute::frame::PixelFormat;
+use relit_compute::scheduler::Scheduler;
+use relit_compute::Context;
+
+use crate::exit::{CliError, CliResult};
+use crate::image_out::write_png_rgba8;
+use crate::scene_data::{load_cache, load_image};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The lighting cache (OpenEXR).
+    #[arg(long)]
+    pub cache: PathBuf,
+    /// The rig (JSON, docs/rig.md).
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// Output: .png (RGBA8, sRGB) or .exr (linear float RGBA).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Also write each light's contribution as an EXR layer named after the light ("light
+    /// groups" for compositing). Needs an .exr output.
+    #[arg(long)]
+    pub light_aovs: bool,
+    /// Exposure in stops.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub exposure: f32,
+    /// Write half floats instead of floats (EXR output).
+    #[arg(long)]
+    pub half: bool,
+    /// Channel mapping for caches from other renderers.
+    #[arg(long)]
+    pub mapping: Option<String>,
+}
+
+enum Output {
+    Png,
+    Exr,
+}
+
+fn output_kind(path: &Path) -> CliResult<Output> {
+    match path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase()).as_deref() {
+        Some("png") => Ok(Output::Png),
+        Some("exr") => Ok(Output::Exr),
+        _ => Err(CliError::usage(format!("--out {}: expected a .png or .exr file", path.display()))),
+    }
+}
+
+pub fn run(args: Args) -> CliResult {
+    let kind = output_kind(&args.out)?;
+    if args.light_aovs && matches!(kind, Output::Png) {
+        return Err(CliError::usage("--light-aovs writes EXR layers: give an .exr --out"));
+    }
+    if !args.exposure.is_finite() {
+        return Err(CliError::usage(format!("--exposure {}: must be finite", args.exposure)));
+    }
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !parent.is_dir() {
+            return Err(CliError::usage(format!("--out {}: directory {} does not exist", args.out.display(), parent.display())));
+        }
+    }
+    let t0 = Instant::now();
+    let cache = load_cache(&args.cache, args.mapping.as_deref())?;
+    let rig = relit_compute::light::rig::load_rig(&args.rig, &load_image).map_err(|e| CliError::input(e.to_string()))?;
+    let ctx = Context::from_env()?;
+    let t_setup = Instant::now();
+    let mut scheduler = Scheduler::new(&ctx, &cache, &rig)?;
+    let setup = t_setup.elapsed();
+    let (w, h) = (scheduler.width(), scheduler.height());
+    match kind {
+        Output::Png => {
+            let (rgba, _) = scheduler.read_pixels(&ctx, args.exposure, PixelFormat::Rgba8 { srgb: true })?;
+            write_png_rgba8(&args.out, w, h, &rgba)?;
+        }
+        Output::Exr => {
+            let scale = relit_compute::display::exposure_scale(args.exposure);
+            let n = (w * h) as usize;
+            let expose = |v: Vec<f32>| v.into_iter().map(|x| x * scale).collect::<Vec<f32>>();
+            let frame = expose(scheduler.read_frame()?);
+            let a = cache.a.clone();
+            let mut layers: Vec<(String, Vec<f32>)> = vec![
+                ("R".into(), frame[..n].to_vec()),
+                ("G".into(), frame[n..2 * n].to_vec()),
+                ("B".into(), frame[2 * n..].to_vec()),
+                ("A".into(), a),
+            ];
+            if args.light_aovs {
+                for (i, light) in rig.lights.iter().enumerate() {
+                    if !rig.is_active(i) {
+                        continue;
+                    }
+                    let v = expose(scheduler.light_buffer(i)?.read::<f32>()?);
+                    for (c, chan) in ["R", "G", "B"].iter().enumerate() {
+                        layers.push((format!("{}.{chan}", light.name), v[c * n..(c + 1) * n].to_vec()));
+                    }
+                }
+            }
+            let refs: Vec<(&str, &[f32])> = layers.iter().map(|(n, v)| (n.as_str(), v.as_slice())).collect();
+            relit_engine::write_exr(&args.out, w, h, &refs, args.half)?;
+        }
+    }
+    println!(
+        "rendered {} ({}x{}, {} lights) on {} in {:.3} s (device setup and pipeline warm-up {:.3} s)",
+        args.out.display(),
+        w,
+        h,
+        rig.lights.len(),
+        ctx.device_name(),
+        t0.elapsed().as_secs_f64(),
+        setup.as_secs_f64()
+    );
+    Ok(())
+}
