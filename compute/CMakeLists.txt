@@ -15,6 +15,8 @@ set(RELIT_SPIRV_DIR ${CMAKE_BINARY_DIR}/spirv)
 file(GLOB_RECURSE RELIT_KERNEL_SOURCES CONFIGURE_DEPENDS ${RELIT_KERNEL_DIR}/*.comp)
 file(GLOB_RECURSE RELIT_KERNEL_INCLUDES CONFIGURE_DEPENDS ${RELIT_KERNEL_DIR}/*.glsl)
 
+find_program(SPIRV_VAL spirv-val REQUIRED)
+
 set(RELIT_SPIRV_FILES)
 foreach(source IN LISTS RELIT_KERNEL_SOURCES)
   file(RELATIVE_PATH rel ${RELIT_KERNEL_DIR} ${source})
@@ -31,10 +33,11 @@ foreach(source IN LISTS RELIT_KERNEL_SOURCES)
   add_custom_command(
     OUTPUT ${spv}
     COMMAND ${CMAKE_COMMAND} -E make_directory ${spv_dir} ${depfile_dir}
-    COMMAND ${GLSLANG} -V --target-env vulkan1.2 --quiet -I${RELIT_KERNEL_DIR}
-            --depfile ${depfile} -o ${spv} ${source}
+    # glslang, then spirv-val, then publish: see compile_kernel.sh.
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/compile_kernel.sh ${GLSLANG} ${SPIRV_VAL} ${RELIT_KERNEL_DIR}
+            ${depfile} ${spv} ${source}
     MAIN_DEPENDENCY ${source}
-    DEPENDS ${RELIT_KERNEL_INCLUDES}
+    DEPENDS ${RELIT_KERNEL_INCLUDES} ${CMAKE_CURRENT_SOURCE_DIR}/compile_kernel.sh
     DEPFILE ${depfile}
     COMMENT "glslang kernels/${rel}"
     VERBATIM)

@@ -126,7 +126,16 @@ fn main() {
     println!("(figures only; the machine is shared, so medians and p95 are what to compare)");
     let scene = Scene::load("demo").expect("demo scene");
     let edits = std::env::var("RELIT_BENCH_EDITS").ok().and_then(|v| v.parse().ok()).unwrap_or(60usize);
-    for (w, h) in [(720u32, 301u32), (1920, 1080)] {
+    // RELIT_BENCH_SIZES="720x301" and RELIT_BENCH_LIGHTS="10,100" narrow a run.
+    let sizes: Vec<(u32, u32)> = std::env::var("RELIT_BENCH_SIZES")
+        .ok()
+        .map(|v| v.split(',').filter_map(|s| s.split_once('x').and_then(|(a, b)| Some((a.parse().ok()?, b.parse().ok()?)))).collect())
+        .unwrap_or_else(|| vec![(720, 301), (1920, 1080)]);
+    let counts: Vec<usize> = std::env::var("RELIT_BENCH_LIGHTS")
+        .ok()
+        .map(|v| v.split(',').filter_map(|s| s.trim().parse().ok()).collect())
+        .unwrap_or_else(|| vec![10, 100, 1000]);
+    for (w, h) in sizes {
         let cache = bake(&scene, w, h);
         println!("\n== {w}x{h} ({} pixels) ==", w * h);
         let gpu_cache = GpuCache::upload(&ctx, &cache).expect("upload");
@@ -142,7 +151,7 @@ fn main() {
             }
         }
         drop(gpu_cache);
-        for n in [10usize, 100, 1000] {
+        for &n in &counts {
             // 3 floats per pixel per light: 1000 lights at 1080p would need 25 GB of buffers.
             let bytes = n as u64 * 3 * 4 * (w * h) as u64;
             if bytes > 8 << 30 {
@@ -157,31 +166,37 @@ fn main() {
             for _ in 0..3 {
                 s.invalidate();
                 let t = Instant::now();
-                s.settle(&ctx).expect("settle");
-                s.read_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("read");
+                s.settle_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("settle");
                 whole.push(t.elapsed().as_secs_f64() * 1e3);
             }
             let (whole_med, _, whole_min, whole_max) = stats(whole);
             // Drag light 0 (a light kept hot): position changes every edit.
             let mut lat = Vec::new();
+            let (mut gl, mut gr) = (Vec::new(), Vec::new());
             let mut dispatched = 0;
             for k in 0..edits {
                 let mut l = s.lights().next().unwrap().clone();
                 l.position[0] += if k % 2 == 0 { 0.05 } else { -0.05 };
                 let t = Instant::now();
                 s.set_light(&ctx, 0, l).expect("edit");
-                let r = s.render(&ctx).expect("render");
-                let (_px, _) = s.read_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("read");
+                let (_px, r) = s.render_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("render");
+                let td = r.gpu_ns_display;
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 if k >= 5 {
                     lat.push(ms);
                     dispatched = r.lights_dispatched;
+                    gl.push(r.gpu_ns_lights.unwrap_or(0) as f64 / 1e6);
+                    gr.push(r.gpu_ns_reduce.unwrap_or(0) as f64 / 1e6);
+                    debug_assert!(td.is_none(), "the display ran on its own");
                 }
             }
             let (med, p95, lo, hi) = stats(lat);
             println!(
                 "{n:4} lights: setup {setup:.2} s; whole rig {whole_med:.1} ms ({whole_min:.1}-{whole_max:.1}); \
-                 one edit -> RGBA8 in host memory: median {med:.2} ms, p95 {p95:.2} ms (min {lo:.2}, max {hi:.2}; {dispatched} kernel per edit)"
+                 one edit -> RGBA8 in host memory: median {med:.2} ms, p95 {p95:.2} ms (min {lo:.2}, max {hi:.2}; {dispatched} kernel per edit; \
+                 GPU medians: light {:.2} ms, reduce with the display fused {:.2} ms)",
+                stats(gl).0,
+                stats(gr).0
             );
         }
     }

@@ -1,20 +1,27 @@
 #version 450
-// Reduction: sums per-light buffers into the frame (DESIGN.md, "The scheduler").
+#extension GL_GOOGLE_include_directive : require
+// Reduction: sums per-light buffers into the frame (DESIGN.md, "The scheduler"), and on the
+// last step of a frame optionally encodes the display pixels in the same pass.
 //
 // Every buffer is planar RGB: R plane, G plane, B plane, N = width * height floats each, row 0 at
-// the top. One dispatch adds up to 24 light buffers, in binding order, to a starting value:
+// the top. One dispatch adds COUNT light buffers, in binding order, to a starting value:
 //   FLAG_INIT_KE: Ke * A from the cache (emission, added once per frame, premultiplied like the lights)
 //   FLAG_COPY:    the base buffer (the scheduler's sum of the lights not being edited)
 //   neither:      the accumulator's current content
 // The sum is one f32 addition per light in a fixed order, marked `precise` so no driver may
-// reassociate it: summing lights 0..n-1 in chunks of 24 gives bit-for-bit the same frame as any
-// other chunking, which is what makes a settled frame equal to a batch render.
+// reassociate it: summing lights 0..n-1 in chunks of any sizes gives bit-for-bit the same frame,
+// which is what makes a settled frame equal to a batch render.
 //
-// 24 light bindings + 4 others = 28 storage buffers, under lavapipe's 32 per stage (TOOLCHAIN.md).
-// The count is a push constant rather than a specialization constant so one pipeline serves every
-// chunk size: no JIT stall when an edit changes how many lights are hot.
+// COUNT is a specialization constant, not a push constant: lavapipe flattens the small branches,
+// so a run-time count would read all 24 bindings whatever it is (measured: 7.9 ms instead of
+// ~1.5 ms for one light at 720x301). The scheduler uses COUNT in {1, 2, 4, 8, 16, 24} and warms
+// all six pipelines up front.
+//
+// 24 light bindings + 5 others = 29 storage buffers, under lavapipe's 32 per stage (TOOLCHAIN.md).
 
 layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
+
+layout(constant_id = 0) const uint COUNT = 24u;
 
 layout(std430, set = 0, binding = 0) buffer Acc { float acc[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Base { float base[]; };
@@ -45,16 +52,24 @@ layout(std430, set = 0, binding = 24) readonly buffer Light20 { float l20[]; };
 layout(std430, set = 0, binding = 25) readonly buffer Light21 { float l21[]; };
 layout(std430, set = 0, binding = 26) readonly buffer Light22 { float l22[]; };
 layout(std430, set = 0, binding = 27) readonly buffer Light23 { float l23[]; };
+// Display pixels (FLAG_DISPLAY): see display_store.glsl.
+layout(std430, set = 0, binding = 28) writeonly buffer Out { uint outp[]; };
 
 layout(push_constant) uniform Push {
     uint width;
     uint height;
-    uint count;  // light buffers bound at 4 .. 4 + count - 1
     uint flags;
+    float scale;  // display: 2^exposure, computed on the host
 } pc;
 
 const uint FLAG_INIT_KE = 1u;
 const uint FLAG_COPY = 2u;
+const uint FLAG_DISPLAY = 4u;
+const uint FLAG_SRGB = 8u;
+const uint FLAG_HALF = 16u;
+
+#include "display_common.glsl"
+#include "display_store.glsl"
 
 void main() {
     uvec2 p = gl_GlobalInvocationID.xy;
@@ -71,31 +86,34 @@ void main() {
     } else {
         s = vec3(acc[i], acc[n + i], acc[2u * n + i]);
     }
-    if (pc.count > 0u) s += vec3(l0[i], l0[n + i], l0[2u * n + i]);
-    if (pc.count > 1u) s += vec3(l1[i], l1[n + i], l1[2u * n + i]);
-    if (pc.count > 2u) s += vec3(l2[i], l2[n + i], l2[2u * n + i]);
-    if (pc.count > 3u) s += vec3(l3[i], l3[n + i], l3[2u * n + i]);
-    if (pc.count > 4u) s += vec3(l4[i], l4[n + i], l4[2u * n + i]);
-    if (pc.count > 5u) s += vec3(l5[i], l5[n + i], l5[2u * n + i]);
-    if (pc.count > 6u) s += vec3(l6[i], l6[n + i], l6[2u * n + i]);
-    if (pc.count > 7u) s += vec3(l7[i], l7[n + i], l7[2u * n + i]);
-    if (pc.count > 8u) s += vec3(l8[i], l8[n + i], l8[2u * n + i]);
-    if (pc.count > 9u) s += vec3(l9[i], l9[n + i], l9[2u * n + i]);
-    if (pc.count > 10u) s += vec3(l10[i], l10[n + i], l10[2u * n + i]);
-    if (pc.count > 11u) s += vec3(l11[i], l11[n + i], l11[2u * n + i]);
-    if (pc.count > 12u) s += vec3(l12[i], l12[n + i], l12[2u * n + i]);
-    if (pc.count > 13u) s += vec3(l13[i], l13[n + i], l13[2u * n + i]);
-    if (pc.count > 14u) s += vec3(l14[i], l14[n + i], l14[2u * n + i]);
-    if (pc.count > 15u) s += vec3(l15[i], l15[n + i], l15[2u * n + i]);
-    if (pc.count > 16u) s += vec3(l16[i], l16[n + i], l16[2u * n + i]);
-    if (pc.count > 17u) s += vec3(l17[i], l17[n + i], l17[2u * n + i]);
-    if (pc.count > 18u) s += vec3(l18[i], l18[n + i], l18[2u * n + i]);
-    if (pc.count > 19u) s += vec3(l19[i], l19[n + i], l19[2u * n + i]);
-    if (pc.count > 20u) s += vec3(l20[i], l20[n + i], l20[2u * n + i]);
-    if (pc.count > 21u) s += vec3(l21[i], l21[n + i], l21[2u * n + i]);
-    if (pc.count > 22u) s += vec3(l22[i], l22[n + i], l22[2u * n + i]);
-    if (pc.count > 23u) s += vec3(l23[i], l23[n + i], l23[2u * n + i]);
+    if (COUNT > 0u) s += vec3(l0[i], l0[n + i], l0[2u * n + i]);
+    if (COUNT > 1u) s += vec3(l1[i], l1[n + i], l1[2u * n + i]);
+    if (COUNT > 2u) s += vec3(l2[i], l2[n + i], l2[2u * n + i]);
+    if (COUNT > 3u) s += vec3(l3[i], l3[n + i], l3[2u * n + i]);
+    if (COUNT > 4u) s += vec3(l4[i], l4[n + i], l4[2u * n + i]);
+    if (COUNT > 5u) s += vec3(l5[i], l5[n + i], l5[2u * n + i]);
+    if (COUNT > 6u) s += vec3(l6[i], l6[n + i], l6[2u * n + i]);
+    if (COUNT > 7u) s += vec3(l7[i], l7[n + i], l7[2u * n + i]);
+    if (COUNT > 8u) s += vec3(l8[i], l8[n + i], l8[2u * n + i]);
+    if (COUNT > 9u) s += vec3(l9[i], l9[n + i], l9[2u * n + i]);
+    if (COUNT > 10u) s += vec3(l10[i], l10[n + i], l10[2u * n + i]);
+    if (COUNT > 11u) s += vec3(l11[i], l11[n + i], l11[2u * n + i]);
+    if (COUNT > 12u) s += vec3(l12[i], l12[n + i], l12[2u * n + i]);
+    if (COUNT > 13u) s += vec3(l13[i], l13[n + i], l13[2u * n + i]);
+    if (COUNT > 14u) s += vec3(l14[i], l14[n + i], l14[2u * n + i]);
+    if (COUNT > 15u) s += vec3(l15[i], l15[n + i], l15[2u * n + i]);
+    if (COUNT > 16u) s += vec3(l16[i], l16[n + i], l16[2u * n + i]);
+    if (COUNT > 17u) s += vec3(l17[i], l17[n + i], l17[2u * n + i]);
+    if (COUNT > 18u) s += vec3(l18[i], l18[n + i], l18[2u * n + i]);
+    if (COUNT > 19u) s += vec3(l19[i], l19[n + i], l19[2u * n + i]);
+    if (COUNT > 20u) s += vec3(l20[i], l20[n + i], l20[2u * n + i]);
+    if (COUNT > 21u) s += vec3(l21[i], l21[n + i], l21[2u * n + i]);
+    if (COUNT > 22u) s += vec3(l22[i], l22[n + i], l22[2u * n + i]);
+    if (COUNT > 23u) s += vec3(l23[i], l23[n + i], l23[2u * n + i]);
     acc[i] = s.r;
     acc[n + i] = s.g;
     acc[2u * n + i] = s.b;
+    if ((pc.flags & FLAG_DISPLAY) != 0u) {
+        store_pixel(i, s, misc[2u * n + i], pc.scale, (pc.flags & FLAG_SRGB) != 0u, (pc.flags & FLAG_HALF) != 0u);
+    }
 }

@@ -10,25 +10,68 @@ use crate::kernels;
 use crate::pipeline::Pipeline;
 use crate::pod::Pod;
 
-/// Light buffers one reduce dispatch adds (compute/kernels/reduce.comp).
+/// Light buffers one reduce dispatch can add (compute/kernels/reduce.comp).
 pub const LIGHTS_PER_REDUCE: usize = 24;
 
-pub const REDUCE: Kernel = Kernel::new(kernels::REDUCE, 4 + LIGHTS_PER_REDUCE as u32, 16);
+/// The light counts reduce pipelines are built for (the COUNT specialization constant); any
+/// number of lights is summed as a chain of these, largest first. Few sizes keep warm-up short;
+/// a constant count keeps lavapipe from reading all 24 bindings (see reduce.comp).
+pub const REDUCE_SIZES: [u32; 6] = [24, 16, 8, 4, 2, 1];
+
+/// 24 light bindings + acc, base, ke, misc and the display output.
+pub const REDUCE: Kernel = Kernel::new(kernels::REDUCE, 5 + LIGHTS_PER_REDUCE as u32, 16);
 pub const FRAME_DISPLAY: Kernel = Kernel::new(kernels::FRAME_DISPLAY, 3, 16);
 
 pub const FLAG_INIT_KE: u32 = 1;
 pub const FLAG_COPY: u32 = 2;
+/// Also encode the display pixels (the last step of a frame).
+pub const FLAG_DISPLAY: u32 = 4;
+const FLAG_SRGB: u32 = 8;
+const FLAG_HALF: u32 = 16;
+
+crate::spec_constants! {
+    /// The reduce kernel's specialization: how many light buffers it adds.
+    #[derive(Debug, PartialEq, Eq)]
+    pub struct ReduceSpec {
+        #[id = 0]
+        pub count: u32,
+    }
+}
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
 pub struct ReducePush {
     pub width: u32,
     pub height: u32,
-    pub count: u32,
     pub flags: u32,
+    /// Display exposure factor (2^exposure), used with FLAG_DISPLAY.
+    pub scale: f32,
 }
-// SAFETY: four u32, no padding.
+// SAFETY: 3 x u32 + f32, no padding.
 unsafe impl Pod for ReducePush {}
+
+/// Reduce flags that make the step also write display pixels in `format` at `exposure`.
+pub fn display_flags(exposure: f32, format: PixelFormat) -> (u32, f32) {
+    let f = match format {
+        PixelFormat::Rgba8 { srgb: true } => FLAG_DISPLAY | FLAG_SRGB,
+        PixelFormat::Rgba8 { srgb: false } => FLAG_DISPLAY,
+        PixelFormat::Rgba16f => FLAG_DISPLAY | FLAG_HALF,
+    };
+    (f, exposure_scale(exposure))
+}
+
+/// Splits `n` light buffers into reduce steps of the built sizes, largest first.
+pub fn reduce_chunks(n: usize) -> Vec<usize> {
+    let mut left = n;
+    let mut out = Vec::new();
+    for &size in &REDUCE_SIZES {
+        while left >= size as usize {
+            out.push(size as usize);
+            left -= size as usize;
+        }
+    }
+    out
+}
 
 /// Output pixel formats of the frame display kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -69,36 +112,67 @@ impl FrameDisplayPush {
     }
 }
 
-/// One reduce step: the bindings array (acc, base, ke, misc, lights padded with `dummy`) and
-/// its push constants. The caller keeps `bindings` alive while the dispatch exists.
+/// One reduce step's bindings: acc, base, ke, misc, the lights padded with `dummy` (never read:
+/// the pipeline's COUNT is `lights.len()`), and the display output. The caller keeps the vector
+/// alive while the dispatch exists.
 pub fn reduce_bindings<'a>(
     acc: &'a Buffer,
     base: Option<&'a Buffer>,
     ke: &'a Buffer,
     misc: &'a Buffer,
     lights: &[&'a Buffer],
+    out: &'a Buffer,
     dummy: &'a Buffer,
 ) -> Vec<&'a Buffer> {
     assert!(lights.len() <= LIGHTS_PER_REDUCE, "at most {LIGHTS_PER_REDUCE} lights per reduce dispatch");
-    let mut b = Vec::with_capacity(4 + LIGHTS_PER_REDUCE);
+    let mut b = Vec::with_capacity(5 + LIGHTS_PER_REDUCE);
     b.push(acc);
     b.push(base.unwrap_or(dummy));
     b.push(ke);
     b.push(misc);
     b.extend_from_slice(lights);
     b.resize(4 + LIGHTS_PER_REDUCE, dummy);
+    b.push(out);
     b
 }
 
-/// The pipelines a frame needs, created (and JIT-warmed by the caller's first frame) once.
+/// The pipelines a frame needs: a reduce pipeline per size in [`REDUCE_SIZES`] (plus 0, for a
+/// frame of emission only) and the display transform.
 pub struct FramePipelines {
-    pub reduce: std::sync::Arc<Pipeline>,
+    reduce: Vec<(u32, std::sync::Arc<Pipeline>)>,
     pub display: std::sync::Arc<Pipeline>,
 }
 
 impl FramePipelines {
     pub fn new(ctx: &Context) -> Result<Self> {
-        Ok(FramePipelines { reduce: ctx.pipeline(&REDUCE, &())?, display: ctx.pipeline(&FRAME_DISPLAY, &())? })
+        let mut reduce = Vec::new();
+        for count in REDUCE_SIZES.iter().copied().chain([0]) {
+            reduce.push((count, ctx.pipeline(&REDUCE, &ReduceSpec { count })?));
+        }
+        Ok(FramePipelines { reduce, display: ctx.pipeline(&FRAME_DISPLAY, &())? })
+    }
+
+    /// The reduce pipeline adding `count` lights (a size from [`REDUCE_SIZES`], or 0).
+    pub fn reduce(&self, count: usize) -> &Pipeline {
+        &self.reduce.iter().find(|(c, _)| *c as usize == count).expect("reduce pipeline size").1
+    }
+
+    /// Runs every pipeline once on a 1x1 grid over tiny buffers: lavapipe compiles a shader at
+    /// its first dispatch, and no frame should pay that.
+    pub fn warm(&self, ctx: &Context) -> Result<()> {
+        let tiny = Buffer::zeroed::<f32>(ctx, 4)?;
+        let bindings_reduce: Vec<&Buffer> = vec![&tiny; 5 + LIGHTS_PER_REDUCE];
+        let push = ReducePush { width: 1, height: 1, flags: FLAG_INIT_KE | FLAG_DISPLAY, scale: 1.0 };
+        let display_bindings = [&tiny, &tiny, &tiny];
+        let display_push = FrameDisplayPush { width: 1, height: 1, scale: 1.0, flags: 0 };
+        let mut d: Vec<Dispatch> = self
+            .reduce
+            .iter()
+            .map(|(_, p)| Dispatch::new(p, &bindings_reduce, 1, 1).push(&push))
+            .collect();
+        d.push(Dispatch::new(&self.display, &display_bindings, 1, 1).push(&display_push));
+        ctx.submit(&d)?;
+        Ok(())
     }
 }
 

@@ -17,7 +17,7 @@ use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::dispatch::Dispatch;
 use crate::error::{Error, Result};
-use crate::frame::{self, FrameDisplayPush, FramePipelines, PixelFormat, ReducePush, LIGHTS_PER_REDUCE};
+use crate::frame::{self, FrameDisplayPush, FramePipelines, PixelFormat, ReducePush};
 use crate::light::gpu::{self, GpuCache, GpuLight};
 use crate::light::{CacheData, Light, Rig};
 use crate::pipeline::Pipeline;
@@ -33,6 +33,8 @@ pub struct FrameReport {
     pub cold_rebuilt: bool,
     /// Whether this frame used the canonical order (bit-identical to a batch render).
     pub settled: bool,
+    /// Whether the display pixels were written by this frame's reduction.
+    pub displayed: bool,
     /// GPU time of the light kernels, the reduction and the display transform, in ns, when
     /// the device has timestamps.
     pub gpu_ns_lights: Option<u64>,
@@ -101,6 +103,7 @@ impl Scheduler {
             s.push_slot(ctx, light.clone())?;
         }
         gpu::warm(ctx, &rig.lights.iter().collect::<Vec<_>>())?;
+        s.frame_pipelines.warm(ctx)?;
         // One settled frame warms the reduce and display pipelines too.
         s.settle(ctx)?;
         Ok(s)
@@ -223,8 +226,37 @@ impl Scheduler {
     /// Renders the frame for the current rig as fast as possible: dirty lights, then cold +
     /// hot. With no hot light this is [`Scheduler::settle`].
     pub fn render(&mut self, ctx: &Context) -> Result<FrameReport> {
+        self.render_with(ctx, None)
+    }
+
+    /// [`Scheduler::render`], then the display pixels, with the display transform fused into
+    /// the frame's last reduction step (one submission, one fence wait). Returns
+    /// width*height*4 bytes (RGBA8) or *8 (RGBA16F, little-endian halves).
+    pub fn render_pixels(&mut self, ctx: &Context, exposure: f32, format: PixelFormat) -> Result<(Vec<u8>, FrameReport)> {
+        let report = self.render_with(ctx, Some(frame::display_flags(exposure, format)))?;
+        self.pixels_after(ctx, report, exposure, format)
+    }
+
+    /// [`Scheduler::settle`] with the display pixels, as [`Scheduler::render_pixels`].
+    pub fn settle_pixels(&mut self, ctx: &Context, exposure: f32, format: PixelFormat) -> Result<(Vec<u8>, FrameReport)> {
+        let report = self.settle_with(ctx, Some(frame::display_flags(exposure, format)))?;
+        self.pixels_after(ctx, report, exposure, format)
+    }
+
+    fn pixels_after(&mut self, ctx: &Context, report: FrameReport, exposure: f32, format: PixelFormat) -> Result<(Vec<u8>, FrameReport)> {
+        if report.displayed {
+            let mut bytes = vec![0u8; self.cache.pixels() * format.bytes_per_pixel()];
+            self.pixels_out.read_into(0, &mut bytes)?;
+            return Ok((bytes, report));
+        }
+        // The frame was already up to date: display it on its own.
+        let (bytes, t) = self.read_pixels(ctx, exposure, format)?;
+        Ok((bytes, FrameReport { gpu_ns_display: t, ..report }))
+    }
+
+    fn render_with(&mut self, ctx: &Context, display: Option<(u32, f32)>) -> Result<FrameReport> {
         if self.hot.is_empty() {
-            return self.settle(ctx);
+            return self.settle_with(ctx, display);
         }
         if self.state == FrameState::Interactive {
             return Ok(FrameReport { settled: false, ..Default::default() });
@@ -238,7 +270,7 @@ impl Scheduler {
         } else {
             Vec::new()
         };
-        let report = self.run(ctx, &dirty, rebuild.then_some(cold.as_slice()), true, &hot)?;
+        let report = self.run(ctx, &dirty, rebuild.then_some(cold.as_slice()), true, &hot, display)?;
         if rebuild {
             self.cold_for = Some(self.hot.clone());
         }
@@ -249,13 +281,17 @@ impl Scheduler {
     /// Renders the frame in the canonical order (Ke * A, then every active light in rig order)
     /// and ends the edit: no light is hot afterwards. Bit-identical to [`render_batch`].
     pub fn settle(&mut self, ctx: &Context) -> Result<FrameReport> {
+        self.settle_with(ctx, None)
+    }
+
+    fn settle_with(&mut self, ctx: &Context, display: Option<(u32, f32)>) -> Result<FrameReport> {
         if self.state == FrameState::Settled {
             return Ok(FrameReport { settled: true, ..Default::default() });
         }
         let active = self.active_set();
         let dirty = self.dirty(&active);
         let all: Vec<usize> = (0..self.slots.len()).filter(|&i| active[i]).collect();
-        let report = self.run(ctx, &dirty, None, false, &all)?;
+        let report = self.run(ctx, &dirty, None, false, &all, display)?;
         self.hot.clear();
         self.cold_for = None;
         self.state = FrameState::Settled;
@@ -276,6 +312,7 @@ impl Scheduler {
         cold: Option<&[usize]>,
         from_cold: bool,
         lights: &[usize],
+        display: Option<(u32, f32)>,
     ) -> Result<FrameReport> {
         // Pipelines, bindings and push constants first, so the dispatches can borrow them.
         let pipelines: Vec<Arc<Pipeline>> =
@@ -286,24 +323,29 @@ impl Scheduler {
 
         let (w, h) = (self.cache.width(), self.cache.height());
         let outs: Vec<&Buffer> = self.slots.iter().map(|s| &s.out).collect();
-        let mut steps: Vec<(Vec<&Buffer>, ReducePush)> = Vec::new();
+        let mut steps: Vec<(Vec<&Buffer>, ReducePush, usize)> = Vec::new();
         if let Some(list) = cold {
-            self.reduce_steps(&self.cold, None, list, &outs, &mut steps);
+            self.reduce_steps(&self.cold, None, list, &outs, None, &mut steps);
         }
-        self.reduce_steps(&self.frame, from_cold.then_some(&self.cold), lights, &outs, &mut steps);
+        self.reduce_steps(&self.frame, from_cold.then_some(&self.cold), lights, &outs, display, &mut steps);
 
         let mut dispatches: Vec<Dispatch> = Vec::with_capacity(dirty.len() + steps.len());
         for k in 0..dirty.len() {
             dispatches.push(Dispatch::new(&pipelines[k], &light_bindings[k], w, h).push(&light_push[k]));
         }
-        for (bindings, push) in &steps {
-            dispatches.push(Dispatch::new(&self.frame_pipelines.reduce, bindings, w, h).push(push));
+        for (bindings, push, count) in &steps {
+            dispatches.push(Dispatch::new(self.frame_pipelines.reduce(*count), bindings, w, h).push(push));
         }
         let times = ctx.submit(&dispatches)?;
         drop(dispatches);
 
         let summed = lights.len() + cold.map_or(0, |c| c.len());
-        let mut report = FrameReport { lights_dispatched: dirty.len(), buffers_summed: summed, ..Default::default() };
+        let mut report = FrameReport {
+            lights_dispatched: dirty.len(),
+            buffers_summed: summed,
+            displayed: display.is_some(),
+            ..Default::default()
+        };
         if let Some(t) = times {
             report.gpu_ns_lights = Some(t[..dirty.len()].iter().sum());
             report.gpu_ns_reduce = Some(t[dirty.len()..].iter().sum());
@@ -315,27 +357,41 @@ impl Scheduler {
         Ok(report)
     }
 
-    /// Reduce dispatches that leave `start` (or Ke * A) + `list` in `acc`, 24 lights at a time.
+    /// Reduce dispatches that leave `start` (or Ke * A) + `list` in `acc`, in chunks of the
+    /// built reduce sizes; with `display`, the last one also writes the display pixels.
     fn reduce_steps<'a>(
         &'a self,
         acc: &'a Buffer,
         start: Option<&'a Buffer>,
         list: &[usize],
         outs: &[&'a Buffer],
-        steps: &mut Vec<(Vec<&'a Buffer>, ReducePush)>,
+        display: Option<(u32, f32)>,
+        steps: &mut Vec<(Vec<&'a Buffer>, ReducePush, usize)>,
     ) {
         let (w, h) = (self.cache.width(), self.cache.height());
-        let chunks: Vec<&[usize]> = if list.is_empty() { vec![&[][..]] } else { list.chunks(LIGHTS_PER_REDUCE).collect() };
-        for (k, chunk) in chunks.into_iter().enumerate() {
-            let bufs: Vec<&Buffer> = chunk.iter().map(|&i| outs[i]).collect();
-            let flags = match (k, start) {
+        let mut sizes = frame::reduce_chunks(list.len());
+        if sizes.is_empty() {
+            sizes.push(0); // no lights: the step still sets the start value
+        }
+        let last = sizes.len() - 1;
+        let mut at = 0;
+        for (k, size) in sizes.into_iter().enumerate() {
+            let bufs: Vec<&Buffer> = list[at..at + size].iter().map(|&i| outs[i]).collect();
+            at += size;
+            let mut flags = match (k, start) {
                 (0, Some(_)) => frame::FLAG_COPY,
                 (0, None) => frame::FLAG_INIT_KE,
                 _ => 0,
             };
+            let mut scale = 1.0;
+            if let (true, Some((f, s))) = (k == last, display) {
+                flags |= f;
+                scale = s;
+            }
             let base = if k == 0 { start } else { None };
-            let bindings = frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.misc(), &bufs, &self.dummy);
-            steps.push((bindings, ReducePush { width: w, height: h, count: chunk.len() as u32, flags }));
+            let bindings =
+                frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.misc(), &bufs, &self.pixels_out, &self.dummy);
+            steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, size));
         }
     }
 

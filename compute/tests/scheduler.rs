@@ -223,3 +223,27 @@ fn half_to_f32(h: u16) -> f32 {
         _ => s * (1.0 + m / 1024.0) * 2f32.powi(e - 15),
     }
 }
+
+#[test]
+fn fused_display_gives_the_same_bytes_as_the_separate_display_kernel() {
+    let ctx = common::context();
+    let rig = rig(30); // 30 lights: a 24 + 4 + 2 chain of reduce steps
+    let mut s = Scheduler::new(&ctx, &cache(), &rig).unwrap();
+    for format in [PixelFormat::Rgba8 { srgb: true }, PixelFormat::Rgba8 { srgb: false }, PixelFormat::Rgba16f] {
+        for k in 1..3 {
+            s.set_light(&ctx, 5, moved(&rig.lights[5], 0.1 * k as f32)).unwrap();
+            let (fused, report) = s.render_pixels(&ctx, 0.5, format).unwrap();
+            assert!(report.displayed && !report.settled);
+            let (separate, _) = s.read_pixels(&ctx, 0.5, format).unwrap();
+            assert_eq!(fused, separate, "{format:?}");
+        }
+        let (fused, report) = s.settle_pixels(&ctx, 0.5, format).unwrap();
+        assert!(report.displayed && report.settled && report.buffers_summed == 30);
+        let (separate, _) = s.read_pixels(&ctx, 0.5, format).unwrap();
+        assert_eq!(fused, separate, "{format:?} settled");
+        // Nothing changed: the frame is displayed on its own and still matches.
+        let (again, report) = s.settle_pixels(&ctx, 0.5, format).unwrap();
+        assert!(!report.displayed);
+        assert_eq!(again, separate);
+    }
+}

@@ -78,12 +78,10 @@ pub fn run(args: Args) -> CliResult {
         light.position[2] = light.aim[2] + dx * a.sin() + dz * a.cos();
         let t = Instant::now();
         scheduler.set_light(&ctx, key, light)?;
-        scheduler.render(&ctx)?;
-        let _frame = scheduler.read_pixels(&ctx, 0.0, srgb)?;
+        let _frame = scheduler.render_pixels(&ctx, 0.0, srgb)?;
         latencies.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    scheduler.settle(&ctx)?;
-    let (rgba, _) = scheduler.read_pixels(&ctx, 0.0, srgb)?;
+    let (rgba, _) = scheduler.settle_pixels(&ctx, 0.0, srgb)?;
     let dragged = args.out_dir.join("demo_lit_key_moved.png");
     write_png_rgba8(&dragged, w, h, &rgba)?;
     written.push(dragged);
