@@ -194,7 +194,7 @@ fn main() {
             println!(
                 "{n:4} lights: setup {setup:.2} s; whole rig {whole_med:.1} ms ({whole_min:.1}-{whole_max:.1}); \
                  one edit -> RGBA8 in host memory: median {med:.2} ms, p95 {p95:.2} ms (min {lo:.2}, max {hi:.2}; {dispatched} kernel per edit; \
-                 GPU medians: light {:.2} ms, reduce with the display fused {:.2} ms)",
+                 GPU medians: light kernel {:.2} ms (a single hot light also adds the cold sum and encodes the pixels), reduce {:.2} ms)",
                 stats(gl).0,
                 stats(gr).0
             );

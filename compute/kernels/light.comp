@@ -31,6 +31,11 @@ layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
 // model.rs LightType::code and Components bits.
 layout(constant_id = 0) const uint LIGHT_TYPE = 0u;
 layout(constant_id = 1) const uint COMPONENTS = 2047u;
+// FUSE = 1: this dispatch also finishes the frame for a single hot light (DESIGN.md, "The
+// scheduler"): frame = cold + this light (binding 14 -> 15) and the display pixels (16), the same
+// f32 addition and the same store_pixel as reduce.comp, so the bytes equal the unfused path's.
+// It saves the reduce dispatch on the edit path (one light being dragged).
+layout(constant_id = 2) const uint FUSE = 0u;
 
 const uint T_SPOT = 0u;
 const uint T_OMNI = 1u;
@@ -97,6 +102,10 @@ layout(std430, set = 0, binding = 10) readonly buffer ShadowMask { float shadow_
 layout(std430, set = 0, binding = 11) readonly buffer Cookie { vec4 cookie_texels[]; };
 layout(std430, set = 0, binding = 12) readonly buffer Environment { vec4 env_texels[]; };
 layout(std430, set = 0, binding = 13) writeonly buffer Result { float result[]; };
+// FUSE only: the scheduler's cold sum, the frame and the display pixels.
+layout(std430, set = 0, binding = 14) readonly buffer Cold { float cold[]; };
+layout(std430, set = 0, binding = 15) writeonly buffer Frame { float frame[]; };
+layout(std430, set = 0, binding = 16) writeonly buffer Out { uint outp[]; };
 
 // Push constants: the grid and everything every pixel of a light reads (its frame, colour,
 // contribution multipliers, falloff), 128 bytes, the most every Vulkan device offers. On
@@ -122,12 +131,17 @@ layout(push_constant) uniform Push {
     vec3 axis_z;
     float falloff_beta;  // beta = -falloff / s
     vec3 color;          // color * intensity * 2^exposure (linear RGB)
-    float unused0;
+    float display_scale;  // FUSE: 2^exposure for the display pixels
     vec3 camera;         // world-space camera position (V points towards it)
     float unused1;
 } pc;
 
 const uint FLAG_SHADOW_MASK = 1u;
+const uint FLAG_FUSE_SRGB = 2u;  // FUSE: RGBA8 pixels sRGB-encoded
+const uint FLAG_FUSE_HALF = 4u;  // FUSE: RGBA16F pixels
+
+#include "display_common.glsl"
+#include "display_store.glsl"
 
 // This light's component parameters (binding 7).
 #define LP lights[pc.light]
@@ -496,4 +510,12 @@ void main() {
     result[i] = rgb.r;
     result[n + i] = rgb.g;
     result[2u * n + i] = rgb.b;
+    if (FUSE != 0u) {
+        precise vec3 f = vec3(cold[i], cold[n + i], cold[2u * n + i]);
+        f += rgb;
+        frame[i] = f.r;
+        frame[n + i] = f.g;
+        frame[2u * n + i] = f.b;
+        store_pixel(i, f, a, pc.display_scale, (pc.flags & FLAG_FUSE_SRGB) != 0u, (pc.flags & FLAG_FUSE_HALF) != 0u);
+    }
 }

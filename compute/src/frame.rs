@@ -26,8 +26,8 @@ pub const FLAG_INIT_KE: u32 = 1;
 pub const FLAG_COPY: u32 = 2;
 /// Also encode the display pixels (the last step of a frame).
 pub const FLAG_DISPLAY: u32 = 4;
-const FLAG_SRGB: u32 = 8;
-const FLAG_HALF: u32 = 16;
+pub const FLAG_SRGB: u32 = 8;
+pub const FLAG_HALF: u32 = 16;
 
 crate::spec_constants! {
     /// The reduce kernel's specialization: how many light buffers it adds.

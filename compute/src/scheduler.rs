@@ -270,6 +270,15 @@ impl Scheduler {
         } else {
             Vec::new()
         };
+        // The edit path of one light being dragged: its kernel adds the cold sum and writes the
+        // display pixels itself (light.comp, FUSE), one dispatch for the whole frame.
+        if let (Some((flags, scale)), false, [h], [d]) = (display, rebuild, hot.as_slice(), dirty.as_slice()) {
+            if h == d {
+                let report = self.run_fused(ctx, *h, flags, scale)?;
+                self.state = FrameState::Interactive;
+                return Ok(report);
+            }
+        }
         let report = self.run(ctx, &dirty, rebuild.then_some(cold.as_slice()), true, &hot, display)?;
         if rebuild {
             self.cold_for = Some(self.hot.clone());
@@ -355,6 +364,31 @@ impl Scheduler {
             self.slots[i].rendered = Some(self.slots[i].version);
         }
         Ok(report)
+    }
+
+    /// One dispatch: light `index`'s kernel, fused with frame = cold + it and the display.
+    fn run_fused(&mut self, ctx: &Context, index: usize, display_flags: u32, scale: f32) -> Result<FrameReport> {
+        let slot = &self.slots[index];
+        let pipeline = slot.gpu.fused_pipeline(ctx)?;
+        let bindings = slot.gpu.fused_bindings(&self.cache, &slot.out, &self.cold, &self.frame, &self.pixels_out);
+        let mut push = slot.gpu.push(&self.cache);
+        // The reduce kernel's display flags, in the light kernel's encoding (light.comp).
+        if display_flags & frame::FLAG_SRGB != 0 {
+            push.flags |= gpu::FLAG_FUSE_SRGB;
+        }
+        if display_flags & frame::FLAG_HALF != 0 {
+            push.flags |= gpu::FLAG_FUSE_HALF;
+        }
+        push.display_scale = scale;
+        let times = ctx.submit(&[Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)])?;
+        self.slots[index].rendered = Some(self.slots[index].version);
+        Ok(FrameReport {
+            lights_dispatched: 1,
+            buffers_summed: 1,
+            displayed: true,
+            gpu_ns_lights: times.map(|t| t[0]),
+            ..Default::default()
+        })
     }
 
     /// Reduce dispatches that leave `start` (or Ke * A) + `list` in `acc`, in chunks of the

@@ -922,10 +922,11 @@ fn warm_creates_and_runs_each_new_pipeline_once() {
     });
     let d = ls::dome();
     let before = ctx.cached_pipelines();
-    assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d]).unwrap(), 3);
-    assert_eq!(ctx.cached_pipelines(), before + 3);
+    // Three specializations, each in its plain and its fused (single hot light) variant.
+    assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d]).unwrap(), 6);
+    assert_eq!(ctx.cached_pipelines(), before + 6);
     assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d]).unwrap(), 0);
-    assert_eq!(ctx.cached_pipelines(), before + 3);
+    assert_eq!(ctx.cached_pipelines(), before + 6);
 }
 
 /// Several lights' dispatches built with LightDispatch and submitted together give the same

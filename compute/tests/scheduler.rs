@@ -247,3 +247,29 @@ fn fused_display_gives_the_same_bytes_as_the_separate_display_kernel() {
         assert_eq!(again, separate);
     }
 }
+
+#[test]
+fn fused_edit_frame_equals_the_reduce_path_bit_for_bit() {
+    let ctx = common::context();
+    let c = cache();
+    let rig = rig(8);
+    let mut fused = Scheduler::new(&ctx, &c, &rig).unwrap();
+    let mut plain = Scheduler::new(&ctx, &c, &rig).unwrap();
+    let fmt = PixelFormat::Rgba8 { srgb: true };
+    for k in 0..4 {
+        let l = moved(&rig.lights[2], 0.05 * k as f32);
+        fused.set_light(&ctx, 2, l.clone()).unwrap();
+        plain.set_light(&ctx, 2, l).unwrap();
+        let (px_fused, report) = fused.render_pixels(&ctx, 0.0, fmt).unwrap();
+        let r = plain.render(&ctx).unwrap();
+        assert_eq!(r.lights_dispatched, 1);
+        if k > 0 {
+            // After the first edit built the cold sum: one fused dispatch, no reduction.
+            assert_eq!((report.lights_dispatched, report.buffers_summed, report.cold_rebuilt), (1, 1, false));
+            assert_eq!(report.gpu_ns_reduce, None);
+        }
+        let (px_plain, _) = plain.read_pixels(&ctx, 0.0, fmt).unwrap();
+        assert_eq!(bits(&fused.read_frame().unwrap()), bits(&plain.read_frame().unwrap()), "edit {k}");
+        assert_eq!(px_fused, px_plain, "edit {k}");
+    }
+}

@@ -36,7 +36,11 @@ use crate::kernels;
 use crate::pipeline::Pipeline;
 
 /// Number of storage buffers the light kernel binds.
-pub const BINDINGS: usize = 14;
+pub const BINDINGS: usize = 17;
+
+/// Push-constant flags of the fused variant (light.comp): sRGB RGBA8 or RGBA16F pixels.
+pub const FLAG_FUSE_SRGB: u32 = 2;
+pub const FLAG_FUSE_HALF: u32 = 4;
 
 /// `light.comp`: bindings 0-13 as [`GpuLight::bindings`] lists them, push constants
 /// [`LightPush`], specialization [`LightSpec`].
@@ -56,6 +60,10 @@ crate::spec_constants! {
         #[id = 1]
         /// [`Components`] bits.
         pub components: u32,
+        #[id = 2]
+        /// 1: the dispatch also adds the cold sum and writes the frame and display pixels
+        /// (a single hot light; see light.comp).
+        pub fuse: u32,
     }
 }
 
@@ -66,6 +74,7 @@ impl LightSpec {
         LightSpec {
             light_type: light.kind.code(),
             components: light.components() & allowed_components(light.kind),
+            fuse: 0,
         }
     }
 }
@@ -360,6 +369,28 @@ impl GpuLight {
         light_pipeline(ctx, self.spec)
     }
 
+    /// This light's cached pipeline of the fused variant (see [`GpuLight::fused_bindings`]).
+    pub fn fused_pipeline(&self, ctx: &Context) -> Result<Arc<Pipeline>> {
+        light_pipeline(ctx, LightSpec { fuse: 1, ..self.spec })
+    }
+
+    /// Bindings of the fused variant: also reads `cold` (3 * pixels floats) and writes
+    /// `frame` = cold + this light and the display `pixels`.
+    pub fn fused_bindings<'a>(
+        &'a self,
+        cache: &'a GpuCache,
+        out: &'a Buffer,
+        cold: &'a Buffer,
+        frame: &'a Buffer,
+        pixels: &'a Buffer,
+    ) -> [&'a Buffer; BINDINGS] {
+        let mut b = self.bindings(cache, out);
+        b[14] = cold;
+        b[15] = frame;
+        b[16] = pixels;
+        b
+    }
+
     /// The kernel's 14 bindings for this light over `cache`, writing into `out` (at least 3 *
     /// pixels floats). Unchecked building block: [`LightDispatch::new`] checks the sizes.
     pub fn bindings<'a>(&'a self, cache: &'a GpuCache, out: &'a Buffer) -> [&'a Buffer; BINDINGS] {
@@ -377,6 +408,10 @@ impl GpuLight {
             &self.shadow,
             &self.cookie,
             &self.environment,
+            out,
+            // Unused unless fused (FUSE = 0 compiles the accesses away).
+            out,
+            out,
             out,
         ]
     }
@@ -554,7 +589,9 @@ pub fn render_light(
 /// compiled yet": a light pipeline is otherwise only created right before its first dispatch
 /// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline`]).
 pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
-    let specs: BTreeSet<LightSpec> = lights.iter().map(|l| LightSpec::of(l)).collect();
+    // Both variants of each: the fused one serves the edit path of a single hot light.
+    let specs: BTreeSet<LightSpec> =
+        lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect();
     let mut new = Vec::new();
     for spec in specs {
         let before = ctx.cached_pipelines();
@@ -624,6 +661,9 @@ impl WarmBuffers {
             &self.scalar,
             &self.scalar,
             &self.scalar,
+            &self.out,
+            &self.out,
+            &self.out,
             &self.out,
         ]
     }

@@ -489,7 +489,8 @@ pub struct LightPush {
     pub falloff_beta: f32,
     /// color * intensity * 2^exposure ([`light_color`]).
     pub color: [f32; 3],
-    pub unused0: f32,
+    /// Fused frames only: the display's 2^exposure.
+    pub display_scale: f32,
     /// World-space camera position.
     pub camera: [f32; 3],
     pub unused1: f32,
@@ -590,7 +591,7 @@ mod tests {
             ("axis_z", offset_of!(LightPush, axis_z), 80),
             ("falloff_beta", offset_of!(LightPush, falloff_beta), 92),
             ("color", offset_of!(LightPush, color), 96),
-            ("unused0", offset_of!(LightPush, unused0), 108),
+            ("display_scale", offset_of!(LightPush, display_scale), 108),
             ("camera", offset_of!(LightPush, camera), 112),
             ("unused1", offset_of!(LightPush, unused1), 124),
         ];
