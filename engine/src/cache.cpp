@@ -12,7 +12,6 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
-#include <unistd.h>
 
 #include <Iex.h>
 #include <Imath/half.h>
@@ -21,7 +20,6 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfIntAttribute.h>
-#include <ImfOutputFile.h>
 #include <ImfStandardAttributes.h>
 #include <ImfStringAttribute.h>
 #include <ImfTestFile.h>
@@ -29,6 +27,7 @@
 #include <ImfVecAttribute.h>
 
 #include "relit/error.hpp"
+#include "exr_write.hpp"
 
 namespace relit {
 
@@ -264,25 +263,7 @@ void write_cache(const Cache& cache, const std::string& path) {
     header.channels().insert(kIdChannel, Imf::Channel(Imf::UINT));
     fb.insert(kIdChannel, Imf::Slice(Imf::UINT, (char*)cache.ids.data(), sizeof(uint32_t), sizeof(uint32_t) * w));
 
-    // Atomic: a reader (or a crash) never sees half a cache under the final name.
-    const fs::path final_path = path;
-    const fs::path tmp = final_path.parent_path() /
-                         (".~" + final_path.filename().string() + "." + std::to_string(::getpid()) + ".tmp");
-    try {
-        Imf::OutputFile out(tmp.c_str(), header);
-        out.setFrameBuffer(fb);
-        out.writePixels(h);
-    } catch (const std::exception& e) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        throw fail(ErrorKind::Io, path, ": cannot write cache: ", e.what());
-    }
-    std::error_code ec;
-    fs::rename(tmp, final_path, ec);
-    if (ec) {
-        fs::remove(tmp, ec);
-        throw fail(ErrorKind::Io, path, ": cannot write cache: ", ec.message());
-    }
+    write_exr_atomically(path, header, fb, h, "cache");
 }
 
 // ---------------------------------------------------------------------------------------

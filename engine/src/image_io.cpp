@@ -2,17 +2,16 @@
 
 #include <filesystem>
 #include <set>
-#include <unistd.h>
 
 #include <Imath/half.h>
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
-#include <ImfOutputFile.h>
 #include <ImfTestFile.h>
 
 #include "relit/error.hpp"
+#include "exr_write.hpp"
 
 namespace relit {
 
@@ -47,24 +46,7 @@ void write_exr(const std::string& path, int width, int height, const std::vector
             fb.insert(c.name, Imf::Slice(Imf::FLOAT, (char*)c.data, sizeof(float), sizeof(float) * size_t(width)));
         }
     }
-    const fs::path final_path = path;
-    const fs::path tmp = final_path.parent_path() /
-                         (".~" + final_path.filename().string() + "." + std::to_string(::getpid()) + ".tmp");
-    try {
-        Imf::OutputFile out(tmp.c_str(), header);
-        out.setFrameBuffer(fb);
-        out.writePixels(height);
-    } catch (const std::exception& e) {
-        std::error_code ec;
-        fs::remove(tmp, ec);
-        throw fail(ErrorKind::Io, path, ": cannot write image: ", e.what());
-    }
-    std::error_code ec;
-    fs::rename(tmp, final_path, ec);
-    if (ec) {
-        fs::remove(tmp, ec);
-        throw fail(ErrorKind::Io, path, ": cannot write image: ", ec.message());
-    }
+    write_exr_atomically(path, header, fb, height, "image");
 }
 
 RgbImage read_exr_rgb(const std::string& path) {
