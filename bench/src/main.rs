@@ -152,18 +152,14 @@ fn main() {
         }
         drop(gpu_cache);
         for &n in &counts {
-            // 3 floats per pixel per light: 1000 lights at 1080p would need 25 GB of buffers.
-            let bytes = n as u64 * 3 * 4 * (w * h) as u64;
-            if bytes > 8 << 30 {
-                println!("{n:4} lights: skipped: {:.1} GB of per-light buffers exceeds this machine", bytes as f64 / 1e9);
-                continue;
-            }
             let rig = rig_of(n);
             let t = Instant::now();
             let mut s = Scheduler::new(&ctx, &cache, &rig).expect("scheduler");
             let setup = t.elapsed().as_secs_f64();
             let mut whole = Vec::new();
-            for _ in 0..3 {
+            // The whole rig is slow at 1080p with 1000 lights (minutes on lavapipe): once is enough.
+            let reps = if n as u64 * (w * h) as u64 > 100_000_000 { 1 } else { 3 };
+            for _ in 0..reps {
                 s.invalidate();
                 let t = Instant::now();
                 s.settle_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("settle");
@@ -191,8 +187,9 @@ fn main() {
                 }
             }
             let (med, p95, lo, hi) = stats(lat);
+            let folded = n - s.persistent_lights();
             println!(
-                "{n:4} lights: setup {setup:.2} s; whole rig {whole_med:.1} ms ({whole_min:.1}-{whole_max:.1}); \
+                "{n:4} lights ({folded} folded over the 4 GiB buffer budget): setup {setup:.2} s; whole rig {whole_med:.1} ms ({whole_min:.1}-{whole_max:.1}); \
                  one edit -> RGBA8 in host memory: median {med:.2} ms, p95 {p95:.2} ms (min {lo:.2}, max {hi:.2}; {dispatched} kernel per edit; \
                  GPU medians: light kernel {:.2} ms (a single hot light also adds the cold sum and encodes the pixels), reduce {:.2} ms)",
                 stats(gl).0,

@@ -8,6 +8,11 @@
 //! only when the hot set gains a light (an artist grabs another light) or the set of active
 //! lights changes (mute, solo, add, remove).
 //!
+//! Per-light buffers cost 12 bytes a pixel each (1000 lights at 1920x1080: 25 GB), so they are
+//! kept within a memory budget: lights past it are "folded" and have no buffer of their own;
+//! whenever a sum needs one it is re-rendered into a scratch buffer right before the reduction
+//! step that adds it (same kernel, same inputs: the same bits). Hot lights always get a buffer.
+//!
 //! [`Scheduler::settle`] sums every active light in rig order from Ke * A: one canonical
 //! summation order, so a settled frame is bit-identical to a batch render of the same rig
 //! (`render_batch`), whatever sequence of edits led to it.
@@ -45,8 +50,9 @@ pub struct FrameReport {
 struct Slot {
     light: Light,
     gpu: GpuLight,
-    /// The light's contribution: planar RGB, premultiplied by coverage.
-    out: Buffer,
+    /// The light's contribution: planar RGB, premultiplied by coverage. None for a folded light
+    /// (over the buffer budget): re-rendered into a scratch buffer whenever a sum needs it.
+    out: Option<Buffer>,
     version: u64,
     /// Version whose contribution `out` holds.
     rendered: Option<u64>,
@@ -76,12 +82,32 @@ pub struct Scheduler {
     pixels_out: Buffer,
     dummy: Buffer,
     next_version: u64,
+    /// Scratch buffers for folded lights, one per light in a reduce step (at most 24).
+    scratch: Vec<Buffer>,
+    /// Bytes of per-light buffers allowed (hot lights may exceed it) and in use.
+    budget: u64,
+    persistent_bytes: u64,
+}
+
+/// Default budget for per-light buffers: `RELIT_LIGHT_BUFFER_BUDGET_MB`, else 4 GiB.
+pub fn default_buffer_budget() -> u64 {
+    std::env::var("RELIT_LIGHT_BUFFER_BUDGET_MB")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .map(|mb| mb << 20)
+        .unwrap_or(4 << 30)
 }
 
 impl Scheduler {
     /// Uploads the cache and every light, and warms every pipeline the rig needs (lavapipe
     /// compiles shaders at their first dispatch: no edit may pay that).
     pub fn new(ctx: &Context, cache: &CacheData, rig: &Rig) -> Result<Self> {
+        Self::with_budget(ctx, cache, rig, default_buffer_budget())
+    }
+
+    /// [`Scheduler::new`] with at most `budget` bytes of per-light buffers (lights past it are
+    /// folded, see the module docs).
+    pub fn with_budget(ctx: &Context, cache: &CacheData, rig: &Rig, budget: u64) -> Result<Self> {
         let gpu_cache = GpuCache::upload(ctx, cache)?;
         let n = gpu_cache.pixels();
         let frame_pipelines = FramePipelines::new(ctx)?;
@@ -97,6 +123,9 @@ impl Scheduler {
             pixels_out: Buffer::zeroed::<u32>(ctx, 2 * n)?,
             dummy: Buffer::zeroed::<f32>(ctx, 4)?,
             next_version: 1,
+            scratch: Vec::new(),
+            budget,
+            persistent_bytes: 0,
             cache: gpu_cache,
         };
         for light in &rig.lights {
@@ -115,12 +144,36 @@ impl Scheduler {
         v
     }
 
+    fn buffer_bytes(&self) -> u64 {
+        3 * 4 * self.cache.pixels() as u64
+    }
+
     fn push_slot(&mut self, ctx: &Context, light: Light) -> Result<()> {
         let gpu = GpuLight::new(ctx, &light, self.camera_position)?;
-        let out = Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?;
+        let out = if self.persistent_bytes + self.buffer_bytes() <= self.budget {
+            self.persistent_bytes += self.buffer_bytes();
+            Some(Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?)
+        } else {
+            None
+        };
         let version = self.bump();
         self.slots.push(Slot { light, gpu, out, version, rendered: None });
         Ok(())
+    }
+
+    /// Gives a folded light a buffer of its own (a hot light: it is summed every frame).
+    fn make_persistent(&mut self, ctx: &Context, index: usize) -> Result<()> {
+        if self.slots[index].out.is_none() {
+            self.slots[index].out = Some(Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?);
+            self.slots[index].rendered = None;
+            self.persistent_bytes += self.buffer_bytes();
+        }
+        Ok(())
+    }
+
+    /// How many lights have a buffer of their own (the rest are folded).
+    pub fn persistent_lights(&self) -> usize {
+        self.slots.iter().filter(|s| s.out.is_some()).count()
     }
 
     pub fn width(&self) -> u32 {
@@ -171,6 +224,7 @@ impl Scheduler {
         if let Err(pos) = self.hot.binary_search(&index) {
             self.hot.insert(pos, index);
         }
+        self.make_persistent(ctx, index)?;
         self.state = FrameState::Stale;
         Ok(())
     }
@@ -184,6 +238,7 @@ impl Scheduler {
         if let Err(pos) = self.hot.binary_search(&index) {
             self.hot.insert(pos, index);
         }
+        self.make_persistent(ctx, index)?;
         self.state = FrameState::Stale;
         Ok(())
     }
@@ -201,6 +256,9 @@ impl Scheduler {
     pub fn remove_light(&mut self, index: usize) -> Result<Light> {
         self.check_index(index)?;
         let slot = self.slots.remove(index);
+        if slot.out.is_some() {
+            self.persistent_bytes -= self.buffer_bytes();
+        }
         self.hot.retain(|&h| h != index);
         for h in &mut self.hot {
             if *h > index {
@@ -308,12 +366,16 @@ impl Scheduler {
     }
 
     fn dirty(&self, active: &[bool]) -> Vec<usize> {
-        (0..self.slots.len()).filter(|&i| active[i] && self.slots[i].rendered != Some(self.slots[i].version)).collect()
+        // Folded lights are not dirty: they are rendered where a sum needs them.
+        (0..self.slots.len())
+            .filter(|&i| active[i] && self.slots[i].out.is_some() && self.slots[i].rendered != Some(self.slots[i].version))
+            .collect()
     }
 
     /// One submission: the light kernels of `dirty`; if `cold` is given, the cold sum rebuilt
     /// from Ke * A and those lights; then the frame = (the cold sum if `from_cold`, else Ke * A)
-    /// + `lights`, in the order given.
+    /// + `lights`, in the order given. Folded lights in a sum are rendered into scratch buffers
+    /// right before the reduce step that adds them.
     fn run(
         &mut self,
         ctx: &Context,
@@ -323,43 +385,104 @@ impl Scheduler {
         lights: &[usize],
         display: Option<(u32, f32)>,
     ) -> Result<FrameReport> {
-        // Pipelines, bindings and push constants first, so the dispatches can borrow them.
-        let pipelines: Vec<Arc<Pipeline>> =
-            dirty.iter().map(|&i| self.slots[i].gpu.pipeline(ctx)).collect::<Result<_>>()?;
-        let light_bindings: Vec<_> =
-            dirty.iter().map(|&i| self.slots[i].gpu.bindings(&self.cache, &self.slots[i].out)).collect();
-        let light_push: Vec<_> = dirty.iter().map(|&i| self.slots[i].gpu.push(&self.cache)).collect();
-
-        let (w, h) = (self.cache.width(), self.cache.height());
-        let outs: Vec<&Buffer> = self.slots.iter().map(|s| &s.out).collect();
-        let mut steps: Vec<(Vec<&Buffer>, ReducePush, usize)> = Vec::new();
+        // Plan the reduce steps: (sum into the cold buffer?, start from base?, lights, display?).
+        let mut plan: Vec<(bool, bool, Vec<usize>, bool)> = Vec::new();
+        let mut chain = |into_cold: bool, from_base: bool, list: &[usize], show: bool| {
+            let mut sizes = frame::reduce_chunks(list.len());
+            if sizes.is_empty() {
+                sizes.push(0); // no lights: the step still sets the start value
+            }
+            let (last, mut at) = (sizes.len() - 1, 0);
+            for (k, size) in sizes.into_iter().enumerate() {
+                plan.push((into_cold, k == 0 && from_base, list[at..at + size].to_vec(), show && k == last));
+                at += size;
+            }
+        };
         if let Some(list) = cold {
-            self.reduce_steps(&self.cold, None, list, &outs, None, &mut steps);
+            chain(true, false, list, false);
         }
-        self.reduce_steps(&self.frame, from_cold.then_some(&self.cold), lights, &outs, display, &mut steps);
+        chain(false, from_cold, lights, display.is_some());
+        // Enough scratch buffers for the most folded lights any one step adds.
+        let need = plan.iter().map(|(_, _, l, _)| l.iter().filter(|&&i| self.slots[i].out.is_none()).count()).max().unwrap_or(0);
+        while self.scratch.len() < need {
+            self.scratch.push(Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?);
+        }
 
-        let mut dispatches: Vec<Dispatch> = Vec::with_capacity(dirty.len() + steps.len());
-        for k in 0..dirty.len() {
-            dispatches.push(Dispatch::new(&pipelines[k], &light_bindings[k], w, h).push(&light_push[k]));
+        // Everything the dispatches borrow, built first. A light dispatch is (slot, target).
+        let (w, h) = (self.cache.width(), self.cache.height());
+        let mut light_jobs: Vec<(usize, &Buffer)> = dirty.iter().map(|&i| (i, self.slots[i].out.as_ref().unwrap())).collect();
+        let mut step_jobs: Vec<(usize, usize)> = Vec::new(); // (first light job, end) before each step
+        let mut steps: Vec<(Vec<&Buffer>, ReducePush, usize)> = Vec::new();
+        let mut prev_into_cold: Option<bool> = None;
+        for (into_cold, from_base, list, show) in &plan {
+            let first = light_jobs.len();
+            let mut scratch = self.scratch.iter();
+            let bufs: Vec<&Buffer> = list
+                .iter()
+                .map(|&i| match &self.slots[i].out {
+                    Some(b) => b,
+                    None => {
+                        let b = scratch.next().expect("scratch buffers were allocated for this step");
+                        light_jobs.push((i, b));
+                        b
+                    }
+                })
+                .collect();
+            step_jobs.push((first, light_jobs.len()));
+            // Each chain's first step starts from the cold sum (COPY) or from Ke * A.
+            let first_of_chain = prev_into_cold != Some(*into_cold);
+            prev_into_cold = Some(*into_cold);
+            let mut flags = match (first_of_chain, *from_base) {
+                (_, true) => frame::FLAG_COPY,
+                (true, false) => frame::FLAG_INIT_KE,
+                (false, false) => 0,
+            };
+            let (acc, base) = if *into_cold { (&self.cold, None) } else { (&self.frame, from_base.then_some(&self.cold)) };
+            let mut scale = 1.0;
+            if let (true, Some((f, s))) = (*show, display) {
+                flags |= f;
+                scale = s;
+            }
+            let bindings = frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.misc(), &bufs, &self.pixels_out, &self.dummy);
+            steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, list.len()));
         }
-        for (bindings, push, count) in &steps {
+        let pipelines: Vec<Arc<Pipeline>> =
+            light_jobs.iter().map(|&(i, _)| self.slots[i].gpu.pipeline(ctx)).collect::<Result<_>>()?;
+        let light_bindings: Vec<_> = light_jobs.iter().map(|&(i, out)| self.slots[i].gpu.bindings(&self.cache, out)).collect();
+        let light_push: Vec<_> = light_jobs.iter().map(|&(i, _)| self.slots[i].gpu.push(&self.cache)).collect();
+
+        let mut dispatches: Vec<Dispatch> = Vec::with_capacity(light_jobs.len() + steps.len());
+        let mut is_light: Vec<bool> = Vec::new();
+        let light_dispatch = |k: usize| Dispatch::new(&pipelines[k], &light_bindings[k], w, h).push(&light_push[k]);
+        for k in 0..dirty.len() {
+            dispatches.push(light_dispatch(k));
+            is_light.push(true);
+        }
+        for ((bindings, push, count), &(first, end)) in steps.iter().zip(&step_jobs) {
+            for k in first..end {
+                dispatches.push(light_dispatch(k));
+                is_light.push(true);
+            }
             dispatches.push(Dispatch::new(self.frame_pipelines.reduce(*count), bindings, w, h).push(push));
+            is_light.push(false);
         }
         let times = ctx.submit(&dispatches)?;
         drop(dispatches);
 
         let summed = lights.len() + cold.map_or(0, |c| c.len());
         let mut report = FrameReport {
-            lights_dispatched: dirty.len(),
+            lights_dispatched: light_jobs.len(),
             buffers_summed: summed,
             displayed: display.is_some(),
             ..Default::default()
         };
         if let Some(t) = times {
-            report.gpu_ns_lights = Some(t[..dirty.len()].iter().sum());
-            report.gpu_ns_reduce = Some(t[dirty.len()..].iter().sum());
+            report.gpu_ns_lights = Some(t.iter().zip(&is_light).filter(|(_, &l)| l).map(|(t, _)| t).sum());
+            report.gpu_ns_reduce = Some(t.iter().zip(&is_light).filter(|(_, &l)| !l).map(|(t, _)| t).sum());
         }
         drop(steps);
+        drop(light_bindings);
+        drop(light_jobs);
         for &i in dirty {
             self.slots[i].rendered = Some(self.slots[i].version);
         }
@@ -370,7 +493,8 @@ impl Scheduler {
     fn run_fused(&mut self, ctx: &Context, index: usize, display_flags: u32, scale: f32) -> Result<FrameReport> {
         let slot = &self.slots[index];
         let pipeline = slot.gpu.fused_pipeline(ctx)?;
-        let bindings = slot.gpu.fused_bindings(&self.cache, &slot.out, &self.cold, &self.frame, &self.pixels_out);
+        let out = slot.out.as_ref().expect("a hot light has a buffer of its own");
+        let bindings = slot.gpu.fused_bindings(&self.cache, out, &self.cold, &self.frame, &self.pixels_out);
         let mut push = slot.gpu.push(&self.cache);
         // The reduce kernel's display flags, in the light kernel's encoding (light.comp).
         if display_flags & frame::FLAG_SRGB != 0 {
@@ -391,53 +515,23 @@ impl Scheduler {
         })
     }
 
-    /// Reduce dispatches that leave `start` (or Ke * A) + `list` in `acc`, in chunks of the
-    /// built reduce sizes; with `display`, the last one also writes the display pixels.
-    fn reduce_steps<'a>(
-        &'a self,
-        acc: &'a Buffer,
-        start: Option<&'a Buffer>,
-        list: &[usize],
-        outs: &[&'a Buffer],
-        display: Option<(u32, f32)>,
-        steps: &mut Vec<(Vec<&'a Buffer>, ReducePush, usize)>,
-    ) {
-        let (w, h) = (self.cache.width(), self.cache.height());
-        let mut sizes = frame::reduce_chunks(list.len());
-        if sizes.is_empty() {
-            sizes.push(0); // no lights: the step still sets the start value
-        }
-        let last = sizes.len() - 1;
-        let mut at = 0;
-        for (k, size) in sizes.into_iter().enumerate() {
-            let bufs: Vec<&Buffer> = list[at..at + size].iter().map(|&i| outs[i]).collect();
-            at += size;
-            let mut flags = match (k, start) {
-                (0, Some(_)) => frame::FLAG_COPY,
-                (0, None) => frame::FLAG_INIT_KE,
-                _ => 0,
-            };
-            let mut scale = 1.0;
-            if let (true, Some((f, s))) = (k == last, display) {
-                flags |= f;
-                scale = s;
-            }
-            let base = if k == 0 { start } else { None };
-            let bindings =
-                frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.misc(), &bufs, &self.pixels_out, &self.dummy);
-            steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, size));
-        }
-    }
-
     /// The HDR frame: planar RGB (premultiplied by coverage), width*height floats per plane.
     pub fn frame_buffer(&self) -> &Buffer {
         &self.frame
     }
 
-    /// Light `index`'s last contribution (planar RGB), e.g. for light-group AOVs.
-    pub fn light_buffer(&self, index: usize) -> Result<&Buffer> {
+    /// Light `index`'s contribution (planar RGB floats, premultiplied), e.g. for light-group
+    /// AOVs: its buffer's content after a frame, or rendered now for a folded light.
+    pub fn light_contribution(&mut self, ctx: &Context, index: usize) -> Result<Vec<f32>> {
         self.check_index(index)?;
-        Ok(&self.slots[index].out)
+        if let (Some(out), Some(v)) = (&self.slots[index].out, self.slots[index].rendered) {
+            if v == self.slots[index].version {
+                return out.read::<f32>();
+            }
+        }
+        let tmp = Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?;
+        gpu::render_light(ctx, &self.cache, &self.slots[index].gpu, &tmp)?;
+        tmp.read::<f32>()
     }
 
     /// Runs the display transform on the current frame and reads the pixels back:

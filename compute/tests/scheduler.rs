@@ -273,3 +273,33 @@ fn fused_edit_frame_equals_the_reduce_path_bit_for_bit() {
         assert_eq!(px_fused, px_plain, "edit {k}");
     }
 }
+
+#[test]
+fn folded_lights_over_the_buffer_budget_give_the_same_frames() {
+    let ctx = common::context();
+    let c = cache();
+    let rig = rig(30);
+    let per_light = 3 * 4 * c.pixels() as u64;
+    // Room for 5 lights' buffers: 25 of the 30 are folded and re-rendered in every sum.
+    let mut s = Scheduler::with_budget(&ctx, &c, &rig, 5 * per_light).unwrap();
+    assert_eq!(s.persistent_lights(), 5);
+    let batch = render_batch(&ctx, &c, &rig).unwrap();
+    assert_eq!(bits(&s.read_frame().unwrap()), bits(&batch));
+    // Dragging a folded light gives it a buffer; each edit then dispatches just that light.
+    s.set_light(&ctx, 20, moved(&rig.lights[20], 0.1)).unwrap();
+    assert_eq!(s.persistent_lights(), 6);
+    let first = s.render(&ctx).unwrap();
+    assert!(first.cold_rebuilt);
+    assert_eq!(first.lights_dispatched, 1 + 24, "the hot light plus the 24 other folded lights of the cold sum");
+    s.set_light(&ctx, 20, moved(&rig.lights[20], 0.2)).unwrap();
+    let r = s.render(&ctx).unwrap();
+    assert_eq!((r.lights_dispatched, r.buffers_summed), (1, 1));
+    let mut moved_rig = rig.clone();
+    moved_rig.lights[20] = moved(&rig.lights[20], 0.2);
+    s.settle(&ctx).unwrap();
+    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, &moved_rig).unwrap()));
+    // A folded light's contribution is rendered on demand and equals the persistent one.
+    let folded = s.light_contribution(&ctx, 25).unwrap();
+    let full = Scheduler::new(&ctx, &c, &moved_rig).unwrap().light_contribution(&ctx, 25).unwrap();
+    assert_eq!(bits(&folded), bits(&full));
+}

@@ -92,7 +92,7 @@ pub fn run(args: Args) -> CliResult {
                     if !rig.is_active(i) {
                         continue;
                     }
-                    let v = expose(scheduler.light_buffer(i)?.read::<f32>()?);
+                    let v = expose(scheduler.light_contribution(&ctx, i)?);
                     for (c, chan) in ["R", "G", "B"].iter().enumerate() {
                         layers.push((format!("{}.{chan}", light.name), v[c * n..(c + 1) * n].to_vec()));
                     }
