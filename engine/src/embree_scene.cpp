@@ -55,7 +55,8 @@ EmbreeScene::EmbreeScene(const EmbreeDevice& device, const Scene& scene) {
     scene_ = rtcNewScene(device.get());
     if (!scene_) device.check("rtcNewScene");
     // Robust traversal: no rays slipping through shared edges (the analytic tests look at every pixel).
-    rtcSetSceneFlags(scene_, RTC_SCENE_FLAG_ROBUST);
+    // Context filter functions: shadow rays skip objects that cast no shadow for a light.
+    rtcSetSceneFlags(scene_, RTCSceneFlags(RTC_SCENE_FLAG_ROBUST | RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION));
     rtcSetSceneBuildQuality(scene_, RTC_BUILD_QUALITY_HIGH);
     try {
         for (size_t i = 0; i < scene.meshes.size(); ++i) {
