@@ -11,10 +11,15 @@
 #include "relit/cache.hpp"
 #include "relit/error.hpp"
 #include "relit/image_io.hpp"
+#include "relit/shadows.hpp"
 #include "relit/scene.hpp"
 
 struct RelitScene {
     relit::Scene scene;
+};
+
+struct RelitShadowTracer {
+    relit::ShadowTracer tracer;
 };
 
 struct RelitImage {
@@ -200,6 +205,50 @@ const char* relit_cache_describe(RelitCache* cache, const char* path) {
     if (!cache) return "";
     guarded([&] { cache->description = relit::describe_cache(cache->cache, path ? path : "cache"); });
     return cache->description.c_str();
+}
+
+const char* relit_cache_scene(const RelitCache* cache) { return cache ? cache->cache.header.scene.c_str() : ""; }
+
+RelitStatus relit_shadow_tracer_new(const RelitScene* scene, RelitShadowTracer** out) {
+    return guarded([&] {
+        require(scene, "scene");
+        require(out, "output pointer");
+        *out = nullptr;
+        *out = new RelitShadowTracer{relit::ShadowTracer(scene->scene)};
+    });
+}
+
+void relit_shadow_tracer_free(RelitShadowTracer* tracer) { delete tracer; }
+
+RelitStatus relit_shadow_accumulate(const RelitShadowTracer* tracer, const RelitCache* cache, const RelitShadowLight* l,
+                                    uint32_t first_sample, uint32_t count, float* visible) {
+    return guarded([&] {
+        require(tracer, "shadow tracer");
+        require(cache, "cache");
+        require(l, "shadow light");
+        require(visible, "visible sums");
+        if (l->non_caster_count) require(l->non_casters, "non-caster ids");
+        relit::ShadowLight light;
+        if (l->kind < 0 || l->kind > 2)
+            throw relit::fail(relit::ErrorKind::InvalidArgument, "shadow light kind ", l->kind, " is not 0, 1 or 2");
+        light.kind = relit::ShadowLight::Kind(l->kind);
+        light.position = {l->position[0], l->position[1], l->position[2]};
+        light.direction = {l->direction[0], l->direction[1], l->direction[2]};
+        light.radius = l->radius;
+        light.angle = l->angle;
+        light.axis_x = {l->axis_x[0], l->axis_x[1], l->axis_x[2]};
+        light.axis_y = {l->axis_y[0], l->axis_y[1], l->axis_y[2]};
+        light.size = {l->size[0], l->size[1]};
+        light.non_casters.assign(l->non_casters, l->non_casters + l->non_caster_count);
+        const relit::Cache& c = cache->cache;
+        const relit::ShadowPoints pts{{c.plane("P.X").data(), c.plane("P.Y").data(), c.plane("P.Z").data()},
+                                      {c.plane("N.X").data(), c.plane("N.Y").data(), c.plane("N.Z").data()},
+                                      c.plane("A").data(),
+                                      c.pixel_count()};
+        std::vector<float> v(visible, visible + c.pixel_count());
+        tracer->tracer.accumulate(pts, light, first_sample, count, v);
+        std::copy(v.begin(), v.end(), visible);
+    });
 }
 
 RelitStatus relit_image_write_exr(const char* path, uint32_t width, uint32_t height, const RelitImageChannel* channels,

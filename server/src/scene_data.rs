@@ -8,12 +8,6 @@ use relit_engine::Cache;
 
 use crate::exit::{CliError, CliResult};
 
-/// Reads a cache file (optionally through a channel mapping) into the compute side's layout.
-pub fn load_cache(path: &Path, mapping: Option<&str>) -> CliResult<CacheData> {
-    let cache = Cache::read(path, mapping)?;
-    cache_data(&cache)
-}
-
 pub fn cache_data(cache: &Cache) -> CliResult<CacheData> {
     let header = cache.header();
     if !header.has_camera {

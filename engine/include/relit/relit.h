@@ -118,6 +118,42 @@ RELIT_API RelitStatus relit_cache_header(const RelitCache* cache, RelitCacheHead
 /* The report `relit info` prints; owned by the cache handle. */
 RELIT_API const char* relit_cache_describe(RelitCache* cache, const char* path);
 
+/* What the cache was baked from ("demo" or a scene path; "" if unknown). */
+RELIT_API const char* relit_cache_scene(const RelitCache* cache);
+
+/* ---- shadows ---- */
+
+typedef struct RelitShadowTracer RelitShadowTracer;
+
+/* Builds the shadow BVH from a scene (the tracer keeps its own copy of the geometry). */
+RELIT_API RelitStatus relit_shadow_tracer_new(const RelitScene* scene, RelitShadowTracer** out);
+RELIT_API void relit_shadow_tracer_free(RelitShadowTracer* tracer);
+
+typedef enum RelitShadowKind {
+    RELIT_SHADOW_POINT = 0,   /* position; soft with radius > 0 */
+    RELIT_SHADOW_DISTANT = 1, /* direction (the way light travels); soft with angle > 0 */
+    RELIT_SHADOW_RECT = 2     /* position (centre), axis_x, axis_y (unit), size */
+} RelitShadowKind;
+
+typedef struct RelitShadowLight {
+    int32_t kind;
+    float position[3];
+    float direction[3];
+    float radius;
+    float angle;
+    float axis_x[3];
+    float axis_y[3];
+    float size[2];
+    const uint32_t* non_casters; /* object ids that cast no shadow for this light */
+    uint32_t non_caster_count;
+} RelitShadowLight;
+
+/* Adds samples first_sample .. first_sample + count - 1 to `visible` (width*height sums of
+ * visible samples, one per cache pixel); the mask is visible / samples so far. */
+RELIT_API RelitStatus relit_shadow_accumulate(const RelitShadowTracer* tracer, const RelitCache* cache,
+                                              const RelitShadowLight* light, uint32_t first_sample, uint32_t count,
+                                              float* visible);
+
 /* ---- images (frames, light groups, cookies, environments) ---- */
 
 typedef struct RelitImageChannel {

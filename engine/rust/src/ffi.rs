@@ -73,7 +73,37 @@ pub struct RelitImage {
     _private: [u8; 0],
 }
 
+#[repr(C)]
+pub struct RelitShadowTracer {
+    _private: [u8; 0],
+}
+
+#[repr(C)]
+pub struct RelitShadowLight {
+    pub kind: i32,
+    pub position: [f32; 3],
+    pub direction: [f32; 3],
+    pub radius: f32,
+    pub angle: f32,
+    pub axis_x: [f32; 3],
+    pub axis_y: [f32; 3],
+    pub size: [f32; 2],
+    pub non_casters: *const u32,
+    pub non_caster_count: u32,
+}
+
 extern "C" {
+    pub fn relit_cache_scene(cache: *const RelitCache) -> *const c_char;
+    pub fn relit_shadow_tracer_new(scene: *const RelitScene, out: *mut *mut RelitShadowTracer) -> RelitStatus;
+    pub fn relit_shadow_tracer_free(tracer: *mut RelitShadowTracer);
+    pub fn relit_shadow_accumulate(
+        tracer: *const RelitShadowTracer,
+        cache: *const RelitCache,
+        light: *const RelitShadowLight,
+        first_sample: u32,
+        count: u32,
+        visible: *mut f32,
+    ) -> RelitStatus;
     pub fn relit_image_write_exr(
         path: *const c_char,
         width: u32,

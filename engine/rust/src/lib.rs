@@ -284,6 +284,12 @@ impl Cache {
         }
     }
 
+    /// What the cache was baked from: `"demo"`, a scene path, or `""` when the file does not say.
+    pub fn scene(&self) -> String {
+        // SAFETY: valid handle; the string lives in the handle.
+        unsafe { CStr::from_ptr(ffi::relit_cache_scene(self.raw.as_ptr())) }.to_string_lossy().into_owned()
+    }
+
     /// The report `relit info` prints: resolution, channels, camera, value ranges.
     pub fn describe(&mut self, path: &Path) -> String {
         let p = c_path(path).unwrap_or_else(|_| CString::new("cache").unwrap());
@@ -298,6 +304,94 @@ impl Drop for Cache {
     fn drop(&mut self) {
         // SAFETY: we own the handle.
         unsafe { ffi::relit_cache_free(self.raw.as_ptr()) }
+    }
+}
+
+/// A light as the shadow tracer sees it (see `engine/include/relit/shadows.hpp`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ShadowLight {
+    /// Towards `position`; a sphere light of `radius` when > 0 (soft).
+    Point { position: [f32; 3], radius: f32 },
+    /// Along `direction` (the way light travels); a sun of angular radius `angle` when > 0.
+    Distant { direction: [f32; 3], angle: f32 },
+    /// A rectangle centred at `position`, `size` along the unit axes.
+    Rect { position: [f32; 3], axis_x: [f32; 3], axis_y: [f32; 3], size: [f32; 2] },
+}
+
+/// Ray-traced shadow masks over a cache, from the scene's geometry (Embree, all cores).
+pub struct ShadowTracer {
+    raw: NonNull<ffi::RelitShadowTracer>,
+}
+
+// SAFETY: the tracer only reads its BVH after construction; Embree queries are thread-safe.
+unsafe impl Send for ShadowTracer {}
+unsafe impl Sync for ShadowTracer {}
+
+impl ShadowTracer {
+    pub fn new(scene: &Scene) -> Result<ShadowTracer> {
+        let mut raw = std::ptr::null_mut();
+        // SAFETY: valid scene handle and out pointer.
+        check(unsafe { ffi::relit_shadow_tracer_new(scene.raw.as_ptr(), &mut raw) })?;
+        Ok(ShadowTracer { raw: NonNull::new(raw).ok_or_else(|| Error::Internal("relit_shadow_tracer_new returned NULL".into()))? })
+    }
+
+    /// Adds samples `first .. first + count` to `visible` (one sum per cache pixel; the mask is
+    /// visible / samples so far). `non_casters`: object ids that cast no shadow for this light.
+    pub fn accumulate(
+        &self,
+        cache: &Cache,
+        light: &ShadowLight,
+        non_casters: &[u32],
+        first: u32,
+        count: u32,
+        visible: &mut [f32],
+    ) -> Result<()> {
+        let n = cache.width() as usize * cache.height() as usize;
+        if visible.len() != n {
+            return Err(Error::InvalidArgument(format!("shadow sums have {} values for {n} pixels", visible.len())));
+        }
+        let mut raw = ffi::RelitShadowLight {
+            kind: 0,
+            position: [0.0; 3],
+            direction: [0.0, -1.0, 0.0],
+            radius: 0.0,
+            angle: 0.0,
+            axis_x: [1.0, 0.0, 0.0],
+            axis_y: [0.0, 0.0, 1.0],
+            size: [1.0, 1.0],
+            non_casters: non_casters.as_ptr(),
+            non_caster_count: non_casters.len() as u32,
+        };
+        match *light {
+            ShadowLight::Point { position, radius } => {
+                raw.position = position;
+                raw.radius = radius;
+            }
+            ShadowLight::Distant { direction, angle } => {
+                raw.kind = 1;
+                raw.direction = direction;
+                raw.angle = angle;
+            }
+            ShadowLight::Rect { position, axis_x, axis_y, size } => {
+                raw.kind = 2;
+                raw.position = position;
+                raw.axis_x = axis_x;
+                raw.axis_y = axis_y;
+                raw.size = size;
+            }
+        }
+        // SAFETY: valid handles; `visible` holds one value per cache pixel; the non-caster
+        // slice outlives the call.
+        check(unsafe {
+            ffi::relit_shadow_accumulate(self.raw.as_ptr(), cache.raw.as_ptr(), &raw, first, count, visible.as_mut_ptr())
+        })
+    }
+}
+
+impl Drop for ShadowTracer {
+    fn drop(&mut self) {
+        // SAFETY: we own the handle.
+        unsafe { ffi::relit_shadow_tracer_free(self.raw.as_ptr()) }
     }
 }
 

@@ -93,3 +93,24 @@ fn exr_images_round_trip_and_refuse_bad_sizes() {
     assert!(matches!(read_exr_rgb(&dir.join("none.exr")), Err(Error::Io(_))));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn shadow_masks_come_back_through_the_abi() {
+    let scene = Scene::load("demo").unwrap();
+    let (cache, _) = scene.bake(&BakeOptions { width: 48, height: 20, ao_samples: 0, ..Default::default() }, None).unwrap();
+    assert_eq!(cache.scene(), "demo");
+    let tracer = ShadowTracer::new(&scene).unwrap();
+    let n = 48 * 20;
+    let light = ShadowLight::Point { position: [0.5, 4.0, 1.0], radius: 0.0 };
+    let mut vis = vec![0.0f32; n];
+    tracer.accumulate(&cache, &light, &[], 0, 1, &mut vis).unwrap();
+    let shadowed = vis.iter().filter(|&&v| v == 0.0).count();
+    assert!(shadowed > 10 && shadowed < n / 2, "{shadowed} of {n} pixels in shadow");
+    // Nothing casts: everything is lit.
+    let all: Vec<u32> = (1..=9).collect();
+    let mut none = vec![0.0f32; n];
+    tracer.accumulate(&cache, &light, &all, 0, 1, &mut none).unwrap();
+    assert!(none.iter().all(|&v| v == 1.0));
+    let mut short = vec![0.0f32; 3];
+    assert!(matches!(tracer.accumulate(&cache, &light, &[], 0, 1, &mut short), Err(Error::InvalidArgument(_))));
+}

@@ -58,6 +58,16 @@ pub fn run(args: Args) -> CliResult {
     let t = Instant::now();
     let mut scheduler = Scheduler::new(&ctx, &data, &rig)?;
     let setup = t.elapsed().as_secs_f64();
+    // Ray-traced shadows from the demo geometry for every shadowed light.
+    let tracer = crate::shadows::load_geometry(&cache, None)?
+        .ok_or_else(|| CliError::failure("the demo cache does not name its scene"))?;
+    let (masks, shadow_secs) = crate::shadows::masks(&tracer, &cache, &rig)?;
+    for (i, m) in masks.iter().enumerate() {
+        if let Some(m) = m {
+            scheduler.set_shadow_mask(&ctx, i, Some(m))?;
+        }
+    }
+    scheduler.settle(&ctx)?;
     let (w, h) = (scheduler.width(), scheduler.height());
     let srgb = PixelFormat::Rgba8 { srgb: true };
     let (rgba, _) = scheduler.read_pixels(&ctx, 0.0, srgb)?;
@@ -81,20 +91,32 @@ pub fn run(args: Args) -> CliResult {
         let _frame = scheduler.render_pixels(&ctx, 0.0, srgb)?;
         latencies.push(t.elapsed().as_secs_f64() * 1e3);
     }
+    // The drag showed the key's last shadow; the settled frame gets the shadow for where it is now.
+    let t_shadow = Instant::now();
+    let key_light = scheduler.lights().nth(key).cloned().unwrap();
+    let moved = relit_compute::light::Rig { lights: vec![key_light] };
+    let (key_mask, _) = crate::shadows::masks(&tracer, &cache, &moved)?;
+    if let Some(m) = &key_mask[0] {
+        scheduler.set_shadow_mask(&ctx, key, Some(m))?;
+    }
     let (rgba, _) = scheduler.settle_pixels(&ctx, 0.0, srgb)?;
+    let reshadow = t_shadow.elapsed().as_secs_f64();
     let dragged = args.out_dir.join("demo_lit_key_moved.png");
     write_png_rgba8(&dragged, w, h, &rgba)?;
     written.push(dragged);
     latencies.sort_by(|a, b| a.partial_cmp(b).unwrap());
     let pick = |p: f64| latencies[((latencies.len() - 1) as f64 * p).round() as usize];
     println!(
-        "relit {} lights at {w}x{h} on {}: setup and pipeline warm-up {:.2} s; dragging the key, \
-         edit -> RGBA8 frame in host memory: median {:.2} ms, p95 {:.2} ms over {EDITS} edits",
+        "relit {} lights at {w}x{h} on {}: setup and pipeline warm-up {:.2} s, ray-traced shadows {:.2} s; \
+         dragging the key, edit -> RGBA8 frame in host memory: median {:.2} ms, p95 {:.2} ms over {EDITS} edits \
+         (the key keeps its last shadow while dragged; re-shadowed and settled in {:.3} s)",
         rig.lights.len(),
         ctx.device_name(),
         setup,
+        shadow_secs,
         pick(0.5),
-        pick(0.95)
+        pick(0.95),
+        reshadow
     );
 
     let abs = |p: &PathBuf| std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());

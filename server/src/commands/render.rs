@@ -8,7 +8,7 @@ use relit_compute::Context;
 
 use crate::exit::{CliError, CliResult};
 use crate::image_out::write_png_rgba8;
-use crate::scene_data::{load_cache, load_image};
+use crate::scene_data::{cache_data, load_image};
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -34,6 +34,13 @@ pub struct Args {
     /// Channel mapping for caches from other renderers.
     #[arg(long)]
     pub mapping: Option<String>,
+    /// Geometry for ray-traced shadows (`demo` or a glTF file), for caches whose scene is
+    /// unknown or moved; default: the scene recorded in the cache.
+    #[arg(long)]
+    pub shadow_geometry: Option<String>,
+    /// Render without ray-traced shadows (shadowed lights are then unoccluded).
+    #[arg(long)]
+    pub no_shadows: bool,
 }
 
 enum Output {
@@ -63,12 +70,27 @@ pub fn run(args: Args) -> CliResult {
         }
     }
     let t0 = Instant::now();
-    let cache = load_cache(&args.cache, args.mapping.as_deref())?;
+    let engine_cache = relit_engine::Cache::read(&args.cache, args.mapping.as_deref())?;
+    let cache = cache_data(&engine_cache)?;
     let rig = relit_compute::light::rig::load_rig(&args.rig, &load_image).map_err(|e| CliError::input(e.to_string()))?;
     let ctx = Context::from_env()?;
     let t_setup = Instant::now();
     let mut scheduler = Scheduler::new(&ctx, &cache, &rig)?;
     let setup = t_setup.elapsed();
+    let mut shadow_note = String::new();
+    if !args.no_shadows && rig.lights.iter().any(|l| crate::shadows::shadow_light(l).is_some()) {
+        if let Some(tracer) = crate::shadows::load_geometry(&engine_cache, args.shadow_geometry.as_deref())? {
+            let (masks, secs) = crate::shadows::masks(&tracer, &engine_cache, &rig)?;
+            let count = masks.iter().filter(|m| m.is_some()).count();
+            for (i, mask) in masks.iter().enumerate() {
+                if let Some(m) = mask {
+                    scheduler.set_shadow_mask(&ctx, i, Some(m))?;
+                }
+            }
+            scheduler.settle(&ctx)?;
+            shadow_note = format!("; ray-traced shadows for {count} lights in {secs:.3} s");
+        }
+    }
     let (w, h) = (scheduler.width(), scheduler.height());
     match kind {
         Output::Png => {
@@ -103,7 +125,7 @@ pub fn run(args: Args) -> CliResult {
         }
     }
     println!(
-        "rendered {} ({}x{}, {} lights) on {} in {:.3} s (device setup and pipeline warm-up {:.3} s)",
+        "rendered {} ({}x{}, {} lights) on {} in {:.3} s (device setup and pipeline warm-up {:.3} s{shadow_note})",
         args.out.display(),
         w,
         h,
