@@ -46,3 +46,13 @@ impl From<relit_compute::Error> for CliError {
         CliError::failure(format!("GPU: {e}"))
     }
 }
+
+impl From<relit_server::Error> for CliError {
+    fn from(e: relit_server::Error) -> Self {
+        match e {
+            relit_server::Error::Engine(e) => e.into(),
+            relit_server::Error::Gpu(e) => e.into(),
+            relit_server::Error::Session(m) => CliError::failure(m),
+        }
+    }
+}

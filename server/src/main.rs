@@ -8,7 +8,6 @@ mod exit;
 mod image_out;
 mod progress;
 mod scene_data;
-mod shadows;
 
 #[derive(Parser)]
 #[command(name = "relit", version, about = "Lpics-style relighting: bake lighting caches, relight them on the GPU")]

@@ -1,13 +1,19 @@
 //! Ray-traced shadow masks for a rig's shadowed lights, from the scene the cache was baked from
-//! (or a stand-in given explicitly), computed on the CPU with Embree and handed to the scheduler.
-//! Synchronous for now: the asynchronous, progressive worker pool is the next step of the
-//! shadows issue.
+//! (or a stand-in given explicitly), computed on the CPU with Embree (DESIGN.md, "Shadows").
+//!
+//! [`masks`] computes them at once (batch renders). [`ShadowWorker`] computes them off the
+//! frame path on its own thread: each request supersedes the last one for that light; work is
+//! done in passes (a fast first pass, then more samples until the target), each pass published
+//! as it finishes, and a pass for a superseded request is dropped, not published.
+use std::collections::BTreeMap;
+use std::sync::{mpsc, Arc, Condvar, Mutex};
+use std::thread::JoinHandle;
 use std::time::Instant;
 
 use relit_compute::light::{Light, LightType, Rig};
 use relit_engine::{Cache, Scene, ShadowLight, ShadowTracer};
 
-use crate::exit::{CliError, CliResult};
+use crate::Result;
 
 /// Samples per pixel for a soft (area) shadow; hard shadows take one.
 pub const AREA_SAMPLES: u32 = 64;
@@ -42,7 +48,8 @@ pub fn shadow_light(light: &Light) -> Option<(ShadowLight, u32)> {
 }
 
 /// Loads the shadow geometry: `stand_in` if given, else the scene recorded in the cache.
-pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> CliResult<Option<ShadowTracer>> {
+/// `Ok(None)` (with a warning) when the cache does not say what it was baked from.
+pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> Result<Option<ShadowTracer>> {
     let spec = match stand_in {
         Some(s) => s.to_string(),
         None => cache.scene(),
@@ -51,12 +58,12 @@ pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> CliResult<Option<
         eprintln!("relit: warning: the cache does not say what scene it was baked from; shadows are off (give --shadow-geometry)");
         return Ok(None);
     }
-    let scene = Scene::load(&spec).map_err(|e| CliError::input(format!("shadow geometry: {e}")))?;
+    let scene = Scene::load(&spec)?;
     Ok(Some(ShadowTracer::new(&scene)?))
 }
 
 /// Masks (1 = lit) for every light with a shadow, in rig order; None for the others.
-pub fn masks(tracer: &ShadowTracer, cache: &Cache, rig: &Rig) -> CliResult<(Vec<Option<Vec<f32>>>, f64)> {
+pub fn masks(tracer: &ShadowTracer, cache: &Cache, rig: &Rig) -> Result<(Vec<Option<Vec<f32>>>, f64)> {
     let n = cache.width() as usize * cache.height() as usize;
     let t = Instant::now();
     let mut out = Vec::with_capacity(rig.lights.len());
@@ -72,4 +79,172 @@ pub fn masks(tracer: &ShadowTracer, cache: &Cache, rig: &Rig) -> CliResult<(Vec<
         });
     }
     Ok((out, t.elapsed().as_secs_f64()))
+}
+
+/// One published pass of a light's shadow.
+#[derive(Debug, Clone)]
+pub struct ShadowUpdate {
+    pub light: usize,
+    /// The request it answers (see [`ShadowWorker::request`]).
+    pub generation: u64,
+    /// Samples per pixel so far, and the target.
+    pub samples: u32,
+    pub target: u32,
+    /// 1 = lit, per cache pixel.
+    pub mask: Vec<f32>,
+}
+
+struct Job {
+    generation: u64,
+    light: ShadowLight,
+    target: u32,
+    done: u32,
+    visible: Vec<f32>,
+}
+
+#[derive(Default)]
+struct Queue {
+    jobs: BTreeMap<usize, Job>,
+    /// The newest generation requested per light: a pass for an older one is dropped.
+    latest: BTreeMap<usize, u64>,
+    stop: bool,
+}
+
+/// Computes shadow masks on a worker thread (each pass itself uses every core through Embree
+/// and TBB). Dropping the worker stops it after the pass in flight.
+pub struct ShadowWorker {
+    shared: Arc<(Mutex<Queue>, Condvar)>,
+    updates: mpsc::Receiver<ShadowUpdate>,
+    thread: Option<JoinHandle<()>>,
+    next_generation: u64,
+    /// Passes dropped because their request was superseded while they ran.
+    dropped: Arc<Mutex<u64>>,
+}
+
+/// Samples of a pass: the first is fast (1 for hard shadows, 4 for soft), then each pass
+/// doubles what is there, up to the target.
+fn pass_samples(done: u32, target: u32) -> u32 {
+    let want = if done == 0 { target.min(4) } else { done };
+    want.min(target - done).max(1)
+}
+
+impl ShadowWorker {
+    pub fn new(tracer: Arc<ShadowTracer>, cache: Arc<Cache>) -> ShadowWorker {
+        let shared = Arc::new((Mutex::new(Queue::default()), Condvar::new()));
+        let (tx, updates) = mpsc::channel();
+        let dropped = Arc::new(Mutex::new(0u64));
+        let (s, d) = (shared.clone(), dropped.clone());
+        let thread = std::thread::Builder::new()
+            .name("relit-shadows".into())
+            .spawn(move || worker_loop(&s, &tracer, &cache, &tx, &d))
+            .expect("spawn the shadow worker thread");
+        ShadowWorker { shared, updates, thread: Some(thread), next_generation: 1, dropped }
+    }
+
+    /// Asks for light `index`'s shadow from `light` with `target` samples, superseding any
+    /// earlier request for that light. Returns the request's generation.
+    pub fn request(&mut self, index: usize, light: ShadowLight, target: u32, pixels: usize) -> u64 {
+        let generation = self.next_generation;
+        self.next_generation += 1;
+        let (lock, cv) = &*self.shared;
+        let mut q = lock.lock().unwrap_or_else(|p| p.into_inner());
+        q.latest.insert(index, generation);
+        q.jobs.insert(index, Job { generation, light, target: target.max(1), done: 0, visible: vec![0.0; pixels] });
+        cv.notify_one();
+        generation
+    }
+
+    /// Forgets light `index` (removed, or its shadow turned off).
+    pub fn cancel(&mut self, index: usize) {
+        let (lock, _) = &*self.shared;
+        let mut q = lock.lock().unwrap_or_else(|p| p.into_inner());
+        q.jobs.remove(&index);
+        q.latest.remove(&index);
+    }
+
+    /// Every pass published since the last call, oldest first.
+    pub fn poll(&self) -> Vec<ShadowUpdate> {
+        self.updates.try_iter().collect()
+    }
+
+    /// Waits up to `timeout` for the next published pass.
+    pub fn wait(&self, timeout: std::time::Duration) -> Option<ShadowUpdate> {
+        self.updates.recv_timeout(timeout).ok()
+    }
+
+    /// Whether no request is waiting or running.
+    pub fn idle(&self) -> bool {
+        let (lock, _) = &*self.shared;
+        lock.lock().unwrap_or_else(|p| p.into_inner()).jobs.is_empty()
+    }
+
+    pub fn dropped_passes(&self) -> u64 {
+        *self.dropped.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+impl Drop for ShadowWorker {
+    fn drop(&mut self) {
+        {
+            let (lock, cv) = &*self.shared;
+            lock.lock().unwrap_or_else(|p| p.into_inner()).stop = true;
+            cv.notify_all();
+        }
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+fn worker_loop(
+    shared: &(Mutex<Queue>, Condvar),
+    tracer: &ShadowTracer,
+    cache: &Cache,
+    tx: &mpsc::Sender<ShadowUpdate>,
+    dropped: &Mutex<u64>,
+) {
+    let (lock, cv) = shared;
+    loop {
+        // Take the job with the fewest samples so far: every moved light gets its fast first
+        // pass before any light is refined.
+        let (index, mut job) = {
+            let mut q = lock.lock().unwrap_or_else(|p| p.into_inner());
+            loop {
+                if q.stop {
+                    return;
+                }
+                let pick = q.jobs.iter().min_by_key(|(_, j)| j.done).map(|(&i, _)| i);
+                if let Some(i) = pick {
+                    let job = q.jobs.remove(&i).unwrap();
+                    break (i, job);
+                }
+                q = cv.wait(q).unwrap_or_else(|p| p.into_inner());
+            }
+        };
+        let count = pass_samples(job.done, job.target);
+        if tracer.accumulate(cache, &job.light, &[], job.done, count, &mut job.visible).is_err() {
+            continue; // a bad light was validated before; nothing sensible to publish
+        }
+        job.done += count;
+        let mut q = lock.lock().unwrap_or_else(|p| p.into_inner());
+        if q.latest.get(&index) != Some(&job.generation) {
+            *dropped.lock().unwrap_or_else(|p| p.into_inner()) += 1;
+            continue; // superseded while it ran: never published
+        }
+        let inv = 1.0 / job.done as f32;
+        let update = ShadowUpdate {
+            light: index,
+            generation: job.generation,
+            samples: job.done,
+            target: job.target,
+            mask: job.visible.iter().map(|v| v * inv).collect(),
+        };
+        if job.done < job.target && !q.jobs.contains_key(&index) {
+            q.jobs.insert(index, job);
+        }
+        drop(q);
+        if tx.send(update).is_err() {
+            return; // the session is gone
+        }
+    }
 }

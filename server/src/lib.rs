@@ -1,0 +1,21 @@
+//! relit's session layer: what a lighting session holds beyond the GPU scheduler. Today that is
+//! shadows: masks ray-traced from the scene geometry off the frame path, progressively, with
+//! superseded work dropped (`shadows`), and a session that applies them to the scheduler frame
+//! by frame and says, per light, what state its shadow is in (`session`). The service and the
+//! command-line tool (src/main.rs) are built on it.
+
+pub mod session;
+pub mod shadows;
+
+/// Errors of the session layer: the engine's (files, geometry) and the GPU runtime's.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error(transparent)]
+    Engine(#[from] relit_engine::Error),
+    #[error("GPU: {0}")]
+    Gpu(#[from] relit_compute::Error),
+    #[error("{0}")]
+    Session(String),
+}
+
+pub type Result<T> = std::result::Result<T, Error>;

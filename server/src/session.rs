@@ -1,0 +1,230 @@
+//! A lighting session: the GPU scheduler plus asynchronous shadows (DESIGN.md, "Shadows").
+//!
+//! When a shadowed light moves, the next frame comes back at once with its last shadow (or
+//! none, per [`StalePolicy`]); the shadow worker computes the new one in passes, and each pass
+//! that answers the light's current position is applied in a later frame. A pass computed for a
+//! position the light has since left is dropped by the worker, and the session double-checks the
+//! generation of every update before applying it, so no frame ever shows a shadow as current
+//! when it was computed for an older position. Every frame reports each light's shadow state.
+//!
+//! A frame is settled (the scheduler's canonical order, bit-identical to a batch render) when
+//! nothing was edited since the previous frame and every shadow is exact.
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use relit_compute::frame::PixelFormat;
+use relit_compute::light::{CacheData, Light, Rig};
+use relit_compute::scheduler::{FrameReport, Scheduler};
+use relit_compute::Context;
+use relit_engine::{Cache, ShadowLight, ShadowTracer};
+
+use crate::shadows::{shadow_light, ShadowUpdate, ShadowWorker};
+use crate::{Error, Result};
+
+/// What a moved light shows until its new shadow's first pass arrives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StalePolicy {
+    /// Its last shadow (reported as stale).
+    KeepLast,
+    /// No shadow at all.
+    Clear,
+}
+
+/// A light's shadow in one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ShadowState {
+    /// The light casts no shadow (or the session has no shadow geometry).
+    Off,
+    /// Converged for the light's current position.
+    Exact { samples: u32 },
+    /// For the current position, with more samples to come.
+    Refining { samples: u32, target: u32 },
+    /// Computed for an earlier position (or none yet): the new one is on its way.
+    Stale,
+}
+
+#[derive(Debug, Clone, Default)]
+struct ShadowSlot {
+    /// The request for the light's current shadow: (generation, geometry, target samples).
+    wanted: Option<(u64, ShadowLight, u32)>,
+    /// What the scheduler holds: (generation, samples, target).
+    shown: Option<(u64, u32, u32)>,
+}
+
+/// One frame: its pixels, what the scheduler did, and each light's shadow state.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    pub pixels: Vec<u8>,
+    pub report: FrameReport,
+    pub shadows: Vec<ShadowState>,
+    /// Generation of the shadow each light shows, if any (see [`ShadowWorker::request`]).
+    pub shown_generations: Vec<Option<u64>>,
+    pub wanted_generations: Vec<Option<u64>>,
+}
+
+pub struct Session {
+    scheduler: Scheduler,
+    worker: Option<ShadowWorker>,
+    slots: Vec<ShadowSlot>,
+    pixels: usize,
+    policy: StalePolicy,
+    edited: bool,
+}
+
+impl Session {
+    /// Opens a session on `cache` (the compute side's copy and the engine's, which the shadow
+    /// tracer reads) with `rig`. Without a tracer, shadows are off. Shadows are requested for
+    /// every shadowed light at once; call [`Session::wait_for_shadows`] for a first exact frame.
+    pub fn new(
+        ctx: &Context,
+        data: &CacheData,
+        cache: Arc<Cache>,
+        rig: &Rig,
+        tracer: Option<Arc<ShadowTracer>>,
+        policy: StalePolicy,
+    ) -> Result<Session> {
+        let scheduler = Scheduler::new(ctx, data, rig)?;
+        let worker = tracer.map(|t| ShadowWorker::new(t, cache));
+        let mut s = Session {
+            scheduler,
+            worker,
+            slots: vec![ShadowSlot::default(); rig.lights.len()],
+            pixels: data.pixels(),
+            policy,
+            edited: true,
+        };
+        for (i, light) in rig.lights.iter().enumerate() {
+            s.request(i, light);
+        }
+        Ok(s)
+    }
+
+    pub fn scheduler(&self) -> &Scheduler {
+        &self.scheduler
+    }
+
+    fn request(&mut self, index: usize, light: &Light) {
+        let Some(worker) = self.worker.as_mut() else { return };
+        match shadow_light(light) {
+            Some((geometry, target)) => {
+                let same = matches!(&self.slots[index].wanted, Some((_, g, t)) if *g == geometry && *t == target);
+                if !same {
+                    let generation = worker.request(index, geometry.clone(), target, self.pixels);
+                    self.slots[index].wanted = Some((generation, geometry, target));
+                }
+            }
+            None => {
+                worker.cancel(index);
+                self.slots[index].wanted = None;
+            }
+        }
+    }
+
+    /// Replaces light `index`; its shadow is recomputed in the background if its shadow
+    /// geometry changed. Returns at once.
+    pub fn set_light(&mut self, ctx: &Context, index: usize, light: Light) -> Result<()> {
+        if index >= self.slots.len() {
+            return Err(Error::Session(format!("no light {index}: the rig has {} lights", self.slots.len())));
+        }
+        let before = self.slots[index].wanted.as_ref().map(|w| w.0);
+        self.request(index, &light);
+        let moved = self.slots[index].wanted.as_ref().map(|w| w.0) != before;
+        self.scheduler.set_light(ctx, index, light)?;
+        if (moved || self.slots[index].wanted.is_none()) && self.policy == StalePolicy::Clear && self.slots[index].shown.is_some() {
+            self.scheduler.set_shadow_mask(ctx, index, None)?;
+            self.slots[index].shown = None;
+        }
+        self.edited = true;
+        Ok(())
+    }
+
+    /// Applies the newest pass per light that answers its current request; drops the rest.
+    fn apply(&mut self, ctx: &Context, updates: Vec<ShadowUpdate>) -> Result<()> {
+        let mut newest: Vec<Option<ShadowUpdate>> = vec![None; self.slots.len()];
+        for u in updates {
+            let current = self.slots.get(u.light).and_then(|s| s.wanted.as_ref()).map(|w| w.0);
+            if current == Some(u.generation) {
+                let light = u.light;
+                newest[light] = Some(u);
+            }
+        }
+        for (i, u) in newest.into_iter().enumerate() {
+            if let Some(u) = u {
+                self.scheduler.set_shadow_mask(ctx, i, Some(&u.mask))?;
+                self.slots[i].shown = Some((u.generation, u.samples, u.target));
+            }
+        }
+        Ok(())
+    }
+
+    fn states(&self) -> Vec<ShadowState> {
+        self.slots
+            .iter()
+            .map(|s| match (&s.wanted, s.shown) {
+                (None, _) => ShadowState::Off,
+                (Some((g, _, _)), Some((sg, samples, target))) if *g == sg => {
+                    if samples >= target {
+                        ShadowState::Exact { samples }
+                    } else {
+                        ShadowState::Refining { samples, target }
+                    }
+                }
+                _ => ShadowState::Stale,
+            })
+            .collect()
+    }
+
+    /// Whether every shadow is exact for its light's current position.
+    pub fn shadows_exact(&self) -> bool {
+        self.states().iter().all(|s| matches!(s, ShadowState::Off | ShadowState::Exact { .. }))
+    }
+
+    /// Renders a frame now with whatever shadows have arrived.
+    pub fn frame(&mut self, ctx: &Context, exposure: f32, format: PixelFormat) -> Result<Frame> {
+        if let Some(w) = &self.worker {
+            let updates = w.poll();
+            let any = !updates.is_empty();
+            self.apply(ctx, updates)?;
+            self.edited |= any;
+        }
+        let settle = !self.edited && self.shadows_exact();
+        let (pixels, report) = if settle {
+            self.scheduler.settle_pixels(ctx, exposure, format)?
+        } else {
+            self.scheduler.render_pixels(ctx, exposure, format)?
+        };
+        self.edited = false;
+        Ok(Frame {
+            pixels,
+            report,
+            shadows: self.states(),
+            shown_generations: self.slots.iter().map(|s| s.shown.map(|x| x.0)).collect(),
+            wanted_generations: self.slots.iter().map(|s| s.wanted.as_ref().map(|w| w.0)).collect(),
+        })
+    }
+
+    /// Blocks until every shadow is exact (applying passes as they arrive) or `timeout` passes.
+    /// Returns whether they all are.
+    pub fn wait_for_shadows(&mut self, ctx: &Context, timeout: Duration) -> Result<bool> {
+        let deadline = Instant::now() + timeout;
+        while !self.shadows_exact() {
+            let Some(w) = &self.worker else { return Ok(true) };
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(false);
+            }
+            let mut updates: Vec<ShadowUpdate> = w.wait(left).into_iter().collect();
+            updates.extend(w.poll());
+            if !updates.is_empty() {
+                self.apply(ctx, updates)?;
+                self.edited = true;
+            }
+        }
+        Ok(true)
+    }
+
+    /// Passes the worker dropped because their light had moved on.
+    pub fn dropped_shadow_passes(&self) -> u64 {
+        self.worker.as_ref().map_or(0, |w| w.dropped_passes())
+    }
+}
