@@ -14,6 +14,8 @@ use relit_compute::scheduler::Scheduler;
 use relit_compute::{Buffer, Context};
 use relit_engine::{BakeOptions, Scene};
 
+mod shadows;
+
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
     sorted[i.min(sorted.len() - 1)]
@@ -25,7 +27,15 @@ fn stats(mut v: Vec<f64>) -> (f64, f64, f64, f64) {
 }
 
 fn bake(scene: &Scene, w: u32, h: u32) -> CacheData {
-    let (cache, _) = scene.bake(&BakeOptions { width: w, height: h, ao_samples: 4, ..Default::default() }, None).expect("bake");
+    cache_data(&bake_cache(scene, w, h))
+}
+
+fn bake_cache(scene: &Scene, w: u32, h: u32) -> relit_engine::Cache {
+    scene.bake(&BakeOptions { width: w, height: h, ao_samples: 4, ..Default::default() }, None).expect("bake").0
+}
+
+fn cache_data(cache: &relit_engine::Cache) -> CacheData {
+    let (w, h) = (cache.width(), cache.height());
     let hd = cache.header();
     let p = |n: &str| cache.plane(n).unwrap().to_vec();
     CacheData {
@@ -94,7 +104,7 @@ fn heavy(i: usize) -> Light {
             roundness: 1.0,
         })
         .collect();
-    l.shadow = Some(Shadow { shadowcolor: [0.05, 0.05, 0.1] });
+    l.shadow = Some(Shadow { shadowcolor: [0.05, 0.05, 0.1], ..Default::default() });
     l.linking = Some(Linking::Exclude(vec![2, 3]));
     l
 }
@@ -135,6 +145,11 @@ fn main() {
         .ok()
         .map(|v| v.split(',').filter_map(|s| s.trim().parse().ok()).collect())
         .unwrap_or_else(|| vec![10, 100, 1000]);
+    if std::env::var("RELIT_BENCH_SHADOWS").map_or(true, |v| v != "0") {
+        let cache = bake_cache(&scene, 720, 301);
+        let data = cache_data(&cache);
+        shadows::run(&ctx, &scene, cache, &data);
+    }
     for (w, h) in sizes {
         let cache = bake(&scene, w, h);
         println!("\n== {w}x{h} ({} pixels) ==", w * h);

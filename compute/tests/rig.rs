@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use relit_compute::light::model::{
     BarnDoors, Blocker, Components, Falloff, Image, Light, LightType, Linking, Noise, Rig, Shadow,
-    Shape, ZRange,
+    ShadowMode, Shape, ZRange,
 };
 use relit_compute::light::rig::{load_rig, parse_rig, rig_to_json, RigError};
 
@@ -843,6 +843,760 @@ fn ids_are_read_in_order() {
 }
 
 // ---------------------------------------------------------------------------------------------
+// shadows: soft, cheated, shared, linked, shadow maps (docs/rig.md, "Shadows")
+
+/// A valid omni named `name` at (2, 3, 1) with `extra` fields.
+fn omni(name: &str, extra: &str) -> String {
+    format!(r#"{{"name": "{name}", "type": "omni", "position": [2, 3, 1]{extra}}}"#)
+}
+
+// Fields only some of the shadowed types take.
+refusal!(
+    shadowradius_on_rect,
+    light("rect", r#", "shadowradius": 0.1"#),
+    [
+        "light \"key\"",
+        "field \"shadowradius\"",
+        "\"shadowradius\" is for spot and omni lights only, not a rect light: a rect light's shadow is always soft, from its area (\"size\")"
+    ]
+);
+refusal!(
+    shadowradius_on_distant,
+    light("distant", r#", "shadowradius": 0.1"#),
+    [
+        "light \"key\"",
+        "field \"shadowradius\"",
+        "is for spot and omni lights only, not a distant light",
+        "softened by \"shadowangle\""
+    ]
+);
+refusal!(
+    shadowangle_on_spot,
+    spot(r#", "shadowangle": 0.5"#),
+    [
+        "light \"key\"",
+        "field \"shadowangle\"",
+        "\"shadowangle\" is for distant lights only, not a spot light: a spot light's shadow is softened by \"shadowradius\""
+    ]
+);
+refusal!(
+    shadowangle_on_omni,
+    light("omni", r#", "shadowangle": 0.5"#),
+    [
+        "light \"key\"",
+        "field \"shadowangle\"",
+        "is for distant lights only, not an omni light"
+    ]
+);
+refusal!(
+    shadowangle_on_rect,
+    light("rect", r#", "shadowangle": 0.5"#),
+    [
+        "light \"key\"",
+        "field \"shadowangle\"",
+        "is for distant lights only, not a rect light: a rect light's shadow is always soft"
+    ]
+);
+refusal!(
+    shadoworigin_on_distant,
+    light("distant", r#", "shadoworigin": [0, 3, 0]"#),
+    [
+        "light \"key\"",
+        "field \"shadoworigin\"",
+        "\"shadoworigin\" is for spot, omni and rect lights only, not a distant light"
+    ]
+);
+refusal!(
+    shadow_fields_on_dome,
+    light("dome", r#", "shadowradius": 0.1"#),
+    [
+        "light \"key\"",
+        "field \"shadowradius\"",
+        "the shadow component is not allowed on a dome light"
+    ]
+);
+refusal!(
+    shadowfrom_on_dome,
+    format!(
+        "{}, {}",
+        light("dome", r#", "shadowfrom": "sun""#),
+        r#"{"name": "sun", "type": "distant", "position": [0, 5, 0], "aim": [0, 0, -1], "shadow": true}"#
+    ),
+    [
+        "light \"key\"",
+        "field \"shadowfrom\"",
+        "the shadow component is not allowed on a dome light"
+    ]
+);
+refusal!(
+    shadowmode_map_on_rect,
+    light("rect", r#", "shadowmode": "map""#),
+    [
+        "light \"key\"",
+        "field \"shadowmode\"",
+        "\"map\" is not available on a rect light: shadow maps are for spot, distant and omni lights"
+    ]
+);
+refusal!(
+    shadowblur_on_rect,
+    light("rect", r#", "shadowblur": 0.02"#),
+    [
+        "light \"key\"",
+        "field \"shadowblur\"",
+        "\"shadowblur\" is a shadow-map setting and a rect light's shadow is always ray-traced"
+    ]
+);
+refusal!(
+    shadowbias_on_rect,
+    light("rect", r#", "shadowbias": 0.02"#),
+    [
+        "light \"key\"",
+        "field \"shadowbias\"",
+        "is a shadow-map setting"
+    ]
+);
+refusal!(
+    shadowmapres_on_rect,
+    light("rect", r#", "shadowmapres": 512"#),
+    [
+        "light \"key\"",
+        "field \"shadowmapres\"",
+        "is a shadow-map setting"
+    ]
+);
+
+// Values.
+refusal!(
+    shadowmode_unknown_suggests,
+    spot(r#", "shadowmode": "maps""#),
+    [
+        "light \"key\"",
+        "field \"shadowmode\"",
+        "unknown shadow mode \"maps\" (did you mean \"map\"?); one of raytrace, map"
+    ]
+);
+refusal!(
+    shadowmode_unknown_far_from_every_mode,
+    spot(r#", "shadowmode": "deep""#),
+    [
+        "light \"key\"",
+        "field \"shadowmode\"",
+        "unknown shadow mode \"deep\"; one of raytrace, map"
+    ]
+);
+refusal!(
+    shadowmode_not_a_string,
+    spot(r#", "shadowmode": 1"#),
+    [
+        "light \"key\"",
+        "field \"shadowmode\"",
+        "expected a string, found a number"
+    ]
+);
+refusal!(
+    shadowradius_negative,
+    spot(r#", "shadowradius": -0.1"#),
+    [
+        "light \"key\"",
+        "field \"shadowradius\"",
+        "-0.1 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    shadowradius_not_finite,
+    light("omni", r#", "shadowradius": Infinity"#),
+    [
+        "light \"key\"",
+        "field \"shadowradius\"",
+        "Infinity is not a finite number"
+    ]
+);
+refusal!(
+    shadowangle_beyond_a_hemisphere,
+    light("distant", r#", "shadowangle": 91"#),
+    [
+        "light \"key\"",
+        "field \"shadowangle\"",
+        "91 is out of range (must be between 0 and 90)"
+    ]
+);
+refusal!(
+    shadowangle_negative,
+    light("distant", r#", "shadowangle": -0.5"#),
+    [
+        "light \"key\"",
+        "field \"shadowangle\"",
+        "-0.5 is out of range (must be between 0 and 90)"
+    ]
+);
+refusal!(
+    shadowsamples_zero,
+    spot(r#", "shadowsamples": 0"#),
+    [
+        "light \"key\"",
+        "field \"shadowsamples\"",
+        "0 is out of range (must be an integer from 1 to 4096)"
+    ]
+);
+refusal!(
+    shadowsamples_too_many,
+    spot(r#", "shadowsamples": 4097"#),
+    [
+        "light \"key\"",
+        "field \"shadowsamples\"",
+        "4097 is out of range (must be an integer from 1 to 4096)"
+    ]
+);
+refusal!(
+    shadowsamples_fractional,
+    spot(r#", "shadowsamples": 2.5"#),
+    [
+        "light \"key\"",
+        "field \"shadowsamples\"",
+        "2.5 is not an integer (must be an integer from 1 to 4096)"
+    ]
+);
+refusal!(
+    shadowsamples_not_finite,
+    spot(r#", "shadowsamples": NaN"#),
+    [
+        "light \"key\"",
+        "field \"shadowsamples\"",
+        "NaN is not a finite number"
+    ]
+);
+refusal!(
+    shadowsamples_a_string,
+    spot(r#", "shadowsamples": "64""#),
+    [
+        "light \"key\"",
+        "field \"shadowsamples\"",
+        "expected an integer, found a string"
+    ]
+);
+refusal!(
+    shadowblur_beyond_half_the_map,
+    spot(r#", "shadowmode": "map", "shadowblur": 0.6"#),
+    [
+        "light \"key\"",
+        "field \"shadowblur\"",
+        "0.6 is out of range (must be between 0 and 0.5)"
+    ]
+);
+refusal!(
+    shadowblur_negative,
+    spot(r#", "shadowblur": -0.01"#),
+    [
+        "light \"key\"",
+        "field \"shadowblur\"",
+        "-0.01 is out of range (must be between 0 and 0.5)"
+    ]
+);
+refusal!(
+    shadowbias_negative,
+    light("distant", r#", "shadowbias": -0.001"#),
+    [
+        "light \"key\"",
+        "field \"shadowbias\"",
+        "-0.001 is out of range (must be >= 0)"
+    ]
+);
+refusal!(
+    shadowmapres_too_small,
+    spot(r#", "shadowmapres": 32"#),
+    [
+        "light \"key\"",
+        "field \"shadowmapres\"",
+        "32 is out of range (must be an integer from 64 to 8192)"
+    ]
+);
+refusal!(
+    shadowmapres_too_large,
+    light("omni", r#", "shadowmapres": 16384"#),
+    [
+        "light \"key\"",
+        "field \"shadowmapres\"",
+        "16384 is out of range (must be an integer from 64 to 8192)"
+    ]
+);
+refusal!(
+    shadowmapres_fractional,
+    spot(r#", "shadowmapres": 1024.5"#),
+    [
+        "light \"key\"",
+        "field \"shadowmapres\"",
+        "1024.5 is not an integer (must be an integer from 64 to 8192)"
+    ]
+);
+refusal!(
+    shadownoncasters_bad_id,
+    spot(r#", "shadownoncasters": [3, -1]"#),
+    [
+        "light \"key\"",
+        "field \"shadownoncasters\"",
+        "element 1: -1 is not an object id (ids are non-negative integers)"
+    ]
+);
+refusal!(
+    shadownoncasters_not_a_list,
+    spot(r#", "shadownoncasters": 3"#),
+    [
+        "light \"key\"",
+        "field \"shadownoncasters\"",
+        "expected an array of object ids, found a number"
+    ]
+);
+refusal!(
+    shadoworigin_wrong_length,
+    spot(r#", "shadoworigin": [1, 2]"#),
+    [
+        "light \"key\"",
+        "field \"shadoworigin\"",
+        "expected 3 numbers, found 2"
+    ]
+);
+refusal!(
+    shadoworigin_not_finite,
+    light("rect", r#", "shadoworigin": [1, NaN, 2]"#),
+    [
+        "light \"key\"",
+        "field \"shadoworigin\"",
+        "element 1: NaN is not a finite number"
+    ]
+);
+refusal!(
+    shadowfrom_not_a_string,
+    spot(r#", "shadowfrom": 1"#),
+    [
+        "light \"key\"",
+        "field \"shadowfrom\"",
+        "expected a string, found a number"
+    ]
+);
+refusal!(
+    shadowfrom_empty,
+    spot(r#", "shadowfrom": """#),
+    [
+        "light \"key\"",
+        "field \"shadowfrom\"",
+        "is empty (expected the name of the light whose shadow mask this light shares)"
+    ]
+);
+refusal!(
+    shadow_false_with_a_soft_shadow_field,
+    spot(r#", "shadow": false, "shadowradius": 0.1"#),
+    [
+        "light \"key\"",
+        "field \"shadowradius\"",
+        "is given but \"shadow\" is false (remove one of them)"
+    ]
+);
+
+#[test]
+fn shadow_false_with_several_shadow_fields_names_each() {
+    let (message, count) = refuse(&rig_of(&[&spot(
+        r#", "shadow": false, "shadowsamples": 8, "shadownoncasters": [1], "shadowmode": "map""#,
+    )]));
+    assert_eq!(count, 3, "{message}");
+    for field in ["shadowsamples", "shadownoncasters", "shadowmode"] {
+        assert_line(
+            &message,
+            &[
+                "light \"key\"",
+                &format!("field \"{field}\""),
+                "is given but \"shadow\" is false",
+            ],
+        );
+    }
+}
+
+// Shared shadows (checked across the rig).
+refusal!(
+    shadowfrom_with_a_field_that_makes_the_mask,
+    format!(
+        "{}, {}",
+        spot(r#", "shadowfrom": "fill", "shadowradius": 0.1"#),
+        omni("fill", r#", "shadow": true"#)
+    ),
+    [
+        "light \"key\"",
+        "field \"shadowradius\"",
+        "is given but \"shadowfrom\" shares light \"fill\"'s shadow mask, which that light's fields make (remove one of them)"
+    ]
+);
+refusal!(
+    shadowfrom_unknown_light_suggests,
+    format!(
+        "{}, {}",
+        spot(r#", "shadowfrom": "fil""#),
+        omni("fill", r#", "shadow": true"#)
+    ),
+    [
+        "light \"key\"",
+        "field \"shadowfrom\"",
+        "no light in the rig is called \"fil\" (did you mean \"fill\"?)"
+    ]
+);
+refusal!(
+    shadowfrom_unknown_light,
+    spot(r#", "shadowfrom": "sun""#),
+    [
+        "light \"key\"",
+        "field \"shadowfrom\"",
+        "no light in the rig is called \"sun\""
+    ]
+);
+refusal!(
+    shadowfrom_itself,
+    spot(r#", "shadowfrom": "key""#),
+    [
+        "light \"key\"",
+        "field \"shadowfrom\"",
+        "names the light itself (a light cannot share its own shadow"
+    ]
+);
+refusal!(
+    shadowfrom_a_light_without_a_shadow,
+    format!(
+        "{}, {}",
+        spot(r#", "shadowfrom": "fill""#),
+        omni("fill", "")
+    ),
+    [
+        "light \"key\"",
+        "field \"shadowfrom\"",
+        "light \"fill\" has no shadow to share (give it \"shadow\": true)"
+    ]
+);
+refusal!(
+    shadowfrom_a_dome,
+    format!(
+        "{}, {}",
+        spot(r#", "shadowfrom": "sky""#),
+        r#"{"name": "sky", "type": "dome", "environment_color": [1, 1, 1]}"#
+    ),
+    [
+        "light \"key\"",
+        "field \"shadowfrom\"",
+        "light \"sky\" has no shadow to share"
+    ]
+);
+refusal!(
+    shadowfrom_chain,
+    format!(
+        "{}, {}, {}",
+        spot(r#", "shadowfrom": "fill""#),
+        omni("fill", r#", "shadowfrom": "bulb""#),
+        omni("bulb", r#", "shadow": true"#)
+    ),
+    [
+        "light \"key\"",
+        "field \"shadowfrom\"",
+        "light \"fill\" shares a shadow itself (\"shadowfrom\": \"bulb\"); chains are refused: name the light that computes the mask"
+    ]
+);
+
+#[test]
+fn shadowfrom_problems_point_at_the_value_and_keep_file_order() {
+    let text = rig_of(&[
+        &spot(r#", "shadowfrom": "nobody""#),
+        &omni("fill", r#", "intensity": -1, "shadowfrom": "fill""#),
+        &omni("bulb", r#", "shadowfrom": "key""#),
+    ]);
+    let err = parse(&text).unwrap_err();
+    let message = err.to_string();
+    let expected = [
+        r#"rig.json: light "key": field "shadowfrom": no light in the rig is called "nobody""#,
+        r#"rig.json: light "fill": field "intensity": -1 is out of range (must be >= 0)"#,
+        r#"rig.json: light "fill": field "shadowfrom": names the light itself"#,
+        r#"rig.json: light "bulb": field "shadowfrom": light "key" shares a shadow itself ("shadowfrom": "nobody")"#,
+    ];
+    let lines: Vec<&str> = message.lines().collect();
+    assert_eq!(lines.len(), expected.len(), "{message}");
+    for (line, want) in lines.iter().zip(expected) {
+        assert!(
+            line.starts_with(want),
+            "expected a line starting with\n{want}\nin:\n{message}"
+        );
+    }
+    // The first problem's position is its "shadowfrom" value.
+    let p = &err.problems()[0];
+    let line = text.lines().nth(p.line as usize - 1).unwrap();
+    let at: String = line.chars().skip(p.column as usize - 1).take(8).collect();
+    assert_eq!(at, "\"nobody\"");
+}
+
+#[test]
+fn the_shadow_errors_in_docs_rig_md_are_what_the_reader_says() {
+    let text = rig_of(&[
+        &spot(r#", "shadow": true"#),
+        r#"{"name": "window", "type": "rect", "position": [-3.5, 2, 0], "aim": [0, 1.5, 0], "shadowradius": 0.1}"#,
+        &spot(r#", "shadowfrom": "kee""#).replace("\"key\"", "\"kicker\""),
+    ]);
+    let message = parse(&text).unwrap_err().to_string();
+    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/rig.md"))
+        .unwrap();
+    for line in message.lines() {
+        assert!(
+            doc.lines().any(|l| l == line),
+            "docs/rig.md does not show\n{line}"
+        );
+    }
+    assert_eq!(message.lines().count(), 2, "{message}");
+}
+
+#[test]
+fn shared_shadows_may_name_earlier_or_later_lights() {
+    let rig = parse_ok(&rig_of(&[
+        &spot(r#", "shadowfrom": "bulb", "shadowcolor": [0.1, 0.1, 0.1]"#),
+        &omni("bulb", r#", "shadowradius": 0.05"#),
+        &omni("fill", r#", "shadowfrom": "bulb""#),
+        r#"{"name": "sun", "type": "distant", "position": [0, 5, 0], "aim": [0, 0, -1], "shadowfrom": "key2"}"#,
+        &spot(r#", "shadow": true"#).replace("\"key\"", "\"key2\""),
+    ]));
+    let shadow = rig.lights[0].shadow.as_ref().unwrap();
+    assert_eq!(shadow.from.as_deref(), Some("bulb"));
+    assert_eq!(shadow.shadowcolor, [0.1, 0.1, 0.1]);
+    assert_eq!(
+        rig.lights[2].shadow.as_ref().unwrap().from.as_deref(),
+        Some("bulb")
+    );
+    assert_eq!(
+        rig.lights[3].shadow.as_ref().unwrap().from.as_deref(),
+        Some("key2")
+    );
+    // A shared shadow is a shadow component.
+    assert_ne!(rig.lights[2].components() & Components::SHADOW, 0);
+    round_trip(&rig);
+}
+
+#[test]
+fn shadow_defaults() {
+    let d = Shadow::default();
+    assert_eq!(d.shadowcolor, [0.0, 0.0, 0.0]);
+    assert_eq!((d.radius, d.angle), (0.0, 0.0));
+    assert_eq!(d.samples, 64);
+    assert!(d.noncasters.is_empty());
+    assert_eq!((d.origin, d.from.as_deref()), (None, None));
+    assert_eq!(d.mode, ShadowMode::RayTraced);
+    assert_eq!((d.blur, d.bias, d.map_resolution), (0.01, 0.01, 1024));
+    assert_eq!(ShadowMode::default(), ShadowMode::RayTraced);
+    assert_eq!(
+        (ShadowMode::RayTraced.name(), ShadowMode::Map.name()),
+        ("raytrace", "map")
+    );
+    // Struct update syntax: what code that set only the colour writes.
+    let s = Shadow {
+        shadowcolor: [0.5, 0.5, 0.5],
+        ..Default::default()
+    };
+    assert_eq!(s.samples, 64);
+}
+
+#[test]
+fn each_shadow_field_is_read_and_the_others_default() {
+    let d = Shadow::default();
+    let shadow_of = |kind: &str, extra: &str| {
+        only_light(&rig_of(&[&light(kind, extra)]))
+            .shadow
+            .unwrap_or_else(|| panic!("{kind} with {extra}: no shadow"))
+    };
+    assert_eq!(
+        shadow_of("spot", r#", "shadowradius": 0.15"#),
+        Shadow {
+            radius: 0.15,
+            ..d.clone()
+        }
+    );
+    assert_eq!(
+        shadow_of("omni", r#", "shadowradius": 0"#),
+        Shadow {
+            radius: 0.0,
+            ..d.clone()
+        }
+    );
+    // Degrees in the file, radians in the model (from the literal's f64 value).
+    assert_eq!(
+        shadow_of("distant", r#", "shadowangle": 0.265"#),
+        Shadow {
+            angle: 0.265f64.to_radians() as f32,
+            ..d.clone()
+        }
+    );
+    assert_eq!(
+        shadow_of("distant", r#", "shadowangle": 90"#).angle,
+        std::f32::consts::FRAC_PI_2
+    );
+    assert_eq!(
+        shadow_of("rect", r#", "shadowsamples": 1"#),
+        Shadow {
+            samples: 1,
+            ..d.clone()
+        }
+    );
+    assert_eq!(
+        shadow_of("spot", r#", "shadowsamples": 4096"#).samples,
+        4096
+    );
+    assert_eq!(shadow_of("spot", r#", "shadowsamples": 32.0"#).samples, 32);
+    assert_eq!(
+        shadow_of("distant", r#", "shadownoncasters": [9, 0, 4294967295]"#),
+        Shadow {
+            noncasters: vec![9, 0, u32::MAX],
+            ..d.clone()
+        }
+    );
+    // An empty list switches the component on and links nothing out.
+    assert_eq!(shadow_of("spot", r#", "shadownoncasters": []"#), d.clone());
+    assert_eq!(
+        shadow_of("rect", r#", "shadoworigin": [1, 2.5, -3]"#),
+        Shadow {
+            origin: Some([1.0, 2.5, -3.0]),
+            ..d.clone()
+        }
+    );
+    assert_eq!(
+        shadow_of("omni", r#", "shadoworigin": [0, 4, 0]"#).origin,
+        Some([0.0, 4.0, 0.0])
+    );
+    for kind in ["spot", "omni", "distant"] {
+        assert_eq!(
+            shadow_of(kind, r#", "shadowmode": "map""#),
+            Shadow {
+                mode: ShadowMode::Map,
+                ..d.clone()
+            },
+            "{kind}"
+        );
+    }
+    assert_eq!(
+        shadow_of("rect", r#", "shadowmode": "raytrace""#),
+        d.clone()
+    );
+    assert_eq!(
+        shadow_of(
+            "spot",
+            r#", "shadowmode": "map", "shadowblur": 0.5, "shadowbias": 0, "shadowmapres": 64"#
+        ),
+        Shadow {
+            mode: ShadowMode::Map,
+            blur: 0.5,
+            bias: 0.0,
+            map_resolution: 64,
+            ..d.clone()
+        }
+    );
+    assert_eq!(
+        shadow_of("distant", r#", "shadowmapres": 8192"#).map_resolution,
+        8192
+    );
+    assert_eq!(shadow_of("omni", r#", "shadowblur": 0"#).blur, 0.0);
+}
+
+#[test]
+fn every_shadow_field_switches_the_shadow_on() {
+    let cases: &[(&str, &str)] = &[
+        ("spot", r#", "shadowradius": 0.1"#),
+        ("distant", r#", "shadowangle": 0.5"#),
+        ("rect", r#", "shadowsamples": 8"#),
+        ("omni", r#", "shadownoncasters": [2]"#),
+        ("rect", r#", "shadoworigin": [0, 3, 0]"#),
+        ("spot", r#", "shadowmode": "raytrace""#),
+        ("distant", r#", "shadowmode": "map""#),
+        ("spot", r#", "shadowblur": 0.02"#),
+        ("omni", r#", "shadowbias": 0.02"#),
+        ("distant", r#", "shadowmapres": 2048"#),
+    ];
+    for (kind, extra) in cases {
+        let l = only_light(&rig_of(&[&light(kind, extra)]));
+        assert_ne!(
+            l.components() & Components::SHADOW,
+            0,
+            "{kind} with {extra}"
+        );
+    }
+    // shadowfrom too (it needs a light to share).
+    let rig = parse_ok(&rig_of(&[
+        &spot(r#", "shadowfrom": "bulb""#),
+        &omni("bulb", r#", "shadow": true"#),
+    ]));
+    assert_ne!(rig.lights[0].components() & Components::SHADOW, 0);
+}
+
+#[test]
+fn only_non_default_shadow_fields_are_written() {
+    let mut l = Light::new("key", LightType::Spot, [0.0, 2.0, 4.0]);
+    l.shadow = Some(Shadow::default());
+    let text = rig_to_json(&Rig {
+        lights: vec![l.clone()],
+    });
+    assert!(
+        text.contains(r#""shadow": true, "shadowcolor": [0, 0, 0]"#),
+        "{text}"
+    );
+    for field in [
+        "shadowmode",
+        "shadowradius",
+        "shadowangle",
+        "shadowsamples",
+        "shadoworigin",
+        "shadowblur",
+        "shadowbias",
+        "shadowmapres",
+        "shadownoncasters",
+        "shadowfrom",
+    ] {
+        assert!(!text.contains(field), "{field} written:\n{text}");
+    }
+    l.shadow = Some(Shadow {
+        radius: 0.15,
+        samples: 32,
+        mode: ShadowMode::Map,
+        map_resolution: 2048,
+        noncasters: vec![9],
+        ..Shadow::default()
+    });
+    let text = rig_to_json(&Rig { lights: vec![l] });
+    assert!(
+        text.contains(r#""shadowmode": "map", "shadowradius": 0.15, "shadowsamples": 32"#),
+        "{text}"
+    );
+    assert!(text.contains(r#""shadowmapres": 2048"#), "{text}");
+    assert!(text.contains(r#""shadownoncasters": [9]"#), "{text}");
+    assert!(
+        !text.contains("shadowblur") && !text.contains("shadowbias"),
+        "{text}"
+    );
+}
+
+#[test]
+fn shadow_angles_are_written_in_degrees_and_read_back_exactly() {
+    let text = rig_of(&[&light("distant", r#", "shadowangle": 0.265"#)]);
+    let rig = parse_ok(&text);
+    let written = rig_to_json(&rig);
+    assert!(written.contains(r#""shadowangle": 0.265"#), "{written}");
+    round_trip(&rig);
+    // Angles that came from no literal (set in code) round-trip too.
+    let mut lights = Vec::new();
+    let mut bits = 0x3000_0000u32; // ~4.7e-10 rad
+    while bits <= std::f32::consts::FRAC_PI_2.to_bits() {
+        let mut l = Light::new(
+            &format!("sun{}", lights.len()),
+            LightType::Distant,
+            [0.0, 5.0, 3.0],
+        );
+        l.shadow = Some(Shadow {
+            angle: f32::from_bits(bits),
+            ..Shadow::default()
+        });
+        lights.push(l);
+        bits += 0x0004_1a3b;
+    }
+    assert!(lights.len() > 400, "{}", lights.len());
+    round_trip(&Rig { lights });
+}
+
+// ---------------------------------------------------------------------------------------------
 // names, types, required fields, version
 
 refusal!(
@@ -1344,6 +2098,11 @@ fn each_component_is_detected_from_any_of_its_fields() {
             Components::SHADOW,
         ),
         ("spot", r#", "shadow": false"#, 0),
+        ("omni", r#", "shadowradius": 0.1"#, Components::SHADOW),
+        ("distant", r#", "shadowangle": 0.3"#, Components::SHADOW),
+        ("rect", r#", "shadowsamples": 16"#, Components::SHADOW),
+        ("distant", r#", "shadowmode": "map""#, Components::SHADOW),
+        ("spot", r#", "shadownoncasters": []"#, Components::SHADOW),
         ("spot", r#", "include": [4]"#, Components::LINKING),
         ("dome", r#", "exclude": [4]"#, Components::LINKING),
         ("spot", r#", "mute": true, "exposure": 1"#, 0),
@@ -1444,6 +2203,14 @@ fn demo_rig_parses() {
         by("sky").environment.as_ref().map(|e| (e.width, e.height)),
         Some((1, 1))
     );
+    // The key's shadow is soft; the sun's is hard and the light panel casts none of it.
+    let ks = key.shadow.as_ref().expect("the key has a shadow");
+    assert_eq!(
+        (ks.radius, ks.samples, ks.mode),
+        (0.15, 32, ShadowMode::RayTraced)
+    );
+    let sun = by("sun").shadow.as_ref().expect("the sun has a shadow");
+    assert_eq!((sun.angle, sun.noncasters.as_slice()), (0.0, &[9][..]));
 }
 
 #[test]
@@ -1484,6 +2251,37 @@ fn all_components_rig_parses_with_real_images() {
     // Rows go from the zenith (blue) to the ground (brown).
     let (top_b, bottom_b) = (env.rgb[2], env.rgb[(15 * 32) as usize * 3 + 2]);
     assert!(top_b > bottom_b);
+    // Every shadow field is given a value other than its default somewhere.
+    let d = Shadow::default();
+    let shadows: Vec<&Shadow> = rig
+        .lights
+        .iter()
+        .filter_map(|l| l.shadow.as_ref())
+        .collect();
+    let any = |f: &dyn Fn(&Shadow) -> bool| shadows.iter().any(|s| f(s));
+    assert!(any(&|s| s.shadowcolor != d.shadowcolor), "shadowcolor");
+    assert!(any(&|s| s.radius != d.radius), "shadowradius");
+    assert!(any(&|s| s.angle != d.angle), "shadowangle");
+    assert!(any(&|s| s.samples != d.samples), "shadowsamples");
+    assert!(any(&|s| !s.noncasters.is_empty()), "shadownoncasters");
+    assert!(any(&|s| s.origin.is_some()), "shadoworigin");
+    assert!(any(&|s| s.from.is_some()), "shadowfrom");
+    assert!(any(&|s| s.mode == ShadowMode::Map), "shadowmode");
+    assert!(any(&|s| s.blur != d.blur), "shadowblur");
+    assert!(any(&|s| s.bias != d.bias), "shadowbias");
+    assert!(
+        any(&|s| s.map_resolution != d.map_resolution),
+        "shadowmapres"
+    );
+    let by = |name: &str| rig.lights.iter().find(|l| l.name == name).unwrap();
+    let sun = by("distant_allowed").shadow.as_ref().unwrap();
+    assert_eq!(sun.angle, 0.265f64.to_radians() as f32);
+    let shared = by("nonspecular_fill").shadow.as_ref().unwrap();
+    assert_eq!(shared.from.as_deref(), Some("omni_allowed"));
+    assert_eq!(
+        by("omni_allowed").shadow.as_ref().unwrap().mode,
+        ShadowMode::Map
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1522,6 +2320,7 @@ fn a_rig_built_in_code_round_trips() {
     spot.noise = Some(Noise::default());
     spot.shadow = Some(Shadow {
         shadowcolor: [0.1, 0.2, 0.3],
+        ..Shadow::default()
     });
     spot.linking = Some(Linking::Exclude(vec![1, 2, 3]));
     spot.blockers = vec![
@@ -1555,12 +2354,46 @@ fn a_rig_built_in_code_round_trips() {
     let mut rect = Light::new("rect", LightType::Rect, [0.0, 3.0, 0.0]);
     rect.area_size = [2.0, 0.5];
     rect.up = [0.0, 0.0, 1.0];
+    rect.shadow = Some(Shadow {
+        samples: 7,
+        origin: Some([0.25, 3.5, -0.125]),
+        noncasters: vec![4, 1],
+        ..Shadow::default()
+    });
+    let mut bulb = Light::new("bulb", LightType::Omni, [1.0, 2.0, 0.5]);
+    bulb.shadow = Some(Shadow {
+        shadowcolor: [0.2, 0.1, 0.0],
+        radius: 0.05,
+        samples: 4096,
+        origin: Some([1.0, 2.5, 0.5]),
+        mode: ShadowMode::Map,
+        blur: 0.5,
+        bias: 0.0,
+        map_resolution: 8192,
+        ..Shadow::default()
+    });
+    let mut sun = Light::new("sun", LightType::Distant, [5.0, 8.0, 3.0]);
+    sun.shadow = Some(Shadow {
+        angle: 0.004_65,
+        samples: 1,
+        noncasters: vec![9],
+        blur: 0.0,
+        bias: 0.25,
+        map_resolution: 64,
+        ..Shadow::default()
+    });
+    let mut kicker = Light::new("kicker", LightType::Spot, [1.0, 2.0, 3.0]);
+    kicker.shadow = Some(Shadow {
+        shadowcolor: [0.3, 0.3, 0.3],
+        from: Some("bulb".into()),
+        ..Shadow::default()
+    });
     let mut dome = Light::new("dome", LightType::Dome, [0.0; 3]);
     dome.environment = Some(relit_compute::light::rig::constant_image([0.2, 0.3, 0.4]));
     dome.solo = true;
     dome.diffuse = 0.0;
     round_trip(&Rig {
-        lights: vec![spot, rect, dome],
+        lights: vec![spot, rect, bulb, sun, kicker, dome],
     });
     round_trip(&Rig::default());
 }
@@ -1578,4 +2411,16 @@ fn the_example_in_docs_rig_md_parses() {
     assert_eq!(rig.lights.len(), 5);
     assert_eq!(rig.lights[0].components(), Components::ALL);
     round_trip(&rig);
+    // Every other JSON example on the page is a whole rig that parses too.
+    let blocks: Vec<&str> = doc
+        .split("```json\n")
+        .skip(1)
+        .map(|b| &b[..b.find("```").unwrap()])
+        .collect();
+    assert!(blocks.len() >= 2, "docs/rig.md has a shadows example");
+    for (i, text) in blocks.iter().enumerate() {
+        let rig = parse_rig(text, "docs/rig.md", &synthetic)
+            .unwrap_or_else(|e| panic!("example {i} of docs/rig.md:\n{e}"));
+        round_trip(&rig);
+    }
 }

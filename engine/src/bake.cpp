@@ -134,6 +134,7 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
     cache.header.camera_position = frame.origin;
     cache.header.camera = camera.name;
     cache.header.scene = scene.source;
+    cache.header.scene_hash = scene.content_hash;
     const std::vector<std::string> names = {"P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "Kd.R", "Kd.G", "Kd.B",
                                             "Ks.R", "Ks.G", "Ks.B", "rough", "Kr.R", "Kr.G", "Kr.B", "Ke.R",
                                             "Ke.G", "Ke.B", "ao", "A", "Z"};

@@ -39,6 +39,7 @@ constexpr const char* kVersionAttr = "relit.cache";
 constexpr const char* kCameraPositionAttr = "relit.cameraPosition";
 constexpr const char* kCameraAttr = "relit.camera";
 constexpr const char* kSceneAttr = "relit.scene";
+constexpr const char* kSceneHashAttr = "relit.sceneHash";
 
 // OpenEXR's own worker pool, sized once to the machine: reading a 22-channel file is ~40%
 // faster with it (TOOLCHAIN.md).
@@ -243,6 +244,8 @@ void write_cache(const Cache& cache, const std::string& path) {
     }
     if (!cache.header.camera.empty()) header.insert(kCameraAttr, Imf::StringAttribute(cache.header.camera));
     if (!cache.header.scene.empty()) header.insert(kSceneAttr, Imf::StringAttribute(cache.header.scene));
+    if (!cache.header.scene_hash.empty())
+        header.insert(kSceneHashAttr, Imf::StringAttribute(cache.header.scene_hash));
 
     const size_t n = cache.pixel_count();
     std::vector<std::vector<half>> halves;  // keeps converted half planes alive until writePixels
@@ -418,6 +421,7 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
         }
         if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kCameraAttr)) h.camera = a->value();
         if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kSceneAttr)) h.scene = a->value();
+        if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kSceneHashAttr)) h.scene_hash = a->value();
 
         if (mapping) {
             // Another renderer's normals need not be unit length or face the camera.
@@ -466,6 +470,7 @@ std::string describe_cache(const Cache& cache, const std::string& path) {
     os << path << ": " << cache.width << " x " << cache.height << ", relit cache v" << cache.header.version << ", "
        << cache.compression << "\n";
     if (!cache.header.scene.empty()) os << "scene:    " << cache.header.scene << "\n";
+    if (!cache.header.scene_hash.empty()) os << "hash:     " << cache.header.scene_hash << " (scene content)\n";
     if (cache.header.has_camera) {
         const glm::vec3& c = cache.header.camera_position;
         os << "camera:   " << (cache.header.camera.empty() ? "(unnamed)" : cache.header.camera) << " at (" << c.x

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cstring>
+#include <memory>
+#include <mutex>
 #include <vector>
 #include <new>
 #include <string>
@@ -11,11 +13,32 @@
 #include "relit/cache.hpp"
 #include "relit/error.hpp"
 #include "relit/image_io.hpp"
+#include "relit/embree_scene.hpp"
+#include "relit/shadow_map.hpp"
 #include "relit/shadows.hpp"
 #include "relit/scene.hpp"
 
+// The BVH shadow maps are rendered from, built from a scene on first use.
+struct RelitShadowMapGeometry {
+    relit::EmbreeDevice device;
+    relit::EmbreeScene scene;
+    explicit RelitShadowMapGeometry(const relit::Scene& s) : device(), scene(device, s) {}
+};
+
 struct RelitScene {
     relit::Scene scene;
+    // Built by the first relit_shadow_map_mask and kept: a BVH costs far more than a map.
+    mutable std::mutex shadow_map_mutex;
+    mutable std::unique_ptr<RelitShadowMapGeometry> shadow_map_geometry;
+
+    const relit::EmbreeScene& shadow_map_scene() const {
+        std::lock_guard<std::mutex> lock(shadow_map_mutex);
+        if (!shadow_map_geometry) {
+            scene.validate(scene.source);
+            shadow_map_geometry = std::make_unique<RelitShadowMapGeometry>(scene);
+        }
+        return shadow_map_geometry->scene;
+    }
 };
 
 struct RelitShadowTracer {
@@ -248,6 +271,67 @@ RelitStatus relit_shadow_accumulate(const RelitShadowTracer* tracer, const Relit
         std::vector<float> v(visible, visible + c.pixel_count());
         tracer->tracer.accumulate(pts, light, first_sample, count, v);
         std::copy(v.begin(), v.end(), visible);
+    });
+}
+
+const char* relit_scene_content_hash(const RelitScene* scene) {
+    return scene ? scene->scene.content_hash.c_str() : "";
+}
+
+const char* relit_cache_scene_hash(const RelitCache* cache) {
+    return cache ? cache->cache.header.scene_hash.c_str() : "";
+}
+
+void relit_shadow_map_light_default(RelitShadowMapLight* l) {
+    if (!l) return;
+    const relit::ShadowMapLight d;
+    *l = RelitShadowMapLight{};
+    l->kind = RELIT_SHADOW_MAP_SPOT;
+    for (int k = 0; k < 3; ++k) {
+        l->position[k] = d.position[k];
+        l->direction[k] = d.direction[k];
+        l->up[k] = d.up[k];
+    }
+    l->tan_half[0] = d.tan_half.x;
+    l->tan_half[1] = d.tan_half.y;
+    l->resolution = uint32_t(d.resolution);
+    l->bias = d.bias;
+    l->blur = d.blur;
+    l->samples = uint32_t(d.samples);
+}
+
+RelitStatus relit_shadow_map_mask(const RelitScene* scene, const RelitCache* cache, const RelitShadowMapLight* l,
+                                  float* mask_out) {
+    return guarded([&] {
+        require(scene, "scene");
+        require(cache, "cache");
+        require(l, "shadow map light");
+        require(mask_out, "mask");
+        if (l->non_caster_count) require(l->non_casters, "non-caster ids");
+        if (l->kind < 0 || l->kind > 2)
+            throw relit::fail(relit::ErrorKind::InvalidArgument, "shadow map kind ", l->kind, " is not 0, 1 or 2");
+        relit::ShadowMapLight light;
+        light.kind = relit::ShadowMapLight::Kind(l->kind);
+        light.position = {l->position[0], l->position[1], l->position[2]};
+        light.direction = {l->direction[0], l->direction[1], l->direction[2]};
+        light.up = {l->up[0], l->up[1], l->up[2]};
+        light.tan_half = {l->tan_half[0], l->tan_half[1]};
+        // Out-of-range values stay out of range (validate() names them) instead of wrapping.
+        light.resolution = int(std::min<uint32_t>(l->resolution, 1u << 30));
+        light.bias = l->bias;
+        light.blur = l->blur;
+        light.samples = int(std::min<uint32_t>(l->samples, 1u << 30));
+        light.non_casters.assign(l->non_casters, l->non_casters + l->non_caster_count);
+        light.validate();  // before building any BVH
+        const relit::Cache& c = cache->cache;
+        const relit::ShadowPoints pts{{c.plane("P.X").data(), c.plane("P.Y").data(), c.plane("P.Z").data()},
+                                      {c.plane("N.X").data(), c.plane("N.Y").data(), c.plane("N.Z").data()},
+                                      c.plane("A").data(),
+                                      c.pixel_count()};
+        const relit::ShadowMap map = relit::ShadowMap::render(scene->shadow_map_scene(), light, relit::bounds_of(pts));
+        std::vector<float> mask(c.pixel_count());
+        map.lookup(pts, mask);
+        std::copy(mask.begin(), mask.end(), mask_out);
     });
 }
 

@@ -270,17 +270,30 @@ public:
 
     Scene load() {
         dir_ = fs::path(path_).parent_path();
-        parse_container(read_file(path_, path_));  // the file's bytes are freed once parsed
+        {
+            const std::vector<uint8_t> file = read_file(path_, path_);
+            hasher_.add(file.data(), file.size());
+            parse_container(file);  // the file's bytes are freed once parsed
+        }
         if (!doc_.is_object()) throw bad("the top-level JSON value is not an object");
         check_asset();
         check_required_extensions();
         buffers_.resize(top_array("buffers").size());
+        external_hashes_.resize(buffers_.size());
 
         scene_.source = path_;
         load_materials();
         traverse_nodes();
         if (scene_.cameras.empty()) add_auto_camera();
         scene_.validate(path_);
+        // The content hash: the file's bytes, then each external buffer file it loaded, in
+        // buffer order (data: URIs and the GLB BIN chunk are part of the file already).
+        for (size_t i = 0; i < external_hashes_.size(); ++i)
+            if (external_hashes_[i]) {
+                hasher_.add_u64(i);
+                hasher_.add_u64(*external_hashes_[i]);
+            }
+        scene_.content_hash = hasher_.hex();
         return std::move(scene_);
     }
 
@@ -291,6 +304,8 @@ private:
     bool is_glb_ = false;
     std::optional<std::vector<uint8_t>> glb_bin_;
     std::vector<std::optional<std::vector<uint8_t>>> buffers_;  // loaded on first use
+    ContentHasher hasher_;                                     // over the .gltf/.glb bytes
+    std::vector<std::optional<uint64_t>> external_hashes_;     // per buffer read from its own file
     Scene scene_;
     std::optional<uint32_t> default_material_;
     std::set<std::string> camera_names_;
@@ -505,6 +520,10 @@ private:
                 if (!decoded) throw bad(where, ": URI '", uri, "' has an invalid percent escape");
                 const fs::path file = dir_ / fs::path(*decoded);
                 data = read_file(file, path_ + ": " + where + " ('" + file.string() + "')");
+                ContentHasher h;  // every byte of the file, before it is cut to byteLength
+                h.add_u64(data.size());
+                h.add(data.data(), data.size());
+                external_hashes_[index] = h.value();
             }
         }
         if (data.size() < byte_length)

@@ -1,7 +1,10 @@
 #include "relit/scene.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 
 #include "relit/error.hpp"
 
@@ -53,6 +56,56 @@ void Scene::validate(const std::string& where) const {
     for (const Material& mat : materials)
         for (const Layer& l : mat.layers)
             if (!l.params) throw fail(ErrorKind::Internal, where, ": material '", mat.name, "' layer '", l.name, "' has no parameters");
+}
+
+// The hash feeds raw float and index bytes; on a big-endian host they would differ.
+static_assert(std::endian::native == std::endian::little, "ContentHasher assumes a little-endian host");
+static_assert(sizeof(glm::vec3) == 12 && sizeof(glm::vec2) == 8, "mesh_content_hash hashes tightly packed vectors");
+
+void ContentHasher::add(const void* data, size_t bytes) {
+    constexpr uint64_t kPrime = 1099511628211ull;  // FNV-1a 64-bit prime
+    const auto* p = static_cast<const unsigned char*>(data);
+    uint64_t h = h_;
+    for (size_t i = 0; i < bytes; ++i) {
+        h ^= p[i];
+        h *= kPrime;
+    }
+    h_ = h;
+}
+
+void ContentHasher::add_u64(uint64_t v) {
+    unsigned char b[8];
+    for (int i = 0; i < 8; ++i) b[i] = static_cast<unsigned char>(v >> (8 * i));
+    add(b, sizeof b);
+}
+
+void ContentHasher::add_string(const std::string& s) {
+    add_u64(s.size());
+    add(s.data(), s.size());
+}
+
+std::string ContentHasher::hex() const {
+    char buf[17];
+    std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h_));
+    return buf;
+}
+
+std::string mesh_content_hash(const std::vector<Mesh>& meshes) {
+    ContentHasher h;
+    h.add_u64(meshes.size());
+    for (const Mesh& m : meshes) {
+        h.add_string(m.name);
+        h.add_u64(m.material);
+        h.add_u64(m.positions.size());
+        h.add(m.positions.data(), m.positions.size() * sizeof(glm::vec3));
+        h.add_u64(m.normals.size());
+        h.add(m.normals.data(), m.normals.size() * sizeof(glm::vec3));
+        h.add_u64(m.uvs.size());
+        h.add(m.uvs.data(), m.uvs.size() * sizeof(glm::vec2));
+        h.add_u64(m.indices.size());
+        h.add(m.indices.data(), m.indices.size() * sizeof(uint32_t));
+    }
+    return h.hex();
 }
 
 Scene load_scene(const std::string& spec) {

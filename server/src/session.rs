@@ -16,9 +16,9 @@ use relit_compute::frame::PixelFormat;
 use relit_compute::light::{CacheData, Light, Rig};
 use relit_compute::scheduler::{FrameReport, Scheduler};
 use relit_compute::Context;
-use relit_engine::{Cache, ShadowLight, ShadowTracer};
+use relit_engine::{Cache, ShadowTracer};
 
-use crate::shadows::{shadow_light, ShadowUpdate, ShadowWorker};
+use crate::shadows::{shadow_request, shared_sources, ShadowRequest, ShadowUpdate, ShadowWorker};
 use crate::{Error, Result};
 
 /// What a moved light shows until its new shadow's first pass arrives.
@@ -45,8 +45,8 @@ pub enum ShadowState {
 
 #[derive(Debug, Clone, Default)]
 struct ShadowSlot {
-    /// The request for the light's current shadow: (generation, geometry, target samples).
-    wanted: Option<(u64, ShadowLight, u32)>,
+    /// The request for the light's current shadow and its generation.
+    wanted: Option<(u64, ShadowRequest)>,
     /// What the scheduler holds: (generation, samples, target).
     shown: Option<(u64, u32, u32)>,
 }
@@ -69,6 +69,8 @@ pub struct Session {
     pixels: usize,
     policy: StalePolicy,
     edited: bool,
+    /// For lights sharing another light's shadow (`shadowfrom`): that light's index.
+    shared: Vec<Option<usize>>,
 }
 
 impl Session {
@@ -92,6 +94,7 @@ impl Session {
             pixels: data.pixels(),
             policy,
             edited: true,
+            shared: shared_sources(rig),
         };
         for (i, light) in rig.lights.iter().enumerate() {
             s.request(i, light);
@@ -105,12 +108,12 @@ impl Session {
 
     fn request(&mut self, index: usize, light: &Light) {
         let Some(worker) = self.worker.as_mut() else { return };
-        match shadow_light(light) {
-            Some((geometry, target)) => {
-                let same = matches!(&self.slots[index].wanted, Some((_, g, t)) if *g == geometry && *t == target);
+        match shadow_request(light) {
+            Some(request) => {
+                let same = matches!(&self.slots[index].wanted, Some((_, r)) if *r == request);
                 if !same {
-                    let generation = worker.request(index, geometry.clone(), target, self.pixels);
-                    self.slots[index].wanted = Some((generation, geometry, target));
+                    let generation = worker.request(index, &request, self.pixels);
+                    self.slots[index].wanted = Some((generation, request));
                 }
             }
             None => {
@@ -130,6 +133,8 @@ impl Session {
         self.request(index, &light);
         let moved = self.slots[index].wanted.as_ref().map(|w| w.0) != before;
         self.scheduler.set_light(ctx, index, light)?;
+        let lights: Vec<Light> = self.scheduler.lights().cloned().collect();
+        self.shared = shared_sources(&Rig { lights });
         if (moved || self.slots[index].wanted.is_none()) && self.policy == StalePolicy::Clear && self.slots[index].shown.is_some() {
             self.scheduler.set_shadow_mask(ctx, index, None)?;
             self.slots[index].shown = None;
@@ -152,17 +157,27 @@ impl Session {
             if let Some(u) = u {
                 self.scheduler.set_shadow_mask(ctx, i, Some(&u.mask))?;
                 self.slots[i].shown = Some((u.generation, u.samples, u.target));
+                // Lights sharing this light's shadow get the same mask.
+                for j in 0..self.shared.len() {
+                    if self.shared[j] == Some(i) {
+                        self.scheduler.set_shadow_mask(ctx, j, Some(&u.mask))?;
+                    }
+                }
             }
         }
         Ok(())
     }
 
     fn states(&self) -> Vec<ShadowState> {
-        self.slots
-            .iter()
-            .map(|s| match (&s.wanted, s.shown) {
+        let own: Vec<ShadowState> = self.slots.iter().map(Self::state_of).collect();
+        // A shared shadow is in its source's state.
+        (0..own.len()).map(|i| self.shared.get(i).copied().flatten().map_or(own[i], |src| own[src])).collect()
+    }
+
+    fn state_of(s: &ShadowSlot) -> ShadowState {
+        match (&s.wanted, s.shown) {
                 (None, _) => ShadowState::Off,
-                (Some((g, _, _)), Some((sg, samples, target))) if *g == sg => {
+                (Some((g, _)), Some((sg, samples, target))) if *g == sg => {
                     if samples >= target {
                         ShadowState::Exact { samples }
                     } else {
@@ -170,8 +185,7 @@ impl Session {
                     }
                 }
                 _ => ShadowState::Stale,
-            })
-            .collect()
+        }
     }
 
     /// Whether every shadow is exact for its light's current position.

@@ -15,9 +15,6 @@ use relit_engine::{Cache, Scene, ShadowLight, ShadowTracer};
 
 use crate::Result;
 
-/// Samples per pixel for a soft (area) shadow; hard shadows take one.
-pub const AREA_SAMPLES: u32 = 64;
-
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
@@ -31,20 +28,54 @@ fn normalize(a: [f32; 3]) -> [f32; 3] {
     [a[0] / l, a[1] / l, a[2] / l]
 }
 
-/// How the tracer sees a light (docs/lights.md "Light space"), and how many samples it needs.
-pub fn shadow_light(light: &Light) -> Option<(ShadowLight, u32)> {
-    light.shadow.as_ref()?;
+/// What the tracer is asked for one light: where its shadow rays go, which objects do not cast,
+/// and how many samples a converged shadow has. Equal requests give equal masks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShadowRequest {
+    pub geometry: ShadowLight,
+    pub noncasters: Vec<u32>,
+    pub target: u32,
+}
+
+/// How the tracer sees a light's shadow (docs/lights.md "Light space"; docs/rig.md "Shadows"):
+/// None when the light has no shadow of its own (none, a dome, or it shares another light's).
+/// A cheated `shadoworigin` moves where the rays go (and the centre of a soft or area light);
+/// `shadowradius` makes a spot or omni a sphere light, `shadowangle` a distant light a sun disk.
+pub fn shadow_request(light: &Light) -> Option<ShadowRequest> {
+    let shadow = light.shadow.as_ref()?;
+    if shadow.from.is_some() {
+        return None;
+    }
+    let origin = shadow.origin.unwrap_or(light.position);
     let z = normalize(sub(light.aim, light.position));
-    Some(match light.kind {
-        LightType::Spot | LightType::Omni => (ShadowLight::Point { position: light.position, radius: 0.0 }, 1),
-        LightType::Distant => (ShadowLight::Distant { direction: z, angle: 0.0 }, 1),
+    let soft_samples = shadow.samples.max(1);
+    let (geometry, target) = match light.kind {
+        LightType::Spot | LightType::Omni => (
+            ShadowLight::Point { position: origin, radius: shadow.radius },
+            if shadow.radius > 0.0 { soft_samples } else { 1 },
+        ),
+        LightType::Distant => {
+            (ShadowLight::Distant { direction: z, angle: shadow.angle }, if shadow.angle > 0.0 { soft_samples } else { 1 })
+        }
         LightType::Rect => {
             let x = normalize(cross(z, light.up));
             let y = cross(x, z);
-            (ShadowLight::Rect { position: light.position, axis_x: x, axis_y: y, size: light.area_size }, AREA_SAMPLES)
+            (ShadowLight::Rect { position: origin, axis_x: x, axis_y: y, size: light.area_size }, soft_samples)
         }
         LightType::Dome => return None,
-    })
+    };
+    Some(ShadowRequest { geometry, noncasters: shadow.noncasters.clone(), target })
+}
+
+/// For each light that shares another's shadow (`shadowfrom`), the index of that light.
+pub fn shared_sources(rig: &Rig) -> Vec<Option<usize>> {
+    rig.lights
+        .iter()
+        .map(|l| {
+            let from = l.shadow.as_ref()?.from.as_ref()?;
+            rig.lights.iter().position(|o| &o.name == from)
+        })
+        .collect()
 }
 
 /// Loads the shadow geometry: `stand_in` if given, else the scene recorded in the cache.
@@ -62,21 +93,27 @@ pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> Result<Option<Sha
     Ok(Some(ShadowTracer::new(&scene)?))
 }
 
-/// Masks (1 = lit) for every light with a shadow, in rig order; None for the others.
+/// Masks (1 = lit) for every light with a shadow, in rig order (shared shadows copied from
+/// their source); None for the others. Also returns the seconds it took.
 pub fn masks(tracer: &ShadowTracer, cache: &Cache, rig: &Rig) -> Result<(Vec<Option<Vec<f32>>>, f64)> {
     let n = cache.width() as usize * cache.height() as usize;
     let t = Instant::now();
     let mut out = Vec::with_capacity(rig.lights.len());
     for light in &rig.lights {
-        out.push(match shadow_light(light) {
-            Some((sl, samples)) => {
+        out.push(match shadow_request(light) {
+            Some(r) => {
                 let mut visible = vec![0.0f32; n];
-                tracer.accumulate(cache, &sl, &[], 0, samples, &mut visible)?;
-                let inv = 1.0 / samples as f32;
+                tracer.accumulate(cache, &r.geometry, &r.noncasters, 0, r.target, &mut visible)?;
+                let inv = 1.0 / r.target as f32;
                 Some(visible.into_iter().map(|v| v * inv).collect())
             }
             None => None,
         });
+    }
+    for (i, src) in shared_sources(rig).into_iter().enumerate() {
+        if let Some(src) = src {
+            out[i] = out[src].clone();
+        }
     }
     Ok((out, t.elapsed().as_secs_f64()))
 }
@@ -97,6 +134,7 @@ pub struct ShadowUpdate {
 struct Job {
     generation: u64,
     light: ShadowLight,
+    noncasters: Vec<u32>,
     target: u32,
     done: u32,
     visible: Vec<f32>,
@@ -141,15 +179,25 @@ impl ShadowWorker {
         ShadowWorker { shared, updates, thread: Some(thread), next_generation: 1, dropped }
     }
 
-    /// Asks for light `index`'s shadow from `light` with `target` samples, superseding any
-    /// earlier request for that light. Returns the request's generation.
-    pub fn request(&mut self, index: usize, light: ShadowLight, target: u32, pixels: usize) -> u64 {
+    /// Asks for light `index`'s shadow, superseding any earlier request for that light.
+    /// Returns the request's generation.
+    pub fn request(&mut self, index: usize, request: &ShadowRequest, pixels: usize) -> u64 {
         let generation = self.next_generation;
         self.next_generation += 1;
         let (lock, cv) = &*self.shared;
         let mut q = lock.lock().unwrap_or_else(|p| p.into_inner());
         q.latest.insert(index, generation);
-        q.jobs.insert(index, Job { generation, light, target: target.max(1), done: 0, visible: vec![0.0; pixels] });
+        q.jobs.insert(
+            index,
+            Job {
+                generation,
+                light: request.geometry.clone(),
+                noncasters: request.noncasters.clone(),
+                target: request.target.max(1),
+                done: 0,
+                visible: vec![0.0; pixels],
+            },
+        );
         cv.notify_one();
         generation
     }
@@ -222,7 +270,7 @@ fn worker_loop(
             }
         };
         let count = pass_samples(job.done, job.target);
-        if tracer.accumulate(cache, &job.light, &[], job.done, count, &mut job.visible).is_err() {
+        if tracer.accumulate(cache, &job.light, &job.noncasters, job.done, count, &mut job.visible).is_err() {
             continue; // a bad light was validated before; nothing sensible to publish
         }
         job.done += count;

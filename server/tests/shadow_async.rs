@@ -50,6 +50,15 @@ fn rect_fill() -> Light {
     l
 }
 
+/// A second spot that shares the key's shadow (Barzel's shared shadows).
+fn kicker() -> Light {
+    let mut l = Light::new("kicker", LightType::Spot, [1.0, 3.0, 3.0]);
+    l.aim = [0.0, 0.5, -1.0];
+    l.intensity = 8.0;
+    l.shadow = Some(Shadow { from: Some("key".into()), ..Shadow::default() });
+    l
+}
+
 /// The batch render: every shadow computed at once for the final rig, then one settled frame.
 fn batch(ctx: &Context, data: &CacheData, cache: &Cache, tracer: &ShadowTracer, rig: &Rig) -> Vec<u8> {
     let mut s = Scheduler::new(ctx, data, rig).unwrap();
@@ -70,7 +79,7 @@ fn a_drag_never_shows_an_old_shadow_as_current_and_ends_at_the_batch_render() {
     let data = cache_data(&cache);
     let tracer = Arc::new(ShadowTracer::new(&scene).unwrap());
     let cache = Arc::new(cache);
-    let rig = Rig { lights: vec![key_at(2.0), rect_fill()] };
+    let rig = Rig { lights: vec![key_at(2.0), rect_fill(), kicker()] };
     let mut session =
         Session::new(&ctx, &data, cache.clone(), &rig, Some(tracer.clone()), StalePolicy::KeepLast).unwrap();
     assert!(session.wait_for_shadows(&ctx, Duration::from_secs(60)).unwrap());
@@ -97,6 +106,8 @@ fn a_drag_never_shows_an_old_shadow_as_current_and_ends_at_the_batch_render() {
             ShadowState::Off => panic!("the key has a shadow"),
         }
         assert!(!f.report.settled, "a frame right after an edit is interactive");
+        // The kicker shares the key's shadow: always in the key's state.
+        assert_eq!(f.shadows[2], f.shadows[0], "frame {k}");
         // The fill did not move: its shadow stays exact throughout.
         assert!(matches!(f.shadows[1], ShadowState::Exact { samples: 64 }), "frame {k}: {:?}", f.shadows[1]);
     }

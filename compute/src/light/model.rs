@@ -158,14 +158,74 @@ pub struct Blocker {
     pub roundness: f32,
 }
 
+/// How a light's shadow mask is computed (DESIGN.md, "Shadows").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum ShadowMode {
+    /// Embree rays from each cached position towards the light (hard, or soft over
+    /// `radius` / `angle` / a rect's area, `samples` per pixel).
+    #[default]
+    RayTraced,
+    /// A depth map rendered from the light, looked up with a filter of width `blur`.
+    /// Spot, distant and omni lights only.
+    Map,
+}
+
+impl ShadowMode {
+    /// The rig file's name for the mode (`shadowmode`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ShadowMode::RayTraced => "raytrace",
+            ShadowMode::Map => "map",
+        }
+    }
+}
+
+/// The shadow component: Barzel 1997's shadow controls (colour, "cheated" origin, shared
+/// shadows, shadow linking) plus soft ray-traced shadows and shadow maps. docs/rig.md says which
+/// light types take which field.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Shadow {
     pub shadowcolor: [f32; 3],
+    /// Spot and omni lights: soft shadows from a sphere light of this radius (world units)
+    /// around the light position (or `origin`); 0 = hard.
+    pub radius: f32,
+    /// Distant lights: the sun's angular radius, radians (degrees in the rig file); 0 = hard.
+    pub angle: f32,
+    /// Ray-traced samples per pixel of a converged soft shadow (1 ..= 4096); a hard shadow
+    /// traces one ray whatever this says.
+    pub samples: u32,
+    /// Object ids that cast no shadow for this light (shadow linking).
+    pub noncasters: Vec<u32>,
+    /// "Cheated" shadows: shadow rays go to this world point instead of the light's position.
+    /// Spot, omni and rect lights only.
+    pub origin: Option<[f32; 3]>,
+    /// Shared shadows: use the named light's mask instead of computing one. The named light is
+    /// in the same rig, is not this light, has a shadow and does not share another's.
+    pub from: Option<String>,
+    pub mode: ShadowMode,
+    /// Shadow maps: the filter width as a fraction of the map (uberlight `shadowblur`), [0, 0.5].
+    pub blur: f32,
+    /// Shadow maps: depth bias in world units, >= 0.
+    pub bias: f32,
+    /// Shadow maps: width and height in texels, 64 ..= 8192.
+    pub map_resolution: u32,
 }
 
 impl Default for Shadow {
     fn default() -> Self {
-        Shadow { shadowcolor: [0.0, 0.0, 0.0] }
+        Shadow {
+            shadowcolor: [0.0, 0.0, 0.0],
+            radius: 0.0,
+            angle: 0.0,
+            samples: 64,
+            noncasters: Vec::new(),
+            origin: None,
+            from: None,
+            mode: ShadowMode::RayTraced,
+            blur: 0.01,
+            bias: 0.01,
+            map_resolution: 1024,
+        }
     }
 }
 

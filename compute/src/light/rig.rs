@@ -9,12 +9,14 @@
 //!   so they can be reported as a light's field rather than as a syntax error.
 //! - `fields`: typed, range-checked reads of one object's fields.
 //! - `light`: one light: components, type rules, light space.
+//! - `shadow`: the shadow component's fields and the checks across lights of `shadowfrom`.
 //! - `write`: [`rig_to_json`].
 
 mod error;
 mod fields;
 mod json;
 mod light;
+mod shadow;
 mod write;
 
 use std::collections::HashMap;
@@ -25,7 +27,8 @@ pub use light::constant_image;
 pub use write::rig_to_json;
 
 use self::fields::{record, Fields, Problems};
-use self::json::Value;
+use self::json::{Pos, Value};
+use self::shadow::SharedShadow;
 use crate::light::model::{Image, Light, Rig};
 
 /// The rig file format version this reader understands (`"relit_rig": 1`).
@@ -156,6 +159,8 @@ fn read_rig(
     };
 
     let mut lights = Vec::with_capacity(items.len());
+    // The lights that share another light's shadow, checked once every light is read.
+    let mut shared = Vec::new();
     // Name -> index of the first light with it.
     let mut seen: HashMap<&str, usize> = HashMap::new();
     for (index, item) in items.iter().enumerate() {
@@ -170,13 +175,7 @@ fn read_rig(
             show_index: first.is_some(),
         };
         if let (Some(first), Some(n)) = (first, name) {
-            let pos = match &item.value {
-                Value::Object(m) => m
-                    .iter()
-                    .find(|m| m.key == "name")
-                    .map_or(item.pos, |m| m.value.pos),
-                _ => item.pos,
-            };
+            let pos = member_pos(item, "name");
             let reason = format!("duplicate name: lights[{first}] is also called \"{n}\" (names must be unique in a rig)");
             record(
                 top.problems,
@@ -186,9 +185,28 @@ fn read_rig(
                 reason,
             );
         }
-        if let Some(l) = light::parse_light(item, label, load_image, top.problems) {
+        if let Some(l) = light::parse_light(item, label.clone(), load_image, top.problems) {
+            if l.shadow.as_ref().is_some_and(|s| s.from.is_some()) {
+                shared.push(SharedShadow {
+                    light: lights.len(),
+                    label,
+                    pos: member_pos(item, "shadowfrom"),
+                });
+            }
             lights.push(l);
         }
     }
+    shadow::check_shared_shadows(&lights, &shared, top.problems);
     lights
+}
+
+/// Where the value of an object's first `key` member is (the object itself when it has none).
+fn member_pos(item: &json::Node, key: &str) -> Pos {
+    match &item.value {
+        Value::Object(m) => m
+            .iter()
+            .find(|m| m.key == key)
+            .map_or(item.pos, |m| m.value.pos),
+        _ => item.pos,
+    }
 }

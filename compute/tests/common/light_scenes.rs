@@ -225,6 +225,7 @@ pub fn falloff(falloff: f32, falloffdist: f32, maxintensity: f32) -> Falloff {
 pub fn shadow() -> Shadow {
     Shadow {
         shadowcolor: [0.3, 0.2, 0.1],
+        ..Default::default()
     }
 }
 

@@ -44,6 +44,9 @@ struct CacheHeader {
     glm::vec3 camera_position{0.0f};  // world space
     std::string camera;               // camera name in the source scene
     std::string scene;                // what it was baked from ("demo" or a path)
+    // Scene::content_hash of what it was baked from (16 hex digits, attribute relit.sceneHash);
+    // empty in caches that predate it or come from other renderers.
+    std::string scene_hash;
 };
 
 // One channel as it was found in the file (for `relit info`).

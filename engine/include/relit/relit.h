@@ -154,6 +154,48 @@ RELIT_API RelitStatus relit_shadow_accumulate(const RelitShadowTracer* tracer, c
                                               const RelitShadowLight* light, uint32_t first_sample, uint32_t count,
                                               float* visible);
 
+/* ---- scene content hashes ---- */
+
+/* 16 hex digits identifying the scene's content (the glTF file and its external buffers, or the
+ * demo's generated geometry); "" if unknown. Owned by the scene handle. */
+RELIT_API const char* relit_scene_content_hash(const RelitScene* scene);
+/* The content hash of the scene the cache was baked from (header relit.sceneHash); "" in caches
+ * that predate it or come from other renderers. Owned by the cache handle. */
+RELIT_API const char* relit_cache_scene_hash(const RelitCache* cache);
+
+/* ---- shadow maps (the second shadow mode; engine/include/relit/shadow_map.hpp) ---- */
+
+typedef enum RelitShadowMapKind {
+    RELIT_SHADOW_MAP_SPOT = 0,    /* perspective: position, direction, up, tan_half */
+    RELIT_SHADOW_MAP_DISTANT = 1, /* orthographic along direction over the cache's covered points */
+    RELIT_SHADOW_MAP_OMNI = 2     /* a cube map around position */
+} RelitShadowMapKind;
+
+typedef struct RelitShadowMapLight {
+    int32_t kind;
+    float position[3];
+    float direction[3];  /* the way light travels */
+    float up[3];         /* spot: the map's +y, not parallel to direction */
+    float tan_half[2];   /* spot: tangents of the half-angles along x and y (uberlight width+wedge, height+hedge) */
+    uint32_t resolution; /* texels per side (per cube face), 1 .. 8192 */
+    float bias;          /* world units along the light ray, >= 0 */
+    float blur;          /* filter radius as a fraction of the map, 0 .. 0.5 (uberlight shadowblur) */
+    uint32_t samples;    /* filter taps when blur > 0, 1 .. 1024 */
+    const uint32_t* non_casters; /* object ids left out of the map */
+    uint32_t non_caster_count;
+} RelitShadowMapLight;
+
+/* Fills light with the defaults: a spot at the origin looking down -y (up -z), tan_half 1,
+ * 1024 texels, bias 0.001, blur 0, 32 samples, no non-casters. */
+RELIT_API void relit_shadow_map_light_default(RelitShadowMapLight* light);
+
+/* Renders the light's shadow map from the scene's geometry and writes width*height visibility
+ * values (1 = lit, 0 = shadowed, filtered in between; 1 where the cache has no surface) to
+ * mask_out. The scene builds its shadow-map BVH on the first call and keeps it (thread-safe),
+ * so later calls only render the map and look it up. */
+RELIT_API RelitStatus relit_shadow_map_mask(const RelitScene* scene, const RelitCache* cache,
+                                            const RelitShadowMapLight* light, float* mask_out);
+
 /* ---- images (frames, light groups, cookies, environments) ---- */
 
 typedef struct RelitImageChannel {

@@ -32,6 +32,12 @@ struct Camera {
 
 struct Scene {
     std::string source;  // "demo" or the file path it was loaded from
+    // What the scene was built from, as 16 lower-case hex digits of a 64-bit FNV-1a hash
+    // (ContentHasher): for glTF the bytes of the file and of every external buffer it loaded;
+    // for the demo its generated meshes (mesh_content_hash). Empty when unknown (a scene put
+    // together in code). The baker records it in the cache header (relit.sceneHash), so a
+    // cache can be matched to the scene it came from even when the path is reused.
+    std::string content_hash;
     std::vector<Mesh> meshes;           // mesh i has object id i + 1 (0 means "no object")
     std::vector<Material> materials;
     std::vector<Camera> cameras;        // the first is the default camera
@@ -44,6 +50,27 @@ struct Scene {
     // material index is missing, or there are no cameras. `where` prefixes the message.
     void validate(const std::string& where) const;
 };
+
+// 64-bit FNV-1a (Fowler, Noll, Vo; the IETF draft "The FNV Non-Cryptographic Hash
+// Algorithm"): a stable, portable identity for scene content, not a cryptographic digest.
+// Multi-byte values are fed as little-endian bytes, so the value is the same on every machine.
+class ContentHasher {
+public:
+    void add(const void* data, size_t bytes);
+    void add_u64(uint64_t v);
+    void add_string(const std::string& s);  // its length, then its bytes
+    uint64_t value() const { return h_; }
+    // 16 lower-case hex digits.
+    std::string hex() const;
+
+private:
+    uint64_t h_ = 14695981039346656037ull;  // FNV-1a 64-bit offset basis
+};
+
+// A hash of the meshes' generated data in order: per mesh its name, material index, and the
+// bit patterns of positions, normals, uvs and indices (each array prefixed by its length).
+// Deterministic wherever the meshes are (bit-for-bit the same floats give the same hash).
+std::string mesh_content_hash(const std::vector<Mesh>& meshes);
 
 // The built-in demo (engine/src/demo_scene.cpp): over a million triangles, layered materials.
 Scene make_demo_scene();

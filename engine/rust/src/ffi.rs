@@ -92,6 +92,33 @@ pub struct RelitShadowLight {
     pub non_caster_count: u32,
 }
 
+#[repr(C)]
+pub struct RelitShadowMapLight {
+    pub kind: i32,
+    pub position: [f32; 3],
+    pub direction: [f32; 3],
+    pub up: [f32; 3],
+    pub tan_half: [f32; 2],
+    pub resolution: u32,
+    pub bias: f32,
+    pub blur: f32,
+    pub samples: u32,
+    pub non_casters: *const u32,
+    pub non_caster_count: u32,
+}
+
+extern "C" {
+    pub fn relit_scene_content_hash(scene: *const RelitScene) -> *const c_char;
+    pub fn relit_cache_scene_hash(cache: *const RelitCache) -> *const c_char;
+    pub fn relit_shadow_map_light_default(light: *mut RelitShadowMapLight);
+    pub fn relit_shadow_map_mask(
+        scene: *const RelitScene,
+        cache: *const RelitCache,
+        light: *const RelitShadowMapLight,
+        mask_out: *mut f32,
+    ) -> RelitStatus;
+}
+
 extern "C" {
     pub fn relit_cache_scene(cache: *const RelitCache) -> *const c_char;
     pub fn relit_shadow_tracer_new(scene: *const RelitScene, out: *mut *mut RelitShadowTracer) -> RelitStatus;

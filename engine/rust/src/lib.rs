@@ -146,6 +146,14 @@ impl Scene {
             .collect()
     }
 
+    /// 16 hex digits identifying what the scene was built from (the glTF file and its external
+    /// buffers, or the demo's generated geometry); `""` when unknown. A cache baked from it
+    /// carries the same value ([`Cache::scene_hash`]).
+    pub fn content_hash(&self) -> String {
+        // SAFETY: valid handle; the string lives in the handle.
+        unsafe { CStr::from_ptr(ffi::relit_scene_content_hash(self.raw.as_ptr())) }.to_string_lossy().into_owned()
+    }
+
     /// Bakes a cache. `progress` gets (rows done, rows total) from a baker thread.
     pub fn bake(
         &self,
@@ -290,6 +298,13 @@ impl Cache {
         unsafe { CStr::from_ptr(ffi::relit_cache_scene(self.raw.as_ptr())) }.to_string_lossy().into_owned()
     }
 
+    /// The content hash of the scene the cache was baked from ([`Scene::content_hash`]), or `""`
+    /// for caches that predate it or come from other renderers.
+    pub fn scene_hash(&self) -> String {
+        // SAFETY: valid handle; the string lives in the handle.
+        unsafe { CStr::from_ptr(ffi::relit_cache_scene_hash(self.raw.as_ptr())) }.to_string_lossy().into_owned()
+    }
+
     /// The report `relit info` prints: resolution, channels, camera, value ranges.
     pub fn describe(&mut self, path: &Path) -> String {
         let p = c_path(path).unwrap_or_else(|_| CString::new("cache").unwrap());
@@ -393,6 +408,112 @@ impl Drop for ShadowTracer {
         // SAFETY: we own the handle.
         unsafe { ffi::relit_shadow_tracer_free(self.raw.as_ptr()) }
     }
+}
+
+/// Where a shadow map looks from (see `engine/include/relit/shadow_map.hpp`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ShadowMapKind {
+    /// A perspective frustum from `position` along `direction` (the way light travels), `up` the
+    /// map's +y (not parallel to `direction`); `tan_half`: tangents of the half-angles along x
+    /// and y, e.g. the uberlight's `width + wedge`, `height + hedge`.
+    Spot { position: [f32; 3], direction: [f32; 3], up: [f32; 3], tan_half: [f32; 2] },
+    /// An orthographic map along `direction` covering the cache's covered points.
+    Distant { direction: [f32; 3] },
+    /// A cube map (six 90-degree faces) around `position`.
+    Omni { position: [f32; 3] },
+}
+
+/// A shadow-mapped light: where the map looks from and how it is filtered. `Default` is the
+/// engine's default (a spot at the origin looking down -y, 1024 texels, bias 0.001, no blur,
+/// 32 taps).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShadowMapLight {
+    pub kind: ShadowMapKind,
+    /// Texels per side (per cube face), 1 ..= 8192.
+    pub resolution: u32,
+    /// World units along the light ray, >= 0 (on top of the engine's receiver-plane depth).
+    pub bias: f32,
+    /// Filter radius as a fraction of the map (uberlight `shadowblur`), 0 ..= 0.5.
+    pub blur: f32,
+    /// Percentage-closer filter taps when `blur > 0`, 1 ..= 1024.
+    pub samples: u32,
+    /// Object ids left out of the map (they cast no shadow for this light).
+    pub non_casters: Vec<u32>,
+}
+
+fn shadow_map_light_default_raw() -> ffi::RelitShadowMapLight {
+    let mut raw = std::mem::MaybeUninit::<ffi::RelitShadowMapLight>::zeroed();
+    // SAFETY: fills every field of the struct (the pointer field is set to NULL).
+    unsafe {
+        ffi::relit_shadow_map_light_default(raw.as_mut_ptr());
+        raw.assume_init()
+    }
+}
+
+impl Default for ShadowMapLight {
+    fn default() -> Self {
+        let raw = shadow_map_light_default_raw();
+        ShadowMapLight {
+            kind: ShadowMapKind::Spot {
+                position: raw.position,
+                direction: raw.direction,
+                up: raw.up,
+                tan_half: raw.tan_half,
+            },
+            resolution: raw.resolution,
+            bias: raw.bias,
+            blur: raw.blur,
+            samples: raw.samples,
+            non_casters: Vec::new(),
+        }
+    }
+}
+
+impl ShadowMapLight {
+    /// A light of `kind` with the default resolution, bias, blur and taps.
+    pub fn new(kind: ShadowMapKind) -> ShadowMapLight {
+        ShadowMapLight { kind, ..Default::default() }
+    }
+}
+
+/// Renders `light`'s shadow map from `scene`'s geometry and looks it up for every pixel of
+/// `cache`: `mask` gets one visibility per pixel (1 = lit, 0 = shadowed, percentage-closer
+/// filtered in between; 1 where the cache has no surface). The scene builds its shadow-map BVH
+/// on the first call and keeps it, so moving a light re-renders only the map.
+pub fn shadow_map_mask(scene: &Scene, cache: &Cache, light: &ShadowMapLight, mask: &mut [f32]) -> Result<()> {
+    let n = cache.pixels();
+    if mask.len() != n {
+        return Err(Error::InvalidArgument(format!("shadow map mask has {} values for {n} pixels", mask.len())));
+    }
+    let non_caster_count = u32::try_from(light.non_casters.len())
+        .map_err(|_| Error::InvalidArgument("too many shadow map non-casters".into()))?;
+    let mut raw = shadow_map_light_default_raw();
+    match light.kind {
+        ShadowMapKind::Spot { position, direction, up, tan_half } => {
+            raw.kind = 0;
+            raw.position = position;
+            raw.direction = direction;
+            raw.up = up;
+            raw.tan_half = tan_half;
+        }
+        ShadowMapKind::Distant { direction } => {
+            raw.kind = 1;
+            raw.direction = direction;
+        }
+        ShadowMapKind::Omni { position } => {
+            raw.kind = 2;
+            raw.position = position;
+        }
+    }
+    raw.resolution = light.resolution;
+    raw.bias = light.bias;
+    raw.blur = light.blur;
+    raw.samples = light.samples;
+    raw.non_casters = light.non_casters.as_ptr();
+    raw.non_caster_count = non_caster_count;
+    // SAFETY: valid handles; `mask` holds one value per cache pixel; the non-caster slice
+    // outlives the call.
+    check(unsafe { ffi::relit_shadow_map_mask(scene.raw.as_ptr(), cache.raw.as_ptr(), &raw, mask.as_mut_ptr()) })
 }
 
 /// Writes a ZIP-compressed scanline EXR (half or float) atomically. Each channel is

@@ -114,3 +114,68 @@ fn shadow_masks_come_back_through_the_abi() {
     let mut short = vec![0.0f32; 3];
     assert!(matches!(tracer.accumulate(&cache, &light, &[], 0, 1, &mut short), Err(Error::InvalidArgument(_))));
 }
+
+#[test]
+fn scene_hash_reaches_the_cache_and_survives_a_file() {
+    let scene = Scene::load("demo").unwrap();
+    let hash = scene.content_hash();
+    assert_eq!(hash.len(), 16, "{hash}");
+    assert!(hash.bytes().all(|b| b.is_ascii_hexdigit() && !b.is_ascii_uppercase()), "{hash}");
+    assert_eq!(Scene::load("demo").unwrap().content_hash(), hash, "the demo hash must be stable");
+    let (cache, _) = scene.bake(&BakeOptions { width: 16, height: 8, ao_samples: 0, ..Default::default() }, None).unwrap();
+    assert_eq!(cache.scene_hash(), hash);
+    let dir = temp_dir("hash");
+    let path = dir.join("demo.exr");
+    cache.write(&path).unwrap();
+    let mut back = Cache::read(&path, None).unwrap();
+    assert_eq!(back.scene_hash(), hash);
+    assert!(back.describe(&path).contains(&hash));
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn shadow_map_masks_come_back_through_the_abi_and_agree_with_the_tracer() {
+    let scene = Scene::load("demo").unwrap();
+    let (cache, _) = scene.bake(&BakeOptions { width: 96, height: 40, ao_samples: 0, ..Default::default() }, None).unwrap();
+    let n = 96 * 40;
+    let position = [0.5, 4.0, 1.0];
+    let tracer = ShadowTracer::new(&scene).unwrap();
+    let mut traced = vec![0.0f32; n];
+    tracer.accumulate(&cache, &ShadowLight::Point { position, radius: 0.0 }, &[], 0, 1, &mut traced).unwrap();
+    let mut light = ShadowMapLight::new(ShadowMapKind::Omni { position });
+    light.resolution = 1024;
+    let mut mask = vec![-1.0f32; n];
+    shadow_map_mask(&scene, &cache, &light, &mut mask).unwrap();
+    assert!(mask.iter().all(|&m| (0.0..=1.0).contains(&m)));
+    // Hard map against hard rays: only pixels on a shadow edge may differ (0.7% of them when this
+    // was written; 3% leaves room for demo changes and is still far below a wrong map's share).
+    let differ = mask.iter().zip(&traced).filter(|(m, t)| (**m >= 0.5) != (**t > 0.0)).count();
+    let shadowed = traced.iter().filter(|&&t| t == 0.0).count();
+    assert!(shadowed > 50, "{shadowed} pixels in shadow");
+    assert!(differ * 100 <= n * 3, "{differ} of {n} pixels differ from the ray tracer");
+
+    // A spot aimed at the set, blurred: fractional values appear.
+    let spot = ShadowMapLight {
+        kind: ShadowMapKind::Spot { position, direction: [-0.5, -4.0, -2.5], up: [0.0, 0.0, -1.0], tan_half: [1.5, 1.5] },
+        blur: 0.01,
+        samples: 32,
+        ..Default::default()
+    };
+    shadow_map_mask(&scene, &cache, &spot, &mut mask).unwrap();
+    assert!(mask.iter().any(|&m| m > 0.0 && m < 1.0), "a blurred map has a penumbra");
+
+    // Nothing casts: everything is lit.
+    let none = ShadowMapLight { non_casters: (1..=9).collect(), ..spot.clone() };
+    shadow_map_mask(&scene, &cache, &none, &mut mask).unwrap();
+    assert!(mask.iter().all(|&m| m == 1.0));
+
+    // Refusals name the field.
+    let bad = ShadowMapLight { blur: 0.7, ..spot.clone() };
+    assert!(matches!(shadow_map_mask(&scene, &cache, &bad, &mut mask), Err(Error::InvalidArgument(m)) if m.contains("blur")));
+    let bad = ShadowMapLight { resolution: 0, ..spot.clone() };
+    assert!(matches!(shadow_map_mask(&scene, &cache, &bad, &mut mask), Err(Error::InvalidArgument(m)) if m.contains("resolution")));
+    let bad = ShadowMapLight { bias: f32::NAN, ..spot.clone() };
+    assert!(matches!(shadow_map_mask(&scene, &cache, &bad, &mut mask), Err(Error::InvalidArgument(m)) if m.contains("bias")));
+    let mut short = vec![0.0f32; 3];
+    assert!(matches!(shadow_map_mask(&scene, &cache, &spot, &mut short), Err(Error::InvalidArgument(_))));
+}

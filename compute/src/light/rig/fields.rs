@@ -6,13 +6,15 @@ use super::error::{LightRef, Problem};
 use super::json::{Member, Node, Pos, Value};
 
 /// The range a number must lie in. Nothing is clamped: a value outside is a problem.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) enum Range {
     Any,
     /// `>= 0`
     NonNegative,
     /// `> 0`
     Positive,
+    /// `lo <= v <= hi`
+    Between(f32, f32),
 }
 
 impl Range {
@@ -21,14 +23,16 @@ impl Range {
             Range::Any => true,
             Range::NonNegative => v >= 0.0,
             Range::Positive => v > 0.0,
+            Range::Between(lo, hi) => (lo..=hi).contains(&v),
         }
     }
 
-    fn rule(self) -> &'static str {
+    fn rule(self) -> String {
         match self {
-            Range::Any => "",
-            Range::NonNegative => "must be >= 0",
-            Range::Positive => "must be > 0",
+            Range::Any => String::new(),
+            Range::NonNegative => "must be >= 0".to_string(),
+            Range::Positive => "must be > 0".to_string(),
+            Range::Between(lo, hi) => format!("must be between {lo} and {hi}"),
         }
     }
 }
@@ -258,6 +262,29 @@ impl<'a, 'p> Fields<'a, 'p> {
                 Got::Bad
             }
         }
+    }
+
+    /// A whole number in `min ..= max` (a count or a resolution).
+    pub fn integer(&mut self, key: &str, min: u32, max: u32) -> Got<u32> {
+        let Some(node) = self.node(key) else {
+            return Got::Missing;
+        };
+        let rule = format!("must be an integer from {min} to {max}");
+        let reason = match &node.value {
+            Value::Number(n) if !n.value.is_finite() => {
+                format!("{} is not a finite number", n.text)
+            }
+            Value::Number(n) if n.value.fract() != 0.0 => {
+                format!("{} is not an integer ({rule})", n.text)
+            }
+            Value::Number(n) if (min as f64..=max as f64).contains(&n.value) => {
+                return Got::Good(n.value as u32);
+            }
+            Value::Number(n) => format!("{} is out of range ({rule})", n.text),
+            other => format!("expected an integer, found {}", other.kind()),
+        };
+        self.problem(key, reason);
+        Got::Bad
     }
 
     /// A list of object ids: non-negative integers that fit 32 bits (the cache's `id` channel).

@@ -6,8 +6,9 @@ use std::path::Path;
 use super::error::LightRef;
 use super::fields::{closest, record, Fields, Got, Problems, Range};
 use super::json::{Node, Value};
+use super::shadow;
 use crate::light::model::{
-    BarnDoors, Blocker, Falloff, Image, Light, LightType, Linking, Noise, Shadow, Shape, ZRange,
+    BarnDoors, Blocker, Falloff, Image, Light, LightType, Linking, Noise, Shape, ZRange,
 };
 
 pub(super) type LoadImage<'l> = &'l dyn Fn(&Path) -> Result<Image, String>;
@@ -127,6 +128,16 @@ const LIGHT_FIELDS: &[(&str, Group)] = &[
     ("blockers", Group::Blockers),
     ("shadow", Group::Shadow),
     ("shadowcolor", Group::Shadow),
+    ("shadowmode", Group::Shadow),
+    ("shadowradius", Group::Shadow),
+    ("shadowangle", Group::Shadow),
+    ("shadowsamples", Group::Shadow),
+    ("shadoworigin", Group::Shadow),
+    ("shadowblur", Group::Shadow),
+    ("shadowbias", Group::Shadow),
+    ("shadowmapres", Group::Shadow),
+    ("shadownoncasters", Group::Shadow),
+    ("shadowfrom", Group::Shadow),
     ("include", Group::Linking),
     ("exclude", Group::Linking),
     ("size", Group::Size),
@@ -232,6 +243,7 @@ pub(super) fn parse_light(
 
     if let Some(kind) = kind {
         refuse_components_not_allowed(&mut f, kind);
+        shadow::refuse_fields_not_allowed(&mut f, kind);
     }
 
     // --- base parameters ---
@@ -291,7 +303,7 @@ pub(super) fn parse_light(
     }
     light.noise = read_noise(&mut f);
     light.blockers = read_blockers(&mut f);
-    light.shadow = read_shadow(&mut f);
+    light.shadow = shadow::read_shadow(&mut f, kind);
     light.linking = read_linking(&mut f);
     light.area_size = f.vector::<2>("size", Range::Positive).or([1.0, 1.0]);
     if kind == Some(LightType::Dome) || f.has("environment") || f.has("environment_color") {
@@ -496,24 +508,6 @@ fn read_noise(f: &mut Fields<'_, '_>) -> Option<Noise> {
     })
 }
 
-fn read_shadow(f: &mut Fields<'_, '_>) -> Option<Shadow> {
-    let on = f.boolean("shadow");
-    let color = f.vector::<3>("shadowcolor", Range::NonNegative);
-    if on == Got::Good(false) && !color.is_missing() {
-        f.problem(
-            "shadowcolor",
-            "is given but \"shadow\" is false (remove one of them)".to_string(),
-        );
-    }
-    if on == Got::Good(true) || !color.is_missing() {
-        Some(Shadow {
-            shadowcolor: color.or(Shadow::default().shadowcolor),
-        })
-    } else {
-        None
-    }
-}
-
 fn read_linking(f: &mut Fields<'_, '_>) -> Option<Linking> {
     let include = f.ids("include");
     let exclude = f.ids("exclude");
@@ -709,4 +703,24 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 fn len(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_shadow_field_is_a_light_field_of_the_shadow_group() {
+        for key in shadow::SHADOW_FIELDS {
+            assert!(
+                LIGHT_FIELDS.contains(&(key, Group::Shadow)),
+                "{key} is not in LIGHT_FIELDS as a shadow field"
+            );
+        }
+        let n = LIGHT_FIELDS
+            .iter()
+            .filter(|(_, g)| *g == Group::Shadow)
+            .count();
+        assert_eq!(n, shadow::SHADOW_FIELDS.len());
+    }
 }

@@ -1,15 +1,19 @@
 //! Writing a rig back as a rig file (docs/rig.md), so that `parse_rig(rig_to_json(r)) == r`.
 //!
 //! Every field of every enabled component is written (defaults included), which is what makes
-//! the round trip exact; numbers use Rust's shortest representation that reads back as the
-//! same f32. Images are written as their `source` (the path the rig file gave); a dome image
+//! the round trip exact, except the shadow component's soft-shadow, shadow-map, linking, origin
+//! and sharing fields, which are written only where they differ from `Shadow::default()` (most
+//! shadows use none of them); numbers use Rust's shortest representation that reads back as the
+//! same f32. A shadow's angle is written in degrees, as the shortest literal that reads back to
+//! the same f32 radians. Images are written as their `source` (the path the rig file gave); a dome image
 //! with an empty `source` is a constant colour and is written as `environment_color`.
 //! Non-finite values are written as `NaN` / `inf`, which the parser refuses: a rig that does
 //! not validate does not round-trip.
 
 use std::fmt::Write as _;
 
-use crate::light::model::{Blocker, Light, LightType, Linking, Rig};
+use super::shadow::angle_from_degrees;
+use crate::light::model::{Blocker, Light, LightType, Linking, Rig, Shadow};
 
 /// The rig as a rig file (version 1), one light per block, lights in rig order.
 pub fn rig_to_json(rig: &Rig) -> String {
@@ -107,10 +111,7 @@ fn write_light(out: &mut String, l: &Light) {
         ]);
     }
     if let Some(s) = &l.shadow {
-        lines.push(vec![
-            ("shadow", "true".to_string()),
-            ("shadowcolor", vector(&s.shadowcolor)),
-        ]);
+        write_shadow(&mut lines, s);
     }
     match &l.linking {
         Some(Linking::Include(ids)) => lines.push(vec![("include", id_list(ids))]),
@@ -141,6 +142,67 @@ fn write_light(out: &mut String, l: &Light) {
     out.push_str("\n    }");
 }
 
+/// The shadow component: `shadow` and `shadowcolor` always, the other fields where they are not
+/// the default (docs/rig.md, "Shadows"), in the order of `shadow::SHADOW_FIELDS`.
+fn write_shadow(lines: &mut Vec<Vec<(&str, String)>>, s: &Shadow) {
+    let d = Shadow::default();
+    lines.push(vec![
+        ("shadow", "true".to_string()),
+        ("shadowcolor", vector(&s.shadowcolor)),
+    ]);
+    let mut soft = Vec::new();
+    if s.mode != d.mode {
+        soft.push(("shadowmode", string(s.mode.name())));
+    }
+    if s.radius != d.radius {
+        soft.push(("shadowradius", number(s.radius)));
+    }
+    if s.angle != d.angle {
+        soft.push(("shadowangle", degrees(s.angle)));
+    }
+    if s.samples != d.samples {
+        soft.push(("shadowsamples", s.samples.to_string()));
+    }
+    if let Some(origin) = &s.origin {
+        soft.push(("shadoworigin", vector(origin)));
+    }
+    let mut map = Vec::new();
+    if s.blur != d.blur {
+        map.push(("shadowblur", number(s.blur)));
+    }
+    if s.bias != d.bias {
+        map.push(("shadowbias", number(s.bias)));
+    }
+    if s.map_resolution != d.map_resolution {
+        map.push(("shadowmapres", s.map_resolution.to_string()));
+    }
+    let mut links = Vec::new();
+    if !s.noncasters.is_empty() {
+        links.push(("shadownoncasters", id_list(&s.noncasters)));
+    }
+    if let Some(from) = &s.from {
+        links.push(("shadowfrom", string(from)));
+    }
+    lines.extend([soft, map, links].into_iter().filter(|l| !l.is_empty()));
+}
+
+/// An angle in radians as the shortest degree literal that the reader turns back into the same
+/// f32 (the reader converts the literal's f64 value: `shadow::angle_from_degrees`).
+fn degrees(radians: f32) -> String {
+    if !radians.is_finite() {
+        return number(radians);
+    }
+    let exact = (radians as f64).to_degrees();
+    for digits in 0..17 {
+        let literal = format!("{exact:.digits$e}");
+        let value: f64 = literal.parse().unwrap_or(exact);
+        if angle_from_degrees(value) == radians {
+            return shortest(value);
+        }
+    }
+    shortest(exact)
+}
+
 fn blocker(b: &Blocker) -> String {
     let mut s = String::from("{");
     if !b.name.is_empty() {
@@ -164,6 +226,15 @@ fn blocker(b: &Blocker) -> String {
 
 /// The shortest decimal that reads back as the same f32, without a needless ".0".
 fn number(v: f32) -> String {
+    let s = format!("{v:?}");
+    match s.strip_suffix(".0") {
+        Some(t) => t.to_string(),
+        None => s,
+    }
+}
+
+/// The shortest decimal that reads back as the same f64, without a needless ".0".
+fn shortest(v: f64) -> String {
     let s = format!("{v:?}");
     match s.strip_suffix(".0") {
         Some(t) => t.to_string(),
@@ -226,6 +297,22 @@ mod tests {
         assert_eq!(number(40.0), "40");
         assert_eq!(number(0.95), "0.95");
         assert_eq!(number(1.0e30), "1e30");
+    }
+
+    #[test]
+    fn degrees_are_short_and_read_back_to_the_same_radians() {
+        assert_eq!(degrees(angle_from_degrees(0.265)), "0.265");
+        assert_eq!(degrees(angle_from_degrees(90.0)), "90");
+        assert_eq!(degrees(angle_from_degrees(1.0e-7)), "1e-7");
+        // Every f32 angle, not only those that came from a short literal.
+        let mut bits = 0x3a00_0000u32;
+        while bits < 0x3fc9_0fdb {
+            let r = f32::from_bits(bits);
+            let d = degrees(r);
+            assert_eq!(angle_from_degrees(d.parse().unwrap()), r, "{r} as {d}");
+            assert!(d.parse::<f32>().unwrap() <= 90.0, "{d}");
+            bits += 997;
+        }
     }
 
     #[test]
