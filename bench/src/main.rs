@@ -148,7 +148,7 @@ fn main() {
     if std::env::var("RELIT_BENCH_SHADOWS").map_or(true, |v| v != "0") {
         let cache = bake_cache(&scene, 720, 301);
         let data = cache_data(&cache);
-        shadows::run(&ctx, &scene, cache, &data);
+        shadows::run(&ctx, Scene::load("demo").expect("demo"), cache, &data);
     }
     for (w, h) in sizes {
         let cache = bake(&scene, w, h);

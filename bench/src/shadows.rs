@@ -9,6 +9,7 @@ use relit_compute::light::{CacheData, Light, LightType, Rig};
 use relit_compute::Context;
 use relit_engine::{Cache, Scene, ShadowLight, ShadowTracer};
 use relit_server::session::{Session, ShadowState, StalePolicy};
+use relit_server::shadows::ShadowGeometry;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -33,9 +34,9 @@ fn soft(x: f32) -> Light {
     l
 }
 
-pub fn run(ctx: &Context, scene: &Scene, cache: Cache, data: &CacheData) {
+pub fn run(ctx: &Context, scene: Scene, cache: Cache, data: &CacheData) {
     println!("\n== shadows, {}x{} (Embree on the CPU, {} threads) ==", cache.width(), cache.height(), std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let tracer = Arc::new(ShadowTracer::new(scene).expect("tracer"));
+    let tracer = ShadowTracer::new(&scene).expect("tracer");
     let n = (cache.width() * cache.height()) as usize;
     for (label, light, samples) in [
         ("hard (point light, 1 ray per pixel)", ShadowLight::Point { position: [2.0, 3.5, 2.5], radius: 0.0 }, 1u32),
@@ -50,11 +51,12 @@ pub fn run(ctx: &Context, scene: &Scene, cache: Cache, data: &CacheData) {
         }
         println!("shadow rays {label}: median {:.1} M rays/s", median(rates));
     }
+    let geometry = Arc::new(ShadowGeometry { scene, tracer });
     let cache = Arc::new(cache);
     let fmt = PixelFormat::Rgba8 { srgb: true };
     for (label, make) in [("hard key (spot)", key as fn(f32) -> Light), ("soft rect (64 samples)", soft)] {
         let rig = Rig { lights: vec![make(2.0)] };
-        let mut s = Session::new(ctx, data, cache.clone(), &rig, Some(tracer.clone()), StalePolicy::KeepLast).expect("session");
+        let mut s = Session::new(ctx, data, cache.clone(), &rig, Some(geometry.clone()), StalePolicy::KeepLast).expect("session");
         s.wait_for_shadows(ctx, Duration::from_secs(120)).expect("wait");
         s.frame(ctx, 0.0, fmt).expect("frame");
         let (mut first, mut converged) = (Vec::new(), Vec::new());

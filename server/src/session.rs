@@ -16,9 +16,9 @@ use relit_compute::frame::PixelFormat;
 use relit_compute::light::{CacheData, Light, Rig};
 use relit_compute::scheduler::{FrameReport, Scheduler};
 use relit_compute::Context;
-use relit_engine::{Cache, ShadowTracer};
+use relit_engine::Cache;
 
-use crate::shadows::{shadow_request, shared_sources, ShadowRequest, ShadowUpdate, ShadowWorker};
+use crate::shadows::{shadow_request, shared_sources, ShadowGeometry, ShadowRequest, ShadowUpdate, ShadowWorker};
 use crate::{Error, Result};
 
 /// What a moved light shows until its new shadow's first pass arrives.
@@ -75,18 +75,18 @@ pub struct Session {
 
 impl Session {
     /// Opens a session on `cache` (the compute side's copy and the engine's, which the shadow
-    /// tracer reads) with `rig`. Without a tracer, shadows are off. Shadows are requested for
+    /// tracer reads) with `rig`. Without shadow geometry, shadows are off. Shadows are requested for
     /// every shadowed light at once; call [`Session::wait_for_shadows`] for a first exact frame.
     pub fn new(
         ctx: &Context,
         data: &CacheData,
         cache: Arc<Cache>,
         rig: &Rig,
-        tracer: Option<Arc<ShadowTracer>>,
+        geometry: Option<Arc<ShadowGeometry>>,
         policy: StalePolicy,
     ) -> Result<Session> {
         let scheduler = Scheduler::new(ctx, data, rig)?;
-        let worker = tracer.map(|t| ShadowWorker::new(t, cache));
+        let worker = geometry.map(|g| ShadowWorker::new(g, cache));
         let mut s = Session {
             scheduler,
             worker,

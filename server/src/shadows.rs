@@ -10,10 +10,11 @@ use std::sync::{mpsc, Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
 use std::time::Instant;
 
+use relit_compute::light::model::ShadowMode;
 use relit_compute::light::{Light, LightType, Rig};
-use relit_engine::{Cache, Scene, ShadowLight, ShadowTracer};
+use relit_engine::{shadow_map_mask, Cache, Scene, ShadowLight, ShadowMapKind, ShadowMapLight, ShadowTracer};
 
-use crate::Result;
+use crate::{Error, Result};
 
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -35,6 +36,32 @@ pub struct ShadowRequest {
     pub geometry: ShadowLight,
     pub noncasters: Vec<u32>,
     pub target: u32,
+    /// `shadowmode: map`: a filtered shadow map instead of rays (one pass).
+    pub map: Option<ShadowMapLight>,
+}
+
+/// The geometry shadows are computed from: the scene (shadow maps) and its ray tracer.
+pub struct ShadowGeometry {
+    pub scene: Scene,
+    pub tracer: ShadowTracer,
+}
+
+impl ShadowGeometry {
+    /// Adds samples `first .. first + count` of `request` to `visible`: rays, or (for a map,
+    /// whatever the count) the filtered map lookup counted as one sample.
+    pub fn accumulate(&self, cache: &Cache, request: &ShadowRequest, first: u32, count: u32, visible: &mut [f32]) -> Result<()> {
+        match &request.map {
+            Some(map) => {
+                let mut mask = vec![0.0f32; visible.len()];
+                shadow_map_mask(&self.scene, cache, map, &mut mask)?;
+                for (v, m) in visible.iter_mut().zip(mask) {
+                    *v += m;
+                }
+                Ok(())
+            }
+            None => Ok(self.tracer.accumulate(cache, &request.geometry, &request.noncasters, first, count, visible)?),
+        }
+    }
 }
 
 /// How the tracer sees a light's shadow (docs/lights.md "Light space"; docs/rig.md "Shadows"):
@@ -64,7 +91,28 @@ pub fn shadow_request(light: &Light) -> Option<ShadowRequest> {
         }
         LightType::Dome => return None,
     };
-    Some(ShadowRequest { geometry, noncasters: shadow.noncasters.clone(), target })
+    // Shadow maps (spot, distant, omni): the map looks from the (cheated) origin along the aim;
+    // a spot's frustum is its shape's outer cross-section.
+    let map = (shadow.mode == ShadowMode::Map).then(|| {
+        let kind = match light.kind {
+            LightType::Spot => {
+                let tan_half = light.shape.as_ref().map_or([1.0, 1.0], |sh| [sh.width + sh.wedge, sh.height + sh.hedge]);
+                ShadowMapKind::Spot { position: origin, direction: z, up: light.up, tan_half }
+            }
+            LightType::Distant => ShadowMapKind::Distant { direction: z },
+            _ => ShadowMapKind::Omni { position: origin },
+        };
+        ShadowMapLight {
+            kind,
+            resolution: shadow.map_resolution,
+            bias: shadow.bias,
+            blur: shadow.blur,
+            samples: shadow.samples.max(1),
+            non_casters: shadow.noncasters.clone(),
+        }
+    });
+    let target = if map.is_some() { 1 } else { target };
+    Some(ShadowRequest { geometry, noncasters: shadow.noncasters.clone(), target, map })
 }
 
 /// For each light that shares another's shadow (`shadowfrom`), the index of that light.
@@ -79,8 +127,10 @@ pub fn shared_sources(rig: &Rig) -> Vec<Option<usize>> {
 }
 
 /// Loads the shadow geometry: `stand_in` if given, else the scene recorded in the cache.
-/// `Ok(None)` (with a warning) when the cache does not say what it was baked from.
-pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> Result<Option<ShadowTracer>> {
+/// `Ok(None)` (with a warning) when the cache does not say what it was baked from. The
+/// recorded scene must still hash to what the cache recorded (an edited or replaced file is an
+/// error naming both hashes); a stand-in may differ, with a warning.
+pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> Result<Option<ShadowGeometry>> {
     let spec = match stand_in {
         Some(s) => s.to_string(),
         None => cache.scene(),
@@ -90,12 +140,24 @@ pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> Result<Option<Sha
         return Ok(None);
     }
     let scene = Scene::load(&spec)?;
-    Ok(Some(ShadowTracer::new(&scene)?))
+    let (want, got) = (cache.scene_hash(), scene.content_hash());
+    if !want.is_empty() && want != got {
+        if stand_in.is_some() {
+            eprintln!("relit: warning: shadow geometry {spec} (hash {got}) is not the scene the cache was baked from (hash {want})");
+        } else {
+            return Err(Error::Session(format!(
+                "shadow geometry {spec} has changed since the cache was baked (scene hash {got}, the cache recorded {want}): \
+                 re-bake the cache, or give the geometry explicitly with --shadow-geometry"
+            )));
+        }
+    }
+    let tracer = ShadowTracer::new(&scene)?;
+    Ok(Some(ShadowGeometry { scene, tracer }))
 }
 
 /// Masks (1 = lit) for every light with a shadow, in rig order (shared shadows copied from
 /// their source); None for the others. Also returns the seconds it took.
-pub fn masks(tracer: &ShadowTracer, cache: &Cache, rig: &Rig) -> Result<(Vec<Option<Vec<f32>>>, f64)> {
+pub fn masks(geometry: &ShadowGeometry, cache: &Cache, rig: &Rig) -> Result<(Vec<Option<Vec<f32>>>, f64)> {
     let n = cache.width() as usize * cache.height() as usize;
     let t = Instant::now();
     let mut out = Vec::with_capacity(rig.lights.len());
@@ -103,7 +165,7 @@ pub fn masks(tracer: &ShadowTracer, cache: &Cache, rig: &Rig) -> Result<(Vec<Opt
         out.push(match shadow_request(light) {
             Some(r) => {
                 let mut visible = vec![0.0f32; n];
-                tracer.accumulate(cache, &r.geometry, &r.noncasters, 0, r.target, &mut visible)?;
+                geometry.accumulate(cache, &r, 0, r.target, &mut visible)?;
                 let inv = 1.0 / r.target as f32;
                 Some(visible.into_iter().map(|v| v * inv).collect())
             }
@@ -133,8 +195,7 @@ pub struct ShadowUpdate {
 
 struct Job {
     generation: u64,
-    light: ShadowLight,
-    noncasters: Vec<u32>,
+    request: ShadowRequest,
     target: u32,
     done: u32,
     visible: Vec<f32>,
@@ -167,14 +228,14 @@ fn pass_samples(done: u32, target: u32) -> u32 {
 }
 
 impl ShadowWorker {
-    pub fn new(tracer: Arc<ShadowTracer>, cache: Arc<Cache>) -> ShadowWorker {
+    pub fn new(geometry: Arc<ShadowGeometry>, cache: Arc<Cache>) -> ShadowWorker {
         let shared = Arc::new((Mutex::new(Queue::default()), Condvar::new()));
         let (tx, updates) = mpsc::channel();
         let dropped = Arc::new(Mutex::new(0u64));
         let (s, d) = (shared.clone(), dropped.clone());
         let thread = std::thread::Builder::new()
             .name("relit-shadows".into())
-            .spawn(move || worker_loop(&s, &tracer, &cache, &tx, &d))
+            .spawn(move || worker_loop(&s, &geometry, &cache, &tx, &d))
             .expect("spawn the shadow worker thread");
         ShadowWorker { shared, updates, thread: Some(thread), next_generation: 1, dropped }
     }
@@ -191,8 +252,7 @@ impl ShadowWorker {
             index,
             Job {
                 generation,
-                light: request.geometry.clone(),
-                noncasters: request.noncasters.clone(),
+                request: request.clone(),
                 target: request.target.max(1),
                 done: 0,
                 visible: vec![0.0; pixels],
@@ -246,7 +306,7 @@ impl Drop for ShadowWorker {
 
 fn worker_loop(
     shared: &(Mutex<Queue>, Condvar),
-    tracer: &ShadowTracer,
+    geometry: &ShadowGeometry,
     cache: &Cache,
     tx: &mpsc::Sender<ShadowUpdate>,
     dropped: &Mutex<u64>,
@@ -270,7 +330,7 @@ fn worker_loop(
             }
         };
         let count = pass_samples(job.done, job.target);
-        if tracer.accumulate(cache, &job.light, &job.noncasters, job.done, count, &mut job.visible).is_err() {
+        if geometry.accumulate(cache, &job.request, job.done, count, &mut job.visible).is_err() {
             continue; // a bad light was validated before; nothing sensible to publish
         }
         job.done += count;

@@ -10,7 +10,7 @@ use relit_compute::scheduler::Scheduler;
 use relit_compute::{Context, DeviceSelector};
 use relit_engine::{BakeOptions, Cache, Scene, ShadowTracer};
 use relit_server::session::{Session, ShadowState, StalePolicy};
-use relit_server::shadows;
+use relit_server::shadows::{self, ShadowGeometry};
 
 fn cache_data(cache: &Cache) -> CacheData {
     let p = |n: &str| cache.plane(n).unwrap().to_vec();
@@ -60,9 +60,9 @@ fn kicker() -> Light {
 }
 
 /// The batch render: every shadow computed at once for the final rig, then one settled frame.
-fn batch(ctx: &Context, data: &CacheData, cache: &Cache, tracer: &ShadowTracer, rig: &Rig) -> Vec<u8> {
+fn batch(ctx: &Context, data: &CacheData, cache: &Cache, geometry: &ShadowGeometry, rig: &Rig) -> Vec<u8> {
     let mut s = Scheduler::new(ctx, data, rig).unwrap();
-    let (masks, _) = shadows::masks(tracer, cache, rig).unwrap();
+    let (masks, _) = shadows::masks(geometry, cache, rig).unwrap();
     for (i, m) in masks.iter().enumerate() {
         if let Some(m) = m {
             s.set_shadow_mask(ctx, i, Some(m)).unwrap();
@@ -77,11 +77,12 @@ fn a_drag_never_shows_an_old_shadow_as_current_and_ends_at_the_batch_render() {
     let scene = Scene::load("demo").unwrap();
     let (cache, _) = scene.bake(&BakeOptions { width: 96, height: 40, ao_samples: 0, ..Default::default() }, None).unwrap();
     let data = cache_data(&cache);
-    let tracer = Arc::new(ShadowTracer::new(&scene).unwrap());
+    let tracer = ShadowTracer::new(&scene).unwrap();
+    let geometry = Arc::new(ShadowGeometry { scene, tracer });
     let cache = Arc::new(cache);
     let rig = Rig { lights: vec![key_at(2.0), rect_fill(), kicker()] };
     let mut session =
-        Session::new(&ctx, &data, cache.clone(), &rig, Some(tracer.clone()), StalePolicy::KeepLast).unwrap();
+        Session::new(&ctx, &data, cache.clone(), &rig, Some(geometry.clone()), StalePolicy::KeepLast).unwrap();
     assert!(session.wait_for_shadows(&ctx, Duration::from_secs(60)).unwrap());
     let fmt = PixelFormat::Rgba8 { srgb: true };
     let first = session.frame(&ctx, 0.0, fmt).unwrap();
@@ -120,7 +121,7 @@ fn a_drag_never_shows_an_old_shadow_as_current_and_ends_at_the_batch_render() {
     // batch render of the final rig bit for bit.
     let settled = session.frame(&ctx, 0.0, fmt).unwrap();
     assert!(settled.report.settled);
-    assert_eq!(settled.pixels, batch(&ctx, &data, &cache, &tracer, &current));
+    assert_eq!(settled.pixels, batch(&ctx, &data, &cache, &geometry, &current));
 }
 
 #[test]
@@ -129,9 +130,10 @@ fn clear_policy_shows_no_shadow_until_the_first_pass() {
     let scene = Scene::load("demo").unwrap();
     let (cache, _) = scene.bake(&BakeOptions { width: 64, height: 27, ao_samples: 0, ..Default::default() }, None).unwrap();
     let data = cache_data(&cache);
-    let tracer = Arc::new(ShadowTracer::new(&scene).unwrap());
+    let tracer = ShadowTracer::new(&scene).unwrap();
+    let geometry = Arc::new(ShadowGeometry { scene, tracer });
     let rig = Rig { lights: vec![key_at(2.0)] };
-    let mut session = Session::new(&ctx, &data, Arc::new(cache), &rig, Some(tracer), StalePolicy::Clear).unwrap();
+    let mut session = Session::new(&ctx, &data, Arc::new(cache), &rig, Some(geometry), StalePolicy::Clear).unwrap();
     assert!(session.wait_for_shadows(&ctx, Duration::from_secs(60)).unwrap());
     let fmt = PixelFormat::Rgba8 { srgb: true };
     let with_shadow = session.frame(&ctx, 0.0, fmt).unwrap();
@@ -146,4 +148,85 @@ fn clear_policy_shows_no_shadow_until_the_first_pass() {
         assert_eq!(f.pixels, px);
     }
     assert_ne!(with_shadow.pixels, f.pixels);
+}
+
+#[test]
+fn shadow_map_mode_goes_through_the_worker_and_matches_the_batch_masks() {
+    use relit_compute::light::model::ShadowMode;
+    let ctx = Context::new(DeviceSelector::from_env()).unwrap();
+    let scene = Scene::load("demo").unwrap();
+    let (cache, _) = scene.bake(&BakeOptions { width: 80, height: 34, ao_samples: 0, ..Default::default() }, None).unwrap();
+    let data = cache_data(&cache);
+    let tracer = ShadowTracer::new(&scene).unwrap();
+    let geometry = Arc::new(ShadowGeometry { scene, tracer });
+    let cache = Arc::new(cache);
+    let mut key = key_at(2.0);
+    key.shadow = Some(Shadow { mode: ShadowMode::Map, blur: 0.01, samples: 16, ..Shadow::default() });
+    let mut traced = key_at(2.0);
+    traced.name = "traced".into();
+    let rig = Rig { lights: vec![key, traced] };
+    let (masks, _) = shadows::masks(&geometry, &cache, &rig).unwrap();
+    let (map, rays) = (masks[0].as_ref().unwrap(), masks[1].as_ref().unwrap());
+    // The filtered map and the hard ray-traced shadow of the same light agree away from edges.
+    let differ = map.iter().zip(rays).filter(|(m, r)| (*m - *r).abs() > 0.5).count();
+    assert!(differ * 50 < map.len(), "{differ} of {} pixels differ", map.len());
+    assert!(map.iter().any(|&m| m > 0.0 && m < 1.0), "blur gives a filtered edge");
+    let mut session = Session::new(&ctx, &data, cache.clone(), &rig, Some(geometry.clone()), StalePolicy::KeepLast).unwrap();
+    assert!(session.wait_for_shadows(&ctx, Duration::from_secs(60)).unwrap());
+    session.frame(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).unwrap();
+    let f = session.frame(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).unwrap();
+    assert!(f.report.settled);
+    assert!(matches!(f.shadows[0], ShadowState::Exact { samples: 1 }));
+    assert_eq!(f.pixels, batch(&ctx, &data, &cache, &geometry, &rig));
+}
+
+#[test]
+fn an_edited_scene_file_is_reported_not_used() {
+    // A cache whose recorded scene hash no longer matches the file on disk.
+    let dir = std::env::temp_dir().join(format!("relit-hash-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let gltf = dir.join("quad.gltf");
+    let write = |y: f32| {
+        let bytes: Vec<u8> = [-1.0f32, -1.0, 0.0, 1.0, -1.0, 0.0, 1.0, 1.0, y].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let b64 = base64(&bytes);
+        std::fs::write(
+            &gltf,
+            format!(
+                r#"{{"asset":{{"version":"2.0"}},"scenes":[{{"nodes":[0,1]}}],"nodes":[{{"mesh":0}},{{"camera":0,"translation":[0,0,3]}}],
+                "cameras":[{{"type":"perspective","perspective":{{"yfov":0.8,"znear":0.1}}}}],
+                "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}}}}]}}],
+                "buffers":[{{"byteLength":36,"uri":"data:application/octet-stream;base64,{b64}"}}],
+                "bufferViews":[{{"buffer":0,"byteLength":36}}],
+                "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"}}]}}"#
+            ),
+        )
+        .unwrap();
+    };
+    write(0.0);
+    let scene = Scene::load(gltf.to_str().unwrap()).unwrap();
+    let (cache, _) = scene.bake(&BakeOptions { width: 16, height: 16, ao_samples: 0, ..Default::default() }, None).unwrap();
+    assert!(shadows::load_geometry(&cache, None).unwrap().is_some(), "unchanged file loads");
+    write(0.5); // the artist edits the scene after baking
+    let err = shadows::load_geometry(&cache, None).err().expect("a changed scene must be refused");
+    let m = err.to_string();
+    assert!(m.contains("has changed since the cache was baked") && m.contains(&cache.scene_hash()), "{m}");
+    // Given explicitly as a stand-in, it is used (with a warning).
+    assert!(shadows::load_geometry(&cache, Some(gltf.to_str().unwrap())).unwrap().is_some());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn base64(b: &[u8]) -> String {
+    const T: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::new();
+    for c in b.chunks(3) {
+        let v = (c[0] as u32) << 16 | (*c.get(1).unwrap_or(&0) as u32) << 8 | *c.get(2).unwrap_or(&0) as u32;
+        for k in 0..4 {
+            if k <= c.len() {
+                out.push(T[(v >> (18 - 6 * k) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
 }

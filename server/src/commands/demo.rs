@@ -59,9 +59,9 @@ pub fn run(args: Args) -> CliResult {
     let mut scheduler = Scheduler::new(&ctx, &data, &rig)?;
     let setup = t.elapsed().as_secs_f64();
     // Ray-traced shadows from the demo geometry for every shadowed light.
-    let tracer = relit_server::shadows::load_geometry(&cache, None)?
+    let geometry = relit_server::shadows::load_geometry(&cache, None)?
         .ok_or_else(|| CliError::failure("the demo cache does not name its scene"))?;
-    let (masks, shadow_secs) = relit_server::shadows::masks(&tracer, &cache, &rig)?;
+    let (masks, shadow_secs) = relit_server::shadows::masks(&geometry, &cache, &rig)?;
     for (i, m) in masks.iter().enumerate() {
         if let Some(m) = m {
             scheduler.set_shadow_mask(&ctx, i, Some(m))?;
@@ -95,7 +95,7 @@ pub fn run(args: Args) -> CliResult {
     let t_shadow = Instant::now();
     let key_light = scheduler.lights().nth(key).cloned().unwrap();
     let moved = relit_compute::light::Rig { lights: vec![key_light] };
-    let (key_mask, _) = relit_server::shadows::masks(&tracer, &cache, &moved)?;
+    let (key_mask, _) = relit_server::shadows::masks(&geometry, &cache, &moved)?;
     if let Some(m) = &key_mask[0] {
         scheduler.set_shadow_mask(&ctx, key, Some(m))?;
     }
