@@ -218,3 +218,84 @@ TEST(Shadows, ProgressivePassesAddUpToOneLongPass) {
     for (float v : once) soft += v > 0.0f && v < 32.0f;
     EXPECT_GT(soft, 20);  // a disk light does give a penumbra
 }
+
+namespace {
+
+// Does the segment from a to b touch the sphere (c, R)?
+bool segment_hits_sphere(glm::dvec3 a, glm::dvec3 b, glm::dvec3 c, double R) {
+    const glm::dvec3 d = b - a;
+    const double t = std::clamp(glm::dot(c - a, d) / glm::dot(d, d), 0.0, 1.0);
+    return glm::length(a + t * d - c) < R;
+}
+
+// The tracer's sphere light, seen from a floor point g: the disk of radius r centred on the
+// light, facing g. In the vertical plane through the axis its extreme points are the centre
+// plus or minus r times the in-plane perpendicular to (light - g).
+std::pair<glm::dvec3, glm::dvec3> disk_extremes(glm::dvec3 g, glm::dvec3 light, double r) {
+    const glm::dvec3 w = glm::normalize(light - g);
+    const glm::dvec3 perp = glm::normalize(glm::dvec3(-w.y, w.x, 0.0));  // in the x-y plane
+    return {light + r * perp, light - r * perp};
+}
+
+// Closed-form umbra and penumbra radii on the floor (y = 0) for a sphere light of radius r at
+// height L over a sphere occluder (radius R, centre height c) on the same vertical axis, found
+// by bisection on the exact tangency predicates: the umbra ends where the segment to the disk's
+// extreme point on the floor point's own side stops touching the occluder, the penumbra where
+// the segment to the opposite extreme point does.
+std::pair<double, double> umbra_penumbra(double r, double L, double R, double c) {
+    const glm::dvec3 light(0, L, 0), centre(0, c, 0);
+    auto edge = [&](bool same_side) {
+        double lo = 0.0, hi = 10.0;
+        for (int k = 0; k < 60; ++k) {
+            const double mid = 0.5 * (lo + hi);
+            const glm::dvec3 g(mid, 0, 0);
+            auto [e1, e2] = disk_extremes(g, light, r);
+            // g is at +x: the extreme point with the larger x is on its side.
+            const glm::dvec3 same = e1.x > e2.x ? e1 : e2, opposite = e1.x > e2.x ? e2 : e1;
+            const bool blocked = segment_hits_sphere(g, same_side ? same : opposite, centre, R);
+            (blocked ? lo : hi) = mid;
+        }
+        return 0.5 * (lo + hi);
+    };
+    return {edge(true), edge(false)};  // (umbra radius, penumbra radius)
+}
+
+}  // namespace
+
+TEST(Shadows, SphereLightPenumbraOfASphereMatchesTheClosedFormAndShrinksWithTheRadius) {
+    // Occluder R = 0.5 at height 1, light 4 above the floor: the floor is seen from straight above.
+    const float R = 0.5f, c = 1.0f, L = 4.0f;
+    const Scene s = make_scene({sphere({0, c, 0}, R, 768, 384), quad({-5, 0, -5}, {5, 0, 5}, 0.0f, 0)});
+    const int res = 240;
+    const Cache cache = bake_top(s, res);
+    ShadowTracer tracer(s);
+    const float pixel = 2.0f * 10.0f * std::tan(0.4f) / float(res);
+    double previous = 1e9;
+    for (float r : {0.4f, 0.2f, 0.1f}) {
+        ShadowLight light;
+        light.position = {0, L, 0};
+        light.radius = r;
+        const uint32_t samples = 256;
+        std::vector<float> vis(cache.pixel_count(), 0.0f);
+        tracer.accumulate(points(cache), light, 0, samples, vis);
+        const auto [umbra, penumbra] = umbra_penumbra(r, L, R, c);
+        // Measured: the radii on the floor where the mask leaves 0 and reaches 1.
+        double lo = 1e9, hi = 0.0;
+        for (size_t i = 0; i < cache.pixel_count(); ++i) {
+            if (cache.ids[i] != 2) continue;
+            const double d = std::hypot(cache.plane("P.X")[i], cache.plane("P.Z")[i]);
+            const float m = vis[i] / float(samples);
+            if (m > 0.0f && m < 1.0f) {
+                lo = std::min(lo, d);
+                hi = std::max(hi, d);
+            }
+        }
+        // Two pixels: the mask's first and last fractional pixels lie within a pixel of the true
+        // boundaries, and the occluder is a tessellation (chord sag 8e-6 of R: negligible).
+        EXPECT_NEAR(lo, umbra, 2.0 * pixel) << "umbra edge, radius " << r;
+        EXPECT_NEAR(hi, penumbra, 2.0 * pixel) << "penumbra edge, radius " << r;
+        EXPECT_NEAR(hi - lo, penumbra - umbra, 3.0 * pixel) << "penumbra width, radius " << r;
+        EXPECT_LT(hi - lo, previous) << "the penumbra must shrink with the light's radius";
+        previous = hi - lo;
+    }
+}
