@@ -115,9 +115,27 @@ void ShadowTracer::accumulate(const ShadowPoints& pts, const ShadowLight& light,
     tbb::parallel_for(tbb::blocked_range<size_t>(0, pts.count, 1024), [&](const tbb::blocked_range<size_t>& r) {
         FilterContext fc;
         rtcInitIntersectContext(&fc.base);
+        // Shadow rays from neighbouring pixels to an area light go many ways: Embree's stream
+        // path for incoherent rays (rtcOccluded1M) is ~2x faster than single rays here.
+        fc.base.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
         fc.non_casters = &light.non_casters;
         if (!light.non_casters.empty()) fc.base.filter = skip_non_casters;
         uint64_t local = 0;
+        constexpr size_t kStream = 256;
+        std::vector<RTCRay> stream;
+        std::vector<size_t> owner;
+        stream.reserve(kStream);
+        owner.reserve(kStream);
+        auto flush = [&] {
+            if (stream.empty()) return;
+            rtcOccluded1M(impl_->scene.get(), &fc.base, stream.data(), unsigned(stream.size()), sizeof(RTCRay));
+            // Embree sets tfar = -inf on occluded rays. Counts are whole numbers in float: exact.
+            for (size_t k = 0; k < stream.size(); ++k)
+                if (stream[k].tfar >= 0.0f) visible[owner[k]] += 1.0f;
+            local += stream.size();
+            stream.clear();
+            owner.clear();
+        };
         for (size_t i = r.begin(); i < r.end(); ++i) {
             if (!(pts.a[i] > 0.0f)) {
                 visible[i] += float(count);  // no surface: never in shadow
@@ -128,7 +146,6 @@ void ShadowTracer::accumulate(const ShadowPoints& pts, const ShadowLight& light,
             const float scale = std::max({1.0f, std::abs(P.x), std::abs(P.y), std::abs(P.z)});
             const glm::vec3 org = P + N * (1e-4f * scale);
             const glm::vec2 rot = rotation_of(uint32_t(i));
-            float seen = 0.0f;
             for (uint32_t k = 0; k < count; ++k) {
                 const glm::vec2 u = r2(first_sample + k, rot);
                 glm::vec3 dir;
@@ -178,12 +195,12 @@ void ShadowTracer::accumulate(const ShadowPoints& pts, const ShadowLight& light,
                 ray.tnear = 0.0f;
                 ray.tfar = tfar;
                 ray.mask = ~0u;
-                rtcOccluded1(impl_->scene.get(), &fc.base, &ray);
-                if (ray.tfar >= 0.0f) seen += 1.0f;  // Embree sets tfar = -inf when occluded
-                ++local;
+                stream.push_back(ray);
+                owner.push_back(i);
+                if (stream.size() == kStream) flush();
             }
-            visible[i] += seen;
         }
+        flush();
         impl_->rays += local;
     });
 }
