@@ -2424,3 +2424,27 @@ fn the_example_in_docs_rig_md_parses() {
         round_trip(&rig);
     }
 }
+
+refusal!(
+    shadowwhilemoving_unknown_suggests,
+    spot(r#", "shadowwhilemoving": "lst""#),
+    [
+        "light \"key\"",
+        "field \"shadowwhilemoving\"",
+        "unknown what to show while the light moves \"lst\" (did you mean \"last\"?); one of last, none"
+    ]
+);
+
+#[test]
+fn shadowwhilemoving_reads_switches_the_shadow_on_and_round_trips() {
+    use relit_compute::light::model::WhileMoving;
+    let l = only_light(&rig_of(&[&spot(r#", "shadowwhilemoving": "none""#)]));
+    let s = l.shadow.as_ref().expect("shadowwhilemoving switches the shadow on");
+    assert_eq!(s.while_moving, WhileMoving::None);
+    let d = only_light(&rig_of(&[&spot(r#", "shadow": true"#)]));
+    assert_eq!(d.shadow.unwrap().while_moving, WhileMoving::Last);
+    let rig = parse_ok(&rig_of(&[&spot(r#", "shadowwhilemoving": "none""#)]));
+    let text = relit_compute::light::rig::rig_to_json(&rig);
+    assert!(text.contains("\"shadowwhilemoving\": \"none\""), "{text}");
+    assert_eq!(parse_ok(&text), rig);
+}

@@ -13,6 +13,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use relit_compute::frame::PixelFormat;
+use relit_compute::light::model::WhileMoving;
 use relit_compute::light::{CacheData, Light, Rig};
 use relit_compute::scheduler::{FrameReport, Scheduler};
 use relit_compute::Context;
@@ -21,7 +22,8 @@ use relit_engine::Cache;
 use crate::shadows::{shadow_request, shared_sources, ShadowGeometry, ShadowRequest, ShadowUpdate, ShadowWorker};
 use crate::{Error, Result};
 
-/// What a moved light shows until its new shadow's first pass arrives.
+/// What a moved light shows until its new shadow's first pass arrives, for lights whose rig
+/// does not say (`shadowwhilemoving` in the rig wins).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StalePolicy {
     /// Its last shadow (reported as stale).
@@ -129,13 +131,19 @@ impl Session {
         if index >= self.slots.len() {
             return Err(Error::Session(format!("no light {index}: the rig has {} lights", self.slots.len())));
         }
+        // The rig's choice (`shadowwhilemoving`) overrides the session's default policy.
+        let clear = match light.shadow.as_ref().map(|s| s.while_moving) {
+            Some(WhileMoving::None) => true,
+            Some(WhileMoving::Last) => false,
+            None => self.policy == StalePolicy::Clear,
+        };
         let before = self.slots[index].wanted.as_ref().map(|w| w.0);
         self.request(index, &light);
         let moved = self.slots[index].wanted.as_ref().map(|w| w.0) != before;
         self.scheduler.set_light(ctx, index, light)?;
         let lights: Vec<Light> = self.scheduler.lights().cloned().collect();
         self.shared = shared_sources(&Rig { lights });
-        if (moved || self.slots[index].wanted.is_none()) && self.policy == StalePolicy::Clear && self.slots[index].shown.is_some() {
+        if (moved || self.slots[index].wanted.is_none()) && clear && self.slots[index].shown.is_some() {
             self.scheduler.set_shadow_mask(ctx, index, None)?;
             self.slots[index].shown = None;
         }

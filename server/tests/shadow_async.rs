@@ -125,25 +125,31 @@ fn a_drag_never_shows_an_old_shadow_as_current_and_ends_at_the_batch_render() {
 }
 
 #[test]
-fn clear_policy_shows_no_shadow_until_the_first_pass() {
+fn shadowwhilemoving_none_shows_no_shadow_until_the_first_pass() {
     let ctx = Context::new(DeviceSelector::from_env()).unwrap();
     let scene = Scene::load("demo").unwrap();
     let (cache, _) = scene.bake(&BakeOptions { width: 64, height: 27, ao_samples: 0, ..Default::default() }, None).unwrap();
     let data = cache_data(&cache);
     let tracer = ShadowTracer::new(&scene).unwrap();
     let geometry = Arc::new(ShadowGeometry { scene, tracer });
-    let rig = Rig { lights: vec![key_at(2.0)] };
-    let mut session = Session::new(&ctx, &data, Arc::new(cache), &rig, Some(geometry), StalePolicy::Clear).unwrap();
+    // The rig says "none" while moving; the session default (KeepLast) must not override it.
+    let clear = |x: f32| {
+        let mut l = key_at(x);
+        l.shadow.as_mut().unwrap().while_moving = relit_compute::light::model::WhileMoving::None;
+        l
+    };
+    let rig = Rig { lights: vec![clear(2.0)] };
+    let mut session = Session::new(&ctx, &data, Arc::new(cache), &rig, Some(geometry), StalePolicy::KeepLast).unwrap();
     assert!(session.wait_for_shadows(&ctx, Duration::from_secs(60)).unwrap());
     let fmt = PixelFormat::Rgba8 { srgb: true };
     let with_shadow = session.frame(&ctx, 0.0, fmt).unwrap();
     // Move the key and immediately render: under Clear the frame has no key shadow at all,
     // which is the same as rendering the moved light unshadowed.
-    session.set_light(&ctx, 0, key_at(1.0)).unwrap();
+    session.set_light(&ctx, 0, clear(1.0)).unwrap();
     let f = session.frame(&ctx, 0.0, fmt).unwrap();
     if f.shadows[0] == ShadowState::Stale {
         assert_eq!(f.shown_generations[0], None);
-        let mut unshadowed = Scheduler::new(&ctx, &data, &Rig { lights: vec![key_at(1.0)] }).unwrap();
+        let mut unshadowed = Scheduler::new(&ctx, &data, &Rig { lights: vec![clear(1.0)] }).unwrap();
         let (px, _) = unshadowed.settle_pixels(&ctx, 0.0, fmt).unwrap();
         assert_eq!(f.pixels, px);
     }

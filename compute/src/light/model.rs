@@ -180,6 +180,27 @@ impl ShadowMode {
     }
 }
 
+/// What a moving light shows until its new shadow arrives (DESIGN.md, "Shadows": the shadow
+/// is computed asynchronously while the light is dragged).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum WhileMoving {
+    /// The last shadow, reported stale.
+    #[default]
+    Last,
+    /// No shadow until the first pass for the new position.
+    None,
+}
+
+impl WhileMoving {
+    /// The rig file's name (`shadowwhilemoving`).
+    pub fn name(self) -> &'static str {
+        match self {
+            WhileMoving::Last => "last",
+            WhileMoving::None => "none",
+        }
+    }
+}
+
 /// The shadow component: Barzel 1997's shadow controls (colour, "cheated" origin, shared
 /// shadows, shadow linking) plus soft ray-traced shadows and shadow maps. docs/rig.md says which
 /// light types take which field.
@@ -209,6 +230,8 @@ pub struct Shadow {
     pub bias: f32,
     /// Shadow maps: width and height in texels, 64 ..= 8192.
     pub map_resolution: u32,
+    /// What the light shows while its new shadow is being computed.
+    pub while_moving: WhileMoving,
 }
 
 impl Default for Shadow {
@@ -225,6 +248,7 @@ impl Default for Shadow {
             blur: 0.01,
             bias: 0.01,
             map_resolution: 1024,
+            while_moving: WhileMoving::Last,
         }
     }
 }

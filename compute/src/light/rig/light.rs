@@ -129,6 +129,7 @@ const LIGHT_FIELDS: &[(&str, Group)] = &[
     ("shadow", Group::Shadow),
     ("shadowcolor", Group::Shadow),
     ("shadowmode", Group::Shadow),
+    ("shadowwhilemoving", Group::Shadow),
     ("shadowradius", Group::Shadow),
     ("shadowangle", Group::Shadow),
     ("shadowsamples", Group::Shadow),

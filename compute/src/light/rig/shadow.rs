@@ -5,13 +5,14 @@
 use super::error::LightRef;
 use super::fields::{closest, record, Fields, Got, Problems, Range};
 use super::json::{Pos, Value};
-use crate::light::model::{Light, LightType, Shadow, ShadowMode};
+use crate::light::model::{Light, LightType, Shadow, ShadowMode, WhileMoving};
 
 /// The shadow component's fields, in the order `rig_to_json` writes them. Any of them but
 /// `"shadow": false` switches the component on.
-pub(super) const SHADOW_FIELDS: [&str; 12] = [
+pub(super) const SHADOW_FIELDS: [&str; 13] = [
     "shadow",
     "shadowcolor",
+    "shadowwhilemoving",
     "shadowmode",
     "shadowradius",
     "shadowangle",
@@ -42,6 +43,8 @@ const MODES: [(&str, ShadowMode); 2] = [
     ("raytrace", ShadowMode::RayTraced),
     ("map", ShadowMode::Map),
 ];
+
+const WHILE_MOVING: [(&str, WhileMoving); 2] = [("last", WhileMoving::Last), ("none", WhileMoving::None)];
 
 /// Ranges of the numeric fields (docs/rig.md, "Shadows").
 pub(super) const MAX_ANGLE_DEGREES: f32 = 90.0;
@@ -98,6 +101,8 @@ pub(super) fn read_shadow(f: &mut Fields<'_, '_>, kind: Option<LightType>) -> Op
         origin: f.vector::<3>("shadoworigin", Range::Any).good(),
         from: read_from(f),
         mode: read_mode(f, kind).or(d.mode),
+        while_moving: read_choice(f, "shadowwhilemoving", "what to show while the light moves", &WHILE_MOVING)
+            .or(d.while_moving),
         blur: f
             .number("shadowblur", Range::Between(0.0, MAX_BLUR))
             .or(d.blur),
@@ -163,33 +168,36 @@ fn read_from(f: &mut Fields<'_, '_>) -> Option<String> {
 }
 
 fn read_mode(f: &mut Fields<'_, '_>, kind: Option<LightType>) -> Got<ShadowMode> {
-    let s = match f.string("shadowmode") {
-        Got::Good(s) => s,
-        Got::Missing => return Got::Missing,
-        Got::Bad => return Got::Bad,
-    };
-    match MODES.iter().find(|(n, _)| *n == s) {
-        Some((_, ShadowMode::Map)) if kind == Some(LightType::Rect) => {
+    match read_choice(f, "shadowmode", "shadow mode", &MODES) {
+        Got::Good(ShadowMode::Map) if kind == Some(LightType::Rect) => {
             f.problem(
                 "shadowmode",
                 "\"map\" is not available on a rect light: shadow maps are for spot, distant and omni lights (a rect light's shadow is ray-traced, soft from its area)".to_string(),
             );
             Got::Bad
         }
-        Some((_, mode)) => Got::Good(*mode),
-        None => {
-            let names: Vec<&str> = MODES.iter().map(|(n, _)| *n).collect();
-            let hint = match closest(s, &names) {
-                Some(c) => format!(" (did you mean \"{c}\"?)"),
-                None => String::new(),
-            };
-            f.problem(
-                "shadowmode",
-                format!("unknown shadow mode \"{s}\"{hint}; one of raytrace, map"),
-            );
-            Got::Bad
-        }
+        other => other,
     }
+}
+
+/// A string field naming one of `choices`; an unknown name is a problem with the closest
+/// choice suggested and all of them listed.
+fn read_choice<T: Copy>(f: &mut Fields<'_, '_>, key: &str, what: &str, choices: &[(&str, T)]) -> Got<T> {
+    let s = match f.string(key) {
+        Got::Good(s) => s,
+        Got::Missing => return Got::Missing,
+        Got::Bad => return Got::Bad,
+    };
+    if let Some((_, v)) = choices.iter().find(|(n, _)| *n == s) {
+        return Got::Good(*v);
+    }
+    let names: Vec<&str> = choices.iter().map(|(n, _)| *n).collect();
+    let hint = match closest(s, &names) {
+        Some(c) => format!(" (did you mean \"{c}\"?)"),
+        None => String::new(),
+    };
+    f.problem(key, format!("unknown {what} \"{s}\"{hint}; one of {}", names.join(", ")));
+    Got::Bad
 }
 
 fn article(kind: LightType) -> &'static str {

@@ -146,10 +146,11 @@ fn write_light(out: &mut String, l: &Light) {
 /// the default (docs/rig.md, "Shadows"), in the order of `shadow::SHADOW_FIELDS`.
 fn write_shadow(lines: &mut Vec<Vec<(&str, String)>>, s: &Shadow) {
     let d = Shadow::default();
-    lines.push(vec![
-        ("shadow", "true".to_string()),
-        ("shadowcolor", vector(&s.shadowcolor)),
-    ]);
+    let mut first = vec![("shadow", "true".to_string()), ("shadowcolor", vector(&s.shadowcolor))];
+    if s.while_moving != d.while_moving {
+        first.push(("shadowwhilemoving", string(s.while_moving.name())));
+    }
+    lines.push(first);
     let mut soft = Vec::new();
     if s.mode != d.mode {
         soft.push(("shadowmode", string(s.mode.name())));
