@@ -35,25 +35,7 @@ fn bake_cache(scene: &Scene, w: u32, h: u32) -> relit_engine::Cache {
 }
 
 fn cache_data(cache: &relit_engine::Cache) -> CacheData {
-    let (w, h) = (cache.width(), cache.height());
-    let hd = cache.header();
-    let p = |n: &str| cache.plane(n).unwrap().to_vec();
-    CacheData {
-        width: w,
-        height: h,
-        camera_position: hd.camera_position,
-        p: [p("P.X"), p("P.Y"), p("P.Z")],
-        n: [p("N.X"), p("N.Y"), p("N.Z")],
-        kd: [p("Kd.R"), p("Kd.G"), p("Kd.B")],
-        ks: [p("Ks.R"), p("Ks.G"), p("Ks.B")],
-        kr: [p("Kr.R"), p("Kr.G"), p("Kr.B")],
-        ke: [p("Ke.R"), p("Ke.G"), p("Ke.B")],
-        rough: p("rough"),
-        ao: p("ao"),
-        a: p("A"),
-        z: p("Z"),
-        ids: cache.ids().to_vec(),
-    }
+    relit_server::cache_data(cache).expect("cache data")
 }
 
 /// Colour + falloff only.

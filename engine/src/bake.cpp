@@ -12,6 +12,7 @@
 
 #include "relit/embree_scene.hpp"
 #include "relit/error.hpp"
+#include "ray_util.hpp"
 
 namespace relit {
 
@@ -46,14 +47,6 @@ uint32_t hash32(uint32_t v) {
 
 float to_unit(uint32_t v) { return float(v >> 8) * (1.0f / 16777216.0f); }
 
-// Orthonormal basis around a unit normal (Duff et al. 2017, "Building an Orthonormal Basis, Revisited").
-void basis_around(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
-    const float sign = std::copysign(1.0f, n.z);
-    const float a = -1.0f / (sign + n.z);
-    const float c = n.x * n.y * a;
-    t = glm::vec3(1.0f + sign * n.x * n.x * a, sign * c, -sign * n.x);
-    b = glm::vec3(c, sign + n.y * n.y * a, -n.y);
-}
 
 struct Accum {
     glm::dvec3 P{0.0}, N{0.0};
@@ -219,16 +212,7 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                             const glm::vec3 d = t * (r * std::cos(phi)) + b * (r * std::sin(phi)) +
                                                 sp.N * std::sqrt(std::max(0.0f, 1.0f - u1));
                             if (glm::dot(d, sp.Ng) <= 0.0f) continue;  // below the surface: blocked
-                            RTCRay ray{};
-                            ray.org_x = org.x;
-                            ray.org_y = org.y;
-                            ray.org_z = org.z;
-                            ray.dir_x = d.x;
-                            ray.dir_y = d.y;
-                            ray.dir_z = d.z;
-                            ray.tnear = 0.0f;
-                            ray.tfar = ao_distance;
-                            ray.mask = ~0u;
+                            RTCRay ray = occlusion_ray(org, d, ao_distance);
                             rtcInitIntersectContext(&ctx);
                             rtcOccluded1(rtc.get(), &ctx, &ray);
                             if (ray.tfar >= 0.0f) ++open;  // Embree sets tfar = -inf when occluded

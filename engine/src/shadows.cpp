@@ -10,6 +10,7 @@
 
 #include "relit/embree_scene.hpp"
 #include "relit/error.hpp"
+#include "ray_util.hpp"
 
 namespace relit {
 
@@ -54,13 +55,6 @@ glm::vec2 concentric_disk(glm::vec2 u) {
     return {r * std::cos(phi), r * std::sin(phi)};
 }
 
-void basis_around(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
-    const float sign = std::copysign(1.0f, n.z);
-    const float a = -1.0f / (sign + n.z);
-    const float c = n.x * n.y * a;
-    t = glm::vec3(1.0f + sign * n.x * n.x * a, sign * c, -sign * n.x);
-    b = glm::vec3(c, sign + n.y * n.y * a, -n.y);
-}
 
 struct FilterContext {
     RTCIntersectContext base;  // first member: Embree passes a pointer to it
@@ -185,17 +179,7 @@ void ShadowTracer::accumulate(const ShadowPoints& pts, const ShadowLight& light,
                         break;
                     }
                 }
-                RTCRay ray{};
-                ray.org_x = org.x;
-                ray.org_y = org.y;
-                ray.org_z = org.z;
-                ray.dir_x = dir.x;
-                ray.dir_y = dir.y;
-                ray.dir_z = dir.z;
-                ray.tnear = 0.0f;
-                ray.tfar = tfar;
-                ray.mask = ~0u;
-                stream.push_back(ray);
+                stream.push_back(occlusion_ray(org, dir, tfar));
                 owner.push_back(i);
                 if (stream.size() == kStream) flush();
             }

@@ -4,8 +4,11 @@
 //! by frame and says, per light, what state its shadow is in (`session`). The service and the
 //! command-line tool (src/main.rs) are built on it.
 
+mod cache_data;
 pub mod session;
 pub mod shadows;
+
+pub use cache_data::cache_data;
 
 /// Errors of the session layer: the engine's (files, geometry) and the GPU runtime's.
 #[derive(Debug, thiserror::Error)]

@@ -9,32 +9,8 @@ use relit_engine::Cache;
 use crate::exit::{CliError, CliResult};
 
 pub fn cache_data(cache: &Cache) -> CliResult<CacheData> {
-    let header = cache.header();
-    if !header.has_camera {
-        return Err(CliError::input(
-            "the cache has no camera (worldToCamera): relighting needs the camera position for specular",
-        ));
-    }
-    let plane = |n: &str| cache.plane(n).map(|p| p.to_vec());
-    let three = |a: &str, b: &str, c: &str| -> CliResult<[Vec<f32>; 3]> { Ok([plane(a)?, plane(b)?, plane(c)?]) };
-    let data = CacheData {
-        width: cache.width(),
-        height: cache.height(),
-        camera_position: header.camera_position,
-        p: three("P.X", "P.Y", "P.Z")?,
-        n: three("N.X", "N.Y", "N.Z")?,
-        kd: three("Kd.R", "Kd.G", "Kd.B")?,
-        ks: three("Ks.R", "Ks.G", "Ks.B")?,
-        kr: three("Kr.R", "Kr.G", "Kr.B")?,
-        ke: three("Ke.R", "Ke.G", "Ke.B")?,
-        rough: plane("rough")?,
-        ao: plane("ao")?,
-        a: plane("A")?,
-        z: plane("Z")?,
-        ids: cache.ids().to_vec(),
-    };
-    data.check().map_err(CliError::failure)?;
-    Ok(data)
+    // A cache the kernels cannot use is bad input (exit 3), like an unreadable one.
+    relit_server::cache_data(cache).map_err(CliError::input)
 }
 
 /// Loads a cookie or environment image: PNG (8 or 16 bit, sRGB-decoded to linear) or EXR.

@@ -13,23 +13,7 @@ use relit_server::session::{Session, ShadowState, StalePolicy};
 use relit_server::shadows::{self, ShadowGeometry};
 
 fn cache_data(cache: &Cache) -> CacheData {
-    let p = |n: &str| cache.plane(n).unwrap().to_vec();
-    CacheData {
-        width: cache.width(),
-        height: cache.height(),
-        camera_position: cache.header().camera_position,
-        p: [p("P.X"), p("P.Y"), p("P.Z")],
-        n: [p("N.X"), p("N.Y"), p("N.Z")],
-        kd: [p("Kd.R"), p("Kd.G"), p("Kd.B")],
-        ks: [p("Ks.R"), p("Ks.G"), p("Ks.B")],
-        kr: [p("Kr.R"), p("Kr.G"), p("Kr.B")],
-        ke: [p("Ke.R"), p("Ke.G"), p("Ke.B")],
-        rough: p("rough"),
-        ao: p("ao"),
-        a: p("A"),
-        z: p("Z"),
-        ids: cache.ids().to_vec(),
-    }
+    relit_server::cache_data(cache).unwrap()
 }
 
 fn key_at(x: f32) -> Light {

@@ -1,0 +1,36 @@
+//! The engine's cache (read from OpenEXR by the C++ engine) as the compute side's `CacheData`.
+use relit_compute::light::CacheData;
+use relit_engine::Cache;
+
+use crate::{Error, Result};
+
+/// Copies every channel the light kernels read. Refuses a cache without camera matrices: the
+/// specular term needs the camera position.
+pub fn cache_data(cache: &Cache) -> Result<CacheData> {
+    let header = cache.header();
+    if !header.has_camera {
+        return Err(Error::Session(
+            "the cache has no camera (worldToCamera): relighting needs the camera position for specular".into(),
+        ));
+    }
+    let plane = |n: &str| cache.plane(n).map(|p| p.to_vec());
+    let three = |a: &str, b: &str, c: &str| -> Result<[Vec<f32>; 3]> { Ok([plane(a)?, plane(b)?, plane(c)?]) };
+    let data = CacheData {
+        width: cache.width(),
+        height: cache.height(),
+        camera_position: header.camera_position,
+        p: three("P.X", "P.Y", "P.Z")?,
+        n: three("N.X", "N.Y", "N.Z")?,
+        kd: three("Kd.R", "Kd.G", "Kd.B")?,
+        ks: three("Ks.R", "Ks.G", "Ks.B")?,
+        kr: three("Kr.R", "Kr.G", "Kr.B")?,
+        ke: three("Ke.R", "Ke.G", "Ke.B")?,
+        rough: plane("rough")?,
+        ao: plane("ao")?,
+        a: plane("A")?,
+        z: plane("Z")?,
+        ids: cache.ids().to_vec(),
+    };
+    data.check().map_err(Error::Session)?;
+    Ok(data)
+}
