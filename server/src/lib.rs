@@ -5,6 +5,8 @@
 //! command-line tool (src/main.rs) are built on it.
 
 mod cache_data;
+pub mod images;
+pub mod service;
 pub mod session;
 pub mod shadows;
 

@@ -26,6 +26,8 @@ enum Command {
     Preview(commands::preview::Args),
     /// Render one frame of a rig over a cache (PNG or EXR, optional per-light layers).
     Render(commands::render::Args),
+    /// Serve relighting sessions over TCP (proto/README.md).
+    Serve(commands::serve::Args),
     /// The main job on the built-in demo: bake it, write its cache and a diffuse preview.
     Demo(commands::demo::Args),
 }
@@ -38,6 +40,7 @@ fn main() -> ExitCode {
         Command::Preview(a) => commands::preview::run(a),
         Command::Demo(a) => commands::demo::run(a),
         Command::Render(a) => commands::render::run(a),
+        Command::Serve(a) => commands::serve::run_cmd(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -1,8 +1,6 @@
 //! Bridges between the engine's files and the compute side's data: a cache read through the
 //! engine becomes `CacheData`; cookie and environment images are read from PNG or EXR.
-use std::path::Path;
 
-use relit_compute::light::model::Image;
 use relit_compute::light::CacheData;
 use relit_engine::Cache;
 
@@ -13,51 +11,4 @@ pub fn cache_data(cache: &Cache) -> CliResult<CacheData> {
     relit_server::cache_data(cache).map_err(CliError::input)
 }
 
-/// Loads a cookie or environment image: PNG (8 or 16 bit, sRGB-decoded to linear) or EXR.
-pub fn load_image(path: &Path) -> Result<Image, String> {
-    let ext = path.extension().and_then(|e| e.to_str()).map(|e| e.to_ascii_lowercase());
-    match ext.as_deref() {
-        Some("exr") => {
-            let (width, height, rgb) = relit_engine::read_exr_rgb(path).map_err(|e| e.to_string())?;
-            Ok(Image { source: path.display().to_string(), width, height, rgb })
-        }
-        Some("png") => load_png(path),
-        _ => Err(format!("{}: expected a .png or .exr image", path.display())),
-    }
-}
-
-fn srgb_decode(v: f32) -> f32 {
-    // IEC 61966-2-1 inverse transfer function.
-    if v <= 0.04045 {
-        v / 12.92
-    } else {
-        ((v + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-fn load_png(path: &Path) -> Result<Image, String> {
-    let what = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
-    let file = std::fs::File::open(path).map_err(|e| what(&e))?;
-    let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
-    decoder.set_transformations(png::Transformations::EXPAND);
-    let mut reader = decoder.read_info().map_err(|e| what(&e))?;
-    let mut buf = vec![0u8; reader.output_buffer_size()];
-    let info = reader.next_frame(&mut buf).map_err(|e| what(&e))?;
-    let (w, h) = (info.width, info.height);
-    let channels = info.color_type.samples();
-    let sixteen = info.bit_depth == png::BitDepth::Sixteen;
-    let sample = |i: usize| -> f32 {
-        if sixteen {
-            u16::from_be_bytes([buf[2 * i], buf[2 * i + 1]]) as f32 / 65535.0
-        } else {
-            buf[i] as f32 / 255.0
-        }
-    };
-    let mut rgb = Vec::with_capacity(w as usize * h as usize * 3);
-    for p in 0..(w as usize * h as usize) {
-        let base = p * channels;
-        let (r, g, b) = if channels >= 3 { (sample(base), sample(base + 1), sample(base + 2)) } else { let v = sample(base); (v, v, v) };
-        rgb.extend([srgb_decode(r), srgb_decode(g), srgb_decode(b)]);
-    }
-    Ok(Image { source: path.display().to_string(), width: w, height: h, rgb })
-}
+pub use relit_server::images::load_image;
