@@ -14,6 +14,7 @@ use relit_compute::scheduler::Scheduler;
 use relit_compute::{Buffer, Context};
 use relit_engine::{BakeOptions, Scene};
 
+mod service;
 mod shadows;
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -127,6 +128,9 @@ fn main() {
         .ok()
         .map(|v| v.split(',').filter_map(|s| s.trim().parse().ok()).collect())
         .unwrap_or_else(|| vec![10, 100, 1000]);
+    if std::env::var("RELIT_BENCH_SERVICE").map_or(true, |v| v != "0") {
+        service::run_bench(std::sync::Arc::new(Context::from_env().expect("Vulkan device")), &scene);
+    }
     if std::env::var("RELIT_BENCH_SHADOWS").map_or(true, |v| v != "0") {
         let cache = bake_cache(&scene, 720, 301);
         let data = cache_data(&cache);
