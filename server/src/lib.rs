@@ -6,6 +6,7 @@
 
 mod cache_data;
 pub mod images;
+pub mod manipulate;
 pub mod service;
 pub mod session;
 pub mod shadows;

@@ -219,3 +219,27 @@ async fn two_sessions_do_not_disturb_each_other_and_bad_input_gets_typed_errors(
     let again = a.frame(sa).await;
     assert_eq!(again.pixels, fa.pixels);
 }
+
+#[tokio::test]
+async fn direct_manipulation_moves_the_light_through_the_service() {
+    let server = start("manip");
+    let mut c = Client::hello(&server.addr).await;
+    let s = c.open().await;
+    c.rig(s, RIG).await;
+    let before = c.frame(s).await;
+    // Pixel (13, 12) of the 64x27 demo frame is on the painted sphere.
+    match c.call(Body::PlaceHighlight(pb::PlaceHighlight { session: s, light: "key".into(), x: 13, y: 12, edit_id: 5 })).await {
+        Body::Ack(_) => {}
+        other => panic!("{other:?}"),
+    }
+    let after = c.frame(s).await;
+    assert_eq!(after.last_edit_id, 5);
+    assert_eq!(after.lights_dispatched, 1);
+    assert_ne!(after.pixels, before.pixels);
+    // A pixel with no surface (the top-left corner is wall, so ask outside the frame) is refused.
+    let (code, m) = error_of(c.call(Body::PlaceHighlight(pb::PlaceHighlight { session: s, light: "key".into(), x: 999, y: 0, edit_id: 6 })).await);
+    assert_eq!(code, ErrorCode::BadInput as i32);
+    assert!(m.contains("outside"), "{m}");
+    let (code, _) = error_of(c.call(Body::PlaceShadow(pb::PlaceShadow { session: s, light: "nope".into(), ..Default::default() })).await);
+    assert_eq!(code, ErrorCode::BadRig as i32);
+}

@@ -20,6 +20,8 @@ static SESSIONS: AtomicU64 = AtomicU64::new(1);
 
 struct OpenSession {
     render: RenderThread,
+    /// The cache as the kernels see it (direct manipulation reads positions and normals).
+    data: Arc<relit_compute::light::CacheData>,
     /// The session's lights as the client has edited them (deltas are validated against it).
     lights: Vec<Light>,
 }
@@ -124,6 +126,15 @@ pub async fn handle(stream: TcpStream, config: Arc<Config>, id: u64) {
     }
 }
 
+/// Records light `i`'s new state for the next frame (the latest state of a light wins).
+fn queue_edit(s: &mut OpenSession, i: usize, light: Light, edit_id: u64, rid: u64) -> Envelope {
+    s.lights[i] = light.clone();
+    let mut q = s.render.pending.lock().unwrap_or_else(|e| e.into_inner());
+    q.lights.insert(i, light);
+    q.last_edit = q.last_edit.max(edit_id);
+    Envelope { request_id: rid, body: Some(Body::Ack(pb::Ack {})) }
+}
+
 async fn request(config: &Config, conn: u64, rid: u64, body: Body, sessions: &mut HashMap<u64, OpenSession>) -> Option<Envelope> {
     let err = |code, m: String| Some(error(rid, code, m));
     match body {
@@ -161,8 +172,9 @@ async fn request(config: &Config, conn: u64, rid: u64, body: Body, sessions: &mu
             let session = SESSIONS.fetch_add(1, Ordering::Relaxed);
             let (w, h) = (data.width, data.height);
             let header = (cache.scene_hash(), String::new());
-            let render = RenderThread::spawn(config.ctx.clone(), data, Arc::new(cache), geometry, session);
-            sessions.insert(session, OpenSession { render, lights: Vec::new() });
+            let data = Arc::new(data);
+            let render = RenderThread::spawn(config.ctx.clone(), data.clone(), Arc::new(cache), geometry, session);
+            sessions.insert(session, OpenSession { render, data, lights: Vec::new() });
             eprintln!("relit: conn {conn} request {rid}: session {session} opened on {}", o.cache);
             Some(Envelope {
                 request_id: rid,
@@ -202,13 +214,10 @@ async fn request(config: &Config, conn: u64, rid: u64, body: Body, sessions: &mu
                 crate::images::load_image(&path)
             };
             match delta::apply(&s.lights[i], &d.fields, &loader) {
+                // Deltas stream: acknowledged only when the client asks (request id != 0).
                 Ok(light) => {
-                    s.lights[i] = light.clone();
-                    let mut q = s.render.pending.lock().unwrap_or_else(|e| e.into_inner());
-                    q.lights.insert(i, light); // the latest state of a light wins
-                    q.last_edit = q.last_edit.max(d.edit_id);
-                    // Deltas stream: acknowledged only when the client asks (request id != 0).
-                    (rid != 0).then(|| Envelope { request_id: rid, body: Some(Body::Ack(pb::Ack {})) })
+                    let ack = queue_edit(s, i, light, d.edit_id, rid);
+                    (rid != 0).then_some(ack)
                 }
                 Err(m) => err(ErrorCode::BadRig, m),
             }
@@ -230,7 +239,27 @@ async fn request(config: &Config, conn: u64, rid: u64, body: Body, sessions: &mu
             None => err(ErrorCode::NoSession, format!("no session {}", c.session)),
         },
         Body::Hello(_) => err(ErrorCode::Unexpected, "Hello was already exchanged".into()),
-        Body::AddLight(_) | Body::RemoveLight(_) | Body::Subscribe(_) | Body::PlaceHighlight(_) | Body::PlaceShadow(_) | Body::Pick(_) => {
+        Body::PlaceHighlight(h) => {
+            let Some(s) = sessions.get_mut(&h.session) else { return err(ErrorCode::NoSession, format!("no session {}", h.session)) };
+            let Some(i) = s.lights.iter().position(|l| l.name == h.light) else {
+                return err(ErrorCode::BadRig, format!("light \"{}\": no light of that name in the session's rig", h.light));
+            };
+            match crate::manipulate::place_highlight(&s.data, &s.lights[i], h.x, h.y) {
+                Ok(light) => Some(queue_edit(s, i, light, h.edit_id, rid)),
+                Err(m) => err(ErrorCode::BadInput, m),
+            }
+        }
+        Body::PlaceShadow(p) => {
+            let Some(s) = sessions.get_mut(&p.session) else { return err(ErrorCode::NoSession, format!("no session {}", p.session)) };
+            let Some(i) = s.lights.iter().position(|l| l.name == p.light) else {
+                return err(ErrorCode::BadRig, format!("light \"{}\": no light of that name in the session's rig", p.light));
+            };
+            match crate::manipulate::place_shadow(&s.data, &s.lights[i], (p.from_x, p.from_y), (p.to_x, p.to_y)) {
+                Ok(light) => Some(queue_edit(s, i, light, p.edit_id, rid)),
+                Err(m) => err(ErrorCode::BadInput, m),
+            }
+        }
+        Body::AddLight(_) | Body::RemoveLight(_) | Body::Subscribe(_) | Body::Pick(_) => {
             err(ErrorCode::Unexpected, "this request is part of protocol v1 but not served yet".into())
         }
         _ => err(ErrorCode::Unexpected, "not a request".into()),

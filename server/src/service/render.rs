@@ -39,7 +39,7 @@ pub struct RenderThread {
 impl RenderThread {
     pub fn spawn(
         ctx: Arc<Context>,
-        data: CacheData,
+        data: Arc<CacheData>,
         cache: Arc<Cache>,
         geometry: Option<Arc<ShadowGeometry>>,
         log_id: u64,

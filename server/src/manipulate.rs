@@ -1,0 +1,73 @@
+//! Direct manipulation (Lpics, section 5): a lighting TD points at the frame and the light
+//! moves to make it so. Pure geometry on the cache: the cached position and normal under a pixel
+//! and the camera position are all that is needed.
+use relit_compute::light::{CacheData, Light, LightType};
+
+fn at(c: &CacheData, x: u32, y: u32) -> Result<([f32; 3], [f32; 3]), String> {
+    if x >= c.width || y >= c.height {
+        return Err(format!("pixel ({x}, {y}) is outside the {}x{} frame", c.width, c.height));
+    }
+    let i = (y * c.width + x) as usize;
+    if !(c.a[i] > 0.0) {
+        return Err(format!("no surface under pixel ({x}, {y})"));
+    }
+    Ok(([c.p[0][i], c.p[1][i], c.p[2][i]], [c.n[0][i], c.n[1][i], c.n[2][i]]))
+}
+
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn add(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+fn scale(a: [f32; 3], s: f32) -> [f32; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+fn length(a: [f32; 3]) -> f32 {
+    dot(a, a).sqrt()
+}
+fn unit(a: [f32; 3]) -> [f32; 3] {
+    scale(a, 1.0 / length(a))
+}
+
+/// Moves `light` so its specular highlight falls on pixel (x, y): along the mirror direction
+/// of the view ray about the cached normal there, at the light's current distance from that
+/// point, aimed at it. (A mirror-direction light gives the highlight's peak for any isotropic
+/// lobe, GGX included, since the half vector then equals the normal.)
+pub fn place_highlight(c: &CacheData, light: &Light, x: u32, y: u32) -> Result<Light, String> {
+    // A distant light's direction is aim - position, so moving the position turns it too.
+    if light.kind == LightType::Dome {
+        return Err(format!("light \"{}\": a dome light has no highlight to place", light.name));
+    }
+    let (p, n) = at(c, x, y)?;
+    let v = unit(sub(c.camera_position, p));
+    let r = sub(scale(n, 2.0 * dot(n, v)), v); // reflect(-v, n) reversed: towards the light
+    let mut out = light.clone();
+    let dist = length(sub(light.position, p)).max(1e-3);
+    out.position = add(p, scale(unit(r), dist));
+    out.aim = p;
+    Ok(out)
+}
+
+/// Moves `light` so the shadow of the surface under pixel `from` falls on pixel `to`: onto the
+/// line from the `to` point through the `from` point, beyond it, at the light's current
+/// distance from the `from` point, aimed at it.
+pub fn place_shadow(c: &CacheData, light: &Light, from: (u32, u32), to: (u32, u32)) -> Result<Light, String> {
+    if light.kind == LightType::Dome {
+        return Err(format!("light \"{}\": a dome light casts no placeable shadow", light.name));
+    }
+    let (pa, _) = at(c, from.0, from.1)?;
+    let (pb, _) = at(c, to.0, to.1)?;
+    let dir = sub(pa, pb);
+    if length(dir) < 1e-6 {
+        return Err("the two pixels show the same point".into());
+    }
+    let mut out = light.clone();
+    let dist = length(sub(light.position, pa)).max(1e-3);
+    out.position = add(pa, scale(unit(dir), dist));
+    out.aim = pb;
+    Ok(out)
+}

@@ -1,0 +1,72 @@
+//! Direct manipulation on the demo: a highlight placed at a pixel lands within 2 pixels of it,
+//! and a placed shadow puts the occluder's shadow on the target pixel.
+use std::sync::Arc;
+
+use relit_compute::light::model::{Shadow, Shape};
+use relit_compute::light::{Light, LightType, Rig};
+use relit_compute::scheduler::Scheduler;
+use relit_compute::{Context, DeviceSelector};
+use relit_engine::{BakeOptions, Scene, ShadowTracer};
+use relit_server::manipulate::{place_highlight, place_shadow};
+use relit_server::shadows::{masks, ShadowGeometry};
+
+fn spec_light() -> Light {
+    let mut l = Light::new("spec", LightType::Omni, [1.0, 3.0, 3.0]);
+    l.intensity = 10.0;
+    l.diffuse = 0.0; // a specular-only light: the frame is its highlight
+    l
+}
+
+#[test]
+fn a_placed_highlight_lands_within_two_pixels_of_the_target() {
+    let ctx = Context::new(DeviceSelector::from_env()).unwrap();
+    let scene = Scene::load("demo").unwrap();
+    let (cache, _) = scene.bake(&BakeOptions { width: 240, height: 100, ao_samples: 0, ..Default::default() }, None).unwrap();
+    let data = relit_server::cache_data(&cache).unwrap();
+    // Targets on the glossy painted sphere (object 4) away from its rim.
+    let mut checked = 0;
+    for (tx, ty) in [(50u32, 45u32), (62, 40), (40, 55)] {
+        let i = (ty * data.width + tx) as usize;
+        assert_eq!(data.ids[i], 4, "pixel ({tx}, {ty}) should be on the sphere");
+        let moved = place_highlight(&data, &spec_light(), tx, ty).unwrap();
+        let mut s = Scheduler::new(&ctx, &data, &Rig { lights: vec![moved] }).unwrap();
+        let c = s.light_contribution(&ctx, 0).unwrap();
+        let n = data.pixels();
+        // The brightest pixel of the light on the sphere.
+        let best = (0..n)
+            .filter(|&k| data.ids[k] == 4)
+            .max_by(|&a, &b| {
+                let la = c[a] + c[n + a] + c[2 * n + a];
+                let lb = c[b] + c[n + b] + c[2 * n + b];
+                la.partial_cmp(&lb).unwrap()
+            })
+            .unwrap();
+        let (bx, by) = ((best as u32 % data.width) as f32, (best as u32 / data.width) as f32);
+        let d = ((bx - tx as f32).powi(2) + (by - ty as f32).powi(2)).sqrt();
+        assert!(d <= 2.0, "highlight at ({bx}, {by}), target ({tx}, {ty}): {d:.2} px");
+        checked += 1;
+    }
+    assert_eq!(checked, 3);
+}
+
+#[test]
+fn a_placed_shadow_falls_on_the_target_pixel() {
+    let scene = Scene::load("demo").unwrap();
+    let (cache, _) = scene.bake(&BakeOptions { width: 240, height: 100, ao_samples: 0, ..Default::default() }, None).unwrap();
+    let data = relit_server::cache_data(&cache).unwrap();
+    let tracer = ShadowTracer::new(&scene).unwrap();
+    let geometry = Arc::new(ShadowGeometry { scene, tracer });
+    let mut key = Light::new("key", LightType::Spot, [2.0, 3.0, 3.0]);
+    key.shape = Some(Shape { width: 2.0, height: 2.0, ..Shape::default() });
+    key.shadow = Some(Shadow::default());
+    // The sphere's centre pixel casts onto a floor pixel below and to its right.
+    let (from, to) = ((50u32, 45u32), (75u32, 90u32));
+    let to_i = (to.1 * data.width + to.0) as usize;
+    assert_eq!(data.ids[to_i], 1, "the target should be on the floor");
+    let moved = place_shadow(&data, &key, from, to).unwrap();
+    let (m, _) = masks(&geometry, &cache, &Rig { lights: vec![moved] }).unwrap();
+    assert_eq!(m[0].as_ref().unwrap()[to_i], 0.0, "the target pixel is in the sphere's shadow");
+    // Before the move it was lit.
+    let (m0, _) = masks(&geometry, &cache, &Rig { lights: vec![key] }).unwrap();
+    assert_eq!(m0[0].as_ref().unwrap()[to_i], 1.0);
+}
