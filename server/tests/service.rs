@@ -27,6 +27,10 @@ fn relit() -> Command {
 }
 
 fn start(tag: &str) -> Server {
+    start_with(tag, &[])
+}
+
+fn start_with(tag: &str, extra: &[&str]) -> Server {
     let root = std::env::temp_dir().join(format!("relit-serve-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(&root).unwrap();
@@ -39,6 +43,7 @@ fn start(tag: &str) -> Server {
     let mut child = relit()
         .args(["serve", "--listen", "127.0.0.1:0", "--root"])
         .arg(&root)
+        .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -242,4 +247,26 @@ async fn direct_manipulation_moves_the_light_through_the_service() {
     assert!(m.contains("outside"), "{m}");
     let (code, _) = error_of(c.call(Body::PlaceShadow(pb::PlaceShadow { session: s, light: "nope".into(), ..Default::default() })).await);
     assert_eq!(code, ErrorCode::BadRig as i32);
+}
+
+#[tokio::test]
+async fn a_token_is_required_when_the_server_has_one() {
+    let server = start_with("token", &["--token", "s3cret"]);
+    let mut c = Client::connect(&server.addr).await;
+    let (code, _) = error_of(c.call(Body::Hello(pb::Hello { protocol_version: 1, client: "t".into(), token: "wrong".into() })).await);
+    assert_eq!(code, ErrorCode::Auth as i32);
+    assert!(read_frame(&mut c.stream, DEFAULT_MAX_FRAME).await.unwrap().is_none(), "closed after a bad token");
+    let mut ok = Client::connect(&server.addr).await;
+    match ok.call(Body::Hello(pb::Hello { protocol_version: 1, client: "t".into(), token: "s3cret".into() })).await {
+        Body::HelloReply(_) => {}
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn a_non_loopback_address_needs_a_token() {
+    // Refused before anything is bound: no traffic leaves the machine.
+    let o = relit().args(["serve", "--listen", "0.0.0.0:0", "--root", "."]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("needs --token"));
 }
