@@ -17,32 +17,10 @@ using namespace relit;
 
 namespace {
 
-constexpr float kPi = 3.14159265358979f;
 const glm::vec3 kCentre{0.0f, 1.0f, 0.0f};
 constexpr float kRadius = 1.0f;
 constexpr float kPlaneHalf = 4.0f;  // the plane y = 0 spans [-4, 4] in x and z
 
-// A UV sphere whose vertices lie exactly on the sphere, with exact vertex normals.
-Mesh uv_sphere(glm::vec3 c, float r, int seg, int rings) {
-    Mesh m;
-    m.name = "sphere";
-    for (int j = 0; j <= rings; ++j) {
-        const float th = kPi * float(j) / float(rings);
-        for (int i = 0; i <= seg; ++i) {
-            const float ph = 2.0f * kPi * float(i) / float(seg);
-            const glm::vec3 n(std::sin(th) * std::cos(ph), std::cos(th), -std::sin(th) * std::sin(ph));
-            m.positions.push_back(c + r * n);
-            m.normals.push_back(n);
-            m.uvs.emplace_back(float(i) / float(seg), float(j) / float(rings));
-        }
-    }
-    for (int j = 0; j < rings; ++j)
-        for (int i = 0; i < seg; ++i) {
-            const uint32_t a = uint32_t(j * (seg + 1) + i), b = a + 1, d = a + uint32_t(seg + 1), e = d + 1;
-            m.indices.insert(m.indices.end(), {a, d, b, b, d, e});
-        }
-    return m;
-}
 
 Mesh plane() {
     Mesh m;
@@ -66,7 +44,7 @@ Camera look_at(glm::vec3 eye, glm::vec3 target, float yfov) {
 Scene analytic_scene() {
     Scene s;
     s.source = "analytic";
-    s.meshes = {uv_sphere(kCentre, kRadius, 768, 384), plane()};
+    s.meshes = {relit::test::sphere(kCentre, kRadius, 768, 384), plane()};
     s.materials = {constant_material("red", SurfaceParams{{0.8f, 0.1f, 0.1f}, {0.04f, 0.04f, 0.04f}, 0.3f, {}, {}}),
                    constant_material("grey", SurfaceParams{{0.5f, 0.5f, 0.5f}, {}, 1.0f, {}, {}})};
     s.cameras = {look_at({0.0f, 2.0f, 6.0f}, {0.0f, 0.5f, 0.0f}, 0.8f)};

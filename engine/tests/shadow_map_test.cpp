@@ -13,43 +13,19 @@
 #include "relit/embree_scene.hpp"
 #include "relit/error.hpp"
 #include "relit/shadow_map.hpp"
+#include "test_util.hpp"
 #include "relit/shadows.hpp"
 
 using namespace relit;
 
 namespace {
 
-constexpr float kPi = 3.14159265358979f;
 
 // Sphere and floor as in shadows_test.cpp; the sphere is object 1, the floor object 2.
 constexpr float kSphereR = 0.5f;
 const glm::vec3 kSphereC(0.0f, 1.0f, 0.0f);
 
-Mesh sphere(glm::vec3 c, float r, int seg, int rings) {
-    Mesh m;
-    m.name = "sphere";
-    for (int j = 0; j <= rings; ++j)
-        for (int i = 0; i <= seg; ++i) {
-            const float th = kPi * float(j) / float(rings), ph = 2.0f * kPi * float(i) / float(seg);
-            const glm::vec3 n(std::sin(th) * std::cos(ph), std::cos(th), -std::sin(th) * std::sin(ph));
-            m.positions.push_back(c + r * n);
-            m.normals.push_back(n);
-        }
-    for (int j = 0; j < rings; ++j)
-        for (int i = 0; i < seg; ++i) {
-            const uint32_t a = uint32_t(j * (seg + 1) + i), b = a + 1, d = a + uint32_t(seg + 1), e = d + 1;
-            m.indices.insert(m.indices.end(), {a, d, b, b, d, e});
-        }
-    return m;
-}
 
-Mesh floor_quad(float half) {
-    Mesh m;
-    m.name = "floor";
-    m.positions = {{-half, 0, -half}, {half, 0, -half}, {half, 0, half}, {-half, 0, half}};
-    m.indices = {0, 2, 1, 0, 3, 2};
-    return m;
-}
 
 Scene make_scene(std::vector<Mesh> meshes) {
     Scene s;
@@ -67,7 +43,7 @@ Scene make_scene(std::vector<Mesh> meshes) {
 const Scene& sphere_scene() {
     // The sphere's facets are 0.012 world units: far below a map texel, so the map and the ray
     // tracer see the same silhouette.
-    static const Scene s = make_scene({sphere(kSphereC, kSphereR, 256, 128), floor_quad(5.0f)});
+    static const Scene s = make_scene({relit::test::sphere(kSphereC, kSphereR, 256, 128), relit::test::quad({-5, 0, -5}, {5, 0, 5}, 0.0f, 0)});
     return s;
 }
 
@@ -242,7 +218,7 @@ TEST(ShadowMap, BiasLeavesALitFloorExactlyLitAwayFromTheSphere) {
 TEST(ShadowMap, GrazingLightOnAPlaneHasNoAcneEvenWithAWideFilter) {
     // A spot 1 above the floor lighting it at up to 80 degrees from the normal: with one depth per
     // point a wide filter would need a huge constant bias; the receiver plane needs none.
-    const Scene s = make_scene({floor_quad(5.0f)});
+    const Scene s = make_scene({relit::test::quad({-5, 0, -5}, {5, 0, 5}, 0.0f, 0)});
     BakeOptions o;
     o.width = o.height = 160;
     o.ao_samples = 0;
@@ -295,7 +271,7 @@ TEST(ShadowMap, OmniCubeMapAgreesWithTheRayTracerAcrossFaceSeams) {
     // A light 2 above the floor and the sphere 45 degrees below it: the shadow runs from x = 0.9
     // to 4.4 on the floor and crosses the seam between the -y face and the +x face at x = 2.
     const glm::vec3 centre(1.0f, 1.0f, 0.0f);
-    const Scene s = make_scene({sphere(centre, kSphereR, 256, 128), floor_quad(5.0f)});
+    const Scene s = make_scene({relit::test::sphere(centre, kSphereR, 256, 128), relit::test::quad({-5, 0, -5}, {5, 0, 5}, 0.0f, 0)});
     BakeOptions o;
     o.width = o.height = 240;
     o.ao_samples = 0;

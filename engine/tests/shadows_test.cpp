@@ -8,39 +8,16 @@
 
 #include "relit/bake.hpp"
 #include "relit/shadows.hpp"
+#include "test_util.hpp"
 
 using namespace relit;
+using relit::test::quad;
+using relit::test::sphere;
 
 namespace {
 
-constexpr float kPi = 3.14159265358979f;
 
-Mesh sphere(glm::vec3 c, float r, int seg, int rings) {
-    Mesh m;
-    m.name = "sphere";
-    for (int j = 0; j <= rings; ++j)
-        for (int i = 0; i <= seg; ++i) {
-            const float th = kPi * float(j) / float(rings), ph = 2.0f * kPi * float(i) / float(seg);
-            const glm::vec3 n(std::sin(th) * std::cos(ph), std::cos(th), -std::sin(th) * std::sin(ph));
-            m.positions.push_back(c + r * n);
-            m.normals.push_back(n);
-        }
-    for (int j = 0; j < rings; ++j)
-        for (int i = 0; i < seg; ++i) {
-            const uint32_t a = uint32_t(j * (seg + 1) + i), b = a + 1, d = a + uint32_t(seg + 1), e = d + 1;
-            m.indices.insert(m.indices.end(), {a, d, b, b, d, e});
-        }
-    return m;
-}
 
-Mesh quad(glm::vec3 lo, glm::vec3 hi, float y, uint32_t material) {
-    Mesh m;
-    m.name = "quad";
-    m.positions = {{lo.x, y, lo.z}, {hi.x, y, lo.z}, {hi.x, y, hi.z}, {lo.x, y, hi.z}};
-    m.indices = {0, 2, 1, 0, 3, 2};
-    m.material = material;
-    return m;
-}
 
 // A camera straight above the origin looking down (+x right, -z up in the image).
 Camera top_camera() {
