@@ -255,18 +255,7 @@ fn shade_point(s: &Setup, px: &Pixel, m: f32) -> Vec3 {
             atten *= (q.z / dist).powf(shape.beamdistribution);
         }
     }
-    if let (true, Some(z)) = (s.has(Components::ZRANGE), &s.light.zrange) {
-        atten *= zrange(z.cuton, z.cutoff, z.nearedge, z.faredge, q.z);
-    }
-    if let (true, Some(f)) = (s.has(Components::FALLOFF), &s.light.falloff) {
-        atten *= distance_falloff(
-            dist,
-            f.falloff,
-            f.falloffdist,
-            f.maxintensity,
-            s.falloff_clamp,
-        );
-    }
+    atten = range_and_falloff(s, atten, q.z, dist);
     if let (true, Some(b)) = (s.has(Components::BARNDOORS), &s.light.barndoors) {
         let sf = b.softness;
         atten *= (1.0 - soft_step(b.left, b.left + sf, -p[0]))
@@ -327,18 +316,7 @@ fn shade_rect(s: &Setup, px: &Pixel, m: f32) -> Vec3 {
     }
     let dist = d.dot(d).sqrt();
     let mut atten = 1.0f32;
-    if let (true, Some(z)) = (s.has(Components::ZRANGE), &s.light.zrange) {
-        atten *= zrange(z.cuton, z.cutoff, z.nearedge, z.faredge, qz);
-    }
-    if let (true, Some(f)) = (s.has(Components::FALLOFF), &s.light.falloff) {
-        atten *= distance_falloff(
-            dist,
-            f.falloff,
-            f.falloffdist,
-            f.maxintensity,
-            s.falloff_clamp,
-        );
-    }
+    atten = range_and_falloff(s, atten, qz, dist);
     if atten == 0.0 {
         return Vec3::ZERO;
     }
@@ -477,6 +455,18 @@ pub fn soft_step(e0: f32, e1: f32, x: f32) -> f32 {
 }
 
 /// z range: `smoothstep(cuton - nearedge, cuton, z) * (1 - smoothstep(cutoff, cutoff + faredge, z))`.
+/// The z-range and distance-falloff factors (when on) applied to `atten`, in the kernel's
+/// order: shared by point-like and rect lights.
+fn range_and_falloff(s: &Setup, mut atten: f32, z: f32, dist: f32) -> f32 {
+    if let (true, Some(r)) = (s.has(Components::ZRANGE), &s.light.zrange) {
+        atten *= zrange(r.cuton, r.cutoff, r.nearedge, r.faredge, z);
+    }
+    if let (true, Some(f)) = (s.has(Components::FALLOFF), &s.light.falloff) {
+        atten *= distance_falloff(dist, f.falloff, f.falloffdist, f.maxintensity, s.falloff_clamp);
+    }
+    atten
+}
+
 fn zrange(cuton: f32, cutoff: f32, nearedge: f32, faredge: f32, z: f32) -> f32 {
     soft_step(cuton - nearedge, cuton, z) * (1.0 - soft_step(cutoff, cutoff + faredge, z))
 }
