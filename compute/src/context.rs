@@ -74,6 +74,18 @@ impl Context {
             .then_some(self.device.properties.limits.timestamp_period)
     }
 
+    /// Bytes of the device's largest device-local memory heap (on a CPU device, what the driver
+    /// reports, which it need not enforce).
+    pub fn device_local_bytes(&self) -> u64 {
+        let m = &self.device.memory_properties;
+        m.memory_heaps[..m.memory_heap_count as usize]
+            .iter()
+            .filter(|h| h.flags.contains(ash::vk::MemoryHeapFlags::DEVICE_LOCAL))
+            .map(|h| h.size)
+            .max()
+            .unwrap_or(0)
+    }
+
     /// Largest storage buffer a kernel can bind, in bytes (`maxStorageBufferRange`).
     pub fn max_storage_buffer_range(&self) -> u64 {
         u64::from(self.device.properties.limits.max_storage_buffer_range)

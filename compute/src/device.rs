@@ -106,14 +106,10 @@ impl Device {
                 }
             })?;
 
-        log::info!(
-            "relit-compute: using Vulkan device {} (set RELIT_DEVICE to choose among: {})",
-            info.describe(),
-            infos
-                .iter()
-                .map(|d| d.describe())
-                .collect::<Vec<_>>()
-                .join("; ")
+        tracing::info!(
+            device = %info.describe(),
+            choices = %infos.iter().map(|d| d.describe()).collect::<Vec<_>>().join("; "),
+            "Vulkan device chosen (RELIT_DEVICE chooses among the others)"
         );
         Ok(Opened {
             device,

@@ -168,6 +168,10 @@ pub enum Error {
     #[error("vkGetQueryPoolResults (timestamps) failed: {0}")]
     GetQueryPoolResults(vk::Result),
 
+    // --- the caller's own decisions ---
+    #[error("cancelled: {0}")]
+    Cancelled(&'static str),
+
     // --- kernels' own inputs ---
     #[error("invalid light: {0}")]
     InvalidLight(String),

@@ -16,6 +16,7 @@
 //! [`Scheduler::settle`] sums every active light in rig order from Ke * A: one canonical
 //! summation order, so a settled frame is bit-identical to a batch render of the same rig
 //! (`render_batch`), whatever sequence of edits led to it.
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use crate::buffer::Buffer;
@@ -89,6 +90,22 @@ pub struct Scheduler {
     persistent_bytes: u64,
     /// At most this many dispatches per submission (0: a frame's work in one submission).
     submit_slice: usize,
+    /// Set by the owner to stop the work in hand (its client has gone): checked between
+    /// lights while building and between sliced submissions.
+    abort: Option<Arc<AtomicBool>>,
+}
+
+/// How a scheduler is built ([`Scheduler::build`]).
+#[derive(Clone, Default)]
+pub struct BuildOptions {
+    /// Bytes of per-light buffers allowed (None: [`default_buffer_budget`]).
+    pub budget: Option<u64>,
+    /// Submit the first (whole-rig) frame `n` dispatches at a time in the background
+    /// ([`Scheduler::set_submit_slice`]), so that loading a big rig lets every other session's
+    /// edits through between slices; 0: in one submission. Later frames are foreground.
+    pub build_slice: usize,
+    /// Stops the build (and later sliced work) with [`Error::Cancelled`] once set.
+    pub abort: Option<Arc<AtomicBool>>,
 }
 
 /// Default budget for per-light buffers: `RELIT_LIGHT_BUFFER_BUDGET_MB`, else 4 GiB.
@@ -110,6 +127,12 @@ impl Scheduler {
     /// [`Scheduler::new`] with at most `budget` bytes of per-light buffers (lights past it are
     /// folded, see the module docs).
     pub fn with_budget(ctx: &Context, cache: &CacheData, rig: &Rig, budget: u64) -> Result<Self> {
+        Self::build(ctx, cache, rig, BuildOptions { budget: Some(budget), ..Default::default() })
+    }
+
+    /// [`Scheduler::new`] with a budget, a sliced first frame and a way to stop ([`BuildOptions`]).
+    pub fn build(ctx: &Context, cache: &CacheData, rig: &Rig, options: BuildOptions) -> Result<Self> {
+        let budget = options.budget.unwrap_or_else(default_buffer_budget);
         let gpu_cache = GpuCache::upload(ctx, cache)?;
         let n = gpu_cache.pixels();
         let frame_pipelines = FramePipelines::new(ctx)?;
@@ -128,17 +151,41 @@ impl Scheduler {
             scratch: Vec::new(),
             budget,
             persistent_bytes: 0,
-            submit_slice: 0,
+            submit_slice: options.build_slice,
+            abort: options.abort,
             cache: gpu_cache,
         };
         for light in &rig.lights {
+            s.check_abort()?;
             s.push_slot(ctx, light.clone())?;
         }
         gpu::warm(ctx, &rig.lights.iter().collect::<Vec<_>>())?;
         s.frame_pipelines.warm(ctx)?;
         // One settled frame warms the reduce and display pipelines too.
         s.settle(ctx)?;
+        s.submit_slice = 0;
         Ok(s)
+    }
+
+    fn check_abort(&self) -> Result<()> {
+        match &self.abort {
+            Some(a) if a.load(Ordering::Relaxed) => Err(Error::Cancelled("the scheduler's owner asked it to stop")),
+            _ => Ok(()),
+        }
+    }
+
+    /// Bytes a scheduler over a `width` x `height` cache needs whatever the rig: the cache on
+    /// the device, the cold sum, the frame, the display output and up to 24 scratch buffers
+    /// for folded lights. Each light with a buffer of its own adds [`Scheduler::light_bytes`].
+    pub fn fixed_bytes(width: u32, height: u32, lights: usize) -> u64 {
+        let n = width as u64 * height as u64;
+        let scratch = lights.min(frame::LIGHTS_PER_REDUCE) as u64;
+        GpuCache::bytes_per_pixel() * n + (3 + 3 + 2 + 3 * scratch) * 4 * n
+    }
+
+    /// Bytes of one light's own buffer over a `width` x `height` cache.
+    pub fn light_bytes(width: u32, height: u32) -> u64 {
+        3 * 4 * width as u64 * height as u64
     }
 
     fn bump(&mut self) -> u64 {
@@ -506,6 +553,7 @@ impl Scheduler {
         } else {
             let mut all = Some(Vec::with_capacity(dispatches.len()));
             for slice in dispatches.chunks(self.submit_slice) {
+                self.check_abort()?;
                 match (ctx.submit_background(slice)?, all.as_mut()) {
                     (Some(t), Some(a)) => a.extend(t),
                     _ => all = None,

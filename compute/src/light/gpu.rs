@@ -148,6 +148,11 @@ impl GpuCache {
         })
     }
 
+    /// Device bytes per pixel: P, N, Kd, Ks, Kr, Ke (3 floats each), rough/ao/A/Z and the id.
+    pub fn bytes_per_pixel() -> u64 {
+        4 * (6 * 3 + 4 + 1)
+    }
+
     pub fn width(&self) -> u32 {
         self.width
     }
