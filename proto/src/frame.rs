@@ -67,6 +67,9 @@ fn check_len(len: usize, max: usize) -> Result<(), FrameError> {
     Ok(())
 }
 
+/// What a frame's buffer starts at before its bytes arrive.
+const INITIAL_BUFFER: usize = 64 << 10;
+
 /// Reads one frame. `Ok(None)` on a clean end of stream between frames.
 pub async fn read_frame<R: AsyncRead + Unpin>(r: &mut R, max: usize) -> Result<Option<Envelope>, FrameError> {
     let mut prefix = [0u8; 4];
@@ -80,14 +83,12 @@ pub async fn read_frame<R: AsyncRead + Unpin>(r: &mut R, max: usize) -> Result<O
     }
     let len = u32::from_be_bytes(prefix) as usize;
     check_len(len, max)?;
-    let mut payload = vec![0u8; len];
-    let mut got = 0;
-    while got < len {
-        let n = r.read(&mut payload[got..]).await?;
-        if n == 0 {
-            return Err(FrameError::Truncated { want: len, got });
-        }
-        got += n;
+    // The buffer grows as bytes arrive: a length prefix alone (64 MiB claimed, nothing sent)
+    // costs the server nothing.
+    let mut payload = Vec::with_capacity(len.min(INITIAL_BUFFER));
+    let got = r.take(len as u64).read_to_end(&mut payload).await?;
+    if got < len {
+        return Err(FrameError::Truncated { want: len, got });
     }
     payload_envelope(&payload).map(Some)
 }
