@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use relit_compute::Context;
 use relit_proto::pb::{self, envelope::Body, Envelope};
 use relit_proto::{read_frame, write_frame, DEFAULT_MAX_FRAME};
-use relit_server::service::{run, Config, Listener};
+use relit_server::service::{run, Config, Limits, Listener, Tokens};
 use tokio::net::TcpStream;
 
 fn rig_json(n: usize) -> String {
@@ -55,20 +55,9 @@ pub fn run_bench(ctx: Arc<Context>, scene: &relit_engine::Scene) {
     rt.block_on(async move {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let addr = listener.local_addr().unwrap();
-        let config = Arc::new(Config {
-            root: root.canonicalize().unwrap(),
-            token: None,
-            max_connections: 8,
-            max_frame: DEFAULT_MAX_FRAME,
-            idle: Duration::from_secs(60),
-            read_timeout: Duration::from_secs(10),
-            grace: Duration::from_secs(5),
-            ctx: ctx.clone(),
-            jobs: Some(Arc::new(
-                relit_server::jobs::Jobs::start(ctx.clone(), root.canonicalize().unwrap(), &root.join(".jobs"), activity.clone()).unwrap(),
-            )),
-            activity,
-        });
+        let jobs = relit_server::jobs::Jobs::start(ctx.clone(), root.canonicalize().unwrap(), &root.join(".jobs"), activity.clone()).unwrap();
+        let limits = Limits { max_connections: 8, idle: Duration::from_secs(60), read_timeout: Duration::from_secs(10), grace: Duration::from_secs(5), ..Limits::default() };
+        let config = Arc::new(Config::new(root.canonicalize().unwrap(), Tokens::none(), limits, ctx.clone(), Some(Arc::new(jobs)), activity));
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let server = tokio::spawn(run(vec![Listener::Tcp(listener)], config, async move {
             let _ = stop_rx.await;

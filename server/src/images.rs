@@ -1,5 +1,6 @@
 //! Cookie and environment images for rigs: PNG (sRGB-decoded to linear) or OpenEXR.
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use relit_compute::display::srgb_decode;
 use relit_compute::light::model::Image;
@@ -15,6 +16,15 @@ pub fn load_image(path: &Path) -> Result<Image, String> {
         Some("png") => load_png(path),
         _ => Err(format!("{}: expected a .png or .exr image", path.display())),
     }
+}
+
+/// Loads rigs' images (cookies, environments) from paths under `root` only
+/// ([`crate::sandbox::resolve`]): what the service and its jobs read images with.
+pub fn loader_under(root: PathBuf) -> crate::sequence::chunk::ImageLoader {
+    Arc::new(move |p: &Path| {
+        let path = crate::sandbox::resolve(&root, &p.to_string_lossy())?;
+        load_image(&path)
+    })
 }
 
 fn load_png(path: &Path) -> Result<Image, String> {

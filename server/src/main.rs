@@ -6,12 +6,16 @@ use clap::{Parser, Subcommand};
 mod commands;
 mod exit;
 mod image_out;
+mod logging;
 mod progress;
 mod scene_data;
 
 #[derive(Parser)]
 #[command(name = "relit", version, about = "Lpics-style relighting: bake lighting caches, relight them on the GPU")]
 struct Cli {
+    /// Log lines on stderr as logfmt (default) or JSON; RELIT_LOG sets the levels.
+    #[arg(long, global = true, value_enum, default_value_t)]
+    log_format: logging::LogFormat,
     #[command(subcommand)]
     command: Command,
 }
@@ -37,6 +41,10 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Err(e) = logging::init(cli.log_format) {
+        eprintln!("relit: error: {e}");
+        return ExitCode::from(2);
+    }
     let result = match cli.command {
         Command::Bake(a) => commands::bake::run(a),
         Command::Info(a) => commands::info::run(a),

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use relit_compute::frame::PixelFormat;
 use relit_compute::light::model::WhileMoving;
 use relit_compute::light::{CacheData, Light, Rig};
-use relit_compute::scheduler::{FrameReport, Scheduler};
+use relit_compute::scheduler::{BuildOptions, FrameReport, Scheduler};
 use relit_compute::Context;
 use relit_engine::Cache;
 
@@ -105,7 +105,22 @@ impl Session {
         geometry: Option<Arc<ShadowGeometry>>,
         policy: StalePolicy,
     ) -> Result<Session> {
-        let scheduler = Scheduler::new(ctx, data, rig)?;
+        Session::build(ctx, data, cache, rig, geometry, policy, BuildOptions::default())
+    }
+
+    /// [`Session::new`] with the scheduler's [`BuildOptions`]: the service builds a session's
+    /// scheduler within its memory grant, loads big rigs in background slices, and stops the
+    /// build when the client leaves.
+    pub fn build(
+        ctx: &Context,
+        data: &CacheData,
+        cache: Arc<Cache>,
+        rig: &Rig,
+        geometry: Option<Arc<ShadowGeometry>>,
+        policy: StalePolicy,
+        options: BuildOptions,
+    ) -> Result<Session> {
+        let scheduler = Scheduler::build(ctx, data, rig, options)?;
         let settle = shadow_settle(ctx);
         let worker = geometry.map(|g| ShadowWorker::new(g, cache, settle));
         let mut s = Session {

@@ -136,14 +136,14 @@ pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> Result<Option<Sha
         None => cache.scene(),
     };
     if spec.is_empty() {
-        eprintln!("relit: warning: the cache does not say what scene it was baked from; shadows are off (give --shadow-geometry)");
+        tracing::warn!("the cache does not say what scene it was baked from; shadows are off (give --shadow-geometry)");
         return Ok(None);
     }
     let scene = Scene::load(&spec)?;
     let (want, got) = (cache.scene_hash(), scene.content_hash());
     if !want.is_empty() && want != got {
         if stand_in.is_some() {
-            eprintln!("relit: warning: shadow geometry {spec} (hash {got}) is not the scene the cache was baked from (hash {want})");
+            tracing::warn!(geometry = %spec, hash = %got, cache_hash = %want, "the shadow geometry is not the scene the cache was baked from");
         } else {
             return Err(Error::Session(format!(
                 "shadow geometry {spec} has changed since the cache was baked (scene hash {got}, the cache recorded {want}): \

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use relit_compute::Context;
-use relit_server::service::{run, Config, Listener};
+use relit_server::service::{run, Config, Limits, Listener, Tokens};
 
 use crate::exit::{CliError, CliResult};
 
@@ -22,11 +22,23 @@ pub struct Args {
     /// Directory that caches, scenes and images are resolved under; nothing outside is served.
     #[arg(long)]
     pub root: PathBuf,
-    /// Token clients must give in Hello. Required for a non-loopback address.
-    #[arg(long)]
+    /// Token clients must give in Hello (identity `default`). Required for a non-loopback
+    /// address, unless --token-file is given. Visible in `ps`: prefer RELIT_TOKEN or --token-file.
+    #[arg(long, env = "RELIT_TOKEN", hide_env_values = true)]
     pub token: Option<String>,
+    /// File of tokens, one identity a line: `NAME TOKEN [admin]` (docs/architecture.md,
+    /// "Who may do what"). Jobs belong to the identity that submitted them.
+    #[arg(long, conflicts_with = "token")]
+    pub token_file: Option<PathBuf>,
+    /// Connections past their handshake.
     #[arg(long, default_value_t = 64)]
     pub max_connections: usize,
+    /// Connections that have not yet said Hello (counted apart from --max-connections).
+    #[arg(long, default_value_t = 16)]
+    pub max_pending: usize,
+    /// Seconds a new connection has to say Hello.
+    #[arg(long, default_value_t = 10)]
+    pub handshake_timeout: u64,
     /// Seconds a connection may stay silent before it is closed.
     #[arg(long, default_value_t = 600)]
     pub idle_timeout: u64,
@@ -36,10 +48,94 @@ pub struct Args {
     /// Largest frame accepted, in MiB.
     #[arg(long, default_value_t = 64)]
     pub max_frame_mb: usize,
+    /// Sessions open at once on the whole server.
+    #[arg(long, default_value_t = 32)]
+    pub max_sessions: usize,
+    /// Sessions one connection may have open.
+    #[arg(long, default_value_t = 8)]
+    pub max_sessions_per_connection: usize,
+    /// Lights in one session's rig (default: 500 per CPU core on a CPU Vulkan device, at most
+    /// 4096; 4096 on a GPU).
+    #[arg(long)]
+    pub max_lights: Option<usize>,
+    /// Memory all sessions together may reserve, in MiB (default: half of this machine's
+    /// memory on a CPU Vulkan device; the device's local heap on a GPU).
+    #[arg(long)]
+    pub memory_budget_mb: Option<u64>,
     /// Where render-farm jobs are journaled (default ROOT/.relit-jobs). Jobs left unfinished by
     /// a stopped or killed server resume when it starts again.
     #[arg(long)]
     pub jobs_dir: Option<PathBuf>,
+}
+
+/// A count flag that must be at least 1.
+fn at_least_one(flag: &str, v: usize) -> Result<usize, CliError> {
+    if v == 0 {
+        return Err(CliError::usage(format!("{flag} 0: expected at least 1")));
+    }
+    Ok(v)
+}
+
+fn seconds(flag: &str, v: u64) -> Result<Duration, CliError> {
+    if v == 0 || v > 86_400 {
+        return Err(CliError::usage(format!("{flag} {v}: expected 1 to 86400 seconds")));
+    }
+    Ok(Duration::from_secs(v))
+}
+
+/// The limits from the flags, with this machine's defaults where a flag is left out.
+fn limits(args: &Args, ctx: &Context) -> Result<Limits, CliError> {
+    if args.max_frame_mb == 0 || args.max_frame_mb > 1024 {
+        return Err(CliError::usage(format!("--max-frame-mb {}: expected 1 to 1024", args.max_frame_mb)));
+    }
+    let cpu = ctx.device_kind() == relit_compute::DeviceKind::Cpu;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    // Loading a rig on lavapipe costs about 15 ms a light on one of these 2-core machines (the
+    // kernels run on the same cores as everything else), so 500 a core keeps a full rig's load
+    // near 10 s; a GPU's limit is Vulkan's guaranteed 4096 allocations, one per light buffer.
+    let max_lights = match args.max_lights {
+        Some(n) => at_least_one("--max-lights", n)?,
+        None if cpu => (500 * cores).min(4096),
+        None => 4096,
+    };
+    let memory = match args.memory_budget_mb {
+        Some(0) => return Err(CliError::usage("--memory-budget-mb 0: expected at least 1")),
+        Some(mb) => mb << 20,
+        None if cpu => physical_memory().map_or(8 << 30, |m| m / 2),
+        None => ctx.device_local_bytes(),
+    };
+    Ok(Limits {
+        max_connections: at_least_one("--max-connections", args.max_connections)?,
+        max_pending: at_least_one("--max-pending", args.max_pending)?,
+        handshake: seconds("--handshake-timeout", args.handshake_timeout)?,
+        max_frame: args.max_frame_mb << 20,
+        idle: seconds("--idle-timeout", args.idle_timeout)?,
+        read_timeout: seconds("--read-timeout", args.read_timeout)?,
+        grace: Duration::from_secs(10),
+        max_sessions: at_least_one("--max-sessions", args.max_sessions)?,
+        max_sessions_per_connection: at_least_one("--max-sessions-per-connection", args.max_sessions_per_connection)?,
+        max_lights,
+        // A light object with every field is under 2 KiB of JSON: 4 KiB each leaves room.
+        max_rig_bytes: (max_lights * 4096).max(1 << 20),
+        max_delta_fields: 128,
+        memory,
+    })
+}
+
+/// MemTotal from /proc/meminfo.
+fn physical_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb << 10)
+}
+
+fn tokens(args: &Args) -> Result<Tokens, CliError> {
+    match (&args.token, &args.token_file) {
+        (Some(t), _) => Tokens::single(t, "--token (or RELIT_TOKEN)").map_err(CliError::usage),
+        (None, Some(f)) => Tokens::from_file(f).map_err(CliError::input),
+        (None, None) => Ok(Tokens::none()),
+    }
 }
 
 pub fn run_cmd(args: Args) -> CliResult {
@@ -48,13 +144,11 @@ pub fn run_cmd(args: Args) -> CliResult {
         (None, Some(_)) => None,
         (None, None) => Some(SocketAddr::from(([127, 0, 0, 1], 7878))),
     };
+    let tokens = tokens(&args)?;
     if let Some(a) = listen {
-        if !a.ip().is_loopback() && args.token.is_none() {
-            return Err(CliError::usage(format!("--listen {a}: a non-loopback address needs --token")));
+        if !a.ip().is_loopback() && !tokens.required() {
+            return Err(CliError::usage(format!("--listen {a}: a non-loopback address needs --token, RELIT_TOKEN or --token-file")));
         }
-    }
-    if args.max_frame_mb == 0 || args.max_frame_mb > 1024 {
-        return Err(CliError::usage(format!("--max-frame-mb {}: expected 1 to 1024", args.max_frame_mb)));
     }
     let root = args
         .root
@@ -64,6 +158,7 @@ pub fn run_cmd(args: Args) -> CliResult {
         return Err(CliError::input(format!("--root {}: not a directory", root.display())));
     }
     let ctx = Arc::new(Context::from_env()?);
+    let limits = limits(&args, &ctx)?;
     let activity = Arc::new(relit_server::jobs::Activity::default());
     let jobs_dir = args.jobs_dir.clone().unwrap_or_else(|| root.join(".relit-jobs"));
     let jobs = relit_server::jobs::Jobs::start(ctx.clone(), root.clone(), &jobs_dir, activity.clone())
@@ -87,18 +182,16 @@ pub fn run_cmd(args: Args) -> CliResult {
         }
         use std::io::Write;
         let _ = std::io::stdout().flush();
-        let config = Arc::new(Config {
-            root,
-            token: args.token,
-            max_connections: args.max_connections.max(1),
-            max_frame: args.max_frame_mb << 20,
-            idle: Duration::from_secs(args.idle_timeout.max(1)),
-            read_timeout: Duration::from_secs(args.read_timeout.max(1)),
-            grace: Duration::from_secs(10),
-            ctx,
-            jobs: Some(Arc::new(jobs)),
-            activity,
-        });
+        tracing::info!(
+            root = %root.display(),
+            device = %ctx.device_name(),
+            identities = ?tokens.names(),
+            max_lights = limits.max_lights,
+            memory_budget = %relit_server::service::budget::bytes(limits.memory),
+            max_sessions = limits.max_sessions,
+            "serving"
+        );
+        let config = Arc::new(Config::new(root, tokens, limits, ctx, Some(Arc::new(jobs)), activity));
         run(listeners, config, shutdown_signal()).await;
         Ok(())
     })
@@ -134,5 +227,5 @@ async fn shutdown_signal() {
         _ = tokio::signal::ctrl_c() => {}
         _ = term => {}
     }
-    relit_server::service::log::Log::default().info("shutting down: no new connections; open requests finish", &[]);
+    tracing::info!("shutting down: no new connections; open requests finish");
 }

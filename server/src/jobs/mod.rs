@@ -10,7 +10,7 @@
 pub mod journal;
 
 use std::collections::BTreeMap;
-use std::path::{Component, Path, PathBuf};
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 use std::thread::JoinHandle;
@@ -26,8 +26,9 @@ use crate::sequence::animate::AnimatedRig;
 use crate::sequence::chunk::{Chunk, ChunkSpec};
 use crate::sequence::frames::parse_frames;
 use crate::sequence::padding::FramePath;
-use crate::service::log::Log;
-use crate::service::{image_loader, resolve};
+use tracing::{error, info, warn};
+use crate::images::loader_under as image_loader;
+use crate::sandbox::resolve;
 
 /// An interactive request this recent makes a job wait before its next frame.
 pub const QUIET: Duration = Duration::from_millis(250);
@@ -118,13 +119,9 @@ pub fn ended(state: i32) -> bool {
     matches!(pb::JobState::try_from(state), Ok(pb::JobState::JobDone | pb::JobState::JobFailed | pb::JobState::JobCancelled))
 }
 
-/// `rel` joined to `root`, refusing absolute paths and `..` (the file need not exist yet).
+/// `rel` under `root` (it need not exist yet), or a PATH refusal.
 fn under_root(root: &Path, rel: &str, what: &str) -> Result<PathBuf, Refusal> {
-    let p = Path::new(rel);
-    if rel.is_empty() || p.is_absolute() || p.components().any(|c| !matches!(c, Component::Normal(_) | Component::CurDir)) {
-        return Err((ErrorCode::Path, format!("{what} {rel:?}: must be a relative path under the server's root, without ..")));
-    }
-    Ok(root.join(p))
+    crate::sandbox::under_root(root, rel, what).map_err(|m| (ErrorCode::Path, m))
 }
 
 impl Jobs {
@@ -137,7 +134,7 @@ impl Jobs {
             let r = match journal.repair(id).and_then(|_| journal.load(id)) {
                 Ok(r) => r,
                 Err(e) => {
-                    Log::default().error("job journal unreadable; job skipped", &[("job", &id.to_string()), ("error", &e)]);
+                    error!(job = id, error = %e, "job journal unreadable; job skipped");
                     continue;
                 }
             };
@@ -165,7 +162,7 @@ impl Jobs {
         }
         let resumed = jobs.values().filter(|j| !ended(j.info.state)).count();
         if resumed > 0 {
-            Log::default().info("jobs taken up from the journal", &[("jobs", &resumed.to_string()), ("dir", &dir.display().to_string())]);
+            info!(jobs = resumed, dir = %dir.display(), "jobs taken up from the journal");
         }
         let (updates, _) = broadcast::channel(256);
         let inner = Arc::new(Inner { root, journal, table: Mutex::new(Table { jobs, stop: false }), wake: Condvar::new(), updates, activity });
@@ -227,7 +224,7 @@ impl Jobs {
         t.jobs.insert(id, Job { info: info.clone(), cancel: Arc::new(AtomicBool::new(false)) });
         self.inner.wake.notify_all();
         drop(t);
-        Log::default().info("job queued", &[("job", &id.to_string()), ("frames", &frames.len().to_string())]);
+        info!(job = id, frames = frames.len(), "job queued");
         let _ = self.inner.updates.send(info.clone());
         Ok(info)
     }
@@ -293,34 +290,32 @@ fn run(inner: &Inner, ctx: &Context) {
             }
         };
         let (id, cancel) = next;
-        let log = Log::default();
         let end = match run_job(inner, ctx, id, &cancel) {
             Ok(Outcome::Ended(end)) => end,
             Ok(Outcome::Stopped) => {
-                log.info("job interrupted by the server stopping; it resumes at the next start", &[("job", &id.to_string())]);
+                info!(job = id, "job interrupted by the server stopping; it resumes at the next start");
                 return;
             }
             Err(m) => End::Failed(m),
         };
-        let job = id.to_string();
         // A finished job journaled and announced itself (`finish`); the others are done here.
         let ended = match &end {
             End::Finished => {
-                log.info("job done", &[("job", &job)]);
+                info!(job = id, "job done");
                 None
             }
             End::Cancelled => {
-                log.info("job cancelled", &[("job", &job)]);
+                info!(job = id, "job cancelled");
                 Some((inner.journal.append(id, "cancelled"), pb::JobState::JobCancelled, String::new()))
             }
             End::Failed(m) => {
-                log.warn("job failed", &[("job", &job), ("error", m)]);
+                warn!(job = id, error = %m, "job failed");
                 Some((inner.journal.failed(id, m), pb::JobState::JobFailed, m.clone()))
             }
         };
         if let Some((written, state, error)) = ended {
             if let Err(e) = written {
-                log.error("job journal write failed; the job runs again at the next start", &[("job", &job), ("error", &e)]);
+                error!(job = id, error = %e, "job journal write failed; the job runs again at the next start");
             }
             update(inner, id, |info| {
                 info.state = state as i32;
@@ -381,7 +376,7 @@ fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result
             if !final_path.exists() && tmp.exists() {
                 std::fs::rename(&tmp, &final_path).map_err(|e| format!("frame {f}: finishing {}: {e}", final_path.display()))?;
             } else if !final_path.exists() {
-                Log::default().warn("a finished frame's output is gone; rendering it again", &[("job", &id.to_string()), ("frame", &f.to_string())]);
+                warn!(job = id, frame = f, "a finished frame's output is gone; rendering it again");
                 done.remove(&f);
             }
         } else if tmp.exists() {
@@ -497,16 +492,5 @@ mod tests {
         assert_eq!(a.idle_for(), Some(Duration::ZERO));
         drop(busy);
         assert!(a.idle_for().unwrap() < Duration::from_millis(5));
-    }
-
-    #[test]
-    fn job_paths_stay_under_the_root() {
-        let root = Path::new("/srv/relit");
-        assert_eq!(under_root(root, "shots/a.####.exr", "cache").unwrap(), root.join("shots/a.####.exr"));
-        for bad in ["../x.exr", "/etc/passwd", "a/../../x", ""] {
-            let (code, m) = under_root(root, bad, "cache").unwrap_err();
-            assert_eq!(code, ErrorCode::Path, "{bad}");
-            assert!(m.contains("relative path under the server's root"), "{m}");
-        }
     }
 }

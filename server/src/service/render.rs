@@ -8,6 +8,7 @@
 //! connection has taken the last, so a slow reader gets the newest frame, never a backlog, and
 //! never holds up another session's thread.
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -15,10 +16,14 @@ use relit_compute::frame::PixelFormat;
 use relit_compute::light::{CacheData, Light, Rig};
 use relit_compute::Context;
 use relit_engine::Cache;
+use relit_compute::scheduler::BuildOptions;
 use relit_proto::pb;
 use tokio::sync::oneshot;
+use tracing::{error, info};
 
-use super::log::Log;
+use super::budget::Reservation;
+use super::error::{Result, ServiceError};
+use crate::numbers::readable;
 use super::pixels::{self, Pixels, View};
 use crate::session::{Session, ShadowState, StalePolicy};
 use crate::shadows::ShadowGeometry;
@@ -31,7 +36,11 @@ pub struct Pending {
     pub last_edit: u64,
 }
 
-pub type Reply<T> = oneshot::Sender<Result<T, (pb::ErrorCode, String)>>;
+pub type Reply<T> = oneshot::Sender<Result<T>>;
+
+/// Dispatches per submission while a rig loads: small enough that another session's edit waits
+/// for about one light kernel (a few ms on lavapipe), not for the whole rig.
+const BUILD_SLICE: usize = 4;
 
 /// Where a subscription's frames go: a channel of one slot, drained by the connection.
 pub struct Subscription {
@@ -42,7 +51,8 @@ pub struct Subscription {
 }
 
 pub enum Command {
-    SetRig(Rig, Reply<()>),
+    /// A new rig, built within the memory `Reservation` (which the thread then holds).
+    SetRig(Rig, Reservation, Reply<()>),
     Frame(pb::FrameRequest, Reply<pb::Frame>),
     AddLight(Light, u64, Reply<()>),
     RemoveLight(usize, u64, Reply<()>),
@@ -56,6 +66,14 @@ pub enum Command {
 pub struct RenderThread {
     pub tx: mpsc::Sender<Command>,
     pub pending: Arc<Mutex<Pending>>,
+    /// Set when the session ends: the thread stops the work in hand (a rig being loaded).
+    abort: Arc<AtomicBool>,
+}
+
+impl Drop for RenderThread {
+    fn drop(&mut self) {
+        self.abort.store(true, Ordering::Relaxed);
+    }
 }
 
 /// How often a subscribed session looks for shadow passes while a shadow is not exact.
@@ -73,7 +91,21 @@ struct State {
     /// Whether the last pushed frame was settled (nothing more would change it).
     pushed_settled: bool,
     last_push: Option<Instant>,
-    log: Log,
+    abort: Arc<AtomicBool>,
+    /// What the session's memory is reserved by: the cache (from OpenSession) and the rig's
+    /// scheduler. Dropped with the thread's state, after the GPU state itself.
+    rig_memory: Option<Reservation>,
+    _held: Vec<Held>,
+}
+
+/// What a session holds for as long as its render thread runs, and gives back after its GPU
+/// state is gone (held only to be dropped: nothing reads them).
+#[allow(dead_code)]
+pub enum Held {
+    /// Budget reserved for the session's cache.
+    Memory(Reservation),
+    /// Shadow geometry shared with other sessions.
+    Geometry(Arc<super::geometry::Loaded>),
 }
 
 impl RenderThread {
@@ -82,10 +114,12 @@ impl RenderThread {
         data: Arc<CacheData>,
         cache: Arc<Cache>,
         geometry: Option<Arc<ShadowGeometry>>,
-        log: Log,
-    ) -> RenderThread {
+        held: Vec<Held>,
+        span: tracing::Span,
+    ) -> std::io::Result<RenderThread> {
         let (tx, rx) = mpsc::channel::<Command>();
         let pending = Arc::new(Mutex::new(Pending::default()));
+        let abort = Arc::new(AtomicBool::new(false));
         let mut st = State {
             ctx,
             data,
@@ -97,11 +131,13 @@ impl RenderThread {
             subscription: None,
             pushed_settled: false,
             last_push: None,
-            log,
+            abort: abort.clone(),
+            rig_memory: None,
+            _held: held,
         };
-        std::thread::Builder::new()
-            .name(format!("relit-session-{}", st.log.session))
-            .spawn(move || {
+        std::thread::Builder::new().name("relit-session".into()).spawn(move || {
+            let _entered = span.enter();
+            {
                 loop {
                     let next = if let Some(wait) = st.wait() {
                         match rx.recv_timeout(wait) {
@@ -120,10 +156,12 @@ impl RenderThread {
                     }
                     st.push();
                 }
-                st.log.info("render thread done", &[]);
-            })
-            .expect("spawn a session render thread");
-        RenderThread { tx, pending }
+                // The GPU state goes first, then the reservations that paid for it.
+                drop(st.session.take());
+                info!("render thread done");
+            }
+        })?;
+        Ok(RenderThread { tx, pending, abort })
     }
 }
 
@@ -143,17 +181,24 @@ impl State {
 
     fn command(&mut self, cmd: Command) {
         match cmd {
-            Command::SetRig(rig, reply) => {
-                let r = Session::new(&self.ctx, &self.data, self.cache.clone(), &rig, self.geometry.clone(), StalePolicy::KeepLast);
+            Command::SetRig(rig, memory, reply) => {
+                let fixed = relit_compute::scheduler::Scheduler::fixed_bytes(self.data.width, self.data.height, rig.lights.len());
+                let options = BuildOptions {
+                    budget: Some(memory.bytes().saturating_sub(fixed)),
+                    build_slice: BUILD_SLICE,
+                    abort: Some(self.abort.clone()),
+                };
+                let r = Session::build(&self.ctx, &self.data, self.cache.clone(), &rig, self.geometry.clone(), StalePolicy::KeepLast, options);
                 let _ = reply.send(match r {
                     Ok(s) => {
                         self.session = Some(s);
+                        self.rig_memory = Some(memory);
                         self.pushed_settled = false;
                         // Edits queued for the old rig do not apply to the new one.
                         self.pending.lock().unwrap_or_else(|e| e.into_inner()).lights.clear();
                         Ok(())
                     }
-                    Err(e) => Err((pb::ErrorCode::BadRig, e.to_string())),
+                    Err(e) => Err(ServiceError::bad_rig(e.to_string())),
                 });
             }
             Command::Frame(req, reply) => {
@@ -181,12 +226,12 @@ impl State {
         }
     }
 
-    fn session(&mut self) -> Result<&mut Session, (pb::ErrorCode, String)> {
-        self.session.as_mut().ok_or((pb::ErrorCode::Unexpected, "no rig yet: send SetRig first".into()))
+    fn session(&mut self) -> Result<&mut Session> {
+        self.session.as_mut().ok_or_else(|| ServiceError::unexpected("no rig yet: send SetRig first"))
     }
 
     /// Applies the queued edits to the session; returns the newest edit id they include.
-    fn take_edits(&mut self) -> Result<(), (pb::ErrorCode, String)> {
+    fn take_edits(&mut self) -> Result<()> {
         let (lights, last_edit) = {
             let mut q = self.pending.lock().unwrap_or_else(|e| e.into_inner());
             (std::mem::take(&mut q.lights), q.last_edit)
@@ -197,7 +242,7 @@ impl State {
         let ctx = self.ctx.clone();
         let s = self.session()?;
         for (i, light) in lights {
-            s.set_light(&ctx, i, light).map_err(|e| (pb::ErrorCode::BadRig, e.to_string()))?;
+            s.set_light(&ctx, i, light).map_err(|e| ServiceError::bad_rig(e.to_string()))?;
         }
         self.edit_seen = self.edit_seen.max(last_edit);
         Ok(())
@@ -208,24 +253,24 @@ impl State {
         &mut self,
         edit_id: u64,
         f: impl FnOnce(&Context, &mut Session) -> crate::Result<()>,
-    ) -> Result<(), (pb::ErrorCode, String)> {
+    ) -> Result<()> {
         self.take_edits()?;
         let ctx = self.ctx.clone();
         let s = self.session()?;
-        f(&ctx, s).map_err(|e| (pb::ErrorCode::BadRig, e.to_string()))?;
+        f(&ctx, s).map_err(|e| ServiceError::bad_rig(e.to_string()))?;
         self.edit_seen = self.edit_seen.max(edit_id);
         self.pushed_settled = false;
         Ok(())
     }
 
-    fn pick(&mut self, x: u32, y: u32) -> Result<pb::PickResult, (pb::ErrorCode, String)> {
+    fn pick(&mut self, x: u32, y: u32) -> Result<pb::PickResult> {
         self.take_edits()?;
         let data = self.data.clone();
         let s = self.session()?;
         let lights: Vec<Light> = s.scheduler().lights().cloned().collect();
         let masks: Vec<Option<&[f32]>> = (0..lights.len()).map(|i| s.shadow_mask(i)).collect();
         let picked = crate::manipulate::pick(&data, &Rig { lights: lights.clone() }, &masks, x, y)
-            .map_err(|m| (pb::ErrorCode::BadInput, m))?;
+            .map_err(ServiceError::bad_input)?;
         Ok(pb::PickResult {
             object_id: picked.object_id,
             brightest_light: picked.lights.first().map(|l| l.0.clone()).unwrap_or_default(),
@@ -252,7 +297,7 @@ impl State {
         let changed = match s.poll_shadows(&self.ctx) {
             Ok(c) => c,
             Err(e) => {
-                self.log.error("shadow update failed", &[("error", &e.to_string())]);
+                error!(error = %e, "shadow update failed");
                 false
             }
         };
@@ -273,15 +318,15 @@ impl State {
                     let _ = sub.frames.try_send(frame);
                 }
             }
-            Err((code, m)) => {
+            Err(e) => {
                 // The subscription was checked when it started; a failure now ends it.
-                self.log.error("pushed frame failed; subscription ended", &[("code", &format!("{code:?}")), ("error", &m)]);
+                error!(code = e.code.as_str_name(), error = %e.message, "pushed frame failed; subscription ended");
                 self.subscription = None;
             }
         }
     }
 
-    fn frame(&mut self, req: &pb::FrameRequest, t0: Instant) -> Result<pb::Frame, (pb::ErrorCode, String)> {
+    fn frame(&mut self, req: &pb::FrameRequest, t0: Instant) -> Result<pb::Frame> {
         let (format, view) = check_request(req, self.data.width, self.data.height)?;
         self.take_edits()?;
         let ctx = self.ctx.clone();
@@ -289,11 +334,11 @@ impl State {
         let s = self.session()?;
         let half = matches!(format, pb::PixelFormat::Rgba16f | pb::PixelFormat::ExrHalf);
         let display = if half { PixelFormat::Rgba16f } else { PixelFormat::Rgba8 { srgb: true } };
-        let f = s.frame(&ctx, req.exposure as f32, display).map_err(|e| (pb::ErrorCode::Internal, e.to_string()))?;
+        let f = s.frame(&ctx, req.exposure as f32, display).map_err(|e| ServiceError::internal(e.to_string()))?;
         let (w, h) = (s.scheduler().width(), s.scheduler().height());
         let t_encode = Instant::now();
         let px = if half { Pixels::Half(f.pixels) } else { Pixels::Srgb8(f.pixels) };
-        let (ow, oh, bytes) = pixels::encode(&px, w, h, &view, format).map_err(|m| (pb::ErrorCode::Internal, m))?;
+        let (ow, oh, bytes) = pixels::encode(&px, w, h, &view, format).map_err(ServiceError::internal)?;
         let encode_ms = t_encode.elapsed().as_secs_f64() * 1e3;
         let names: Vec<String> = s.scheduler().lights().map(|l| l.name.clone()).collect();
         Ok(pb::Frame {
@@ -317,12 +362,12 @@ impl State {
 }
 
 /// The request's format and view, once its fields are checked (region and scale against the frame).
-pub fn check_request(req: &pb::FrameRequest, width: u32, height: u32) -> Result<(pb::PixelFormat, View), (pb::ErrorCode, String)> {
-    let format = pb::PixelFormat::try_from(req.format).map_err(|_| (pb::ErrorCode::BadInput, format!("unknown pixel format {}", req.format)))?;
+pub fn check_request(req: &pb::FrameRequest, width: u32, height: u32) -> Result<(pb::PixelFormat, View)> {
+    let format = pb::PixelFormat::try_from(req.format).map_err(|_| ServiceError::bad_input(format!("unknown pixel format {}", req.format)))?;
     if !req.exposure.is_finite() || req.exposure.abs() > 64.0 {
-        return Err((pb::ErrorCode::BadInput, format!("exposure {} is not a finite number of stops within +-64", req.exposure)));
+        return Err(ServiceError::bad_input(format!("exposure {} is not a finite number of stops within +-64", readable(req.exposure))));
     }
-    let view = View::of(req, width, height).map_err(|m| (pb::ErrorCode::BadInput, m))?;
+    let view = View::of(req, width, height).map_err(ServiceError::bad_input)?;
     Ok((format, view))
 }
 

@@ -1,0 +1,119 @@
+//! The session's lights: SetRig (a whole rig), LightDelta (changed fields of one light),
+//! AddLight and RemoveLight. What the client sent is parsed and validated on blocking threads,
+//! within size limits, so a huge or hostile rig costs its own client time, nobody else's.
+use relit_compute::light::rig::parse_rig;
+use relit_compute::scheduler::Scheduler;
+use relit_proto::pb;
+use tracing::info;
+
+use super::{blocking, Reply};
+use crate::images::loader_under;
+use crate::service::delta;
+use crate::service::error::{Result, ServiceError};
+use crate::service::handler::Handler;
+use crate::service::render::Command;
+
+/// Host and device bytes per light besides its buffer (its parameters, descriptor sets).
+const LIGHT_OVERHEAD: u64 = 16 << 10;
+
+pub async fn set_rig(h: &mut Handler, r: pb::SetRig) -> Result<Reply> {
+    let limits = &h.config.limits;
+    if r.rig_json.len() > limits.max_rig_bytes {
+        return Err(ServiceError::bad_rig(format!(
+            "SetRig: the rig is {} bytes, more than the {} this server reads (--max-lights {} at 4 KiB each)",
+            r.rig_json.len(),
+            limits.max_rig_bytes,
+            limits.max_lights
+        )));
+    }
+    let max_lights = limits.max_lights;
+    let s = h.session(r.session)?;
+    let (w, hgt) = (s.data.width, s.data.height);
+    let images = loader_under(h.config.root.clone());
+    let rig = blocking("reading the rig", move || {
+        let rig = parse_rig(&r.rig_json, "SetRig", &*images).map_err(|e| ServiceError::bad_rig(e.to_string()))?;
+        if rig.lights.len() > max_lights {
+            return Err(ServiceError::bad_rig(format!(
+                "SetRig: the rig has {} lights; this server takes at most {max_lights} in a session (--max-lights)",
+                rig.lights.len()
+            )));
+        }
+        Ok(rig)
+    })
+    .await?;
+    let n = rig.lights.len();
+    // The scheduler's buffers: what it needs whatever happens (its fixed buffers, one hot light,
+    // the shadow masks) and what it would like (a buffer for every light).
+    let shadowed = rig.lights.iter().filter(|l| l.shadow.is_some()).count() as u64;
+    let pixels = w as u64 * hgt as u64;
+    let light = Scheduler::light_bytes(w, hgt);
+    let min = Scheduler::fixed_bytes(w, hgt, n) + light + shadowed * 8 * pixels + n as u64 * LIGHT_OVERHEAD;
+    let want = min + (n as u64).saturating_sub(1) * light;
+    let want = want.min(min + relit_compute::scheduler::default_buffer_budget());
+    let memory = h.config.budget.reserve(min, want, &format!("a rig of {n} lights at {w}x{hgt}"))?;
+    let granted = memory.bytes();
+    let lights = rig.lights.clone();
+    let s = h.session(r.session)?;
+    s.ask(|tx| Command::SetRig(rig, memory, tx)).await?;
+    s.lights = lights;
+    s.rigged = true;
+    info!(session = r.session, lights = n, memory = %crate::service::budget::bytes(granted), "rig set");
+    Ok(Reply::Ack)
+}
+
+pub async fn delta(h: &mut Handler, d: pb::LightDelta, rid: u64) -> Result<Reply> {
+    let max = h.config.limits.max_delta_fields;
+    if d.fields.len() > max {
+        return Err(ServiceError::bad_rig(format!(
+            "light \"{}\": the delta has {} fields; a light has fewer than {max}, the most a delta may carry",
+            d.light,
+            d.fields.len()
+        )));
+    }
+    let images = loader_under(h.config.root.clone());
+    let s = h.rigged(d.session)?;
+    let i = s.light_index(&d.light)?;
+    let current = s.lights[i].clone();
+    let fields = d.fields;
+    let light = blocking("applying the delta", move || delta::apply(&current, &fields, &*images).map_err(ServiceError::bad_rig)).await?;
+    let s = h.rigged(d.session)?;
+    // The rig cannot have changed meanwhile: this connection serves one request at a time.
+    s.queue_edit(i, light, d.edit_id);
+    // Deltas stream: acknowledged only when the client asks (request id != 0).
+    Ok(if rid != 0 { Reply::Ack } else { Reply::Nothing })
+}
+
+pub async fn add_light(h: &mut Handler, a: pb::AddLight) -> Result<Reply> {
+    let max_lights = h.config.limits.max_lights;
+    if a.light_json.len() > 64 << 10 {
+        return Err(ServiceError::bad_rig(format!("AddLight: the light is {} bytes; a light object is under 64 KiB", a.light_json.len())));
+    }
+    let images = loader_under(h.config.root.clone());
+    let s = h.rigged(a.session)?;
+    if s.lights.len() >= max_lights {
+        return Err(ServiceError::bad_rig(format!(
+            "AddLight: the session has {} lights, the most this server takes (--max-lights {max_lights})",
+            s.lights.len()
+        )));
+    }
+    let json = a.light_json;
+    let light = blocking("reading the light", move || delta::parse_light(&json, &*images).map_err(ServiceError::bad_rig)).await?;
+    let s = h.rigged(a.session)?;
+    if s.lights.iter().any(|l| l.name == light.name) {
+        return Err(ServiceError::bad_rig(format!("light \"{}\": the rig already has a light of that name", light.name)));
+    }
+    let name = light.name.clone();
+    s.ask(|tx| Command::AddLight(light.clone(), a.edit_id, tx)).await?;
+    s.lights.push(light);
+    info!(session = a.session, light = %name, "light added");
+    Ok(Reply::Ack)
+}
+
+pub async fn remove_light(h: &mut Handler, r: pb::RemoveLight) -> Result<Reply> {
+    let s = h.rigged(r.session)?;
+    let i = s.light_index(&r.light)?;
+    s.ask(|tx| Command::RemoveLight(i, r.edit_id, tx)).await?;
+    s.lights.remove(i);
+    info!(session = r.session, light = %r.light, "light removed");
+    Ok(Reply::Ack)
+}

@@ -1,0 +1,79 @@
+//! OpenSession and CloseSession: a session is a cache under the root, its shadow geometry and
+//! a render thread that owns its GPU state. Opening one reserves its memory in the server's
+//! budget first, and counts against the connection's and the server's session caps.
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use relit_compute::light::gpu::GpuCache;
+use relit_proto::pb::{self, envelope::Body};
+use tracing::info;
+
+use super::{blocking, Reply};
+use crate::sandbox;
+use crate::service::error::{Result, ServiceError};
+use crate::service::handler::{Handler, OpenSession};
+use crate::service::render::{Held, RenderThread};
+
+static SESSIONS: AtomicU64 = AtomicU64::new(1);
+
+/// Host bytes per cache pixel a session holds: the engine's copy (the shadow tracer reads it)
+/// and the kernels' (CacheData), each about the device's layout.
+pub fn cache_bytes_per_pixel() -> u64 {
+    2 * GpuCache::bytes_per_pixel()
+}
+
+pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
+    let limits = &h.config.limits;
+    if h.sessions.len() >= limits.max_sessions_per_connection {
+        return Err(ServiceError::busy(format!(
+            "this connection has {} sessions open, its limit (--max-sessions-per-connection {}); close one first",
+            h.sessions.len(),
+            limits.max_sessions_per_connection
+        )));
+    }
+    let root = h.config.root.clone();
+    let path = sandbox::resolve(&root, &o.cache).map_err(ServiceError::path)?;
+    let mapping = sandbox::mapping(&root, &o.mapping).map_err(ServiceError::path)?;
+    let stand_in = match o.shadow_geometry.as_str() {
+        "" => None,
+        "demo" => Some("demo".to_string()),
+        g => Some(sandbox::resolve(&root, g).map_err(ServiceError::path)?.display().to_string()),
+    };
+    let (config, no_shadows, name) = (h.config.clone(), o.no_shadows, o.cache.clone());
+    let (cache, data, geometry, memory) = blocking("opening the session", move || {
+        let cache = relit_engine::Cache::read(&path, mapping.as_deref()).map_err(|e| ServiceError::bad_input(e.to_string()))?;
+        let pixels = cache.width() as u64 * cache.height() as u64;
+        let memory = config.budget.open_session(pixels * cache_bytes_per_pixel(), &format!("a session on {name}"))?;
+        let data = crate::cache_data(&cache).map_err(|e| ServiceError::bad_input(e.to_string()))?;
+        let geometry = match no_shadows {
+            true => None,
+            false => config.geometries.get(&cache, stand_in.as_deref(), &config.budget)?,
+        };
+        Ok((cache, data, geometry, memory))
+    })
+    .await?;
+    let session = SESSIONS.fetch_add(1, Ordering::Relaxed);
+    let (w, hgt) = (data.width, data.height);
+    let scene_hash = cache.scene_hash();
+    let data = Arc::new(data);
+    let span = tracing::info_span!(parent: None, "session", conn = h.conn, session);
+    let shadows = if geometry.is_some() { "on" } else { "off" };
+    let mut held = vec![Held::Memory(memory)];
+    let traced = geometry.map(|g| {
+        let geometry = g.geometry.clone();
+        held.push(Held::Geometry(g));
+        geometry
+    });
+    let render = RenderThread::spawn(h.config.ctx.clone(), data.clone(), Arc::new(cache), traced, held, span)
+        .map_err(|e| ServiceError::internal(format!("starting the session's render thread: {e}")))?;
+    h.sessions.insert(session, OpenSession { render, data, lights: Vec::new(), rigged: false, forwarder: None });
+    info!(session, cache = %o.cache, size = %format!("{w}x{hgt}"), shadows, "session opened");
+    let camera = String::new();
+    Ok(Reply::Body(Body::SessionOpened(pb::SessionOpened { session, width: w, height: hgt, camera, scene_hash })))
+}
+
+pub fn close(h: &mut Handler, c: pb::CloseSession) -> Result<Reply> {
+    h.sessions.remove(&c.session).ok_or_else(|| ServiceError::no_session(c.session))?;
+    info!(session = c.session, "session closed");
+    Ok(Reply::Ack)
+}
