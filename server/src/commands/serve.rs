@@ -115,8 +115,9 @@ fn limits(args: &Args, ctx: &Context) -> Result<Limits, CliError> {
         max_sessions: at_least_one("--max-sessions", args.max_sessions)?,
         max_sessions_per_connection: at_least_one("--max-sessions-per-connection", args.max_sessions_per_connection)?,
         max_lights,
-        // A light object with every field is under 2 KiB of JSON: 4 KiB each leaves room.
-        max_rig_bytes: (max_lights * 4096).max(1 << 20),
+        // A light object with every field is under 2 KiB of JSON: 4 KiB each leaves room. At
+        // least 16 MiB, so that a rig of too many lights is read far enough to say how many.
+        max_rig_bytes: (max_lights * 4096).max(16 << 20),
         max_delta_fields: 128,
         memory,
     })

@@ -73,7 +73,7 @@ impl Default for Limits {
             max_sessions: 32,
             max_sessions_per_connection: 8,
             max_lights: 1000,
-            max_rig_bytes: 4 << 20,
+            max_rig_bytes: 16 << 20,
             max_delta_fields: 128,
             memory: 8 << 30,
         }

@@ -68,11 +68,22 @@ pub struct RenderThread {
     pub pending: Arc<Mutex<Pending>>,
     /// Set when the session ends: the thread stops the work in hand (a rig being loaded).
     abort: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Drop for RenderThread {
     fn drop(&mut self) {
         self.abort.store(true, Ordering::Relaxed);
+    }
+}
+
+impl RenderThread {
+    /// Tells the thread to stop the work in hand and hands over its handle: once this (and with
+    /// it the command channel) is dropped, the thread drops its GPU state and ends; joining it
+    /// (blocking) tells a caller that the session's memory is back.
+    pub fn stop(&mut self) -> Option<std::thread::JoinHandle<()>> {
+        self.abort.store(true, Ordering::Relaxed);
+        self.thread.take()
     }
 }
 
@@ -135,7 +146,7 @@ impl RenderThread {
             rig_memory: None,
             _held: held,
         };
-        std::thread::Builder::new().name("relit-session".into()).spawn(move || {
+        let thread = std::thread::Builder::new().name("relit-session".into()).spawn(move || {
             let _entered = span.enter();
             {
                 loop {
@@ -158,10 +169,12 @@ impl RenderThread {
                 }
                 // The GPU state goes first, then the reservations that paid for it.
                 drop(st.session.take());
+                drop(st);
+                give_back_memory();
                 info!("render thread done");
             }
         })?;
-        Ok(RenderThread { tx, pending, abort })
+        Ok(RenderThread { tx, pending, abort, thread: Some(thread) })
     }
 }
 
@@ -358,6 +371,17 @@ impl State {
             settled: f.report.settled,
             lights_dispatched: f.report.lights_dispatched as u32,
         })
+    }
+}
+
+/// Returns freed heap memory to the system. glibc keeps freed chunks in its arenas, and a
+/// closed session's megabytes of buffers (lavapipe allocates device memory on the heap) stayed
+/// resident: 0.7 GB of 1.5 GB after four 100-light sessions closed, measured here.
+fn give_back_memory() {
+    #[cfg(target_env = "gnu")]
+    // SAFETY: malloc_trim only releases free memory; it is safe to call from any thread.
+    unsafe {
+        libc::malloc_trim(0);
     }
 }
 

@@ -2,6 +2,8 @@
 //! cache, and a real `relit serve` on a free port. (Each test file is its own crate and uses a
 //! part of this, hence the allow.)
 #![allow(dead_code)]
+pub mod client;
+
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
@@ -62,16 +64,38 @@ pub struct Server {
 impl Server {
     /// `relit serve --root ROOT ARGS...`; with no --listen or --unix in `args`, on 127.0.0.1:0.
     pub fn start(root: &Path, args: &[&str]) -> Server {
-        let mut cmd = relit_cmd();
+        Server::start_cmd(relit_cmd(), root, args, None)
+    }
+
+    /// [`Server::start`] with the server's log (stderr) written to `log`.
+    pub fn start_logged(root: &Path, args: &[&str], log: &Path) -> Server {
+        Server::start_cmd(relit_cmd(), root, args, Some(log))
+    }
+
+    /// [`Server::start`] from a prepared command (environment variables).
+    pub fn start_cmd(mut cmd: Command, root: &Path, args: &[&str], log: Option<&Path>) -> Server {
         cmd.args(["serve", "--root"]).arg(root);
         if !args.iter().any(|a| *a == "--listen" || *a == "--unix") {
             cmd.args(["--listen", "127.0.0.1:0"]);
         }
-        let mut child = cmd.args(args).stdout(Stdio::piped()).stderr(Stdio::null()).spawn().unwrap();
+        let stderr = match log {
+            Some(p) => Stdio::from(std::fs::File::create(p).unwrap()),
+            None => Stdio::null(),
+        };
+        let mut child = cmd.args(args).stdout(Stdio::piped()).stderr(stderr).spawn().unwrap();
         let mut line = String::new();
         BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
         let addr = line.split_whitespace().nth(3).unwrap_or_else(|| panic!("no listening line: {line:?}")).to_string();
         Server { child, addr }
+    }
+}
+
+impl Server {
+    /// The server's resident memory (VmRSS), in bytes.
+    pub fn rss(&self) -> u64 {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.child.id())).unwrap();
+        let line = status.lines().find(|l| l.starts_with("VmRSS:")).unwrap();
+        line.split_whitespace().nth(1).unwrap().parse::<u64>().unwrap() << 10
     }
 }
 

@@ -101,7 +101,7 @@ impl Request {
         let _busy = self.interactive().then(|| activity.begin());
         match self {
             Request::OpenSession(m) => session::open(h, m).await,
-            Request::CloseSession(m) => session::close(h, m),
+            Request::CloseSession(m) => session::close(h, m).await,
             Request::SetRig(m) => rig::set_rig(h, m).await,
             Request::LightDelta(m) => rig::delta(h, m, rid).await,
             Request::AddLight(m) => rig::add_light(h, m).await,

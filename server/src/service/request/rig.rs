@@ -20,7 +20,7 @@ pub async fn set_rig(h: &mut Handler, r: pb::SetRig) -> Result<Reply> {
     let limits = &h.config.limits;
     if r.rig_json.len() > limits.max_rig_bytes {
         return Err(ServiceError::bad_rig(format!(
-            "SetRig: the rig is {} bytes, more than the {} this server reads (--max-lights {} at 4 KiB each)",
+            "SetRig: the rig is {} bytes, more than the {} this server reads (16 MiB, or 4 KiB a light for --max-lights {})",
             r.rig_json.len(),
             limits.max_rig_bytes,
             limits.max_lights
@@ -30,13 +30,21 @@ pub async fn set_rig(h: &mut Handler, r: pb::SetRig) -> Result<Reply> {
     let s = h.session(r.session)?;
     let (w, hgt) = (s.data.width, s.data.height);
     let images = loader_under(h.config.root.clone());
+    let too_many = move |n: usize| {
+        ServiceError::bad_rig(format!("SetRig: the rig has {n} lights; this server takes at most {max_lights} in a session (--max-lights)"))
+    };
     let rig = blocking("reading the rig", move || {
+        // Counted first with a plain JSON reader (tens of ms for megabytes), so a rig of 100k
+        // lights is refused before each of its lights is read and checked.
+        if let Ok(doc) = serde_json::from_str::<serde_json::Value>(&r.rig_json) {
+            match doc.get("lights").and_then(|l| l.as_array()) {
+                Some(lights) if lights.len() > max_lights => return Err(too_many(lights.len())),
+                _ => {}
+            }
+        }
         let rig = parse_rig(&r.rig_json, "SetRig", &*images).map_err(|e| ServiceError::bad_rig(e.to_string()))?;
         if rig.lights.len() > max_lights {
-            return Err(ServiceError::bad_rig(format!(
-                "SetRig: the rig has {} lights; this server takes at most {max_lights} in a session (--max-lights)",
-                rig.lights.len()
-            )));
+            return Err(too_many(rig.lights.len()));
         }
         Ok(rig)
     })

@@ -72,8 +72,15 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
     Ok(Reply::Body(Body::SessionOpened(pb::SessionOpened { session, width: w, height: hgt, camera, scene_hash })))
 }
 
-pub fn close(h: &mut Handler, c: pb::CloseSession) -> Result<Reply> {
-    h.sessions.remove(&c.session).ok_or_else(|| ServiceError::no_session(c.session))?;
+/// Answers once the session's render thread has ended: its memory and its slot are back, so a
+/// client that closes one session to open another is not refused in between.
+pub async fn close(h: &mut Handler, c: pb::CloseSession) -> Result<Reply> {
+    let mut s = h.sessions.remove(&c.session).ok_or_else(|| ServiceError::no_session(c.session))?;
+    let thread = s.render.stop();
+    drop(s);
+    if let Some(t) = thread {
+        blocking("closing the session", move || t.join().map_err(|_| ServiceError::internal("the session's render thread panicked"))).await?;
+    }
     info!(session = c.session, "session closed");
     Ok(Reply::Ack)
 }
