@@ -5,25 +5,35 @@
 //! it can panic the reader, every value is checked against docs/lights.md, nothing is clamped,
 //! and all problems of a file come back together in one [`RigError`].
 //!
+//! - `schema`: the one table of fields (name, value type, range, component, types, default,
+//!   doc) that the reader, the writer, deltas, `params::validate` and docs/rig.md use.
 //! - `json`: a small JSON reader that keeps positions and reads `NaN` / `Infinity` as numbers
 //!   so they can be reported as a light's field rather than as a syntax error.
 //! - `fields`: typed, range-checked reads of one object's fields.
 //! - `light`: one light: components, type rules, light space.
-//! - `shadow`: the shadow component's fields and the checks across lights of `shadowfrom`.
+//! - `shadow`: the shadow component's rules and the checks across lights of `shadowfrom`.
 //! - `write`: [`rig_to_json`].
+//! - `delta`: [`apply_delta`], a few fields of one light changed on the model.
+//! - `docs`: docs/rig.md's field tables, generated from the table ([`doc_tables`]).
 
+mod delta;
+mod docs;
 mod error;
 mod fields;
 mod json;
 mod light;
+pub mod schema;
 mod shadow;
 mod write;
 
 use std::collections::HashMap;
 use std::path::Path;
 
-pub use error::{LightRef, Problem, RigError};
+pub use delta::{apply_delta, DeltaValue};
+pub use docs::{doc_tables, update_doc_tables};
+pub use error::{LightRef, Problem, RigError, MAX_PROBLEMS, SHOWN_PROBLEMS};
 pub use light::constant_image;
+pub use shadow::check_shared_shadows_of;
 pub use write::rig_to_json;
 
 use self::fields::{record, Fields, Problems};
@@ -53,15 +63,9 @@ pub fn parse_rig(
     })?;
     let mut problems = Problems::new();
     let lights = read_rig(&root, load_image, &mut problems);
-    // File order, as a TD reads the file (stable: problems at one place keep their order).
-    problems.sort_by_key(|p| (p.line, p.column));
-    if problems.is_empty() {
-        Ok(Rig { lights })
-    } else {
-        Err(RigError::Invalid {
-            file: source.to_string(),
-            problems,
-        })
+    match problems.into_error(source) {
+        None => Ok(Rig { lights }),
+        Some(e) => Err(e),
     }
 }
 

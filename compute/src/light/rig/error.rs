@@ -1,7 +1,17 @@
 //! What a rig file did wrong, said so that a TD can fix it without reading code: the file, the
-//! light, the field and the reason, one problem per line, every problem of the file at once.
+//! light, the field and the reason, one problem per line, every problem of the file at once
+//! (up to [`MAX_PROBLEMS`]; Display prints the first [`SHOWN_PROBLEMS`] and counts the rest).
 
 use std::fmt;
+
+/// The most problems a [`RigError`] keeps; the rest are counted (`RigError::problem_count`).
+/// A TD fixes a file long before a thousand problems; a hostile input (a delta with 100 000
+/// unknown fields) then costs a bounded amount of work and memory.
+pub const MAX_PROBLEMS: usize = 1000;
+
+/// How many problems Display prints before "... and N more problems": a screenful, so that the
+/// message a service sends back stays short.
+pub const SHOWN_PROBLEMS: usize = 20;
 
 /// Which light a problem is about. A light is named by its `name` when it has a usable one,
 /// otherwise by its 0-based place in `lights` (`lights[3]`); a light whose name repeats an
@@ -65,11 +75,14 @@ pub enum RigError {
         column: u32,
         message: String,
     },
-    /// Valid JSON, not a valid rig: every problem found, in file order.
-    #[error("{}", problem_lines(.file, .problems))]
+    /// Valid JSON, not a valid rig (or a refused delta): the problems found, in file order,
+    /// up to [`MAX_PROBLEMS`], and how many more there were.
+    #[error("{}", problem_lines(.file, .problems, *.more))]
     Invalid {
         file: String,
         problems: Vec<Problem>,
+        /// Problems found beyond the first [`MAX_PROBLEMS`] (counted, not kept).
+        more: usize,
     },
 }
 
@@ -81,12 +94,26 @@ impl RigError {
             _ => &[],
         }
     }
+
+    /// How many problems were found, kept or not (0 for the other kinds).
+    pub fn problem_count(&self) -> usize {
+        match self {
+            RigError::Invalid { problems, more, .. } => problems.len() + more,
+            _ => 0,
+        }
+    }
 }
 
-fn problem_lines(file: &str, problems: &[Problem]) -> String {
-    problems
+fn problem_lines(file: &str, problems: &[Problem], more: usize) -> String {
+    let mut lines: Vec<String> = problems
         .iter()
+        .take(SHOWN_PROBLEMS)
         .map(|p| format!("{file}: {p}"))
-        .collect::<Vec<_>>()
-        .join("\n")
+        .collect();
+    let rest = problems.len().saturating_sub(SHOWN_PROBLEMS) + more;
+    if rest > 0 {
+        let s = if rest == 1 { "" } else { "s" };
+        lines.push(format!("{file}: ... and {rest} more problem{s}"));
+    }
+    lines.join("\n")
 }

@@ -1,41 +1,13 @@
-//! Reading the fields of one JSON object of a rig (the top level, a light, a blocker): unknown
-//! and repeated names, JSON types, finiteness and ranges. Every problem is recorded and reading
+//! Reading the fields of one object of a rig (the top level, a light, a blocker): unknown and
+//! repeated names, value types, finiteness and ranges. Every problem is recorded and reading
 //! goes on, so a file's whole list of problems comes out of one pass.
+//!
+//! A field's value comes from the rig file's JSON, or, for a delta's unchanged fields, from the
+//! light the delta applies to ([`Raw::Model`]): the same checks and messages serve both.
 
-use super::error::{LightRef, Problem};
+use super::error::{LightRef, Problem, RigError, MAX_PROBLEMS};
 use super::json::{Member, Node, Pos, Value};
-
-/// The range a number must lie in. Nothing is clamped: a value outside is a problem.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) enum Range {
-    Any,
-    /// `>= 0`
-    NonNegative,
-    /// `> 0`
-    Positive,
-    /// `lo <= v <= hi`
-    Between(f32, f32),
-}
-
-impl Range {
-    fn admits(self, v: f32) -> bool {
-        match self {
-            Range::Any => true,
-            Range::NonNegative => v >= 0.0,
-            Range::Positive => v > 0.0,
-            Range::Between(lo, hi) => (lo..=hi).contains(&v),
-        }
-    }
-
-    fn rule(self) -> String {
-        match self {
-            Range::Any => String::new(),
-            Range::NonNegative => "must be >= 0".to_string(),
-            Range::Positive => "must be > 0".to_string(),
-            Range::Between(lo, hi) => format!("must be between {lo} and {hi}"),
-        }
-    }
-}
+use super::schema::{Kind, Range, Val};
 
 /// A field's value: absent, present but unusable (a problem was recorded), or good.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,8 +43,56 @@ impl<T> Got<T> {
     }
 }
 
-/// The problems found so far, and the helper that records one.
-pub(super) type Problems = Vec<Problem>;
+/// The problems found so far: the first [`MAX_PROBLEMS`] are kept, the rest only counted, so a
+/// hostile input (100 000 unknown fields) costs a bounded amount of work and message.
+#[derive(Debug, Default)]
+pub(super) struct Problems {
+    list: Vec<Problem>,
+    more: usize,
+}
+
+impl Problems {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Whether the next problem will only be counted: work that only serves its message (a
+    /// "did you mean" suggestion) can be skipped.
+    pub fn is_full(&self) -> bool {
+        self.list.len() >= MAX_PROBLEMS
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.list.is_empty() && self.more == 0
+    }
+
+    fn push(&mut self, p: Problem) {
+        if self.is_full() {
+            self.more += 1;
+        } else {
+            self.list.push(p);
+        }
+    }
+
+    /// Counts a problem without its message (the list is full).
+    pub fn count_dropped(&mut self) {
+        self.more += 1;
+    }
+
+    /// The error for `file`, None when there is no problem. The kept problems come in file
+    /// order, as a TD reads the file (stable: problems at one place keep their order).
+    pub fn into_error(mut self, file: &str) -> Option<RigError> {
+        if self.is_empty() {
+            return None;
+        }
+        self.list.sort_by_key(|p| (p.line, p.column));
+        Some(RigError::Invalid {
+            file: file.to_string(),
+            problems: self.list,
+            more: self.more,
+        })
+    }
+}
 
 pub(super) fn record(
     problems: &mut Problems,
@@ -90,17 +110,28 @@ pub(super) fn record(
     });
 }
 
+/// Where a field's value comes from.
+#[derive(Debug, Clone)]
+pub(super) enum Raw<'a> {
+    /// The rig file (or a delta's value, as an in-memory JSON value).
+    Json(&'a Node),
+    /// The light a delta applies to: a field the delta leaves as it is.
+    Model(Val<'a>),
+}
+
 /// One object's fields, first occurrence of each name, in file order.
 pub(super) struct Fields<'a, 'p> {
     light: Option<LightRef>,
     /// Prepended to field names in messages: "" or "blockers[0].".
     prefix: String,
-    /// Where the object starts (for "missing" problems).
+    /// Where the object starts (for "missing" problems, and for every problem of a delta).
     pos: Pos,
-    fields: Vec<(&'a str, &'a Node)>,
+    fields: Vec<(&'a str, Raw<'a>)>,
     /// Known names suggested for unknown fields: a "missing" problem for one of them would
     /// repeat the same mistake.
-    suggested: Vec<String>,
+    suggested: Vec<&'static str>,
+    /// Fields a delta cleared: a required one among them is refused as "cannot be cleared".
+    cleared: Vec<&'a str>,
     pub problems: &'p mut Problems,
 }
 
@@ -109,34 +140,45 @@ impl<'a, 'p> Fields<'a, 'p> {
     /// as a suggestion) and names given twice.
     pub fn new(
         members: &'a [Member],
-        known: &[&str],
+        known: &[&'static str],
         light: Option<LightRef>,
         prefix: &str,
         pos: Pos,
         problems: &'p mut Problems,
     ) -> Self {
-        let mut fields: Vec<(&'a str, &'a Node)> = Vec::new();
+        let mut fields: Vec<(&'a str, Raw<'a>)> = Vec::new();
         let mut suggested = Vec::new();
         for m in members {
+            let unknown = !known.contains(&m.key.as_str());
+            let first = if unknown {
+                None
+            } else {
+                fields.iter().find(|(k, _)| *k == m.key)
+            };
+            if !unknown && first.is_none() {
+                fields.push((m.key.as_str(), Raw::Json(&m.value)));
+                continue;
+            }
+            if problems.is_full() {
+                problems.count_dropped();
+                continue;
+            }
             let field = Some(format!("{prefix}{}", m.key));
-            if !known.contains(&m.key.as_str()) {
-                let reason = match closest(&m.key, known) {
+            let reason = match first {
+                Some((_, Raw::Json(first))) => format!(
+                    "given twice (first at line {}, column {})",
+                    first.pos.line, first.pos.column
+                ),
+                Some(_) => "given twice".to_string(),
+                None => match closest(&m.key, known) {
                     Some(s) => {
-                        suggested.push(s.to_string());
+                        suggested.push(s);
                         format!("unknown field (did you mean \"{s}\"?)")
                     }
                     None => "unknown field".to_string(),
-                };
-                record(problems, light.as_ref(), field, m.key_pos, reason);
-            } else if let Some(first) = fields.iter().find(|(k, _)| *k == m.key) {
-                let reason = format!(
-                    "given twice (first at line {}, column {})",
-                    first.1.pos.line, first.1.pos.column
-                );
-                record(problems, light.as_ref(), field, m.key_pos, reason);
-            } else {
-                fields.push((m.key.as_str(), &m.value));
-            }
+                },
+            };
+            record(problems, light.as_ref(), field, m.key_pos, reason);
         }
         Fields {
             light,
@@ -144,6 +186,26 @@ impl<'a, 'p> Fields<'a, 'p> {
             pos,
             fields,
             suggested,
+            cleared: Vec::new(),
+            problems,
+        }
+    }
+
+    /// Fields whose names are already checked (a delta's), with the names a delta cleared.
+    pub fn from_values(
+        fields: Vec<(&'a str, Raw<'a>)>,
+        cleared: Vec<&'a str>,
+        light: Option<LightRef>,
+        pos: Pos,
+        problems: &'p mut Problems,
+    ) -> Self {
+        Fields {
+            light,
+            prefix: String::new(),
+            pos,
+            fields,
+            suggested: Vec::new(),
+            cleared,
             problems,
         }
     }
@@ -157,12 +219,25 @@ impl<'a, 'p> Fields<'a, 'p> {
         self.fields.iter().map(|(k, _)| *k).collect()
     }
 
+    pub fn raw(&self, key: &str) -> Option<&Raw<'a>> {
+        self.fields.iter().find(|(k, _)| *k == key).map(|(_, r)| r)
+    }
+
+    /// The JSON value of `key` (None when it is missing or comes from the model).
     pub fn node(&self, key: &str) -> Option<&'a Node> {
-        self.fields.iter().find(|(k, _)| *k == key).map(|(_, n)| *n)
+        match self.raw(key) {
+            Some(Raw::Json(n)) => Some(n),
+            _ => None,
+        }
     }
 
     pub fn has(&self, key: &str) -> bool {
-        self.node(key).is_some()
+        self.raw(key).is_some()
+    }
+
+    /// Where `key`'s value is (the object itself when it is missing or from the model).
+    pub fn pos_of(&self, key: &str) -> Pos {
+        self.node(key).map_or(self.pos, |n| n.pos)
     }
 
     /// Drops a field (after it was reported as not allowed), so it is not read or reported again.
@@ -172,24 +247,61 @@ impl<'a, 'p> Fields<'a, 'p> {
 
     /// Records a problem with `key` at its value (or at the object when it is missing).
     pub fn problem(&mut self, key: &str, reason: String) {
-        let pos = self.node(key).map_or(self.pos, |n| n.pos);
+        if self.problems.is_full() {
+            self.problems.count_dropped();
+            return;
+        }
+        let pos = self.pos_of(key);
         let field = Some(format!("{}{key}", self.prefix));
         record(self.problems, self.light.as_ref(), field, pos, reason);
     }
 
-    /// Records that a required field is missing, unless a misspelling of it was reported.
+    /// Records that a required field is missing, unless a misspelling of it was reported; a
+    /// delta that cleared it is told it cannot.
     pub fn missing(&mut self, key: &str, why: &str) {
-        if self.suggested.iter().any(|s| s == key) {
+        if self.suggested.contains(&key) {
             return;
         }
-        self.problem(key, format!("missing ({why})"));
+        if self.cleared.contains(&key) {
+            self.problem(key, format!("cannot be cleared by a delta ({why})"));
+        } else {
+            self.problem(key, format!("missing ({why})"));
+        }
+    }
+
+    /// Whether a delta cleared `key`.
+    pub fn was_cleared(&self, key: &str) -> bool {
+        self.cleared.contains(&key)
+    }
+
+    /// A plain field's value (one with a `set` in the table), checked against its kind and
+    /// range; None when it is missing or bad.
+    pub fn value(&mut self, key: &str, kind: Kind, range: Range) -> Option<Val<'a>> {
+        match kind {
+            Kind::Number => self.number(key, range).good().map(Val::Number),
+            Kind::Vector2 => self.vector::<2>(key, range).good().map(Val::Vec2),
+            Kind::Vector3 => self.vector::<3>(key, range).good().map(Val::Vec3),
+            Kind::Flag => self.boolean(key).good().map(Val::Flag),
+            Kind::Text => self.string(key).good().map(Val::Text),
+            Kind::Choice { what, names } => self.choice(key, what, names).good().map(Val::Text),
+            Kind::Integer(lo, hi) => self.integer(key, lo, hi).good().map(Val::Integer),
+            Kind::Ids => self
+                .ids(key)
+                .good()
+                .map(|ids| Val::Ids(std::borrow::Cow::Owned(ids))),
+            Kind::Degrees => self.angle(key, range).good().map(Val::Angle),
+            Kind::Image | Kind::Blockers => None,
+        }
     }
 
     pub fn number(&mut self, key: &str, range: Range) -> Got<f32> {
-        let Some(node) = self.node(key) else {
-            return Got::Missing;
+        let checked = match self.raw(key) {
+            None => return Got::Missing,
+            Some(Raw::Json(node)) => number_of(node, range),
+            Some(Raw::Model(Val::Number(v))) => model_number(*v, range),
+            Some(Raw::Model(_)) => Err("expected a number".to_string()),
         };
-        match number_of(node, range) {
+        match checked {
             Ok(v) => Got::Good(v),
             Err(reason) => {
                 self.problem(key, reason);
@@ -200,27 +312,40 @@ impl<'a, 'p> Fields<'a, 'p> {
 
     /// A fixed-size vector of numbers, each in `range`.
     pub fn vector<const N: usize>(&mut self, key: &str, range: Range) -> Got<[f32; N]> {
-        let Some(node) = self.node(key) else {
-            return Got::Missing;
-        };
-        let items = match &node.value {
-            Value::Array(items) if items.len() == N => items,
-            Value::Array(items) => {
-                self.problem(key, format!("expected {N} numbers, found {}", items.len()));
-                return Got::Bad;
-            }
-            other => {
-                self.problem(
-                    key,
-                    format!("expected an array of {N} numbers, found {}", other.kind()),
-                );
-                return Got::Bad;
+        let items: Vec<Result<f32, String>> = match self.raw(key) {
+            None => return Got::Missing,
+            Some(Raw::Json(node)) => match &node.value {
+                Value::Array(items) if items.len() == N => {
+                    items.iter().map(|item| number_of(item, range)).collect()
+                }
+                Value::Array(items) => {
+                    let reason = format!("expected {N} numbers, found {}", items.len());
+                    self.problem(key, reason);
+                    return Got::Bad;
+                }
+                other => {
+                    let reason = format!("expected an array of {N} numbers, found {}", other.kind());
+                    self.problem(key, reason);
+                    return Got::Bad;
+                }
+            },
+            Some(Raw::Model(v)) => {
+                let values: &[f32] = match v {
+                    Val::Vec2(a) => a,
+                    Val::Vec3(a) => a,
+                    _ => &[],
+                };
+                if values.len() != N {
+                    self.problem(key, format!("expected {N} numbers"));
+                    return Got::Bad;
+                }
+                values.iter().map(|x| model_number(*x, range)).collect()
             }
         };
         let mut out = [0.0f32; N];
         let mut bad = false;
-        for (i, item) in items.iter().enumerate() {
-            match number_of(item, range) {
+        for (i, item) in items.into_iter().enumerate() {
+            match item {
                 Ok(v) => out[i] = v,
                 Err(reason) => {
                     self.problem(key, format!("element {i}: {reason}"));
@@ -236,52 +361,73 @@ impl<'a, 'p> Fields<'a, 'p> {
     }
 
     pub fn boolean(&mut self, key: &str) -> Got<bool> {
-        let Some(node) = self.node(key) else {
-            return Got::Missing;
+        let reason = match self.raw(key) {
+            None => return Got::Missing,
+            Some(Raw::Json(Node { value: Value::Bool(b), .. })) => return Got::Good(*b),
+            Some(Raw::Model(Val::Flag(b))) => return Got::Good(*b),
+            Some(Raw::Json(node)) => format!("expected true or false, found {}", node.value.kind()),
+            Some(Raw::Model(_)) => "expected true or false".to_string(),
         };
-        match &node.value {
-            Value::Bool(b) => Got::Good(*b),
-            other => {
-                self.problem(
-                    key,
-                    format!("expected true or false, found {}", other.kind()),
-                );
-                Got::Bad
-            }
-        }
+        self.problem(key, reason);
+        Got::Bad
     }
 
     pub fn string(&mut self, key: &str) -> Got<&'a str> {
-        let Some(node) = self.node(key) else {
-            return Got::Missing;
+        let reason = match self.raw(key) {
+            None => return Got::Missing,
+            Some(Raw::Json(Node { value: Value::String(s), .. })) => return Got::Good(s.as_str()),
+            Some(Raw::Model(Val::Text(s))) => return Got::Good(s),
+            Some(Raw::Json(node)) => format!("expected a string, found {}", node.value.kind()),
+            Some(Raw::Model(_)) => "expected a string".to_string(),
         };
-        match &node.value {
-            Value::String(s) => Got::Good(s.as_str()),
-            other => {
-                self.problem(key, format!("expected a string, found {}", other.kind()));
-                Got::Bad
-            }
+        self.problem(key, reason);
+        Got::Bad
+    }
+
+    /// A string naming one of `names`; an unknown name is a problem with the closest name
+    /// suggested and all of them listed.
+    pub fn choice(&mut self, key: &str, what: &str, names: &[&str]) -> Got<&'a str> {
+        let s = match self.string(key) {
+            Got::Good(s) => s,
+            Got::Missing => return Got::Missing,
+            Got::Bad => return Got::Bad,
+        };
+        if names.contains(&s) {
+            return Got::Good(s);
         }
+        let hint = match closest(s, names) {
+            Some(c) => format!(" (did you mean \"{c}\"?)"),
+            None => String::new(),
+        };
+        self.problem(key, format!("unknown {what} \"{s}\"{hint}; one of {}", names.join(", ")));
+        Got::Bad
     }
 
     /// A whole number in `min ..= max` (a count or a resolution).
     pub fn integer(&mut self, key: &str, min: u32, max: u32) -> Got<u32> {
-        let Some(node) = self.node(key) else {
-            return Got::Missing;
-        };
         let rule = format!("must be an integer from {min} to {max}");
-        let reason = match &node.value {
-            Value::Number(n) if !n.value.is_finite() => {
-                format!("{} is not a finite number", n.text)
+        let (text, value) = match self.raw(key) {
+            None => return Got::Missing,
+            Some(Raw::Json(Node { value: Value::Number(n), .. })) => (n.text.clone(), n.value),
+            Some(Raw::Model(Val::Integer(v))) => (v.to_string(), *v as f64),
+            Some(Raw::Json(node)) => {
+                let reason = format!("expected an integer, found {}", node.value.kind());
+                self.problem(key, reason);
+                return Got::Bad;
             }
-            Value::Number(n) if n.value.fract() != 0.0 => {
-                format!("{} is not an integer ({rule})", n.text)
+            Some(Raw::Model(_)) => {
+                self.problem(key, "expected an integer".to_string());
+                return Got::Bad;
             }
-            Value::Number(n) if (min as f64..=max as f64).contains(&n.value) => {
-                return Got::Good(n.value as u32);
-            }
-            Value::Number(n) => format!("{} is out of range ({rule})", n.text),
-            other => format!("expected an integer, found {}", other.kind()),
+        };
+        let reason = if !value.is_finite() {
+            format!("{text} is not a finite number")
+        } else if value.fract() != 0.0 {
+            format!("{text} is not an integer ({rule})")
+        } else if (min as f64..=max as f64).contains(&value) {
+            return Got::Good(value as u32);
+        } else {
+            format!("{text} is out of range ({rule})")
         };
         self.problem(key, reason);
         Got::Bad
@@ -289,16 +435,20 @@ impl<'a, 'p> Fields<'a, 'p> {
 
     /// A list of object ids: non-negative integers that fit 32 bits (the cache's `id` channel).
     pub fn ids(&mut self, key: &str) -> Got<Vec<u32>> {
-        let Some(node) = self.node(key) else {
-            return Got::Missing;
+        let node: &'a Node = match self.raw(key) {
+            None => return Got::Missing,
+            Some(Raw::Model(Val::Ids(ids))) => return Got::Good(ids.to_vec()),
+            Some(Raw::Json(node)) => node,
+            Some(Raw::Model(_)) => {
+                self.problem(key, "expected an array of object ids".to_string());
+                return Got::Bad;
+            }
         };
         let items = match &node.value {
             Value::Array(items) => items,
-            other => {
-                self.problem(
-                    key,
-                    format!("expected an array of object ids, found {}", other.kind()),
-                );
+            _ => {
+                let reason = format!("expected an array of object ids, found {}", node.value.kind());
+                self.problem(key, reason);
                 return Got::Bad;
             }
         };
@@ -334,6 +484,52 @@ impl<'a, 'p> Fields<'a, 'p> {
             Got::Good(out)
         }
     }
+
+    /// An angle given in degrees (in `range`), as radians. The radians are computed from the
+    /// literal's f64 value rather than from its f32 rounding, so that every f32 angle has a
+    /// degree literal that reads back to it exactly (`write::degrees`).
+    pub fn angle(&mut self, key: &str, range: Range) -> Got<f32> {
+        if let Some(Raw::Model(Val::Angle(radians))) = self.raw(key) {
+            let r = *radians;
+            if r.is_finite() {
+                return Got::Good(r);
+            }
+            self.problem(key, format!("{} is not a finite number", number_text(r)));
+            return Got::Bad;
+        }
+        match self.number(key, range) {
+            Got::Good(degrees) => match self.node(key).map(|n| &n.value) {
+                Some(Value::Number(n)) => Got::Good(angle_from_degrees(n.value)),
+                _ => Got::Good(angle_from_degrees(degrees as f64)),
+            },
+            other => other,
+        }
+    }
+}
+
+/// The model's angle (radians, f32) for a rig file's degrees.
+pub(super) fn angle_from_degrees(degrees: f64) -> f32 {
+    degrees.to_radians() as f32
+}
+
+/// The shortest decimal that reads back as the same f32, without a needless ".0".
+pub(super) fn number_text(v: f32) -> String {
+    let s = format!("{v:?}");
+    match s.strip_suffix(".0") {
+        Some(t) => t.to_string(),
+        None => s,
+    }
+}
+
+/// A model value (a delta's unchanged field) checked as a rig file's would be.
+fn model_number(v: f32, range: Range) -> Result<f32, String> {
+    if !v.is_finite() {
+        return Err(format!("{} is not a finite number", number_text(v)));
+    }
+    if !range.admits(v) {
+        return Err(format!("{} is out of range ({})", number_text(v), range.rule()));
+    }
+    Ok(v)
 }
 
 /// A JSON value as a finite f32 in `range`, or the reason it is not one.
@@ -363,8 +559,14 @@ fn number_of(node: &Node, range: Range) -> Result<f32, String> {
 /// is within 2 edits and the key is not so short that any name would be "close".
 pub(super) fn closest<'k>(key: &str, known: &[&'k str]) -> Option<&'k str> {
     let key_l = key.to_lowercase();
+    let key_n = key_l.chars().count();
     let mut best: Option<(usize, &'k str)> = None;
     for &name in known {
+        // More than 2 characters apart in length is more than 2 edits: no need to align them
+        // (and a megabyte-long key costs nothing).
+        if key_n.abs_diff(name.chars().count()) > 2 {
+            continue;
+        }
         let d = edit_distance(&key_l, &name.to_lowercase());
         if d <= 2 && d < key_l.chars().count() && best.is_none_or(|(bd, _)| d < bd) {
             best = Some((d, name));

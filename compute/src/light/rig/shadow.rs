@@ -1,29 +1,12 @@
-//! The shadow component of a light (docs/rig.md, "Shadows"): its fields, which light types take
-//! which of them, and the checks across lights that shared shadows (`shadowfrom`) need once every
-//! light of the rig has been read.
+//! The shadow component of a light (docs/rig.md, "Shadows"): the rules across its fields, and
+//! the checks across lights that shared shadows (`shadowfrom`) need once every light of the rig
+//! has been read. Its fields, their ranges and which types take which are `schema::FIELDS`.
 
 use super::error::LightRef;
-use super::fields::{closest, record, Fields, Got, Problems, Range};
-use super::json::{Pos, Value};
-use crate::light::model::{Light, LightType, Shadow, ShadowMode, WhileMoving};
-
-/// The shadow component's fields, in the order `rig_to_json` writes them. Any of them but
-/// `"shadow": false` switches the component on.
-pub(super) const SHADOW_FIELDS: [&str; 13] = [
-    "shadow",
-    "shadowcolor",
-    "shadowwhilemoving",
-    "shadowmode",
-    "shadowradius",
-    "shadowangle",
-    "shadowsamples",
-    "shadoworigin",
-    "shadowblur",
-    "shadowbias",
-    "shadowmapres",
-    "shadownoncasters",
-    "shadowfrom",
-];
+use super::fields::{closest, record, Fields, Got, Problems};
+use super::json::Pos;
+use super::schema::{Group, FIELDS};
+use crate::light::model::{Light, LightType, Shadow, ShadowMode};
 
 /// The fields that say how a light's mask is made: a light that shares another light's mask
 /// (`shadowfrom`) takes none of them (they would be silently ignored).
@@ -39,79 +22,17 @@ const MASK_FIELDS: [&str; 9] = [
     "shadownoncasters",
 ];
 
-const MODES: [(&str, ShadowMode); 2] = [
-    ("raytrace", ShadowMode::RayTraced),
-    ("map", ShadowMode::Map),
-];
-
-const WHILE_MOVING: [(&str, WhileMoving); 2] = [("last", WhileMoving::Last), ("none", WhileMoving::None)];
-
-/// Ranges of the numeric fields (docs/rig.md, "Shadows").
-pub(super) const MAX_ANGLE_DEGREES: f32 = 90.0;
-pub(super) const SAMPLES: (u32, u32) = (1, 4096);
-pub(super) const MAX_BLUR: f32 = 0.5;
-pub(super) const MAP_RESOLUTION: (u32, u32) = (64, 8192);
-
-/// Reports (and drops) the shadow fields a light's type does not take. The component itself is
-/// checked before (`refuse_components_not_allowed`: no shadow on a dome); here are the fields
-/// that only some of the types taking shadows take.
-pub(super) fn refuse_fields_not_allowed(f: &mut Fields<'_, '_>, kind: LightType) {
-    use LightType::*;
-    const RECT_IS_SOFT: &str = "a rect light's shadow is always soft, from its area (\"size\")";
-    for key in f.names() {
-        let t = kind.name();
-        let reason = match (key, kind) {
-            ("shadowradius", Rect) => {
-                format!("\"shadowradius\" is for spot and omni lights only, not a rect light: {RECT_IS_SOFT}")
-            }
-            ("shadowradius", Distant) => "\"shadowradius\" is for spot and omni lights only, not a distant light: a distant light's shadow is softened by \"shadowangle\" (the sun's angular radius, degrees)".to_string(),
-            ("shadowangle", Spot | Omni) => format!("\"shadowangle\" is for distant lights only, not {} {t} light: a {t} light's shadow is softened by \"shadowradius\" (world units)", article(kind)),
-            ("shadowangle", Rect) => {
-                format!("\"shadowangle\" is for distant lights only, not a rect light: {RECT_IS_SOFT}")
-            }
-            ("shadoworigin", Distant) => "\"shadoworigin\" is for spot, omni and rect lights only, not a distant light: its shadow rays follow its direction and go to no point".to_string(),
-            ("shadowblur" | "shadowbias" | "shadowmapres", Rect) => format!("\"{key}\" is a shadow-map setting and a rect light's shadow is always ray-traced (shadow maps are for spot, distant and omni lights)"),
-            _ => continue,
-        };
-        f.problem(key, reason);
-        f.forget(key);
-    }
-}
-
-/// The shadow component, when any of its fields switches it on. `kind` is None when the light's
-/// type could not be read (type-specific checks are then left out).
-pub(super) fn read_shadow(f: &mut Fields<'_, '_>, kind: Option<LightType>) -> Option<Shadow> {
-    let on = f.boolean("shadow");
-    let given: Vec<&str> = SHADOW_FIELDS[1..]
+/// The rules of the shadow component once its plain fields are read into `light`: `"shadow":
+/// false` takes no other shadow field, `shadowfrom` names a light and takes none of the mask's
+/// fields, and a rect light has no shadow map. `kind` is None when the light's type could not
+/// be read (type-specific checks are then left out).
+pub(super) fn check_shadow(f: &mut Fields<'_, '_>, kind: Option<LightType>, light: &mut Light) {
+    let given: Vec<&str> = FIELDS
         .iter()
-        .copied()
-        .filter(|k| f.has(k))
+        .filter(|d| d.group == Group::Shadow && d.name != "shadow" && f.has(d.name))
+        .map(|d| d.name)
         .collect();
-    let d = Shadow::default();
-    let shadow = Shadow {
-        shadowcolor: f
-            .vector::<3>("shadowcolor", Range::NonNegative)
-            .or(d.shadowcolor),
-        radius: f.number("shadowradius", Range::NonNegative).or(d.radius),
-        angle: read_angle(f).or(d.angle),
-        samples: f
-            .integer("shadowsamples", SAMPLES.0, SAMPLES.1)
-            .or(d.samples),
-        noncasters: f.ids("shadownoncasters").or(Vec::new()),
-        origin: f.vector::<3>("shadoworigin", Range::Any).good(),
-        from: read_from(f),
-        mode: read_mode(f, kind).or(d.mode),
-        while_moving: read_choice(f, "shadowwhilemoving", "what to show while the light moves", &WHILE_MOVING)
-            .or(d.while_moving),
-        blur: f
-            .number("shadowblur", Range::Between(0.0, MAX_BLUR))
-            .or(d.blur),
-        bias: f.number("shadowbias", Range::NonNegative).or(d.bias),
-        map_resolution: f
-            .integer("shadowmapres", MAP_RESOLUTION.0, MAP_RESOLUTION.1)
-            .or(d.map_resolution),
-    };
-    if on == Got::Good(false) {
+    if f.boolean("shadow") == Got::Good(false) {
         for key in &given {
             f.problem(
                 key,
@@ -119,40 +40,30 @@ pub(super) fn read_shadow(f: &mut Fields<'_, '_>, kind: Option<LightType>) -> Op
             );
         }
     }
-    if let Some(from) = &shadow.from {
-        for key in MASK_FIELDS {
-            if f.has(key) {
-                f.problem(
-                    key,
-                    format!(
-                        "is given but \"shadowfrom\" shares light \"{from}\"'s shadow mask, which that light's fields make (remove one of them)"
-                    ),
-                );
-            }
+    if kind == Some(LightType::Rect)
+        && f.has("shadowmode")
+        && light.shadow.as_ref().is_some_and(|s| s.mode == ShadowMode::Map)
+    {
+        f.problem(
+            "shadowmode",
+            "\"map\" is not available on a rect light: shadow maps are for spot, distant and omni lights (a rect light's shadow is ray-traced, soft from its area)".to_string(),
+        );
+    }
+    let Some(from) = read_from(f) else { return };
+    for key in MASK_FIELDS {
+        if f.has(key) {
+            f.problem(
+                key,
+                format!(
+                    "is given but \"shadowfrom\" shares light \"{from}\"'s shadow mask, which that light's fields make (remove one of them)"
+                ),
+            );
         }
     }
-    (on == Got::Good(true) || !given.is_empty()).then_some(shadow)
+    light.shadow.get_or_insert_with(Shadow::default).from = Some(from.to_string());
 }
 
-/// `shadowangle`: degrees in the file, radians in the model. The radians are computed from the
-/// literal's f64 value rather than from its f32 rounding, so that every f32 angle has a degree
-/// literal that reads back to it exactly ([`angle_from_degrees`], `write::degrees`).
-fn read_angle(f: &mut Fields<'_, '_>) -> Got<f32> {
-    match f.number("shadowangle", Range::Between(0.0, MAX_ANGLE_DEGREES)) {
-        Got::Good(degrees) => match f.node("shadowangle").map(|n| &n.value) {
-            Some(Value::Number(n)) => Got::Good(angle_from_degrees(n.value)),
-            _ => Got::Good(angle_from_degrees(degrees as f64)),
-        },
-        other => other,
-    }
-}
-
-/// The model's angle (radians, f32) for a rig file's degrees.
-pub(super) fn angle_from_degrees(degrees: f64) -> f32 {
-    degrees.to_radians() as f32
-}
-
-fn read_from(f: &mut Fields<'_, '_>) -> Option<String> {
+fn read_from<'a>(f: &mut Fields<'a, '_>) -> Option<&'a str> {
     match f.string("shadowfrom") {
         Got::Good("") => {
             f.problem(
@@ -162,51 +73,13 @@ fn read_from(f: &mut Fields<'_, '_>) -> Option<String> {
             );
             None
         }
-        Got::Good(name) => Some(name.to_string()),
+        Got::Good(name) => Some(name),
         _ => None,
     }
 }
 
-fn read_mode(f: &mut Fields<'_, '_>, kind: Option<LightType>) -> Got<ShadowMode> {
-    match read_choice(f, "shadowmode", "shadow mode", &MODES) {
-        Got::Good(ShadowMode::Map) if kind == Some(LightType::Rect) => {
-            f.problem(
-                "shadowmode",
-                "\"map\" is not available on a rect light: shadow maps are for spot, distant and omni lights (a rect light's shadow is ray-traced, soft from its area)".to_string(),
-            );
-            Got::Bad
-        }
-        other => other,
-    }
-}
-
-/// A string field naming one of `choices`; an unknown name is a problem with the closest
-/// choice suggested and all of them listed.
-fn read_choice<T: Copy>(f: &mut Fields<'_, '_>, key: &str, what: &str, choices: &[(&str, T)]) -> Got<T> {
-    let s = match f.string(key) {
-        Got::Good(s) => s,
-        Got::Missing => return Got::Missing,
-        Got::Bad => return Got::Bad,
-    };
-    if let Some((_, v)) = choices.iter().find(|(n, _)| *n == s) {
-        return Got::Good(*v);
-    }
-    let names: Vec<&str> = choices.iter().map(|(n, _)| *n).collect();
-    let hint = match closest(s, &names) {
-        Some(c) => format!(" (did you mean \"{c}\"?)"),
-        None => String::new(),
-    };
-    f.problem(key, format!("unknown {what} \"{s}\"{hint}; one of {}", names.join(", ")));
-    Got::Bad
-}
-
-fn article(kind: LightType) -> &'static str {
-    if kind == LightType::Omni {
-        "an"
-    } else {
-        "a"
-    }
-}
+/// The problem of a light whose `shadowfrom` names itself.
+pub(super) const SELF_SHARE: &str = "names the light itself (a light cannot share its own shadow; leave \"shadowfrom\" out to compute one)";
 
 /// A light that shares another light's shadow, for [`check_shared_shadows`].
 pub(super) struct SharedShadow {
@@ -231,7 +104,7 @@ pub(super) fn check_shared_shadows(
             continue;
         };
         let reason = if from == light.name {
-            "names the light itself (a light cannot share its own shadow; leave \"shadowfrom\" out to compute one)".to_string()
+            SELF_SHARE.to_string()
         } else {
             match lights.iter().find(|l| l.name == from) {
                 None => {
@@ -265,4 +138,28 @@ pub(super) fn check_shared_shadows(
             reason,
         );
     }
+}
+
+/// The checks of `shadowfrom` across lights for a rig that is not read from a file (a session's
+/// lights after a delta, which [`super::apply_delta`] sees one at a time): the same problems
+/// as a rig file gets, naming the lights, with no position (line and column 0). `source` names
+/// the rig in messages.
+pub fn check_shared_shadows_of(lights: &[Light], source: &str) -> Result<(), super::RigError> {
+    let shared: Vec<SharedShadow> = lights
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.shadow.as_ref().is_some_and(|s| s.from.is_some()))
+        .map(|(i, l)| SharedShadow {
+            light: i,
+            label: LightRef {
+                index: i,
+                name: (!l.name.is_empty()).then(|| l.name.clone()),
+                show_index: false,
+            },
+            pos: Pos { line: 0, column: 0 },
+        })
+        .collect();
+    let mut problems = Problems::new();
+    check_shared_shadows(lights, &shared, &mut problems);
+    problems.into_error(source).map_or(Ok(()), Err)
 }

@@ -1,9 +1,9 @@
 //! Writing a rig back as a rig file (docs/rig.md), so that `parse_rig(rig_to_json(r)) == r`.
 //!
-//! Every field of every enabled component is written (defaults included), which is what makes
-//! the round trip exact, except the shadow component's soft-shadow, shadow-map, linking, origin
-//! and sharing fields, which are written only where they differ from `Shadow::default()` (most
-//! shadows use none of them); numbers use Rust's shortest representation that reads back as the
+//! Every field of every enabled component is written (defaults included), in the order and on
+//! the lines of `schema::FIELDS`, which is what makes the round trip exact, except the shadow
+//! component's soft-shadow, shadow-map, linking, origin and sharing fields, which are written
+//! only where they differ from `Shadow::default()` (most shadows use none of them); numbers use Rust's shortest representation that reads back as the
 //! same f32. A shadow's angle is written in degrees, as the shortest literal that reads back to
 //! the same f32 radians. Images are written as their `source` (the path the rig file gave); a dome image
 //! with an empty `source` is a constant colour and is written as `environment_color`.
@@ -12,8 +12,9 @@
 
 use std::fmt::Write as _;
 
-use super::shadow::angle_from_degrees;
-use crate::light::model::{Blocker, Light, LightType, Linking, Rig, Shadow};
+use super::fields::{angle_from_degrees, number_text as number};
+use super::schema::{Val, BLOCKER_FIELDS, FIELDS};
+use crate::light::model::{Blocker, Light, Rig};
 
 /// The rig as a rig file (version 1), one light per block, lights in rig order.
 pub fn rig_to_json(rig: &Rig) -> String {
@@ -30,161 +31,50 @@ pub fn rig_to_json(rig: &Rig) -> String {
     out
 }
 
-/// A light as a block of lines, each a group of related fields.
+/// A light as a block of lines, each a group of related fields (the table's `line`), in the
+/// table's order.
 fn write_light(out: &mut String, l: &Light) {
-    let mut lines: Vec<Vec<(&str, String)>> = vec![
-        vec![("name", string(&l.name)), ("type", string(l.kind.name()))],
-        vec![
-            ("position", vector(&l.position)),
-            ("aim", vector(&l.aim)),
-            ("up", vector(&l.up)),
-        ],
-        vec![
-            ("color", vector(&l.color)),
-            ("intensity", number(l.intensity)),
-            ("exposure", number(l.exposure)),
-        ],
-        vec![
-            ("diffuse", number(l.diffuse)),
-            ("specular", number(l.specular)),
-            ("mute", l.mute.to_string()),
-            ("solo", l.solo.to_string()),
-        ],
-    ];
-    if l.kind == LightType::Rect {
-        lines.push(vec![("size", vector(&l.area_size))]);
-    }
-    if let Some(env) = &l.environment {
-        if env.source.is_empty() {
-            let rgb = env.rgb.get(0..3).map_or([0.0; 3], |c| [c[0], c[1], c[2]]);
-            lines.push(vec![("environment_color", vector(&rgb))]);
-        } else {
-            lines.push(vec![("environment", string(&env.source))]);
+    let mut lines: Vec<(u8, Vec<String>)> = Vec::new();
+    for field in FIELDS {
+        let Some(v) = field.written_value(l) else {
+            continue;
+        };
+        let text = format!("\"{}\": {}", field.name, value_text(&v));
+        match lines.last_mut() {
+            Some((line, fields)) if *line == field.line => fields.push(text),
+            _ => lines.push((field.line, vec![text])),
         }
     }
-    if let Some(s) = &l.shape {
-        lines.push(vec![
-            ("width", number(s.width)),
-            ("height", number(s.height)),
-            ("wedge", number(s.wedge)),
-            ("hedge", number(s.hedge)),
-            ("roundness", number(s.roundness)),
-        ]);
-        lines.push(vec![
-            ("shearx", number(s.shearx)),
-            ("sheary", number(s.sheary)),
-            ("beamdistribution", number(s.beamdistribution)),
-        ]);
-    }
-    if let Some(z) = &l.zrange {
-        lines.push(vec![
-            ("cuton", number(z.cuton)),
-            ("cutoff", number(z.cutoff)),
-            ("nearedge", number(z.nearedge)),
-            ("faredge", number(z.faredge)),
-        ]);
-    }
-    if let Some(fo) = &l.falloff {
-        lines.push(vec![
-            ("falloff", number(fo.falloff)),
-            ("falloffdist", number(fo.falloffdist)),
-            ("maxintensity", number(fo.maxintensity)),
-        ]);
-    }
-    if let Some(b) = &l.barndoors {
-        lines.push(vec![
-            ("barnleft", number(b.left)),
-            ("barnright", number(b.right)),
-            ("barntop", number(b.top)),
-            ("barnbottom", number(b.bottom)),
-            ("barnsoftness", number(b.softness)),
-        ]);
-    }
-    if let Some(c) = &l.cookie {
-        lines.push(vec![("cookie", string(&c.source))]);
-    }
-    if let Some(n) = &l.noise {
-        lines.push(vec![
-            ("noiseamp", number(n.noiseamp)),
-            ("noisefreq", number(n.noisefreq)),
-            ("noiseoffset", vector(&n.noiseoffset)),
-        ]);
-    }
-    if let Some(s) = &l.shadow {
-        write_shadow(&mut lines, s);
-    }
-    match &l.linking {
-        Some(Linking::Include(ids)) => lines.push(vec![("include", id_list(ids))]),
-        Some(Linking::Exclude(ids)) => lines.push(vec![("exclude", id_list(ids))]),
-        None => {}
-    }
-    if !l.blockers.is_empty() {
-        let items: Vec<String> = l
-            .blockers
-            .iter()
-            .map(|b| format!("        {}", blocker(b)))
-            .collect();
-        lines.push(vec![(
-            "blockers",
-            format!("[\n{}\n      ]", items.join(",\n")),
-        )]);
-    }
-
     out.push_str("    {\n");
     let text: Vec<String> = lines
         .iter()
-        .map(|line| {
-            let fields: Vec<String> = line.iter().map(|(k, v)| format!("\"{k}\": {v}")).collect();
-            format!("      {}", fields.join(", "))
-        })
+        .map(|(_, fields)| format!("      {}", fields.join(", ")))
         .collect();
     out.push_str(&text.join(",\n"));
     out.push_str("\n    }");
 }
 
-/// The shadow component: `shadow` and `shadowcolor` always, the other fields where they are not
-/// the default (docs/rig.md, "Shadows"), in the order of `shadow::SHADOW_FIELDS`.
-fn write_shadow(lines: &mut Vec<Vec<(&str, String)>>, s: &Shadow) {
-    let d = Shadow::default();
-    let mut first = vec![("shadow", "true".to_string()), ("shadowcolor", vector(&s.shadowcolor))];
-    if s.while_moving != d.while_moving {
-        first.push(("shadowwhilemoving", string(s.while_moving.name())));
+/// A value as rig-file text: numbers in their shortest form, angles in degrees, images as
+/// their `source`, blockers one per line.
+pub(super) fn value_text(v: &Val<'_>) -> String {
+    match v {
+        Val::Number(x) => number(*x),
+        Val::Vec2(x) => vector(x),
+        Val::Vec3(x) => vector(x),
+        Val::Flag(b) => b.to_string(),
+        Val::Text(t) => string(t),
+        Val::Integer(i) => i.to_string(),
+        Val::Ids(ids) => id_list(ids),
+        Val::Image(image) => string(&image.source),
+        Val::Angle(radians) => degrees(*radians),
+        Val::Blockers(blockers) => {
+            let items: Vec<String> = blockers
+                .iter()
+                .map(|b| format!("        {}", blocker(b)))
+                .collect();
+            format!("[\n{}\n      ]", items.join(",\n"))
+        }
     }
-    lines.push(first);
-    let mut soft = Vec::new();
-    if s.mode != d.mode {
-        soft.push(("shadowmode", string(s.mode.name())));
-    }
-    if s.radius != d.radius {
-        soft.push(("shadowradius", number(s.radius)));
-    }
-    if s.angle != d.angle {
-        soft.push(("shadowangle", degrees(s.angle)));
-    }
-    if s.samples != d.samples {
-        soft.push(("shadowsamples", s.samples.to_string()));
-    }
-    if let Some(origin) = &s.origin {
-        soft.push(("shadoworigin", vector(origin)));
-    }
-    let mut map = Vec::new();
-    if s.blur != d.blur {
-        map.push(("shadowblur", number(s.blur)));
-    }
-    if s.bias != d.bias {
-        map.push(("shadowbias", number(s.bias)));
-    }
-    if s.map_resolution != d.map_resolution {
-        map.push(("shadowmapres", s.map_resolution.to_string()));
-    }
-    let mut links = Vec::new();
-    if !s.noncasters.is_empty() {
-        links.push(("shadownoncasters", id_list(&s.noncasters)));
-    }
-    if let Some(from) = &s.from {
-        links.push(("shadowfrom", string(from)));
-    }
-    lines.extend([soft, map, links].into_iter().filter(|l| !l.is_empty()));
 }
 
 /// An angle in radians as the shortest degree literal that the reader turns back into the same
@@ -204,34 +94,19 @@ fn degrees(radians: f32) -> String {
     shortest(exact)
 }
 
+/// A blocker as one object: every field, but `name` only when it has one.
 fn blocker(b: &Blocker) -> String {
+    let mut fields = Vec::with_capacity(BLOCKER_FIELDS.len());
+    for field in BLOCKER_FIELDS {
+        let v = field.value(b);
+        if field.name == "name" && v.text().is_empty() {
+            continue;
+        }
+        fields.push(format!("\"{}\": {}", field.name, value_text(&v)));
+    }
     let mut s = String::from("{");
-    if !b.name.is_empty() {
-        let _ = write!(s, "\"name\": {}, ", string(&b.name));
-    }
-    let _ = write!(
-        s,
-        "\"center\": {}, \"xaxis\": {}, \"yaxis\": {}, \"width\": {}, \"height\": {}, \"wedge\": {}, \
-         \"hedge\": {}, \"roundness\": {}}}",
-        vector(&b.center),
-        vector(&b.xaxis),
-        vector(&b.yaxis),
-        number(b.width),
-        number(b.height),
-        number(b.wedge),
-        number(b.hedge),
-        number(b.roundness)
-    );
+    let _ = write!(s, "{}}}", fields.join(", "));
     s
-}
-
-/// The shortest decimal that reads back as the same f32, without a needless ".0".
-fn number(v: f32) -> String {
-    let s = format!("{v:?}");
-    match s.strip_suffix(".0") {
-        Some(t) => t.to_string(),
-        None => s,
-    }
 }
 
 /// The shortest decimal that reads back as the same f64, without a needless ".0".
