@@ -2448,3 +2448,41 @@ fn shadowwhilemoving_reads_switches_the_shadow_on_and_round_trips() {
     assert!(text.contains("\"shadowwhilemoving\": \"none\""), "{text}");
     assert_eq!(parse_ok(&text), rig);
 }
+
+// ---------------------------------------------------------------------------------------------
+// docs/rig.md's field tables come from the field table
+
+/// The tables between docs/rig.md's `GENERATED TABLE` markers are what the field table renders;
+/// `RELIT_WRITE_DOCS=1` rewrites them (the only way they change).
+#[test]
+fn docs_rig_md_field_tables_are_generated_from_the_field_table() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/rig.md");
+    let doc = std::fs::read_to_string(&path).unwrap();
+    let want = relit_compute::light::rig::update_doc_tables(&doc)
+        .unwrap_or_else(|e| panic!("docs/rig.md: {e}"));
+    if std::env::var("RELIT_WRITE_DOCS").as_deref() == Ok("1") {
+        if want != doc {
+            // Written aside and renamed: the other tests read the page meanwhile.
+            let tmp = path.with_extension("md.tmp");
+            std::fs::write(&tmp, &want).unwrap();
+            std::fs::rename(&tmp, &path).unwrap();
+        }
+        return;
+    }
+    if want != doc {
+        let line = doc
+            .lines()
+            .zip(want.lines())
+            .position(|(a, b)| a != b)
+            .map_or(doc.lines().count().min(want.lines().count()), |i| i)
+            + 1;
+        panic!(
+            "docs/rig.md's field tables differ from compute/src/light/rig/schema.rs (first at line {line}:\n  \
+             docs:  {:?}\n  table: {:?}).\nRegenerate them (never by hand) with:\n  \
+             RELIT_WRITE_DOCS=1 cargo test --release -p relit-compute --test rig docs_rig_md\n\
+             in the environment CMake gives cargo (cmake/cargo.cmake: CARGO_TARGET_DIR, RELIT_ENGINE_LIB_DIR, RELIT_SPIRV_DIR)",
+            doc.lines().nth(line - 1).unwrap_or(""),
+            want.lines().nth(line - 1).unwrap_or("")
+        );
+    }
+}

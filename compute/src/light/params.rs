@@ -8,6 +8,7 @@
 //! start from the same bits and differ only by the GPU's own rounding.
 
 use super::model::{Blocker, Components, Falloff, Light, LightType, Linking};
+use super::rig::schema::{self, Kind, Range, Val};
 use super::sh;
 use super::vec3::Vec3;
 use crate::pod::Pod;
@@ -56,25 +57,13 @@ pub fn component_names(mask: u32) -> Vec<&'static str> {
 pub fn validate(light: &Light) -> Result<(), String> {
     let name = &light.name;
     let bad = |what: String| Err(format!("light {name:?} ({}): {what}", light.kind.name()));
-    let finite3 = |v: [f32; 3]| v.iter().all(|c| c.is_finite());
-    for (what, v) in [
-        ("position", light.position),
-        ("aim", light.aim),
-        ("up", light.up),
-        ("color", light.color),
-    ] {
-        if !finite3(v) {
-            return bad(format!("{what} {v:?} is not finite"));
-        }
-    }
-    for (what, v) in [
-        ("intensity", light.intensity),
-        ("exposure", light.exposure),
-        ("diffuse", light.diffuse),
-        ("specular", light.specular),
-    ] {
-        if !v.is_finite() {
-            return bad(format!("{what} {v} is not finite"));
+    // The rig file's ranges (one table: rig::schema), so that a light built in code is held to
+    // what a rig file would be.
+    for field in schema::FIELDS {
+        if let Some(v) = field.value(light) {
+            if let Err(e) = check_value(field.name, field.kind, field.range, &v) {
+                return bad(e);
+            }
         }
     }
     if !light_color(light).is_finite() {
@@ -104,99 +93,16 @@ pub fn validate(light: &Light) -> Result<(), String> {
             return bad(e);
         }
     }
-    if let Some(s) = &light.shape {
-        if !(s.width > 0.0 && s.height > 0.0 && s.width.is_finite() && s.height.is_finite()) {
-            return bad(format!(
-                "shape width {} and height {} must be > 0",
-                s.width, s.height
-            ));
-        }
-        if !(s.wedge >= 0.0 && s.hedge >= 0.0 && s.wedge.is_finite() && s.hedge.is_finite()) {
-            return bad(format!(
-                "shape wedge {} and hedge {} must be >= 0",
-                s.wedge, s.hedge
-            ));
-        }
-        if !(s.roundness >= 0.0 && s.roundness.is_finite()) {
-            return bad(format!("shape roundness {} must be >= 0", s.roundness));
-        }
-        if !(s.shearx.is_finite() && s.sheary.is_finite()) {
-            return bad("shape shear is not finite".into());
-        }
-        if !(s.beamdistribution >= 0.0 && s.beamdistribution.is_finite()) {
-            return bad(format!(
-                "beamdistribution {} must be >= 0",
-                s.beamdistribution
-            ));
-        }
-    }
-    if let Some(z) = &light.zrange {
-        if !(z.cuton.is_finite() && z.cutoff.is_finite()) {
-            return bad("zrange cuton / cutoff not finite".into());
-        }
-        if !(z.nearedge >= 0.0
-            && z.faredge >= 0.0
-            && z.nearedge.is_finite()
-            && z.faredge.is_finite())
-        {
-            return bad(format!(
-                "zrange edges {} {} must be >= 0",
-                z.nearedge, z.faredge
-            ));
-        }
-    }
-    if let Some(f) = &light.falloff {
-        if !(f.falloff >= 0.0 && f.falloff.is_finite()) {
-            return bad(format!("falloff {} must be >= 0", f.falloff));
-        }
-        if !(f.falloffdist > 0.0 && f.falloffdist.is_finite()) {
-            return bad(format!("falloffdist {} must be > 0", f.falloffdist));
-        }
-        if !(f.maxintensity > 0.0 && f.maxintensity.is_finite()) {
-            return bad(format!("maxintensity {} must be > 0", f.maxintensity));
-        }
-    }
-    if let Some(b) = &light.barndoors {
-        if ![b.left, b.right, b.top, b.bottom]
-            .iter()
-            .all(|v| v.is_finite())
-        {
-            return bad("barn door edges not finite".into());
-        }
-        if !(b.softness >= 0.0 && b.softness.is_finite()) {
-            return bad(format!("barn door softness {} must be >= 0", b.softness));
-        }
-    }
-    if let Some(n) = &light.noise {
-        if ![n.noiseamp, n.noisefreq, n.noiseoffset[0], n.noiseoffset[1]]
-            .iter()
-            .all(|v| v.is_finite())
-        {
-            return bad("noise parameters not finite".into());
-        }
-    }
     for (k, b) in light.blockers.iter().enumerate() {
         let what = format!("blocker {k} ({:?})", b.name);
-        if !(finite3(b.center) && finite3(b.xaxis) && finite3(b.yaxis)) {
-            return bad(format!("{what}: centre or axes not finite"));
+        for field in schema::BLOCKER_FIELDS {
+            if let Err(e) = check_value(field.name, field.kind, field.range, &field.value(b)) {
+                return bad(format!("{what}: {e}"));
+            }
         }
         let f = BlockerFrame::of(b);
         if !(f.xaxis.is_finite() && f.yaxis.is_finite() && f.normal.is_finite()) {
             return bad(format!("{what}: axes must be non-zero and not parallel"));
-        }
-        if !(b.width > 0.0 && b.height > 0.0 && b.width.is_finite() && b.height.is_finite()) {
-            return bad(format!("{what}: width and height must be > 0"));
-        }
-        if !(b.wedge >= 0.0 && b.hedge >= 0.0 && b.wedge.is_finite() && b.hedge.is_finite()) {
-            return bad(format!("{what}: wedge and hedge must be >= 0"));
-        }
-        if !(b.roundness >= 0.0 && b.roundness.is_finite()) {
-            return bad(format!("{what}: roundness must be >= 0"));
-        }
-    }
-    if let Some(s) = &light.shadow {
-        if !finite3(s.shadowcolor) {
-            return bad("shadowcolor not finite".into());
         }
     }
     for (what, image) in [
@@ -226,19 +132,44 @@ pub fn validate(light: &Light) -> Result<(), String> {
             }
         }
     }
-    match light.kind {
-        LightType::Rect => {
-            let [w, h] = light.area_size;
-            if !(w > 0.0 && h > 0.0 && w.is_finite() && h.is_finite()) {
-                return bad(format!("area size {w} x {h} must be > 0"));
-            }
-        }
-        LightType::Dome if light.environment.is_none() => {
-            return bad("a dome light needs an environment image".into());
-        }
-        _ => {}
+    if light.kind == LightType::Dome && light.environment.is_none() {
+        return bad("a dome light needs an environment image".into());
     }
     Ok(())
+}
+
+/// A field's value is finite and in its range (`Err` says which field and why).
+fn check_value(field: &str, kind: Kind, range: Range, v: &Val<'_>) -> Result<(), String> {
+    let numbers: &[f32] = match v {
+        Val::Number(x) | Val::Angle(x) => std::slice::from_ref(x),
+        Val::Vec2(x) => x,
+        Val::Vec3(x) => x,
+        Val::Integer(i) => {
+            return match kind {
+                Kind::Integer(lo, hi) if !(lo..=hi).contains(i) => {
+                    Err(format!("{field} {i} must be an integer from {lo} to {hi}"))
+                }
+                _ => Ok(()),
+            };
+        }
+        _ => return Ok(()),
+    };
+    if numbers.iter().any(|x| !x.is_finite()) {
+        let shown: Vec<String> = numbers.iter().map(|x| x.to_string()).collect();
+        let shown = match shown.len() {
+            1 => shown[0].clone(),
+            _ => format!("[{}]", shown.join(", ")),
+        };
+        return Err(format!("{field} {shown} is not finite"));
+    }
+    // Angles are radians in the model, degrees in the table's range.
+    if matches!(v, Val::Angle(_)) {
+        return Ok(());
+    }
+    match numbers.iter().find(|x| !range.admits(**x)) {
+        Some(x) => Err(format!("{field} {x} is out of range ({})", range.rule())),
+        None => Ok(()),
+    }
 }
 
 /// Light space (docs/lights.md, "Light space"): `z = normalize(aim - position)`,

@@ -3,9 +3,7 @@
 //! (`<!-- BEGIN GENERATED TABLE name ... -->` ... `<!-- END GENERATED TABLE name -->`) and a
 //! test in compute/tests/rig.rs compares them with [`doc_tables`], rewriting them when asked.
 
-use super::schema::{
-    Field, Group, Kind, Range, BLOCKER_FIELDS, FIELDS, TYPES,
-};
+use super::schema::{Field, Group, Kind, Range, BLOCKER_FIELDS, FIELDS, TYPES};
 use super::write::value_text;
 
 /// Each generated table of docs/rig.md: its marker name and its Markdown.
@@ -91,7 +89,7 @@ fn light_table() -> String {
             rule.push(r);
         }
         rule.push(f.doc.to_string());
-        s.push_str(&row(&[code(f.name), f.kind.doc(), default_text(f), rule.join("; ")]));
+        s.push_str(&row(&[code(f.name), f.value_text(), default_text(f), rule.join("; ")]));
     }
     s
 }
@@ -168,7 +166,7 @@ fn shadows_table() -> String {
         } else {
             format!("{r}; {}", f.doc)
         };
-        let value = format!("{} ({})", f.kind.doc(), default_text(f));
+        let value = format!("{} ({})", f.value_text(), default_text(f));
         s.push_str(&row(&[code(f.name), value, types_text(f), rule]));
     }
     s

@@ -89,7 +89,7 @@ impl Group {
             Group::Shadow => {
                 "`\"shadow\": false` with any other shadow field is refused; see \"Shadows\" below"
             }
-            Group::Linking => "not both",
+            Group::Linking => "not both; ids are integers 0 .. 2^32-1 (the cache's `id` channel)",
             _ => "",
         }
     }
@@ -179,7 +179,7 @@ impl Kind {
     pub fn doc(self) -> String {
         match self {
             Kind::Number => "number".into(),
-            Kind::Vector2 => "[a, b]".into(),
+            Kind::Vector2 => "[x, y]".into(),
             Kind::Vector3 => "[x, y, z]".into(),
             Kind::Flag => "true / false".into(),
             Kind::Text => "string".into(),
@@ -287,6 +287,9 @@ pub struct Field {
     pub default: Option<&'static str>,
     /// One line for docs/rig.md.
     pub doc: &'static str,
+    /// The value column of docs/rig.md where the kind's words are not the clearest
+    /// ("[r, g, b]" for a colour).
+    pub value_doc: Option<&'static str>,
     /// `rig_to_json` writes the fields of one line number on one line.
     pub(crate) line: u8,
     pub(crate) written: Written,
@@ -307,6 +310,7 @@ const fn field(name: &'static str, group: Group, kind: Kind, line: u8, get: Get,
         not_for: None,
         default: None,
         doc: "",
+        value_doc: None,
         line,
         written: Written::Always,
         get,
@@ -332,9 +336,18 @@ impl Field {
         self.doc = doc;
         self
     }
+    const fn shown_as(mut self, text: &'static str) -> Self {
+        self.value_doc = Some(text);
+        self
+    }
     const fn unless_default(mut self) -> Self {
         self.written = Written::UnlessDefault;
         self
+    }
+
+    /// The value column of docs/rig.md.
+    pub fn value_text(&self) -> String {
+        self.value_doc.map_or_else(|| self.kind.doc(), str::to_string)
     }
 
     /// Whether a light of `kind` takes the field.
@@ -505,12 +518,14 @@ pub static FIELDS: &[Field] = &[
         .doc("not zero, not parallel to `aim - position`"),
     field("color", G::Base, K::Vector3, 2, |l| Some(Val::Vec3(l.color)), Some(|l, v| l.color = v.vec3()))
         .range(R::NonNegative)
+        .shown_as("[r, g, b]")
         .doc("linear RGB"),
     field("intensity", G::Base, K::Number, 2, |l| Some(Val::Number(l.intensity)), Some(|l, v| l.intensity = v.num()))
         .range(R::NonNegative)
-        .doc("docs/rig.md, \"Intensities\""),
+        .doc("see \"Intensities\" below"),
     field("exposure", G::Base, K::Number, 2, |l| Some(Val::Number(l.exposure)), Some(|l, v| l.exposure = v.num()))
-        .doc("stops: the colour is scaled by 2^exposure"),
+        .shown_as("number (stops)")
+        .doc("the colour is scaled by 2^exposure"),
     field("diffuse", G::Base, K::Number, 3, |l| Some(Val::Number(l.diffuse)), Some(|l, v| l.diffuse = v.num()))
         .range(R::NonNegative)
         .doc("0 makes a nondiffuse light"),
@@ -522,6 +537,7 @@ pub static FIELDS: &[Field] = &[
     field("solo", G::Base, K::Flag, 3, |l| Some(Val::Flag(l.solo)), Some(|l, v| l.solo = v.flag()))
         .doc("only soloed lights contribute, when any is"),
     field("size", G::Base, K::Vector2, 4, |l| (l.kind == Rect).then_some(Val::Vec2(l.area_size)), Some(|l, v| l.area_size = v.vec2()))
+        .shown_as("[w, h]")
         .range(R::Positive)
         .only(&[Rect], not_for_plain)
         .doc("the emitter's width and height, world units"),
@@ -531,6 +547,7 @@ pub static FIELDS: &[Field] = &[
         .doc("the lat-long image"),
     field("environment_color", G::Base, K::Vector3, 5, |l| environment(l, true).map(|e| Val::Vec3(e.rgb.get(0..3).map_or([0.0; 3], |c| [c[0], c[1], c[2]]))), None)
         .range(R::NonNegative)
+        .shown_as("[r, g, b]")
         .only(&[Dome], not_for_plain)
         .default("none")
         .doc("instead of `environment`: a constant environment"),
@@ -612,6 +629,7 @@ pub static FIELDS: &[Field] = &[
     .doc("switches the component on; `false` leaves it off (and takes no other shadow field)"),
     field("shadowcolor", G::Shadow, K::Vector3, 13, |l| l.shadow.as_ref().map(|s| Val::Vec3(s.shadowcolor)), Some(|l, v| shadow(l).shadowcolor = v.vec3()))
         .range(R::NonNegative)
+        .shown_as("[r, g, b]")
         .doc("the colour of fully shadowed areas (`mix(shadowcolor, 1, m)`)"),
     field("shadowwhilemoving", G::Shadow, K::Choice { what: "what to show while the light moves", names: WHILE_MOVING_NAMES }, 13, |l| l.shadow.as_ref().map(|s| Val::Text(s.while_moving.name())), Some(|l, v| shadow(l).while_moving = pick(WHILE_MOVING_NAMES, &[WhileMoving::Last, WhileMoving::None], &v)))
         .unless_default()
