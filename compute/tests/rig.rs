@@ -8,7 +8,9 @@ use relit_compute::light::model::{
     BarnDoors, Blocker, Components, Falloff, Image, Light, LightType, Linking, Noise, Rig, Shadow,
     ShadowMode, Shape, ZRange,
 };
-use relit_compute::light::rig::{load_rig, parse_rig, rig_to_json, RigError};
+use relit_compute::light::rig::{
+    apply_delta, check_shared_shadows_of, load_rig, parse_rig, rig_to_json, DeltaValue, RigError,
+};
 
 // ---------------------------------------------------------------------------------------------
 // helpers
@@ -2484,5 +2486,357 @@ fn docs_rig_md_field_tables_are_generated_from_the_field_table() {
             doc.lines().nth(line - 1).unwrap_or(""),
             want.lines().nth(line - 1).unwrap_or("")
         );
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// deltas (docs/rig.md, "Deltas"): a few fields of one light, on the model
+
+use DeltaValue::{Clear, Flag, Ids, Number, Text, Vector};
+
+fn delta_with(
+    light: &Light,
+    fields: &[(&str, DeltaValue)],
+    load: &dyn Fn(&Path) -> Result<Image, String>,
+) -> Result<Light, RigError> {
+    let fields: Vec<(String, DeltaValue)> =
+        fields.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    apply_delta(light, &fields, "delta", load)
+}
+
+fn delta(light: &Light, fields: &[(&str, DeltaValue)]) -> Result<Light, RigError> {
+    delta_with(light, fields, &no_images)
+}
+
+fn delta_ok(light: &Light, fields: &[(&str, DeltaValue)]) -> Light {
+    delta(light, fields).unwrap_or_else(|e| panic!("expected the delta to apply, got:\n{e}"))
+}
+
+/// The message of a refused delta, and how many problems it has.
+fn delta_refused(light: &Light, fields: &[(&str, DeltaValue)]) -> (String, usize) {
+    match delta(light, fields) {
+        Ok(l) => panic!("expected the delta {fields:?} to be refused, got {l:?}"),
+        Err(e) => (e.to_string(), e.problem_count()),
+    }
+}
+
+/// A spot "key" with a shape, a shadow (soft, 16 samples), a blocker and linking.
+fn rich_spot() -> Light {
+    only_light(&rig_of(&[&spot(
+        r#", "intensity": 20, "roundness": 0.5, "shadowradius": 0.1, "shadowsamples": 16,
+        "blockers": [{"center": [0, 1.5, 2], "width": 0.3}], "include": [4, 5]"#,
+    )]))
+}
+
+#[test]
+fn a_delta_gives_what_editing_the_rig_file_gives() {
+    // Set fields replace values; a field of an off component switches it on at its defaults.
+    let edited = delta_ok(
+        &rich_spot(),
+        &[
+            ("intensity", Number(7.5)),
+            ("position", Vector(vec![1.0, 2.0, 3.0])),
+            ("falloff", Number(2.0)),
+            ("shadowmode", Text("map".into())),
+            ("mute", Flag(true)),
+            ("exclude", Clear),
+        ],
+    );
+    let file = only_light(&rig_of(&[r#"{"name": "key", "type": "spot", "position": [1, 2, 3], "aim": [0, 1, 0],
+        "intensity": 7.5, "roundness": 0.5, "shadowradius": 0.1, "shadowsamples": 16, "shadowmode": "map",
+        "blockers": [{"center": [0, 1.5, 2], "width": 0.3}], "include": [4, 5], "falloff": 2, "mute": true}"#]));
+    assert_eq!(edited, file);
+    assert_eq!(edited.falloff, Some(Falloff::default()));
+}
+
+#[test]
+fn shadow_false_in_a_delta_switches_the_shadow_off() {
+    let light = rich_spot();
+    assert!(light.shadow.is_some());
+    let off = delta_ok(&light, &[("shadow", Flag(false))]);
+    assert_eq!(off.shadow, None);
+    assert_eq!(off.components() & Components::SHADOW, 0);
+    // Everything else stays.
+    assert_eq!(Light { shadow: light.shadow.clone(), ..off.clone() }, light);
+    // Switched on again: the defaults, not the old fields (they were dropped).
+    let on = delta_ok(&off, &[("shadow", Flag(true))]);
+    assert_eq!(on.shadow, Some(Shadow::default()));
+    // A shadow field beside "shadow": false in the same delta is refused, as in a file.
+    let (m, n) = delta_refused(&light, &[("shadow", Flag(false)), ("shadowcolor", Vector(vec![0.1, 0.1, 0.1]))]);
+    assert_line(&m, &["delta: light \"key\"", "field \"shadowcolor\"", "is given but \"shadow\" is false"]);
+    assert_eq!(n, 1, "{m}");
+    // Harmless on a light without a shadow, and on a dome.
+    let dome = only_light(&rig_of(&[&self::light("dome", "")]));
+    assert_eq!(delta_ok(&dome, &[("shadow", Flag(false))]), dome);
+}
+
+#[test]
+fn empty_blockers_in_a_delta_switch_blockers_off() {
+    let light = rich_spot();
+    assert_eq!(light.blockers.len(), 1);
+    for empty in [Vector(vec![]), Ids(vec![])] {
+        let off = delta_ok(&light, &[("blockers", empty)]);
+        assert!(off.blockers.is_empty());
+        assert_eq!(off.components() & Components::BLOCKERS, 0);
+    }
+    let (m, _) = delta_refused(&light, &[("blockers", Text("[]".into()))]);
+    assert_line(&m, &["field \"blockers\"", "expected an array of blockers, found a string"]);
+}
+
+#[test]
+fn clearing_a_field_gives_what_a_file_without_it_gives() {
+    let light = rich_spot();
+    // One field of a component: back to its default, the component stays on.
+    let l = delta_ok(&light, &[("roundness", Clear)]);
+    assert_eq!(l.shape, Some(Shape::default()));
+    let l = delta_ok(&light, &[("shadowsamples", Clear)]);
+    assert_eq!(l.shadow.as_ref().unwrap().samples, Shadow::default().samples);
+    assert_eq!(l.shadow.as_ref().unwrap().radius, 0.1);
+    // A base field: its default.
+    let l = delta_ok(&light, &[("intensity", Clear), ("up", Clear)]);
+    assert_eq!((l.intensity, l.up), (1.0, [0.0, 1.0, 0.0]));
+    // A single-field component goes off.
+    let l = delta_ok(&light, &[("include", Clear)]);
+    assert_eq!(l.linking, None);
+    let l = delta_ok(&light, &[("blockers", Clear)]);
+    assert!(l.blockers.is_empty());
+    // Every field of a component in one delta: off.
+    let shape: Vec<(&str, DeltaValue)> = [
+        "width", "height", "wedge", "hedge", "roundness", "shearx", "sheary", "beamdistribution",
+    ]
+    .iter()
+    .map(|k| (*k, Clear))
+    .collect();
+    assert_eq!(delta_ok(&light, &shape).shape, None);
+    let shadow: Vec<(&str, DeltaValue)> = ["shadow", "shadowcolor", "shadowradius", "shadowsamples"]
+        .iter()
+        .map(|k| (*k, Clear))
+        .collect();
+    assert_eq!(delta_ok(&light, &shadow).shadow, None);
+    // Only "shadow": the shadowcolor still switches it on (as in a file without "shadow").
+    assert!(delta_ok(&light, &[("shadow", Clear)]).shadow.is_some());
+    // A field the light does not have: nothing changes.
+    assert_eq!(delta_ok(&light, &[("cookie", Clear), ("noiseamp", Clear)]), light);
+    // A dome's position and an omni's aim are not required: their defaults.
+    let bulb = only_light(&rig_of(&[&self::light("omni", r#", "aim": [3, 0, 0]"#)]));
+    assert_eq!(delta_ok(&bulb, &[("aim", Clear)]).aim, [0.0, 2.0, 3.0]);
+}
+
+#[test]
+fn a_required_field_cannot_be_cleared() {
+    let light = rich_spot();
+    for (key, why) in [
+        ("name", "every light needs a unique, non-empty name"),
+        ("type", "one of spot, omni, distant, rect, dome"),
+        ("position", "required for a spot light"),
+        ("aim", "required for a spot light"),
+    ] {
+        let (m, n) = delta_refused(&light, &[(key, Clear)]);
+        assert_line(&m, &["delta: light \"key\"", &format!("field \"{key}\""), "cannot be cleared by a delta", why]);
+        assert!(n >= 1, "{m}");
+    }
+    // A dome's only environment, whichever of the two it is.
+    let dome = only_light(&rig_of(&[&self::light("dome", "")]));
+    let (m, _) = delta_refused(&dome, &[("environment_color", Clear)]);
+    assert_line(&m, &["field \"environment_color\"", "cannot be cleared by a delta", "a dome needs"]);
+    // ... but it may be replaced by the other in the same delta.
+    let l = delta_with(&dome, &[("environment_color", Clear), ("environment", Text("sky.png".into()))], &synthetic).unwrap();
+    assert_eq!(l.environment.as_ref().unwrap().source, "sky.png");
+    assert_eq!(delta_ok(&dome, &[("position", Clear)]).position, [0.0; 3]);
+}
+
+#[test]
+fn a_delta_cannot_rename_a_light() {
+    let light = rich_spot();
+    let (m, n) = delta_refused(&light, &[("name", Text("fill".into()))]);
+    assert_eq!(m, "delta: light \"key\": field \"name\": a delta cannot rename a light");
+    assert_eq!(n, 1);
+    // Its own name is no change.
+    assert_eq!(delta_ok(&light, &[("name", Text("key".into()))]), light);
+}
+
+#[test]
+fn a_delta_may_change_the_type_when_the_light_fits_the_new_one() {
+    let light = rich_spot();
+    // A spot with a shape becoming an omni: each shape field is named.
+    let (m, n) = delta_refused(&light, &[("type", Text("omni".into()))]);
+    for key in ["width", "height", "roundness", "beamdistribution"] {
+        assert_line(&m, &[&format!("field \"{key}\""), "the shape component is not allowed on an omni light"]);
+    }
+    assert_eq!(n, 8, "{m}");
+    // Cleared in the same delta, it fits.
+    let mut fields: Vec<(&str, DeltaValue)> = vec![("type", Text("omni".into()))];
+    fields.extend(
+        ["width", "height", "wedge", "hedge", "roundness", "shearx", "sheary", "beamdistribution"]
+            .iter()
+            .map(|k| (*k, Clear)),
+    );
+    let omni = delta_ok(&light, &fields);
+    assert_eq!((omni.kind, omni.shape.clone()), (LightType::Omni, None));
+    assert_eq!(omni.shadow, light.shadow);
+    // A spot becoming a rect: the rect's default size; radius is a spot's and omni's.
+    let (m, _) = delta_refused(&omni, &[("type", Text("rect".into()))]);
+    assert_line(&m, &["field \"shadowradius\"", "is for spot and omni lights only, not a rect light"]);
+    let rect = delta_ok(&omni, &[("type", Text("rect".into())), ("shadowradius", Clear)]);
+    assert_eq!(rect.area_size, [1.0, 1.0]);
+    // A rect becoming a spot keeps no size.
+    let (m, _) = delta_refused(&rect, &[("type", Text("spot".into()))]);
+    assert_line(&m, &["field \"size\"", "\"size\" is for rect lights only, not a spot light"]);
+    assert_eq!(delta_ok(&rect, &[("type", Text("spot".into())), ("size", Clear)]).kind, LightType::Spot);
+    // An unknown type, as in a file.
+    let (m, _) = delta_refused(&light, &[("type", Text("sopt".into()))]);
+    assert_line(&m, &["field \"type\"", "unknown light type \"sopt\" (did you mean \"spot\"?)"]);
+}
+
+#[test]
+fn a_delta_s_problems_read_as_a_rig_file_s_all_at_once() {
+    let light = rich_spot();
+    let (m, n) = delta_refused(
+        &light,
+        &[
+            ("intensity", Number(f64::NAN)),
+            ("roundness", Number(-1.0)),
+            ("colour", Vector(vec![1.0, 0.0, 0.0])),
+            ("mute", Number(1.0)),
+            ("color", Vector(vec![1.0, 0.0])),
+            ("shadowsamples", Number(0.5)),
+            ("include", Vector(vec![1.5])),
+            ("falloff", Number(2.0)),
+            ("falloff", Number(3.0)),
+        ],
+    );
+    for parts in [
+        &["delta: light \"key\": field \"intensity\": NaN is not a finite number"][..],
+        &["field \"roundness\": -1 is out of range (must be >= 0)"],
+        &["field \"colour\": unknown field (did you mean \"color\"?)"],
+        &["field \"mute\": expected true or false, found a number"],
+        &["field \"color\": expected 3 numbers, found 2"],
+        &["field \"shadowsamples\": 0.5 is not an integer (must be an integer from 1 to 4096)"],
+        &["field \"include\": element 0: 1.5 is not an object id"],
+        &["field \"falloff\": given twice in the delta"],
+    ] {
+        assert_line(&m, parts);
+    }
+    assert_eq!(n, 8, "{m}");
+    // The same values in a rig file give the same reasons.
+    let (file, _) = refuse(&rig_of(&[&spot(r#", "intensity": NaN, "roundness": -1"#)]));
+    assert_line(&file, &["field \"intensity\": NaN is not a finite number"]);
+    assert_line(&file, &["field \"roundness\": -1 is out of range (must be >= 0)"]);
+}
+
+#[test]
+fn a_delta_loads_new_images_and_keeps_the_light_s_own() {
+    let light = only_light(&rig_of(&[&spot("")]));
+    let with = delta_with(&light, &[("cookie", Text("c.png".into()))], &synthetic).unwrap();
+    let cookie = with.cookie.clone().expect("the cookie switched on");
+    assert_eq!(cookie.source, "c.png");
+    assert_eq!(cookie.rgb, synthetic(Path::new("c.png")).unwrap().rgb);
+    // A later delta does not load it again (no_images fails any load).
+    let moved = delta_ok(&with, &[("intensity", Number(3.0))]);
+    assert_eq!(moved.cookie, Some(cookie));
+    // A loader's error names the field, as in a file.
+    let (m, _) = delta_refused(&light, &[("cookie", Text("missing.png".into()))]);
+    assert_line(&m, &["field \"cookie\"", "cannot load image \"missing.png\""]);
+}
+
+#[test]
+fn shadowfrom_in_a_delta_is_checked_as_far_as_one_light_allows() {
+    let rig = parse_ok(&rig_of(&[
+        &spot(r#", "shadow": true"#),
+        r#"{"name": "kicker", "type": "spot", "position": [1, 2, 4], "aim": [0, 1, 0], "shadowfrom": "key"}"#,
+    ]));
+    let kicker = &rig.lights[1];
+    // A delta that leaves the sharing alone applies (it was checked with the rig).
+    let moved = delta_ok(kicker, &[("position", Vector(vec![1.0, 3.0, 4.0]))]);
+    assert_eq!(moved.shadow.as_ref().unwrap().from.as_deref(), Some("key"));
+    // Itself, empty, or beside a mask field: refused with the rig file's messages.
+    let (m, _) = delta_refused(kicker, &[("shadowfrom", Text("kicker".into()))]);
+    assert_line(&m, &["field \"shadowfrom\"", "names the light itself"]);
+    let (m, _) = delta_refused(kicker, &[("shadowfrom", Text(String::new()))]);
+    assert_line(&m, &["field \"shadowfrom\"", "is empty"]);
+    let (m, _) = delta_refused(kicker, &[("shadowradius", Number(0.2))]);
+    assert_line(&m, &["field \"shadowradius\"", "is given but \"shadowfrom\" shares light \"key\"'s shadow mask"]);
+    // Across the rig: the named light must have a shadow to share.
+    let key_off = delta_ok(&rig.lights[0], &[("shadow", Flag(false))]);
+    let e = check_shared_shadows_of(&[key_off, moved.clone()], "session").unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "session: light \"kicker\": field \"shadowfrom\": light \"key\" has no shadow to share (give it \"shadow\": true)"
+    );
+    assert!(check_shared_shadows_of(&[rig.lights[0].clone(), moved], "session").is_ok());
+}
+
+/// The bound is not a benchmark: applying this delta is linear work of about 10 ms here (2
+/// cores), while the JSON round trip this replaced took 15 s (a suggestion against every known
+/// name for each unknown field, then a 5.4 MB message). 2 s leaves a 100x margin for a slow,
+/// shared machine and still fails anything quadratic in the number of fields.
+const HOSTILE_BOUND: std::time::Duration = std::time::Duration::from_secs(2);
+
+#[test]
+fn a_delta_of_100k_unknown_fields_is_refused_quickly_with_a_short_message() {
+    let light = rich_spot();
+    let fields: Vec<(String, DeltaValue)> = (0..100_000)
+        .map(|i| (format!("intensity{i}"), Number(1.0)))
+        .collect();
+    let t = std::time::Instant::now();
+    let e = apply_delta(&light, &fields, "delta", &no_images).unwrap_err();
+    let message = e.to_string();
+    let took = t.elapsed();
+    assert!(took < HOSTILE_BOUND, "took {took:?}");
+    assert_eq!(e.problem_count(), 100_000);
+    assert_eq!(e.problems().len(), relit_compute::light::rig::MAX_PROBLEMS);
+    assert_eq!(message.lines().count(), relit_compute::light::rig::SHOWN_PROBLEMS + 1, "{message}");
+    assert!(message.ends_with("delta: ... and 99980 more problems"), "{message}");
+    // 21 lines of under 100 characters.
+    assert!(message.len() < 2100, "{} bytes", message.len());
+    assert_line(&message, &["field \"intensity0\"", "unknown field"]);
+}
+
+#[test]
+fn a_rig_file_of_100k_unknown_fields_is_refused_quickly_with_a_short_message() {
+    let fields: String = (0..100_000).map(|i| format!(", \"intensity{i}\": 1")).collect();
+    let text = rig_of(&[&spot(&fields)]);
+    let t = std::time::Instant::now();
+    let e = parse(&text).unwrap_err();
+    let message = e.to_string();
+    let took = t.elapsed();
+    assert!(took < HOSTILE_BOUND, "took {took:?}");
+    assert_eq!(e.problem_count(), 100_000);
+    assert_eq!(message.lines().count(), 21, "{message}");
+    assert!(message.ends_with("rig.json: ... and 99980 more problems"), "{message}");
+}
+
+#[test]
+fn the_message_prints_twenty_problems_and_counts_the_rest() {
+    let fields: String = (0..25).map(|i| format!(", \"x{i}\": 1")).collect();
+    let e = parse(&rig_of(&[&spot(&fields)])).unwrap_err();
+    assert_eq!(e.problems().len(), 25, "all kept (under MAX_PROBLEMS)");
+    let message = e.to_string();
+    let lines: Vec<&str> = message.lines().collect();
+    assert_eq!(lines.len(), 21, "{message}");
+    assert_eq!(lines[0], "rig.json: light \"key\": field \"x0\": unknown field");
+    assert_eq!(lines[20], "rig.json: ... and 5 more problems");
+    // At most 20: no count line.
+    let fields: String = (0..20).map(|i| format!(", \"x{i}\": 1")).collect();
+    let message = parse(&rig_of(&[&spot(&fields)])).unwrap_err().to_string();
+    assert_eq!(message.lines().count(), 20);
+    assert!(!message.contains("more problem"), "{message}");
+}
+
+/// Every light of the example rigs, through a delta that changes nothing and one that sets a
+/// value of every plain field it has again: the light comes back as it was.
+#[test]
+fn a_delta_of_a_light_s_own_values_changes_nothing() {
+    for file in ["demo.json", "all_components.json"] {
+        let text = std::fs::read_to_string(examples().join(file)).unwrap();
+        let rig = parse_rig(&text, file, &synthetic).unwrap();
+        for light in &rig.lights {
+            assert_eq!(&delta_ok(light, &[]), light);
+            let mut fields = vec![("intensity", Number(light.intensity as f64)), ("up", Vector(light.up.map(f64::from).to_vec()))];
+            if let Some(s) = &light.shadow {
+                fields.push(("shadowcolor", Vector(s.shadowcolor.map(f64::from).to_vec())));
+            }
+            assert_eq!(&delta_ok(light, &fields), light, "{}", light.name);
+        }
     }
 }
