@@ -1,46 +1,44 @@
-//! Light deltas: only the changed fields of one light, in the rig file's names, applied by
-//! writing the light as rig JSON, replacing those fields and parsing it again, so a delta is
-//! validated exactly as a rig file is (light, field and reason in every refusal).
+//! Light deltas: only the changed fields of one light, in the rig file's names, turned from the
+//! protocol's `Value`s into `relit_compute::light::rig::apply_delta`'s fields, which applies them
+//! on the model and checks the result as a rig file's light is (light, field and reason in every
+//! refusal; docs/rig.md, "Deltas").
 use std::collections::HashMap;
 use std::path::Path;
 
 use relit_compute::light::model::Image;
-use relit_compute::light::rig::{parse_rig, rig_to_json};
-use relit_compute::light::{Light, Rig};
+use relit_compute::light::rig::{apply_delta, check_shared_shadows_of, parse_rig, DeltaValue};
+use relit_compute::light::Light;
 use relit_proto::pb::{value::Kind, Value};
 
-fn json_of(light: &str, field: &str, v: &Value) -> Result<serde_json::Value, String> {
-    let finite = |x: f64| {
-        serde_json::Number::from_f64(x)
-            .map(serde_json::Value::Number)
-            .ok_or_else(|| format!("light \"{light}\": field \"{field}\": {x} is not a finite number"))
-    };
-    match &v.kind {
-        Some(Kind::Number(x)) => finite(*x),
-        Some(Kind::Flag(b)) => Ok(serde_json::Value::Bool(*b)),
-        Some(Kind::Text(t)) => Ok(serde_json::Value::String(t.clone())),
-        Some(Kind::Vector(vec)) => Ok(serde_json::Value::Array(vec.v.iter().map(|x| finite(*x)).collect::<Result<_, _>>()?)),
-        Some(Kind::Ids(ids)) => Ok(serde_json::Value::Array(ids.ids.iter().map(|&i| serde_json::Value::from(i)).collect())),
-        None => Err(format!("light \"{light}\": field \"{field}\": the value is empty")),
-    }
-}
-
-/// `light` with `fields` replaced; `Err` names the light, the field and the reason.
+/// `light` with `fields` changed; `Err` names the light, the field and the reason (every
+/// problem, the message bounded: docs/rig.md, "Errors").
+///
+/// `shadowfrom` needs the rig, and a delta is applied to its light alone: a delta that sets
+/// `shadowfrom` is checked against a rig of that one light, as the service always has (so it
+/// is refused: sharing is set with SetRig or AddLight); one that leaves it alone keeps the
+/// light's sharing, which was checked with the rig.
 pub fn apply(light: &Light, fields: &HashMap<String, Value>, load_image: &dyn Fn(&Path) -> Result<Image, String>) -> Result<Light, String> {
-    let text = rig_to_json(&Rig { lights: vec![light.clone()] });
-    let mut doc: serde_json::Value = serde_json::from_str(&text).map_err(|e| format!("internal: rig JSON: {e}"))?;
-    let obj = doc["lights"][0].as_object_mut().ok_or("internal: rig JSON has no light")?;
     // Sorted, so that several problems come back in a stable order.
     let mut names: Vec<&String> = fields.keys().collect();
     names.sort();
+    let mut delta = Vec::with_capacity(names.len());
     for name in names {
-        if name == "name" {
-            return Err(format!("light \"{}\": field \"name\": a delta cannot rename a light", light.name));
-        }
-        obj.insert(name.clone(), json_of(&light.name, name, &fields[name])?);
+        let value = match &fields[name].kind {
+            Some(Kind::Number(x)) => DeltaValue::Number(*x),
+            Some(Kind::Flag(b)) => DeltaValue::Flag(*b),
+            Some(Kind::Text(t)) => DeltaValue::Text(t.clone()),
+            Some(Kind::Vector(v)) => DeltaValue::Vector(v.v.clone()),
+            Some(Kind::Ids(ids)) => DeltaValue::Ids(ids.ids.clone()),
+            Some(Kind::Clear(_)) => DeltaValue::Clear,
+            None => return Err(format!("light \"{}\": field \"{name}\": the value is empty (set one of number, flag, text, vector, ids, clear)", light.name)),
+        };
+        delta.push((name.clone(), value));
     }
-    let rig = parse_rig(&doc.to_string(), "delta", load_image).map_err(|e| e.to_string())?;
-    rig.lights.into_iter().next().ok_or_else(|| "internal: the delta removed the light".to_string())
+    let changed = apply_delta(light, &delta, "delta", load_image).map_err(|e| e.to_string())?;
+    if fields.contains_key("shadowfrom") {
+        check_shared_shadows_of(std::slice::from_ref(&changed), "delta").map_err(|e| e.to_string())?;
+    }
+    Ok(changed)
 }
 
 /// One light object of the rig format (AddLight), validated as a rig file's light is.
@@ -53,4 +51,67 @@ pub fn parse_light(light_json: &str, load_image: &dyn Fn(&Path) -> Result<Image,
     let doc = serde_json::json!({ "relit_rig": 1, "lights": [light] });
     let rig = parse_rig(&doc.to_string(), "AddLight", load_image).map_err(|e| e.to_string())?;
     rig.lights.into_iter().next().ok_or_else(|| "internal: AddLight parsed no light".to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use relit_compute::light::LightType;
+    use relit_proto::pb;
+
+    fn no_images(p: &Path) -> Result<Image, String> {
+        Err(format!("no images here ({})", p.display()))
+    }
+
+    fn spot() -> Light {
+        let mut l = Light::new("key", LightType::Spot, [0.0, 2.0, 4.0]);
+        l.aim = [0.0, 1.0, 0.0];
+        l.shadow = Some(Default::default());
+        l
+    }
+
+    fn value(kind: Kind) -> Value {
+        Value { kind: Some(kind) }
+    }
+
+    #[test]
+    fn every_wire_value_reaches_the_delta() {
+        let mut fields = HashMap::new();
+        fields.insert("intensity".to_string(), value(Kind::Number(3.0)));
+        fields.insert("mute".to_string(), value(Kind::Flag(true)));
+        fields.insert("shadowmode".to_string(), value(Kind::Text("map".into())));
+        fields.insert("color".to_string(), value(Kind::Vector(pb::Vector { v: vec![1.0, 0.5, 0.25] })));
+        fields.insert("include".to_string(), value(Kind::Ids(pb::IdList { ids: vec![4] })));
+        fields.insert("up".to_string(), value(Kind::Clear(pb::Clear {})));
+        let mut l = spot();
+        l.up = [0.0, 0.0, 1.0];
+        let out = apply(&l, &fields, &no_images).unwrap();
+        assert_eq!((out.intensity, out.mute, out.color, out.up), (3.0, true, [1.0, 0.5, 0.25], [0.0, 1.0, 0.0]));
+        assert_eq!(out.shadow.unwrap().mode, relit_compute::light::model::ShadowMode::Map);
+        assert_eq!(out.linking, Some(relit_compute::light::model::Linking::Include(vec![4])));
+    }
+
+    #[test]
+    fn shadow_false_switches_the_shadow_off_and_an_empty_value_is_refused() {
+        let mut fields = HashMap::new();
+        fields.insert("shadow".to_string(), value(Kind::Flag(false)));
+        assert_eq!(apply(&spot(), &fields, &no_images).unwrap().shadow, None);
+        fields.insert("exposure".to_string(), Value { kind: None });
+        let e = apply(&spot(), &fields, &no_images).unwrap_err();
+        assert!(e.contains("\"exposure\"") && e.contains("the value is empty"), "{e}");
+    }
+
+    #[test]
+    fn a_new_shadowfrom_is_checked_against_the_light_alone() {
+        let mut fields = HashMap::new();
+        fields.insert("shadowfrom".to_string(), value(Kind::Text("fill".into())));
+        let e = apply(&spot(), &fields, &no_images).unwrap_err();
+        assert!(e.contains("no light in the rig is called \"fill\""), "{e}");
+        // A sharing light's other fields still change.
+        let mut kicker = spot();
+        kicker.shadow.as_mut().unwrap().from = Some("fill".into());
+        let mut fields = HashMap::new();
+        fields.insert("intensity".to_string(), value(Kind::Number(2.0)));
+        assert_eq!(apply(&kicker, &fields, &no_images).unwrap().intensity, 2.0);
+    }
 }
