@@ -2786,7 +2786,7 @@ fn a_delta_of_100k_unknown_fields_is_refused_quickly_with_a_short_message() {
     assert_eq!(e.problem_count(), 100_000);
     assert_eq!(e.problems().len(), relit_compute::light::rig::MAX_PROBLEMS);
     assert_eq!(message.lines().count(), relit_compute::light::rig::SHOWN_PROBLEMS + 1, "{message}");
-    assert!(message.ends_with("delta: ... and 99980 more problems"), "{message}");
+    assert!(message.ends_with("delta: ... and 99980 more problems (100000 in all)"), "{message}");
     // 21 lines of under 100 characters.
     assert!(message.len() < 2100, "{} bytes", message.len());
     assert_line(&message, &["field \"intensity0\"", "unknown field"]);
@@ -2803,7 +2803,7 @@ fn a_rig_file_of_100k_unknown_fields_is_refused_quickly_with_a_short_message() {
     assert!(took < HOSTILE_BOUND, "took {took:?}");
     assert_eq!(e.problem_count(), 100_000);
     assert_eq!(message.lines().count(), 21, "{message}");
-    assert!(message.ends_with("rig.json: ... and 99980 more problems"), "{message}");
+    assert!(message.ends_with("rig.json: ... and 99980 more problems (100000 in all)"), "{message}");
 }
 
 #[test]
@@ -2815,7 +2815,7 @@ fn the_message_prints_twenty_problems_and_counts_the_rest() {
     let lines: Vec<&str> = message.lines().collect();
     assert_eq!(lines.len(), 21, "{message}");
     assert_eq!(lines[0], "rig.json: light \"key\": field \"x0\": unknown field");
-    assert_eq!(lines[20], "rig.json: ... and 5 more problems");
+    assert_eq!(lines[20], "rig.json: ... and 5 more problems (25 in all)");
     // At most 20: no count line.
     let fields: String = (0..20).map(|i| format!(", \"x{i}\": 1")).collect();
     let message = parse(&rig_of(&[&spot(&fields)])).unwrap_err().to_string();

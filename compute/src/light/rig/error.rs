@@ -113,7 +113,8 @@ fn problem_lines(file: &str, problems: &[Problem], more: usize) -> String {
     let rest = problems.len().saturating_sub(SHOWN_PROBLEMS) + more;
     if rest > 0 {
         let s = if rest == 1 { "" } else { "s" };
-        lines.push(format!("{file}: ... and {rest} more problem{s}"));
+        let all = problems.len() + more;
+        lines.push(format!("{file}: ... and {rest} more problem{s} ({all} in all)"));
     }
     lines.join("\n")
 }
