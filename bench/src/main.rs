@@ -2,7 +2,8 @@
 //! GPU says otherwise), over the demo scene's cache baked at 720x301 and 1920x1080:
 //! - kernel GPU time of a simple, an average and a heavy light (Lpics' Table 2 in spirit);
 //! - the whole rig from scratch with 10, 100 and 1000 lights;
-//! - one light edit to the RGBA8 frame in host memory: median and p95 over repeated edits.
+//! - one light edit to the RGBA8 frame in host memory: median and p95 over repeated edits;
+//! - applying a light delta: the old JSON round trip against `apply_delta` (CPU, `deltas.rs`).
 //! Figures only: nothing here passes or fails on time.
 use std::time::Instant;
 
@@ -14,6 +15,7 @@ use relit_compute::scheduler::Scheduler;
 use relit_compute::{Buffer, Context};
 use relit_engine::{BakeOptions, Scene};
 
+mod deltas;
 mod sequence;
 mod service;
 mod shadows;
@@ -129,6 +131,9 @@ fn main() {
         .ok()
         .map(|v| v.split(',').filter_map(|s| s.trim().parse().ok()).collect())
         .unwrap_or_else(|| vec![10, 100, 1000]);
+    if std::env::var("RELIT_BENCH_DELTAS").map_or(true, |v| v != "0") {
+        deltas::run();
+    }
     if std::env::var("RELIT_BENCH_SERVICE").map_or(true, |v| v != "0") {
         service::run_bench(std::sync::Arc::new(Context::from_env().expect("Vulkan device")), &scene);
     }

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from relit import relit_pb2 as pb
-from relit.values import to_fields, to_value
+import relit
+from relit.values import CLEAR, to_fields, to_value
 
 
 def kind(v: pb.Value) -> str:
@@ -67,3 +68,25 @@ def test_to_fields_converts_every_field_and_passes_values_through():
     assert out["raw"] is v
     with pytest.raises(ValueError):
         to_fields({"": 1})
+
+
+def test_clear_is_sent_as_the_clear_kind():
+    v = to_value("cookie", relit.CLEAR)
+    assert kind(v) == "clear"
+    # One value: the package's and the module's are the same, and it survives a round trip.
+    assert relit.CLEAR is CLEAR and repr(CLEAR) == "relit.CLEAR"
+    assert kind(pb.Value.FromString(v.SerializeToString())) == "clear"
+    assert kind(to_fields({"roundness": CLEAR, "intensity": 2})["roundness"]) == "clear"
+    import copy
+    import pickle
+
+    assert copy.deepcopy(CLEAR) is CLEAR and pickle.loads(pickle.dumps(CLEAR)) is CLEAR
+
+
+def test_empty_blockers_are_an_empty_vector_and_other_empty_lists_are_refused():
+    v = to_value("blockers", [])
+    assert kind(v) == "vector" and list(v.vector.v) == []
+    assert kind(pb.Value.FromString(v.SerializeToString())) == "vector"
+    with pytest.raises(ValueError) as e:
+        to_value("position", [])
+    assert "2 or 3 numbers" in str(e.value)

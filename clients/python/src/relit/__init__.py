@@ -14,10 +14,12 @@ from .errors import RelitError
 from .frame import FORMATS, Frame, PickResult, ShadowInfo
 from .jobs import Job, JobOutput, JobSpec, JobWatch
 from .session import Session
+from .values import CLEAR
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "CLEAR",
     "PROTOCOL_VERSION",
     "Client",
     "FORMATS",

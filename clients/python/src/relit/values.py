@@ -3,6 +3,9 @@
 The client refuses only what it cannot put on the wire (a dict, None, a vector of the wrong
 length, an id that is not a uint32); whether a value is in range, or is finite, is the server's
 call, so that a refusal reads the same as it would for a rig file.
+
+``CLEAR`` as a value clears the field: it goes back to what a rig file that leaves it out gives
+(docs/rig.md, "Deltas"). ``"blockers": []`` switches blockers off.
 """
 import numbers
 from typing import Any, Dict, Mapping
@@ -15,6 +18,30 @@ from . import relit_pb2 as pb
 ID_FIELDS = frozenset({"include", "exclude", "shadownoncasters"})
 
 _UINT32_MAX = 0xFFFFFFFF
+
+
+class _Clear:
+    """The type of :data:`CLEAR` (one instance: compare with ``is``)."""
+
+    _instance = None
+
+    def __new__(cls) -> "_Clear":
+        if cls._instance is None:
+            cls._instance = super().__new__(cls)
+        return cls._instance
+
+    def __repr__(self) -> str:
+        return "relit.CLEAR"
+
+    def __reduce__(self) -> str:
+        # Pickled and copied, it stays the one instance.
+        return "CLEAR"
+
+
+#: A delta value that clears the field: ``session.edit("key", cookie=relit.CLEAR)`` switches
+#: the cookie off, ``roundness=relit.CLEAR`` makes it 1 again (the rig file's default). The
+#: server refuses clearing a required field (``position``, ...), naming it.
+CLEAR = _Clear()
 
 
 _BOOLS = (bool, np.bool_)
@@ -44,11 +71,14 @@ def to_value(field: str, x: Any) -> "pb.Value":
     """The wire Value of rig field ``field`` set to ``x``.
 
     bool -> flag, int/float -> number, str -> text, a sequence of 2 or 3 numbers -> vector,
-    a sequence of ints for ``include`` / ``exclude`` / ``shadownoncasters`` -> ids; a
+    a sequence of ints for ``include`` / ``exclude`` / ``shadownoncasters`` -> ids, ``[]`` for
+    ``blockers`` -> an empty vector (blockers off), :data:`CLEAR` -> clear; a
     ``relit_pb2.Value`` is passed through. Raises ValueError naming the field otherwise.
     """
     if isinstance(x, pb.Value):
         return x
+    if x is CLEAR:
+        return pb.Value(clear=pb.Clear())
     if isinstance(x, _BOOLS):
         return pb.Value(flag=bool(x))
     if field in ID_FIELDS:
@@ -65,6 +95,8 @@ def to_value(field: str, x: Any) -> "pb.Value":
         return pb.Value(text=x)
     if _is_sequence(x):
         v = list(x)
+        if field == "blockers" and not v:
+            return pb.Value(vector=pb.Vector())
         if len(v) not in (2, 3) or not all(_is_number(c) for c in v):
             raise ValueError(f"field {field!r}: a vector is 2 or 3 numbers, got {x!r}")
         return pb.Value(vector=pb.Vector(v=[float(c) for c in v]))

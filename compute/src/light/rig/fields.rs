@@ -558,48 +558,63 @@ fn number_of(node: &Node, range: Range) -> Result<f32, String> {
 /// The known name closest to `key` by edit distance (adjacent transpositions count 1), if it
 /// is within 2 edits and the key is not so short that any name would be "close".
 pub(super) fn closest<'k>(key: &str, known: &[&'k str]) -> Option<&'k str> {
-    let key_l = key.to_lowercase();
-    let key_n = key_l.chars().count();
+    let key: Vec<char> = key.to_lowercase().chars().collect();
+    let mut name = Vec::new();
     let mut best: Option<(usize, &'k str)> = None;
-    for &name in known {
-        // More than 2 characters apart in length is more than 2 edits: no need to align them
-        // (and a megabyte-long key costs nothing).
-        if key_n.abs_diff(name.chars().count()) > 2 {
-            continue;
-        }
-        let d = edit_distance(&key_l, &name.to_lowercase());
-        if d <= 2 && d < key_l.chars().count() && best.is_none_or(|(bd, _)| d < bd) {
-            best = Some((d, name));
+    for &known_name in known {
+        name.clear();
+        name.extend(known_name.chars().flat_map(char::to_lowercase));
+        let Some(d) = distance_within(&key, &name, 2) else { continue };
+        if d < key.len() && best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, known_name));
         }
     }
     best.map(|(_, n)| n)
 }
 
 /// Optimal string alignment distance (Levenshtein plus adjacent transposition).
+#[cfg(test)]
 fn edit_distance(a: &str, b: &str) -> usize {
     let a: Vec<char> = a.chars().collect();
     let b: Vec<char> = b.chars().collect();
-    let (n, m) = (a.len(), b.len());
-    let mut d = vec![vec![0usize; m + 1]; n + 1];
-    for (i, row) in d.iter_mut().enumerate() {
+    distance_within(&a, &b, usize::MAX).unwrap_or(usize::MAX)
+}
+
+/// The optimal string alignment distance of `a` and `b` when it is at most `limit`. Three
+/// rolling rows, and it stops as soon as two rows in a row exceed `limit` (no later row can
+/// come back under it), so an unknown field costs little however long its name (the service
+/// suggests names for up to `MAX_PROBLEMS` unknown fields of a delta).
+fn distance_within(a: &[char], b: &[char], limit: usize) -> Option<usize> {
+    if a.len().abs_diff(b.len()) > limit {
+        return None;
+    }
+    let m = b.len();
+    let mut two_back: Vec<usize> = Vec::new();
+    let mut prev: Vec<usize> = (0..=m).collect();
+    let mut row = vec![0usize; m + 1];
+    let mut prev_over = false;
+    for i in 1..=a.len() {
         row[0] = i;
-    }
-    for (j, cell) in d[0].iter_mut().enumerate() {
-        *cell = j;
-    }
-    for i in 1..=n {
         for j in 1..=m {
             let cost = usize::from(a[i - 1] != b[j - 1]);
-            let mut v = (d[i - 1][j] + 1)
-                .min(d[i][j - 1] + 1)
-                .min(d[i - 1][j - 1] + cost);
+            let mut v = (prev[j] + 1).min(row[j - 1] + 1).min(prev[j - 1] + cost);
             if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
-                v = v.min(d[i - 2][j - 2] + 1);
+                v = v.min(two_back[j - 2] + 1);
             }
-            d[i][j] = v;
+            row[j] = v;
+        }
+        let over = row.iter().all(|&v| v > limit);
+        if over && prev_over {
+            return None;
+        }
+        prev_over = over;
+        std::mem::swap(&mut two_back, &mut prev);
+        std::mem::swap(&mut prev, &mut row);
+        if row.len() != m + 1 {
+            row = vec![0; m + 1];
         }
     }
-    d[n][m]
+    (prev[m] <= limit).then_some(prev[m])
 }
 
 #[cfg(test)]
