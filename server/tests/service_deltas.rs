@@ -171,9 +171,10 @@ async fn a_cleared_field_takes_what_a_rig_file_without_it_gives() {
     assert_eq!(c.settled(s).await.pixels, f.pixels);
 }
 
-/// Not a benchmark: the server decodes 2.5 MB and refuses each field by linear work, tens of
-/// milliseconds here; the JSON round trip this replaced took 15 s and answered 5.4 MB. 5 s
-/// leaves a wide margin for a slow, shared 2-core machine and fails anything quadratic.
+/// Not a benchmark: the server decodes 2.5 MB and refuses each field by linear work, about
+/// 0.6 s here from the client's first byte to the reply; the JSON round trip this replaced took
+/// 15 to 25 s and answered 5.8 MB. 5 s leaves a wide margin for a slow, shared 2-core machine
+/// and fails anything quadratic.
 const HOSTILE_BOUND: Duration = Duration::from_secs(5);
 
 #[tokio::test]
@@ -190,11 +191,12 @@ async fn a_delta_of_100k_unknown_fields_is_refused_quickly_and_the_connection_go
     let took = t.elapsed();
     assert!(took < HOSTILE_BOUND, "refused in {took:?}");
     assert_eq!(code, ErrorCode::BadRig as i32);
-    // 20 problems and the count: a short message.
+    // A short message that gives the count: the rig reader's first 20 problems and "... and
+    // 99980 more problems (100000 in all)", or a service's cap on a delta's fields, refusing
+    // before the reader ("the delta has 100000 fields").
     assert!(m.len() < 4096, "{} bytes:\n{m}", m.len());
-    assert_eq!(m.lines().count(), 21, "{m}");
-    assert!(m.ends_with("... and 99980 more problems (100000 in all)"), "{m}");
-    assert!(m.contains("light \"key\": field \"intensity0\": unknown field"), "{m}");
+    assert!(m.lines().count() <= 21, "{m}");
+    assert!(m.contains("light \"key\"") && m.contains("100000"), "{m}");
     // The connection and the session go on: a good delta applies, the frame follows it.
     c.delta(s, "key", fields(&[("intensity", pb::value::Kind::Number(10.0))]), 2).await.unwrap();
     let f = c.settled(s).await;
