@@ -10,14 +10,25 @@ use relit_compute::light::rig::{apply_delta, check_shared_shadows_of, parse_rig,
 use relit_compute::light::Light;
 use relit_proto::pb::{value::Kind, Value};
 
+/// Whether a delta changes what lights share shadows (`shadowfrom`, or a shadow switched or
+/// cleared): then it is checked against the whole rig ([`apply`]'s `rig`).
+pub fn touches_sharing(fields: &HashMap<String, Value>) -> bool {
+    fields.contains_key("shadowfrom") || fields.contains_key("shadow")
+}
+
 /// `light` with `fields` changed; `Err` names the light, the field and the reason (every
 /// problem, the message bounded: docs/rig.md, "Errors").
 ///
-/// `shadowfrom` needs the rig, and a delta is applied to its light alone: a delta that sets
-/// `shadowfrom` is checked against a rig of that one light, as the service always has (so it
-/// is refused: sharing is set with SetRig or AddLight); one that leaves it alone keeps the
-/// light's sharing, which was checked with the rig.
-pub fn apply(light: &Light, fields: &HashMap<String, Value>, load_image: &dyn Fn(&Path) -> Result<Image, String>) -> Result<Light, String> {
+/// `shadowfrom` is a rule across lights: when the delta [`touches_sharing`], `rig` (the
+/// session's lights, `light` at `index`) is checked with the changed light in place, as a rig
+/// file would be: a light may share a shadow that another light casts, and a shadow another
+/// light shares cannot be switched off.
+pub fn apply(
+    light: &Light,
+    fields: &HashMap<String, Value>,
+    rig: Option<(&[Light], usize)>,
+    load_image: &dyn Fn(&Path) -> Result<Image, String>,
+) -> Result<Light, String> {
     // Sorted, so that several problems come back in a stable order.
     let mut names: Vec<&String> = fields.keys().collect();
     names.sort();
@@ -35,8 +46,16 @@ pub fn apply(light: &Light, fields: &HashMap<String, Value>, load_image: &dyn Fn
         delta.push((name.clone(), value));
     }
     let changed = apply_delta(light, &delta, "delta", load_image).map_err(|e| e.to_string())?;
-    if fields.contains_key("shadowfrom") {
-        check_shared_shadows_of(std::slice::from_ref(&changed), "delta").map_err(|e| e.to_string())?;
+    if touches_sharing(fields) {
+        let lights = match rig {
+            Some((lights, index)) => {
+                let mut lights = lights.to_vec();
+                lights[index] = changed.clone();
+                lights
+            }
+            None => vec![changed.clone()],
+        };
+        check_shared_shadows_of(&lights, "delta").map_err(|e| e.to_string())?;
     }
     Ok(changed)
 }
@@ -85,7 +104,7 @@ mod tests {
         fields.insert("up".to_string(), value(Kind::Clear(pb::Clear {})));
         let mut l = spot();
         l.up = [0.0, 0.0, 1.0];
-        let out = apply(&l, &fields, &no_images).unwrap();
+        let out = apply(&l, &fields, None, &no_images).unwrap();
         assert_eq!((out.intensity, out.mute, out.color, out.up), (3.0, true, [1.0, 0.5, 0.25], [0.0, 1.0, 0.0]));
         assert_eq!(out.shadow.unwrap().mode, relit_compute::light::model::ShadowMode::Map);
         assert_eq!(out.linking, Some(relit_compute::light::model::Linking::Include(vec![4])));
@@ -95,23 +114,37 @@ mod tests {
     fn shadow_false_switches_the_shadow_off_and_an_empty_value_is_refused() {
         let mut fields = HashMap::new();
         fields.insert("shadow".to_string(), value(Kind::Flag(false)));
-        assert_eq!(apply(&spot(), &fields, &no_images).unwrap().shadow, None);
+        assert_eq!(apply(&spot(), &fields, None, &no_images).unwrap().shadow, None);
         fields.insert("exposure".to_string(), Value { kind: None });
-        let e = apply(&spot(), &fields, &no_images).unwrap_err();
+        let e = apply(&spot(), &fields, None, &no_images).unwrap_err();
         assert!(e.contains("\"exposure\"") && e.contains("the value is empty"), "{e}");
     }
 
     #[test]
-    fn a_new_shadowfrom_is_checked_against_the_light_alone() {
+    fn a_new_shadowfrom_is_checked_against_the_rig() {
         let mut fields = HashMap::new();
         fields.insert("shadowfrom".to_string(), value(Kind::Text("fill".into())));
-        let e = apply(&spot(), &fields, &no_images).unwrap_err();
+        let e = apply(&spot(), &fields, None, &no_images).unwrap_err();
         assert!(e.contains("no light in the rig is called \"fill\""), "{e}");
+        // With the rig it names a light that casts a shadow: accepted.
+        let mut fill = spot();
+        fill.name = "fill".into();
+        let rig = [spot(), fill.clone()];
+        let shared = apply(&rig[0], &fields, Some((&rig, 0)), &no_images).unwrap();
+        assert_eq!(shared.shadow.unwrap().from.as_deref(), Some("fill"));
+        // The shadow another light shares cannot be switched off.
+        let mut key = spot();
+        key.shadow.as_mut().unwrap().from = Some("fill".into());
+        let rig = [key, fill];
+        let mut off = HashMap::new();
+        off.insert("shadow".to_string(), value(Kind::Flag(false)));
+        let e = apply(&rig[1], &off, Some((&rig, 1)), &no_images).unwrap_err();
+        assert!(e.contains("fill"), "{e}");
         // A sharing light's other fields still change.
         let mut kicker = spot();
         kicker.shadow.as_mut().unwrap().from = Some("fill".into());
         let mut fields = HashMap::new();
         fields.insert("intensity".to_string(), value(Kind::Number(2.0)));
-        assert_eq!(apply(&kicker, &fields, &no_images).unwrap().intensity, 2.0);
+        assert_eq!(apply(&kicker, &fields, None, &no_images).unwrap().intensity, 2.0);
     }
 }

@@ -82,8 +82,13 @@ pub async fn delta(h: &mut Handler, d: pb::LightDelta, rid: u64) -> Result<Reply
     let s = h.rigged(d.session)?;
     let i = s.light_index(&d.light)?;
     let current = s.lights[i].clone();
+    // The whole rig only for a change of shadow sharing (rare; a drag never touches it).
+    let rig = delta::touches_sharing(&d.fields).then(|| s.lights.clone());
     let fields = d.fields;
-    let light = blocking("applying the delta", move || delta::apply(&current, &fields, &*images).map_err(ServiceError::bad_rig)).await?;
+    let light = blocking("applying the delta", move || {
+        delta::apply(&current, &fields, rig.as_deref().map(|r| (r, i)), &*images).map_err(ServiceError::bad_rig)
+    })
+    .await?;
     let s = h.rigged(d.session)?;
     // The rig cannot have changed meanwhile: this connection serves one request at a time.
     s.queue_edit(i, light, d.edit_id);
