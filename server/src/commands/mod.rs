@@ -4,5 +4,4 @@ pub mod diff;
 pub mod info;
 pub mod preview;
 pub mod render;
-pub mod sequence;
 pub mod serve;

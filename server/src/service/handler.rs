@@ -1,29 +1,18 @@
-//! One connection (mini-redis's `Handler`): the handshake, then one request at a time until the
-//! peer closes, idles out, breaks the framing or the server stops. The handler owns what the
-//! connection holds: its identity, its sessions, its job watches and the queue of outgoing
-//! frames; each request is parsed once into a [`Request`] and applied to it. Every reply echoes
-//! the request id; log lines carry the connection, request and session ids through spans.
+//! What a connection holds (mini-redis's `Handler`): its identity, its sessions, its job
+//! watches and the queue of outgoing frames. Requests (`request/`) are applied to it; the
+//! connection's task (`connection`) owns it from the handshake to the end.
 use std::collections::HashMap;
 use std::sync::Arc;
-use std::time::Duration;
 
 use relit_compute::light::{CacheData, Light};
-use relit_proto::pb::{envelope::Body, Envelope, ErrorCode};
-use relit_proto::{read_frame_timed, FrameError};
-use tokio::io::{AsyncRead, AsyncWrite, AsyncWriteExt};
-use tokio::sync::{mpsc, oneshot, watch, OwnedSemaphorePermit};
-use tracing::{info, warn, Instrument};
+use relit_proto::pb::Envelope;
+use tokio::sync::{mpsc, oneshot, OwnedSemaphorePermit};
 
 use super::auth::Identity;
-use super::connection::{spawn_reader, spawn_writer, Incoming, Outgoing};
 use super::error::{Result, ServiceError};
 use super::render::{Command, RenderThread};
-use super::request::{hello, Reply, Request};
-use super::{Config, Slots};
-
-/// The largest frame read before Hello: a Hello is a few dozen bytes, so nobody who has not
-/// said who they are can make the server buffer megabytes.
-const HANDSHAKE_MAX_FRAME: usize = 64 << 10;
+use super::wire::Outgoing;
+use super::Config;
 
 /// A session of this connection.
 pub struct OpenSession {
@@ -101,6 +90,10 @@ pub struct Handler {
 }
 
 impl Handler {
+    pub fn new(config: Arc<Config>, conn: u64, identity: Identity, out: mpsc::Sender<Outgoing>, permit: OwnedSemaphorePermit) -> Handler {
+        Handler { config, conn, identity, sessions: HashMap::new(), watches: Watches::default(), out, _permit: permit }
+    }
+
     /// Queues a frame for the peer; `Err` when the peer has gone.
     pub async fn send(&self, env: Envelope) -> Result<()> {
         self.out.send(env.into()).await.map_err(|_| ServiceError::internal("the peer went away"))
@@ -118,161 +111,5 @@ impl Handler {
         }
         Ok(s)
     }
-
-    /// Requests until the connection ends; returns why it ended.
-    async fn serve(&mut self, incoming: &mut Incoming, stop: &mut watch::Receiver<bool>) -> String {
-        loop {
-            // A request being served finishes; only the wait for the next one is cut short.
-            let next = tokio::select! {
-                m = incoming.requests.recv() => m,
-                _ = stop.changed() => {
-                    let _ = self.send(ServiceError::busy("the server is shutting down").envelope(0)).await;
-                    return "server shutting down".into();
-                }
-            };
-            let env = match next {
-                None => return "closed by the peer".into(),
-                Some(Ok(env)) => env,
-                Some(Err(FrameError::UnknownMessage { request_id })) => {
-                    // The framing is intact: answer and go on (a newer client's message type).
-                    warn!(req = request_id, "unknown message type");
-                    let e = ServiceError::unexpected("unknown message type: this server speaks relit protocol v1");
-                    if self.send(e.envelope(request_id)).await.is_err() {
-                        return "the peer went away".into();
-                    }
-                    continue;
-                }
-                Some(Err(e)) => {
-                    let code = match e {
-                        FrameError::TooLarge { .. } => Some(ErrorCode::TooLarge),
-                        FrameError::Empty | FrameError::Decode(_) => Some(ErrorCode::BadFrame),
-                        _ => None,
-                    };
-                    if let Some(code) = code {
-                        let _ = self.send(ServiceError::new(code, e.to_string()).envelope(0)).await;
-                    }
-                    return e.to_string();
-                }
-            };
-            let rid = env.request_id;
-            let body = env.body.expect("read_frame refuses envelopes without a body");
-            let span = tracing::info_span!("request", req = rid);
-            let work = async {
-                let reply = match Request::parse(body) {
-                    Ok(r) => r.apply(self, rid).await,
-                    Err(e) => Err(e),
-                };
-                match reply {
-                    Ok(Reply::Body(b)) => Some(Envelope { request_id: rid, body: Some(b) }),
-                    Ok(Reply::Ack) => Some(Envelope { request_id: rid, body: Some(Body::Ack(Default::default())) }),
-                    Ok(Reply::Nothing) => None,
-                    Err(e) => {
-                        warn!(code = e.code.as_str_name(), error = %e.message, "request refused");
-                        Some(e.envelope(rid))
-                    }
-                }
-            }
-            .instrument(span);
-            // A peer that leaves while its request is served does not wait for the answer: its
-            // sessions are torn down now (their render threads stop the work in hand).
-            let reply = tokio::select! {
-                r = work => r,
-                _ = incoming.gone() => return "the peer went away while a request was served".into(),
-            };
-            if let Some(reply) = reply {
-                if self.send(reply).await.is_err() {
-                    return "the peer went away".into();
-                }
-            }
-        }
-    }
 }
 
-/// Answers a connection over a cap with BUSY and closes it.
-pub async fn refuse_busy<S: AsyncWrite + Unpin>(mut stream: S, message: &str) {
-    let _ = relit_proto::write_frame(&mut stream, &ServiceError::busy(message).envelope(0)).await;
-    let _ = stream.shutdown().await;
-}
-
-/// Serves one accepted connection, which holds `pending` (a slot for connections that have not
-/// finished their handshake) until it has said Hello.
-pub async fn handle<S>(stream: S, peer: String, config: Arc<Config>, slots: Arc<Slots>, id: u64, pending: OwnedSemaphorePermit, mut stop: watch::Receiver<bool>)
-where
-    S: AsyncRead + AsyncWrite + Send + 'static,
-{
-    let span = tracing::info_span!("connection", conn = id);
-    async move {
-        let (mut rd, wr) = tokio::io::split(stream);
-        let (out, writer) = spawn_writer(wr);
-        info!(peer = %peer, "connected");
-        let end = match handshake(&mut rd, &config, &slots).await {
-            Err((reply, reason)) => {
-                let _ = out.send(reply.into()).await;
-                reason
-            }
-            Ok((identity, reply, permit)) => {
-                drop(pending);
-                if out.send(reply.into()).await.is_err() {
-                    "the peer went away".to_string()
-                } else {
-                    let mut incoming = spawn_reader(rd, config.limits.max_frame, config.limits.idle, config.limits.read_timeout);
-                    let mut h = Handler { config, conn: id, identity, sessions: HashMap::new(), watches: Watches::default(), out: out.clone(), _permit: permit };
-                    let end = h.serve(&mut incoming, &mut stop).await;
-                    // Sessions end with the connection: each render thread is told to stop the
-                    // work in hand, and gives its memory back when it has.
-                    drop(h);
-                    end
-                }
-            }
-        };
-        drop(out);
-        // The writer flushes what is queued (a last error).
-        let _ = tokio::time::timeout(Duration::from_secs(5), writer).await;
-        info!(reason = %end, "disconnected");
-    }
-    .instrument(span)
-    .await
-}
-
-/// Reads Hello within the handshake deadline and takes a slot under the connection cap.
-async fn handshake<R: AsyncRead + Unpin>(
-    rd: &mut R,
-    config: &Config,
-    slots: &Arc<Slots>,
-) -> std::result::Result<(Identity, Envelope, OwnedSemaphorePermit), (Envelope, String)> {
-    let deadline = config.limits.handshake;
-    let first = match tokio::time::timeout(deadline, read_frame_timed(rd, HANDSHAKE_MAX_FRAME, deadline, deadline)).await {
-        Err(_) | Ok(Err(FrameError::Idle(_) | FrameError::Stalled(_))) => {
-            let m = format!("no Hello within the handshake deadline of {deadline:?} (--handshake-timeout)");
-            warn!("{m}");
-            return Err((ServiceError::unexpected(m.clone()).envelope(0), m));
-        }
-        Ok(Ok(None)) => return Err((ServiceError::unexpected("closed before Hello").envelope(0), "closed before Hello".into())),
-        Ok(Ok(Some(env))) => env,
-        Ok(Err(e)) => {
-            let code = match e {
-                FrameError::TooLarge { .. } => ErrorCode::TooLarge,
-                FrameError::UnknownMessage { .. } => ErrorCode::Unexpected,
-                _ => ErrorCode::BadFrame,
-            };
-            return Err((ServiceError::new(code, format!("before Hello: {e}")).envelope(0), e.to_string()));
-        }
-    };
-    let rid = first.request_id;
-    let refused = |e: ServiceError| {
-        warn!(req = rid, code = e.code.as_str_name(), error = %e.message, "handshake refused");
-        (e.envelope(rid), "handshake refused".to_string())
-    };
-    let (identity, reply) = match first.body {
-        Some(Body::Hello(h)) => hello::hello(config, h).map_err(refused)?,
-        _ => return Err(refused(ServiceError::unexpected("the first message must be Hello"))),
-    };
-    let permit = slots.connections.clone().try_acquire_owned().map_err(|_| {
-        refused(ServiceError::busy(format!(
-            "too many connections ({}, --max-connections); try again later",
-            config.limits.max_connections
-        )))
-    })?;
-    info!(req = rid, identity = %identity.name, "hello");
-    Ok((identity, Envelope { request_id: rid, body: Some(reply) }, permit))
-}

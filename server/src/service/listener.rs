@@ -10,7 +10,7 @@ use tokio::net::{TcpListener, UnixListener};
 use tokio::sync::{watch, Semaphore};
 use tracing::{error, info, warn};
 
-use super::handler;
+use super::connection;
 use super::{Config, Slots};
 
 /// Where the service listens.
@@ -87,8 +87,8 @@ async fn accept_loop(listener: Listener, config: Arc<Config>, slots: Arc<Slots>,
             Ok(pending) => {
                 tokio::spawn(async move {
                     match conn {
-                        Conn::Tcp(s) => handler::handle(s, peer, config, slots, id, pending, stop).await,
-                        Conn::Unix(s) => handler::handle(s, peer, config, slots, id, pending, stop).await,
+                        Conn::Tcp(s) => connection::handle(s, peer, config, slots, id, pending, stop).await,
+                        Conn::Unix(s) => connection::handle(s, peer, config, slots, id, pending, stop).await,
                     }
                 });
             }
@@ -100,8 +100,8 @@ async fn accept_loop(listener: Listener, config: Arc<Config>, slots: Arc<Slots>,
                 warn!(conn = id, peer = %peer, "refused: handshake slots full");
                 tokio::spawn(async move {
                     match conn {
-                        Conn::Tcp(s) => handler::refuse_busy(s, &m).await,
-                        Conn::Unix(s) => handler::refuse_busy(s, &m).await,
+                        Conn::Tcp(s) => connection::refuse_busy(s, &m).await,
+                        Conn::Unix(s) => connection::refuse_busy(s, &m).await,
                     }
                 });
             }

@@ -20,6 +20,7 @@ mod listener;
 mod pixels;
 mod render;
 mod request;
+mod wire;
 
 use std::path::PathBuf;
 use std::sync::Arc;

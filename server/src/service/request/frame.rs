@@ -5,7 +5,7 @@ use tokio::sync::{mpsc, oneshot};
 use tracing::info;
 
 use super::Reply;
-use crate::service::connection::Outgoing;
+use crate::service::wire::Outgoing;
 use crate::service::error::{Result, ServiceError};
 use crate::service::handler::Handler;
 use crate::service::render::{check_request, Command, Subscription};

@@ -18,7 +18,7 @@ use relit_server::sequence::chunk::{Chunk, ChunkSpec, Split};
 use relit_server::sequence::frames::parse_frames;
 use relit_server::sequence::padding::FramePath;
 
-use super::render::{output_kind, Args};
+use super::args::{output_kind, Args};
 use crate::exit::{CliError, CliResult};
 use crate::scene_data::load_image;
 
