@@ -25,6 +25,11 @@ impl Client {
         rid
     }
 
+    /// Sends with request id 0: a streamed delta, which the server does not answer.
+    pub async fn stream(&mut self, body: Body) {
+        write_frame(&mut self.stream, &Envelope { request_id: 0, body: Some(body) }).await.unwrap();
+    }
+
     /// The next frame from the server (None: it closed the connection).
     pub async fn read(&mut self) -> Option<Envelope> {
         read_frame(&mut self.stream, DEFAULT_MAX_FRAME).await.ok().flatten()
@@ -35,6 +40,21 @@ impl Client {
         let env = self.read().await.expect("a reply");
         assert_eq!(env.request_id, rid);
         env.body.unwrap()
+    }
+
+    /// [`Client::call`] on a connection that may also get pushed frames (request id 0):
+    /// they are skipped; returns the reply and how many were skipped.
+    pub async fn call_among_pushed(&mut self, body: Body) -> (Body, usize) {
+        let rid = self.send(body).await;
+        let mut pushed = 0;
+        loop {
+            let env = self.read().await.expect("a reply");
+            if env.request_id == rid {
+                return (env.body.unwrap(), pushed);
+            }
+            assert_eq!(env.request_id, 0, "a reply to another request");
+            pushed += 1;
+        }
     }
 
     pub async fn try_hello(addr: &str, token: &str) -> (Client, Body) {
