@@ -16,7 +16,7 @@ add_library(relit_engine_core STATIC ${RELIT_ENGINE_SOURCES})
 target_include_directories(relit_engine_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(relit_engine_core
   PUBLIC glm::glm OpenEXR::OpenEXR Imath::Imath
-  PRIVATE embree TBB::tbb nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE OpenEXR::OpenEXRCore embree TBB::tbb nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(relit_engine_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_compile_definitions(relit_engine_core PUBLIC
   RELIT_MAPPINGS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/mappings")

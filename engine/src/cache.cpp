@@ -4,7 +4,9 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -12,6 +14,10 @@
 #include <mutex>
 #include <sstream>
 #include <thread>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include <Iex.h>
 #include <Imath/half.h>
@@ -27,6 +33,7 @@
 #include <ImfVecAttribute.h>
 
 #include "relit/error.hpp"
+#include "relit/exr_probe.hpp"
 #include "exr_write.hpp"
 
 namespace relit {
@@ -82,6 +89,11 @@ std::string trim(const std::string& s) {
     const auto e = s.find_last_not_of(" \t\r");
     return s.substr(b, e - b + 1);
 }
+
+// Largest mapping file: 64 KiB. A mapping names each of relit's 23 channels at most once with a
+// few alternatives, a few hundred bytes (the presets in engine/mappings are under 1 KiB); 64 KiB
+// leaves room for any comments while bounding what a mapping path can make the reader hold.
+constexpr uint64_t kMaxMappingBytes = 64 * 1024;
 
 std::string mappings_dir() {
     if (const char* env = std::getenv("RELIT_MAPPINGS_DIR"); env && *env) return env;
@@ -152,6 +164,8 @@ const std::vector<ChannelMapping::Source>* ChannelMapping::find(const std::strin
     return nullptr;
 }
 
+// Messages name the line and what is wrong, never the line itself: a mapping path can name any
+// file, and quoting it back would let anyone read it through the error.
 ChannelMapping parse_channel_mapping(const std::string& text, const std::string& where) {
     ChannelMapping m;
     m.name = where;
@@ -164,32 +178,36 @@ ChannelMapping parse_channel_mapping(const std::string& text, const std::string&
         std::istringstream words(line);
         std::string target, rest, extra;
         words >> target >> rest;
-        const std::string at = where + ":" + std::to_string(lineno);
-        if (rest.empty()) throw fail(ErrorKind::Format, at, ": expected 'CHANNEL SOURCE[|SOURCE...]', got '", line, "'");
-        if (words >> extra) throw fail(ErrorKind::Format, at, ": unexpected '", extra, "' after the sources");
+        const std::string at = where + ": line " + std::to_string(lineno);
+        if (rest.empty()) throw fail(ErrorKind::Format, at, ": expected 'CHANNEL SOURCE[|SOURCE...]'");
+        if (words >> extra) throw fail(ErrorKind::Format, at, ": unexpected text after the sources (expected 'CHANNEL SOURCE[|SOURCE...]')");
         if (target == "prefix") {
             m.prefix = rest;
             continue;
         }
         if (cache_channel_index(target) < 0 && target != kIdChannel)
-            throw fail(ErrorKind::Format, at, ": '", target, "' is not a relit cache channel");
-        if (m.find(target)) throw fail(ErrorKind::Format, at, ": channel '", target, "' is mapped twice");
+            throw fail(ErrorKind::Format, at, ": unknown relit channel name (docs/cache.md lists them)");
+        // `target` is one of relit's own channel names here, so naming it echoes nothing.
+        if (m.find(target)) throw fail(ErrorKind::Format, at, ": channel ", target, " is mapped twice");
         std::vector<ChannelMapping::Source> sources;
         std::istringstream alts(rest);
+        int alt_no = 0;
         for (std::string alt; std::getline(alts, alt, '|');) {
-            if (alt.empty()) throw fail(ErrorKind::Format, at, ": empty alternative in '", rest, "'");
-            ChannelMapping::Source s;
+            ++alt_no;
+            if (alt.empty()) throw fail(ErrorKind::Format, at, ": source ", alt_no, " of ", target, " is empty");
+            ChannelMapping::Source src;
             if (alt[0] == '=') {
                 char* end = nullptr;
                 const std::string num = alt.substr(1);
-                s.constant = std::strtof(num.c_str(), &end);
-                if (num.empty() || *end != '\0' || !std::isfinite(s.constant))
-                    throw fail(ErrorKind::Format, at, ": '", alt, "' is not a finite constant");
+                src.constant = std::strtof(num.c_str(), &end);
+                if (num.empty() || *end != '\0' || !std::isfinite(src.constant))
+                    throw fail(ErrorKind::Format, at, ": source ", alt_no, " of ", target, " is not a finite constant (=NUMBER)");
             } else {
-                s.channel = alt;
+                src.channel = alt;
             }
-            sources.push_back(s);
+            sources.push_back(src);
         }
+        if (rest.back() == '|') throw fail(ErrorKind::Format, at, ": source ", alt_no + 1, " of ", target, " is empty");
         m.entries.emplace_back(target, std::move(sources));
     }
     return m;
@@ -208,16 +226,44 @@ ChannelMapping load_channel_mapping(const std::string& preset_or_path) {
     fs::path p = preset_or_path;
     const bool looks_like_path = preset_or_path.find('/') != std::string::npos || p.extension() == ".map";
     if (!looks_like_path) p = fs::path(mappings_dir()) / (preset_or_path + ".map");
-    std::ifstream f(p);
-    if (!f) {
-        std::string presets;
-        for (const auto& n : channel_mapping_presets()) presets += (presets.empty() ? "" : ", ") + n;
-        throw fail(ErrorKind::Io, "channel mapping '", preset_or_path, "': cannot open ", p.string(),
-                   " (presets: ", presets, ")");
+    auto presets = [] {
+        std::string list;
+        for (const auto& n : channel_mapping_presets()) list += (list.empty() ? "" : ", ") + n;
+        return list;
+    };
+    // Regular files only (a FIFO would block, /dev/zero never ends), opened without blocking so
+    // that even a FIFO cannot hang the open before fstat says what it is; then at most
+    // kMaxMappingBytes are read.
+    const int fd = ::open(p.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0)
+        throw fail(ErrorKind::Io, "channel mapping '", preset_or_path, "': cannot open ", p.string(), " (",
+                   std::strerror(errno), "; presets: ", presets(), ")");
+    struct FdCloser {
+        int fd;
+        ~FdCloser() { ::close(fd); }
+    } closer{fd};
+    struct stat st {};
+    if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode))
+        throw fail(ErrorKind::Io, "channel mapping '", preset_or_path, "': ", p.string(), " is not a regular file");
+    if (uint64_t(st.st_size) > kMaxMappingBytes)
+        throw fail(ErrorKind::Format, "channel mapping '", preset_or_path, "': ", p.string(), " has ", st.st_size,
+                   " bytes; a mapping file may have at most ", kMaxMappingBytes);
+    std::string text(kMaxMappingBytes + 1, '\0');
+    size_t got = 0;
+    while (got < text.size()) {
+        const ssize_t n = ::read(fd, text.data() + got, text.size() - got);
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0)
+            throw fail(ErrorKind::Io, "channel mapping '", preset_or_path, "': cannot read ", p.string(), " (",
+                       std::strerror(errno), ")");
+        if (n == 0) break;
+        got += size_t(n);
     }
-    std::stringstream ss;
-    ss << f.rdbuf();
-    ChannelMapping m = parse_channel_mapping(ss.str(), p.string());
+    if (got > kMaxMappingBytes)  // it grew since fstat
+        throw fail(ErrorKind::Format, "channel mapping '", preset_or_path, "': ", p.string(),
+                   " has more than ", kMaxMappingBytes, " bytes, the most a mapping file may have");
+    text.resize(got);
+    ChannelMapping m = parse_channel_mapping(text, p.string());
     m.name = looks_like_path ? p.string() : preset_or_path;
     return m;
 }
@@ -272,16 +318,57 @@ void write_cache(const Cache& cache, const std::string& path) {
 // ---------------------------------------------------------------------------------------
 // Reading
 
+CacheProbe probe_cache(const std::string& path) {
+    const ExrProbe e = probe_exr(path);
+    // The planes cover the display window, which no data need back: only the absolute limits
+    // bound it.
+    check_image_size(path + ": the display window", e.display_width, e.display_height);
+    CacheProbe p;
+    p.width = e.display_width;
+    p.height = e.display_height;
+    p.channels = e.channels;
+    p.compression = e.compression;
+    p.file_bytes = e.file_bytes;
+    const uint64_t pixels = uint64_t(p.width) * uint64_t(p.height);
+    const uint64_t planes = pixels * (cache_channels().size() * sizeof(float) + sizeof(uint32_t));
+    const uint64_t threads = std::max(1u, std::thread::hardware_concurrency());
+    p.read_bytes = planes + 2 * threads * 3 * e.chunk_unpacked;
+    return p;
+}
+
+namespace {
+
+// Counts covered pixels (A > 0) where any of `names` is not finite; refuses naming the first.
+// Geometry is what every light reads at every pixel, so one NaN there would poison each frame
+// of a session; other channels only darken or brighten their own pixel.
+void check_finite(const Cache& cache, const std::string& path, const char* group, std::initializer_list<const char*> names) {
+    const auto& a = cache.plane("A");
+    std::vector<const std::vector<float>*> planes;
+    for (const char* n : names) planes.push_back(&cache.plane(n));
+    size_t bad = 0, first = 0;
+    const char* first_channel = nullptr;
+    for (size_t k = 0; k < a.size(); ++k) {
+        if (!(a[k] > 0.0f)) continue;
+        size_t c = 0;
+        while (c < planes.size() && std::isfinite((*planes[c])[k])) ++c;
+        if (c == planes.size()) continue;
+        if (bad++ == 0) {
+            first = k;
+            first_channel = names.begin()[c];
+        }
+    }
+    if (bad)
+        throw fail(ErrorKind::Format, path, ": ", group, " is not finite at ", bad, " covered pixel", bad == 1 ? "" : "s",
+                   " (first at x=", first % size_t(cache.width), ", y=", first / size_t(cache.width), ", channel ",
+                   first_channel, " = ", cache.plane(first_channel)[first],
+                   "); a cache needs finite P, N and Z wherever A > 0");
+}
+
+}  // namespace
+
 Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
     ensure_exr_threads();
-    std::error_code ec;
-    if (!fs::exists(path, ec)) throw fail(ErrorKind::Io, path, ": no such file");
-    if (fs::is_directory(path, ec)) throw fail(ErrorKind::Io, path, ": is a directory, not a cache file");
-    {
-        std::ifstream probe(path, std::ios::binary);
-        if (!probe) throw fail(ErrorKind::Io, path, ": cannot open for reading");
-    }
-    if (!Imf::isOpenExrFile(path.c_str())) throw fail(ErrorKind::Format, path, ": not an OpenEXR file");
+    probe_cache(path);  // every size is checked before anything is allocated per pixel
 
     try {
         Imf::InputFile file(path.c_str());
@@ -296,7 +383,7 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
                            " (this build reads version ", kCacheVersion, ")");
         } else if (hdr.find(kVersionAttr) != hdr.end()) {
             throw fail(ErrorKind::Format, path, ": attribute ", kVersionAttr, " has type ",
-                       hdr.find(kVersionAttr).attribute().typeName(), ", expected int");
+                       shown(hdr.find(kVersionAttr).attribute().typeName()), ", expected int");
         } else if (!mapping) {
             throw fail(ErrorKind::Format, path, ": not a relit cache (no ", kVersionAttr,
                        " attribute); caches from other renderers need a channel mapping (--mapping)");
@@ -328,7 +415,7 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
         for (auto it = channels.begin(); it != channels.end(); ++it) {
             const Imf::Channel& ch = it.channel();
             if (ch.xSampling != 1 || ch.ySampling != 1)
-                throw fail(ErrorKind::Format, path, ": channel ", it.name(), " is subsampled (", ch.xSampling, "x",
+                throw fail(ErrorKind::Format, path, ": channel ", shown(it.name()), " is subsampled (", ch.xSampling, "x",
                            ch.ySampling, "); every cache channel must have one sample per pixel");
             cache.source.push_back({it.name(), type_name(ch.type), ""});
         }
@@ -366,7 +453,7 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
             if (mapping)
                 if (const auto* sources = mapping->find(target))
                     for (const auto& src : *sources)
-                        if (!src.channel.empty()) s += (s.empty() ? "" : ", ") + mapping->prefix + src.channel;
+                        if (!src.channel.empty()) s += (s.empty() ? "" : ", ") + shown(mapping->prefix + src.channel);
             return s.empty() ? target : s;
         };
 
@@ -446,12 +533,28 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
             }
             cache.quantize();
         }
+        if (h.has_camera) {
+            const float* m = &h.world_to_camera[0][0];
+            if (!std::all_of(m, m + 16, [](float v) { return std::isfinite(v); }))
+                throw fail(ErrorKind::Format, path, ": worldToCamera has a non-finite entry");
+            const glm::vec3& c = h.camera_position;
+            if (!std::isfinite(c.x) || !std::isfinite(c.y) || !std::isfinite(c.z))
+                throw fail(ErrorKind::Format, path, ": the camera position is not finite (",
+                           hdr.findTypedAttribute<Imf::V3fAttribute>(kCameraPositionAttr) ? kCameraPositionAttr
+                                                                                          : "worldToCamera is singular",
+                           ")");
+        }
+        check_finite(cache, path, "P", {"P.X", "P.Y", "P.Z"});
+        check_finite(cache, path, "N", {"N.X", "N.Y", "N.Z"});
+        check_finite(cache, path, "Z", {"Z"});
         return cache;
     } catch (const Error&) {
         throw;
     } catch (const std::exception& e) {
         // Iex::BaseExc derives from std::exception; its messages name the cause (short read, ...).
-        const std::string what = e.what();
+        // OpenEXR's messages name the file, attributes and sizes; cut to keep them one line.
+        std::string what = e.what();
+        if (what.size() > 200) what = what.substr(0, 200) + "...";
         if (what.find("Unexpected end of file") != std::string::npos || what.find("read") != std::string::npos)
             throw fail(ErrorKind::Format, path, ": truncated or corrupt (", what, ")");
         throw fail(ErrorKind::Format, path, ": cannot read as a cache: ", what);

@@ -1,7 +1,6 @@
 #include "relit/image_io.hpp"
 
 #include <algorithm>
-#include <filesystem>
 #include <set>
 
 #include <Imath/half.h>
@@ -11,14 +10,12 @@
 #include <ImfInputFile.h>
 #include <ImfIO.h>
 #include <ImfOutputFile.h>
-#include <ImfTestFile.h>
 
 #include "relit/error.hpp"
+#include "relit/exr_probe.hpp"
 #include "exr_write.hpp"
 
 namespace relit {
-
-namespace fs = std::filesystem;
 
 namespace {
 
@@ -101,9 +98,7 @@ std::vector<char> encode_exr(int width, int height, const std::vector<ImageChann
 }
 
 RgbImage read_exr_rgb(const std::string& path) {
-    std::error_code ec;
-    if (!fs::exists(path, ec)) throw fail(ErrorKind::Io, path, ": no such file");
-    if (!Imf::isOpenExrFile(path.c_str())) throw fail(ErrorKind::Format, path, ": not an OpenEXR file");
+    probe_exr(path);  // every size is checked before anything is allocated per pixel
     try {
         Imf::InputFile file(path.c_str());
         const Imath::Box2i dw = file.header().dataWindow();
@@ -116,7 +111,7 @@ RgbImage read_exr_rgb(const std::string& path) {
         if (!rgb && !grey) throw fail(ErrorKind::Format, path, ": no R, G, B (or Y) channels");
         for (auto it = ch.begin(); it != ch.end(); ++it)
             if (it.channel().xSampling != 1 || it.channel().ySampling != 1)
-                throw fail(ErrorKind::Format, path, ": channel ", it.name(), " is subsampled");
+                throw fail(ErrorKind::Format, path, ": channel ", shown(it.name()), " is subsampled");
         img.rgb.assign(size_t(img.width) * size_t(img.height) * 3, 0.0f);
         const long origin = long(dw.min.x) + long(dw.min.y) * long(img.width);
         char* base = (char*)img.rgb.data() - origin * long(3 * sizeof(float));
@@ -138,7 +133,10 @@ RgbImage read_exr_rgb(const std::string& path) {
     } catch (const Error&) {
         throw;
     } catch (const std::exception& e) {
-        throw fail(ErrorKind::Format, path, ": cannot read image: ", e.what());
+        // OpenEXR's messages name the file, attributes and sizes; cut to keep them one line.
+        std::string what = e.what();
+        if (what.size() > 200) what = what.substr(0, 200) + "...";
+        throw fail(ErrorKind::Format, path, ": cannot read image: ", what);
     }
 }
 

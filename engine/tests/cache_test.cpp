@@ -1,8 +1,12 @@
 // Cache v1 I/O: bit-exact round trips, every refusal the reader makes, channel mappings.
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
+
+#include <sys/stat.h>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -257,14 +261,51 @@ TEST(CacheMapping, MissingMappedChannelSaysWhatWasLookedFor) {
                  {dir.file("bad.exr"), "missing required channel P.X", "ViewLayer.Position.X"});
 }
 
-TEST(CacheMapping, ParseErrorsNameTheLine) {
-    expect_error([] { relit::parse_channel_mapping("P.X P.X\nFoo bar\n", "m.map"); }, ErrorKind::Format,
-                 {"m.map:2", "'Foo' is not a relit cache channel"});
-    expect_error([] { relit::parse_channel_mapping("A =abc\n", "m.map"); }, ErrorKind::Format,
-                 {"m.map:1", "'=abc' is not a finite constant"});
-    expect_error([] { relit::parse_channel_mapping("A x\nA y\n", "m.map"); }, ErrorKind::Format,
-                 {"m.map:2", "mapped twice"});
+// Errors name the line and what is wrong in general terms, never the text of the line (a
+// mapping path can name any file; echoing it would read that file out through the message).
+TEST(CacheMapping, ParseErrorsNameTheLineButNotItsText) {
+    auto expect_no_echo = [](const std::string& text, std::initializer_list<std::string> pieces,
+                             std::initializer_list<std::string> secrets) {
+        try {
+            relit::parse_channel_mapping(text, "m.map");
+            ADD_FAILURE() << "no error for " << text;
+        } catch (const relit::Error& e) {
+            EXPECT_EQ(int(e.kind()), int(ErrorKind::Format)) << e.what();
+            for (const auto& p : pieces) EXPECT_THAT(e.what(), HasSubstr(p));
+            for (const auto& s : secrets) EXPECT_THAT(e.what(), testing::Not(HasSubstr(s)));
+        }
+    };
+    expect_no_echo("P.X P.X\nFoo bar\n", {"m.map: line 2", "unknown relit channel name"}, {"Foo", "bar"});
+    expect_no_echo("A =abc\n", {"m.map: line 1", "not a finite constant"}, {"abc"});
+    expect_no_echo("A x\nA y\n", {"m.map: line 2", "channel A is mapped twice"}, {"'y'"});
+    expect_no_echo("root:x:0:0:root:/root:/bin/bash\n", {"m.map: line 1", "expected 'CHANNEL SOURCE[|SOURCE...]'"},
+                   {"root", "bash"});
+    expect_no_echo("P.X a b secret\n", {"m.map: line 1", "unexpected text after the sources"}, {"secret"});
+    expect_no_echo("P.X a||b\n", {"m.map: line 1", "source 2 of P.X is empty"}, {"a||b"});
+    expect_no_echo("P.X a|\n", {"m.map: line 1", "source 2 of P.X is empty"}, {"a|"});
     expect_error([] { relit::load_channel_mapping("nosuchpreset"); }, ErrorKind::Io, {"nosuchpreset", "generic", "cycles"});
+}
+
+// A mapping is a few hundred bytes: the reader takes regular files of at most 64 KiB, so a
+// mapping of /dev/zero or a FIFO is refused at once instead of growing memory without bound or
+// blocking.
+TEST(CacheMapping, OnlySmallRegularFilesAreRead) {
+    expect_error([] { relit::load_channel_mapping("/dev/zero"); }, ErrorKind::Io, {"/dev/zero", "not a regular file"});
+    relit::test::TempDir dir;
+    const std::string fifo = dir.file("pipe.map");
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    expect_error([&] { relit::load_channel_mapping(fifo); }, ErrorKind::Io, {fifo, "not a regular file"});
+    const std::string big = dir.file("big.map");
+    {
+        std::ofstream f(big);
+        f << "P.X P.X\n";
+        f << std::string(64 * 1024, '#') << "\n";  // one long comment: a valid mapping, too large
+    }
+    expect_error([&] { relit::load_channel_mapping(big); }, ErrorKind::Format, {big, "at most 65536"});
+    // A directory is not a mapping either; presets by name still load.
+    expect_error([&] { relit::load_channel_mapping(dir.path().string() + "/"); }, ErrorKind::Io, {"not a regular file"});
+    EXPECT_NE(relit::load_channel_mapping("generic").find("P.X"), nullptr);
+    EXPECT_NE(relit::load_channel_mapping("cycles").find("Kd.R"), nullptr);
 }
 
 TEST(Cache, DescribeNamesResolutionCameraAndRanges) {
@@ -276,4 +317,67 @@ TEST(Cache, DescribeNamesResolutionCameraAndRanges) {
     EXPECT_THAT(text, HasSubstr("camera:   cam"));
     EXPECT_THAT(text, HasSubstr("-123"));
     EXPECT_THAT(text, HasSubstr("Kd.R"));
+}
+
+// Geometry is read by every light at every pixel: a NaN position or an infinite normal where
+// there is a surface would turn each frame of a session into NaN, so the reader refuses it,
+// counting the bad pixels and naming the first. Where A = 0 nothing reads them.
+TEST(CacheRefusal, NonFiniteGeometryAtCoveredPixels) {
+    relit::test::TempDir dir;
+    auto base = [] {
+        Cache c = Cache::blank(64, 48);
+        std::fill(c.plane("A").begin(), c.plane("A").end(), 1.0f);
+        std::fill(c.plane("N.Z").begin(), c.plane("N.Z").end(), 1.0f);
+        c.header.has_camera = true;
+        return c;
+    };
+    const auto at = [](int x, int y) { return size_t(y) * 64 + size_t(x); };
+    const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+    {
+        Cache c = base();
+        c.plane("P.Y")[at(12, 40)] = nan;  // the first in reading order
+        c.plane("P.X")[at(3, 41)] = inf;
+        c.plane("P.Z")[at(63, 47)] = -inf;
+        relit::write_cache(c, dir.file("p.exr"));
+        expect_error([&] { relit::read_cache(dir.file("p.exr")); }, ErrorKind::Format,
+                     {dir.file("p.exr"), "P is not finite at 3 covered pixels", "first at x=12, y=40", "channel P.Y"});
+    }
+    {
+        Cache c = base();
+        c.plane("N.X")[at(5, 6)] = inf;  // a half channel: written as half infinity
+        relit::write_cache(c, dir.file("n.exr"));
+        expect_error([&] { relit::read_cache(dir.file("n.exr")); }, ErrorKind::Format,
+                     {dir.file("n.exr"), "N is not finite at 1 covered pixel ", "first at x=5, y=6", "channel N.X"});
+    }
+    {
+        Cache c = base();
+        c.plane("Z")[at(0, 0)] = nan;
+        relit::write_cache(c, dir.file("z.exr"));
+        expect_error([&] { relit::read_cache(dir.file("z.exr")); }, ErrorKind::Format,
+                     {dir.file("z.exr"), "Z is not finite at 1 covered pixel", "first at x=0, y=0"});
+    }
+    {
+        // The same values where A = 0 (no surface) are nobody's business.
+        Cache c = base();
+        c.plane("A")[at(12, 40)] = 0.0f;
+        c.plane("P.Y")[at(12, 40)] = nan;
+        c.plane("N.X")[at(12, 40)] = inf;
+        relit::write_cache(c, dir.file("uncovered.exr"));
+        EXPECT_TRUE(std::isnan(relit::read_cache(dir.file("uncovered.exr")).plane("P.Y")[at(12, 40)]));
+    }
+}
+
+TEST(CacheRefusal, NonFiniteCamera) {
+    relit::test::TempDir dir;
+    Cache c = Cache::blank(8, 8);
+    c.header.has_camera = true;
+    c.header.camera_position = {0.0f, std::numeric_limits<float>::infinity(), 0.0f};
+    relit::write_cache(c, dir.file("cam.exr"));
+    expect_error([&] { relit::read_cache(dir.file("cam.exr")); }, ErrorKind::Format,
+                 {dir.file("cam.exr"), "camera position is not finite"});
+    c.header.camera_position = {0.0f, 0.0f, 0.0f};
+    c.header.world_to_camera[2][1] = std::numeric_limits<float>::quiet_NaN();
+    relit::write_cache(c, dir.file("w2c.exr"));
+    expect_error([&] { relit::read_cache(dir.file("w2c.exr")); }, ErrorKind::Format,
+                 {dir.file("w2c.exr"), "worldToCamera has a non-finite entry"});
 }

@@ -105,10 +105,29 @@ std::vector<std::string> channel_mapping_presets();
 // compression (lossless for float and half; never DWA, which is lossy on *.R/G/B).
 void write_cache(const Cache& cache, const std::string& path);
 
+// What read_cache would take, from the file's header alone (probe_exr and the cache's own size
+// checks), so that a caller with a memory budget can say no before reading.
+struct CacheProbe {
+    int width = 0;   // the display window: the cache's size
+    int height = 0;
+    int channels = 0;  // in the file
+    std::string compression;
+    uint64_t file_bytes = 0;
+    // Host bytes read_cache holds at its peak, estimated: 92 per pixel for the planes and ids,
+    // plus OpenEXR's line buffers (2 per worker thread, each a decoded chunk, with a compressor
+    // that keeps about two more of its size).
+    uint64_t read_bytes = 0;
+};
+
+// Refuses (Error Io / Format naming the file, the claim and the limit) what read_cache would
+// refuse from the header alone: see probe_exr, plus a display window over the size limits.
+CacheProbe probe_cache(const std::string& path);
+
 // Reads a cache. Without a mapping the file must be a relit cache of a known version;
 // with one it may come from any renderer. Refuses with Error(Io/Format) naming the file
 // and the problem: missing file, not EXR, truncated, missing required channel, unknown
-// version, subsampled (mismatched-size) channels.
+// version, subsampled (mismatched-size) channels, every refusal of probe_cache (before anything
+// is allocated per pixel), and non-finite P, N or Z at a covered pixel (A > 0; docs/cache.md).
 Cache read_cache(const std::string& path, const ChannelMapping* mapping = nullptr);
 
 // The text `relit info` prints: resolution, channels, camera, value ranges.

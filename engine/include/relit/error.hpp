@@ -33,6 +33,20 @@ Error fail(ErrorKind kind, const Args&... args) {
     return Error(kind, os.str());
 }
 
+// A name found in a file (an EXR channel, a glTF node) as messages may quote it: at most 64
+// characters (long enough for any real name, short enough that a message never carries a
+// file's content) with control bytes shown as '?'.
+inline std::string shown(const std::string& s) {
+    constexpr size_t kMax = 64;
+    std::string out;
+    for (size_t i = 0; i < s.size() && i < kMax; ++i) {
+        const unsigned char c = static_cast<unsigned char>(s[i]);
+        out += (c < 0x20 || c == 0x7f) ? '?' : s[i];
+    }
+    if (s.size() > kMax) out += "...";
+    return out;
+}
+
 }  // namespace relit
 
 // Programmer-error checks that print both values (pbrt-v4 CHECK_EQ style). They throw
