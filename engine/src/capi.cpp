@@ -2,6 +2,7 @@
 #include "relit/relit.h"
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <memory>
 #include <mutex>
@@ -119,6 +120,16 @@ RelitStatus relit_scene_load(const char* spec, RelitScene** out) {
     });
 }
 
+RelitStatus relit_scene_load_within(const char* spec, const char* allowed_dir, RelitScene** out) {
+    return guarded([&] {
+        require(spec, "scene spec");
+        require(out, "output pointer");
+        *out = nullptr;
+        auto* s = new RelitScene{relit::load_scene(spec, allowed_dir ? allowed_dir : "")};
+        *out = s;
+    });
+}
+
 void relit_scene_free(RelitScene* scene) { delete scene; }
 
 RelitStatus relit_scene_info(const RelitScene* scene, RelitSceneInfo* out) {
@@ -178,6 +189,21 @@ RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions* options,
             stats->ao_rays = s.ao_rays;
             stats->triangles = s.triangles;
         }
+    });
+}
+
+RelitStatus relit_cache_probe(const char* path, RelitCacheProbe* out) {
+    return guarded([&] {
+        require(path, "cache path");
+        require(out, "output pointer");
+        const relit::CacheProbe p = relit::probe_cache(path);
+        *out = RelitCacheProbe{};
+        out->width = uint32_t(p.width);
+        out->height = uint32_t(p.height);
+        out->channels = uint32_t(p.channels);
+        out->file_bytes = p.file_bytes;
+        out->read_bytes = p.read_bytes;
+        std::snprintf(out->compression, sizeof out->compression, "%s", p.compression.c_str());
     });
 }
 

@@ -66,6 +66,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -139,7 +140,7 @@ T load_le(const uint8_t* p) {
 std::string quoted_name(const json& obj) {
     auto it = obj.find("name");
     if (it == obj.end() || !it->is_string() || it->get_ref<const std::string&>().empty()) return "";
-    return " '" + it->get<std::string>() + "'";
+    return " '" + shown(it->get<std::string>()) + "'";
 }
 
 std::string name_of(const json& obj) {
@@ -147,20 +148,81 @@ std::string name_of(const json& obj) {
     return (it != obj.end() && it->is_string()) ? it->get<std::string>() : std::string();
 }
 
-// Reads a whole file. `shown` is how the file is named in messages.
-std::vector<uint8_t> read_file(const fs::path& file, const std::string& shown) {
+// nlohmann's message without the bytes it quotes from the input ("; last read: '...'"): the
+// input is a file that may not be glTF at all, and its content must not reach the message.
+std::string json_message(const json::exception& e) {
+    std::string m = e.what();
+    if (const size_t cut = m.find("; last read:"); cut != std::string::npos) m.resize(cut);
+    return m.size() > 200 ? m.substr(0, 200) + "..." : m;
+}
+
+// Reads a whole regular file. `label` is how the file is named in messages.
+std::vector<uint8_t> read_file(const fs::path& file, const std::string& label) {
     std::error_code ec;
-    if (fs::is_directory(file, ec)) throw fail(ErrorKind::Io, shown, ": is a directory, not a file");
+    if (fs::is_directory(file, ec)) throw fail(ErrorKind::Io, label, ": is a directory, not a file");
+    // A FIFO would block and /dev/zero never ends: regular files only.
+    if (fs::exists(file, ec) && !fs::is_regular_file(file, ec)) throw fail(ErrorKind::Io, label, ": not a regular file");
     std::ifstream in(file, std::ios::binary);
-    if (!in) throw fail(ErrorKind::Io, shown, ": cannot open (", std::strerror(errno), ")");
+    if (!in) throw fail(ErrorKind::Io, label, ": cannot open (", std::strerror(errno), ")");
     in.seekg(0, std::ios::end);
     const std::streamoff size = in.tellg();
-    if (size < 0) throw fail(ErrorKind::Io, shown, ": cannot determine the file size");
+    if (size < 0) throw fail(ErrorKind::Io, label, ": cannot determine the file size");
     in.seekg(0, std::ios::beg);
     std::vector<uint8_t> data(static_cast<size_t>(size));
     if (size > 0 && !in.read(reinterpret_cast<char*>(data.data()), size))
-        throw fail(ErrorKind::Io, shown, ": read failed after ", in.gcount(), " of ", size, " bytes");
+        throw fail(ErrorKind::Io, label, ": read failed after ", in.gcount(), " of ", size, " bytes");
     return data;
+}
+
+// Whether `p` is `root` or lies inside it, comparing whole components (both lexically normal).
+bool is_within(const fs::path& p, const fs::path& root) {
+    auto q = p.begin();
+    for (auto r = root.begin(); r != root.end(); ++r, ++q)
+        if (q == p.end() || *q != *r) return false;
+    return true;
+}
+
+// Resolves `rel` from the folder `from` (canonical, inside `allowed`, which is canonical too)
+// the way the kernel would, one component at a time, and returns the path with every symlink
+// replaced, or nullopt as soon as it would leave `allowed`: a `..` above it, an absolute path,
+// a symlink whose target lies outside. Only paths inside `allowed` are ever looked at, so the
+// answer says nothing about what exists outside it. Throws Io after 40 symlinks (a loop).
+std::optional<fs::path> resolve_beneath(const fs::path& allowed, fs::path from, const fs::path& rel,
+                                        const std::string& label) {
+    if (rel.is_absolute() || rel.has_root_name() || rel.has_root_directory()) return std::nullopt;
+    std::deque<fs::path> pending(rel.begin(), rel.end());
+    int links = 0;
+    fs::path cur = std::move(from);
+    while (!pending.empty()) {
+        const fs::path c = pending.front();
+        pending.pop_front();
+        if (c.empty() || c == ".") continue;
+        if (c == "..") {
+            if (cur == allowed) return std::nullopt;
+            cur = cur.parent_path();
+            continue;
+        }
+        const fs::path next = cur / c;
+        std::error_code ec;
+        if (!fs::is_symlink(fs::symlink_status(next, ec))) {
+            cur = next;  // a file, a folder, or nothing (opening it will say so)
+            continue;
+        }
+        if (++links > 40) throw fail(ErrorKind::Io, label, ": too many levels of symbolic links");
+        fs::path target = fs::read_symlink(next, ec);
+        if (ec) {
+            cur = next;
+            continue;
+        }
+        if (target.is_absolute()) {
+            target = target.lexically_normal();
+            if (!is_within(target, allowed)) return std::nullopt;
+            cur = allowed;
+            target = target.lexically_relative(allowed);
+        }
+        pending.insert(pending.begin(), target.begin(), target.end());
+    }
+    return cur;
 }
 
 // RFC 4648 base64, standard alphabet, optional '=' padding, no whitespace (glTF data URIs).
@@ -266,12 +328,33 @@ const AccessorRule kRuleIndices{"SCALAR", {{kUnsignedByte, false}, {kUnsignedSho
 
 class Loader {
 public:
-    explicit Loader(std::string path) : path_(std::move(path)) {}
+    Loader(std::string path, const std::string& allowed_dir) : path_(std::move(path)) {
+        std::error_code ec;
+        if (allowed_dir.empty()) {
+            // The scene file's own folder (as named: a symlinked scene reads beside the link).
+            fs::path parent = fs::path(path_).parent_path();
+            allowed_ = fs::canonical(parent.empty() ? fs::path(".") : parent, ec);
+            if (ec) throw fail(ErrorKind::Io, path_, ": cannot open (", ec.message(), ")");
+            dir_ = allowed_;
+            file_ = path_;
+            return;
+        }
+        allowed_ = fs::canonical(allowed_dir, ec);
+        if (ec || !fs::is_directory(allowed_))
+            throw fail(ErrorKind::InvalidArgument, "allowed folder ", allowed_dir, " is not a folder");
+        // The scene itself must lie inside too (a path named by a client or by a cache header).
+        const fs::path abs = fs::absolute(path_, ec).lexically_normal();
+        std::optional<fs::path> resolved;
+        if (!ec && is_within(abs, allowed_))
+            resolved = resolve_beneath(allowed_, allowed_, abs.lexically_relative(allowed_), path_);
+        if (!resolved) throw fail(ErrorKind::Io, path_, ": the scene file is outside the allowed folder");
+        file_ = *resolved;
+        dir_ = file_.parent_path();
+    }
 
     Scene load() {
-        dir_ = fs::path(path_).parent_path();
         {
-            const std::vector<uint8_t> file = read_file(path_, path_);
+            const std::vector<uint8_t> file = read_file(file_, path_);
             hasher_.add(file.data(), file.size());
             parse_container(file);  // the file's bytes are freed once parsed
         }
@@ -280,6 +363,7 @@ public:
         check_required_extensions();
         buffers_.resize(top_array("buffers").size());
         external_hashes_.resize(buffers_.size());
+        check_image_uris();
 
         scene_.source = path_;
         load_materials();
@@ -298,8 +382,10 @@ public:
     }
 
 private:
-    std::string path_;
-    fs::path dir_;
+    std::string path_;  // as given, for messages
+    fs::path allowed_;  // canonical: every file the scene names must lie inside
+    fs::path file_;     // the scene file to open (resolved inside allowed_)
+    fs::path dir_;      // the folder its relative URIs start from
     json doc_;
     bool is_glb_ = false;
     std::optional<std::vector<uint8_t>> glb_bin_;
@@ -340,7 +426,7 @@ private:
         try {
             doc_ = json::parse(begin, end);
         } catch (const json::exception& e) {
-            throw bad(where, "not valid glTF JSON (", e.what(), ")");
+            throw bad(where, "not valid glTF JSON (", json_message(e), ")");
         }
     }
 
@@ -421,7 +507,7 @@ private:
         }
         if (v->is_number_unsigned()) return v->get<uint64_t>();
         if (v->is_number_integer() && v->get<int64_t>() >= 0) return static_cast<uint64_t>(v->get<int64_t>());
-        throw bad(where, ": '", key, "' is not a non-negative integer (", v->dump(), ")");
+        throw bad(where, ": '", key, "' is not a non-negative integer (", shown(v->dump()), ")");
     }
 
     double get_number(const json& obj, const char* key, const std::string& where, std::optional<double> def = {}) const {
@@ -430,7 +516,7 @@ private:
             if (def) return *def;
             throw bad(where, ": '", key, "' is missing");
         }
-        if (!v->is_number()) throw bad(where, ": '", key, "' is not a number (", v->dump(), ")");
+        if (!v->is_number()) throw bad(where, ": '", key, "' is not a number (", shown(v->dump()), ")");
         return v->get<double>();
     }
 
@@ -440,7 +526,7 @@ private:
             if (def) return *def;
             throw bad(where, ": '", key, "' is missing");
         }
-        if (!v->is_string()) throw bad(where, ": '", key, "' is not a string (", v->dump(), ")");
+        if (!v->is_string()) throw bad(where, ": '", key, "' is not a string (", shown(v->dump()), ")");
         return v->get<std::string>();
     }
 
@@ -471,9 +557,9 @@ private:
         const json* asset = find(doc_, "asset");
         if (!asset || !asset->is_object()) throw bad("'asset' is missing (not a glTF 2.0 file?)");
         const std::string version = get_string(*asset, "version", "asset");
-        if (version.rfind("2.", 0) != 0) throw bad("glTF version '", version, "' (only 2.x is supported)");
+        if (version.rfind("2.", 0) != 0) throw bad("glTF version '", shown(version), "' (only 2.x is supported)");
         const std::string min_version = get_string(*asset, "minVersion", "asset", std::string("2.0"));
-        if (min_version != "2.0") throw bad("asset.minVersion '", min_version, "' (only 2.0 is supported)");
+        if (min_version != "2.0") throw bad("asset.minVersion '", shown(min_version), "' (only 2.0 is supported)");
     }
 
     void check_required_extensions() const {
@@ -482,9 +568,9 @@ private:
         if (!req->is_array()) throw bad("'extensionsRequired' is not an array");
         std::string unknown;
         for (const json& e : *req) {
-            if (!e.is_string()) throw bad("'extensionsRequired' holds a non-string (", e.dump(), ")");
+            if (!e.is_string()) throw bad("'extensionsRequired' holds a non-string (", shown(e.dump()), ")");
             if (!kSupportedRequiredExtensions.count(e.get<std::string>()))
-                unknown += (unknown.empty() ? "" : ", ") + e.get<std::string>();
+                unknown += (unknown.empty() ? "" : ", ") + shown(e.get<std::string>());
         }
         if (!unknown.empty())
             throw bad("requires unsupported glTF extension(s): ", unknown, " (relit supports: KHR_materials_emissive_strength)");
@@ -515,11 +601,8 @@ private:
                 if (!decoded) throw bad(where, ": data URI holds invalid base64");
                 data = std::move(*decoded);
             } else {
-                if (has_scheme(uri)) throw bad(where, ": URI '", uri, "' has a scheme (only data: URIs and relative file paths are supported)");
-                auto decoded = percent_decode(uri);
-                if (!decoded) throw bad(where, ": URI '", uri, "' has an invalid percent escape");
-                const fs::path file = dir_ / fs::path(*decoded);
-                data = read_file(file, path_ + ": " + where + " ('" + file.string() + "')");
+                const fs::path file = file_uri(uri, where);
+                data = read_file(file, path_ + ": " + where + " (URI '" + shown(uri) + "')");
                 ContentHasher h;  // every byte of the file, before it is cut to byteLength
                 h.add_u64(data.size());
                 h.add(data.data(), data.size());
@@ -531,6 +614,37 @@ private:
         data.resize(byte_length);  // reads are bounded by byteLength, not by padding after it
         buffers_[index] = std::move(data);
         return *buffers_[index];
+    }
+
+    // A file URI (relative, percent-encoded) as the file to open inside allowed_. The refusal
+    // names the URI only: nothing about the file it leads to (its size, whether it exists).
+    fs::path file_uri(const std::string& uri, const std::string& where) const {
+        if (has_scheme(uri))
+            throw bad(where, ": URI '", shown(uri), "' has a scheme (only data: URIs and relative file paths are supported)");
+        auto decoded = percent_decode(uri);
+        if (!decoded) throw bad(where, ": URI '", shown(uri), "' has an invalid percent escape");
+        if (decoded->find('\0') != std::string::npos) throw bad(where, ": URI '", shown(uri), "' holds a NUL byte");
+        const auto file = resolve_beneath(allowed_, dir_, fs::path(*decoded), path_ + ": " + where);
+        if (!file)
+            throw fail(ErrorKind::Io, path_, ": ", where, ": URI '", shown(uri),
+                       "' is outside the allowed folder (the scene's folder, or the service's root)");
+        return *file;
+    }
+
+    // Images are not read (textures are not sampled yet), but their file URIs follow the
+    // buffers' rule all the same, so that a scene loads or not the same way once they are.
+    void check_image_uris() const {
+        const json& images = top_array("images");
+        for (size_t i = 0; i < images.size(); ++i) {
+            if (!images[i].is_object()) throw bad("images ", i, " is not an object");
+            const json* uri = find(images[i], "uri");
+            if (!uri) continue;
+            const std::string where = "image " + std::to_string(i) + quoted_name(images[i]);
+            if (!uri->is_string()) throw bad(where, ": 'uri' is not a string");
+            const std::string& u = uri->get_ref<const std::string&>();
+            if (u.rfind("data:", 0) == 0) continue;
+            file_uri(u, where);
+        }
     }
 
     // Resolves and bounds-checks accessor `index` for one use. `who` names the use
@@ -548,7 +662,7 @@ private:
         if (norm && !norm->is_boolean()) throw bad(where, ": 'normalized' is not a boolean");
         v.normalized = norm && norm->get<bool>();
         const std::string type = get_string(a, "type", where);
-        if (type != rule.type) throw bad(where, ": type is ", type, " but ", rule.type, " is required");
+        if (type != rule.type) throw bad(where, ": type is ", shown(type), " but ", rule.type, " is required");
         v.components = type == "SCALAR" ? 1 : type == "VEC2" ? 2 : 3;
         bool allowed = false;
         for (const auto& [t, n] : rule.components) allowed |= (t == v.component_type && n == v.normalized);
@@ -715,7 +829,7 @@ private:
             if (const json* list = find(sc, "nodes")) {
                 if (!list->is_array()) throw bad(where, ": 'nodes' is not an array");
                 for (const json& n : *list) {
-                    if (!n.is_number_unsigned()) throw bad(where, ": 'nodes' holds a non-index (", n.dump(), ")");
+                    if (!n.is_number_unsigned()) throw bad(where, ": 'nodes' holds a non-index (", shown(n.dump()), ")");
                     roots.push_back(n.get<uint64_t>());
                 }
             }
@@ -738,7 +852,7 @@ private:
         if (!list) return out;
         if (!list->is_array()) throw bad(where, ": 'children' is not an array");
         for (const json& c : *list) {
-            if (!c.is_number_unsigned()) throw bad(where, ": 'children' holds a non-index (", c.dump(), ")");
+            if (!c.is_number_unsigned()) throw bad(where, ": 'children' holds a non-index (", shown(c.dump()), ")");
             out.push_back(c.get<uint64_t>());
         }
         return out;
@@ -894,7 +1008,7 @@ private:
             warn(where, ": orthographic cameras are not supported; camera skipped");
             return;
         }
-        if (type != "perspective") throw bad(where, ": unknown camera type '", type, "'");
+        if (type != "perspective") throw bad(where, ": unknown camera type '", shown(type), "'");
         const json* persp = find(cam, "perspective");
         if (!persp || !persp->is_object()) throw bad(where, ": 'perspective' is missing");
         Camera c;
@@ -955,12 +1069,12 @@ private:
 
 }  // namespace
 
-Scene load_gltf(const std::string& path) {
+Scene load_gltf(const std::string& path, const std::string& allowed_dir) {
     try {
-        return Loader(path).load();
+        return Loader(path, allowed_dir).load();
     } catch (const json::exception& e) {
         // The accessors above check types first; this is a safety net for anything they missed.
-        throw fail(ErrorKind::Format, path, ": malformed glTF JSON (", e.what(), ")");
+        throw fail(ErrorKind::Format, path, ": malformed glTF JSON (", json_message(e), ")");
     }
 }
 

@@ -108,15 +108,15 @@ std::string mesh_content_hash(const std::vector<Mesh>& meshes) {
     return h.hex();
 }
 
-Scene load_scene(const std::string& spec) {
+Scene load_scene(const std::string& spec, const std::string& allowed_dir) {
     if (spec == "demo") return make_demo_scene();
     auto ends_with = [&](const char* suffix) {
         std::string s = spec, x = suffix;
         std::transform(s.begin(), s.end(), s.begin(), ::tolower);
         return s.size() >= x.size() && s.compare(s.size() - x.size(), x.size(), x) == 0;
     };
-    if (ends_with(".gltf") || ends_with(".glb")) return load_gltf(spec);
-    throw fail(ErrorKind::InvalidArgument, "scene '", spec, "': expected 'demo' or a .gltf/.glb file");
+    if (ends_with(".gltf") || ends_with(".glb")) return load_gltf(spec, allowed_dir);
+    throw fail(ErrorKind::InvalidArgument, "scene '", shown(spec), "': expected 'demo' or a .gltf/.glb file");
 }
 
 }  // namespace relit

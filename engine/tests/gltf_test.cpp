@@ -650,3 +650,98 @@ TEST_F(GltfTest, DamagedFilesOnlyEverThrowRelitErrors) {
 }
 
 }  // namespace
+
+// Every file URI resolves, symlinks followed, inside the allowed folder: the scene's own folder
+// by default (the CLI), or a root given by the caller (the service). A URI that leads out is
+// refused naming the URI only: the message is the same whether the target exists or not and
+// never says its size (the old "byteLength is N but its data has only M bytes" told M).
+TEST_F(GltfTest, FileUrisCannotLeaveTheAllowedFolder) {
+    const Builder b = reference_scene();
+    fs::create_directories(dir / "scene" / "sub");
+    fs::create_directories(dir / "outside");
+    fs::create_directories(dir / "shared");
+    write_bytes(dir / "scene" / "sub" / "ok.bin", b.bin);
+    write_bytes(dir / "shared" / "ok.bin", b.bin);
+    write_text(dir / "outside" / "secret.txt", std::string(12345, 's'));
+    fs::create_symlink("../outside/secret.txt", dir / "scene" / "link_out");
+    fs::create_symlink(dir / "outside", dir / "scene" / "abs_dir_out");
+    fs::create_symlink("sub/ok.bin", dir / "scene" / "link_in");
+    fs::create_symlink(dir / "scene" / "sub", dir / "scene" / "abs_dir_in");
+    auto scene_with = [&](const std::string& name, const std::string& uri) {
+        write_text(dir / "scene" / name, b.with_buffer({{"uri", uri}}).dump());
+        return (dir / "scene" / name).string();
+    };
+    auto refused = [&](const std::string& uri, const std::string& allowed = {}) {
+        const std::string path = scene_with("escape.gltf", uri);
+        try {
+            relit::load_gltf(path, allowed);
+            ADD_FAILURE() << uri << " was read";
+            return std::string();
+        } catch (const relit::Error& e) {
+            const std::string m = e.what();
+            EXPECT_EQ(static_cast<int>(e.kind()), static_cast<int>(relit::ErrorKind::Io)) << m;
+            EXPECT_NE(m.find(path), std::string::npos) << m;
+            EXPECT_NE(m.find("buffer 0"), std::string::npos) << m;
+            EXPECT_NE(m.find("URI '" + uri.substr(0, 64)), std::string::npos) << m;  // quoted names are cut at 64
+            EXPECT_NE(m.find("' is outside the allowed folder"), std::string::npos) << m;
+            EXPECT_EQ(m.find("12345"), std::string::npos) << "the message tells the target's size: " << m;
+            // Nothing past the URI that could differ with the target: the same text for all.
+            const size_t at = m.find("' is outside");
+            return at == std::string::npos ? m : m.substr(at);
+        }
+    };
+    const std::string same = refused("../outside/secret.txt");
+    EXPECT_EQ(refused("../outside/no-such-file.bin"), same) << "existence must not show";
+    EXPECT_EQ(refused("%2E%2E/outside/secret.txt"), same);
+    EXPECT_EQ(refused("sub/../../outside/secret.txt"), same);
+    EXPECT_EQ(refused((dir / "outside" / "secret.txt").string()), same);  // absolute
+    EXPECT_EQ(refused("link_out"), same);                                  // a symlink leading out
+    EXPECT_EQ(refused("abs_dir_out/secret.txt"), same);                    // through an absolute one
+    EXPECT_EQ(refused("../shared/ok.bin"), same);  // a sibling is outside the scene's folder too
+
+    // Inside: plain, with a detour, through relative and absolute symlinks that stay inside.
+    for (const char* uri : {"sub/ok.bin", "sub/../sub/ok.bin", "./sub//ok.bin", "link_in", "abs_dir_in/ok.bin"}) {
+        const std::string path = scene_with("inside.gltf", uri);
+        expect_reference_scene(relit::load_gltf(path), path);
+    }
+    // A wider allowed folder (a service's root) lets the scene read beside its folder, and
+    // still not above the root.
+    const std::string shared = scene_with("shared.gltf", "../shared/ok.bin");
+    expect_reference_scene(relit::load_gltf(shared, dir.string()), shared);
+    EXPECT_EQ(refused("../../outside-root.bin", dir.string()), same);
+    // The scene file itself must lie inside that root.
+    write_text(dir / "outside" / "s.gltf", b.with_buffer({{"uri", "x.bin"}}).dump());
+    try {
+        relit::load_gltf((dir / "outside" / "s.gltf").string(), (dir / "scene").string());
+        ADD_FAILURE() << "a scene outside the root loaded";
+    } catch (const relit::Error& e) {
+        EXPECT_NE(std::string(e.what()).find("the scene file is outside the allowed folder"), std::string::npos) << e.what();
+    }
+}
+
+// Images are not read yet, but their URIs follow the same rule.
+TEST_F(GltfTest, ImageUrisCannotLeaveTheAllowedFolder) {
+    json doc = json::parse(reference_scene().gltf_embedded());
+    doc["images"] = json::array({{{"uri", "textures/wood.png"}}});
+    const std::string ok = write_gltf("img.gltf", doc.dump());
+    EXPECT_NO_THROW(relit::load_gltf(ok));  // inside (and missing: images are not opened)
+    doc["images"].push_back({{"uri", "../../etc/passwd"}});
+    const std::string path = write_gltf("img_out.gltf", doc.dump());
+    EXPECT_MESSAGE(load_error(path, relit::ErrorKind::Io), path, "image 1", "URI '../../etc/passwd' is outside the allowed folder");
+}
+
+// Names and values quoted from the JSON are cut to 64 characters, and the JSON parser's
+// "last read" excerpt of the input is dropped: a file that is not glTF is not echoed.
+TEST_F(GltfTest, MessagesDoNotEchoTheFilesContent) {
+    // A quote makes the parser read on to the line's end, which it used to quote back.
+    const std::string path = write_gltf("text.gltf", "\"secret-password-line\n");
+    const std::string m = load_error(path);
+    EXPECT_MESSAGE(m, path, "not valid glTF JSON");
+    EXPECT_EQ(m.find("secret"), std::string::npos) << m;
+    json doc = json::parse(reference_scene().gltf_embedded());
+    doc["asset"]["version"] = std::string(5000, 'v');
+    const std::string v = write_gltf("longversion.gltf", doc.dump());
+    const std::string mv = load_error(v);
+    EXPECT_MESSAGE(mv, v, "glTF version");
+    EXPECT_LT(mv.size(), v.size() + 200) << mv;
+}

@@ -40,8 +40,12 @@ RELIT_API const char* relit_last_error(void);
 
 /* ---- scenes ---- */
 
-/* spec: "demo" or a .gltf/.glb path. */
+/* spec: "demo" or a .gltf/.glb path. Files the scene names must lie in its own folder. */
 RELIT_API RelitStatus relit_scene_load(const char* spec, RelitScene** out);
+/* The same, with every file the scene names (and the scene file itself) resolved, symlinks
+ * followed, inside allowed_dir (a service's root); NULL or "": the scene file's folder. A URI
+ * that leads out is refused (RELIT_ERROR_IO) naming the URI, never anything about its target. */
+RELIT_API RelitStatus relit_scene_load_within(const char* spec, const char* allowed_dir, RelitScene** out);
 RELIT_API void relit_scene_free(RelitScene* scene);
 
 typedef struct RelitSceneInfo {
@@ -86,6 +90,20 @@ RELIT_API RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions
                                  RelitBakeStats* stats);
 
 /* ---- caches ---- */
+
+/* What relit_cache_read would take, from the file's header alone: sizes are checked (limits in
+ * engine/include/relit/exr_probe.hpp) and nothing is allocated per pixel, so a caller with a
+ * memory budget can refuse before reading. */
+typedef struct RelitCacheProbe {
+    uint32_t width;      /* the cache's size (the display window) */
+    uint32_t height;
+    uint32_t channels;   /* in the file */
+    uint32_t reserved;
+    uint64_t file_bytes;
+    uint64_t read_bytes; /* host memory relit_cache_read holds at its peak (an estimate) */
+    char compression[16]; /* "zip", "piz", "none", ... NUL-terminated */
+} RelitCacheProbe;
+RELIT_API RelitStatus relit_cache_probe(const char* path, RelitCacheProbe* out);
 
 /* mapping: NULL for a relit cache, else a preset name ("generic", "cycles") or a .map file. */
 RELIT_API RelitStatus relit_cache_read(const char* path, const char* mapping, RelitCache** out);

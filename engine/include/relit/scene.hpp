@@ -77,9 +77,13 @@ Scene make_demo_scene();
 
 // glTF 2.0 (.gltf with embedded or external buffers, .glb). See engine/src/gltf.cpp for
 // what is supported and how metallic-roughness maps to Kd/Ks/rough/Kr.
-Scene load_gltf(const std::string& path);
+// Every file the scene names (buffer and image URIs) must resolve, symlinks followed, inside
+// `allowed_dir`: the scene file's own folder when empty (the CLI), the service's root
+// otherwise, and then the scene file itself must lie inside it too. A URI that leads out is
+// refused (Error Io) naming the URI and nothing about its target.
+Scene load_gltf(const std::string& path, const std::string& allowed_dir = {});
 
-// "demo" or a .gltf/.glb path.
-Scene load_scene(const std::string& spec);
+// "demo" or a .gltf/.glb path (with load_gltf's `allowed_dir`).
+Scene load_scene(const std::string& spec, const std::string& allowed_dir = {});
 
 }  // namespace relit

@@ -63,6 +63,18 @@ pub struct RelitCacheHeader {
 }
 
 #[repr(C)]
+#[derive(Clone, Copy)]
+pub struct RelitCacheProbe {
+    pub width: u32,
+    pub height: u32,
+    pub channels: u32,
+    pub reserved: u32,
+    pub file_bytes: u64,
+    pub read_bytes: u64,
+    pub compression: [c_char; 16],
+}
+
+#[repr(C)]
 pub struct RelitImageChannel {
     pub name: *const c_char,
     pub data: *const f32,
@@ -164,6 +176,8 @@ extern "C" {
     pub fn relit_abi_version() -> u32;
     pub fn relit_last_error() -> *const c_char;
     pub fn relit_scene_load(spec: *const c_char, out: *mut *mut RelitScene) -> RelitStatus;
+    pub fn relit_scene_load_within(spec: *const c_char, allowed_dir: *const c_char, out: *mut *mut RelitScene) -> RelitStatus;
+    pub fn relit_cache_probe(path: *const c_char, out: *mut RelitCacheProbe) -> RelitStatus;
     pub fn relit_scene_free(scene: *mut RelitScene);
     pub fn relit_scene_info(scene: *const RelitScene, out: *mut RelitSceneInfo) -> RelitStatus;
     pub fn relit_scene_camera_name(scene: *const RelitScene, i: u32) -> *const c_char;

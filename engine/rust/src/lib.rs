@@ -120,13 +120,29 @@ unsafe extern "C" fn progress_trampoline(user: *mut c_void, done: u64, total: u6
 }
 
 impl Scene {
-    /// Loads `"demo"` (the built-in set) or a `.gltf` / `.glb` file.
+    /// Loads `"demo"` (the built-in set) or a `.gltf` / `.glb` file; the files it names must
+    /// lie in its own folder.
     pub fn load(spec: &str) -> Result<Scene> {
         let spec = c_string("scene spec", spec.as_bytes())?;
         let mut raw = std::ptr::null_mut();
         // SAFETY: valid C string and out pointer.
         check(unsafe { ffi::relit_scene_load(spec.as_ptr(), &mut raw) })?;
         Ok(Scene { raw: NonNull::new(raw).ok_or_else(|| Error::Internal("relit_scene_load returned NULL".into()))? })
+    }
+
+    /// [`Scene::load`] with every file the scene names (buffer and image URIs, symlinks
+    /// followed), and the scene file itself, resolved inside `allowed_dir` (a service's root);
+    /// `None`: the scene file's own folder. A URI that leads out is refused ([`Error::Io`])
+    /// naming the URI and nothing about its target.
+    pub fn load_within(spec: &str, allowed_dir: Option<&Path>) -> Result<Scene> {
+        let spec = c_string("scene spec", spec.as_bytes())?;
+        let dir = allowed_dir.map(c_path).transpose()?;
+        let mut raw = std::ptr::null_mut();
+        // SAFETY: valid C strings (or NULL) and out pointer.
+        check(unsafe {
+            ffi::relit_scene_load_within(spec.as_ptr(), dir.as_ref().map_or(std::ptr::null(), |d| d.as_ptr()), &mut raw)
+        })?;
+        Ok(Scene { raw: NonNull::new(raw).ok_or_else(|| Error::Internal("relit_scene_load_within returned NULL".into()))? })
     }
 
     pub fn info(&self) -> SceneInfo {
@@ -203,6 +219,22 @@ pub struct CacheHeader {
     pub camera_position: [f32; 3],
 }
 
+/// What [`Cache::read`] would take, from the file's header alone.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CacheProbe {
+    /// The cache's size (the display window).
+    pub width: u32,
+    pub height: u32,
+    /// Channels in the file.
+    pub channels: u32,
+    /// `"zip"`, `"piz"`, `"none"`, ...
+    pub compression: String,
+    pub file_bytes: u64,
+    /// Host memory a read holds at its peak, estimated (planes and ids, 92 bytes per pixel,
+    /// plus OpenEXR's line buffers).
+    pub read_bytes: u64,
+}
+
 /// A lighting cache in host memory: one f32 plane per channel plus object ids.
 pub struct Cache {
     raw: NonNull<ffi::RelitCache>,
@@ -223,6 +255,34 @@ impl Cache {
         // SAFETY: valid C strings (or NULL) and out pointer.
         check(unsafe { ffi::relit_cache_read(p.as_ptr(), m.as_ref().map_or(std::ptr::null(), |m| m.as_ptr()), &mut raw) })?;
         Ok(Cache { raw: NonNull::new(raw).ok_or_else(|| Error::Internal("relit_cache_read returned NULL".into()))? })
+    }
+
+    /// Reads only the header and checks what it claims: the sizes against the engine's limits
+    /// and against the file's own bytes (`engine/include/relit/exr_probe.hpp`). Cheap, and
+    /// allocates nothing per pixel: a service checks its memory budget with it before reading.
+    pub fn probe(path: &Path) -> Result<CacheProbe> {
+        let p = c_path(path)?;
+        let mut raw = ffi::RelitCacheProbe {
+            width: 0,
+            height: 0,
+            channels: 0,
+            reserved: 0,
+            file_bytes: 0,
+            read_bytes: 0,
+            compression: [0; 16],
+        };
+        // SAFETY: valid C string and out pointer.
+        check(unsafe { ffi::relit_cache_probe(p.as_ptr(), &mut raw) })?;
+        // SAFETY: the engine NUL-terminates the 16 bytes.
+        let compression = unsafe { CStr::from_ptr(raw.compression.as_ptr()) }.to_string_lossy().into_owned();
+        Ok(CacheProbe {
+            width: raw.width,
+            height: raw.height,
+            channels: raw.channels,
+            compression,
+            file_bytes: raw.file_bytes,
+            read_bytes: raw.read_bytes,
+        })
     }
 
     /// Writes atomically (temporary file, then rename).

@@ -200,3 +200,62 @@ fn shadow_map_masks_come_back_through_the_abi_and_agree_with_the_tracer() {
     let mut short = vec![0.0f32; 3];
     assert!(matches!(shadow_map_mask(&scene, &cache, &spot, &mut short), Err(Error::InvalidArgument(_))));
 }
+
+#[test]
+fn probe_says_what_a_read_takes_without_reading() {
+    let dir = temp_dir("probe");
+    let (cache, _) = Scene::load("demo").unwrap().bake(&BakeOptions { width: 40, height: 17, ao_samples: 0, ..Default::default() }, None).unwrap();
+    let path = dir.join("c.exr");
+    cache.write(&path).unwrap();
+    let p = Cache::probe(&path).unwrap();
+    assert_eq!((p.width, p.height, p.channels), (40, 17, 23));
+    assert_eq!(p.compression, "zip");
+    assert_eq!(p.file_bytes, std::fs::metadata(&path).unwrap().len());
+    // 22 float planes and the ids, at least; OpenEXR's buffers come on top.
+    assert!(p.read_bytes >= 40 * 17 * 92, "{p:?}");
+    match Cache::probe(&dir.join("none.exr")) {
+        Err(Error::Io(m)) => assert!(m.contains("no such file"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A one-triangle glTF whose buffer is the file `uri` names (36 bytes of positions).
+fn triangle_gltf(uri: &str) -> String {
+    format!(
+        r#"{{"asset":{{"version":"2.0"}},"buffers":[{{"uri":"{uri}","byteLength":36}}],
+            "bufferViews":[{{"buffer":0,"byteLength":36}}],
+            "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"}}],
+            "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}}}}]}}],"nodes":[{{"mesh":0}}],"scenes":[{{"nodes":[0]}}]}}"#
+    )
+}
+
+#[test]
+fn scene_files_stay_inside_the_allowed_folder() {
+    let dir = temp_dir("within");
+    std::fs::create_dir_all(dir.join("shots")).unwrap();
+    let tri: Vec<u8> = [0.0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+    std::fs::write(dir.join("tri.bin"), &tri).unwrap();
+    let scene = dir.join("shots/tri.gltf");
+    std::fs::write(&scene, triangle_gltf("../tri.bin")).unwrap();
+    let spec = scene.to_str().unwrap();
+    // By default the scene's own folder: the buffer beside it is outside.
+    match Scene::load(spec) {
+        Err(Error::Io(m)) => assert!(m.contains("URI '../tri.bin' is outside the allowed folder"), "{m}"),
+        other => panic!("{:?}", other.map(|s| s.info())),
+    }
+    // With the parent as the allowed folder (a service's root) it loads.
+    assert_eq!(Scene::load_within(spec, Some(&dir)).unwrap().info().triangles, 1);
+    // A root named through `..` is the same folder.
+    match Scene::load_within(spec, Some(&dir.join("shots/../shots/.."))) {
+        Ok(s) => assert_eq!(s.info().triangles, 1),
+        Err(e) => panic!("{e}"),
+    }
+    // A root that does not hold the scene refuses the scene itself.
+    std::fs::create_dir_all(dir.join("inner")).unwrap();
+    match Scene::load_within(spec, Some(&dir.join("inner"))) {
+        Err(Error::Io(m)) => assert!(m.contains("the scene file is outside the allowed folder"), "{m}"),
+        other => panic!("{:?}", other.map(|s| s.info())),
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
