@@ -1,6 +1,7 @@
 //! Direct manipulation (Lpics, section 5): a lighting TD points at the frame and the light
 //! moves to make it so. Pure geometry on the cache: the cached position and normal under a pixel
 //! and the camera position are all that is needed.
+use relit_compute::light::params::{validate, LightFrame};
 use relit_compute::light::reference::shade_light;
 use relit_compute::light::{CacheData, Light, LightType, Rig};
 
@@ -12,7 +13,35 @@ fn at(c: &CacheData, x: u32, y: u32) -> Result<([f32; 3], [f32; 3]), String> {
     if !(c.a[i] > 0.0) {
         return Err(format!("no surface under pixel ({x}, {y})"));
     }
-    Ok(([c.p[0][i], c.p[1][i], c.p[2][i]], [c.n[0][i], c.n[1][i], c.n[2][i]]))
+    let (p, n) = ([c.p[0][i], c.p[1][i], c.p[2][i]], [c.n[0][i], c.n[1][i], c.n[2][i]]);
+    // The cache reader refuses these, but a CacheData can come from elsewhere.
+    if !p.iter().chain(&n).all(|v| v.is_finite()) {
+        return Err(format!("pixel ({x}, {y}): the cached position {p:?} or normal {n:?} is not finite"));
+    }
+    Ok((p, n))
+}
+
+/// `out` if it is a light the kernels can render and that points where it was placed: finite,
+/// valid (params::validate), and with a direction (aim != position) and a frame, whatever its
+/// type needs otherwise, since the placement is all about where it points. Else an error
+/// naming the pixel, so that a degenerate placement is refused instead of sent on as NaN.
+fn usable(out: Light, pixel: &str) -> Result<Light, String> {
+    let refuse = |why: String| Err(format!("{pixel}: the placed light {:?} is not usable: {why}", out.name));
+    if !out.position.iter().all(|v| v.is_finite()) {
+        return refuse(format!("its position {:?} is not finite", out.position));
+    }
+    if out.aim == out.position {
+        return refuse("its position equals its aim (its distance is below float precision at that point)".into());
+    }
+    if out.kind != LightType::Omni {
+        if let Err(e) = LightFrame::try_of(&out) {
+            return refuse(format!("{e}; give it another up"));
+        }
+    }
+    if let Err(e) = validate(&out) {
+        return refuse(e);
+    }
+    Ok(out)
 }
 
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
@@ -44,13 +73,22 @@ pub fn place_highlight(c: &CacheData, light: &Light, x: u32, y: u32) -> Result<L
         return Err(format!("light \"{}\": a dome light has no highlight to place", light.name));
     }
     let (p, n) = at(c, x, y)?;
-    let v = unit(sub(c.camera_position, p));
+    let pixel = format!("pixel ({x}, {y})");
+    let to_camera = sub(c.camera_position, p);
+    if !(length(to_camera) > 0.0) || !c.camera_position.iter().all(|v| v.is_finite()) {
+        return Err(format!("{pixel}: the camera position {:?} gives no view direction there", c.camera_position));
+    }
+    if !(length(n) > 0.0) {
+        return Err(format!("{pixel}: the cached normal is zero: no mirror direction"));
+    }
+    let v = unit(to_camera);
+    let n = unit(n);
     let r = sub(scale(n, 2.0 * dot(n, v)), v); // reflect(-v, n) reversed: towards the light
     let mut out = light.clone();
     let dist = length(sub(light.position, p)).max(1e-3);
     out.position = add(p, scale(unit(r), dist));
     out.aim = p;
-    Ok(out)
+    usable(out, &pixel)
 }
 
 /// Moves `light` so the shadow of the surface under pixel `from` falls on pixel `to`: onto the
@@ -70,7 +108,7 @@ pub fn place_shadow(c: &CacheData, light: &Light, from: (u32, u32), to: (u32, u3
     let dist = length(sub(light.position, pa)).max(1e-3);
     out.position = add(pa, scale(unit(dir), dist));
     out.aim = pb;
-    Ok(out)
+    usable(out, &format!("pixels ({}, {}) -> ({}, {})", from.0, from.1, to.0, to.1))
 }
 
 /// What is under pixel (x, y): the object id (0: no surface) and every active light that

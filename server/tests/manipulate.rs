@@ -106,3 +106,77 @@ fn a_pick_names_the_object_and_the_lights_brightest_first_as_the_gpu_renders_the
     let e = relit_server::manipulate::pick(&data, &rig, &[], 240, 0).unwrap_err();
     assert!(e.contains("(240, 0)"), "{e}");
 }
+
+/// A 4x3 cache, every pixel covered, all at the origin facing the camera at (0, 0, 5).
+fn crafted() -> relit_compute::light::CacheData {
+    let mut c = relit_compute::light::CacheData::blank(4, 3);
+    c.camera_position = [0.0, 0.0, 5.0];
+    for i in 0..c.pixels() {
+        c.a[i] = 1.0;
+        c.n[2][i] = 1.0;
+        c.p[0][i] = i as f32 * 0.1; // distinct points, so shadows have a direction
+    }
+    c
+}
+
+fn spot(position: [f32; 3]) -> Light {
+    let mut l = Light::new("key", LightType::Spot, position);
+    l.shape = Some(Shape { width: 0.5, height: 0.5, ..Shape::default() });
+    l
+}
+
+/// Direct manipulation never hands on a light that is not finite or has no usable frame: each
+/// case is refused naming the pixel, where it used to return NaN for every later frame.
+#[test]
+fn placements_that_would_give_an_unusable_light_are_refused_naming_the_pixel() {
+    let good = crafted();
+    // The sane case still places: straight back towards the camera (the normal is +z).
+    let placed = place_highlight(&good, &spot([0.0, 3.0, 3.0]), 0, 0).unwrap();
+    assert!(placed.position.iter().all(|v| v.is_finite()) && placed.position[2] > 0.0, "{:?}", placed.position);
+
+    // A NaN position or an infinite normal under the pixel (a CacheData not from the reader).
+    let mut c = crafted();
+    c.p[1][6] = f32::NAN; // pixel (2, 1)
+    let e = place_highlight(&c, &spot([0.0, 3.0, 3.0]), 2, 1).unwrap_err();
+    assert!(e.contains("pixel (2, 1)") && e.contains("not finite"), "{e}");
+    let mut c = crafted();
+    c.n[0][5] = f32::INFINITY; // pixel (1, 1)
+    let e = place_highlight(&c, &spot([0.0, 3.0, 3.0]), 1, 1).unwrap_err();
+    assert!(e.contains("pixel (1, 1)") && e.contains("not finite"), "{e}");
+    let e = place_shadow(&c, &spot([0.0, 3.0, 3.0]), (1, 1), (0, 0)).unwrap_err();
+    assert!(e.contains("pixel (1, 1)") && e.contains("not finite"), "{e}");
+
+    // The camera at the surface point: no view direction. A zero normal: no mirror direction.
+    let mut c = crafted();
+    c.camera_position = [0.0, 0.0, 0.0];
+    let e = place_highlight(&c, &spot([0.0, 3.0, 3.0]), 0, 0).unwrap_err();
+    assert!(e.contains("pixel (0, 0)") && e.contains("no view direction"), "{e}");
+    let mut c = crafted();
+    c.n[2][0] = 0.0;
+    let e = place_highlight(&c, &spot([0.0, 3.0, 3.0]), 0, 0).unwrap_err();
+    assert!(e.contains("pixel (0, 0)") && e.contains("normal is zero"), "{e}");
+
+    // The light so far away that its distance overflows: the placed position is not finite.
+    let e = place_highlight(&good, &spot([1e38, 1e38, 1e38]), 3, 2).unwrap_err();
+    assert!(e.contains("pixel (3, 2)") && e.contains("not usable") && e.contains("not finite"), "{e}");
+    let e = place_shadow(&good, &spot([1e38, 1e38, 1e38]), (3, 2), (0, 0)).unwrap_err();
+    assert!(e.contains("pixels (3, 2) -> (0, 0)") && e.contains("not finite"), "{e}");
+
+    // Up along the mirror direction (+z here, the normal facing the camera): a spot has no frame.
+    let mut l = spot([0.0, 3.0, 3.0]);
+    l.up = [0.0, 0.0, 1.0];
+    let e = place_highlight(&good, &l, 0, 0).unwrap_err();
+    assert!(e.contains("pixel (0, 0)") && e.contains("parallel") && e.contains("another up"), "{e}");
+    // An omni light needs no frame (docs/lights.md), so the same placement is fine for it.
+    let mut omni = Light::new("bulb", LightType::Omni, [0.0, 3.0, 3.0]);
+    omni.up = [0.0, 0.0, 1.0];
+    assert!(place_highlight(&good, &omni, 0, 0).is_ok());
+
+    // A point so far out that the light's distance is below float precision there: position
+    // and aim would coincide.
+    let mut c = crafted();
+    c.p = [vec![1e30; 12], vec![0.0; 12], vec![0.0; 12]];
+    c.camera_position = [1e30, 0.0, 5e29];
+    let e = place_highlight(&c, &spot([1e30, 1.0, 0.0]), 0, 0).unwrap_err();
+    assert!(e.contains("pixel (0, 0)") && e.contains("not usable"), "{e}");
+}
