@@ -58,6 +58,7 @@ fn chunk(ctx: &Context, dir: &Path, cache: &FramePath, rig: &AnimatedRig, frames
         images: Arc::new(|p: &Path| Err(format!("{}: no images in this bench", p.display()))),
         shadows: false,
         shadow_geometry: None,
+        shadow_root: None,
         frames: frames.to_vec(),
         background: false,
     });

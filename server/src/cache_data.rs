@@ -13,6 +13,11 @@ pub fn cache_data(cache: &Cache) -> Result<CacheData> {
             "the cache has no camera (worldToCamera): relighting needs the camera position for specular".into(),
         ));
     }
+    // The engine refuses a non-finite camera, and non-finite P, N or Z where A > 0; the copy
+    // below changes no value, so the kernels see exactly what the reader checked.
+    if !header.camera_position.iter().all(|v| v.is_finite()) {
+        return Err(Error::Session(format!("the cache's camera position {:?} is not finite", header.camera_position)));
+    }
     let plane = |n: &str| cache.plane(n).map(|p| p.to_vec());
     let three = |a: &str, b: &str, c: &str| -> Result<[Vec<f32>; 3]> { Ok([plane(a)?, plane(b)?, plane(c)?]) };
     let data = CacheData {

@@ -130,7 +130,13 @@ pub fn shared_sources(rig: &Rig) -> Vec<Option<usize>> {
 /// `Ok(None)` (with a warning) when the cache does not say what it was baked from. The
 /// recorded scene must still hash to what the cache recorded (an edited or replaced file is an
 /// error naming both hashes); a stand-in may differ, with a warning.
-pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> Result<Option<ShadowGeometry>> {
+///
+/// `root`: a service's root folder (canonical), `None` for the CLI. With a root, whichever
+/// scene is loaded (a stand-in, or the path a cache header names, which a crafted cache can set
+/// to anything) is taken relative to the root, must lie inside it, and reads its buffers from
+/// inside it only (the engine resolves every path, symlinks followed, and refuses naming the
+/// path alone, so a refusal tells nothing about files outside). `"demo"` is built in.
+pub fn load_geometry(cache: &Cache, stand_in: Option<&str>, root: Option<&std::path::Path>) -> Result<Option<ShadowGeometry>> {
     let spec = match stand_in {
         Some(s) => s.to_string(),
         None => cache.scene(),
@@ -139,7 +145,10 @@ pub fn load_geometry(cache: &Cache, stand_in: Option<&str>) -> Result<Option<Sha
         eprintln!("relit: warning: the cache does not say what scene it was baked from; shadows are off (give --shadow-geometry)");
         return Ok(None);
     }
-    let scene = Scene::load(&spec)?;
+    let scene = match root {
+        Some(root) if spec != "demo" => Scene::load_within(&root.join(&spec).to_string_lossy(), Some(root))?,
+        _ => Scene::load(&spec)?,
+    };
     let (want, got) = (cache.scene_hash(), scene.content_hash());
     if !want.is_empty() && want != got {
         if stand_in.is_some() {

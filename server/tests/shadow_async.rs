@@ -195,13 +195,13 @@ fn an_edited_scene_file_is_reported_not_used() {
     write(0.0);
     let scene = Scene::load(gltf.to_str().unwrap()).unwrap();
     let (cache, _) = scene.bake(&BakeOptions { width: 16, height: 16, ao_samples: 0, ..Default::default() }, None).unwrap();
-    assert!(shadows::load_geometry(&cache, None).unwrap().is_some(), "unchanged file loads");
+    assert!(shadows::load_geometry(&cache, None, None).unwrap().is_some(), "unchanged file loads");
     write(0.5); // the artist edits the scene after baking
-    let err = shadows::load_geometry(&cache, None).err().expect("a changed scene must be refused");
+    let err = shadows::load_geometry(&cache, None, None).err().expect("a changed scene must be refused");
     let m = err.to_string();
     assert!(m.contains("has changed since the cache was baked") && m.contains(&cache.scene_hash()), "{m}");
     // Given explicitly as a stand-in, it is used (with a warning).
-    assert!(shadows::load_geometry(&cache, Some(gltf.to_str().unwrap())).unwrap().is_some());
+    assert!(shadows::load_geometry(&cache, Some(gltf.to_str().unwrap()), None).unwrap().is_some());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

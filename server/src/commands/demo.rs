@@ -59,7 +59,7 @@ pub fn run(args: Args) -> CliResult {
     let mut scheduler = Scheduler::new(&ctx, &data, &rig)?;
     let setup = t.elapsed().as_secs_f64();
     // Ray-traced shadows from the demo geometry for every shadowed light.
-    let geometry = relit_server::shadows::load_geometry(&cache, None)?
+    let geometry = relit_server::shadows::load_geometry(&cache, None, None)?
         .ok_or_else(|| CliError::failure("the demo cache does not name its scene"))?;
     let (masks, shadow_secs) = relit_server::shadows::masks(&geometry, &cache, &rig)?;
     for (i, m) in masks.iter().enumerate() {

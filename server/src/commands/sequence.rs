@@ -82,6 +82,7 @@ pub fn run(args: &Args, spec: &str) -> CliResult {
         images: Arc::new(move |image: &Path| if image.is_relative() { load_image(&folder.join(image)) } else { load_image(image) }),
         shadows: !args.no_shadows,
         shadow_geometry: args.shadow_geometry.clone(),
+        shadow_root: None,
         frames: todo.iter().map(|&(_, f)| f).collect(),
         background: false,
     });

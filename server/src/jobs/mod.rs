@@ -421,6 +421,7 @@ fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result
         images: image_loader(root.clone()),
         shadows: !spec.no_shadows,
         shadow_geometry: None,
+        shadow_root: Some(root.clone()),
         frames: todo.clone(),
         background: true,
     });

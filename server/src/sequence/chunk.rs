@@ -47,6 +47,9 @@ pub struct ChunkSpec {
     pub images: ImageLoader,
     pub shadows: bool,
     pub shadow_geometry: Option<String>,
+    /// A service's root: the shadow geometry (the scene a cache header names) must lie inside
+    /// it (see [`load_geometry`]); `None` for the CLI.
+    pub shadow_root: Option<PathBuf>,
     /// The frames to render, in order.
     pub frames: Vec<i64>,
     /// Rendering in the background of interactive sessions (a service's job): each frame's
@@ -170,7 +173,7 @@ impl Chunk {
             let g = match &self.geometry {
                 Some(g) => g.clone(),
                 None => {
-                    let g = load_geometry(&s.cache, self.spec.shadow_geometry.as_deref())?.map(Arc::new);
+                    let g = load_geometry(&s.cache, self.spec.shadow_geometry.as_deref(), self.spec.shadow_root.as_deref())?.map(Arc::new);
                     self.geometry = Some(g.clone());
                     g
                 }

@@ -317,7 +317,7 @@ async fn serve(
                     } else {
                         Some(resolve(&root, &shadow_geometry).map_err(|m| (ErrorCode::Path, m))?.display().to_string())
                     };
-                    crate::shadows::load_geometry(&cache, stand_in.as_deref())
+                    crate::shadows::load_geometry(&cache, stand_in.as_deref(), Some(&root))
                         .map_err(|e| (ErrorCode::BadInput, e.to_string()))?
                         .map(Arc::new)
                 };
