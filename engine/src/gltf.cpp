@@ -22,7 +22,12 @@
 //
 // Supported:
 //   - buffers: base64 data: URIs, relative file URIs (percent-decoded, relative to the .gltf's
-//     folder), the GLB BIN chunk (buffer 0 without uri);
+//     folder), the GLB BIN chunk (buffer 0 without uri). Every file URI, of buffers and of
+//     images (which are not read), must resolve inside the allowed folder: the .gltf's folder,
+//     or the root the caller gives (load_gltf's allowed_dir: the service's root), which must
+//     then hold the .gltf too. Paths are resolved one component at a time, symlinks followed,
+//     looking at nothing outside the folder; `..` above it, absolute paths and symlinks that
+//     lead out are refused (ErrorKind::Io) naming the URI and nothing about its target;
 //   - accessors: componentType float for POSITION / NORMAL / TEXCOORD_0; unsigned byte/short
 //     (normalized) for TEXCOORD_0; unsigned byte/short/int for indices; types SCALAR, VEC2,
 //     VEC3; byteOffset, bufferView byteStride. Every read is bounds-checked against its
@@ -50,7 +55,9 @@
 // without a bufferView, any other component type or normalization than listed above, node
 // hierarchies that are not trees, extensionsRequired naming anything but the extension above,
 // URIs with a scheme (http:, file:, ...), and asset.version other than 2.x. A file that cannot
-// be opened or read is ErrorKind::Io.
+// be opened or read, or is not a regular file, is ErrorKind::Io. Messages quote names and
+// values from the JSON cut to 64 characters, and never the parser's excerpt of the input: a
+// path named by someone else may not be glTF at all, and its content must not come back.
 //
 // Cameras are named after the glTF camera, else its node, else "camera<N>" with N the glTF
 // camera index; a repeated name gets "#2", "#3", ... appended. Cameras are listed in node
