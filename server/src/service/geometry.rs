@@ -3,6 +3,7 @@
 //! sessions on one shot would otherwise each load their own). An entry lives while a session
 //! holds it, and its memory is reserved in the server's budget once.
 use std::collections::HashMap;
+use std::path::Path;
 use std::sync::{Arc, Mutex, Weak};
 
 use relit_engine::Cache;
@@ -39,7 +40,8 @@ impl Geometries {
     /// The shadow geometry for `cache` (`stand_in`: an explicit scene instead of the one the
     /// cache records), loaded at most once while any session holds it; None when the cache
     /// names no scene. Blocking: call from a blocking thread.
-    pub fn get(&self, cache: &Cache, stand_in: Option<&str>, budget: &Arc<Budget>) -> Result<Option<Arc<Loaded>>> {
+    /// Scenes and the files they name resolve under `root`.
+    pub fn get(&self, cache: &Cache, stand_in: Option<&str>, root: &Path, budget: &Arc<Budget>) -> Result<Option<Arc<Loaded>>> {
         let spec = stand_in.map(str::to_string).unwrap_or_else(|| cache.scene());
         if spec.is_empty() {
             return Ok(None);
@@ -49,7 +51,7 @@ impl Geometries {
             return Ok(Some(l));
         }
         // Loaded outside the lock: another session's open does not wait for this one's BVH.
-        let Some(geometry) = crate::shadows::load_geometry(cache, stand_in).map_err(|e| ServiceError::bad_input(e.to_string()))? else {
+        let Some(geometry) = crate::shadows::load_geometry(cache, stand_in, Some(root)).map_err(|e| ServiceError::bad_input(e.to_string()))? else {
             return Ok(None);
         };
         let bytes = geometry.scene.info().triangles * BYTES_PER_TRIANGLE;

@@ -47,7 +47,7 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
         let data = crate::cache_data(&cache).map_err(|e| ServiceError::bad_input(e.to_string()))?;
         let geometry = match no_shadows {
             true => None,
-            false => config.geometries.get(&cache, stand_in.as_deref(), &config.budget)?,
+            false => config.geometries.get(&cache, stand_in.as_deref(), &config.root, &config.budget)?,
         };
         Ok((cache, data, geometry, memory))
     })
