@@ -7,6 +7,7 @@
 mod cache_data;
 pub mod diff;
 pub mod images;
+pub mod in_use;
 pub mod jobs;
 pub mod manipulate;
 pub mod numbers;
