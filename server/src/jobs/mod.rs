@@ -7,9 +7,20 @@
 //! [`MAX_YIELD`], so a lighting TD dragging a light keeps the machine, and the job still moves
 //! on during a long drag. A job frame already rendering when an edit arrives finishes first
 //! (the edit's frame waits for it: one job frame at most).
+//!
+//! Many clients share the queue: a job belongs to the identity that submitted it (only it or
+//! an admin may cancel it: [`Principal`]); its outputs never write over a file that a session
+//! or a job reads, nor over an existing file no job wrote unless its spec says `overwrite`
+//! (`outputs`); its paths resolve under the root before anything is created (`crate::sandbox`).
+//! `jobs` knows nothing of the service: the service hands it who asks ([`Principal`]) and
+//! fills the registry of files in use ([`Jobs::files_in_use`]).
+pub mod error;
 pub mod journal;
+mod outputs;
+mod recover;
+mod runner;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -17,18 +28,22 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use relit_compute::Context;
-use relit_proto::pb::{self, ErrorCode};
+use relit_proto::pb;
 use tokio::sync::broadcast;
+use tracing::{error, info};
 
-use self::journal::{End, Journal};
-use crate::output::{temporary_name, OutputKind, OutputOptions};
+pub use self::error::JobError;
+use self::error::Result;
+use self::journal::{End, Journal, Record};
+use self::outputs::{Rules, Written};
+use crate::images::loader_under as image_loader;
+use crate::in_use::{FilesInUse, Hold};
+use crate::numbers::readable;
+use crate::output::OutputKind;
+use crate::sandbox::{self, resolve};
 use crate::sequence::animate::AnimatedRig;
-use crate::sequence::chunk::{Chunk, ChunkSpec};
 use crate::sequence::frames::parse_frames;
 use crate::sequence::padding::FramePath;
-use tracing::{error, info, warn};
-use crate::images::loader_under as image_loader;
-use crate::sandbox::resolve;
 
 /// An interactive request this recent makes a job wait before its next frame.
 pub const QUIET: Duration = Duration::from_millis(250);
@@ -87,23 +102,46 @@ pub fn should_yield(idle: Option<Duration>, waited: Duration) -> bool {
     idle.is_some_and(|i| i < QUIET) && waited < MAX_YIELD
 }
 
+/// Who submits or cancels a job (the service's client identity). A job records its owner's
+/// name; `may_manage` says whether this principal may act on a job of `owner`.
+pub trait Principal {
+    fn name(&self) -> &str;
+    fn may_manage(&self, owner: &str) -> bool;
+}
+
 struct Job {
     info: pb::JobInfo,
     cancel: Arc<AtomicBool>,
+    /// The files it reads, in use until it ends.
+    reading: Option<Hold>,
 }
 
 struct Table {
     jobs: BTreeMap<u64, Job>,
     stop: bool,
+    /// What jobs wrote (this run and every journaled one).
+    written: Written,
 }
 
 struct Inner {
     root: PathBuf,
     journal: Journal,
+    /// The journal's directory, canonical (outputs may not go there).
+    jobs_dir: PathBuf,
     table: Mutex<Table>,
     wake: Condvar,
     updates: broadcast::Sender<pb::JobInfo>,
     activity: Arc<Activity>,
+    in_use: Arc<FilesInUse>,
+    /// One submission at a time from the check of its outputs to its inputs' registration,
+    /// so two jobs submitted at once cannot each write what the other reads.
+    submitting: Mutex<()>,
+}
+
+impl Inner {
+    fn table(&self) -> std::sync::MutexGuard<'_, Table> {
+        self.table.lock().unwrap_or_else(|e| e.into_inner())
+    }
 }
 
 /// The job queue and its runner thread. Dropping it stops the runner after the frame in hand.
@@ -112,32 +150,81 @@ pub struct Jobs {
     runner: Option<JoinHandle<()>>,
 }
 
-type Refusal = (ErrorCode, String);
-
 /// Whether a job in `state` has ended (done, failed or cancelled).
 pub fn ended(state: i32) -> bool {
     matches!(pb::JobState::try_from(state), Ok(pb::JobState::JobDone | pb::JobState::JobFailed | pb::JobState::JobCancelled))
 }
 
+fn state_name(state: i32) -> String {
+    pb::JobState::try_from(state).map_or_else(|_| format!("state {state}"), |s| format!("{s:?}"))
+}
+
 /// `rel` under `root` (it need not exist yet), or a PATH refusal.
-fn under_root(root: &Path, rel: &str, what: &str) -> Result<PathBuf, Refusal> {
-    crate::sandbox::under_root(root, rel, what).map_err(|m| (ErrorCode::Path, m))
+fn under_root(root: &Path, rel: &str, what: &str) -> Result<PathBuf> {
+    sandbox::under_root(root, rel, what).map_err(JobError::Path)
+}
+
+/// The files a job reads that its spec names: each frame's cache and the rig (canonical, those
+/// that exist). Its rig's images are found by reading the rig ([`Jobs::submit`]).
+fn named_inputs(root: &Path, spec: &pb::JobSpec, frames: &[i64]) -> HashMap<PathBuf, &'static str> {
+    let mut reads = HashMap::new();
+    let cache = FramePath::new(Path::new(&spec.cache));
+    for &f in frames {
+        if let Ok(p) = resolve(root, &cache.frame(f).to_string_lossy()) {
+            reads.insert(p, "cache");
+        }
+        if !cache.is_padded() {
+            break;
+        }
+    }
+    if let Ok(p) = resolve(root, &spec.rig) {
+        reads.insert(p, "rig");
+    }
+    reads
+}
+
+/// Registers job `id`'s inputs as in use, until the returned hold is dropped.
+fn hold_inputs(in_use: &FilesInUse, id: u64, reads: &HashMap<PathBuf, &'static str>) -> Hold {
+    in_use.hold(reads.iter().map(|(p, what)| (p.as_path(), *what)), &format!("job {id}"))
+}
+
+/// A resumed job's inputs: as journaled at submission, or (journals from before that was
+/// recorded) what its spec names.
+fn journaled_inputs(root: &Path, r: &Record) -> HashMap<PathBuf, &'static str> {
+    if r.reads.is_empty() {
+        let frames = parse_frames(&r.spec.frames).unwrap_or_default();
+        return named_inputs(root, &r.spec, &frames);
+    }
+    r.reads.iter().map(|rel| (root.join(rel), "input")).collect()
 }
 
 impl Jobs {
-    /// Opens the journal in `dir`, takes up every job that had not ended (a server killed
+    /// Opens the journal in `dir`, finishes or removes the temporary files a killed server
+    /// left beside outputs (`recover`), takes up every job that had not ended (a server killed
     /// mid-job resumes it) and starts the runner.
-    pub fn start(ctx: Arc<Context>, root: PathBuf, dir: &Path, activity: Arc<Activity>) -> Result<Jobs, String> {
+    pub fn start(ctx: Arc<Context>, root: PathBuf, dir: &Path, activity: Arc<Activity>) -> Result<Jobs> {
         let journal = Journal::open(dir)?;
-        let mut jobs = BTreeMap::new();
+        let jobs_dir = dir.canonicalize().map_err(|e| JobError::io(dir, e))?;
+        let mut records = Vec::new();
         for id in journal.ids()? {
-            let r = match journal.repair(id).and_then(|_| journal.load(id)) {
-                Ok(r) => r,
-                Err(e) => {
-                    error!(job = id, error = %e, "job journal unreadable; job skipped");
-                    continue;
-                }
-            };
+            match journal.repair(id).and_then(|_| journal.load(id)) {
+                Ok(r) => records.push(r),
+                Err(e) => error!(job = id, error = %e, "job journal unreadable; job skipped"),
+            }
+        }
+        let done = outputs::written_by(&root, &records);
+        let t = Instant::now();
+        let swept = recover::sweep(&root, &jobs_dir, &done);
+        if swept != recover::Swept::default() {
+            info!(finished = swept.finished, removed = swept.removed, seconds = t.elapsed().as_secs_f64(), "temporary files of interrupted jobs recovered");
+        }
+        let mut written = Written::default();
+        for p in done.into_values().flatten() {
+            written.insert(p);
+        }
+        let in_use = Arc::new(FilesInUse::default());
+        let mut jobs = BTreeMap::new();
+        for r in records {
             let total = parse_frames(&r.spec.frames).map_or(0, |f| f.len() as u32);
             let state = match &r.end {
                 None => pb::JobState::JobQueued,
@@ -145,40 +232,50 @@ impl Jobs {
                 Some(End::Cancelled) => pb::JobState::JobCancelled,
                 Some(End::Failed(_)) => pb::JobState::JobFailed,
             };
+            let reading = r.end.is_none().then(|| hold_inputs(&in_use, r.id, &journaled_inputs(&root, &r)));
             let info = pb::JobInfo {
-                job: id,
-                spec: Some(r.spec.clone()),
+                job: r.id,
                 state: state as i32,
                 frames_total: total,
                 frames_done: r.done.len() as u32,
-                outputs: outputs(&r.done),
+                outputs: runner::outputs(&r.done),
                 error: match &r.end {
                     Some(End::Failed(m)) => m.clone(),
                     _ => String::new(),
                 },
                 seconds: r.seconds,
+                owner: r.owner,
+                spec: Some(r.spec),
             };
-            jobs.insert(id, Job { info, cancel: Arc::new(AtomicBool::new(false)) });
+            jobs.insert(r.id, Job { info, cancel: Arc::new(AtomicBool::new(false)), reading });
         }
         let resumed = jobs.values().filter(|j| !ended(j.info.state)).count();
         if resumed > 0 {
             info!(jobs = resumed, dir = %dir.display(), "jobs taken up from the journal");
         }
         let (updates, _) = broadcast::channel(256);
-        let inner = Arc::new(Inner { root, journal, table: Mutex::new(Table { jobs, stop: false }), wake: Condvar::new(), updates, activity });
+        let table = Mutex::new(Table { jobs, stop: false, written });
+        let inner = Arc::new(Inner { root, journal, jobs_dir, table, wake: Condvar::new(), updates, activity, in_use, submitting: Mutex::new(()) });
         let i = inner.clone();
         let runner = std::thread::Builder::new()
             .name("relit-jobs".into())
-            .spawn(move || run(&i, &ctx))
-            .map_err(|e| format!("job runner thread: {e}"))?;
+            .spawn(move || runner::run(&i, &ctx))
+            .map_err(|e| JobError::Io { what: "the job runner thread".into(), source: e })?;
         Ok(Jobs { inner, runner: Some(runner) })
     }
 
-    /// Checks a job and queues it: the frames parse, every path stays under the root, each
-    /// frame's cache exists, the rig reads (it is snapshotted: later edits to the file do not
-    /// change the job).
-    pub fn submit(&self, spec: pb::JobSpec) -> Result<pb::JobInfo, Refusal> {
-        let bad = |m: String| (ErrorCode::BadInput, m);
+    /// The registry of files being read, which no job output may replace. The service adds
+    /// what its sessions read (`FilesInUse::add`); jobs add their own inputs.
+    pub fn files_in_use(&self) -> &Arc<FilesInUse> {
+        &self.inner.in_use
+    }
+
+    /// Checks a job and queues it as `by`'s: the frames parse, every path stays under the root
+    /// (symlinks included), each frame's cache exists, the rig reads at every frame (it is
+    /// snapshotted: later edits to the file do not change the job), and no frame's output is a
+    /// file the job may not write (`outputs`).
+    pub fn submit(&self, spec: pb::JobSpec, by: &dyn Principal) -> Result<pb::JobInfo> {
+        let bad = JobError::BadSpec;
         let frames = parse_frames(&spec.frames).map_err(|e| bad(format!("frames {:?}: {e}", spec.frames)))?;
         let root = &self.inner.root;
         let out = under_root(root, &spec.output, "output")?;
@@ -188,73 +285,125 @@ impl Jobs {
         if spec.output.contains(char::is_whitespace) {
             return Err(bad(format!("output {:?}: white space in output names is not served", spec.output)));
         }
-        if frames.len() > 1 && !FramePath::new(Path::new(&spec.output)).is_padded() {
+        let out_pattern = FramePath::new(Path::new(&spec.output));
+        if frames.len() > 1 && !out_pattern.is_padded() {
             return Err(bad(format!("output {:?}: {} frames need a frame number in the name (e.g. shot.####.png)", spec.output, frames.len())));
         }
         if !spec.exposure.is_finite() || spec.exposure.abs() > 64.0 {
-            return Err(bad(format!("exposure {}: expected a finite number of stops within +-64", spec.exposure)));
+            return Err(bad(format!("exposure {}: expected a finite number of stops within +-64", readable(spec.exposure))));
         }
+        // The output's existing folders resolve under the root (a symlink that leads out is
+        // refused here, before anything is created).
+        sandbox::output_path(root, &spec.output, "output").map_err(JobError::Path)?;
+        let mapping = sandbox::mapping(root, &spec.mapping).map_err(JobError::Path)?;
         under_root(root, &spec.cache, "cache")?;
         let cache = FramePath::new(Path::new(&spec.cache));
         for &f in &frames {
             // Each frame's file exists, and resolves (symlinks too) under the root.
-            resolve(root, &cache.frame(f).to_string_lossy()).map_err(|m| (ErrorCode::Path, format!("frame {f}: cache {m}")))?;
+            resolve(root, &cache.frame(f).to_string_lossy()).map_err(|m| JobError::Path(format!("frame {f}: cache {m}")))?;
             if !cache.is_padded() {
                 break;
             }
         }
         under_root(root, &spec.rig, "rig")?;
-        let rig_path = resolve(root, &spec.rig).map_err(|m| (ErrorCode::Path, format!("rig {m}")))?;
+        let rig_path = resolve(root, &spec.rig).map_err(|m| JobError::Path(format!("rig {m}")))?;
         let text = std::fs::read_to_string(&rig_path).map_err(|e| bad(format!("rig {}: {e}", spec.rig)))?;
-        let rig = AnimatedRig::parse(&text).map_err(|e| (ErrorCode::BadRig, format!("rig {}: {e}", spec.rig)))?;
-        // Every frame's rig must read: a job refused now beats one failing at frame 90.
+        let rig = AnimatedRig::parse(&text).map_err(|e| JobError::Rig(format!("rig {}: {e}", spec.rig)))?;
+        // Every frame's rig must read: a job refused now beats one failing at frame 90. The
+        // images it loads are inputs too.
         let images = image_loader(root.clone());
+        let loaded = Mutex::new(BTreeSet::new());
+        let load = |p: &Path| {
+            if let Ok(c) = resolve(root, &p.to_string_lossy()) {
+                loaded.lock().unwrap_or_else(|e| e.into_inner()).insert(c);
+            }
+            images(p)
+        };
         for &f in &frames {
             let source = format!("rig {} at frame {f}", spec.rig);
-            relit_compute::light::rig::parse_rig(&rig.json_at(f as f64), &source, &|p: &Path| images(p))
-                .map_err(|e| (ErrorCode::BadRig, e.to_string()))?;
+            relit_compute::light::rig::parse_rig(&rig.json_at(f as f64), &source, &load).map_err(|e| JobError::Rig(e.to_string()))?;
             if !rig.is_animated() {
                 break;
             }
         }
+        let mut reads = named_inputs(root, &spec, &frames);
+        for image in loaded.into_inner().unwrap_or_else(|e| e.into_inner()) {
+            reads.entry(image).or_insert("rig's image");
+        }
+        if let Some(m) = mapping.filter(|m| Path::new(m).is_absolute()) {
+            reads.insert(PathBuf::from(m), "mapping");
+        }
+
+        let _one = self.inner.submitting.lock().unwrap_or_else(|e| e.into_inner());
+        {
+            let t = self.inner.table();
+            let rules = Rules {
+                root,
+                jobs_dir: &self.inner.jobs_dir,
+                in_use: &self.inner.in_use,
+                written: &t.written,
+                own: &reads,
+                overwrite: spec.overwrite,
+                skip_existing: spec.skip_existing,
+            };
+            for &f in &frames {
+                rules.check(&out_pattern.frame(f).to_string_lossy(), (frames.len() > 1).then_some(f))?;
+                if !out_pattern.is_padded() {
+                    break;
+                }
+            }
+        }
         // The rig travels with the job (a snapshot in its journal directory).
-        let id = self.inner.journal.create(&spec, &text).map_err(|m| (ErrorCode::Internal, m))?;
-        let info = pb::JobInfo { job: id, spec: Some(spec), state: pb::JobState::JobQueued as i32, frames_total: frames.len() as u32, ..Default::default() };
-        let mut t = self.inner.table.lock().unwrap_or_else(|e| e.into_inner());
-        t.jobs.insert(id, Job { info: info.clone(), cancel: Arc::new(AtomicBool::new(false)) });
+        let mut journaled: Vec<String> = reads.keys().filter_map(|p| Some(p.strip_prefix(root).ok()?.to_string_lossy().into_owned())).collect();
+        journaled.sort_unstable();
+        let id = self.inner.journal.create(&spec, by.name(), &text, &journaled)?;
+        let reading = hold_inputs(&self.inner.in_use, id, &reads);
+        let info = pb::JobInfo {
+            job: id,
+            spec: Some(spec),
+            state: pb::JobState::JobQueued as i32,
+            frames_total: frames.len() as u32,
+            owner: by.name().to_string(),
+            ..Default::default()
+        };
+        let mut t = self.inner.table();
+        t.jobs.insert(id, Job { info: info.clone(), cancel: Arc::new(AtomicBool::new(false)), reading: Some(reading) });
         self.inner.wake.notify_all();
         drop(t);
-        info!(job = id, frames = frames.len(), "job queued");
+        info!(job = id, owner = by.name(), frames = frames.len(), "job queued");
         let _ = self.inner.updates.send(info.clone());
         Ok(info)
     }
 
-    /// Cancels a job: a queued one never starts, a running one stops after the frame in hand.
-    /// Its finished frames stay.
-    pub fn cancel(&self, id: u64) -> Result<(), Refusal> {
-        let mut t = self.inner.table.lock().unwrap_or_else(|e| e.into_inner());
-        let job = t.jobs.get_mut(&id).ok_or((ErrorCode::BadInput, format!("no job {id}")))?;
+    /// Cancels a job, if `by` may (its owner or an admin): a queued one never starts, a running
+    /// one stops after the frame in hand. Its finished frames stay.
+    pub fn cancel(&self, id: u64, by: &dyn Principal) -> Result<()> {
+        let mut t = self.inner.table();
+        let job = t.jobs.get_mut(&id).ok_or(JobError::NoJob(id))?;
+        if !by.may_manage(&job.info.owner) {
+            return Err(JobError::NotOwner { job: id, owner: job.info.owner.clone(), by: by.name().to_string() });
+        }
         if ended(job.info.state) {
-            return Err((ErrorCode::BadInput, format!("job {id} has already ended ({:?})", pb::JobState::try_from(job.info.state).unwrap_or_default())));
+            return Err(JobError::Ended { job: id, state: state_name(job.info.state) });
         }
         job.cancel.store(true, Ordering::Relaxed);
         if job.info.state == pb::JobState::JobQueued as i32 {
-            self.inner.journal.append(id, "cancelled").map_err(|m| (ErrorCode::Internal, m))?;
+            self.inner.journal.append(id, "cancelled")?;
             job.info.state = pb::JobState::JobCancelled as i32;
+            job.reading = None;
             let _ = self.inner.updates.send(job.info.clone());
         }
+        info!(job = id, by = by.name(), "job cancel asked");
         Ok(())
     }
 
     /// Every job, oldest first, with its outputs.
     pub fn list(&self) -> Vec<pb::JobInfo> {
-        let t = self.inner.table.lock().unwrap_or_else(|e| e.into_inner());
-        t.jobs.values().map(|j| j.info.clone()).collect()
+        self.inner.table().jobs.values().map(|j| j.info.clone()).collect()
     }
 
     pub fn get(&self, id: u64) -> Option<pb::JobInfo> {
-        let t = self.inner.table.lock().unwrap_or_else(|e| e.into_inner());
-        t.jobs.get(&id).map(|j| j.info.clone())
+        self.inner.table().jobs.get(&id).map(|j| j.info.clone())
     }
 
     /// Every job's state after each change (frames, states).
@@ -265,203 +414,12 @@ impl Jobs {
 
 impl Drop for Jobs {
     fn drop(&mut self) {
-        self.inner.table.lock().unwrap_or_else(|e| e.into_inner()).stop = true;
+        self.inner.table().stop = true;
         self.inner.wake.notify_all();
         if let Some(r) = self.runner.take() {
             let _ = r.join();
         }
     }
-}
-
-/// The runner: the oldest job that has not ended, until told to stop.
-fn run(inner: &Inner, ctx: &Context) {
-    loop {
-        let next = {
-            let mut t = inner.table.lock().unwrap_or_else(|e| e.into_inner());
-            loop {
-                if t.stop {
-                    return;
-                }
-                let pick = t.jobs.iter().find(|(_, j)| !ended(j.info.state)).map(|(&id, j)| (id, j.cancel.clone()));
-                if let Some(p) = pick {
-                    break p;
-                }
-                t = inner.wake.wait(t).unwrap_or_else(|e| e.into_inner());
-            }
-        };
-        let (id, cancel) = next;
-        let end = match run_job(inner, ctx, id, &cancel) {
-            Ok(Outcome::Ended(end)) => end,
-            Ok(Outcome::Stopped) => {
-                info!(job = id, "job interrupted by the server stopping; it resumes at the next start");
-                return;
-            }
-            Err(m) => End::Failed(m),
-        };
-        // A finished job journaled and announced itself (`finish`); the others are done here.
-        let ended = match &end {
-            End::Finished => {
-                info!(job = id, "job done");
-                None
-            }
-            End::Cancelled => {
-                info!(job = id, "job cancelled");
-                Some((inner.journal.append(id, "cancelled"), pb::JobState::JobCancelled, String::new()))
-            }
-            End::Failed(m) => {
-                warn!(job = id, error = %m, "job failed");
-                Some((inner.journal.failed(id, m), pb::JobState::JobFailed, m.clone()))
-            }
-        };
-        if let Some((written, state, error)) = ended {
-            if let Err(e) = written {
-                error!(job = id, error = %e, "job journal write failed; the job runs again at the next start");
-            }
-            update(inner, id, |info| {
-                info.state = state as i32;
-                info.error = error;
-            });
-        }
-        // A stop asked for during the job: leave the rest to the next start (it resumes).
-        if inner.table.lock().unwrap_or_else(|e| e.into_inner()).stop {
-            return;
-        }
-    }
-}
-
-/// A job's finished frames as the protocol lists them.
-fn outputs(done: &BTreeMap<i64, (String, bool)>) -> Vec<pb::JobFrame> {
-    done.iter().map(|(&frame, (output, skipped))| pb::JobFrame { frame, output: output.clone(), skipped: *skipped }).collect()
-}
-
-/// Updates job `id`'s info and tells the watchers.
-fn update(inner: &Inner, id: u64, f: impl FnOnce(&mut pb::JobInfo)) {
-    let mut t = inner.table.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some(j) = t.jobs.get_mut(&id) {
-        f(&mut j.info);
-        let _ = inner.updates.send(j.info.clone());
-    }
-}
-
-fn stopping(inner: &Inner) -> bool {
-    inner.table.lock().unwrap_or_else(|e| e.into_inner()).stop
-}
-
-/// How a run of a job ended: with the job (journaled), or with the server stopping under it
-/// (nothing journaled: the next start resumes it).
-enum Outcome {
-    Ended(End),
-    Stopped,
-}
-
-/// Renders what is left of job `id`. Each frame: the image goes to a temporary file beside the
-/// output, `done` is journaled, then the file is renamed into place (journal.rs says why).
-fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result<Outcome, String> {
-    let j = &inner.journal;
-    let record = j.load(id)?;
-    let spec = record.spec.clone();
-    let root = &inner.root;
-    let frames = parse_frames(&spec.frames).map_err(|e| format!("frames {:?}: {e}", spec.frames))?;
-    let out_rel = FramePath::new(Path::new(&spec.output));
-    let out = FramePath::new(&root.join(&spec.output));
-    let tag = format!("job{id}");
-    j.append(id, "start")?;
-    // Recovery: a frame journaled done whose rename did not happen gets it now; a temporary
-    // file of a frame not journaled is dropped (the frame renders again).
-    let mut done = record.done.clone();
-    for &f in &frames {
-        let final_path = out.frame(f);
-        let tmp = temporary_name(&final_path, &tag).map_err(|e| e.to_string())?;
-        if done.contains_key(&f) {
-            if !final_path.exists() && tmp.exists() {
-                std::fs::rename(&tmp, &final_path).map_err(|e| format!("frame {f}: finishing {}: {e}", final_path.display()))?;
-            } else if !final_path.exists() {
-                warn!(job = id, frame = f, "a finished frame's output is gone; rendering it again");
-                done.remove(&f);
-            }
-        } else if tmp.exists() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-    }
-    update(inner, id, |info| {
-        info.state = pb::JobState::JobRunning as i32;
-        info.frames_done = done.len() as u32;
-        info.outputs = outputs(&done);
-    });
-    let mut todo = Vec::new();
-    for &f in frames.iter().filter(|f| !done.contains_key(f)) {
-        let rel = out_rel.frame(f).to_string_lossy().into_owned();
-        if spec.skip_existing && out.frame(f).is_file() {
-            j.done(id, f, &rel, true)?;
-            update(inner, id, |info| {
-                info.frames_done += 1;
-                info.outputs.push(pb::JobFrame { frame: f, output: rel, skipped: true });
-            });
-        } else {
-            todo.push(f);
-        }
-    }
-    if todo.is_empty() {
-        return finish(inner, id, 0.0);
-    }
-    let rig_text = j.rig_text(id)?;
-    let rig = AnimatedRig::parse(&rig_text).map_err(|e| format!("rig {}: {e}", spec.rig))?;
-    let kind = OutputKind::of(Path::new(&spec.output)).ok_or_else(|| format!("output {:?}: not .png or .exr", spec.output))?;
-    let opts = OutputOptions { kind, exposure: spec.exposure as f32, light_aovs: false, half: true };
-    let mut chunk = Chunk::new(ChunkSpec {
-        cache: FramePath::new(&root.join(&spec.cache)),
-        mapping: (!spec.mapping.is_empty()).then(|| spec.mapping.clone()),
-        rig_name: format!("rig {}", spec.rig),
-        rig,
-        images: image_loader(root.clone()),
-        shadows: !spec.no_shadows,
-        shadow_geometry: None,
-        frames: todo.clone(),
-        background: true,
-    });
-    let mut seconds = record.seconds;
-    for f in todo {
-        // Interactive sessions first: wait while edits stream (bounded).
-        let t_wait = Instant::now();
-        while should_yield(inner.activity.idle_for(), t_wait.elapsed()) && !cancel.load(Ordering::Relaxed) && !stopping(inner) {
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        if cancel.load(Ordering::Relaxed) {
-            return Ok(Outcome::Ended(End::Cancelled));
-        }
-        if stopping(inner) {
-            return Ok(Outcome::Stopped);
-        }
-        let t = Instant::now();
-        let final_path = out.frame(f);
-        if let Some(parent) = final_path.parent() {
-            std::fs::create_dir_all(parent).map_err(|e| format!("frame {f}: {}: {e}", parent.display()))?;
-            resolve(root, &parent.to_string_lossy()).map_err(|m| format!("frame {f}: output directory {m}"))?;
-        }
-        let tmp = temporary_name(&final_path, &tag).map_err(|e| e.to_string())?;
-        chunk.render(ctx, f).map_err(|e| format!("frame {f}: {e}"))?;
-        chunk.write(ctx, &tmp, &opts).map_err(|e| format!("frame {f}: {e}"))?;
-        std::fs::File::open(&tmp).and_then(|file| file.sync_all()).map_err(|e| format!("frame {f}: {}: {e}", tmp.display()))?;
-        let rel = out_rel.frame(f).to_string_lossy().into_owned();
-        j.done(id, f, &rel, false)?;
-        std::fs::rename(&tmp, &final_path).map_err(|e| format!("frame {f}: {}: {e}", final_path.display()))?;
-        seconds += t.elapsed().as_secs_f64();
-        update(inner, id, |info| {
-            info.frames_done += 1;
-            info.outputs.push(pb::JobFrame { frame: f, output: rel, skipped: false });
-            info.seconds = seconds;
-        });
-    }
-    finish(inner, id, seconds)
-}
-
-fn finish(inner: &Inner, id: u64, seconds: f64) -> Result<Outcome, String> {
-    inner.journal.append(id, &format!("finished {seconds:.3}"))?;
-    update(inner, id, |info| {
-        info.state = pb::JobState::JobDone as i32;
-        info.seconds = seconds;
-    });
-    Ok(Outcome::Ended(End::Finished))
 }
 
 #[cfg(test)]

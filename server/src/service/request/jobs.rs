@@ -1,35 +1,56 @@
 //! Render-farm jobs through the service: SubmitJob, CancelJob, ListJobs, WatchJob
-//! (docs/sequences.md). The job runner itself is `crate::jobs`.
+//! (docs/sequences.md). The job runner itself is `crate::jobs`; a job belongs to the
+//! connection's identity, and only it or an admin may cancel it (a server without tokens has
+//! one identity, `local`, so there every client may cancel every job).
 use std::sync::Arc;
 
-use relit_proto::pb::{self, envelope::Body, Envelope};
+use relit_proto::pb::{self, envelope::Body, Envelope, ErrorCode};
 use tracing::info;
 
 use super::{blocking, Reply};
-use crate::jobs::Jobs;
+use crate::jobs::{JobError, Jobs, Principal};
+use crate::service::auth::Identity;
 use crate::service::error::{Result, ServiceError};
 use crate::service::handler::Handler;
+
+impl Principal for Identity {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn may_manage(&self, owner: &str) -> bool {
+        Identity::may_manage(self, owner)
+    }
+}
+
+impl From<JobError> for ServiceError {
+    fn from(e: JobError) -> ServiceError {
+        let code = match &e {
+            JobError::BadSpec(_) | JobError::Output { .. } | JobError::NoJob(_) | JobError::Ended { .. } => ErrorCode::BadInput,
+            JobError::Path(_) => ErrorCode::Path,
+            JobError::Rig(_) => ErrorCode::BadRig,
+            JobError::NotOwner { .. } => ErrorCode::Auth,
+            JobError::Io { .. } | JobError::Journal(_) | JobError::Render { .. } => ErrorCode::Internal,
+        };
+        ServiceError::new(code, e.to_string())
+    }
+}
 
 fn runner(h: &Handler) -> Result<Arc<Jobs>> {
     h.config.jobs.clone().ok_or_else(|| ServiceError::unexpected("this server takes no jobs (started without a jobs directory)"))
 }
 
-fn refused((code, message): (pb::ErrorCode, String)) -> ServiceError {
-    ServiceError::new(code, message)
-}
-
 pub async fn submit(h: &mut Handler, j: pb::SubmitJob) -> Result<Reply> {
     let jobs = runner(h)?;
     let spec = j.spec.ok_or_else(|| ServiceError::bad_input("SubmitJob without a spec"))?;
+    let by = h.identity.clone();
     // Submission reads the rig and checks every frame's files: off the async threads.
-    let info = blocking("submitting the job", move || jobs.submit(spec).map_err(refused)).await?;
-    info!(job = info.job, "job submitted");
+    let info = blocking("submitting the job", move || Ok(jobs.submit(spec, &by)?)).await?;
+    info!(job = info.job, owner = %info.owner, "job submitted");
     Ok(Reply::Body(Body::JobInfo(info)))
 }
 
 pub fn cancel(h: &mut Handler, c: pb::CancelJob) -> Result<Reply> {
-    runner(h)?.cancel(c.job).map_err(refused)?;
-    info!(job = c.job, "job cancel asked");
+    runner(h)?.cancel(c.job, &h.identity)?;
     Ok(Reply::Ack)
 }
 

@@ -56,6 +56,7 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
     let (w, hgt) = (data.width, data.height);
     let scene_hash = cache.scene_hash();
     let data = Arc::new(data);
+    if let Some(jobs) = &h.config.jobs { jobs.files_in_use().add(&sandbox::resolve(&root, &o.cache).unwrap_or_default(), &format!("session {session} (its cache)"), &data) }
     let span = tracing::info_span!(parent: None, "session", conn = h.conn, session);
     let shadows = if geometry.is_some() { "on" } else { "off" };
     let mut held = vec![Held::Memory(memory)];
