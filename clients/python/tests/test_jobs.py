@@ -129,3 +129,30 @@ def test_a_job_is_watched_from_a_second_connection_that_makes_other_calls(shot, 
                 assert other.job(job.id).frames_done >= u.frames_done
         assert seen[-1].done
     assert client.wait_job(job.id, timeout=JOB_TIMEOUT).done
+
+
+def test_a_job_belongs_to_its_submitter(shot, client):
+    job = submit(client, "jobs-owner", frames="1")
+    # The shot's server has no tokens: every client is the one identity "local".
+    assert job.owner == "local" and client.job(job.id).owner == "local"
+    assert client.wait_job(job.id, timeout=JOB_TIMEOUT).owner == "local"
+
+
+def test_an_output_never_writes_over_an_input_nor_a_file_no_job_wrote_unless_told(shot, client):
+    with pytest.raises(relit.RelitError) as e:
+        client.submit_job("1-4", "shot.####.exr", "anim.json", "shot.####.exr", no_shadows=True, overwrite=True)
+    assert e.value.code == "BAD_INPUT" and "shot.0001.exr" in e.value.message and "cache" in e.value.message, e.value
+
+    (shot.root / "jobs-overwrite").mkdir()
+    theirs = shot.root / "jobs-overwrite" / "f.0002.png"
+    theirs.write_bytes(b"a TD's file")
+    with pytest.raises(relit.RelitError) as e:
+        submit(client, "jobs-overwrite", frames="1-2")
+    assert e.value.code == "BAD_INPUT" and "jobs-overwrite/f.0002.png" in e.value.message, e.value
+    assert "no relit job wrote it" in e.value.message and theirs.read_bytes() == b"a TD's file"
+
+    done = client.wait_job(submit(client, "jobs-overwrite", frames="1-2", overwrite=True).id, timeout=JOB_TIMEOUT)
+    assert done.done and done.spec.overwrite and done.frames_done == 2
+    assert decode_png(theirs.read_bytes()).shape == (HEIGHT, WIDTH, 4)
+    # What a job wrote, a later job may write again without overwrite.
+    assert client.wait_job(submit(client, "jobs-overwrite", frames="1-2").id, timeout=JOB_TIMEOUT).done

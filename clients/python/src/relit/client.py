@@ -209,6 +209,7 @@ class Client:
         skip_existing: bool = False,
         name: str = "",
         mapping: str = "",
+        overwrite: bool = False,
     ) -> Job:
         """Queues a render-farm job on the server and returns it (state ``"JOB_QUEUED"``).
 
@@ -219,7 +220,9 @@ class Client:
         number (``output`` must, for more than one frame; ``.png`` or ``.exr``); ``rig`` is a
         rig file there, keyframes allowed (docs/rig.md "Animation"). ``exposure`` in stops;
         ``skip_existing`` keeps outputs that exist; ``name`` labels the job in lists and logs;
-        ``mapping`` is a channel mapping for foreign caches.
+        ``mapping`` is a channel mapping for foreign caches; ``overwrite`` lets the job replace
+        existing files that no relit job wrote. The job belongs to this connection's identity
+        (``Job.owner``): only it, or an admin, may cancel it.
 
         Raises RelitError, naming the problem: ``BAD_INPUT`` (frames that do not parse, an
         output that is not .png / .exr or lacks padding, ...), ``PATH`` (a path outside the
@@ -235,6 +238,7 @@ class Client:
             skip_existing=bool(skip_existing),
             name=name,
             mapping=mapping,
+            overwrite=bool(overwrite),
         )
         return Job.from_pb(self.call("submit_job", pb.SubmitJob(spec=spec.to_pb())))
 
@@ -252,7 +256,8 @@ class Client:
     def cancel_job(self, job: int) -> None:
         """Cancels a job: a queued one never starts, a running one stops after the frame in
         hand; frames already done stay. Raises RelitError ``BAD_INPUT`` for an unknown job or
-        one that has already ended."""
+        one that has already ended, ``AUTH`` for another identity's job (only its owner or an
+        admin may cancel it)."""
         self.call("cancel_job", pb.CancelJob(job=job))
 
     def watch_job(self, job: int, timeout: Timeout = None) -> JobWatch:

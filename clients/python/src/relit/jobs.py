@@ -40,7 +40,9 @@ class JobSpec:
     (``output`` must when there is more than one frame; ``.png`` or ``.exr``); ``rig`` is a
     rig file on the server (keyframed fields allowed: docs/rig.md "Animation"); ``exposure``
     in stops; ``skip_existing`` keeps outputs already there; ``name`` is free text for lists
-    and logs; ``mapping`` a channel mapping for foreign caches.
+    and logs; ``mapping`` a channel mapping for foreign caches (a preset name or a ``.map``
+    file under the root); ``overwrite`` lets the job replace existing files that no relit job
+    wrote (files a job wrote are replaced without it; files a session or job reads never are).
     """
 
     frames: str
@@ -52,6 +54,7 @@ class JobSpec:
     skip_existing: bool = False
     name: str = ""
     mapping: str = ""
+    overwrite: bool = False
 
     @classmethod
     def from_pb(cls, spec: "pb.JobSpec") -> "JobSpec":
@@ -80,7 +83,9 @@ class Job:
     ``"JOB_CANCELLED"`` (the constants ``relit.jobs.QUEUED`` ... ``CANCELLED``).
     ``frames_done`` counts frames rendered or skipped; ``outputs`` lists them in the order
     they finished; ``error`` says what failed (naming the frame and file) for a failed job;
-    ``seconds`` is the rendering time so far.
+    ``seconds`` is the rendering time so far; ``owner`` is the identity that submitted it (the
+    name its token has in the server's token file; ``"local"`` on a server without tokens):
+    only it, or an admin, may cancel the job.
     """
 
     id: int
@@ -92,6 +97,7 @@ class Job:
     error: str
     seconds: float
     spec: JobSpec
+    owner: str
 
     @classmethod
     def from_pb(cls, info: "pb.JobInfo") -> "Job":
@@ -105,6 +111,7 @@ class Job:
             error=info.error,
             seconds=info.seconds,
             spec=JobSpec.from_pb(info.spec),
+            owner=info.owner,
         )
 
     @property
