@@ -35,11 +35,7 @@ impl FilesInUse {
     pub fn add<T: Send + Sync + 'static>(&self, path: &Path, by: &str, holder: &Arc<T>) {
         let alive: Weak<dyn Any + Send + Sync> = Arc::downgrade(holder) as Weak<dyn Any + Send + Sync>;
         let mut files = self.files.lock().unwrap_or_else(|e| e.into_inner());
-        // Ended readers go on each addition, so the table is the size of what is open now.
-        files.retain(|_, readers| {
-            readers.retain(|r| r.alive.strong_count() > 0);
-            !readers.is_empty()
-        });
+        prune(&mut files);
         files.entry(path.to_path_buf()).or_default().push(Reader { by: by.to_string(), alive });
     }
 
@@ -47,8 +43,11 @@ impl FilesInUse {
     /// by `by` until the returned [`Hold`] is dropped.
     pub fn hold<'a>(&self, files: impl IntoIterator<Item = (&'a Path, &'a str)>, by: &str) -> Hold {
         let alive = Arc::new(());
+        let weak: Weak<dyn Any + Send + Sync> = Arc::downgrade(&alive) as Weak<dyn Any + Send + Sync>;
+        let mut table = self.files.lock().unwrap_or_else(|e| e.into_inner());
+        prune(&mut table);
         for (path, what) in files {
-            self.add(path, &format!("{by} ({what})"), &alive);
+            table.entry(path.to_path_buf()).or_default().push(Reader { by: format!("{by} ({what})"), alive: weak.clone() });
         }
         Hold { _alive: alive }
     }
@@ -58,6 +57,15 @@ impl FilesInUse {
         let files = self.files.lock().unwrap_or_else(|e| e.into_inner());
         files.get(path)?.iter().find(|r| r.alive.strong_count() > 0).map(|r| r.by.clone())
     }
+}
+
+/// Drops ended readers (once per addition, not per file: a job of 1000 frames adds 1000
+/// caches at once), so the table is the size of what is open now.
+fn prune(files: &mut HashMap<PathBuf, Vec<Reader>>) {
+    files.retain(|_, readers| {
+        readers.retain(|r| r.alive.strong_count() > 0);
+        !readers.is_empty()
+    });
 }
 
 #[cfg(test)]

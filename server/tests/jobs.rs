@@ -374,7 +374,7 @@ async fn outputs_never_overwrite_what_sessions_and_jobs_read_nor_files_no_job_wr
     // Files a job wrote may be written again without overwrite.
     let again = c.accepted(keep).await.job;
     assert_eq!(state(&c.ended(again).await), pb::JobState::JobDone);
-    assert_eq!(std::fs::read(root.join("shot.0002.exr")).unwrap(), cache_before, "a cache was written over");
+    assert!(std::fs::read(root.join("shot.0002.exr")).unwrap() == cache_before, "a cache was written over");
     drop(server);
 }
 
@@ -454,7 +454,7 @@ async fn recovery_finishes_or_removes_every_temporary_file_a_kill_left() {
     let mut c = Client::connect(&server.addr).await;
     let last = c.ended(a).await;
     assert_eq!((state(&last), last.frames_done), (pb::JobState::JobDone, 3), "{last:?}");
-    assert_eq!(std::fs::read(out("a.0003.png")).unwrap(), fresh, "frame 3 kept the stale image");
+    assert!(std::fs::read(out("a.0003.png")).unwrap() == fresh, "frame 3 kept the stale image");
     assert!(out("a.0002.png").is_file(), "frame 2 rendered again");
     let mut left: Vec<String> = Vec::new();
     for dir in [out(""), out("sub")] {
