@@ -6,7 +6,9 @@
 
 mod cache_data;
 pub mod diff;
+pub mod heap;
 pub mod images;
+pub mod in_use;
 pub mod jobs;
 pub mod manipulate;
 pub mod numbers;

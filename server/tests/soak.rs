@@ -7,6 +7,8 @@
 mod common;
 
 use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::client::{error_of, spots, Client};
@@ -16,6 +18,8 @@ use relit_proto::pb::{self, envelope::Body, value::Kind, ErrorCode};
 const CLIENTS: usize = 16;
 /// How long each client keeps at it.
 const RUN: Duration = Duration::from_secs(25);
+/// The warm-up round: the same mix, shorter.
+const WARM_UP: Duration = Duration::from_secs(5);
 
 /// A small deterministic generator (xorshift), one per client, so a failure replays.
 struct Rng(u64);
@@ -59,7 +63,7 @@ fn expect_error(what: &str, b: Body, code: ErrorCode) {
     assert_eq!(got, code, "{what}: {m}");
 }
 
-async fn client(addr: String, k: usize) -> Tally {
+async fn client(addr: String, k: usize, run: Duration) -> Tally {
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (k as u64 + 1).wrapping_mul(0x1234_5678_9ABC_DEF1));
     let mut t = Tally::default();
     let mut c = Client::hello(&addr).await;
@@ -73,7 +77,7 @@ async fn client(addr: String, k: usize) -> Tally {
     let mut edit = 0u64;
     let mut extra = 0usize;
     let start = Instant::now();
-    while start.elapsed() < RUN {
+    while start.elapsed() < run {
         let what = rng.below(100);
         match what {
             // Streamed deltas, then the frame that includes them.
@@ -194,6 +198,23 @@ async fn client(addr: String, k: usize) -> Tally {
     t
 }
 
+/// Waits until no job is queued or running; none may have failed.
+async fn wait_for_jobs(c: &mut Client) {
+    let deadline = Instant::now() + Duration::from_secs(90);
+    loop {
+        let Body::JobList(list) = c.call(Body::ListJobs(pb::ListJobs {})).await else { panic!("list") };
+        for j in &list.jobs {
+            assert_ne!(j.state, pb::JobState::JobFailed as i32, "job {} failed: {}", j.job, j.error);
+        }
+        let open = list.jobs.iter().filter(|j| j.state <= pb::JobState::JobRunning as i32).count();
+        if open == 0 {
+            return;
+        }
+        assert!(Instant::now() < deadline, "{open} jobs still queued or running");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn sixteen_clients_mixed_work_no_errors_and_memory_comes_back() {
     let dir = TempDir::new("soak");
@@ -201,20 +222,37 @@ async fn sixteen_clients_mixed_work_no_errors_and_memory_comes_back() {
     bake_demo(&dir.join("wide.exr"), "160x67");
     std::fs::write(dir.join("job_rig.json"), spots(3)).unwrap();
     let server = Server::start(&dir.0, &[]);
-    // Warm-up: the kernels every client will use compile now, and the server's pools grow to
-    // their working size (memory they keep by design: compiled pipelines, worker threads).
-    let mut w = Client::hello(&server.addr).await;
-    let ws = w.open("demo.exr").await;
-    w.rig(ws, &spots(2)).await;
-    for format in [pb::PixelFormat::Rgba8, pb::PixelFormat::Png, pb::PixelFormat::ExrHalf, pb::PixelFormat::Rgba16f] {
-        let req = pb::FrameRequest { session: ws, format: format as i32, ..Default::default() };
-        expect_ok("warm-up", &w.call(Body::FrameRequest(req)).await);
+    // Warm-up: a short round of the same mix, so that the server's pools reach their working
+    // size: compiled pipelines, the allocator's per-thread arenas, worker threads. That memory
+    // stays by design (measured here: about 14 MiB over a single client's warm-up, the same
+    // after one round or three); what the clients' sessions, rigs and jobs take must not.
+    let warm: Vec<_> = (0..CLIENTS).map(|k| tokio::spawn(client(server.addr.clone(), k + CLIENTS, WARM_UP))).collect();
+    for (k, t) in warm.into_iter().enumerate() {
+        t.await.unwrap_or_else(|e| panic!("warm-up client {k}: {e}"));
     }
+    let mut w = Client::hello(&server.addr).await;
+    wait_for_jobs(&mut w).await;
     drop(w);
-    tokio::time::sleep(Duration::from_millis(500)).await;
+    // Idle blocking threads exit after 10 s: their stacks go too.
+    tokio::time::sleep(Duration::from_secs(11)).await;
     let base = server.rss();
+    eprintln!("soak: after the warm-up round the server holds {} MiB", base >> 20);
 
-    let tasks: Vec<_> = (0..CLIENTS).map(|k| tokio::spawn(client(server.addr.clone(), k))).collect();
+    // The server's peak while the clients work, sampled every 200 ms.
+    let pid = server.child.id();
+    let sampling = Arc::new(AtomicBool::new(true));
+    let sampler = {
+        let sampling = sampling.clone();
+        std::thread::spawn(move || {
+            let mut peak = 0;
+            while sampling.load(Ordering::Relaxed) {
+                peak = peak.max(common::rss_of(pid));
+                std::thread::sleep(Duration::from_millis(200));
+            }
+            peak
+        })
+    };
+    let tasks: Vec<_> = (0..CLIENTS).map(|k| tokio::spawn(client(server.addr.clone(), k, RUN))).collect();
     let mut total = Tally::default();
     for (k, t) in tasks.into_iter().enumerate() {
         let t = t.await.unwrap_or_else(|e| panic!("client {k}: {e}"));
@@ -223,24 +261,22 @@ async fn sixteen_clients_mixed_work_no_errors_and_memory_comes_back() {
         total.refused_as_expected += t.refused_as_expected;
         total.pushed += t.pushed;
     }
+    sampling.store(false, Ordering::Relaxed);
+    let peak = sampler.join().unwrap();
     assert!(total.refused_as_expected > 0 && total.pushed > 0, "{total:?}");
-    eprintln!("soak: {} requests served, {} bad ones refused as expected, {} frames pushed", total.ok, total.refused_as_expected, total.pushed);
+    // Sessions, rigs and frames in flight hold real memory: the check below means something.
+    assert!(peak > base + (20 << 20), "peak {} MiB, start {} MiB", peak >> 20, base >> 20);
+    eprintln!(
+        "soak: {} requests served, {} bad ones refused as expected, {} frames pushed; server peak {} MiB",
+        total.ok,
+        total.refused_as_expected,
+        total.pushed,
+        peak >> 20
+    );
 
     // Let the queued jobs finish (they yield while clients work), then check memory.
     let mut c = Client::hello(&server.addr).await;
-    let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        let Body::JobList(list) = c.call(Body::ListJobs(pb::ListJobs {})).await else { panic!("list") };
-        let open = list.jobs.iter().filter(|j| j.state <= pb::JobState::JobRunning as i32).count();
-        for j in &list.jobs {
-            assert_ne!(j.state, pb::JobState::JobFailed as i32, "job {} failed: {}", j.job, j.error);
-        }
-        if open == 0 {
-            break;
-        }
-        assert!(Instant::now() < deadline, "{open} jobs still queued or running");
-        tokio::time::sleep(Duration::from_millis(200)).await;
-    }
+    wait_for_jobs(&mut c).await;
     drop(c);
     let deadline = Instant::now() + Duration::from_secs(20);
     loop {
@@ -252,3 +288,4 @@ async fn sixteen_clients_mixed_work_no_errors_and_memory_comes_back() {
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
 }
+

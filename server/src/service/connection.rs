@@ -131,6 +131,8 @@ where
         drop(out);
         // The writer flushes what is queued (a last error).
         let _ = tokio::time::timeout(Duration::from_secs(5), writer).await;
+        // The connection's buffers (frames in flight, replies) are free now.
+        crate::heap::give_back();
         info!(reason = %end, "disconnected");
     }
     .instrument(span)

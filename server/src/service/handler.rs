@@ -80,7 +80,6 @@ pub struct Handler {
     /// The connection's id (log lines of its sessions carry it).
     pub conn: u64,
     /// Who the client is (its token's identity): jobs belong to it.
-    #[allow(dead_code)]
     pub identity: Identity,
     pub sessions: HashMap<u64, OpenSession>,
     pub watches: Watches,

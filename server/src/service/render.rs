@@ -170,7 +170,7 @@ impl RenderThread {
                 // The GPU state goes first, then the reservations that paid for it.
                 drop(st.session.take());
                 drop(st);
-                give_back_memory();
+                crate::heap::give_back();
                 info!("render thread done");
             }
         })?;
@@ -371,17 +371,6 @@ impl State {
             settled: f.report.settled,
             lights_dispatched: f.report.lights_dispatched as u32,
         })
-    }
-}
-
-/// Returns freed heap memory to the system. glibc keeps freed chunks in its arenas, and a
-/// closed session's megabytes of buffers (lavapipe allocates device memory on the heap) stayed
-/// resident: 0.7 GB of 1.5 GB after four 100-light sessions closed, measured here.
-fn give_back_memory() {
-    #[cfg(target_env = "gnu")]
-    // SAFETY: malloc_trim only releases free memory; it is safe to call from any thread.
-    unsafe {
-        libc::malloc_trim(0);
     }
 }
 

@@ -33,6 +33,7 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
     }
     let root = h.config.root.clone();
     let path = sandbox::resolve(&root, &o.cache).map_err(ServiceError::path)?;
+    let cache_path = path.clone();
     let mapping = sandbox::mapping(&root, &o.mapping).map_err(ServiceError::path)?;
     let stand_in = match o.shadow_geometry.as_str() {
         "" => None,
@@ -56,6 +57,11 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
     let (w, hgt) = (data.width, data.height);
     let scene_hash = cache.scene_hash();
     let data = Arc::new(data);
+    // A render-farm job may not write over the cache while the session reads it (as long as
+    // `data` lives: the render thread holds it to the end).
+    if let Some(jobs) = &h.config.jobs {
+        jobs.files_in_use().add(&cache_path, &format!("session {session} (its cache)"), &data);
+    }
     let span = tracing::info_span!(parent: None, "session", conn = h.conn, session);
     let shadows = if geometry.is_some() { "on" } else { "off" };
     let mut held = vec![Held::Memory(memory)];
