@@ -1,7 +1,7 @@
 //! relit-compute: the Vulkan compute runtime (via `ash`) and the GLSL kernels it runs.
 //!
 //! Lights, the reduction and the display transform are compute kernels over per-pixel caches
-//! held in storage buffers (DESIGN.md). This crate owns the GPU side of that:
+//! held in storage buffers (docs/architecture.md). This crate owns the GPU side of that:
 //!
 //! - [`Context`]: a headless Vulkan 1.2 device with one compute queue ([`DeviceSelector`] and
 //!   `RELIT_DEVICE` choose which device).

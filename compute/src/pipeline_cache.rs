@@ -1,5 +1,5 @@
-//! Pipelines cached by kernel and specialization (DESIGN.md: "Pipelines are cached by
-//! (kernel, mask)"), so every light with the same component set shares one pipeline and the
+//! Pipelines cached by kernel and specialization constants (docs/architecture.md, "Lights and
+//! specialization"), so every light with the same component set shares one pipeline and the
 //! driver compiles each specialization once.
 
 use std::collections::HashMap;

@@ -1,4 +1,4 @@
-//! The dirty-light scheduler (DESIGN.md, "The scheduler").
+//! The dirty-light scheduler (docs/architecture.md, "The scheduler").
 //!
 //! Each light owns a buffer holding its last contribution and a version. A frame dispatches only
 //! the lights whose version (parameters or shadow mask) changed since their buffer was written,

@@ -1,7 +1,8 @@
 //! Specialization constants: values baked into a pipeline when it is created.
 //!
-//! A light's component mask is one (DESIGN.md "Specialization"): the driver compiles each light's
-//! kernel with only its components, as Lpics did with its macro preprocessor. The constants of a
+//! A light's component mask is one (docs/architecture.md, "Lights and specialization"): the
+//! driver compiles each light's kernel with only its components, as Lpics did with its macro
+//! preprocessor. The constants of a
 //! kernel are described by one `#[repr(C)]` struct with one map entry per field; declare it with
 //! [`spec_constants!`](crate::spec_constants) rather than implementing [`SpecConstants`] by hand.
 

@@ -347,3 +347,28 @@ fn a_frame_submitted_in_slices_has_the_same_bits() {
     assert_eq!(bits(&s.read_frame().unwrap()), bits(&whole));
     assert_ne!(bits(&whole), bits(&render_batch(&ctx, &c, &r).unwrap()), "the move changes the frame");
 }
+
+#[test]
+fn a_scheduler_built_in_slices_within_a_budget_gives_the_batch_bits_and_stops_when_told() {
+    use relit_compute::scheduler::BuildOptions;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let ctx = common::context();
+    let c = cache();
+    let r = rig(12);
+    let whole = render_batch(&ctx, &c, &r).unwrap();
+    // Room for 5 of the 12 lights' buffers; the first frame in slices of 4 dispatches.
+    let budget = 5 * Scheduler::light_bytes(c.width, c.height);
+    let abort = Arc::new(AtomicBool::new(false));
+    let options = BuildOptions { budget: Some(budget), build_slice: 4, abort: Some(abort.clone()) };
+    let mut s = Scheduler::build(&ctx, &c, &r, options.clone()).unwrap();
+    assert_eq!(s.persistent_lights(), 5);
+    assert_eq!(bits(&s.read_frame().unwrap()), bits(&whole), "sliced and folded: the same bits");
+    // Later frames are the foreground's again, and still exact.
+    s.set_light(&ctx, 3, moved(&r.lights[3], 0.2)).unwrap();
+    s.settle(&ctx).unwrap();
+    // Told to stop before it starts, a build gives up at once, naming why.
+    abort.store(true, Ordering::Relaxed);
+    let e = Scheduler::build(&ctx, &c, &r, options).err().expect("an aborted build fails");
+    assert!(e.to_string().contains("cancelled"), "{e}");
+}

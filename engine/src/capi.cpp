@@ -276,6 +276,8 @@ const char* relit_cache_describe(RelitCache* cache, const char* path) {
 
 const char* relit_cache_scene(const RelitCache* cache) { return cache ? cache->cache.header.scene.c_str() : ""; }
 
+const char* relit_cache_camera(const RelitCache* cache) { return cache ? cache->cache.header.camera.c_str() : ""; }
+
 RelitStatus relit_shadow_tracer_new(const RelitScene* scene, RelitShadowTracer** out) {
     return guarded([&] {
         require(scene, "scene");

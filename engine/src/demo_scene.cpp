@@ -692,7 +692,7 @@ Scene make_demo_scene() {
     scene.cameras.push_back(look_at("closeup", close_eye, close_target, 0.58f));
 
     scene.validate("demo");
-    // The demo is generated, not read: its identity is its geometry (DESIGN.md, "The cache").
+    // The demo is generated, not read: its identity is its geometry (docs/architecture.md, "The cache").
     scene.content_hash = mesh_content_hash(scene.meshes);
     return scene;
 }

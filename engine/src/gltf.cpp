@@ -2,7 +2,7 @@
 // and .glb (binary container: 12-byte header, JSON chunk, optional BIN chunk). Every mesh
 // primitive is flattened to world space into one relit::Mesh.
 //
-// Material mapping (glTF metallic-roughness to the cache's illumination model, DESIGN.md
+// Material mapping (glTF metallic-roughness to the cache's illumination model, docs/architecture.md
 // "The cache"; all values linear):
 //
 //   baseColor = pbrMetallicRoughness.baseColorFactor.rgb      (alpha ignored: no transparency)

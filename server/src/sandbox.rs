@@ -5,9 +5,16 @@ use std::path::{Component, Path, PathBuf};
 
 /// An existing file or folder `rel` under `root` (canonical, so symlinks are followed and
 /// checked), refusing anything that leaves it. `root` must be canonical.
+///
+/// An absolute path or one with `..` is refused before the file system is asked anything, so
+/// the answer never says whether something outside the root exists.
 pub fn resolve(root: &Path, rel: &str) -> Result<PathBuf, String> {
     if rel.is_empty() {
         return Err("empty path".into());
+    }
+    let lexical = Path::new(rel);
+    if lexical.is_absolute() || lexical.components().any(|c| matches!(c, Component::ParentDir | Component::RootDir | Component::Prefix(_))) {
+        return Err(format!("{rel}: outside the server's root directory (paths are relative to it, without ..)"));
     }
     let p = root.join(rel);
     let canon = p.canonicalize().map_err(|e| format!("{rel}: {e}"))?;
@@ -155,6 +162,14 @@ mod tests {
             assert!(m.contains("outside the server's root"), "{bad}: {m}");
         }
         assert!(resolve(&root, "missing.txt").is_err());
+        // Outside the root, a file that exists and one that does not get the same answer.
+        let (there, absent) = (outside.join("secret.txt"), outside.join("absent.txt"));
+        let msg = |p: &Path| resolve(&root, &p.to_string_lossy()).unwrap_err().replace(&*p.to_string_lossy(), "P");
+        assert_eq!(msg(&there), msg(&absent));
+        assert_eq!(
+            resolve(&root, "../outside/secret.txt").unwrap_err().replace("secret", "absent"),
+            resolve(&root, "../outside/absent.txt").unwrap_err()
+        );
         // Mappings: presets pass through, files resolve under the root like caches.
         std::fs::write(root.join("mine.map"), "Kd albedo\n").unwrap();
         assert_eq!(mapping(&root, "cycles").unwrap().as_deref(), Some("cycles"));

@@ -1,4 +1,4 @@
-//! A lighting session: the GPU scheduler plus asynchronous shadows (DESIGN.md, "Shadows").
+//! A lighting session: the GPU scheduler plus asynchronous shadows (docs/architecture.md, "Shadows").
 //!
 //! When a shadowed light moves, the next frame comes back at once with its last shadow (or
 //! none, per [`StalePolicy`]); the shadow worker computes the new one in passes, and each pass

@@ -1,5 +1,5 @@
 //! Ray-traced shadow masks for a rig's shadowed lights, from the scene the cache was baked from
-//! (or a stand-in given explicitly), computed on the CPU with Embree (DESIGN.md, "Shadows").
+//! (or a stand-in given explicitly), computed on the CPU with Embree (docs/architecture.md, "Shadows").
 //!
 //! [`masks`] computes them at once (batch renders). [`ShadowWorker`] computes them off the
 //! frame path on its own thread: each request supersedes the last one for that light; work is

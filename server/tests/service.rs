@@ -65,6 +65,7 @@ impl Client {
         match self.call(Body::OpenSession(pb::OpenSession { cache: "demo.exr".into(), ..Default::default() })).await {
             Body::SessionOpened(s) => {
                 assert_eq!((s.width, s.height), (64, 27));
+                assert_eq!(s.camera, "main", "the demo's camera, as the cache records it");
                 s.session
             }
             other => panic!("{other:?}"),

@@ -241,9 +241,10 @@ def test_wrong_protocol_version(server):
     serves_a_client(server)
 
 
-def test_bad_token(relit_bin, server_root, server):
+def test_bad_token(relit_bin, server_root, server, monkeypatch):
     guarded = start_server(relit_bin, server_root, ["--token", "secret"], "token")
     try:
+        monkeypatch.delenv("RELIT_TOKEN", raising=False)
         for token in ("wrong", None):
             with pytest.raises(relit.RelitError) as e:
                 relit.connect(guarded.address, token=token)
@@ -251,6 +252,14 @@ def test_bad_token(relit_bin, server_root, server):
         with relit.connect(guarded.address, token="secret") as c, c.open("demo.exr", no_shadows=True) as s:
             s.set_rig(RIG)
             assert s.frame().width == WIDTH
+        # Left out, the token comes from RELIT_TOKEN (not from a script or a command line).
+        monkeypatch.setenv("RELIT_TOKEN", "secret")
+        with relit.connect(guarded.address) as c:
+            assert c.server_info.protocol_version == 1
+        monkeypatch.setenv("RELIT_TOKEN", "wrong")
+        with pytest.raises(relit.RelitError) as e:
+            relit.connect(guarded.address)
+        assert e.value.code == "AUTH"
     finally:
         guarded.stop()
     serves_a_client(server)

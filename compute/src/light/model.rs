@@ -158,7 +158,7 @@ pub struct Blocker {
     pub roundness: f32,
 }
 
-/// How a light's shadow mask is computed (DESIGN.md, "Shadows").
+/// How a light's shadow mask is computed (docs/architecture.md, "Shadows").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum ShadowMode {
     /// Embree rays from each cached position towards the light (hard, or soft over
@@ -180,7 +180,7 @@ impl ShadowMode {
     }
 }
 
-/// What a moving light shows until its new shadow arrives (DESIGN.md, "Shadows": the shadow
+/// What a moving light shows until its new shadow arrives (docs/architecture.md, "Shadows": the shadow
 /// is computed asynchronously while the light is dragged).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum WhileMoving {

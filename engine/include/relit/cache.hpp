@@ -1,4 +1,4 @@
-// The lighting cache, v1 (DESIGN.md, "The cache"): one scanline OpenEXR file per camera view
+// The lighting cache, v1 (docs/architecture.md, "The cache"): one scanline OpenEXR file per camera view
 // holding, per pixel, everything the illumination model needs.
 #pragma once
 

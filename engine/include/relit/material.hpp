@@ -25,7 +25,7 @@ struct ShadingPoint {
     unsigned object = 0; // object id (1-based; see Scene)
 };
 
-// The cache's illumination model (DESIGN.md, "The cache"). Linear values, no units beyond
+// The cache's illumination model (docs/architecture.md, "The cache"). Linear values, no units beyond
 // reflectance in [0,1] for Kd/Ks/Kr; Ke is emitted radiance in the same linear units as lights.
 struct SurfaceParams {
     glm::vec3 Kd{0.0f};

@@ -139,6 +139,9 @@ RELIT_API const char* relit_cache_describe(RelitCache* cache, const char* path);
 /* What the cache was baked from ("demo" or a scene path; "" if unknown). */
 RELIT_API const char* relit_cache_scene(const RelitCache* cache);
 
+/* The name of the scene camera the cache was baked from ("" if unknown). */
+RELIT_API const char* relit_cache_camera(const RelitCache* cache);
+
 /* ---- shadows ---- */
 
 typedef struct RelitShadowTracer RelitShadowTracer;

@@ -1,4 +1,4 @@
-// Shadow maps, the second shadow mode (DESIGN.md, "Shadows"): depth rendered from the light
+// Shadow maps, the second shadow mode (docs/architecture.md, "Shadows"): depth rendered from the light
 // with Embree primary rays, then per cache pixel a filtered lookup that gives the same kind of
 // visibility mask as the ray tracer (shadows.hpp): 1 = lit, 0 = in shadow.
 //

@@ -1,4 +1,4 @@
-// Ray-traced shadow masks (DESIGN.md, "Shadows"): per covered cache pixel, the fraction of a
+// Ray-traced shadow masks (docs/architecture.md, "Shadows"): per covered cache pixel, the fraction of a
 // light's samples visible from the cached position, by Embree occlusion rays on all cores.
 // Masks accumulate progressively: each call adds `count` more samples of a low-discrepancy
 // sequence, so a first pass is cheap and later passes refine towards the converged shadow.

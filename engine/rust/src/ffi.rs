@@ -138,6 +138,7 @@ extern "C" {
 
 extern "C" {
     pub fn relit_cache_scene(cache: *const RelitCache) -> *const c_char;
+    pub fn relit_cache_camera(cache: *const RelitCache) -> *const c_char;
     pub fn relit_shadow_tracer_new(scene: *const RelitScene, out: *mut *mut RelitShadowTracer) -> RelitStatus;
     pub fn relit_shadow_tracer_free(tracer: *mut RelitShadowTracer);
     pub fn relit_shadow_accumulate(

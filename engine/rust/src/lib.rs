@@ -352,6 +352,12 @@ impl Cache {
         }
     }
 
+    /// The scene camera the cache was baked from, or `""` when the file does not say.
+    pub fn camera(&self) -> String {
+        // SAFETY: valid handle; the string lives in the handle.
+        unsafe { CStr::from_ptr(ffi::relit_cache_camera(self.raw.as_ptr())) }.to_string_lossy().into_owned()
+    }
+
     /// What the cache was baked from: `"demo"`, a scene path, or `""` when the file does not say.
     pub fn scene(&self) -> String {
         // SAFETY: valid handle; the string lives in the handle.

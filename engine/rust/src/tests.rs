@@ -120,6 +120,7 @@ fn shadow_masks_come_back_through_the_abi() {
     let scene = Scene::load("demo").unwrap();
     let (cache, _) = scene.bake(&BakeOptions { width: 48, height: 20, ao_samples: 0, ..Default::default() }, None).unwrap();
     assert_eq!(cache.scene(), "demo");
+    assert_eq!(cache.camera(), scene.camera_names()[0], "the baked camera's name comes back");
     let tracer = ShadowTracer::new(&scene).unwrap();
     let n = 48 * 20;
     let light = ShadowLight::Point { position: [0.5, 4.0, 1.0], radius: 0.0 };

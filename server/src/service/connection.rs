@@ -103,7 +103,9 @@ pub async fn handle<S>(stream: S, peer: String, config: Arc<Config>, slots: Arc<
 where
     S: AsyncRead + AsyncWrite + Send + 'static,
 {
-    let span = tracing::info_span!("connection", conn = id);
+    // Who the client is joins the span once it has said Hello: every line of the connection
+    // names it (a department's log says who did what).
+    let span = tracing::info_span!("connection", conn = id, identity = tracing::field::Empty);
     async move {
         let (mut rd, wr) = tokio::io::split(stream);
         let (out, writer) = spawn_writer(wr);
@@ -115,6 +117,7 @@ where
             }
             Ok((identity, reply, permit)) => {
                 drop(pending);
+                tracing::Span::current().record("identity", identity.name.as_str());
                 if out.send(reply.into()).await.is_err() {
                     "the peer went away".to_string()
                 } else {

@@ -93,8 +93,10 @@ def connect(
 ) -> "Client":
     """Connects to a relit server and says Hello.
 
-    ``address`` is ``"host:port"`` or ``"unix:/path/to/socket"``. ``token`` is the server's
-    ``--token`` (required by a server that has one). ``client`` is free text for the server's
+    ``address`` is ``"host:port"`` or ``"unix:/path/to/socket"``. ``token`` is the token of
+    your identity on the server (its ``--token``, ``RELIT_TOKEN`` or a line of its
+    ``--token-file``); left out, the ``RELIT_TOKEN`` environment variable gives it, so it need
+    not appear in scripts or on command lines. ``client`` is free text for the server's
     logs. ``timeout`` (seconds, None: no limit) bounds the connect and, by default, every wait
     for a reply. ``max_frame`` is the largest frame (bytes) the client accepts from the server.
     Raises RelitError: ``VERSION`` or ``AUTH`` from the server, ``CONNECTION`` if it cannot
@@ -104,7 +106,9 @@ def connect(
     sock.settimeout(None)  # the reader blocks; waits for replies are timed instead
     c = Client(sock, address=address, timeout=timeout, max_frame=max_frame)
     try:
-        reply = c.call("hello", pb.Hello(protocol_version=PROTOCOL_VERSION, client=client, token=token or ""))
+        if token is None:
+            token = os.environ.get("RELIT_TOKEN", "")
+        reply = c.call("hello", pb.Hello(protocol_version=PROTOCOL_VERSION, client=client, token=token))
     except BaseException:
         c.close()
         raise

@@ -42,9 +42,12 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
     };
     let (config, no_shadows, name) = (h.config.clone(), o.no_shadows, o.cache.clone());
     let (cache, data, geometry, memory) = blocking("opening the session", move || {
+        // The header says how big the cache is: its memory is reserved before it is read.
+        let probe = relit_engine::Cache::probe(&path).map_err(|e| ServiceError::bad_input(e.to_string()))?;
+        let pixels = probe.width as u64 * probe.height as u64;
+        let what = format!("a session on {name} ({}x{})", probe.width, probe.height);
+        let memory = config.budget.open_session((pixels * cache_bytes_per_pixel()).max(probe.read_bytes), &what)?;
         let cache = relit_engine::Cache::read(&path, mapping.as_deref()).map_err(|e| ServiceError::bad_input(e.to_string()))?;
-        let pixels = cache.width() as u64 * cache.height() as u64;
-        let memory = config.budget.open_session(pixels * cache_bytes_per_pixel(), &format!("a session on {name}"))?;
         let data = crate::cache_data(&cache).map_err(|e| ServiceError::bad_input(e.to_string()))?;
         let geometry = match no_shadows {
             true => None,
@@ -56,6 +59,7 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
     let session = SESSIONS.fetch_add(1, Ordering::Relaxed);
     let (w, hgt) = (data.width, data.height);
     let scene_hash = cache.scene_hash();
+    let cache_camera = cache.camera();
     let data = Arc::new(data);
     // A render-farm job may not write over the cache while the session reads it (as long as
     // `data` lives: the render thread holds it to the end).
@@ -74,7 +78,7 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
         .map_err(|e| ServiceError::internal(format!("starting the session's render thread: {e}")))?;
     h.sessions.insert(session, OpenSession { render, data, lights: Vec::new(), rigged: false, forwarder: None });
     info!(session, cache = %o.cache, size = %format!("{w}x{hgt}"), shadows, "session opened");
-    let camera = String::new();
+    let camera = cache_camera;
     Ok(Reply::Body(Body::SessionOpened(pb::SessionOpened { session, width: w, height: hgt, camera, scene_hash })))
 }
 
