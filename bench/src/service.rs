@@ -43,11 +43,39 @@ fn delta(session: u64, k: u64) -> Envelope {
     Envelope { request_id: 0, body: Some(Body::LightDelta(pb::LightDelta { session, light: "l0".into(), fields, edit_id: k })) }
 }
 
+/// The round trip this bench printed before issue 10's rework (stop 8's note), and the
+/// in-process edit of the same rig measured then (issue 3's bench): the machines' speed varies
+/// several-fold, so only the ratio of the two carries over.
+const PREVIOUS_ROUND_TRIP_P50: &str = "6.60-6.80 ms";
+const PREVIOUS_IN_PROCESS: &str = "5.84 ms";
+
+/// One light edit to RGBA8 pixels in host memory, in this process on the same cache and rig as
+/// the service gets: the old code path without the network and the protocol. Median of 100.
+fn in_process_edit_ms(ctx: &Context, cache: &relit_engine::Cache) -> f64 {
+    let data = relit_server::cache_data(cache).unwrap();
+    let rig = relit_compute::light::rig::parse_rig(&rig_json(100), "bench", &|p: &std::path::Path| Err(format!("{}: no images", p.display()))).unwrap();
+    let mut s = relit_compute::scheduler::Scheduler::new(ctx, &data, &rig).unwrap();
+    let mut times = Vec::new();
+    for k in 0..110u64 {
+        let mut l = rig.lights[0].clone();
+        l.position[0] = 2.0 + 0.5 * ((k as f32) * 0.1).sin();
+        let t = Instant::now();
+        s.set_light(ctx, 0, l).unwrap();
+        s.render_pixels(ctx, 0.0, relit_compute::frame::PixelFormat::Rgba8 { srgb: true }).unwrap();
+        if k >= 10 {
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    times.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    times[times.len() / 2]
+}
+
 pub fn run_bench(ctx: Arc<Context>, scene: &relit_engine::Scene) {
     let root = std::env::temp_dir().join(format!("relit-bench-serve-{}", std::process::id()));
     std::fs::create_dir_all(&root).unwrap();
     let (cache, _) = scene.bake(&relit_engine::BakeOptions { width: 720, height: 301, ao_samples: 4, ..Default::default() }, None).unwrap();
     cache.write(&root.join("demo.exr")).unwrap();
+    let baseline = in_process_edit_ms(&ctx, &cache);
     std::fs::write(root.join("job_rig.json"), animated_rig_json(50)).unwrap();
     std::fs::create_dir_all(root.join("job_out")).unwrap();
     let activity = Arc::new(relit_server::jobs::Activity::default());
@@ -93,6 +121,16 @@ pub fn run_bench(ctx: Arc<Context>, scene: &relit_engine::Scene) {
             p(0.99),
             lat[0],
             lat[lat.len() - 1]
+        );
+        println!(
+            "  baseline, this run: the same edit in-process (scheduler, no socket, no protocol): p50 {baseline:.2} ms; \
+             the service adds {:.2} ms (round trip / in-process {:.2}x)",
+            p(0.5) - baseline,
+            p(0.5) / baseline
+        );
+        println!(
+            "  previous figure (before the request/limits rework, same machine kind, lavapipe): round trip p50 {PREVIOUS_ROUND_TRIP_P50}, \
+             in-process edit {PREVIOUS_IN_PROCESS}: compare the ratios, not the milliseconds"
         );
         // Edits at 120 Hz on a second connection-less writer: the same socket's write half.
         let (mut rd, mut wr) = s.into_split();
