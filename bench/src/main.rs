@@ -4,6 +4,7 @@
 //! - the whole rig from scratch with 10, 100 and 1000 lights;
 //! - one light edit to the RGBA8 frame in host memory: median and p95 over repeated edits;
 //! - applying a light delta: the old JSON round trip against `apply_delta` (CPU, `deltas.rs`).
+//!
 //! Figures only: nothing here passes or fails on time.
 use std::time::Instant;
 

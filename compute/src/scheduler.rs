@@ -456,7 +456,7 @@ impl Scheduler {
 
     /// One submission: the light kernels of `dirty`; if `cold` is given, the cold sum rebuilt
     /// from Ke * A and those lights; then the frame = (the cold sum if `from_cold`, else Ke * A)
-    /// + `lights`, in the order given. Folded lights in a sum are rendered into scratch buffers
+    /// plus `lights`, in the order given. Folded lights in a sum are rendered into scratch buffers
     /// right before the reduce step that adds them.
     fn run(
         &mut self,

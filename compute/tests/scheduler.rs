@@ -22,9 +22,8 @@ fn cache() -> CacheData {
             c.p[0][i] = fx;
             c.p[1][i] = fy;
             c.p[2][i] = -0.2 * fx;
-            let n = [0.196, 0.0, 0.981];
-            for k in 0..3 {
-                c.n[k][i] = n[k];
+            for (plane, v) in c.n.iter_mut().zip([0.196, 0.0, 0.981]) {
+                plane[i] = v;
             }
             c.kd[0][i] = 0.2 + 0.6 * (x as f32 / w as f32);
             c.kd[1][i] = 0.5;
@@ -44,7 +43,7 @@ fn cache() -> CacheData {
 
 fn light(i: usize) -> Light {
     let a = i as f32 * 0.9;
-    if i % 2 == 0 {
+    if i.is_multiple_of(2) {
         let mut l = Light::new(&format!("omni{i}"), LightType::Omni, [2.0 * a.cos(), 2.0 * a.sin(), 2.0 + (i % 3) as f32]);
         l.intensity = 1.0 + (i % 4) as f32;
         l.falloff = Some(Falloff::default());
@@ -189,9 +188,8 @@ fn muted_and_soloed_lights_follow_the_rig() {
     }
     // Everything muted: only emission Ke * A remains.
     let dark = render_batch(&ctx, &c, &r).unwrap();
-    let n = c.pixels();
-    for i in 0..n {
-        assert_eq!(dark[i], c.ke[0][i] * c.a[i]);
+    for (i, d) in dark.iter().enumerate().take(c.pixels()) {
+        assert_eq!(*d, c.ke[0][i] * c.a[i]);
     }
 }
 
@@ -210,7 +208,7 @@ fn pixels_come_back_in_both_formats() {
     assert!((r - 2.0 * frame[5]).abs() <= 2.0 * frame[5].abs() * 1.0 / 1024.0 + 1e-6, "{r} vs {}", 2.0 * frame[5]);
     // Alpha is coverage.
     assert_eq!(rgba8[3], 0, "pixel 0 has no surface");
-    assert_eq!(rgba8[4 * 1 + 3], 255);
+    assert_eq!(rgba8[4 + 3], 255, "pixel 1 is covered");
 }
 
 fn half_to_f32(h: u16) -> f32 {

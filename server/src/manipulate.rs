@@ -1,6 +1,8 @@
 //! Direct manipulation (Lpics, section 5): a lighting TD points at the frame and the light
 //! moves to make it so. Pure geometry on the cache: the cached position and normal under a pixel
 //! and the camera position are all that is needed.
+// `!(x > 0.0)` is meant: it is also true for NaN, which must be refused like zero.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 use relit_compute::light::params::{validate, LightFrame};
 use relit_compute::light::reference::shade_light;
 use relit_compute::light::{CacheData, Light, LightType, Rig};

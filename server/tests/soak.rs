@@ -67,8 +67,8 @@ async fn client(addr: String, k: usize, run: Duration) -> Tally {
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (k as u64 + 1).wrapping_mul(0x1234_5678_9ABC_DEF1));
     let mut t = Tally::default();
     let mut c = Client::hello(&addr).await;
-    let cache = if k % 4 == 0 { "wide.exr" } else { "demo.exr" };
-    let shadows = k % 5 == 0;
+    let cache = if k.is_multiple_of(4) { "wide.exr" } else { "demo.exr" };
+    let shadows = k.is_multiple_of(5);
     let o = pb::OpenSession { cache: cache.into(), no_shadows: !shadows, ..Default::default() };
     let Body::SessionOpened(opened) = c.open_session(o).await else { panic!("client {k}: open") };
     let s = opened.session;

@@ -91,7 +91,10 @@ fn is_curve(v: &Value) -> bool {
 
 /// Calls `f(light label, field path, curve)` for every keyframed field; refuses keyframes
 /// outside lights and on `name` / `type`.
-fn walk_rig(root: &Value, f: &mut dyn FnMut(&str, &str, &Map<String, Value>)) -> Result<(), String> {
+/// What [`walk_rig`] calls for each keyframed field: (light label, field path, curve).
+type CurveVisitor<'a> = dyn FnMut(&str, &str, &Map<String, Value>) + 'a;
+
+fn walk_rig(root: &Value, f: &mut CurveVisitor<'_>) -> Result<(), String> {
     let Value::Object(top) = root else { return Ok(()) };
     for (k, v) in top {
         if k != "lights" && contains_curve(v) {
@@ -117,7 +120,7 @@ fn walk_rig(root: &Value, f: &mut dyn FnMut(&str, &str, &Map<String, Value>)) ->
     Ok(())
 }
 
-fn walk_value(v: &Value, path: &str, label: &str, f: &mut dyn FnMut(&str, &str, &Map<String, Value>)) -> Result<(), String> {
+fn walk_value(v: &Value, path: &str, label: &str, f: &mut CurveVisitor<'_>) -> Result<(), String> {
     match v {
         Value::Object(m) if m.contains_key("keys") => {
             if m.values().any(contains_curve) {

@@ -118,7 +118,7 @@ impl Chunk {
         let mut split = Split::default();
         let t = Instant::now();
         let loaded: Option<LoadedCache> = if self.spec.cache.is_padded() || self.state.is_none() {
-            let l = self.prefetch.next().ok_or_else(|| Error::Session("the cache reader stopped early".into()))??;
+            let l = self.prefetch.next_cache().ok_or_else(|| Error::Session("the cache reader stopped early".into()))??;
             self.cache_read += l.secs;
             Some(l)
         } else {

@@ -64,7 +64,7 @@ impl Prefetch {
     }
 
     /// The next cache, waiting for it if it is still being read; None after the last.
-    pub fn next(&mut self) -> Option<Result<LoadedCache>> {
+    pub fn next_cache(&mut self) -> Option<Result<LoadedCache>> {
         self.rx.as_ref()?.recv().ok()
     }
 }

@@ -54,7 +54,8 @@ pub enum Command {
     /// A new rig, built within the memory `Reservation` (which the thread then holds).
     SetRig(Rig, Reservation, Reply<()>),
     Frame(pb::FrameRequest, Reply<pb::Frame>),
-    AddLight(Light, u64, Reply<()>),
+    /// Boxed: a light is hundreds of bytes, and every `Wake` would carry its size.
+    AddLight(Box<Light>, u64, Reply<()>),
     RemoveLight(usize, u64, Reply<()>),
     Pick(u32, u32, Reply<pb::PickResult>),
     /// Starts (Some) or ends (None) pushing frames.
@@ -220,7 +221,7 @@ impl State {
                 let _ = reply.send(r);
             }
             Command::AddLight(light, edit_id, reply) => {
-                let r = self.structural(edit_id, |ctx, s| s.add_light(ctx, light).map(|_| ()));
+                let r = self.structural(edit_id, |ctx, s| s.add_light(ctx, *light).map(|_| ()));
                 let _ = reply.send(r);
             }
             Command::RemoveLight(index, edit_id, reply) => {
@@ -319,7 +320,7 @@ impl State {
         if !(edits || changed || settle) {
             return;
         }
-        let request = sub.request.clone();
+        let request = sub.request;
         // The rate limit counts from the start of a render, so a frame that takes most of
         // the interval to render does not halve the rate.
         let started = Instant::now();

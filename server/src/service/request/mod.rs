@@ -40,7 +40,8 @@ pub enum Request {
     WatchJob(pb::WatchJob),
 }
 
-/// What a request answers.
+/// What a request answers (one at a time, moved once: its size does not matter).
+#[allow(clippy::large_enum_variant)]
 pub enum Reply {
     Body(Body),
     Ack,

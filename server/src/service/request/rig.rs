@@ -116,7 +116,7 @@ pub async fn add_light(h: &mut Handler, a: pb::AddLight) -> Result<Reply> {
         return Err(ServiceError::bad_rig(format!("light \"{}\": the rig already has a light of that name", light.name)));
     }
     let name = light.name.clone();
-    s.ask(|tx| Command::AddLight(light.clone(), a.edit_id, tx)).await?;
+    s.ask(|tx| Command::AddLight(Box::new(light.clone()), a.edit_id, tx)).await?;
     s.lights.push(light);
     info!(session = a.session, light = %name, "light added");
     Ok(Reply::Ack)
