@@ -47,16 +47,10 @@ fn main() {
     if !spirv_dir.is_absolute() {
         // Cargo runs build scripts in the package folder, not where the user typed the command,
         // so a relative path would silently mean something else.
-        panic!(
-            "RELIT_SPIRV_DIR must be an absolute path, got {}",
-            spirv_dir.display()
-        );
+        panic!("RELIT_SPIRV_DIR must be an absolute path, got {}", spirv_dir.display());
     }
     if !spirv_dir.is_dir() {
-        panic!(
-            "RELIT_SPIRV_DIR={} is not a folder (build the CMake target relit_spirv first)",
-            spirv_dir.display()
-        );
+        panic!("RELIT_SPIRV_DIR={} is not a folder (build the CMake target relit_spirv first)", spirv_dir.display());
     }
 
     // The kernel sources decide what is embedded; RELIT_SPIRV_DIR only supplies the compiled
@@ -81,64 +75,25 @@ fn main() {
 fn collect(kernels_dir: &Path, dir: &Path, spirv_dir: &Path, folder: &mut Folder) {
     let mut entries: Vec<_> = fs::read_dir(dir)
         .unwrap_or_else(|e| panic!("reading {}: {e}", dir.display()))
-        .map(|entry| {
-            entry
-                .unwrap_or_else(|e| panic!("reading {}: {e}", dir.display()))
-                .path()
-        })
+        .map(|entry| entry.unwrap_or_else(|e| panic!("reading {}: {e}", dir.display())).path())
         .collect();
     entries.sort();
     for path in entries {
         if path.is_dir() {
-            let name = path
-                .file_name()
-                .and_then(|s| s.to_str())
-                .unwrap_or_default();
+            let name = path.file_name().and_then(|s| s.to_str()).unwrap_or_default();
             let ident = identifier(name, &path).to_lowercase();
-            collect(
-                kernels_dir,
-                &path,
-                spirv_dir,
-                folder.folders.entry(ident).or_default(),
-            );
+            collect(kernels_dir, &path, spirv_dir, folder.folders.entry(ident).or_default());
         } else if path.extension().is_some_and(|ext| ext == "comp") {
-            let stem = path
-                .file_stem()
-                .and_then(|s| s.to_str())
-                .unwrap_or_default()
-                .to_owned();
+            let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default().to_owned();
             let ident = identifier(&stem, &path).to_uppercase();
-            let rel = path
-                .strip_prefix(kernels_dir)
-                .expect("below kernels")
-                .with_extension("");
+            let rel = path.strip_prefix(kernels_dir).expect("below kernels").with_extension("");
             let spv = spirv_dir.join(&rel).with_extension("spv");
             check_spirv(&path, &spv);
             println!("cargo:rerun-if-changed={}", spv.display());
-            let name = rel
-                .components()
-                .map(|c| {
-                    c.as_os_str()
-                        .to_str()
-                        .expect("identifier() checked the name")
-                })
-                .collect::<Vec<_>>()
-                .join("/");
-            if folder
-                .kernels
-                .insert(
-                    ident.clone(),
-                    Kernel {
-                        name,
-                        path: spv.clone(),
-                    },
-                )
-                .is_some()
-            {
-                panic!(
-                    "two kernels map to the constant {ident} (near {})",
-                    path.display()
-                );
+            let name =
+                rel.components().map(|c| c.as_os_str().to_str().expect("identifier() checked the name")).collect::<Vec<_>>().join("/");
+            if folder.kernels.insert(ident.clone(), Kernel { name, path: spv.clone() }).is_some() {
+                panic!("two kernels map to the constant {ident} (near {})", path.display());
             }
         }
     }
@@ -147,9 +102,8 @@ fn collect(kernels_dir: &Path, dir: &Path, spirv_dir: &Path, folder: &mut Folder
 /// A file or folder name as a Rust identifier: ASCII letters, digits and `_`, not starting with
 /// a digit. Anything else is refused rather than mangled, so names stay predictable.
 fn identifier(stem: &str, path: &Path) -> String {
-    let ok = !stem.is_empty()
-        && !stem.starts_with(|c: char| c.is_ascii_digit())
-        && stem.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    let ok =
+        !stem.is_empty() && !stem.starts_with(|c: char| c.is_ascii_digit()) && stem.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
     if !ok {
         panic!(
             "{}: kernel file and folder names must be ASCII letters, digits and '_' \
@@ -165,13 +119,8 @@ fn identifier(stem: &str, path: &Path) -> String {
 /// older than its source is only a warning (an included .glsl can also make it stale, and
 /// checkouts reset modification times); CMake's dependency tracking is the real guard.
 fn check_spirv(source: &Path, spv: &Path) {
-    let bytes = fs::read(spv).unwrap_or_else(|e| {
-        panic!(
-            "{} has no compiled {} ({e}; build the CMake target relit_spirv)",
-            source.display(),
-            spv.display()
-        )
-    });
+    let bytes = fs::read(spv)
+        .unwrap_or_else(|e| panic!("{} has no compiled {} ({e}; build the CMake target relit_spirv)", source.display(), spv.display()));
     if bytes.is_empty() || !bytes.len().is_multiple_of(4) {
         panic!(
             "{}: {} bytes is not a whole number of 32-bit SPIR-V words (stale or truncated file? \
@@ -191,11 +140,7 @@ fn check_spirv(source: &Path, spv: &Path) {
     let modified = |p: &Path| fs::metadata(p).and_then(|m| m.modified()).ok();
     if let (Some(src), Some(out)) = (modified(source), modified(spv)) {
         if src > out {
-            println!(
-                "cargo:warning={} is newer than {}",
-                source.display(),
-                spv.display()
-            );
+            println!("cargo:warning={} is newer than {}", source.display(), spv.display());
         }
     }
 }
@@ -216,12 +161,8 @@ fn write_folder(out: &mut String, folder: &Folder, depth: usize) {
         .expect("writing to a String");
     }
     let all: Vec<_> = folder.kernels.keys().cloned().collect();
-    writeln!(
-        out,
-        "{indent}/// Every kernel in this folder.\n{indent}pub const ALL: &[crate::Spirv] = &[{}];",
-        all.join(", ")
-    )
-    .expect("writing to a String");
+    writeln!(out, "{indent}/// Every kernel in this folder.\n{indent}pub const ALL: &[crate::Spirv] = &[{}];", all.join(", "))
+        .expect("writing to a String");
     for (ident, sub) in &folder.folders {
         writeln!(out, "{indent}pub mod {ident} {{").expect("writing to a String");
         write_folder(out, sub, depth + 1);

@@ -74,7 +74,8 @@ pub fn run() {
         let by_json = parse_rig(&text, "delta", &no_images).expect("the delta applies").lights.remove(0);
         old.push(t.elapsed().as_secs_f64() * 1e6);
 
-        let fields = [("position".to_string(), DeltaValue::Vector(vec![x, y, z])), ("intensity".to_string(), DeltaValue::Number(intensity(k)))];
+        let fields =
+            [("position".to_string(), DeltaValue::Vector(vec![x, y, z])), ("intensity".to_string(), DeltaValue::Number(intensity(k)))];
         let t = Instant::now();
         let on_model = apply_delta(&light, &fields, "delta", &no_images).expect("the delta applies");
         new.push(t.elapsed().as_secs_f64() * 1e6);

@@ -36,10 +36,7 @@ async fn call(s: &mut TcpStream, rid: u64, body: Body) -> Body {
 fn delta(session: u64, k: u64) -> Envelope {
     let mut fields = HashMap::new();
     let x = 2.0 + 0.5 * ((k as f64) * 0.1).sin();
-    fields.insert(
-        "position".to_string(),
-        pb::Value { kind: Some(pb::value::Kind::Vector(pb::Vector { v: vec![x, 2.0, 2.0] })) },
-    );
+    fields.insert("position".to_string(), pb::Value { kind: Some(pb::value::Kind::Vector(pb::Vector { v: vec![x, 2.0, 2.0] })) });
     Envelope { request_id: 0, body: Some(Body::LightDelta(pb::LightDelta { session, light: "l0".into(), fields, edit_id: k })) }
 }
 
@@ -53,7 +50,9 @@ const PREVIOUS_IN_PROCESS: &str = "5.84 ms";
 /// the service gets: the old code path without the network and the protocol. Median of 100.
 fn in_process_edit_ms(ctx: &Context, cache: &relit_engine::Cache) -> f64 {
     let data = relit_server::cache_data(cache).unwrap();
-    let rig = relit_compute::light::rig::parse_rig(&rig_json(100), "bench", &|p: &std::path::Path| Err(format!("{}: no images", p.display()))).unwrap();
+    let rig =
+        relit_compute::light::rig::parse_rig(&rig_json(100), "bench", &|p: &std::path::Path| Err(format!("{}: no images", p.display())))
+            .unwrap();
     let mut s = relit_compute::scheduler::Scheduler::new(ctx, &data, &rig).unwrap();
     let mut times = Vec::new();
     for k in 0..110u64 {

@@ -35,12 +35,21 @@ fn soft(x: f32) -> Light {
 }
 
 pub fn run(ctx: &Context, scene: Scene, cache: Cache, data: &CacheData) {
-    println!("\n== shadows, {}x{} (Embree on the CPU, {} threads) ==", cache.width(), cache.height(), std::thread::available_parallelism().map_or(1, |n| n.get()));
+    println!(
+        "\n== shadows, {}x{} (Embree on the CPU, {} threads) ==",
+        cache.width(),
+        cache.height(),
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    );
     let tracer = ShadowTracer::new(&scene).expect("tracer");
     let n = (cache.width() * cache.height()) as usize;
     for (label, light, samples) in [
         ("hard (point light, 1 ray per pixel)", ShadowLight::Point { position: [2.0, 3.5, 2.5], radius: 0.0 }, 1u32),
-        ("soft (rect light, 64 rays per pixel)", ShadowLight::Rect { position: [-2.0, 2.5, 2.0], axis_x: [1.0, 0.0, 0.0], axis_y: [0.0, 0.5, -0.5], size: [1.0, 0.8] }, 64),
+        (
+            "soft (rect light, 64 rays per pixel)",
+            ShadowLight::Rect { position: [-2.0, 2.5, 2.0], axis_x: [1.0, 0.0, 0.0], axis_y: [0.0, 0.5, -0.5], size: [1.0, 0.8] },
+            64,
+        ),
     ] {
         let mut rates = Vec::new();
         for _ in 0..5 {

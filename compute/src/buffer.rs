@@ -73,11 +73,7 @@ impl Buffer {
         // memory, so the two cannot overlap; &mut self excludes other host access, and no
         // dispatch is running (dispatches complete before returning).
         unsafe {
-            std::ptr::copy_nonoverlapping(
-                bytes.as_ptr(),
-                self.mapped.as_ptr().add(start),
-                bytes.len(),
-            );
+            std::ptr::copy_nonoverlapping(bytes.as_ptr(), self.mapped.as_ptr().add(start), bytes.len());
         }
         Ok(())
     }
@@ -87,10 +83,7 @@ impl Buffer {
     pub fn read<T: Pod>(&self) -> Result<Vec<T>> {
         let element = size_of::<T>();
         if !self.size.is_multiple_of(element as u64) {
-            return Err(Error::PartialElement {
-                size: self.size,
-                element,
-            });
+            return Err(Error::PartialElement { size: self.size, element });
         }
         let mut out = vec![zeroed::<T>(); self.len::<T>()];
         self.read_into(0, &mut out)?;
@@ -103,11 +96,7 @@ impl Buffer {
         let start = self.check_range(byte_offset, bytes.len())?;
         // SAFETY: as in write_at; the GPU is not writing (no dispatch in flight, see type docs).
         unsafe {
-            std::ptr::copy_nonoverlapping(
-                self.mapped.as_ptr().add(start),
-                bytes.as_mut_ptr(),
-                bytes.len(),
-            );
+            std::ptr::copy_nonoverlapping(self.mapped.as_ptr().add(start), bytes.as_mut_ptr(), bytes.len());
         }
         Ok(())
     }
@@ -120,11 +109,7 @@ impl Buffer {
         let len = len as u64;
         match offset.checked_add(len) {
             Some(end) if end <= self.size => Ok(offset as usize),
-            _ => Err(Error::OutOfBounds {
-                offset,
-                len,
-                size: self.size,
-            }),
+            _ => Err(Error::OutOfBounds { offset, len, size: self.size }),
         }
     }
 
@@ -140,24 +125,13 @@ impl Buffer {
         // TRANSFER_* so the same buffers can later be filled or read through staging copies.
         let info = vk::BufferCreateInfo::default()
             .size(size)
-            .usage(
-                vk::BufferUsageFlags::STORAGE_BUFFER
-                    | vk::BufferUsageFlags::TRANSFER_SRC
-                    | vk::BufferUsageFlags::TRANSFER_DST,
-            )
+            .usage(vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC | vk::BufferUsageFlags::TRANSFER_DST)
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: valid device and create info.
-        let raw = unsafe { vkd.create_buffer(&info, None) }
-            .map_err(|result| Error::CreateBuffer { size, result })?;
+        let raw = unsafe { vkd.create_buffer(&info, None) }.map_err(|result| Error::CreateBuffer { size, result })?;
         match Self::allocate_and_map(device, raw, size) {
             Ok((memory, mapped)) => {
-                let mut buffer = Self {
-                    device: device.clone(),
-                    raw,
-                    memory,
-                    mapped,
-                    size,
-                };
+                let mut buffer = Self { device: device.clone(), raw, memory, mapped, size };
                 buffer.zero();
                 Ok(buffer)
             }
@@ -171,42 +145,26 @@ impl Buffer {
     }
 
     /// Allocates, binds and maps memory for `raw`; on failure frees whatever it allocated.
-    fn allocate_and_map(
-        device: &Device,
-        raw: vk::Buffer,
-        size: u64,
-    ) -> Result<(vk::DeviceMemory, NonNull<u8>)> {
+    fn allocate_and_map(device: &Device, raw: vk::Buffer, size: u64) -> Result<(vk::DeviceMemory, NonNull<u8>)> {
         let vkd = &device.raw;
         // SAFETY: raw is a valid buffer of this device.
         let req = unsafe { vkd.get_buffer_memory_requirements(raw) };
         let types = memory::candidates(&device.memory_properties, req.memory_type_bits);
         if types.is_empty() {
-            return Err(Error::NoHostVisibleMemory {
-                type_bits: req.memory_type_bits,
-            });
+            return Err(Error::NoHostVisibleMemory { type_bits: req.memory_type_bits });
         }
         let mut last_error = vk::Result::ERROR_OUT_OF_DEVICE_MEMORY;
         for memory_type in types {
-            let info = vk::MemoryAllocateInfo::default()
-                .allocation_size(req.size)
-                .memory_type_index(memory_type);
+            let info = vk::MemoryAllocateInfo::default().allocation_size(req.size).memory_type_index(memory_type);
             // SAFETY: valid device; the type index comes from this device's properties.
             let memory = match unsafe { vkd.allocate_memory(&info, None) } {
                 Ok(memory) => memory,
                 // A small BAR heap may be full: try the next-best memory type.
-                Err(
-                    result @ (vk::Result::ERROR_OUT_OF_DEVICE_MEMORY
-                    | vk::Result::ERROR_OUT_OF_HOST_MEMORY),
-                ) => {
+                Err(result @ (vk::Result::ERROR_OUT_OF_DEVICE_MEMORY | vk::Result::ERROR_OUT_OF_HOST_MEMORY)) => {
                     last_error = result;
                     continue;
                 }
-                Err(result) => {
-                    return Err(Error::AllocateMemory {
-                        size: req.size,
-                        result,
-                    })
-                }
+                Err(result) => return Err(Error::AllocateMemory { size: req.size, result }),
             };
             // SAFETY: memory is fresh, unbound and unmapped; on error it is freed and never used.
             let mapped = unsafe {
@@ -225,17 +183,11 @@ impl Buffer {
             let Some(mapped) = NonNull::new(mapped.cast::<u8>()) else {
                 // SAFETY: as above; a null mapping is a driver bug, but must not leak.
                 unsafe { vkd.free_memory(memory, None) };
-                return Err(Error::MapMemory {
-                    size,
-                    result: vk::Result::ERROR_MEMORY_MAP_FAILED,
-                });
+                return Err(Error::MapMemory { size, result: vk::Result::ERROR_MEMORY_MAP_FAILED });
             };
             return Ok((memory, mapped));
         }
-        Err(Error::AllocateMemory {
-            size: req.size,
-            result: last_error,
-        })
+        Err(Error::AllocateMemory { size: req.size, result: last_error })
     }
 
     /// Vulkan leaves new memory undefined; zeroing makes every read deterministic.
@@ -266,8 +218,6 @@ impl Drop for Buffer {
 
 impl std::fmt::Debug for Buffer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Buffer")
-            .field("size", &self.size)
-            .finish_non_exhaustive()
+        f.debug_struct("Buffer").field("size", &self.size).finish_non_exhaustive()
     }
 }

@@ -35,12 +35,7 @@ impl Context {
         let device = Arc::new(Device::new(&selector)?);
         let pipelines = PipelineCache::new(&device)?;
         let submitter = Mutex::new(Submitter::new(&device)?);
-        Ok(Self {
-            submitter,
-            foreground: AtomicUsize::new(0),
-            pipelines,
-            device,
-        })
+        Ok(Self { submitter, foreground: AtomicUsize::new(0), pipelines, device })
     }
 
     /// Opens the device `RELIT_DEVICE` names (an index or part of a name), else the best one.
@@ -69,9 +64,7 @@ impl Context {
     /// Nanoseconds per timestamp tick, or None when the compute queue has no timestamps (then
     /// dispatches report no GPU time).
     pub fn timestamp_period_ns(&self) -> Option<f32> {
-        self.lock_submitter()
-            .timestamps_supported()
-            .then_some(self.device.properties.limits.timestamp_period)
+        self.lock_submitter().timestamps_supported().then_some(self.device.properties.limits.timestamp_period)
     }
 
     /// Bytes of the device's largest device-local memory heap (on a CPU device, what the driver
@@ -93,19 +86,12 @@ impl Context {
 
     /// Most storage buffers one kernel can bind (`maxPerStageDescriptorStorageBuffers`).
     pub fn max_storage_buffers_per_kernel(&self) -> u32 {
-        self.device
-            .properties
-            .limits
-            .max_per_stage_descriptor_storage_buffers
+        self.device.properties.limits.max_per_stage_descriptor_storage_buffers
     }
 
     /// The pipeline for `kernel` specialized with `constants`, created on first use and shared
     /// afterwards: the same (kernel, constants) always returns the same `Arc`.
-    pub fn pipeline<S: SpecConstants>(
-        &self,
-        kernel: &Kernel,
-        constants: &S,
-    ) -> Result<Arc<Pipeline>> {
+    pub fn pipeline<S: SpecConstants>(&self, kernel: &Kernel, constants: &S) -> Result<Arc<Pipeline>> {
         self.pipelines.get(kernel, constants)
     }
 
@@ -155,9 +141,7 @@ impl Context {
     fn lock_submitter(&self) -> std::sync::MutexGuard<'_, Submitter> {
         // Submitter marks itself lost when a submission fails half-way; a panic elsewhere while
         // holding the lock leaves it consistent, so poisoning is ignored.
-        self.submitter
-            .lock()
-            .unwrap_or_else(PoisonError::into_inner)
+        self.submitter.lock().unwrap_or_else(PoisonError::into_inner)
     }
 }
 
@@ -172,8 +156,6 @@ impl Drop for Context {
 
 impl std::fmt::Debug for Context {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Context")
-            .field("device", &self.describe())
-            .finish_non_exhaustive()
+        f.debug_struct("Context").field("device", &self.describe()).finish_non_exhaustive()
     }
 }

@@ -33,14 +33,10 @@ impl Device {
 
         // Headless compute: no surface or window-system extensions, no layers (enable the
         // validation layer from outside with VK_INSTANCE_LAYERS=VK_LAYER_KHRONOS_validation).
-        let app = vk::ApplicationInfo::default()
-            .application_name(c"relit")
-            .engine_name(c"relit-compute")
-            .api_version(vk::API_VERSION_1_2);
+        let app = vk::ApplicationInfo::default().application_name(c"relit").engine_name(c"relit-compute").api_version(vk::API_VERSION_1_2);
         let create_info = vk::InstanceCreateInfo::default().application_info(&app);
         // SAFETY: create_info and what it points to outlive the call.
-        let instance =
-            unsafe { entry.create_instance(&create_info, None) }.map_err(Error::CreateInstance)?;
+        let instance = unsafe { entry.create_instance(&create_info, None) }.map_err(Error::CreateInstance)?;
 
         match Self::open_device(&instance, selector) {
             Ok(opened) => Ok(Self {
@@ -64,8 +60,7 @@ impl Device {
 
     fn open_device(instance: &ash::Instance, selector: &DeviceSelector) -> Result<Opened> {
         // SAFETY: instance is a valid instance for every call below.
-        let physicals = unsafe { instance.enumerate_physical_devices() }
-            .map_err(Error::EnumeratePhysicalDevices)?;
+        let physicals = unsafe { instance.enumerate_physical_devices() }.map_err(Error::EnumeratePhysicalDevices)?;
         let infos: Vec<PhysicalDeviceInfo> = physicals
             .iter()
             .enumerate()
@@ -88,37 +83,22 @@ impl Device {
         let properties = unsafe { instance.get_physical_device_properties(physical) };
         let memory_properties = unsafe { instance.get_physical_device_memory_properties(physical) };
         let families = unsafe { instance.get_physical_device_queue_family_properties(physical) };
-        let queue_family =
-            compute_family(&families).expect("select() only returns compute devices");
+        let queue_family = compute_family(&families).expect("select() only returns compute devices");
         let timestamp_valid_bits = families[queue_family as usize].timestamp_valid_bits;
 
         let priorities = [1.0f32];
-        let queue_info = [vk::DeviceQueueCreateInfo::default()
-            .queue_family_index(queue_family)
-            .queue_priorities(&priorities)];
+        let queue_info = [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
         // No features or extensions: kernels use core Vulkan 1.2 storage buffers only.
         let device_info = vk::DeviceCreateInfo::default().queue_create_infos(&queue_info);
-        let device =
-            unsafe { instance.create_device(physical, &device_info, None) }.map_err(|result| {
-                Error::CreateDevice {
-                    device: info.describe(),
-                    result,
-                }
-            })?;
+        let device = unsafe { instance.create_device(physical, &device_info, None) }
+            .map_err(|result| Error::CreateDevice { device: info.describe(), result })?;
 
         tracing::info!(
             device = %info.describe(),
             choices = %infos.iter().map(|d| d.describe()).collect::<Vec<_>>().join("; "),
             "Vulkan device chosen (RELIT_DEVICE chooses among the others)"
         );
-        Ok(Opened {
-            device,
-            info,
-            properties,
-            memory_properties,
-            queue_family,
-            timestamp_valid_bits,
-        })
+        Ok(Opened { device, info, properties, memory_properties, queue_family, timestamp_valid_bits })
     }
 }
 
@@ -134,23 +114,13 @@ struct Opened {
 /// The queue family to use: the first that supports compute, preferring one with timestamps.
 /// On lavapipe there is one family (graphics | compute | transfer).
 fn compute_family(families: &[vk::QueueFamilyProperties]) -> Option<u32> {
-    let compute = |f: &vk::QueueFamilyProperties| {
-        f.queue_flags.contains(vk::QueueFlags::COMPUTE) && f.queue_count > 0
-    };
-    let with_timestamps = families
-        .iter()
-        .position(|f| compute(f) && f.timestamp_valid_bits > 0);
-    with_timestamps
-        .or_else(|| families.iter().position(compute))
-        .map(|i| i as u32)
+    let compute = |f: &vk::QueueFamilyProperties| f.queue_flags.contains(vk::QueueFlags::COMPUTE) && f.queue_count > 0;
+    let with_timestamps = families.iter().position(|f| compute(f) && f.timestamp_valid_bits > 0);
+    with_timestamps.or_else(|| families.iter().position(compute)).map(|i| i as u32)
 }
 
 fn device_name(properties: &vk::PhysicalDeviceProperties) -> String {
-    properties
-        .device_name_as_c_str()
-        .map(CStr::to_string_lossy)
-        .map(Into::into)
-        .unwrap_or_else(|_| "<unnamed device>".into())
+    properties.device_name_as_c_str().map(CStr::to_string_lossy).map(Into::into).unwrap_or_else(|_| "<unnamed device>".into())
 }
 
 impl Drop for Device {

@@ -122,10 +122,7 @@ impl PhysicalDeviceInfo {
 /// Picks a device from `devices` (in enumeration order) and returns its position in the slice.
 pub(crate) fn select(devices: &[PhysicalDeviceInfo], selector: &DeviceSelector) -> Result<usize> {
     let available = || devices.iter().map(PhysicalDeviceInfo::describe).collect();
-    let not_found = |wanted: String| Error::NoSuchDevice {
-        wanted,
-        available: available(),
-    };
+    let not_found = |wanted: String| Error::NoSuchDevice { wanted, available: available() };
     match selector {
         DeviceSelector::Auto => devices
             .iter()
@@ -134,19 +131,13 @@ pub(crate) fn select(devices: &[PhysicalDeviceInfo], selector: &DeviceSelector) 
             // min_by_key keeps the first of equal keys: enumeration order breaks ties.
             .min_by_key(|(_, d)| d.kind)
             .map(|(i, _)| i)
-            .ok_or_else(|| Error::NoUsableDevice {
-                available: available(),
-            }),
-        DeviceSelector::Index(index) => devices
-            .iter()
-            .position(|d| d.index == *index && d.usable())
-            .ok_or_else(|| not_found(index.to_string())),
+            .ok_or_else(|| Error::NoUsableDevice { available: available() }),
+        DeviceSelector::Index(index) => {
+            devices.iter().position(|d| d.index == *index && d.usable()).ok_or_else(|| not_found(index.to_string()))
+        }
         DeviceSelector::Name(part) => {
             let part_lower = part.to_lowercase();
-            devices
-                .iter()
-                .position(|d| d.usable() && d.name.to_lowercase().contains(&part_lower))
-                .ok_or_else(|| not_found(part.clone()))
+            devices.iter().position(|d| d.usable() && d.name.to_lowercase().contains(&part_lower)).ok_or_else(|| not_found(part.clone()))
         }
     }
 }
@@ -156,13 +147,7 @@ mod tests {
     use super::*;
 
     fn device(index: usize, name: &str, kind: DeviceKind) -> PhysicalDeviceInfo {
-        PhysicalDeviceInfo {
-            index,
-            name: name.into(),
-            kind,
-            api_version: vk::API_VERSION_1_3,
-            has_compute_queue: true,
-        }
+        PhysicalDeviceInfo { index, name: name.into(), kind, api_version: vk::API_VERSION_1_3, has_compute_queue: true }
     }
 
     fn machine() -> Vec<PhysicalDeviceInfo> {
@@ -177,11 +162,7 @@ mod tests {
     #[test]
     fn auto_prefers_discrete_then_integrated_then_cpu() {
         let all = machine();
-        assert_eq!(
-            select(&all, &DeviceSelector::Auto).unwrap(),
-            2,
-            "first discrete wins"
-        );
+        assert_eq!(select(&all, &DeviceSelector::Auto).unwrap(), 2, "first discrete wins");
         assert_eq!(select(&all[..2], &DeviceSelector::Auto).unwrap(), 1);
         assert_eq!(select(&all[..1], &DeviceSelector::Auto).unwrap(), 0);
     }
@@ -202,32 +183,19 @@ mod tests {
     fn by_index_and_by_case_insensitive_name() {
         let all = machine();
         assert_eq!(select(&all, &DeviceSelector::Index(0)).unwrap(), 0);
-        assert_eq!(
-            select(&all, &DeviceSelector::Name("LLVMPIPE".into())).unwrap(),
-            0
-        );
-        assert_eq!(
-            select(&all, &DeviceSelector::Name("radeon".into())).unwrap(),
-            3
-        );
+        assert_eq!(select(&all, &DeviceSelector::Name("LLVMPIPE".into())).unwrap(), 0);
+        assert_eq!(select(&all, &DeviceSelector::Name("radeon".into())).unwrap(), 3);
     }
 
     #[test]
     fn unknown_device_error_lists_every_device() {
         let all = machine();
-        for selector in [
-            DeviceSelector::Index(7),
-            DeviceSelector::Name("no-such-gpu".into()),
-        ] {
+        for selector in [DeviceSelector::Index(7), DeviceSelector::Name("no-such-gpu".into())] {
             let err = select(&all, &selector).unwrap_err();
             let message = err.to_string();
             assert!(matches!(err, Error::NoSuchDevice { .. }), "{message}");
             for d in &all {
-                assert!(
-                    message.contains(&d.name),
-                    "{message} should list {}",
-                    d.name
-                );
+                assert!(message.contains(&d.name), "{message} should list {}", d.name);
             }
         }
     }
@@ -237,9 +205,6 @@ mod tests {
         assert_eq!(DeviceSelector::parse(""), DeviceSelector::Auto);
         assert_eq!(DeviceSelector::parse("Auto"), DeviceSelector::Auto);
         assert_eq!(DeviceSelector::parse(" 1 "), DeviceSelector::Index(1));
-        assert_eq!(
-            DeviceSelector::parse("llvm"),
-            DeviceSelector::Name("llvm".into())
-        );
+        assert_eq!(DeviceSelector::parse("llvm"), DeviceSelector::Name("llvm".into()));
     }
 }

@@ -25,13 +25,7 @@ pub struct Dispatch<'a> {
 
 impl<'a> Dispatch<'a> {
     pub fn new(pipeline: &'a Pipeline, buffers: &'a [&'a Buffer], width: u32, height: u32) -> Self {
-        Self {
-            pipeline,
-            buffers,
-            push_constants: &[],
-            width,
-            height,
-        }
+        Self { pipeline, buffers, push_constants: &[], width, height }
     }
 
     /// Sets the push constants from a `#[repr(C)]` value laid out like the GLSL block.
@@ -84,16 +78,13 @@ impl Submitter {
             .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER)
             .queue_family_index(device.queue_family);
         // SAFETY (all calls below): valid device and create infos.
-        s.command_pool = unsafe { vkd.create_command_pool(&pool_info, None) }
-            .map_err(Error::CreateCommandPool)?;
+        s.command_pool = unsafe { vkd.create_command_pool(&pool_info, None) }.map_err(Error::CreateCommandPool)?;
         let alloc = vk::CommandBufferAllocateInfo::default()
             .command_pool(s.command_pool)
             .level(vk::CommandBufferLevel::PRIMARY)
             .command_buffer_count(1);
-        s.command_buffer = unsafe { vkd.allocate_command_buffers(&alloc) }
-            .map_err(Error::AllocateCommandBuffers)?[0];
-        s.fence = unsafe { vkd.create_fence(&vk::FenceCreateInfo::default(), None) }
-            .map_err(Error::CreateFence)?;
+        s.command_buffer = unsafe { vkd.allocate_command_buffers(&alloc) }.map_err(Error::AllocateCommandBuffers)?[0];
+        s.fence = unsafe { vkd.create_fence(&vk::FenceCreateInfo::default(), None) }.map_err(Error::CreateFence)?;
         // Room for a frame's worth of light dispatches; grows on demand.
         s.reserve(16, 16 * 8)?;
         Ok(s)
@@ -109,10 +100,7 @@ impl Submitter {
         if self.lost {
             return Err(Error::WaitForFence(vk::Result::ERROR_DEVICE_LOST));
         }
-        let groups = dispatches
-            .iter()
-            .map(|d| validate(&self.device, d))
-            .collect::<Result<Vec<_>>>()?;
+        let groups = dispatches.iter().map(|d| validate(&self.device, d)).collect::<Result<Vec<_>>>()?;
         if dispatches.is_empty() {
             return Ok(self.timestamps.map(|_| Vec::new()));
         }
@@ -133,21 +121,14 @@ impl Submitter {
         if sets > self.set_capacity || descriptors > self.descriptor_capacity {
             let sets = sets.max(self.set_capacity * 2);
             let descriptors = descriptors.max(self.descriptor_capacity * 2).max(1);
-            let sizes = [vk::DescriptorPoolSize {
-                ty: vk::DescriptorType::STORAGE_BUFFER,
-                descriptor_count: descriptors,
-            }];
-            let info = vk::DescriptorPoolCreateInfo::default()
-                .max_sets(sets)
-                .pool_sizes(&sizes);
+            let sizes = [vk::DescriptorPoolSize { ty: vk::DescriptorType::STORAGE_BUFFER, descriptor_count: descriptors }];
+            let info = vk::DescriptorPoolCreateInfo::default().max_sets(sets).pool_sizes(&sizes);
             // SAFETY: the old pool's sets belong to no pending command buffer (every submission
             // is waited for), so the pool may go.
-            let pool = unsafe { vkd.create_descriptor_pool(&info, None) }.map_err(|result| {
-                Error::CreateDescriptorPool {
-                    sets,
-                    descriptors,
-                    result,
-                }
+            let pool = unsafe { vkd.create_descriptor_pool(&info, None) }.map_err(|result| Error::CreateDescriptorPool {
+                sets,
+                descriptors,
+                result,
             })?;
             unsafe { vkd.destroy_descriptor_pool(self.descriptor_pool, None) };
             self.descriptor_pool = pool;
@@ -157,12 +138,9 @@ impl Submitter {
         if self.timestamps.is_some() && sets > self.query_capacity {
             let capacity = sets.max(self.query_capacity * 2);
             let count = 2 * capacity;
-            let info = vk::QueryPoolCreateInfo::default()
-                .query_type(vk::QueryType::TIMESTAMP)
-                .query_count(count);
+            let info = vk::QueryPoolCreateInfo::default().query_type(vk::QueryType::TIMESTAMP).query_count(count);
             // SAFETY: as above, no pending command buffer uses the old query pool.
-            let pool = unsafe { vkd.create_query_pool(&info, None) }
-                .map_err(|result| Error::CreateQueryPool { count, result })?;
+            let pool = unsafe { vkd.create_query_pool(&info, None) }.map_err(|result| Error::CreateQueryPool { count, result })?;
             unsafe { vkd.destroy_query_pool(self.query_pool, None) };
             self.query_pool = pool;
             self.query_capacity = capacity;
@@ -173,32 +151,18 @@ impl Submitter {
     fn write_descriptor_sets(&mut self, dispatches: &[Dispatch]) -> Result<Vec<vk::DescriptorSet>> {
         let vkd = &self.device.raw;
         // SAFETY: the pool's sets are used by no pending command buffer.
-        unsafe {
-            vkd.reset_descriptor_pool(self.descriptor_pool, vk::DescriptorPoolResetFlags::empty())
-        }
-        .map_err(Error::ResetDescriptorPool)?;
+        unsafe { vkd.reset_descriptor_pool(self.descriptor_pool, vk::DescriptorPoolResetFlags::empty()) }
+            .map_err(Error::ResetDescriptorPool)?;
         let layouts: Vec<_> = dispatches.iter().map(|d| d.pipeline.set_layout).collect();
-        let alloc = vk::DescriptorSetAllocateInfo::default()
-            .descriptor_pool(self.descriptor_pool)
-            .set_layouts(&layouts);
-        let sets = unsafe { vkd.allocate_descriptor_sets(&alloc) }.map_err(|result| {
-            Error::AllocateDescriptorSets {
-                count: layouts.len() as u32,
-                result,
-            }
-        })?;
+        let alloc = vk::DescriptorSetAllocateInfo::default().descriptor_pool(self.descriptor_pool).set_layouts(&layouts);
+        let sets = unsafe { vkd.allocate_descriptor_sets(&alloc) }
+            .map_err(|result| Error::AllocateDescriptorSets { count: layouts.len() as u32, result })?;
 
         // All buffer infos first, so the writes can point into a vector that no longer moves.
         let infos: Vec<[vk::DescriptorBufferInfo; 1]> = dispatches
             .iter()
             .flat_map(|d| d.buffers.iter())
-            .map(|b| {
-                [vk::DescriptorBufferInfo {
-                    buffer: b.raw,
-                    offset: 0,
-                    range: vk::WHOLE_SIZE,
-                }]
-            })
+            .map(|b| [vk::DescriptorBufferInfo { buffer: b.raw, offset: 0, range: vk::WHOLE_SIZE }])
             .collect();
         let mut writes = Vec::with_capacity(infos.len());
         let mut next = infos.iter();
@@ -219,12 +183,7 @@ impl Submitter {
         Ok(sets)
     }
 
-    fn record(
-        &mut self,
-        dispatches: &[Dispatch],
-        groups: &[[u32; 2]],
-        sets: &[vk::DescriptorSet],
-    ) -> Result<()> {
+    fn record(&mut self, dispatches: &[Dispatch], groups: &[[u32; 2]], sets: &[vk::DescriptorSet]) -> Result<()> {
         let vkd = &self.device.raw;
         let cb = self.command_buffer;
         let timestamps = self.timestamps.is_some();
@@ -235,19 +194,15 @@ impl Submitter {
         let between = [vk::MemoryBarrier::default()
             .src_access_mask(vk::AccessFlags::SHADER_WRITE)
             .dst_access_mask(vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE)];
-        let to_host = [vk::MemoryBarrier::default()
-            .src_access_mask(vk::AccessFlags::SHADER_WRITE)
-            .dst_access_mask(vk::AccessFlags::HOST_READ)];
+        let to_host =
+            [vk::MemoryBarrier::default().src_access_mask(vk::AccessFlags::SHADER_WRITE).dst_access_mask(vk::AccessFlags::HOST_READ)];
         // SAFETY: the command buffer is not pending (the previous submission was waited for);
         // every handle recorded is valid and outlives the submission, which completes before
         // submit() returns while the caller's borrows keep pipelines and buffers alive.
         unsafe {
-            vkd.reset_command_buffer(cb, vk::CommandBufferResetFlags::empty())
-                .map_err(Error::ResetCommandBuffer)?;
-            let begin = vk::CommandBufferBeginInfo::default()
-                .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
-            vkd.begin_command_buffer(cb, &begin)
-                .map_err(Error::BeginCommandBuffer)?;
+            vkd.reset_command_buffer(cb, vk::CommandBufferResetFlags::empty()).map_err(Error::ResetCommandBuffer)?;
+            let begin = vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT);
+            vkd.begin_command_buffer(cb, &begin).map_err(Error::BeginCommandBuffer)?;
             if timestamps {
                 vkd.cmd_reset_query_pool(cb, self.query_pool, 0, 2 * dispatches.len() as u32);
             }
@@ -265,42 +220,19 @@ impl Submitter {
                 }
                 let layout = d.pipeline.layout;
                 vkd.cmd_bind_pipeline(cb, vk::PipelineBindPoint::COMPUTE, d.pipeline.raw);
-                vkd.cmd_bind_descriptor_sets(
-                    cb,
-                    vk::PipelineBindPoint::COMPUTE,
-                    layout,
-                    0,
-                    &[set],
-                    &[],
-                );
+                vkd.cmd_bind_descriptor_sets(cb, vk::PipelineBindPoint::COMPUTE, layout, 0, &[set], &[]);
                 if !d.push_constants.is_empty() {
-                    vkd.cmd_push_constants(
-                        cb,
-                        layout,
-                        vk::ShaderStageFlags::COMPUTE,
-                        0,
-                        d.push_constants,
-                    );
+                    vkd.cmd_push_constants(cb, layout, vk::ShaderStageFlags::COMPUTE, 0, d.push_constants);
                 }
                 // COMPUTE_SHADER for both stamps: the first is written once earlier dispatches
                 // have finished their compute work, so consecutive intervals do not overlap.
                 let q = 2 * i as u32;
                 if timestamps {
-                    vkd.cmd_write_timestamp(
-                        cb,
-                        vk::PipelineStageFlags::COMPUTE_SHADER,
-                        self.query_pool,
-                        q,
-                    );
+                    vkd.cmd_write_timestamp(cb, vk::PipelineStageFlags::COMPUTE_SHADER, self.query_pool, q);
                 }
                 vkd.cmd_dispatch(cb, g[0], g[1], 1);
                 if timestamps {
-                    vkd.cmd_write_timestamp(
-                        cb,
-                        vk::PipelineStageFlags::COMPUTE_SHADER,
-                        self.query_pool,
-                        q + 1,
-                    );
+                    vkd.cmd_write_timestamp(cb, vk::PipelineStageFlags::COMPUTE_SHADER, self.query_pool, q + 1);
                 }
             }
             vkd.cmd_pipeline_barrier(
@@ -312,8 +244,7 @@ impl Submitter {
                 &[],
                 &[],
             );
-            vkd.end_command_buffer(cb)
-                .map_err(Error::EndCommandBuffer)?;
+            vkd.end_command_buffer(cb).map_err(Error::EndCommandBuffer)?;
         }
         Ok(())
     }
@@ -378,11 +309,7 @@ fn timestamp_scale(device: &Device) -> Option<(f64, u64)> {
     if bits == 0 || period <= 0.0 {
         return None;
     }
-    let mask = if bits >= 64 {
-        u64::MAX
-    } else {
-        (1u64 << bits) - 1
-    };
+    let mask = if bits >= 64 { u64::MAX } else { (1u64 << bits) - 1 };
     Some((f64::from(period), mask))
 }
 
@@ -397,31 +324,17 @@ fn validate(device: &Arc<Device>, d: &Dispatch) -> Result<[u32; 2]> {
         return Err(Error::ForeignResource { what: "buffer" });
     }
     if d.buffers.len() != kernel.storage_buffers as usize {
-        return Err(Error::BufferCount {
-            kernel: name,
-            expected: kernel.storage_buffers,
-            got: d.buffers.len(),
-        });
+        return Err(Error::BufferCount { kernel: name, expected: kernel.storage_buffers, got: d.buffers.len() });
     }
     if d.push_constants.len() != kernel.push_constant_size as usize {
-        return Err(Error::PushConstantsSize {
-            kernel: name,
-            expected: kernel.push_constant_size,
-            got: d.push_constants.len(),
-        });
+        return Err(Error::PushConstantsSize { kernel: name, expected: kernel.push_constant_size, got: d.push_constants.len() });
     }
     let [lx, ly, _] = d.pipeline.local_size();
     let groups = [d.width.div_ceil(lx), d.height.div_ceil(ly)];
     let limit = device.properties.limits.max_compute_work_group_count;
     let max = [limit[0], limit[1]];
     if groups[0] > max[0] || groups[1] > max[1] {
-        return Err(Error::GridTooLarge {
-            kernel: name,
-            width: d.width,
-            height: d.height,
-            groups,
-            max,
-        });
+        return Err(Error::GridTooLarge { kernel: name, width: d.width, height: d.height, groups, max });
     }
     Ok(groups)
 }

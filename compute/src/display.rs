@@ -39,12 +39,7 @@ pub const FLAG_SRGB: u32 = 1;
 
 impl DisplayPush {
     pub fn new(width: u32, height: u32, exposure: f32, srgb: bool) -> Self {
-        Self {
-            width,
-            height,
-            scale: exposure_scale(exposure),
-            flags: if srgb { FLAG_SRGB } else { 0 },
-        }
+        Self { width, height, scale: exposure_scale(exposure), flags: if srgb { FLAG_SRGB } else { 0 } }
     }
 }
 
@@ -67,20 +62,10 @@ pub fn display_buffers(
     srgb: bool,
 ) -> Result<Option<u64>> {
     let pixels = width as usize * height as usize;
-    for (buffer, what) in planes
-        .iter()
-        .zip(["R plane", "G plane", "B plane", "A plane"])
-    {
+    for (buffer, what) in planes.iter().zip(["R plane", "G plane", "B plane", "A plane"]) {
         check_len(what, width, height, pixels, buffer.len::<f32>(), false)?;
     }
-    check_len(
-        "RGBA8 output",
-        width,
-        height,
-        pixels,
-        out.len::<u32>(),
-        false,
-    )?;
+    check_len("RGBA8 output", width, height, pixels, out.len::<u32>(), false)?;
     let pipeline = ctx.pipeline(&KERNEL, &())?;
     let push = DisplayPush::new(width, height, exposure, srgb);
     let buffers = [planes[0], planes[1], planes[2], planes[3], out];
@@ -105,22 +90,9 @@ pub fn display_rgba8(
     if pixels == 0 {
         return Ok(Vec::new()); // Vulkan has no empty buffers; nothing to do anyway.
     }
-    let planes = [
-        Buffer::from_slice(ctx, r)?,
-        Buffer::from_slice(ctx, g)?,
-        Buffer::from_slice(ctx, b)?,
-        Buffer::from_slice(ctx, a)?,
-    ];
+    let planes = [Buffer::from_slice(ctx, r)?, Buffer::from_slice(ctx, g)?, Buffer::from_slice(ctx, b)?, Buffer::from_slice(ctx, a)?];
     let out = Buffer::zeroed::<u32>(ctx, pixels)?;
-    display_buffers(
-        ctx,
-        [&planes[0], &planes[1], &planes[2], &planes[3]],
-        &out,
-        width,
-        height,
-        exposure,
-        srgb,
-    )?;
+    display_buffers(ctx, [&planes[0], &planes[1], &planes[2], &planes[3]], &out, width, height, exposure, srgb)?;
     Ok(unpack(&out.read::<u32>()?))
 }
 
@@ -194,43 +166,18 @@ fn unpack(packed: &[u32]) -> Vec<u8> {
     packed.iter().flat_map(|p| p.to_le_bytes()).collect()
 }
 
-fn check_planes(
-    r: &[f32],
-    g: &[f32],
-    b: &[f32],
-    a: &[f32],
-    width: u32,
-    height: u32,
-) -> Result<usize> {
+fn check_planes(r: &[f32], g: &[f32], b: &[f32], a: &[f32], width: u32, height: u32) -> Result<usize> {
     let pixels = width as usize * height as usize;
-    for (plane, what) in [
-        (r, "R plane"),
-        (g, "G plane"),
-        (b, "B plane"),
-        (a, "A plane"),
-    ] {
+    for (plane, what) in [(r, "R plane"), (g, "G plane"), (b, "B plane"), (a, "A plane")] {
         check_len(what, width, height, pixels, plane.len(), true)?;
     }
     Ok(pixels)
 }
 
 /// `exact`: host slices must match the image; device buffers may be larger.
-fn check_len(
-    what: &'static str,
-    width: u32,
-    height: u32,
-    expected: usize,
-    got: usize,
-    exact: bool,
-) -> Result<()> {
+fn check_len(what: &'static str, width: u32, height: u32, expected: usize, got: usize, exact: bool) -> Result<()> {
     if got < expected || (exact && got != expected) {
-        return Err(Error::ImageSize {
-            what,
-            width,
-            height,
-            expected,
-            got,
-        });
+        return Err(Error::ImageSize { what, width, height, expected, got });
     }
     Ok(())
 }
@@ -265,16 +212,8 @@ mod tests {
         let b = [0.0; 4];
         let a = [0.5, f32::NAN, 1.5, -0.5];
         let out = display_rgba8_cpu(&r, &g, &b, &a, 4, 1, 0.0, false).unwrap();
-        assert_eq!(
-            &out[0..4],
-            &[1, 255, 0, 128],
-            "0.5/255 rounds up; 0.5 alpha -> 128"
-        );
-        assert_eq!(
-            &out[4..8],
-            &[0, 255, 0, 0],
-            "negative -> 0, >1 -> 1, NaN alpha -> 0"
-        );
+        assert_eq!(&out[0..4], &[1, 255, 0, 128], "0.5/255 rounds up; 0.5 alpha -> 128");
+        assert_eq!(&out[4..8], &[0, 255, 0, 0], "negative -> 0, >1 -> 1, NaN alpha -> 0");
         assert_eq!(&out[8..12], &[0, 64, 0, 255], "NaN -> 0; 0.25 -> 64");
         assert_eq!(&out[12..16], &[255, 0, 0, 0], "+inf -> 255, -inf -> 0");
         // One stop up doubles: 0.25 -> 0.5 -> 128.
@@ -285,14 +224,6 @@ mod tests {
     #[test]
     fn plane_sizes_are_checked() {
         let err = display_rgba8_cpu(&[0.0; 3], &[0.0; 4], &[0.0; 4], &[0.0; 4], 2, 2, 0.0, false);
-        assert!(matches!(
-            err,
-            Err(Error::ImageSize {
-                what: "R plane",
-                expected: 4,
-                got: 3,
-                ..
-            })
-        ));
+        assert!(matches!(err, Err(Error::ImageSize { what: "R plane", expected: 4, got: 3, .. })));
     }
 }

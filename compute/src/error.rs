@@ -19,10 +19,7 @@ pub enum Error {
     NoUsableDevice { available: Vec<String> },
     #[error("no usable Vulkan device matches {wanted:?} (RELIT_DEVICE takes an index or a \
              case-insensitive part of a name); devices: [{}]", .available.join("; "))]
-    NoSuchDevice {
-        wanted: String,
-        available: Vec<String>,
-    },
+    NoSuchDevice { wanted: String, available: Vec<String> },
     #[error("vkCreateDevice failed on {device}: {result}")]
     CreateDevice { device: String, result: vk::Result },
     #[error("vkCreateCommandPool failed: {0}")]
@@ -34,11 +31,7 @@ pub enum Error {
     #[error("vkCreateQueryPool ({count} timestamps) failed: {result}")]
     CreateQueryPool { count: u32, result: vk::Result },
     #[error("vkCreateDescriptorPool ({sets} sets, {descriptors} descriptors) failed: {result}")]
-    CreateDescriptorPool {
-        sets: u32,
-        descriptors: u32,
-        result: vk::Result,
-    },
+    CreateDescriptorPool { sets: u32, descriptors: u32, result: vk::Result },
 
     // --- buffers ---
     #[error("a storage buffer must not be empty")]
@@ -65,61 +58,32 @@ pub enum Error {
 
     // --- kernels and pipelines ---
     #[error("kernel {kernel}: invalid SPIR-V: {reason}")]
-    InvalidSpirv {
-        kernel: &'static str,
-        reason: &'static str,
-    },
+    InvalidSpirv { kernel: &'static str, reason: &'static str },
     #[error(
         "kernel {kernel}: push constants of {size} bytes exceed the {max} bytes every \
              Vulkan device (lavapipe included) supports"
     )]
-    PushConstantsTooLarge {
-        kernel: &'static str,
-        size: u32,
-        max: u32,
-    },
+    PushConstantsTooLarge { kernel: &'static str, size: u32, max: u32 },
     #[error("kernel {kernel}: push-constant size {size} is not a multiple of 4 bytes")]
     PushConstantsMisaligned { kernel: &'static str, size: u32 },
     #[error(
         "kernel {kernel}: {count} storage buffers exceed the device's \
              maxPerStageDescriptorStorageBuffers of {max}"
     )]
-    TooManyBuffers {
-        kernel: &'static str,
-        count: u32,
-        max: u32,
-    },
+    TooManyBuffers { kernel: &'static str, count: u32, max: u32 },
     #[error(
         "kernel {kernel}: specialization entry for constant {constant_id} (offset {offset}, \
              {size} bytes) lies outside the {len} bytes of data"
     )]
-    InvalidSpecConstants {
-        kernel: &'static str,
-        constant_id: u32,
-        offset: u32,
-        size: usize,
-        len: usize,
-    },
+    InvalidSpecConstants { kernel: &'static str, constant_id: u32, offset: u32, size: usize, len: usize },
     #[error("kernel {kernel}: vkCreateShaderModule failed: {result}")]
-    CreateShaderModule {
-        kernel: &'static str,
-        result: vk::Result,
-    },
+    CreateShaderModule { kernel: &'static str, result: vk::Result },
     #[error("kernel {kernel}: vkCreateDescriptorSetLayout failed: {result}")]
-    CreateDescriptorSetLayout {
-        kernel: &'static str,
-        result: vk::Result,
-    },
+    CreateDescriptorSetLayout { kernel: &'static str, result: vk::Result },
     #[error("kernel {kernel}: vkCreatePipelineLayout failed: {result}")]
-    CreatePipelineLayout {
-        kernel: &'static str,
-        result: vk::Result,
-    },
+    CreatePipelineLayout { kernel: &'static str, result: vk::Result },
     #[error("kernel {kernel}: vkCreateComputePipelines failed: {result}")]
-    CreatePipeline {
-        kernel: &'static str,
-        result: vk::Result,
-    },
+    CreatePipeline { kernel: &'static str, result: vk::Result },
     #[error("vkCreatePipelineCache failed: {0}")]
     CreatePipelineCache(vk::Result),
 
@@ -127,28 +91,14 @@ pub enum Error {
     #[error("{what} belongs to a different Context's device")]
     ForeignResource { what: &'static str },
     #[error("kernel {kernel} takes {expected} storage buffers, the dispatch binds {got}")]
-    BufferCount {
-        kernel: &'static str,
-        expected: u32,
-        got: usize,
-    },
+    BufferCount { kernel: &'static str, expected: u32, got: usize },
     #[error("kernel {kernel} takes {expected} bytes of push constants, the dispatch gives {got}")]
-    PushConstantsSize {
-        kernel: &'static str,
-        expected: u32,
-        got: usize,
-    },
+    PushConstantsSize { kernel: &'static str, expected: u32, got: usize },
     #[error(
         "kernel {kernel}: {width}x{height} needs {groups:?} workgroups, more than the \
              device's maxComputeWorkGroupCount {max:?}"
     )]
-    GridTooLarge {
-        kernel: &'static str,
-        width: u32,
-        height: u32,
-        groups: [u32; 2],
-        max: [u32; 2],
-    },
+    GridTooLarge { kernel: &'static str, width: u32, height: u32, groups: [u32; 2], max: [u32; 2] },
     #[error("vkResetDescriptorPool failed: {0}")]
     ResetDescriptorPool(vk::Result),
     #[error("vkAllocateDescriptorSets ({count} sets) failed: {result}")]
@@ -178,11 +128,5 @@ pub enum Error {
     #[error("{0}")]
     InvalidCache(String),
     #[error("{what}: expected {expected} values for {width}x{height}, got {got}")]
-    ImageSize {
-        what: &'static str,
-        width: u32,
-        height: u32,
-        expected: usize,
-        got: usize,
-    },
+    ImageSize { what: &'static str, width: u32, height: u32, expected: usize, got: usize },
 }

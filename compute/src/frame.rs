@@ -165,11 +165,7 @@ impl FramePipelines {
         let push = ReducePush { width: 1, height: 1, flags: FLAG_INIT_KE | FLAG_DISPLAY, scale: 1.0 };
         let display_bindings = [&tiny, &tiny, &tiny];
         let display_push = FrameDisplayPush { width: 1, height: 1, scale: 1.0, flags: 0 };
-        let mut d: Vec<Dispatch> = self
-            .reduce
-            .iter()
-            .map(|(_, p)| Dispatch::new(p, &bindings_reduce, 1, 1).push(&push))
-            .collect();
+        let mut d: Vec<Dispatch> = self.reduce.iter().map(|(_, p)| Dispatch::new(p, &bindings_reduce, 1, 1).push(&push)).collect();
         d.push(Dispatch::new(&self.display, &display_bindings, 1, 1).push(&display_push));
         ctx.submit(&d)?;
         Ok(())
@@ -177,10 +173,6 @@ impl FramePipelines {
 }
 
 /// Planar-RGB `frame` + coverage (in `misc`) -> packed pixels in `out` (a dispatch to submit).
-pub fn display_dispatch<'a>(
-    pipelines: &'a FramePipelines,
-    bindings: &'a [&'a Buffer; 3],
-    push: &'a FrameDisplayPush,
-) -> Dispatch<'a> {
+pub fn display_dispatch<'a>(pipelines: &'a FramePipelines, bindings: &'a [&'a Buffer; 3], push: &'a FrameDisplayPush) -> Dispatch<'a> {
     Dispatch::new(&pipelines.display, bindings, push.width, push.height).push(push)
 }

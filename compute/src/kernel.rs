@@ -22,11 +22,7 @@ pub struct Kernel {
 
 impl Kernel {
     pub const fn new(spirv: Spirv, storage_buffers: u32, push_constant_size: u32) -> Self {
-        Self {
-            spirv,
-            storage_buffers,
-            push_constant_size,
-        }
+        Self { spirv, storage_buffers, push_constant_size }
     }
 
     /// The kernel's name (its source path below `compute/kernels`, without extension).

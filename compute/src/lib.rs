@@ -25,9 +25,8 @@ mod device;
 mod device_select;
 mod dispatch;
 pub mod display;
-pub mod frame;
-pub mod scheduler;
 mod error;
+pub mod frame;
 mod kernel;
 pub mod kernels;
 pub mod light;
@@ -35,6 +34,7 @@ mod memory;
 mod pipeline;
 mod pipeline_cache;
 mod pod;
+pub mod scheduler;
 mod spec;
 mod spirv;
 

@@ -27,10 +27,7 @@ const PREFERENCES: [vk::MemoryPropertyFlags; 3] = [
             | vk::MemoryPropertyFlags::HOST_COHERENT.as_raw()
             | vk::MemoryPropertyFlags::HOST_CACHED.as_raw(),
     ),
-    vk::MemoryPropertyFlags::from_raw(
-        vk::MemoryPropertyFlags::HOST_VISIBLE.as_raw()
-            | vk::MemoryPropertyFlags::HOST_COHERENT.as_raw(),
-    ),
+    vk::MemoryPropertyFlags::from_raw(vk::MemoryPropertyFlags::HOST_VISIBLE.as_raw() | vk::MemoryPropertyFlags::HOST_COHERENT.as_raw()),
 ];
 
 /// Memory type indices allowed by `type_bits` (`VkMemoryRequirements::memoryTypeBits`), best
@@ -56,15 +53,9 @@ mod tests {
     use vk::MemoryPropertyFlags as F;
 
     fn props(flags: &[vk::MemoryPropertyFlags]) -> vk::PhysicalDeviceMemoryProperties {
-        let mut p = vk::PhysicalDeviceMemoryProperties {
-            memory_type_count: flags.len() as u32,
-            ..Default::default()
-        };
+        let mut p = vk::PhysicalDeviceMemoryProperties { memory_type_count: flags.len() as u32, ..Default::default() };
         for (i, &f) in flags.iter().enumerate() {
-            p.memory_types[i] = vk::MemoryType {
-                property_flags: f,
-                heap_index: 0,
-            };
+            p.memory_types[i] = vk::MemoryType { property_flags: f, heap_index: 0 };
         }
         p
     }
@@ -84,14 +75,7 @@ mod tests {
             F::DEVICE_LOCAL | F::HOST_VISIBLE | F::HOST_COHERENT,
         ]);
         assert_eq!(candidates(&p, 0b1111), vec![3, 2, 1]);
-        assert_eq!(
-            candidates(&p, 0b0011),
-            vec![1],
-            "memoryTypeBits is respected"
-        );
-        assert!(
-            candidates(&p, 0b0001).is_empty(),
-            "device-local only is never mapped"
-        );
+        assert_eq!(candidates(&p, 0b0011), vec![1], "memoryTypeBits is respected");
+        assert!(candidates(&p, 0b0001).is_empty(), "device-local only is never mapped");
     }
 }

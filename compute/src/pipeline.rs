@@ -25,13 +25,7 @@ pub struct Pipeline {
 impl Pipeline {
     /// Creates the pipeline for `kernel` specialized with `constants`.
     pub fn new<S: SpecConstants>(ctx: &Context, kernel: &Kernel, constants: &S) -> Result<Self> {
-        Self::create(
-            ctx.device(),
-            vk::PipelineCache::null(),
-            kernel,
-            &S::map_entries(),
-            constants.bytes(),
-        )
+        Self::create(ctx.device(), vk::PipelineCache::null(), kernel, &S::map_entries(), constants.bytes())
     }
 
     pub fn kernel(&self) -> &Kernel {
@@ -68,10 +62,7 @@ impl Pipeline {
         let local_size = kernel.spirv.local_size()?;
 
         // Each step's object is destroyed by `Partial` if a later step fails.
-        let mut partial = Partial {
-            device: Some(&device.raw),
-            ..Default::default()
-        };
+        let mut partial = Partial { device: Some(&device.raw), ..Default::default() };
         let vkd = &device.raw;
 
         let bindings: Vec<_> = (0..kernel.storage_buffers)
@@ -86,51 +77,30 @@ impl Pipeline {
         let set_info = vk::DescriptorSetLayoutCreateInfo::default().bindings(&bindings);
         // SAFETY (all unsafe calls below): valid device, create infos that outlive each call,
         // handles created here from this device.
-        partial.set_layout =
-            unsafe { vkd.create_descriptor_set_layout(&set_info, None) }.map_err(|result| {
-                Error::CreateDescriptorSetLayout {
-                    kernel: name,
-                    result,
-                }
-            })?;
+        partial.set_layout = unsafe { vkd.create_descriptor_set_layout(&set_info, None) }
+            .map_err(|result| Error::CreateDescriptorSetLayout { kernel: name, result })?;
 
-        let push_ranges = [vk::PushConstantRange::default()
-            .stage_flags(vk::ShaderStageFlags::COMPUTE)
-            .offset(0)
-            .size(kernel.push_constant_size)];
+        let push_ranges =
+            [vk::PushConstantRange::default().stage_flags(vk::ShaderStageFlags::COMPUTE).offset(0).size(kernel.push_constant_size)];
         let set_layouts = [partial.set_layout];
         let mut layout_info = vk::PipelineLayoutCreateInfo::default().set_layouts(&set_layouts);
         if kernel.push_constant_size > 0 {
             layout_info = layout_info.push_constant_ranges(&push_ranges);
         }
-        partial.layout =
-            unsafe { vkd.create_pipeline_layout(&layout_info, None) }.map_err(|result| {
-                Error::CreatePipelineLayout {
-                    kernel: name,
-                    result,
-                }
-            })?;
+        partial.layout = unsafe { vkd.create_pipeline_layout(&layout_info, None) }
+            .map_err(|result| Error::CreatePipelineLayout { kernel: name, result })?;
 
         let module_info = vk::ShaderModuleCreateInfo::default().code(&words);
         partial.module =
-            unsafe { vkd.create_shader_module(&module_info, None) }.map_err(|result| {
-                Error::CreateShaderModule {
-                    kernel: name,
-                    result,
-                }
-            })?;
+            unsafe { vkd.create_shader_module(&module_info, None) }.map_err(|result| Error::CreateShaderModule { kernel: name, result })?;
 
-        let specialization = vk::SpecializationInfo::default()
-            .map_entries(entries)
-            .data(spec_data);
+        let specialization = vk::SpecializationInfo::default().map_entries(entries).data(spec_data);
         let stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(partial.module)
             .name(c"main")
             .specialization_info(&specialization);
-        let info = [vk::ComputePipelineCreateInfo::default()
-            .stage(stage)
-            .layout(partial.layout)];
+        let info = [vk::ComputePipelineCreateInfo::default().stage(stage).layout(partial.layout)];
         let raw = match unsafe { vkd.create_compute_pipelines(cache, &info, None) } {
             Ok(pipelines) => pipelines[0],
             Err((pipelines, result)) => {
@@ -138,21 +108,11 @@ impl Pipeline {
                 for p in pipelines.into_iter().filter(|p| *p != vk::Pipeline::null()) {
                     unsafe { vkd.destroy_pipeline(p, None) };
                 }
-                return Err(Error::CreatePipeline {
-                    kernel: name,
-                    result,
-                });
+                return Err(Error::CreatePipeline { kernel: name, result });
             }
         };
         let (set_layout, layout) = partial.finish();
-        Ok(Self {
-            device: device.clone(),
-            kernel: *kernel,
-            local_size,
-            set_layout,
-            layout,
-            raw,
-        })
+        Ok(Self { device: device.clone(), kernel: *kernel, local_size, set_layout, layout, raw })
     }
 }
 
@@ -162,25 +122,14 @@ fn check_interface(device: &Device, kernel: &Kernel) -> Result<()> {
     let name = kernel.name();
     let size = kernel.push_constant_size;
     if size > MAX_PUSH_CONSTANT_SIZE {
-        return Err(Error::PushConstantsTooLarge {
-            kernel: name,
-            size,
-            max: MAX_PUSH_CONSTANT_SIZE,
-        });
+        return Err(Error::PushConstantsTooLarge { kernel: name, size, max: MAX_PUSH_CONSTANT_SIZE });
     }
     if !size.is_multiple_of(4) {
         return Err(Error::PushConstantsMisaligned { kernel: name, size });
     }
-    let max = device
-        .properties
-        .limits
-        .max_per_stage_descriptor_storage_buffers;
+    let max = device.properties.limits.max_per_stage_descriptor_storage_buffers;
     if kernel.storage_buffers > max {
-        return Err(Error::TooManyBuffers {
-            kernel: name,
-            count: kernel.storage_buffers,
-            max,
-        });
+        return Err(Error::TooManyBuffers { kernel: name, count: kernel.storage_buffers, max });
     }
     Ok(())
 }
@@ -238,9 +187,6 @@ impl Drop for Pipeline {
 
 impl std::fmt::Debug for Pipeline {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Pipeline")
-            .field("kernel", &self.kernel.name())
-            .field("local_size", &self.local_size)
-            .finish_non_exhaustive()
+        f.debug_struct("Pipeline").field("kernel", &self.kernel.name()).field("local_size", &self.local_size).finish_non_exhaustive()
     }
 }

@@ -110,11 +110,7 @@ pub struct BuildOptions {
 
 /// Default budget for per-light buffers: `RELIT_LIGHT_BUFFER_BUDGET_MB`, else 4 GiB.
 pub fn default_buffer_budget() -> u64 {
-    std::env::var("RELIT_LIGHT_BUFFER_BUDGET_MB")
-        .ok()
-        .and_then(|v| v.parse::<u64>().ok())
-        .map(|mb| mb << 20)
-        .unwrap_or(4 << 30)
+    std::env::var("RELIT_LIGHT_BUFFER_BUDGET_MB").ok().and_then(|v| v.parse::<u64>().ok()).map(|mb| mb << 20).unwrap_or(4 << 30)
 }
 
 impl Scheduler {
@@ -528,8 +524,7 @@ impl Scheduler {
             let bindings = frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.misc(), &bufs, &self.pixels_out, &self.dummy);
             steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, list.len()));
         }
-        let pipelines: Vec<Arc<Pipeline>> =
-            light_jobs.iter().map(|&(i, _)| self.slots[i].gpu.pipeline(ctx)).collect::<Result<_>>()?;
+        let pipelines: Vec<Arc<Pipeline>> = light_jobs.iter().map(|&(i, _)| self.slots[i].gpu.pipeline(ctx)).collect::<Result<_>>()?;
         let light_bindings: Vec<_> = light_jobs.iter().map(|&(i, out)| self.slots[i].gpu.bindings(&self.cache, out)).collect();
         let light_push: Vec<_> = light_jobs.iter().map(|&(i, _)| self.slots[i].gpu.push(&self.cache)).collect();
 
@@ -564,12 +559,8 @@ impl Scheduler {
         drop(dispatches);
 
         let summed = lights.len() + cold.map_or(0, |c| c.len());
-        let mut report = FrameReport {
-            lights_dispatched: light_jobs.len(),
-            buffers_summed: summed,
-            displayed: display.is_some(),
-            ..Default::default()
-        };
+        let mut report =
+            FrameReport { lights_dispatched: light_jobs.len(), buffers_summed: summed, displayed: display.is_some(), ..Default::default() };
         if let Some(t) = times {
             report.gpu_ns_lights = Some(t.iter().zip(&is_light).filter(|(_, &l)| l).map(|(t, _)| t).sum());
             report.gpu_ns_reduce = Some(t.iter().zip(&is_light).filter(|(_, &l)| !l).map(|(t, _)| t).sum());

@@ -124,15 +124,8 @@ macro_rules! spec_constants {
 }
 
 /// Checks that every entry lies inside `len` bytes; returns the first offending entry.
-pub(crate) fn find_out_of_range(
-    entries: &[vk::SpecializationMapEntry],
-    len: usize,
-) -> Option<vk::SpecializationMapEntry> {
-    entries.iter().copied().find(|e| {
-        (e.offset as usize)
-            .checked_add(e.size)
-            .is_none_or(|end| end > len)
-    })
+pub(crate) fn find_out_of_range(entries: &[vk::SpecializationMapEntry], len: usize) -> Option<vk::SpecializationMapEntry> {
+    entries.iter().copied().find(|e| (e.offset as usize).checked_add(e.size).is_none_or(|end| end > len))
 }
 
 #[cfg(test)]
@@ -155,25 +148,15 @@ mod tests {
     #[test]
     fn macro_makes_one_entry_per_field_at_its_offset() {
         let entries = Three::map_entries();
-        let triples: Vec<_> = entries
-            .iter()
-            .map(|e| (e.constant_id, e.offset, e.size))
-            .collect();
+        let triples: Vec<_> = entries.iter().map(|e| (e.constant_id, e.offset, e.size)).collect();
         assert_eq!(triples, vec![(4, 0, 4), (0, 4, 4), (9, 8, 4)]);
-        let v = Three {
-            a: 1,
-            b: 2.0,
-            c: -3,
-        };
+        let v = Three { a: 1, b: 2.0, c: -3 };
         let mut expected = Vec::new();
         expected.extend_from_slice(&1u32.to_ne_bytes());
         expected.extend_from_slice(&2.0f32.to_ne_bytes());
         expected.extend_from_slice(&(-3i32).to_ne_bytes());
         assert_eq!(v.bytes(), &expected[..]);
         assert!(find_out_of_range(&entries, v.bytes().len()).is_none());
-        assert_eq!(
-            find_out_of_range(&entries, 8).map(|e| e.constant_id),
-            Some(9)
-        );
+        assert_eq!(find_out_of_range(&entries, 8).map(|e| e.constant_id), Some(9));
     }
 }

@@ -26,24 +26,13 @@ impl Spirv {
     /// them too; this guards hand-made `Spirv` values). `include_bytes!` data is only byte
     /// aligned, so the words are copied rather than cast.
     pub fn words(&self) -> Result<Vec<u32>> {
-        let invalid = |reason| Error::InvalidSpirv {
-            kernel: self.name,
-            reason,
-        };
+        let invalid = |reason| Error::InvalidSpirv { kernel: self.name, reason };
         if self.bytes.len() < HEADER_WORDS * 4 || !self.bytes.len().is_multiple_of(4) {
-            return Err(invalid(
-                "length is not a whole number of 32-bit words past the header",
-            ));
+            return Err(invalid("length is not a whole number of 32-bit words past the header"));
         }
-        let words: Vec<u32> = self
-            .bytes
-            .chunks_exact(4)
-            .map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]]))
-            .collect();
+        let words: Vec<u32> = self.bytes.chunks_exact(4).map(|w| u32::from_le_bytes([w[0], w[1], w[2], w[3]])).collect();
         if words[0] != MAGIC {
-            return Err(invalid(
-                "missing the SPIR-V magic number (not little-endian SPIR-V?)",
-            ));
+            return Err(invalid("missing the SPIR-V magic number (not little-endian SPIR-V?)"));
         }
         Ok(words)
     }
@@ -51,10 +40,7 @@ impl Spirv {
     /// The workgroup size from the module's `LocalSize` execution mode, so the dispatch grid is
     /// computed from what the shader declares rather than from a second copy of the number.
     pub fn local_size(&self) -> Result<[u32; 3]> {
-        let invalid = |reason| Error::InvalidSpirv {
-            kernel: self.name,
-            reason,
-        };
+        let invalid = |reason| Error::InvalidSpirv { kernel: self.name, reason };
         let words = self.words()?;
         let mut i = HEADER_WORDS;
         while i < words.len() {
@@ -65,17 +51,12 @@ impl Spirv {
                 return Err(invalid("truncated instruction stream"));
             }
             // OpExecutionMode <entry point> LocalSize x y z
-            if opcode == OP_EXECUTION_MODE
-                && count == 6
-                && words[i + 2] == EXECUTION_MODE_LOCAL_SIZE
-            {
+            if opcode == OP_EXECUTION_MODE && count == 6 && words[i + 2] == EXECUTION_MODE_LOCAL_SIZE {
                 return Ok([words[i + 3], words[i + 4], words[i + 5]]);
             }
             i += count;
         }
-        Err(invalid(
-            "no LocalSize execution mode (local_size_x_id is not supported)",
-        ))
+        Err(invalid("no LocalSize execution mode (local_size_x_id is not supported)"))
     }
 }
 
@@ -103,10 +84,7 @@ mod tests {
         static NOT_SPIRV: [u8; 20] = [0; 20];
         for bytes in [&SHORT[..], &NOT_SPIRV[..]] {
             let spirv = Spirv { name: "bad", bytes };
-            assert!(matches!(
-                spirv.words(),
-                Err(Error::InvalidSpirv { kernel: "bad", .. })
-            ));
+            assert!(matches!(spirv.words(), Err(Error::InvalidSpirv { kernel: "bad", .. })));
         }
     }
 }

@@ -8,21 +8,13 @@ use relit_compute::{Context, DeviceSelector, Error};
 fn relit_device_selects_by_name_and_index_and_rejects_unknown_names() {
     // SAFETY of set_var: this is the only thread of this process touching the environment.
     std::env::set_var("RELIT_DEVICE", "no-such-gpu-xyz");
-    assert_eq!(
-        DeviceSelector::from_env(),
-        DeviceSelector::Name("no-such-gpu-xyz".into())
-    );
+    assert_eq!(DeviceSelector::from_env(), DeviceSelector::Name("no-such-gpu-xyz".into()));
     let err = Context::from_env().unwrap_err();
     let message = err.to_string();
-    let Error::NoSuchDevice { wanted, available } = err else {
-        panic!("wrong error: {message}")
-    };
+    let Error::NoSuchDevice { wanted, available } = err else { panic!("wrong error: {message}") };
     assert_eq!(wanted, "no-such-gpu-xyz");
     assert!(!available.is_empty(), "the error lists the devices");
-    assert!(
-        message.contains("no-such-gpu-xyz") && message.contains(&available[0]),
-        "{message}"
-    );
+    assert!(message.contains("no-such-gpu-xyz") && message.contains(&available[0]), "{message}");
 
     // The device Auto picks can be chosen by index and by any case of part of its name.
     std::env::remove_var("RELIT_DEVICE");
@@ -35,15 +27,7 @@ fn relit_device_selects_by_name_and_index_and_rejects_unknown_names() {
     assert_eq!(Context::from_env().unwrap().device_name(), name);
     std::env::remove_var("RELIT_DEVICE");
     let part: String = name.chars().take(4).collect::<String>().to_uppercase();
-    assert_eq!(
-        Context::new(DeviceSelector::Name(part))
-            .unwrap()
-            .device_name(),
-        name
-    );
+    assert_eq!(Context::new(DeviceSelector::Name(part)).unwrap().device_name(), name);
     let err = Context::new(DeviceSelector::Index(999)).unwrap_err();
-    assert!(
-        matches!(err, Error::NoSuchDevice { ref wanted, .. } if wanted == "999"),
-        "{err}"
-    );
+    assert!(matches!(err, Error::NoSuchDevice { ref wanted, .. } if wanted == "999"), "{err}");
 }

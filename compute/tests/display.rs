@@ -7,13 +7,7 @@ use relit_compute::{Buffer, Error};
 
 const EXPOSURES: [f32; 5] = [0.0, 1.0, -2.0, 1.5, -0.37];
 
-fn gpu_and_cpu(
-    width: u32,
-    height: u32,
-    exposure: f32,
-    srgb: bool,
-    seed: u64,
-) -> (Vec<u8>, Vec<u8>) {
+fn gpu_and_cpu(width: u32, height: u32, exposure: f32, srgb: bool, seed: u64) -> (Vec<u8>, Vec<u8>) {
     let ctx = common::context();
     let [r, g, b, a] = common::test_image(width, height, seed);
     let gpu = display_rgba8(&ctx, &r, &g, &b, &a, width, height, exposure, srgb).unwrap();
@@ -31,10 +25,7 @@ fn linear_matches_cpu_reference_exactly() {
     for (k, &exposure) in EXPOSURES.iter().enumerate() {
         let (gpu, cpu) = gpu_and_cpu(64, 48, exposure, false, 7 + k as u64);
         let first = gpu.iter().zip(&cpu).position(|(g, c)| g != c);
-        assert!(
-            first.is_none(),
-            "exposure {exposure}: first mismatch at byte {first:?}"
-        );
+        assert!(first.is_none(), "exposure {exposure}: first mismatch at byte {first:?}");
     }
 }
 
@@ -50,18 +41,12 @@ fn srgb_matches_cpu_reference_within_one_lsb() {
         let mut off_by_one = 0;
         for (i, (&g, &c)) in gpu.iter().zip(&cpu).enumerate() {
             let diff = (i32::from(g) - i32::from(c)).abs();
-            assert!(
-                diff <= 1,
-                "exposure {exposure}: byte {i} is {g} on the GPU, {c} on the CPU"
-            );
+            assert!(diff <= 1, "exposure {exposure}: byte {i} is {g} on the GPU, {c} on the CPU");
             off_by_one += usize::from(diff == 1);
         }
         let rgb_bytes = gpu.len() * 3 / 4;
         println!("exposure {exposure}: {off_by_one} of {rgb_bytes} colour bytes differ by 1 LSB");
-        assert!(
-            off_by_one * 100 <= rgb_bytes,
-            "exposure {exposure}: {off_by_one} of {rgb_bytes} colour bytes differ by 1 LSB (over 1%)"
-        );
+        assert!(off_by_one * 100 <= rgb_bytes, "exposure {exposure}: {off_by_one} of {rgb_bytes} colour bytes differ by 1 LSB (over 1%)");
     }
 }
 
@@ -84,30 +69,14 @@ fn rounding_boundaries() {
     let b: Vec<f32> = (0..n).map(|i| near((i * 7919) % n)).collect();
     let a = r.clone();
     let linear = display_rgba8(&ctx, &r, &g, &b, &a, width, height, 0.0, false).unwrap();
-    assert_eq!(
-        linear,
-        display_rgba8_cpu(&r, &g, &b, &a, width, height, 0.0, false).unwrap()
-    );
+    assert_eq!(linear, display_rgba8_cpu(&r, &g, &b, &a, width, height, 0.0, false).unwrap());
     let srgb = display_rgba8(&ctx, &r, &g, &b, &a, width, height, 0.0, true).unwrap();
     let cpu = display_rgba8_cpu(&r, &g, &b, &a, width, height, 0.0, true).unwrap();
-    let diffs: Vec<i32> = srgb
-        .iter()
-        .zip(&cpu)
-        .map(|(&x, &y)| (i32::from(x) - i32::from(y)).abs())
-        .collect();
-    assert!(
-        diffs.iter().all(|&d| d <= 1),
-        "sRGB differs by more than 1 LSB"
-    );
+    let diffs: Vec<i32> = srgb.iter().zip(&cpu).map(|(&x, &y)| (i32::from(x) - i32::from(y)).abs()).collect();
+    assert!(diffs.iter().all(|&d| d <= 1), "sRGB differs by more than 1 LSB");
     let off = diffs.iter().filter(|&&d| d == 1).count();
-    println!(
-        "rounding boundaries, sRGB: {off} of {} bytes differ by 1 LSB",
-        diffs.len()
-    );
-    assert!(
-        off * 100 <= diffs.len(),
-        "{off} sRGB bytes differ by 1 LSB (over 1%)"
-    );
+    println!("rounding boundaries, sRGB: {off} of {} bytes differ by 1 LSB", diffs.len());
+    assert!(off * 100 <= diffs.len(), "{off} sRGB bytes differ by 1 LSB (over 1%)");
 }
 
 /// Every value a byte can take appears, and the curve's ends are exact: 0 -> 0, 1 -> 255.
@@ -121,10 +90,7 @@ fn srgb_covers_the_full_range_at_the_ends() {
     assert_eq!(&out[..4], &[0, 0, 0, 255]);
     assert_eq!(&out[out.len() - 4..], &[255, 255, 255, 255]);
     // The encoded ramp is monotonic.
-    assert!(out
-        .chunks_exact(4)
-        .zip(out.chunks_exact(4).skip(1))
-        .all(|(a, b)| a[0] <= b[0]));
+    assert!(out.chunks_exact(4).zip(out.chunks_exact(4).skip(1)).all(|(a, b)| a[0] <= b[0]));
 }
 
 /// Sizes that are not multiples of the 8x8 workgroup: every pixel right, and the invocations
@@ -135,34 +101,16 @@ fn odd_sizes_respect_the_image_bounds() {
     for (width, height) in [(37, 13), (1, 1), (9, 1), (1, 9), (8, 8), (65, 3)] {
         let [r, g, b, a] = common::test_image(width, height, u64::from(width * 1000 + height));
         let pixels = (width * height) as usize;
-        let planes: Vec<Buffer> = [&r, &g, &b, &a]
-            .iter()
-            .map(|p| Buffer::from_slice(&ctx, p).unwrap())
-            .collect();
+        let planes: Vec<Buffer> = [&r, &g, &b, &a].iter().map(|p| Buffer::from_slice(&ctx, p).unwrap()).collect();
         const SENTINEL: u32 = 0xdead_beef;
         let slack = 8 * 8 * 2;
         let out = Buffer::from_slice(&ctx, &vec![SENTINEL; pixels + slack]).unwrap();
-        display_buffers(
-            &ctx,
-            [&planes[0], &planes[1], &planes[2], &planes[3]],
-            &out,
-            width,
-            height,
-            0.5,
-            false,
-        )
-        .unwrap();
+        display_buffers(&ctx, [&planes[0], &planes[1], &planes[2], &planes[3]], &out, width, height, 0.5, false).unwrap();
         let packed = out.read::<u32>().unwrap();
         let cpu = display_rgba8_cpu(&r, &g, &b, &a, width, height, 0.5, false).unwrap();
-        let gpu: Vec<u8> = packed[..pixels]
-            .iter()
-            .flat_map(|p| p.to_le_bytes())
-            .collect();
+        let gpu: Vec<u8> = packed[..pixels].iter().flat_map(|p| p.to_le_bytes()).collect();
         assert_eq!(gpu, cpu, "{width}x{height}");
-        assert!(
-            packed[pixels..].iter().all(|&p| p == SENTINEL),
-            "{width}x{height}: wrote past the image"
-        );
+        assert!(packed[pixels..].iter().all(|&p| p == SENTINEL), "{width}x{height}: wrote past the image");
     }
 }
 
@@ -176,32 +124,16 @@ fn output_layout_is_rgba_row_major() {
     let b = [0.0, 0.0, 1.0, 1.0];
     let a = [1.0, 1.0, 1.0, 0.5];
     let out = display_rgba8(&ctx, &r, &g, &b, &a, 2, 2, 0.0, false).unwrap();
-    assert_eq!(
-        out,
-        vec![255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 255, 255, 255, 128]
-    );
+    assert_eq!(out, vec![255, 0, 0, 255, 0, 255, 0, 255, 0, 0, 255, 255, 255, 255, 255, 128]);
 }
 
 #[test]
 fn empty_image_and_wrong_plane_sizes() {
     let ctx = common::context();
-    assert!(display_rgba8(&ctx, &[], &[], &[], &[], 0, 5, 0.0, true)
-        .unwrap()
-        .is_empty());
+    assert!(display_rgba8(&ctx, &[], &[], &[], &[], 0, 5, 0.0, true).unwrap().is_empty());
     let four = [0.0f32; 4];
     let err = display_rgba8(&ctx, &four, &four, &[0.0; 5], &four, 2, 2, 0.0, false).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            Error::ImageSize {
-                what: "B plane",
-                expected: 4,
-                got: 5,
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert!(matches!(err, Error::ImageSize { what: "B plane", expected: 4, got: 5, .. }), "{err}");
 }
 
 /// Prints the kernel's GPU time (not asserted: tests never depend on speed). Run with
@@ -209,32 +141,15 @@ fn empty_image_and_wrong_plane_sizes() {
 #[test]
 fn gpu_time_report() {
     let ctx = common::context();
-    for (width, height, srgb) in [
-        (720u32, 301u32, true),
-        (720, 301, false),
-        (1920, 1080, true),
-        (1920, 1080, false),
-    ] {
+    for (width, height, srgb) in [(720u32, 301u32, true), (720, 301, false), (1920, 1080, true), (1920, 1080, false)] {
         let pixels = (width * height) as usize;
         let [r, g, b, a] = common::test_image(width, height, 1);
-        let planes: Vec<Buffer> = [&r, &g, &b, &a]
-            .iter()
-            .map(|p| Buffer::from_slice(&ctx, p).unwrap())
-            .collect();
+        let planes: Vec<Buffer> = [&r, &g, &b, &a].iter().map(|p| Buffer::from_slice(&ctx, p).unwrap()).collect();
         let out = Buffer::zeroed::<u32>(&ctx, pixels).unwrap();
         let mut times = Vec::new();
         // The first dispatch includes lavapipe's JIT compile of the shader; report it apart.
         for _ in 0..11 {
-            let ns = display_buffers(
-                &ctx,
-                [&planes[0], &planes[1], &planes[2], &planes[3]],
-                &out,
-                width,
-                height,
-                0.0,
-                srgb,
-            )
-            .unwrap();
+            let ns = display_buffers(&ctx, [&planes[0], &planes[1], &planes[2], &planes[3]], &out, width, height, 0.0, srgb).unwrap();
             times.push(ns.unwrap_or(0));
         }
         let first = times.remove(0);

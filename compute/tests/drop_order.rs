@@ -8,22 +8,15 @@ use relit_compute::display::{self, DisplayPush};
 use relit_compute::{Buffer, Dispatch, Pipeline};
 
 /// A context with a cached pipeline, some buffers and a completed dispatch.
-fn setup() -> (
-    relit_compute::Context,
-    std::sync::Arc<Pipeline>,
-    Vec<Buffer>,
-) {
+fn setup() -> (relit_compute::Context, std::sync::Arc<Pipeline>, Vec<Buffer>) {
     let ctx = common::context();
     let pipeline = ctx.pipeline(&display::KERNEL, &()).unwrap();
-    let mut buffers: Vec<Buffer> = (0..4)
-        .map(|_| Buffer::from_slice(&ctx, &[0.5f32; 16]).unwrap())
-        .collect();
+    let mut buffers: Vec<Buffer> = (0..4).map(|_| Buffer::from_slice(&ctx, &[0.5f32; 16]).unwrap()).collect();
     buffers.push(Buffer::zeroed::<u32>(&ctx, 16).unwrap());
     let push = DisplayPush::new(4, 4, 0.0, false);
     {
         let bound: Vec<&Buffer> = buffers.iter().collect();
-        ctx.dispatch(&Dispatch::new(&pipeline, &bound, 4, 4).push(&push))
-            .unwrap();
+        ctx.dispatch(&Dispatch::new(&pipeline, &bound, 4, 4).push(&push)).unwrap();
     }
     (ctx, pipeline, buffers)
 }
@@ -34,11 +27,7 @@ fn context_first_then_pipeline_then_buffers() {
     drop(ctx);
     drop(pipeline);
     // Buffers still read after their context is gone.
-    assert_eq!(
-        buffers[4].read::<u32>().unwrap()[0],
-        0x8080_8080,
-        "0.5 in every channel"
-    );
+    assert_eq!(buffers[4].read::<u32>().unwrap()[0], 0x8080_8080, "0.5 in every channel");
     drop(buffers);
 }
 

@@ -79,13 +79,7 @@ struct Case {
 
 impl Case {
     fn new(name: &str, with: Light, without: Light, tol: Tolerance) -> Self {
-        Case {
-            name: name.into(),
-            with,
-            without,
-            mask: None,
-            tol,
-        }
+        Case { name: name.into(), with, without, mask: None, tol }
     }
 
     fn masked(mut self, mask: Vec<f32>) -> Self {
@@ -122,18 +116,8 @@ fn run_cases(cases: Vec<Case>) {
 fn common_cases(kind: &str, base: &Light, tol: Tolerance) -> Vec<Case> {
     vec![
         Case::new(&format!("{kind} colour"), base.clone(), white(base), tol),
-        Case::new(
-            &format!("{kind} diffuse only (nonspecular)"),
-            with(base, |l| l.specular = 0.0),
-            base.clone(),
-            tol,
-        ),
-        Case::new(
-            &format!("{kind} specular only (nondiffuse)"),
-            with(base, |l| l.diffuse = 0.0),
-            base.clone(),
-            tol,
-        ),
+        Case::new(&format!("{kind} diffuse only (nonspecular)"), with(base, |l| l.specular = 0.0), base.clone(), tol),
+        Case::new(&format!("{kind} specular only (nondiffuse)"), with(base, |l| l.diffuse = 0.0), base.clone(), tol),
         Case::new(
             &format!("{kind} contribution multipliers"),
             with(base, |l| {
@@ -145,17 +129,13 @@ fn common_cases(kind: &str, base: &Light, tol: Tolerance) -> Vec<Case> {
         ),
         Case::new(
             &format!("{kind} linking include"),
-            with(base, |l| {
-                l.linking = Some(Linking::Include(vec![ls::ID_SPHERE, ls::ID_LEFT]))
-            }),
+            with(base, |l| l.linking = Some(Linking::Include(vec![ls::ID_SPHERE, ls::ID_LEFT]))),
             base.clone(),
             tol,
         ),
         Case::new(
             &format!("{kind} linking exclude"),
-            with(base, |l| {
-                l.linking = Some(Linking::Exclude(vec![ls::ID_SPHERE]))
-            }),
+            with(base, |l| l.linking = Some(Linking::Exclude(vec![ls::ID_SPHERE]))),
             base.clone(),
             tol,
         ),
@@ -164,13 +144,8 @@ fn common_cases(kind: &str, base: &Light, tol: Tolerance) -> Vec<Case> {
 
 /// Shadow: a mask with lit, occluded and partial regions and a coloured shadow.
 fn shadow_case(kind: &str, base: &Light, tol: Tolerance) -> Case {
-    Case::new(
-        &format!("{kind} shadow"),
-        with(base, |l| l.shadow = Some(ls::shadow())),
-        base.clone(),
-        tol,
-    )
-    .masked(ls::shadow_mask(ls::WIDTH, ls::HEIGHT))
+    Case::new(&format!("{kind} shadow"), with(base, |l| l.shadow = Some(ls::shadow())), base.clone(), tol)
+        .masked(ls::shadow_mask(ls::WIDTH, ls::HEIGHT))
 }
 
 #[test]
@@ -179,54 +154,19 @@ fn spot_components_match_reference() {
     let shaped = with(&base, |l| l.shape = Some(ls::round_shape()));
     let mut cases = common_cases("spot", &base, POINT);
     cases.extend([
-        Case::new(
-            "spot shape roundness 1",
-            shaped.clone(),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "spot shape roundness 0",
-            with(&base, |l| l.shape = Some(ls::square_shape())),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "spot shape roundness 0.4",
-            with(&base, |l| l.shape = Some(ls::superellipse_shape(0.0))),
-            base.clone(),
-            POINT,
-        ),
+        Case::new("spot shape roundness 1", shaped.clone(), base.clone(), POINT),
+        Case::new("spot shape roundness 0", with(&base, |l| l.shape = Some(ls::square_shape())), base.clone(), POINT),
+        Case::new("spot shape roundness 0.4", with(&base, |l| l.shape = Some(ls::superellipse_shape(0.0))), base.clone(), POINT),
         Case::new(
             "spot shape beamdistribution",
             with(&base, |l| l.shape = Some(ls::superellipse_shape(3.0))),
             with(&base, |l| l.shape = Some(ls::superellipse_shape(0.0))),
             POINT,
         ),
-        Case::new(
-            "spot zrange",
-            with(&base, |l| l.zrange = Some(ls::zrange(5.0, 0.8, 6.3, 0.4))),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "spot falloff (smooth clamp)",
-            with(&base, |l| l.falloff = Some(ls::falloff(2.0, 6.0, 3.0))),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "spot falloff (min clamp, pow)",
-            with(&base, |l| l.falloff = Some(ls::falloff(1.5, 6.0, 1.0))),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "spot barn doors",
-            with(&base, |l| l.barndoors = Some(ls::barn_doors())),
-            base.clone(),
-            POINT,
-        ),
+        Case::new("spot zrange", with(&base, |l| l.zrange = Some(ls::zrange(5.0, 0.8, 6.3, 0.4))), base.clone(), POINT),
+        Case::new("spot falloff (smooth clamp)", with(&base, |l| l.falloff = Some(ls::falloff(2.0, 6.0, 3.0))), base.clone(), POINT),
+        Case::new("spot falloff (min clamp, pow)", with(&base, |l| l.falloff = Some(ls::falloff(1.5, 6.0, 1.0))), base.clone(), POINT),
+        Case::new("spot barn doors", with(&base, |l| l.barndoors = Some(ls::barn_doors())), base.clone(), POINT),
         Case::new(
             "spot barn doors with sheared shape",
             with(&shaped, |l| {
@@ -240,32 +180,15 @@ fn spot_components_match_reference() {
             }),
             POINT,
         ),
-        Case::new(
-            "spot cookie (no shape)",
-            with(&base, |l| l.cookie = Some(ls::test_image("slide", 16, 12))),
-            base.clone(),
-            LOOKUP,
-        ),
+        Case::new("spot cookie (no shape)", with(&base, |l| l.cookie = Some(ls::test_image("slide", 16, 12))), base.clone(), LOOKUP),
         Case::new(
             "spot cookie over the shape's frustum",
-            with(&shaped, |l| {
-                l.cookie = Some(ls::test_image("slide", 16, 12))
-            }),
+            with(&shaped, |l| l.cookie = Some(ls::test_image("slide", 16, 12))),
             shaped.clone(),
             LOOKUP,
         ),
-        Case::new(
-            "spot noise",
-            with(&base, |l| l.noise = Some(ls::noise())),
-            base.clone(),
-            LOOKUP,
-        ),
-        Case::new(
-            "spot blockers",
-            with(&base, |l| l.blockers = ls::blockers(3.0)),
-            base.clone(),
-            POINT,
-        ),
+        Case::new("spot noise", with(&base, |l| l.noise = Some(ls::noise())), base.clone(), LOOKUP),
+        Case::new("spot blockers", with(&base, |l| l.blockers = ls::blockers(3.0)), base.clone(), POINT),
         shadow_case("spot", &base, POINT),
     ]);
     run_cases(cases);
@@ -276,42 +199,12 @@ fn omni_components_match_reference() {
     let base = ls::omni();
     let mut cases = common_cases("omni", &base, POINT);
     cases.extend([
-        Case::new(
-            "omni zrange",
-            with(&base, |l| l.zrange = Some(ls::zrange(4.0, 0.6, 5.2, 0.5))),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "omni falloff (smooth clamp)",
-            with(&base, |l| l.falloff = Some(ls::falloff(2.0, 4.5, 2.5))),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "omni falloff (inverse square)",
-            with(&base, |l| l.falloff = Some(ls::falloff(2.0, 1.0, 1.0))),
-            base.clone(),
-            POINT,
-        ),
+        Case::new("omni zrange", with(&base, |l| l.zrange = Some(ls::zrange(4.0, 0.6, 5.2, 0.5))), base.clone(), POINT),
+        Case::new("omni falloff (smooth clamp)", with(&base, |l| l.falloff = Some(ls::falloff(2.0, 4.5, 2.5))), base.clone(), POINT),
+        Case::new("omni falloff (inverse square)", with(&base, |l| l.falloff = Some(ls::falloff(2.0, 1.0, 1.0))), base.clone(), POINT),
         // Noise on the lat-long of the direction: atan2 on the GPU (LOOKUP).
-        Case::new(
-            "omni noise",
-            with(&base, |l| {
-                l.noise = Some(Noise {
-                    noisefreq: 8.0,
-                    ..ls::noise()
-                })
-            }),
-            base.clone(),
-            LOOKUP,
-        ),
-        Case::new(
-            "omni blockers",
-            with(&base, |l| l.blockers = ls::blockers(2.5)),
-            base.clone(),
-            POINT,
-        ),
+        Case::new("omni noise", with(&base, |l| l.noise = Some(Noise { noisefreq: 8.0, ..ls::noise() })), base.clone(), LOOKUP),
+        Case::new("omni blockers", with(&base, |l| l.blockers = ls::blockers(2.5)), base.clone(), POINT),
         shadow_case("omni", &base, POINT),
     ]);
     run_cases(cases);
@@ -319,16 +212,7 @@ fn omni_components_match_reference() {
 
 /// Distant: orthographic projection, so shapes, doors and cookies are in world units.
 fn distant_shape(roundness: f32) -> Shape {
-    Shape {
-        width: 2.0,
-        height: 1.5,
-        wedge: 0.6,
-        hedge: 0.5,
-        roundness,
-        shearx: 0.3,
-        sheary: -0.2,
-        beamdistribution: 0.0,
-    }
+    Shape { width: 2.0, height: 1.5, wedge: 0.6, hedge: 0.5, roundness, shearx: 0.3, sheary: -0.2, beamdistribution: 0.0 }
 }
 
 #[test]
@@ -337,75 +221,27 @@ fn distant_components_match_reference() {
     let shaped = with(&base, |l| l.shape = Some(distant_shape(1.0)));
     let mut cases = common_cases("distant", &base, POINT);
     cases.extend([
-        Case::new(
-            "distant shape roundness 1",
-            shaped.clone(),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "distant shape roundness 0",
-            with(&base, |l| l.shape = Some(distant_shape(0.0))),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "distant shape roundness 0.4",
-            with(&base, |l| l.shape = Some(distant_shape(0.4))),
-            base.clone(),
-            POINT,
-        ),
-        Case::new(
-            "distant zrange",
-            with(&base, |l| l.zrange = Some(ls::zrange(8.6, 0.6, 9.6, 0.3))),
-            base.clone(),
-            POINT,
-        ),
+        Case::new("distant shape roundness 1", shaped.clone(), base.clone(), POINT),
+        Case::new("distant shape roundness 0", with(&base, |l| l.shape = Some(distant_shape(0.0))), base.clone(), POINT),
+        Case::new("distant shape roundness 0.4", with(&base, |l| l.shape = Some(distant_shape(0.4))), base.clone(), POINT),
+        Case::new("distant zrange", with(&base, |l| l.zrange = Some(ls::zrange(8.6, 0.6, 9.6, 0.3))), base.clone(), POINT),
         Case::new(
             "distant barn doors",
             with(&base, |l| {
-                l.barndoors = Some(relit_compute::light::model::BarnDoors {
-                    left: 1.5,
-                    right: 2.0,
-                    top: 1.2,
-                    bottom: 1.8,
-                    softness: 0.3,
-                })
+                l.barndoors = Some(relit_compute::light::model::BarnDoors { left: 1.5, right: 2.0, top: 1.2, bottom: 1.8, softness: 0.3 })
             }),
             base.clone(),
             POINT,
         ),
-        Case::new(
-            "distant cookie (no shape)",
-            with(&base, |l| l.cookie = Some(ls::test_image("slide", 16, 12))),
-            base.clone(),
-            LOOKUP,
-        ),
+        Case::new("distant cookie (no shape)", with(&base, |l| l.cookie = Some(ls::test_image("slide", 16, 12))), base.clone(), LOOKUP),
         Case::new(
             "distant cookie over the shape's frustum",
-            with(&shaped, |l| {
-                l.cookie = Some(ls::test_image("slide", 16, 12))
-            }),
+            with(&shaped, |l| l.cookie = Some(ls::test_image("slide", 16, 12))),
             shaped.clone(),
             LOOKUP,
         ),
-        Case::new(
-            "distant noise",
-            with(&base, |l| {
-                l.noise = Some(Noise {
-                    noisefreq: 1.5,
-                    ..ls::noise()
-                })
-            }),
-            base.clone(),
-            LOOKUP,
-        ),
-        Case::new(
-            "distant blockers",
-            with(&base, |l| l.blockers = ls::blockers(3.0)),
-            base.clone(),
-            POINT,
-        ),
+        Case::new("distant noise", with(&base, |l| l.noise = Some(Noise { noisefreq: 1.5, ..ls::noise() })), base.clone(), LOOKUP),
+        Case::new("distant blockers", with(&base, |l| l.blockers = ls::blockers(3.0)), base.clone(), POINT),
         shadow_case("distant", &base, POINT),
     ]);
     run_cases(cases);
@@ -416,30 +252,10 @@ fn rect_components_match_reference() {
     let base = ls::rect();
     let mut cases = common_cases("rect", &base, RECT);
     cases.extend([
-        Case::new(
-            "rect zrange",
-            with(&base, |l| l.zrange = Some(ls::zrange(2.5, 0.5, 3.8, 0.3))),
-            base.clone(),
-            RECT,
-        ),
-        Case::new(
-            "rect falloff (smooth clamp)",
-            with(&base, |l| l.falloff = Some(ls::falloff(2.0, 3.0, 2.0))),
-            base.clone(),
-            RECT,
-        ),
-        Case::new(
-            "rect falloff (min clamp)",
-            with(&base, |l| l.falloff = Some(ls::falloff(1.0, 2.0, 1.0))),
-            base.clone(),
-            RECT,
-        ),
-        Case::new(
-            "rect blockers",
-            with(&base, |l| l.blockers = ls::blockers(2.0)),
-            base.clone(),
-            RECT,
-        ),
+        Case::new("rect zrange", with(&base, |l| l.zrange = Some(ls::zrange(2.5, 0.5, 3.8, 0.3))), base.clone(), RECT),
+        Case::new("rect falloff (smooth clamp)", with(&base, |l| l.falloff = Some(ls::falloff(2.0, 3.0, 2.0))), base.clone(), RECT),
+        Case::new("rect falloff (min clamp)", with(&base, |l| l.falloff = Some(ls::falloff(1.0, 2.0, 1.0))), base.clone(), RECT),
+        Case::new("rect blockers", with(&base, |l| l.blockers = ls::blockers(2.0)), base.clone(), RECT),
         shadow_case("rect", &base, RECT),
     ]);
     run_cases(cases);
@@ -474,39 +290,20 @@ fn noise_is_bit_identical_on_gpu_and_cpu() {
     }
     let mut l = Light::new("noise", LightType::Distant, [0.0, 0.0, 10.0]);
     l.specular = 0.0;
-    l.noise = Some(Noise {
-        noiseamp: 1.0,
-        noisefreq: 4.0,
-        noiseoffset: [0.375, -1.25],
-    });
+    l.noise = Some(Noise { noiseamp: 1.0, noisefreq: 4.0, noiseoffset: [0.375, -1.25] });
     let gcache = GpuCache::upload(&ctx, &cache).unwrap();
     let gpu = ls::gpu_shade(&ctx, &gcache, &l, None);
     let cpu = ls::cpu_shade(&cache, &l, None);
     let mut distinct = std::collections::BTreeSet::new();
     for i in 0..(w * h) as usize {
-        let expected =
-            (1.0 + noise2(4.0 * cache.p[0][i] + 0.375, 4.0 * cache.p[1][i] - 1.25)).max(0.0);
-        assert_eq!(
-            cpu[0][i].to_bits(),
-            expected.to_bits(),
-            "reference at pixel {i}"
-        );
+        let expected = (1.0 + noise2(4.0 * cache.p[0][i] + 0.375, 4.0 * cache.p[1][i] - 1.25)).max(0.0);
+        assert_eq!(cpu[0][i].to_bits(), expected.to_bits(), "reference at pixel {i}");
         for (c, plane) in gpu.iter().enumerate() {
-            assert_eq!(
-                plane[i].to_bits(),
-                expected.to_bits(),
-                "pixel {i} channel {c}: GPU {} vs Rust noise {}",
-                plane[i],
-                expected
-            );
+            assert_eq!(plane[i].to_bits(), expected.to_bits(), "pixel {i} channel {c}: GPU {} vs Rust noise {}", plane[i], expected);
         }
         distinct.insert(expected.to_bits());
     }
-    assert!(
-        distinct.len() > 1000,
-        "noise varies over the image ({} values)",
-        distinct.len()
-    );
+    assert!(distinct.len() > 1000, "noise varies over the image ({} values)", distinct.len());
 }
 
 /// docs/lights.md: a light of intensity I with falloff 2 at distance d, head-on over a white
@@ -526,22 +323,14 @@ fn point_light_falloff_2_gives_inverse_square() {
     cache.a[0] = 1.0;
     let mut l = Light::new("bulb", LightType::Omni, [0.0, 0.0, 4.0]);
     l.intensity = 5.0;
-    l.falloff = Some(Falloff {
-        falloff: 2.0,
-        falloffdist: 1.0,
-        maxintensity: 1.0,
-    });
+    l.falloff = Some(Falloff { falloff: 2.0, falloffdist: 1.0, maxintensity: 1.0 });
     let expected = 5.0f32 / 16.0;
     let cpu = ls::cpu_shade(&cache, &l, None);
     let gcache = GpuCache::upload(&ctx, &cache).unwrap();
     let gpu = ls::gpu_shade(&ctx, &gcache, &l, None);
     for c in 0..3 {
         assert_eq!(cpu[c][0], expected, "reference channel {c}");
-        assert!(
-            (gpu[c][0] - expected).abs() <= 1e-6 * expected,
-            "GPU channel {c}: {} vs {expected}",
-            gpu[c][0]
-        );
+        assert!((gpu[c][0] - expected).abs() <= 1e-6 * expected, "GPU channel {c}: {} vs {expected}", gpu[c][0]);
     }
 }
 
@@ -554,13 +343,7 @@ fn zero_coverage_pixels_are_black() {
     let gcache = GpuCache::upload(&ctx, &cache).unwrap();
     let mut full = cache.clone();
     full.a.iter_mut().for_each(|a| *a = 1.0);
-    for light in [
-        ls::spot(),
-        ls::omni(),
-        ls::distant(),
-        ls::rect(),
-        ls::dome(),
-    ] {
+    for light in [ls::spot(), ls::omni(), ls::distant(), ls::rect(), ls::dome()] {
         let gpu = ls::gpu_shade(&ctx, &gcache, &light, None);
         let cpu = ls::cpu_shade(&cache, &light, None);
         let cpu_full = ls::cpu_shade(&full, &light, None);
@@ -572,20 +355,11 @@ fn zero_coverage_pixels_are_black() {
                     assert_eq!(cpu[c][i], 0.0, "{:?} reference pixel {i}", light.kind);
                     lit_uncovered += usize::from(cpu_full[c][i] > 0.0);
                 } else if cache.a[i] == 0.5 {
-                    assert_eq!(
-                        cpu[c][i],
-                        0.5 * cpu_full[c][i],
-                        "{:?} pixel {i}",
-                        light.kind
-                    );
+                    assert_eq!(cpu[c][i], 0.5 * cpu_full[c][i], "{:?} pixel {i}", light.kind);
                 }
             }
         }
-        assert!(
-            lit_uncovered > 0,
-            "{:?}: the A = 0 pixels would be lit",
-            light.kind
-        );
+        assert!(lit_uncovered > 0, "{:?}: the A = 0 pixels would be lit", light.kind);
     }
 }
 
@@ -598,28 +372,9 @@ fn linking_include_and_exclude_partition_the_objects() {
     let gcache = GpuCache::upload(&ctx, &cache).unwrap();
     let base = ls::spot();
     let all = ls::gpu_shade(&ctx, &gcache, &base, None);
-    let inc = ls::gpu_shade(
-        &ctx,
-        &gcache,
-        &with(&base, |l| {
-            l.linking = Some(Linking::Include(vec![ls::ID_SPHERE]))
-        }),
-        None,
-    );
-    let exc = ls::gpu_shade(
-        &ctx,
-        &gcache,
-        &with(&base, |l| {
-            l.linking = Some(Linking::Exclude(vec![ls::ID_SPHERE]))
-        }),
-        None,
-    );
-    let none = ls::gpu_shade(
-        &ctx,
-        &gcache,
-        &with(&base, |l| l.linking = Some(Linking::Include(vec![]))),
-        None,
-    );
+    let inc = ls::gpu_shade(&ctx, &gcache, &with(&base, |l| l.linking = Some(Linking::Include(vec![ls::ID_SPHERE]))), None);
+    let exc = ls::gpu_shade(&ctx, &gcache, &with(&base, |l| l.linking = Some(Linking::Exclude(vec![ls::ID_SPHERE]))), None);
+    let none = ls::gpu_shade(&ctx, &gcache, &with(&base, |l| l.linking = Some(Linking::Include(vec![]))), None);
     let (mut sphere_lit, mut other_lit) = (0, 0);
     for i in 0..cache.pixels() {
         let on_sphere = cache.ids[i] == ls::ID_SPHERE;
@@ -673,26 +428,17 @@ fn shadow_mask_tints_diffuse_and_removes_highlights() {
                     assert_eq!(s, u, "{what} lit pixel {i}");
                 } else if what == "diffuse" && m == 0.0 {
                     let want = sc[c] * u;
-                    assert!(
-                        (s - want).abs() <= 1e-6 * u,
-                        "{what} pixel {i}: {s} vs {want}"
-                    );
+                    assert!((s - want).abs() <= 1e-6 * u, "{what} pixel {i}: {s} vs {want}");
                 } else if what == "specular" && m == 0.0 {
                     assert_eq!(s, 0.0, "highlight at occluded pixel {i}");
                     highlights_lost += usize::from(u > 0.0);
                 } else if what == "specular" {
-                    assert!(
-                        (s - 0.5 * u).abs() <= 1e-6 * u,
-                        "half-shadowed highlight at {i}"
-                    );
+                    assert!((s - 0.5 * u).abs() <= 1e-6 * u, "half-shadowed highlight at {i}");
                 }
             }
         }
         if what == "specular" {
-            assert!(
-                highlights_lost > 100,
-                "the occluded region had highlights to lose"
-            );
+            assert!(highlights_lost > 100, "the occluded region had highlights to lose");
         }
     }
     // A mask of the wrong length is refused when the dispatch is built.
@@ -700,16 +446,7 @@ fn shadow_mask_tints_diffuse_and_removes_highlights() {
     l.set_shadow_mask(&ctx, Some(&mask[..n - 1])).unwrap();
     let out = gpu::output_buffer(&ctx, &gcache).unwrap();
     let err = gpu::render_light(&ctx, &gcache, &l, &out).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            Error::ImageSize {
-                what: "shadow mask",
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert!(matches!(err, Error::ImageSize { what: "shadow mask", .. }), "{err}");
 }
 
 /// White furnace: a uniform white dome of intensity 1 gives Kd * ao (diffuse) and Kr * ao
@@ -722,12 +459,7 @@ fn dome_white_furnace() {
     let cache = ls::test_cache();
     let gcache = GpuCache::upload(&ctx, &cache).unwrap();
     let mut dome = Light::new("furnace", LightType::Dome, [0.0; 3]);
-    dome.environment = Some(Image {
-        source: "white".into(),
-        width: 16,
-        height: 8,
-        rgb: vec![1.0; 16 * 8 * 3],
-    });
+    dome.environment = Some(Image { source: "white".into(), width: 16, height: 8, rgb: vec![1.0; 16 * 8 * 3] });
     let diffuse = with(&dome, |l| l.specular = 0.0);
     let reflect = with(&dome, |l| l.diffuse = 0.0);
     for (light, what) in [(&diffuse, "diffuse"), (&reflect, "reflection")] {
@@ -735,17 +467,10 @@ fn dome_white_furnace() {
         let cpu = ls::cpu_shade(&cache, light, None);
         for i in 0..cache.pixels() {
             for c in 0..3 {
-                let k = if what == "diffuse" {
-                    cache.kd[c][i]
-                } else {
-                    cache.kr[c][i]
-                };
+                let k = if what == "diffuse" { cache.kd[c][i] } else { cache.kr[c][i] };
                 let want = cache.a[i] * (k * cache.ao[i]);
                 for (got, side) in [(gpu[c][i], "GPU"), (cpu[c][i], "reference")] {
-                    assert!(
-                        (got - want).abs() <= 1e-6 * want,
-                        "{what} {side} pixel {i} channel {c}: {got} vs Kd*ao {want}"
-                    );
+                    assert!((got - want).abs() <= 1e-6 * want, "{what} {side} pixel {i} channel {c}: {got} vs Kd*ao {want}");
                 }
             }
         }
@@ -770,18 +495,10 @@ fn rect_far_away_is_a_point_light_with_cosine() {
     rect.area_size = [1.0, 0.8];
     rect.intensity = 4000.0;
     let mut point = with(&rect, |l| l.kind = LightType::Omni);
-    point.falloff = Some(Falloff {
-        falloff: 2.0,
-        falloffdist: 1.0,
-        maxintensity: 1.0,
-    });
+    point.falloff = Some(Falloff { falloff: 2.0, falloffdist: 1.0, maxintensity: 1.0 });
     let z = relit_compute::light::params::LightFrame::of(&rect).z;
     for (edit, what, rel) in [
-        (
-            Box::new(|l: &mut Light| l.specular = 0.0) as Box<dyn Fn(&mut Light)>,
-            "diffuse",
-            2e-3f32,
-        ),
+        (Box::new(|l: &mut Light| l.specular = 0.0) as Box<dyn Fn(&mut Light)>, "diffuse", 2e-3f32),
         (Box::new(|l: &mut Light| l.diffuse = 0.0), "specular", 2e-2),
     ] {
         let r = with(&rect, &edit);
@@ -792,15 +509,10 @@ fn rect_far_away_is_a_point_light_with_cosine() {
         let peak = ls::max_abs(&pt);
         let mut checked = 0;
         for i in 0..cache.pixels() {
-            let d = [
-                cache.p[0][i] - pos[0],
-                cache.p[1][i] - pos[1],
-                cache.p[2][i] - pos[2],
-            ];
+            let d = [cache.p[0][i] - pos[0], cache.p[1][i] - pos[1], cache.p[2][i] - pos[2]];
             let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
             let cos_e = (d[0] * z.x + d[1] * z.y + d[2] * z.z) / len;
-            let n_dot_l =
-                -(cache.n[0][i] * d[0] + cache.n[1][i] * d[1] + cache.n[2][i] * d[2]) / len;
+            let n_dot_l = -(cache.n[0][i] * d[0] + cache.n[1][i] * d[1] + cache.n[2][i] * d[2]) / len;
             if n_dot_l < 0.05 {
                 continue;
             }
@@ -816,36 +528,23 @@ fn rect_far_away_is_a_point_light_with_cosine() {
             }
         }
         assert!(checked > 1000, "{what}: {checked} lit values");
-        assert!(
-            cos_e_varies(&cache, pos, z),
-            "the test must exercise cos(theta_e)"
-        );
+        assert!(cos_e_varies(&cache, pos, z), "the test must exercise cos(theta_e)");
     }
 }
 
 fn cos_e_varies(cache: &CacheData, pos: [f32; 3], z: relit_compute::light::vec3::Vec3) -> bool {
     let cos = |i: usize| {
-        let d = [
-            cache.p[0][i] - pos[0],
-            cache.p[1][i] - pos[1],
-            cache.p[2][i] - pos[2],
-        ];
+        let d = [cache.p[0][i] - pos[0], cache.p[1][i] - pos[1], cache.p[2][i] - pos[2]];
         (d[0] * z.x + d[1] * z.y + d[2] * z.z) / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
     };
-    let (lo, hi) = (0..cache.pixels())
-        .map(cos)
-        .fold((1.0f32, 0.0f32), |(a, b), c| (a.min(c), b.max(c)));
+    let (lo, hi) = (0..cache.pixels()).map(cos).fold((1.0f32, 0.0f32), |(a, b), c| (a.min(c), b.max(c)));
     lo < 0.95 && hi - lo > 0.01
 }
 
 /// The heavy light of the timing report: every component a spot has.
 fn heavy_spot() -> Light {
     let mut l = ls::spot();
-    l.shape = Some(Shape {
-        width: 0.5,
-        height: 0.4,
-        ..ls::round_shape()
-    });
+    l.shape = Some(Shape { width: 0.5, height: 0.4, ..ls::round_shape() });
     l.zrange = Some(ls::zrange(4.0, 0.5, 6.5, 0.5));
     l.falloff = Some(ls::falloff(2.0, 5.0, 2.0));
     l.barndoors = Some(ls::barn_doors());
@@ -869,15 +568,10 @@ fn heavy_spot() -> Light {
 #[test]
 fn specialization_makes_distinct_cached_pipelines() {
     let ctx = common::context();
-    let simple = with(&ls::spot(), |l| {
-        l.falloff = Some(ls::falloff(2.0, 1.0, 1.0))
-    });
+    let simple = with(&ls::spot(), |l| l.falloff = Some(ls::falloff(2.0, 1.0, 1.0)));
     let heavy = heavy_spot();
     let (ss, hs) = (LightSpec::of(&simple), LightSpec::of(&heavy));
-    assert_eq!(
-        ss.components,
-        Components::FALLOFF | Components::DIFFUSE | Components::SPECULAR
-    );
+    assert_eq!(ss.components, Components::FALLOFF | Components::DIFFUSE | Components::SPECULAR);
     assert_eq!(hs.components, Components::ALL);
     let before = ctx.cached_pipelines();
     let a = gpu::light_pipeline(&ctx, ss).unwrap();
@@ -891,23 +585,11 @@ fn specialization_makes_distinct_cached_pipelines() {
     let mask = ls::shadow_mask(ls::WIDTH, ls::HEIGHT);
     for (light, m) in [(&simple, None), (&heavy, Some(&mask[..]))] {
         let g = GpuLight::new(&ctx, light, ls::CAMERA).unwrap();
-        assert!(Arc::ptr_eq(
-            &g.pipeline(&ctx).unwrap(),
-            if light == &simple { &a } else { &b }
-        ));
+        assert!(Arc::ptr_eq(&g.pipeline(&ctx).unwrap(), if light == &simple { &a } else { &b }));
         let gpu = ls::gpu_shade(&ctx, &gcache, light, m);
-        ls::assert_close(
-            "specialized",
-            &gpu,
-            &ls::cpu_shade(&cache, light, m),
-            LOOKUP,
-        );
+        ls::assert_close("specialized", &gpu, &ls::cpu_shade(&cache, light, m), LOOKUP);
     }
-    assert_eq!(
-        ctx.cached_pipelines(),
-        before + 2,
-        "rendering reused the cached pipelines"
-    );
+    assert_eq!(ctx.cached_pipelines(), before + 2, "rendering reused the cached pipelines");
 }
 
 /// warm() creates every pipeline a rig needs, dispatches each new one once, and does nothing
@@ -917,9 +599,7 @@ fn warm_creates_and_runs_each_new_pipeline_once() {
     let ctx = common::context();
     let a = ls::spot();
     let b = with(&ls::spot(), |l| l.intensity = 7.0); // same specialization as a
-    let c = with(&ls::omni(), |l| {
-        l.falloff = Some(ls::falloff(2.0, 1.0, 1.0))
-    });
+    let c = with(&ls::omni(), |l| l.falloff = Some(ls::falloff(2.0, 1.0, 1.0)));
     let d = ls::dome();
     let before = ctx.cached_pipelines();
     // Three specializations, each in its plain and its fused (single hot light) variant.
@@ -936,19 +616,10 @@ fn batched_light_dispatches_match_single_renders() {
     let ctx = common::context();
     let cache = ls::test_cache();
     let gcache = GpuCache::upload(&ctx, &cache).unwrap();
-    let lights: Vec<GpuLight> = [ls::spot(), ls::rect(), ls::dome(), ls::distant()]
-        .iter()
-        .map(|l| GpuLight::new(&ctx, l, ls::CAMERA).unwrap())
-        .collect();
-    let outs: Vec<_> = lights
-        .iter()
-        .map(|_| gpu::output_buffer(&ctx, &gcache).unwrap())
-        .collect();
-    let parts: Vec<LightDispatch> = lights
-        .iter()
-        .zip(&outs)
-        .map(|(l, o)| LightDispatch::new(&ctx, &gcache, l, o).unwrap())
-        .collect();
+    let lights: Vec<GpuLight> =
+        [ls::spot(), ls::rect(), ls::dome(), ls::distant()].iter().map(|l| GpuLight::new(&ctx, l, ls::CAMERA).unwrap()).collect();
+    let outs: Vec<_> = lights.iter().map(|_| gpu::output_buffer(&ctx, &gcache).unwrap()).collect();
+    let parts: Vec<LightDispatch> = lights.iter().zip(&outs).map(|(l, o)| LightDispatch::new(&ctx, &gcache, l, o).unwrap()).collect();
     let dispatches: Vec<Dispatch> = parts.iter().map(LightDispatch::dispatch).collect();
     let times = ctx.submit(&dispatches).unwrap();
     if let Some(t) = times {
@@ -957,12 +628,7 @@ fn batched_light_dispatches_match_single_renders() {
     for (l, o) in lights.iter().zip(&outs) {
         let alone = gpu::output_buffer(&ctx, &gcache).unwrap();
         gpu::render_light(&ctx, &gcache, l, &alone).unwrap();
-        assert_eq!(
-            o.read::<f32>().unwrap(),
-            alone.read::<f32>().unwrap(),
-            "{:?}",
-            l.kind()
-        );
+        assert_eq!(o.read::<f32>().unwrap(), alone.read::<f32>().unwrap(), "{:?}", l.kind());
     }
 }
 
@@ -986,10 +652,7 @@ fn update_rewrites_the_light_in_place() {
     type Edit = Box<dyn Fn(&mut Light)>;
     let edits: Vec<(&str, Edit)> = vec![
         ("intensity", Box::new(|l| l.intensity = 4.0)),
-        (
-            "one blocker",
-            Box::new(|l| l.blockers = ls::blockers(3.0)[..1].to_vec()),
-        ),
+        ("one blocker", Box::new(|l| l.blockers = ls::blockers(3.0)[..1].to_vec())),
         (
             "more blockers (buffer grows)",
             Box::new(|l| {
@@ -998,18 +661,9 @@ fn update_rewrites_the_light_in_place() {
                 l.blockers = b;
             }),
         ),
-        (
-            "cookie",
-            Box::new(|l| l.cookie = Some(ls::test_image("a", 4, 4))),
-        ),
-        (
-            "larger cookie",
-            Box::new(|l| l.cookie = Some(ls::test_image("b", 32, 16))),
-        ),
-        (
-            "linking",
-            Box::new(|l| l.linking = Some(Linking::Include(vec![1, 2, 3, 4, 5]))),
-        ),
+        ("cookie", Box::new(|l| l.cookie = Some(ls::test_image("a", 4, 4)))),
+        ("larger cookie", Box::new(|l| l.cookie = Some(ls::test_image("b", 32, 16)))),
+        ("linking", Box::new(|l| l.linking = Some(Linking::Include(vec![1, 2, 3, 4, 5])))),
         ("fewer blockers", Box::new(|l| l.blockers.truncate(1))),
         (
             "type change to omni",
@@ -1035,11 +689,7 @@ fn update_rewrites_the_light_in_place() {
 fn invalid_inputs_are_named_errors() {
     let ctx = common::context();
     let mut l = ls::spot();
-    l.falloff = Some(Falloff {
-        falloff: 2.0,
-        falloffdist: -1.0,
-        maxintensity: 1.0,
-    });
+    l.falloff = Some(Falloff { falloff: 2.0, falloffdist: -1.0, maxintensity: 1.0 });
     match GpuLight::new(&ctx, &l, ls::CAMERA) {
         Err(Error::InvalidLight(msg)) => assert!(msg.contains("falloffdist"), "{msg}"),
         other => panic!("expected InvalidLight, got {:?}", other.err()),
@@ -1047,12 +697,7 @@ fn invalid_inputs_are_named_errors() {
     let mut cache = ls::test_cache();
     cache.kd[1].pop();
     match GpuCache::upload(&ctx, &cache) {
-        Err(Error::ImageSize {
-            what,
-            expected,
-            got,
-            ..
-        }) => {
+        Err(Error::ImageSize { what, expected, got, .. }) => {
             assert_eq!((what, expected, got), ("cache Kd.G", 3072, 3071));
         }
         other => panic!("expected ImageSize, got {:?}", other.err()),
@@ -1061,22 +706,14 @@ fn invalid_inputs_are_named_errors() {
     let gcache = GpuCache::upload(&ctx, &cache).unwrap();
     let g = GpuLight::new(&ctx, &ls::spot(), ls::CAMERA).unwrap();
     let small = relit_compute::Buffer::zeroed::<f32>(&ctx, cache.pixels()).unwrap();
-    assert!(matches!(
-        gpu::render_light(&ctx, &gcache, &g, &small),
-        Err(Error::ImageSize {
-            what: "light output (3 planes)",
-            ..
-        })
-    ));
+    assert!(matches!(gpu::render_light(&ctx, &gcache, &g, &small), Err(Error::ImageSize { what: "light output (3 planes)", .. })));
 }
 
 /// The frame is Ke * A plus the active lights in rig order; mute and solo select them.
 #[test]
 fn render_frame_sums_emission_and_active_lights() {
     let cache = ls::test_cache();
-    let mut rig = Rig {
-        lights: vec![ls::spot(), ls::omni(), ls::rect()],
-    };
+    let mut rig = Rig { lights: vec![ls::spot(), ls::omni(), ls::rect()] };
     let mask = ls::shadow_mask(ls::WIDTH, ls::HEIGHT);
     rig.lights[1].shadow = Some(ls::shadow());
     rig.lights[2].mute = true;
@@ -1096,11 +733,7 @@ fn render_frame_sums_emission_and_active_lights() {
     let l2 = reference::shade_light(&cache, &rig.lights[2], None);
     for c in 0..3 {
         for i in 0..cache.pixels() {
-            assert_eq!(
-                solo[c][i],
-                cache.ke[c][i] * cache.a[i] + l2[c][i],
-                "solo pixel {i}"
-            );
+            assert_eq!(solo[c][i], cache.ke[c][i] * cache.a[i] + l2[c][i], "solo pixel {i}");
         }
     }
 }
@@ -1115,47 +748,19 @@ fn kernel_time_report() {
     let cache = ls::scene(w, h, 5);
     let gcache = GpuCache::upload(&ctx, &cache).unwrap();
     let mask = ls::shadow_mask(w, h);
-    let simple = with(&ls::spot(), |l| {
-        l.falloff = Some(ls::falloff(2.0, 1.0, 1.0))
-    });
+    let simple = with(&ls::spot(), |l| l.falloff = Some(ls::falloff(2.0, 1.0, 1.0)));
     let mut average = simple.clone();
-    average.shape = Some(Shape {
-        width: 0.5,
-        height: 0.4,
-        ..ls::round_shape()
-    });
+    average.shape = Some(Shape { width: 0.5, height: 0.4, ..ls::round_shape() });
     average.zrange = Some(ls::zrange(4.0, 0.5, 6.5, 0.5));
     average.barndoors = Some(ls::barn_doors());
     let heavy = heavy_spot();
     let lights: Vec<(&str, Light, Option<&[f32]>)> = vec![
         ("simple (spot: colour + falloff)", simple, None),
-        (
-            "average (spot: shape + falloff + zrange + barn doors)",
-            average,
-            None,
-        ),
-        (
-            "heavy (spot: all, 4 blockers, cookie, noise, shadow, linking)",
-            heavy,
-            Some(&mask[..]),
-        ),
-        (
-            "omni + falloff",
-            with(&ls::omni(), |l| {
-                l.falloff = Some(ls::falloff(2.0, 1.0, 1.0))
-            }),
-            None,
-        ),
-        (
-            "distant + shape",
-            with(&ls::distant(), |l| l.shape = Some(distant_shape(1.0))),
-            None,
-        ),
-        (
-            "rect (analytic diffuse, 64-sample specular)",
-            ls::rect(),
-            None,
-        ),
+        ("average (spot: shape + falloff + zrange + barn doors)", average, None),
+        ("heavy (spot: all, 4 blockers, cookie, noise, shadow, linking)", heavy, Some(&mask[..])),
+        ("omni + falloff", with(&ls::omni(), |l| l.falloff = Some(ls::falloff(2.0, 1.0, 1.0))), None),
+        ("distant + shape", with(&ls::distant(), |l| l.shape = Some(distant_shape(1.0))), None),
+        ("rect (analytic diffuse, 64-sample specular)", ls::rect(), None),
         ("dome (SH9 + reflection)", ls::dome(), None),
     ];
     let refs: Vec<&Light> = lights.iter().map(|(_, l, _)| l).collect();
@@ -1188,11 +793,6 @@ fn kernel_time_report() {
             continue;
         }
         t.sort_by(f64::total_cmp);
-        println!(
-            "  {name:<64} min {:6.2} ms, median {:6.2} ms ({} runs)",
-            t[0],
-            t[t.len() / 2],
-            t.len()
-        );
+        println!("  {name:<64} min {:6.2} ms, median {:6.2} ms ({} runs)", t[0], t[t.len() / 2], t.len());
     }
 }

@@ -2,10 +2,10 @@
 //! same with 10 lights or 100, and a settled frame is bit-identical to a batch render.
 mod common;
 
+use relit_compute::frame::PixelFormat;
 use relit_compute::light::model::{Falloff, Shape};
 use relit_compute::light::{CacheData, Light, LightType, Rig};
 use relit_compute::scheduler::{render_batch, Scheduler};
-use relit_compute::frame::PixelFormat;
 
 /// A 40x30 cache: a tilted plane facing the camera, varied coefficients, a few empty pixels.
 fn cache() -> CacheData {

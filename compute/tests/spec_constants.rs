@@ -5,9 +5,7 @@ mod common;
 
 use std::sync::Arc;
 
-use relit_compute::{
-    kernels, spec_constants, vk, Buffer, Dispatch, Error, Kernel, Pipeline, SpecConstants,
-};
+use relit_compute::{kernels, spec_constants, vk, Buffer, Dispatch, Error, Kernel, Pipeline, SpecConstants};
 
 spec_constants! {
     /// Constants of spec_scale.comp.
@@ -34,20 +32,14 @@ const WIDTH: u32 = 19;
 const HEIGHT: u32 = 5;
 
 fn input() -> Vec<u32> {
-    (0..WIDTH * HEIGHT)
-        .map(|i| i.wrapping_mul(2_654_435_761) >> 20)
-        .collect()
+    (0..WIDTH * HEIGHT).map(|i| i.wrapping_mul(2_654_435_761) >> 20).collect()
 }
 
 fn run(ctx: &relit_compute::Context, pipeline: &Pipeline) -> Vec<f32> {
     let input = Buffer::from_slice(ctx, &input()).unwrap();
     let output = Buffer::zeroed::<f32>(ctx, (WIDTH * HEIGHT) as usize).unwrap();
-    let push = Size {
-        width: WIDTH,
-        height: HEIGHT,
-    };
-    ctx.dispatch(&Dispatch::new(pipeline, &[&input, &output], WIDTH, HEIGHT).push(&push))
-        .unwrap();
+    let push = Size { width: WIDTH, height: HEIGHT };
+    ctx.dispatch(&Dispatch::new(pipeline, &[&input, &output], WIDTH, HEIGHT).push(&push)).unwrap();
     output.read().unwrap()
 }
 
@@ -60,34 +52,17 @@ fn expected(mask: u32, scale: f32) -> Vec<f32> {
 #[test]
 fn two_masks_give_two_correct_pipelines_and_the_cache_shares_them() {
     let ctx = common::context();
-    let low = MaskScale {
-        mask: 0x00f,
-        scale: 3.0,
-    };
-    let high = MaskScale {
-        mask: 0xff0,
-        scale: 0.5,
-    };
+    let low = MaskScale { mask: 0x00f, scale: 3.0 };
+    let high = MaskScale { mask: 0xff0, scale: 0.5 };
     let p_low = ctx.pipeline(&KERNEL, &low).unwrap();
     let p_high = ctx.pipeline(&KERNEL, &high).unwrap();
-    assert!(
-        !Arc::ptr_eq(&p_low, &p_high),
-        "different constants, different pipelines"
-    );
+    assert!(!Arc::ptr_eq(&p_low, &p_high), "different constants, different pipelines");
     assert_eq!(ctx.cached_pipelines(), 2);
 
     assert_eq!(run(&ctx, &p_low), expected(0x00f, 3.0));
     assert_eq!(run(&ctx, &p_high), expected(0xff0, 0.5));
 
-    let again = ctx
-        .pipeline(
-            &KERNEL,
-            &MaskScale {
-                mask: 0x00f,
-                scale: 3.0,
-            },
-        )
-        .unwrap();
+    let again = ctx.pipeline(&KERNEL, &MaskScale { mask: 0x00f, scale: 3.0 }).unwrap();
     assert!(Arc::ptr_eq(&p_low, &again), "same key, same pipeline");
     assert_eq!(ctx.cached_pipelines(), 2);
 }
@@ -99,15 +74,7 @@ fn without_constants_the_glsl_defaults_apply() {
     let pipeline = ctx.pipeline(&KERNEL, &()).unwrap();
     assert_eq!(run(&ctx, &pipeline), expected(u32::MAX, 1.0));
     // An uncached pipeline with the same constants computes the same thing.
-    let uncached = Pipeline::new(
-        &ctx,
-        &KERNEL,
-        &MaskScale {
-            mask: u32::MAX,
-            scale: 1.0,
-        },
-    )
-    .unwrap();
+    let uncached = Pipeline::new(&ctx, &KERNEL, &MaskScale { mask: u32::MAX, scale: 1.0 }).unwrap();
     assert_eq!(run(&ctx, &uncached), expected(u32::MAX, 1.0));
 }
 
@@ -141,11 +108,7 @@ fn entries_outside_the_data_are_a_named_error() {
     struct Broken;
     impl SpecConstants for Broken {
         fn map_entries() -> Vec<vk::SpecializationMapEntry> {
-            vec![vk::SpecializationMapEntry {
-                constant_id: 1,
-                offset: 4,
-                size: 4,
-            }]
+            vec![vk::SpecializationMapEntry { constant_id: 1, offset: 4, size: 4 }]
         }
         fn bytes(&self) -> &[u8] {
             &[0; 4]
@@ -153,17 +116,6 @@ fn entries_outside_the_data_are_a_named_error() {
     }
     let ctx = common::context();
     let err = ctx.pipeline(&KERNEL, &Broken).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            Error::InvalidSpecConstants {
-                constant_id: 1,
-                offset: 4,
-                len: 4,
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert!(matches!(err, Error::InvalidSpecConstants { constant_id: 1, offset: 4, len: 4, .. }), "{err}");
     assert_eq!(ctx.cached_pipelines(), 0);
 }

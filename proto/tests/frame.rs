@@ -4,19 +4,13 @@ use relit_proto::pb::{envelope::Body, Envelope, Hello, LightDelta, Value};
 use relit_proto::{decode, encode, read_frame, read_frame_timed, FrameError, DEFAULT_MAX_FRAME};
 
 fn hello() -> Envelope {
-    Envelope {
-        request_id: 7,
-        body: Some(Body::Hello(Hello { protocol_version: 1, client: "test".into(), token: String::new() })),
-    }
+    Envelope { request_id: 7, body: Some(Body::Hello(Hello { protocol_version: 1, client: "test".into(), token: String::new() })) }
 }
 
 fn delta() -> Envelope {
     let mut fields = std::collections::HashMap::new();
     fields.insert("intensity".to_string(), Value { kind: Some(relit_proto::pb::value::Kind::Number(12.5)) });
-    Envelope {
-        request_id: 8,
-        body: Some(Body::LightDelta(LightDelta { session: 1, light: "key".into(), fields, edit_id: 3 })),
-    }
+    Envelope { request_id: 8, body: Some(Body::LightDelta(LightDelta { session: 1, light: "key".into(), fields, edit_id: 3 })) }
 }
 
 #[test]

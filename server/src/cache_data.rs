@@ -9,9 +9,7 @@ use crate::{Error, Result};
 pub fn cache_data(cache: &Cache) -> Result<CacheData> {
     let header = cache.header();
     if !header.has_camera {
-        return Err(Error::Session(
-            "the cache has no camera (worldToCamera): relighting needs the camera position for specular".into(),
-        ));
+        return Err(Error::Session("the cache has no camera (worldToCamera): relighting needs the camera position for specular".into()));
     }
     // The engine refuses a non-finite camera, and non-finite P, N or Z where A > 0; the copy
     // below changes no value, so the kernels see exactly what the reader checked.

@@ -48,7 +48,12 @@ fn load_png(path: &Path) -> Result<Image, String> {
     let mut rgb = Vec::with_capacity(w as usize * h as usize * 3);
     for p in 0..(w as usize * h as usize) {
         let base = p * channels;
-        let (r, g, b) = if channels >= 3 { (sample(base), sample(base + 1), sample(base + 2)) } else { let v = sample(base); (v, v, v) };
+        let (r, g, b) = if channels >= 3 {
+            (sample(base), sample(base + 1), sample(base + 2))
+        } else {
+            let v = sample(base);
+            (v, v, v)
+        };
         rgb.extend([srgb_decode(r), srgb_decode(g), srgb_decode(b)]);
     }
     Ok(Image { source: path.display().to_string(), width: w, height: h, rgb })

@@ -52,7 +52,11 @@ pub fn temporary_name(path: &Path, tag: &str) -> Result<PathBuf> {
 /// Writes `path` through `write` into a temporary file beside it, then renames it into place.
 /// On any failure the temporary file is removed and whatever was under `path` before is left
 /// as it was.
-pub fn write_atomic(path: &Path, what: &str, write: impl FnOnce(File) -> std::result::Result<(), Box<dyn std::error::Error>>) -> Result<()> {
+pub fn write_atomic(
+    path: &Path,
+    what: &str,
+    write: impl FnOnce(File) -> std::result::Result<(), Box<dyn std::error::Error>>,
+) -> Result<()> {
     let tmp = temporary_name(path, &std::process::id().to_string())?;
     let result = (|| -> std::result::Result<(), Box<dyn std::error::Error>> {
         write(File::create(&tmp)?)?;
@@ -66,7 +70,13 @@ pub fn write_atomic(path: &Path, what: &str, write: impl FnOnce(File) -> std::re
 }
 
 /// Encodes `width` x `height` RGBA8 pixels as a PNG into `out`.
-pub fn encode_png_rgba8<W: std::io::Write>(out: W, width: u32, height: u32, rgba: &[u8], compression: png::Compression) -> std::result::Result<(), png::EncodingError> {
+pub fn encode_png_rgba8<W: std::io::Write>(
+    out: W,
+    width: u32,
+    height: u32,
+    rgba: &[u8],
+    compression: png::Compression,
+) -> std::result::Result<(), png::EncodingError> {
     assert_eq!(rgba.len(), width as usize * height as usize * 4, "RGBA8 buffer size");
     let mut enc = png::Encoder::new(out, width, height);
     enc.set_color(png::ColorType::Rgba);

@@ -11,7 +11,12 @@ pub struct ProgressBar {
 
 impl ProgressBar {
     pub fn new(label: &str, quiet: bool) -> Self {
-        ProgressBar { label: label.to_string(), enabled: !quiet && std::io::stderr().is_terminal(), start: Instant::now(), last_percent: None }
+        ProgressBar {
+            label: label.to_string(),
+            enabled: !quiet && std::io::stderr().is_terminal(),
+            start: Instant::now(),
+            last_percent: None,
+        }
     }
 
     pub fn update(&mut self, done: u64, total: u64) {

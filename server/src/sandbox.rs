@@ -13,7 +13,8 @@ pub fn resolve(root: &Path, rel: &str) -> Result<PathBuf, String> {
         return Err("empty path".into());
     }
     let lexical = Path::new(rel);
-    if lexical.is_absolute() || lexical.components().any(|c| matches!(c, Component::ParentDir | Component::RootDir | Component::Prefix(_))) {
+    if lexical.is_absolute() || lexical.components().any(|c| matches!(c, Component::ParentDir | Component::RootDir | Component::Prefix(_)))
+    {
         return Err(format!("{rel}: outside the server's root directory (paths are relative to it, without ..)"));
     }
     let p = root.join(rel);

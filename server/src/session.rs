@@ -254,15 +254,15 @@ impl Session {
 
     fn state_of(s: &ShadowSlot) -> ShadowState {
         match (&s.wanted, s.shown) {
-                (None, _) => ShadowState::Off,
-                (Some((g, _)), Some((sg, samples, target))) if *g == sg => {
-                    if samples >= target {
-                        ShadowState::Exact { samples }
-                    } else {
-                        ShadowState::Refining { samples, target }
-                    }
+            (None, _) => ShadowState::Off,
+            (Some((g, _)), Some((sg, samples, target))) if *g == sg => {
+                if samples >= target {
+                    ShadowState::Exact { samples }
+                } else {
+                    ShadowState::Refining { samples, target }
                 }
-                _ => ShadowState::Stale,
+            }
+            _ => ShadowState::Stale,
         }
     }
 

@@ -77,10 +77,9 @@ pub fn shadow_request(light: &Light) -> Option<ShadowRequest> {
     let z = normalize(sub(light.aim, light.position));
     let soft_samples = shadow.samples.max(1);
     let (geometry, target) = match light.kind {
-        LightType::Spot | LightType::Omni => (
-            ShadowLight::Point { position: origin, radius: shadow.radius },
-            if shadow.radius > 0.0 { soft_samples } else { 1 },
-        ),
+        LightType::Spot | LightType::Omni => {
+            (ShadowLight::Point { position: origin, radius: shadow.radius }, if shadow.radius > 0.0 { soft_samples } else { 1 })
+        }
         LightType::Distant => {
             (ShadowLight::Distant { direction: z, angle: shadow.angle }, if shadow.angle > 0.0 { soft_samples } else { 1 })
         }

@@ -19,8 +19,17 @@ fn bake_info_and_preview_round_trip() {
     let cache = dir.join("demo.exr");
     let preview = dir.join("kd.png");
     let o = relit(&[
-        "bake", "--scene", "demo", "--res", "96x40", "--out", cache.to_str().unwrap(), "--ao-samples", "2",
-        "--preview", preview.to_str().unwrap(),
+        "bake",
+        "--scene",
+        "demo",
+        "--res",
+        "96x40",
+        "--out",
+        cache.to_str().unwrap(),
+        "--ao-samples",
+        "2",
+        "--preview",
+        preview.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("M primary rays/s"), "{}", text(&o));
@@ -103,15 +112,24 @@ fn render_writes_png_and_exr_with_light_groups() {
     let o = relit(&["bake", "--quiet", "--scene", "demo", "--res", "64x27", "--ao-samples", "2", "--out", cache.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
     let png_out = dir.join("f.png");
-    let o = relit(&["render", "--cache", cache.to_str().unwrap(), "--rig", demo_rig().to_str().unwrap(), "--out", png_out.to_str().unwrap()]);
+    let o =
+        relit(&["render", "--cache", cache.to_str().unwrap(), "--rig", demo_rig().to_str().unwrap(), "--out", png_out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("7 lights"), "{}", text(&o));
     assert_eq!(png_size(&png_out), (64, 27));
 
     let exr = dir.join("f.exr");
     let o = relit(&[
-        "render", "--cache", cache.to_str().unwrap(), "--rig", demo_rig().to_str().unwrap(), "--out", exr.to_str().unwrap(),
-        "--light-aovs", "--exposure", "-1",
+        "render",
+        "--cache",
+        cache.to_str().unwrap(),
+        "--rig",
+        demo_rig().to_str().unwrap(),
+        "--out",
+        exr.to_str().unwrap(),
+        "--light-aovs",
+        "--exposure",
+        "-1",
     ]);
     assert!(o.status.success(), "{}", text(&o));
     // Channel names are plain text in an EXR header: every light has its layer.
@@ -126,16 +144,43 @@ fn render_writes_png_and_exr_with_light_groups() {
 fn render_refuses_bad_arguments_and_bad_rigs() {
     let dir = TempDir::new("render-bad");
     let cache = dir.join("c.exr");
-    assert!(relit(&["bake", "--quiet", "--scene", "demo", "--res", "16x8", "--ao-samples", "0", "--out", cache.to_str().unwrap()]).status.success());
-    let o = relit(&["render", "--cache", cache.to_str().unwrap(), "--rig", demo_rig().to_str().unwrap(), "--out", dir.join("f.png").to_str().unwrap(), "--light-aovs"]);
+    assert!(relit(&["bake", "--quiet", "--scene", "demo", "--res", "16x8", "--ao-samples", "0", "--out", cache.to_str().unwrap()])
+        .status
+        .success());
+    let o = relit(&[
+        "render",
+        "--cache",
+        cache.to_str().unwrap(),
+        "--rig",
+        demo_rig().to_str().unwrap(),
+        "--out",
+        dir.join("f.png").to_str().unwrap(),
+        "--light-aovs",
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
     assert!(text(&o).contains("--light-aovs"), "{}", text(&o));
-    let o = relit(&["render", "--cache", cache.to_str().unwrap(), "--rig", demo_rig().to_str().unwrap(), "--out", dir.join("f.tiff").to_str().unwrap()]);
+    let o = relit(&[
+        "render",
+        "--cache",
+        cache.to_str().unwrap(),
+        "--rig",
+        demo_rig().to_str().unwrap(),
+        "--out",
+        dir.join("f.tiff").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2), "{}", text(&o));
 
     let rig = dir.join("bad.json");
     std::fs::write(&rig, r#"{"relit_rig": 1, "lights": [{"name": "key", "type": "spot", "position": [0, 1, 2], "aim": [0, 0, 0], "roundnes": 1, "intensity": -3}]}"#).unwrap();
-    let o = relit(&["render", "--cache", cache.to_str().unwrap(), "--rig", rig.to_str().unwrap(), "--out", dir.join("f.png").to_str().unwrap()]);
+    let o = relit(&[
+        "render",
+        "--cache",
+        cache.to_str().unwrap(),
+        "--rig",
+        rig.to_str().unwrap(),
+        "--out",
+        dir.join("f.png").to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let t = text(&o);
     assert!(t.contains(r#"light "key""#) && t.contains("roundnes") && t.contains("roundness") && t.contains("intensity"), "{t}");

@@ -159,12 +159,7 @@ fn metrics_match_an_independent_computation() {
     // [0, 1], so a difference is within 6e-8, and so are the mean and (triangle inequality)
     // the RMS of the differences. 1e-7 covers that and the f64 sums.
     let tol = 1e-7;
-    assert!(
-        (field(&t, "Mean error = ") - want.mean).abs() < tol,
-        "mean {} vs {}\n{t}",
-        field(&t, "Mean error = "),
-        want.mean
-    );
+    assert!((field(&t, "Mean error = ") - want.mean).abs() < tol, "mean {} vs {}\n{t}", field(&t, "Mean error = "), want.mean);
     assert!((field(&t, "RMS error = ") - want.rms).abs() < tol, "rms vs {}\n{t}", want.rms);
     assert!((field(&t, "Max error  = ") - want.max).abs() < tol, "max vs {}\n{t}", want.max);
     // PSNR = 20 log10(1/rms), so its error is 20/ln(10) * (rms error) / rms.
@@ -176,11 +171,7 @@ fn metrics_match_an_independent_computation() {
     assert!(t.contains(&at), "expected the max {at}:\n{t}");
     let pixels = (a.width * a.height) as usize;
     assert!(want.over > 0 && want.over < pixels);
-    let line = format!(
-        "{} pixels ({:.3}%) over 0.000001 (failure threshold)",
-        want.over,
-        100.0 * want.over as f64 / pixels as f64
-    );
+    let line = format!("{} pixels ({:.3}%) over 0.000001 (failure threshold)", want.over, 100.0 * want.over as f64 / pixels as f64);
     assert!(t.contains(&line), "expected '{line}':\n{t}");
 }
 
@@ -195,8 +186,7 @@ fn warning_between_the_warning_and_failure_thresholds() {
     assert_eq!(code(&o), 1, "{}", text(&o));
     assert!(text(&o).trim_end().ends_with("WARNING"), "{}", text(&o));
     // hardwarn alone warns too.
-    let o =
-        relit_diff(&[&dir.path("a.png"), &dir.path("b.png"), "--fail", "0.5", "--warn", "0.5", "--hardwarn", "0.01"]);
+    let o = relit_diff(&[&dir.path("a.png"), &dir.path("b.png"), "--fail", "0.5", "--warn", "0.5", "--hardwarn", "0.01"]);
     assert_eq!(code(&o), 1, "{}", text(&o));
     let o = relit_diff(&[&dir.path("a.png"), &dir.path("b.png"), "--fail", "0.5", "--warn", "0.5"]);
     assert_eq!(code(&o), 0, "{}", text(&o));
@@ -261,11 +251,7 @@ fn file_errors_exit_4_and_name_the_file() {
     ] {
         let o = relit_diff(&[a, b]);
         assert_eq!(code(&o), 4, "{a} vs {b}:\n{}", text(&o));
-        assert!(
-            String::from_utf8_lossy(&o.stderr).contains(culprit.as_str()),
-            "message should name {culprit}:\n{}",
-            text(&o)
-        );
+        assert!(String::from_utf8_lossy(&o.stderr).contains(culprit.as_str()), "message should name {culprit}:\n{}", text(&o));
     }
     assert!(text(&relit_diff(&[&good, &text_file])).contains("not a PNG or OpenEXR image"));
     // A heat map that cannot be written is a file error too.

@@ -114,9 +114,8 @@ impl Case {
         let case: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", file.display()));
         let field = |name: &str| case.get(name).unwrap_or_else(|| panic!("{}: no \"{name}\"", file.display()));
         let num = |v: &Value, name: &str| v.as_f64().unwrap_or_else(|| panic!("{}: \"{name}\" is not a number", file.display()));
-        let text_of = |v: &Value, name: &str| {
-            v.as_str().unwrap_or_else(|| panic!("{}: \"{name}\" is not a string", file.display())).to_string()
-        };
+        let text_of =
+            |v: &Value, name: &str| v.as_str().unwrap_or_else(|| panic!("{}: \"{name}\" is not a string", file.display())).to_string();
         let b = field("bake");
         let bake = Bake {
             scene: text_of(&b["scene"], "bake.scene"),
@@ -164,11 +163,8 @@ impl Case {
     }
 
     fn all() -> Vec<Case> {
-        let mut dirs: Vec<PathBuf> = std::fs::read_dir(cases_dir())
-            .unwrap()
-            .map(|e| e.unwrap().path())
-            .filter(|p| p.join("case.json").is_file())
-            .collect();
+        let mut dirs: Vec<PathBuf> =
+            std::fs::read_dir(cases_dir()).unwrap().map(|e| e.unwrap().path()).filter(|p| p.join("case.json").is_file()).collect();
         dirs.sort();
         let cases: Vec<Case> = dirs.iter().map(|d| Case::load(d)).collect();
         assert!(!cases.is_empty(), "no golden cases under {}", cases_dir().display());
@@ -176,7 +172,17 @@ impl Case {
     }
 
     fn render(&self, cache: &Path, rig: &Path, out: &Path) {
-        relit(&["render", "--cache", path_str(cache), "--rig", path_str(rig), "--out", path_str(out), "--exposure", &self.exposure.to_string()]);
+        relit(&[
+            "render",
+            "--cache",
+            path_str(cache),
+            "--rig",
+            path_str(rig),
+            "--out",
+            path_str(out),
+            "--exposure",
+            &self.exposure.to_string(),
+        ]);
     }
 }
 
@@ -208,8 +214,18 @@ impl Bakes {
         }
         let path = self.dir.join(format!("cache{}.exr", caches.len()));
         relit(&[
-            "bake", "--quiet", "--scene", &bake.scene, "--res", &bake.res, "--spp", &bake.spp.to_string(),
-            "--ao-samples", &bake.ao_samples.to_string(), "--out", path_str(&path),
+            "bake",
+            "--quiet",
+            "--scene",
+            &bake.scene,
+            "--res",
+            &bake.res,
+            "--spp",
+            &bake.spp.to_string(),
+            "--ao-samples",
+            &bake.ao_samples.to_string(),
+            "--out",
+            path_str(&path),
         ]);
         caches.insert(bake.clone(), path.clone());
         path
@@ -230,18 +246,12 @@ enum Diff {
 
 /// `relit diff reference frame` under the case's thresholds, writing the heat map to `heat`.
 fn diff(case: &Case, reference: &Path, frame: &Path, heat: &Path) -> Diff {
-    let mut args: Vec<String> =
-        vec!["diff".into(), path_str(reference).into(), path_str(frame).into()];
+    let mut args: Vec<String> = vec!["diff".into(), path_str(reference).into(), path_str(frame).into()];
     args.extend(case.thresholds.args());
     args.extend(["--out".to_string(), path_str(heat).to_string()]);
     let refs: Vec<&str> = args.iter().map(String::as_str).collect();
     let o = relit_output(&refs);
-    let report = format!(
-        "relit {}\n{}{}",
-        args.join(" "),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let report = format!("relit {}\n{}{}", args.join(" "), String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
     match o.status.code() {
         Some(0) => Diff::Pass,
         Some(1) => Diff::Warning(report),
@@ -346,7 +356,12 @@ fn variant_rig(case: &Case, cover: &Cover, dir: &Path) -> PathBuf {
         if v.is_null() {
             assert!(light.remove(k).is_some(), "{}: covers \"{}\": light has no \"{k}\" to remove", case.name, cover.what);
         } else {
-            assert!(light.insert(k.clone(), v.clone()).as_ref() != Some(v), "{}: covers \"{}\": \"{k}\" already is {v}", case.name, cover.what);
+            assert!(
+                light.insert(k.clone(), v.clone()).as_ref() != Some(v),
+                "{}: covers \"{}\": \"{k}\" already is {v}",
+                case.name,
+                cover.what
+            );
         }
     }
     let path = dir.join("variant.json");

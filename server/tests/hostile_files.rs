@@ -191,7 +191,12 @@ fn info_refuses_forged_huge_headers_from_the_header_in_bounded_memory() {
     for piece in [forged.to_str().unwrap(), "claims 8000 x 8000 pixels", &format!("its {bytes} bytes"), "zip compression (at most 1032:1"] {
         assert!(r.text.contains(piece), "no {piece:?} in: {}", r.text);
     }
-    assert!(r.peak_rss_kb < baseline.peak_rss_kb + 32 * 1024, "peak {} KiB vs {} KiB describing the real cache", r.peak_rss_kb, baseline.peak_rss_kb);
+    assert!(
+        r.peak_rss_kb < baseline.peak_rss_kb + 32 * 1024,
+        "peak {} KiB vs {} KiB describing the real cache",
+        r.peak_rss_kb,
+        baseline.peak_rss_kb
+    );
 
     let huge = dir.join("huge.exr");
     forge(&real, &huge, 100_000, 100_000);
@@ -216,7 +221,9 @@ async fn nan_geometry_and_forged_headers_never_open_a_session() {
 
     let server = common::Server::start(&dir.0, &[]);
     let mut c = Client::hello(&server.addr).await;
-    let (code, m) = refusal(c.open(pb::OpenSession { cache: "nan.exr".into(), mapping: "generic".into(), no_shadows: true, ..Default::default() }).await);
+    let (code, m) = refusal(
+        c.open(pb::OpenSession { cache: "nan.exr".into(), mapping: "generic".into(), no_shadows: true, ..Default::default() }).await,
+    );
     assert_eq!(code, ErrorCode::BadInput as i32);
     assert!(m.contains("nan.exr") && m.contains(expected), "{m}");
     let (code, m) = refusal(c.open(pb::OpenSession { cache: "forged.exr".into(), no_shadows: true, ..Default::default() }).await);
@@ -243,7 +250,16 @@ async fn scenes_read_nothing_outside_the_scene_folder_or_the_root() {
     triangle_gltf(&root.join("escape.gltf"), "../outside/secret.txt");
 
     // The CLI.
-    let r = relit(&["bake", "--quiet", "--scene", root.join("escape.gltf").to_str().unwrap(), "--res", "8x8", "--out", dir.path("x.exr").as_str()]);
+    let r = relit(&[
+        "bake",
+        "--quiet",
+        "--scene",
+        root.join("escape.gltf").to_str().unwrap(),
+        "--res",
+        "8x8",
+        "--out",
+        dir.path("x.exr").as_str(),
+    ]);
     assert_eq!(r.code, Some(3), "{}", r.text);
     assert!(r.text.contains("URI '../outside/secret.txt' is outside the allowed folder"), "{}", r.text);
     assert!(!r.text.contains("12345"), "the target's size shows: {}", r.text);
@@ -251,7 +267,18 @@ async fn scenes_read_nothing_outside_the_scene_folder_or_the_root() {
     // A real scene outside the root, baked into a cache that then sits inside the root.
     triangle_bin(&outside.join("tri.bin"));
     triangle_gltf(&outside.join("real.gltf"), "tri.bin");
-    let baked = relit(&["bake", "--quiet", "--scene", outside.join("real.gltf").to_str().unwrap(), "--res", "8x8", "--ao-samples", "0", "--out", root.join("crafted.exr").to_str().unwrap()]);
+    let baked = relit(&[
+        "bake",
+        "--quiet",
+        "--scene",
+        outside.join("real.gltf").to_str().unwrap(),
+        "--res",
+        "8x8",
+        "--ao-samples",
+        "0",
+        "--out",
+        root.join("crafted.exr").to_str().unwrap(),
+    ]);
     assert_eq!(baked.code, Some(0), "{}", baked.text);
     // And one inside, as a stand-in that must still load.
     triangle_bin(&root.join("tri.bin"));
@@ -259,7 +286,8 @@ async fn scenes_read_nothing_outside_the_scene_folder_or_the_root() {
 
     let server = common::Server::start(&root, &[]);
     let mut c = Client::hello(&server.addr).await;
-    let (code, m) = refusal(c.open(pb::OpenSession { cache: "crafted.exr".into(), shadow_geometry: "escape.gltf".into(), ..Default::default() }).await);
+    let (code, m) =
+        refusal(c.open(pb::OpenSession { cache: "crafted.exr".into(), shadow_geometry: "escape.gltf".into(), ..Default::default() }).await);
     assert_eq!(code, ErrorCode::BadInput as i32);
     assert!(m.contains("URI '../outside/secret.txt' is outside the allowed folder"), "{m}");
     assert!(!m.contains("12345"), "the target's size shows: {m}");
@@ -315,7 +343,8 @@ async fn a_placement_that_would_give_a_non_finite_light_is_refused_by_the_servic
         other => panic!("{other:?}"),
     }
     // Pixel (13, 12) of the 64x27 demo frame is on the painted sphere.
-    let (code, m) = refusal(c.call(Body::PlaceHighlight(pb::PlaceHighlight { session: s, light: "far".into(), x: 13, y: 12, edit_id: 1 })).await);
+    let (code, m) =
+        refusal(c.call(Body::PlaceHighlight(pb::PlaceHighlight { session: s, light: "far".into(), x: 13, y: 12, edit_id: 1 })).await);
     assert_eq!(code, ErrorCode::BadInput as i32);
     assert!(m.contains("pixel (13, 12)") && m.contains("not finite"), "{m}");
     match c.call(Body::FrameRequest(pb::FrameRequest { session: s, ..Default::default() })).await {

@@ -192,7 +192,8 @@ async fn a_killed_server_resumes_its_job_and_every_frame_is_written_exactly_once
         assert_eq!((m.ino(), m.mtime_nsec()), inodes[f], "frame {f} was written again after the restart");
     }
     // No temporary file is left, and every frame is whole and equals relit render --frames.
-    let names: Vec<String> = std::fs::read_dir(root.0.join("out")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let names: Vec<String> =
+        std::fs::read_dir(root.0.join("out")).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     assert!(names.iter().all(|n| !n.starts_with(".~")), "{names:?}");
     assert_eq!(names.len(), frames as usize);
     let check = root.0.join("check");
@@ -234,8 +235,13 @@ async fn jobs_are_checked_cancelled_and_listed() {
         assert_eq!(got, code as i32, "{s:?}: {m}");
         assert!(m.contains(words), "{s:?}: {m}");
     }
-    std::fs::write(root.0.join("bad_rig.json"), r#"{"relit_rig": 1, "lights": [{"name": "k", "type": "omni", "position": [0, 1, 0], "intensity": -1}]}"#).unwrap();
-    let (got, m) = error_of(c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(pb::JobSpec { rig: "bad_rig.json".into(), ..spec("1-3") }) })).await);
+    std::fs::write(
+        root.0.join("bad_rig.json"),
+        r#"{"relit_rig": 1, "lights": [{"name": "k", "type": "omni", "position": [0, 1, 0], "intensity": -1}]}"#,
+    )
+    .unwrap();
+    let (got, m) =
+        error_of(c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(pb::JobSpec { rig: "bad_rig.json".into(), ..spec("1-3") }) })).await);
     assert_eq!(got, ErrorCode::BadRig as i32);
     assert!(m.contains("intensity"), "{m}");
     // Jobs run one at a time: a job queued behind another can be cancelled before it starts.
@@ -243,10 +249,11 @@ async fn jobs_are_checked_cancelled_and_listed() {
         Body::JobInfo(i) => i.job,
         other => panic!("{other:?}"),
     };
-    let second = match c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(pb::JobSpec { output: "out/b.####.png".into(), ..spec("1-3") }) })).await {
-        Body::JobInfo(i) => i.job,
-        other => panic!("{other:?}"),
-    };
+    let second =
+        match c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(pb::JobSpec { output: "out/b.####.png".into(), ..spec("1-3") }) })).await {
+            Body::JobInfo(i) => i.job,
+            other => panic!("{other:?}"),
+        };
     assert!(second > first);
     // A third job, whose second cache is gone by the time it runs: it fails naming the frame
     // and the file, and keeps the frame it finished.
@@ -345,7 +352,9 @@ async fn outputs_never_overwrite_what_sessions_and_jobs_read_nor_files_no_job_wr
     let replaced = loop {
         match c.submit(over_session.clone()).await {
             Body::JobInfo(i) => break i,
-            Body::Error(e) if e.message.contains("session") && t0.elapsed() < Duration::from_secs(30) => tokio::time::sleep(Duration::from_millis(50)).await,
+            Body::Error(e) if e.message.contains("session") && t0.elapsed() < Duration::from_secs(30) => {
+                tokio::time::sleep(Duration::from_millis(50)).await
+            }
             other => panic!("a closed session's cache still refused: {other:?}"),
         }
     };
@@ -399,7 +408,12 @@ async fn concurrent_submissions_are_all_accepted_each_with_its_own_journal() {
         .map(|(i, mut c)| {
             let start = start.clone();
             tokio::spawn(async move {
-                let s = pb::JobSpec { rig: format!("rig{i}.json"), output: format!("out/c{i}.####.png"), name: format!("client {i}"), ..spec("1-2") };
+                let s = pb::JobSpec {
+                    rig: format!("rig{i}.json"),
+                    output: format!("out/c{i}.####.png"),
+                    name: format!("client {i}"),
+                    ..spec("1-2")
+                };
                 start.wait().await;
                 (i, c.submit(s).await)
             })
@@ -411,7 +425,12 @@ async fn concurrent_submissions_are_all_accepted_each_with_its_own_journal() {
         let Body::JobInfo(info) = reply else { panic!("client {i}'s job refused: {reply:?}") };
         let dir = root.join(&format!(".relit-jobs/{:06}", info.job));
         let spec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("spec.json")).unwrap()).unwrap();
-        assert_eq!((spec["name"].as_str(), spec["output"].as_str()), (Some(format!("client {i}").as_str()), Some(format!("out/c{i}.####.png").as_str())), "job {}", info.job);
+        assert_eq!(
+            (spec["name"].as_str(), spec["output"].as_str()),
+            (Some(format!("client {i}").as_str()), Some(format!("out/c{i}.####.png").as_str())),
+            "job {}",
+            info.job
+        );
         assert_eq!(std::fs::read_to_string(dir.join("rig.json")).unwrap(), rigs[i], "job {} holds another client's rig", info.job);
         ids.push(info.job);
     }
@@ -438,7 +457,12 @@ async fn recovery_finishes_or_removes_every_temporary_file_a_kill_left() {
     // gone; `relit render` is writing a file of its own.
     let out = |n: &str| root.join(&format!("out/{n}"));
     let journal = root.join(&format!(".relit-jobs/{a:06}/journal"));
-    let lines: Vec<String> = std::fs::read_to_string(&journal).unwrap().lines().filter(|l| !l.starts_with("done 2 ") && !l.starts_with("finished")).map(|l| format!("{l}\n")).collect();
+    let lines: Vec<String> = std::fs::read_to_string(&journal)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with("done 2 ") && !l.starts_with("finished"))
+        .map(|l| format!("{l}\n"))
+        .collect();
     std::fs::write(&journal, lines.concat()).unwrap();
     let fresh = std::fs::read(out("a.0003.png")).unwrap();
     std::fs::rename(out("a.0003.png"), out(&format!(".~a.0003.png.job{a}.tmp"))).unwrap();
@@ -458,7 +482,9 @@ async fn recovery_finishes_or_removes_every_temporary_file_a_kill_left() {
     assert!(out("a.0002.png").is_file(), "frame 2 rendered again");
     let mut left: Vec<String> = Vec::new();
     for dir in [out(""), out("sub")] {
-        left.extend(std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n.starts_with(".~")));
+        left.extend(
+            std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).filter(|n| n.starts_with(".~")),
+        );
     }
     assert_eq!(left, vec![".~cli.0001.png.4242.tmp".to_string()], "job temporary files left");
     drop(server);

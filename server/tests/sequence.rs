@@ -55,7 +55,15 @@ fn a_chunk_renders_resumes_and_matches_single_frames() {
     let o = relit(&["render", "--frames", "1-3", "--cache", &cache, "--rig", &rig, "--out", &out]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
-    for want in ["relit: frame 1 (1/3) done in", "relit: frame 3 (3/3) done in", "TR_PROGRESS 033%", "TR_PROGRESS 100%", "3 of 3 frames rendered, 0 skipped, 0 failed", "frames/s", "lighting"] {
+    for want in [
+        "relit: frame 1 (1/3) done in",
+        "relit: frame 3 (3/3) done in",
+        "TR_PROGRESS 033%",
+        "TR_PROGRESS 100%",
+        "3 of 3 frames rendered, 0 skipped, 0 failed",
+        "frames/s",
+        "lighting",
+    ] {
         assert!(t.contains(want), "no '{want}' in:\n{t}");
     }
     for f in 1..=3 {
@@ -90,7 +98,17 @@ fn a_chunk_renders_resumes_and_matches_single_frames() {
     // Frame 1 sets both lights; at frame 3 both have moved: two more updates.
     assert!(t.contains("1 schedulers, 4 light updates"), "{t}");
     // A rig without keyframes: nothing changes after the first frame, nothing re-renders.
-    let o = relit(&["render", "--frames", "1-3", "--cache", &dir.path("base.exr"), "--rig", &still_rig, "--out", &dir.path("out/same.####.png")]);
+    let o = relit(&[
+        "render",
+        "--frames",
+        "1-3",
+        "--cache",
+        &dir.path("base.exr"),
+        "--rig",
+        &still_rig,
+        "--out",
+        &dir.path("out/same.####.png"),
+    ]);
     let t = text(&o);
     assert!(o.status.success() && t.contains("1 schedulers, 2 light updates"), "{t}");
     assert!(Path::new(&dir.path("out/still.001.exr")).is_file() && Path::new(&dir.path("out/still.003.exr")).is_file());
@@ -135,8 +153,12 @@ fn a_missing_cache_stops_the_chunk_with_exit_3() {
     assert!(!Path::new(&dir.path("shot.0003.png")).exists());
 
     // A rig that is invalid at one frame only: the error names the frame, light and field.
-    std::fs::write(&rig, r#"{"relit_rig": 1, "lights": [{"name": "key", "type": "omni", "position": [1, 2, 3],
-        "intensity": {"keys": [[1, 1], [2, -1]], "interp": "step"}}]}"#).unwrap();
+    std::fs::write(
+        &rig,
+        r#"{"relit_rig": 1, "lights": [{"name": "key", "type": "omni", "position": [1, 2, 3],
+        "intensity": {"keys": [[1, 1], [2, -1]], "interp": "step"}}]}"#,
+    )
+    .unwrap();
     let o = relit(&["render", "--frames", "1-2", "--cache", &dir.path("shot.####.exr"), "--rig", &rig, "--out", &out]);
     let t = text(&o);
     assert_eq!(o.status.code(), Some(3), "{t}");
@@ -157,7 +179,8 @@ fn a_killed_chunk_leaves_only_whole_files_under_final_names() {
         .spawn()
         .unwrap();
     // Kill it (SIGKILL: no cleanup runs) once a few frames are written, mid-write or not.
-    let written = || std::fs::read_dir(&dir.0).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".png")).count();
+    let written =
+        || std::fs::read_dir(&dir.0).unwrap().filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".png")).count();
     while written() < 5 {
         if let Some(status) = child.try_wait().unwrap() {
             panic!("relit ended before it was killed: {status}");

@@ -139,7 +139,10 @@ async fn deltas_coalesce_and_the_settled_frame_equals_a_batch_render() {
     for k in 0..1000u64 {
         let mut fields = std::collections::HashMap::new();
         fields.insert("intensity".to_string(), num(20.0 + k as f64 * 0.01));
-        let env = Envelope { request_id: 0, body: Some(Body::LightDelta(pb::LightDelta { session: s, light: "key".into(), fields, edit_id: k + 1 })) };
+        let env = Envelope {
+            request_id: 0,
+            body: Some(Body::LightDelta(pb::LightDelta { session: s, light: "key".into(), fields, edit_id: k + 1 })),
+        };
         c.stream.write_all(&relit_proto::encode(&env)).await.unwrap();
     }
     let after = c.frame(s).await;
@@ -226,7 +229,8 @@ async fn direct_manipulation_moves_the_light_through_the_service() {
     assert_eq!(after.lights_dispatched, 1);
     assert_ne!(after.pixels, before.pixels);
     // A pixel with no surface (the top-left corner is wall, so ask outside the frame) is refused.
-    let (code, m) = error_of(c.call(Body::PlaceHighlight(pb::PlaceHighlight { session: s, light: "key".into(), x: 999, y: 0, edit_id: 6 })).await);
+    let (code, m) =
+        error_of(c.call(Body::PlaceHighlight(pb::PlaceHighlight { session: s, light: "key".into(), x: 999, y: 0, edit_id: 6 })).await);
     assert_eq!(code, ErrorCode::BadInput as i32);
     assert!(m.contains("outside"), "{m}");
     let (code, _) = error_of(c.call(Body::PlaceShadow(pb::PlaceShadow { session: s, light: "nope".into(), ..Default::default() })).await);
@@ -286,7 +290,10 @@ async fn subscribed_frames_follow_edits_without_a_backlog() {
     for k in 0..1000u64 {
         let mut fields = std::collections::HashMap::new();
         fields.insert("intensity".to_string(), num(20.0 + k as f64 * 0.01));
-        let env = Envelope { request_id: 0, body: Some(Body::LightDelta(pb::LightDelta { session: s, light: "key".into(), fields, edit_id: k + 1 })) };
+        let env = Envelope {
+            request_id: 0,
+            body: Some(Body::LightDelta(pb::LightDelta { session: s, light: "key".into(), fields, edit_id: k + 1 })),
+        };
         c.stream.write_all(&relit_proto::encode(&env)).await.unwrap();
     }
     let mut pushed = 0;
@@ -333,7 +340,8 @@ async fn lights_are_added_removed_and_picked_through_the_service() {
     let settled = c.frame(s).await;
     assert!(settled.settled);
     let doc: serde_json::Value = serde_json::from_str(RIG).unwrap();
-    let final_rig = serde_json::json!({"relit_rig": 1, "lights": [doc["lights"][0], serde_json::from_str::<serde_json::Value>(rim).unwrap()]});
+    let final_rig =
+        serde_json::json!({"relit_rig": 1, "lights": [doc["lights"][0], serde_json::from_str::<serde_json::Value>(rim).unwrap()]});
     assert_eq!(settled.pixels, rendered(&server.root, &final_rig.to_string()));
     // Pick on the painted sphere (13, 12): object 4, lit by the rig's lights only.
     match c.call(Body::Pick(pb::Pick { session: s, x: 13, y: 12 })).await {

@@ -5,7 +5,6 @@ mod common;
 
 use std::time::{Duration, Instant};
 
-
 use common::client::{error_of, spots, Client};
 use common::{bake_demo, relit_cmd, text, Server, TempDir};
 use relit_proto::pb::{self, envelope::Body, ErrorCode};
@@ -155,7 +154,11 @@ async fn rigs_have_a_light_limit_and_requests_size_limits() {
     assert_eq!(code, ErrorCode::BadRig);
     assert!(m.contains("21 lights") && m.contains("--max-lights"), "{m}");
     c.rig(s, &spots(20)).await;
-    let add = Body::AddLight(pb::AddLight { session: s, light_json: r#"{"name": "x", "type": "omni", "position": [0, 2, 0]}"#.into(), edit_id: 1 });
+    let add = Body::AddLight(pb::AddLight {
+        session: s,
+        light_json: r#"{"name": "x", "type": "omni", "position": [0, 2, 0]}"#.into(),
+        edit_id: 1,
+    });
     let (code, m) = error_of(c.call(add).await);
     assert_eq!(code, ErrorCode::BadRig);
     assert!(m.contains("20 lights") && m.contains("--max-lights 20"), "{m}");
@@ -272,7 +275,13 @@ async fn memory_is_returned_when_sessions_close() {
         if now <= base + base / 10 {
             break;
         }
-        assert!(Instant::now() < deadline, "RSS {} MiB after the sessions closed, {} MiB before (peak {} MiB)", now >> 20, base >> 20, peak >> 20);
+        assert!(
+            Instant::now() < deadline,
+            "RSS {} MiB after the sessions closed, {} MiB before (peak {} MiB)",
+            now >> 20,
+            base >> 20,
+            peak >> 20
+        );
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
 }

@@ -65,8 +65,7 @@ fn a_drag_never_shows_an_old_shadow_as_current_and_ends_at_the_batch_render() {
     let geometry = Arc::new(ShadowGeometry { scene, tracer });
     let cache = Arc::new(cache);
     let rig = Rig { lights: vec![key_at(2.0), rect_fill(), kicker()] };
-    let mut session =
-        Session::new(&ctx, &data, cache.clone(), &rig, Some(geometry.clone()), StalePolicy::KeepLast).unwrap();
+    let mut session = Session::new(&ctx, &data, cache.clone(), &rig, Some(geometry.clone()), StalePolicy::KeepLast).unwrap();
     assert!(session.wait_for_shadows(&ctx, Duration::from_secs(60)).unwrap());
     let fmt = PixelFormat::Rgba8 { srgb: true };
     let first = session.frame(&ctx, 0.0, fmt).unwrap();

@@ -96,7 +96,8 @@ async fn client(addr: String, k: usize, run: Duration) -> Tally {
             }
             // Frames in every format, regions and scales.
             35..=49 => {
-                let format = [pb::PixelFormat::Rgba8, pb::PixelFormat::Png, pb::PixelFormat::ExrHalf, pb::PixelFormat::Rgba16f][rng.below(4) as usize];
+                let format = [pb::PixelFormat::Rgba8, pb::PixelFormat::Png, pb::PixelFormat::ExrHalf, pb::PixelFormat::Rgba16f]
+                    [rng.below(4) as usize];
                 let region = (rng.below(2) == 0).then_some(pb::Region { x: 2, y: 3, width: 20, height: 10 });
                 let req = pb::FrameRequest { session: s, format: format as i32, region, scale: 1 + rng.below(3) as u32, exposure: 0.5 };
                 let b = c.call(Body::FrameRequest(req)).await;
@@ -176,10 +177,20 @@ async fn client(addr: String, k: usize, run: Duration) -> Tally {
                 fields.insert("intensty".to_string(), num(2.0));
                 let bad = match rng.below(6) {
                     0 => (Body::LightDelta(pb::LightDelta { session: s, light: "l0".into(), fields, edit_id: 0 }), ErrorCode::BadRig),
-                    1 => (Body::SetRig(pb::SetRig { session: s, rig_json: "{\"relit_rig\": 1, \"lights\": [{\"name\": 3}]}".into() }), ErrorCode::BadRig),
+                    1 => (
+                        Body::SetRig(pb::SetRig { session: s, rig_json: "{\"relit_rig\": 1, \"lights\": [{\"name\": 3}]}".into() }),
+                        ErrorCode::BadRig,
+                    ),
                     2 => (Body::FrameRequest(pb::FrameRequest { session: s + 100_000, ..Default::default() }), ErrorCode::NoSession),
                     3 => (Body::OpenSession(pb::OpenSession { cache: "../../etc/passwd".into(), ..Default::default() }), ErrorCode::Path),
-                    4 => (Body::OpenSession(pb::OpenSession { cache: "demo.exr".into(), mapping: "/etc/passwd".into(), ..Default::default() }), ErrorCode::Path),
+                    4 => (
+                        Body::OpenSession(pb::OpenSession {
+                            cache: "demo.exr".into(),
+                            mapping: "/etc/passwd".into(),
+                            ..Default::default()
+                        }),
+                        ErrorCode::Path,
+                    ),
                     _ => {
                         let region = Some(pb::Region { x: 1000, y: 0, width: 5, height: 5 });
                         (Body::FrameRequest(pb::FrameRequest { session: s, region, ..Default::default() }), ErrorCode::BadInput)
@@ -288,4 +299,3 @@ async fn sixteen_clients_mixed_work_no_errors_and_memory_comes_back() {
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
 }
-

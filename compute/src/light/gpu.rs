@@ -23,9 +23,7 @@ use std::sync::Arc;
 
 use super::cache::CacheData;
 use super::model::{Components, Image, Light, LightType};
-use super::params::{
-    allowed_components, link_ids, validate, BlockerParams, LightParams, LightPush, FLAG_SHADOW_MASK,
-};
+use super::params::{allowed_components, link_ids, validate, BlockerParams, LightParams, LightPush, FLAG_SHADOW_MASK};
 use super::sh::{self, Sh9};
 use crate::buffer::Buffer;
 use crate::context::Context;
@@ -44,11 +42,7 @@ pub const FLAG_FUSE_HALF: u32 = 4;
 
 /// `light.comp`: bindings 0-13 as [`GpuLight::bindings`] lists them, push constants
 /// [`LightPush`], specialization [`LightSpec`].
-pub const KERNEL: Kernel = Kernel::new(
-    kernels::LIGHT,
-    BINDINGS as u32,
-    size_of::<LightPush>() as u32,
-);
+pub const KERNEL: Kernel = Kernel::new(kernels::LIGHT, BINDINGS as u32, size_of::<LightPush>() as u32);
 
 crate::spec_constants! {
     /// The light kernel's specialization constants: a pipeline per (type, components).
@@ -71,11 +65,7 @@ impl LightSpec {
     /// The specialization a light runs with: its components that its type has (for a valid
     /// light, all of [`Light::components`]).
     pub fn of(light: &Light) -> Self {
-        LightSpec {
-            light_type: light.kind.code(),
-            components: light.components() & allowed_components(light.kind),
-            fuse: 0,
-        }
+        LightSpec { light_type: light.kind.code(), components: light.components() & allowed_components(light.kind), fuse: 0 }
     }
 }
 
@@ -127,10 +117,7 @@ impl GpuCache {
             Ok(b)
         };
         let mut misc = Buffer::zeroed::<f32>(ctx, 4 * pixels)?;
-        for (k, plane) in [&cache.rough, &cache.ao, &cache.a, &cache.z]
-            .into_iter()
-            .enumerate()
-        {
+        for (k, plane) in [&cache.rough, &cache.ao, &cache.a, &cache.z].into_iter().enumerate() {
             misc.write_at((k * pixels * 4) as u64, plane)?;
         }
         Ok(GpuCache {
@@ -237,17 +224,8 @@ fn check_cache(cache: &CacheData) -> Result<()> {
         ("cache id", cache.ids.len()),
         ("cache", n), // unreachable: check() failed, so some channel differs
     ];
-    let (what, got) = planes
-        .into_iter()
-        .find(|&(_, len)| len != n)
-        .unwrap_or(("cache", 0));
-    Err(Error::ImageSize {
-        what,
-        width: cache.width,
-        height: cache.height,
-        expected: n,
-        got,
-    })
+    let (what, got) = planes.into_iter().find(|&(_, len)| len != n).unwrap_or(("cache", 0));
+    Err(Error::ImageSize { what, width: cache.width, height: cache.height, expected: n, got })
 }
 
 /// One light's buffers on the device (bindings 7-12 of the light kernel).
@@ -469,11 +447,7 @@ fn image_buffer(ctx: &Context, image: Option<&Image>) -> Result<Buffer> {
 }
 
 fn rgba(image: &Image) -> Vec<[f32; 4]> {
-    image
-        .rgb
-        .chunks_exact(3)
-        .map(|t| [t[0], t[1], t[2], 0.0])
-        .collect()
+    image.rgb.chunks_exact(3).map(|t| [t[0], t[1], t[2], 0.0]).collect()
 }
 
 /// Writes `data` at the start of `buffer`, replacing the buffer by a new one when it is too small.
@@ -497,11 +471,7 @@ pub fn output_buffer(ctx: &Context, cache: &GpuCache) -> Result<Buffer> {
 
 /// Reads the three planes of a light output (or any planar RGB buffer) of `pixels` pixels.
 pub fn read_planes(buffer: &Buffer, pixels: usize) -> Result<[Vec<f32>; 3]> {
-    let mut planes = [
-        vec![0.0f32; pixels],
-        vec![0.0f32; pixels],
-        vec![0.0f32; pixels],
-    ];
+    let mut planes = [vec![0.0f32; pixels], vec![0.0f32; pixels], vec![0.0f32; pixels]];
     for (k, plane) in planes.iter_mut().enumerate() {
         buffer.read_into((k * pixels * 4) as u64, plane)?;
     }
@@ -530,26 +500,11 @@ pub struct LightDispatch<'a> {
 impl<'a> LightDispatch<'a> {
     /// Checks that `out` holds 3 * pixels floats and that a shadow mask, when the light has one
     /// and the shadow component, has one value per pixel ([`Error::ImageSize`] otherwise).
-    pub fn new(
-        ctx: &Context,
-        cache: &'a GpuCache,
-        light: &'a GpuLight,
-        out: &'a Buffer,
-    ) -> Result<LightDispatch<'a>> {
+    pub fn new(ctx: &Context, cache: &'a GpuCache, light: &'a GpuLight, out: &'a Buffer) -> Result<LightDispatch<'a>> {
         let pixels = cache.pixels();
-        let size_error = |what, expected, got| Error::ImageSize {
-            what,
-            width: cache.width,
-            height: cache.height,
-            expected,
-            got,
-        };
+        let size_error = |what, expected, got| Error::ImageSize { what, width: cache.width, height: cache.height, expected, got };
         if out.len::<f32>() < 3 * pixels {
-            return Err(size_error(
-                "light output (3 planes)",
-                3 * pixels,
-                out.len::<f32>(),
-            ));
+            return Err(size_error("light output (3 planes)", 3 * pixels, out.len::<f32>()));
         }
         if let Some(len) = light.shadow_len {
             if light.components() & Components::SHADOW != 0 && len != pixels {
@@ -578,12 +533,7 @@ impl<'a> LightDispatch<'a> {
 
 /// Renders one light over `cache` into `out` (3 * pixels floats, planar RGB: the light's
 /// premultiplied contribution, no Ke). Returns the kernel's GPU time in ns when available.
-pub fn render_light(
-    ctx: &Context,
-    cache: &GpuCache,
-    light: &GpuLight,
-    out: &Buffer,
-) -> Result<Option<u64>> {
+pub fn render_light(ctx: &Context, cache: &GpuCache, light: &GpuLight, out: &Buffer) -> Result<Option<u64>> {
     LightDispatch::new(ctx, cache, light, out)?.run(ctx)
 }
 
@@ -595,8 +545,7 @@ pub fn render_light(
 /// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline`]).
 pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
     // Both variants of each: the fused one serves the edit path of a single hot light.
-    let specs: BTreeSet<LightSpec> =
-        lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect();
+    let specs: BTreeSet<LightSpec> = lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect();
     let mut new = Vec::new();
     for spec in specs {
         let before = ctx.cached_pipelines();
@@ -612,16 +561,8 @@ pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
     }
     let dummy = WarmBuffers::new(ctx)?;
     let buffers = dummy.bindings();
-    let push = LightPush {
-        width: 1,
-        height: 1,
-        pixels: 1,
-        ..Default::default()
-    };
-    let dispatches: Vec<Dispatch> = new
-        .iter()
-        .map(|p| Dispatch::new(p, &buffers, 1, 1).push(&push))
-        .collect();
+    let push = LightPush { width: 1, height: 1, pixels: 1, ..Default::default() };
+    let dispatches: Vec<Dispatch> = new.iter().map(|p| Dispatch::new(p, &buffers, 1, 1).push(&push)).collect();
     ctx.submit(&dispatches)?;
     Ok(new.len())
 }

@@ -11,10 +11,7 @@ const NOISE_LIMIT: f32 = 1_048_576.0;
 const NOISE_QUANTUM: f32 = 65_536.0;
 
 fn hash(ix: i32, iy: i32) -> u32 {
-    let mut h = (ix as u32)
-        .wrapping_mul(0x8da6_b343)
-        .wrapping_add((iy as u32).wrapping_mul(0xd816_3841))
-        .wrapping_add(0x9e37_79b9);
+    let mut h = (ix as u32).wrapping_mul(0x8da6_b343).wrapping_add((iy as u32).wrapping_mul(0xd816_3841)).wrapping_add(0x9e37_79b9);
     h ^= h >> 16;
     h = h.wrapping_mul(0x7feb_352d);
     h ^= h >> 15;
@@ -26,16 +23,7 @@ fn hash(ix: i32, iy: i32) -> u32 {
 /// The hashed lattice gradient dotted with (fx, fy); exact (components are -1, 0 or 1).
 fn grad(h: u32, fx: f32, fy: f32) -> f32 {
     // (1,1) (-1,1) (1,-1) (-1,-1) (1,0) (-1,0) (0,1) (0,-1)
-    const G: [[f32; 2]; 8] = [
-        [1.0, 1.0],
-        [-1.0, 1.0],
-        [1.0, -1.0],
-        [-1.0, -1.0],
-        [1.0, 0.0],
-        [-1.0, 0.0],
-        [0.0, 1.0],
-        [0.0, -1.0],
-    ];
+    const G: [[f32; 2]; 8] = [[1.0, 1.0], [-1.0, 1.0], [1.0, -1.0], [-1.0, -1.0], [1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]];
     let [gx, gy] = G[(h & 7) as usize];
     gx * fx + gy * fy
 }
@@ -110,8 +98,7 @@ mod tests {
     #[test]
     fn hash_is_not_trivially_periodic() {
         // Different cells get different gradients (the lattice is not visibly repetitive).
-        let distinct: std::collections::BTreeSet<u32> =
-            (0..64).map(|i| hash(i % 8, i / 8) & 7).collect();
+        let distinct: std::collections::BTreeSet<u32> = (0..64).map(|i| hash(i % 8, i / 8) & 7).collect();
         assert_eq!(distinct.len(), 8);
     }
 }

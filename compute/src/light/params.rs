@@ -67,10 +67,7 @@ pub fn validate(light: &Light) -> Result<(), String> {
         }
     }
     if !light_color(light).is_finite() {
-        return bad(format!(
-            "color * intensity * 2^exposure overflows (intensity {}, exposure {})",
-            light.intensity, light.exposure
-        ));
+        return bad(format!("color * intensity * 2^exposure overflows (intensity {}, exposure {})", light.intensity, light.exposure));
     }
     let extra = light.components() & !allowed_components(light.kind);
     if extra != 0 {
@@ -105,16 +102,10 @@ pub fn validate(light: &Light) -> Result<(), String> {
             return bad(format!("{what}: axes must be non-zero and not parallel"));
         }
     }
-    for (what, image) in [
-        ("cookie", &light.cookie),
-        ("environment", &light.environment),
-    ] {
+    for (what, image) in [("cookie", &light.cookie), ("environment", &light.environment)] {
         if let Some(im) = image {
             if im.width == 0 || im.height == 0 {
-                return bad(format!(
-                    "{what} {:?} is empty ({}x{})",
-                    im.source, im.width, im.height
-                ));
+                return bad(format!("{what} {:?} is empty ({}x{})", im.source, im.width, im.height));
             }
             let texels = im.width as usize * im.height as usize;
             if im.rgb.len() != texels * 3 {
@@ -146,9 +137,7 @@ fn check_value(field: &str, kind: Kind, range: Range, v: &Val<'_>) -> Result<(),
         Val::Vec3(x) => x,
         Val::Integer(i) => {
             return match kind {
-                Kind::Integer(lo, hi) if !(lo..=hi).contains(i) => {
-                    Err(format!("{field} {i} must be an integer from {lo} to {hi}"))
-                }
+                Kind::Integer(lo, hi) if !(lo..=hi).contains(i) => Err(format!("{field} {i} must be an integer from {lo} to {hi}")),
                 _ => Ok(()),
             };
         }
@@ -184,11 +173,7 @@ pub struct LightFrame {
 impl LightFrame {
     /// The frame of a validated light (a dome has none: its frame is the identity).
     pub fn of(light: &Light) -> LightFrame {
-        Self::try_of(light).unwrap_or(LightFrame {
-            x: Vec3::new(1.0, 0.0, 0.0),
-            y: Vec3::new(0.0, 1.0, 0.0),
-            z: Vec3::new(0.0, 0.0, 1.0),
-        })
+        Self::try_of(light).unwrap_or(LightFrame { x: Vec3::new(1.0, 0.0, 0.0), y: Vec3::new(0.0, 1.0, 0.0), z: Vec3::new(0.0, 0.0, 1.0) })
     }
 
     /// `Err` when aim equals position or up is parallel to the aim direction.
@@ -201,10 +186,7 @@ impl LightFrame {
         let z = axis.unit();
         let side = z.cross(Vec3::from_array(light.up));
         if !(side.dot(side) > 0.0) {
-            return Err(format!(
-                "up {:?} is parallel to the aim direction",
-                light.up
-            ));
+            return Err(format!("up {:?} is parallel to the aim direction", light.up));
         }
         let x = side.unit();
         let y = x.cross(z);
@@ -253,12 +235,7 @@ impl BlockerFrame {
     pub fn of(b: &Blocker) -> BlockerFrame {
         let xaxis = Vec3::from_array(b.xaxis).unit();
         let yaxis = Vec3::from_array(b.yaxis).unit();
-        BlockerFrame {
-            center: Vec3::from_array(b.center),
-            xaxis,
-            yaxis,
-            normal: xaxis.cross(yaxis).unit(),
-        }
+        BlockerFrame { center: Vec3::from_array(b.center), xaxis, yaxis, normal: xaxis.cross(yaxis).unit() }
     }
 }
 
@@ -542,10 +519,7 @@ mod tests {
         assert_eq!(f.z, Vec3::new(0.0, 0.0, -1.0));
         assert_eq!(f.x, Vec3::new(1.0, 0.0, 0.0));
         assert_eq!(f.y, Vec3::new(0.0, 1.0, 0.0));
-        assert_eq!(
-            f.to_light(Vec3::new(1.0, 2.0, -3.0)),
-            Vec3::new(1.0, 2.0, 3.0)
-        );
+        assert_eq!(f.to_light(Vec3::new(1.0, 2.0, -3.0)), Vec3::new(1.0, 2.0, 3.0));
     }
 
     #[test]
@@ -554,10 +528,7 @@ mod tests {
         assert!(validate(&l).is_ok());
         l.shape = Some(Default::default());
         let e = validate(&l).unwrap_err();
-        assert!(
-            e.contains("key") && e.contains("shape") && e.contains("omni"),
-            "{e}"
-        );
+        assert!(e.contains("key") && e.contains("shape") && e.contains("omni"), "{e}");
         l.shape = None;
         l.aim = l.position;
         assert!(validate(&l).is_ok(), "an omni without z range or noise needs no direction");
@@ -569,19 +540,10 @@ mod tests {
         assert!(validate(&s).unwrap_err().contains("parallel"));
         let mut d = Light::new("sky", LightType::Dome, [0.0; 3]);
         assert!(validate(&d).unwrap_err().contains("environment"));
-        d.environment = Some(super::super::model::Image {
-            source: "sky.exr".into(),
-            width: 2,
-            height: 1,
-            rgb: vec![1.0; 5],
-        });
+        d.environment = Some(super::super::model::Image { source: "sky.exr".into(), width: 2, height: 1, rgb: vec![1.0; 5] });
         assert!(validate(&d).unwrap_err().contains("needs 6 values"));
         let mut f = Light::new("f", LightType::Spot, [0.0, 0.0, 5.0]);
-        f.falloff = Some(Falloff {
-            falloff: 2.0,
-            falloffdist: 0.0,
-            maxintensity: 1.0,
-        });
+        f.falloff = Some(Falloff { falloff: 2.0, falloffdist: 0.0, maxintensity: 1.0 });
         assert!(validate(&f).unwrap_err().contains("falloffdist"));
     }
 

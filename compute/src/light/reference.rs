@@ -27,10 +27,7 @@ use std::f32::consts::PI;
 use super::cache::CacheData;
 use super::model::{Components, Image, Light, LightType, Rig};
 use super::noise::noise2;
-use super::params::{
-    allowed_components, falloff_clamp, light_color, link_ids, rect_diffuse_scale, BlockerFrame,
-    LightFrame, LINK_EXCLUDE,
-};
+use super::params::{allowed_components, falloff_clamp, light_color, link_ids, rect_diffuse_scale, BlockerFrame, LightFrame, LINK_EXCLUDE};
 use super::sh::{self, Sh9};
 use super::vec3::Vec3;
 
@@ -41,19 +38,10 @@ use super::vec3::Vec3;
 pub fn shade_light(cache: &CacheData, light: &Light, shadow_mask: Option<&[f32]>) -> [Vec<f32>; 3] {
     let n = cache.pixels();
     if let Some(m) = shadow_mask {
-        assert_eq!(
-            m.len(),
-            n,
-            "shadow mask of light {:?}: one value per pixel",
-            light.name
-        );
+        assert_eq!(m.len(), n, "shadow mask of light {:?}: one value per pixel", light.name);
     }
     let setup = Setup::new(light, cache.camera_position);
-    let mut out = [
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-        Vec::with_capacity(n),
-    ];
+    let mut out = [Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n)];
     for i in 0..n {
         let rgb = shade_pixel(&setup, cache, i, shadow_mask);
         out[0].push(rgb.x);
@@ -68,8 +56,7 @@ pub fn shade_light(cache: &CacheData, light: &Light, shadow_mask: Option<&[f32]>
 /// `masks[k]` is light k's shadow mask; `masks` may be shorter than the rig (missing = `None`).
 pub fn render_frame(cache: &CacheData, rig: &Rig, masks: &[Option<&[f32]>]) -> [Vec<f32>; 3] {
     let n = cache.pixels();
-    let mut frame: [Vec<f32>; 3] =
-        std::array::from_fn(|c| (0..n).map(|i| cache.ke[c][i] * cache.a[i]).collect());
+    let mut frame: [Vec<f32>; 3] = std::array::from_fn(|c| (0..n).map(|i| cache.ke[c][i] * cache.a[i]).collect());
     for (k, light) in rig.lights.iter().enumerate() {
         if !rig.is_active(k) {
             continue;
@@ -112,16 +99,7 @@ impl<'a> Setup<'a> {
             camera: Vec3::from_array(camera),
             color: light_color(light),
             falloff_clamp: light.falloff.as_ref().map_or([0.0; 2], falloff_clamp),
-            blockers: light
-                .blockers
-                .iter()
-                .map(|b| {
-                    (
-                        BlockerFrame::of(b),
-                        [b.width, b.height, b.wedge, b.hedge, b.roundness],
-                    )
-                })
-                .collect(),
+            blockers: light.blockers.iter().map(|b| (BlockerFrame::of(b), [b.width, b.height, b.wedge, b.hedge, b.roundness])).collect(),
             sh: match light.kind {
                 LightType::Dome => light.environment.as_ref().map(sh::irradiance_coefficients),
                 _ => None,
@@ -170,11 +148,7 @@ fn shade_pixel(s: &Setup, cache: &CacheData, i: usize, shadow_mask: Option<&[f32
         return Vec3::ZERO;
     }
     // The shadow engine's mask, 1 = unoccluded; 1 without a mask (not computed yet).
-    let m = if s.has(Components::SHADOW) {
-        shadow_mask.map_or(1.0, |mask| mask[i])
-    } else {
-        1.0
-    };
+    let m = if s.has(Components::SHADOW) { shadow_mask.map_or(1.0, |mask| mask[i]) } else { 1.0 };
     let px = Pixel::at(cache, i);
     let rgb = match s.light.kind {
         LightType::Dome => shade_dome(s, &px),
@@ -240,16 +214,7 @@ fn shade_point(s: &Setup, px: &Pixel, m: f32) -> Vec3 {
         p = [p[0] - shape.shearx, p[1] - shape.sheary];
         outer_a = shape.width + shape.wedge;
         outer_b = shape.height + shape.hedge;
-        atten *= 1.0
-            - superellipse_clip(
-                p[0].abs(),
-                p[1].abs(),
-                shape.width,
-                shape.height,
-                outer_a,
-                outer_b,
-                shape.roundness,
-            );
+        atten *= 1.0 - superellipse_clip(p[0].abs(), p[1].abs(), shape.width, shape.height, outer_a, outer_b, shape.roundness);
         if spot && shape.beamdistribution != 0.0 {
             // (Q.z / |Q|)^beamdistribution, |Q| = |P - position| (the frame is orthonormal).
             atten *= (q.z / dist).powf(shape.beamdistribution);
@@ -267,10 +232,7 @@ fn shade_point(s: &Setup, px: &Pixel, m: f32) -> Vec3 {
         return Vec3::ZERO; // outside the cone, the range or the doors
     }
     if let (true, Some(nz)) = (s.has(Components::NOISE), &s.light.noise) {
-        let np = [
-            nz.noisefreq * p[0] + nz.noiseoffset[0],
-            nz.noisefreq * p[1] + nz.noiseoffset[1],
-        ];
+        let np = [nz.noisefreq * p[0] + nz.noiseoffset[0], nz.noisefreq * p[1] + nz.noiseoffset[1]];
         atten *= (1.0 + nz.noiseamp * noise2(np[0], np[1])).max(0.0);
     }
     if s.has(Components::BLOCKERS) {
@@ -412,18 +374,12 @@ fn shade_dome(s: &Setup, px: &Pixel) -> Vec3 {
     let c = s.color;
     let mut rgb = Vec3::ZERO;
     if s.has(Components::DIFFUSE) {
-        let sh =
-            s.sh.as_ref()
-                .expect("validated dome lights have an environment");
+        let sh = s.sh.as_ref().expect("validated dome lights have an environment");
         let e = sh::irradiance_over_pi(sh, px.n);
         rgb += px.kd * px.ao * c * e * s.light.diffuse;
     }
     if s.has(Components::SPECULAR) {
-        let env = s
-            .light
-            .environment
-            .as_ref()
-            .expect("validated dome lights have an environment");
+        let env = s.light.environment.as_ref().expect("validated dome lights have an environment");
         let v = (s.camera - px.p).unit();
         let r = 2.0 * px.n.dot(v) * px.n - v; // reflect(-V, N)
         rgb += px.kr * c * env_lookup(env, r) * px.ao * s.light.specular;
@@ -433,12 +389,7 @@ fn shade_dome(s: &Setup, px: &Pixel) -> Vec3 {
 
 /// `mix(shadowcolor, 1, m)`: the shadow colour where fully occluded, white where lit.
 fn shadow_tint(s: &Setup, m: f32) -> Vec3 {
-    let sc = Vec3::from_array(
-        s.light
-            .shadow
-            .as_ref()
-            .map_or([0.0; 3], |sh| sh.shadowcolor),
-    );
+    let sc = Vec3::from_array(s.light.shadow.as_ref().map_or([0.0; 3], |sh| sh.shadowcolor));
     sc + (Vec3::ONE - sc) * m
 }
 
@@ -493,15 +444,7 @@ fn superellipse_norm(u: f32, v: f32, re: f32) -> f32 {
 /// there) and for huge exponents. Where ki == ko (no soft edge in that direction) the clip is a
 /// hard step at ki = 1.
 #[allow(clippy::neg_cmp_op_on_partial_ord)] // !(ko < ki) on purpose, as in the kernel
-pub fn superellipse_clip(
-    x: f32,
-    y: f32,
-    a: f32,
-    b: f32,
-    big_a: f32,
-    big_b: f32,
-    roundness: f32,
-) -> f32 {
+pub fn superellipse_clip(x: f32, y: f32, a: f32, b: f32, big_a: f32, big_b: f32, roundness: f32) -> f32 {
     if roundness == 0.0 {
         return 1.0 - (1.0 - soft_step(a, big_a, x)) * (1.0 - soft_step(b, big_b, y));
     }
@@ -542,11 +485,7 @@ pub fn distance_falloff(d: f32, falloff: f32, falloffdist: f32, m: f32, clamp_sb
     if m > 1.0 {
         let [s, beta] = clamp_sb;
         // beta == 0 (falloff 0): (d / fd)^0 = 1, so m exp(s) = 1.
-        let xb = if beta == 0.0 {
-            1.0
-        } else {
-            (d / falloffdist).powf(beta)
-        };
+        let xb = if beta == 0.0 { 1.0 } else { (d / falloffdist).powf(beta) };
         return m * (s * xb).exp();
     }
     m.min(r)
@@ -646,8 +585,7 @@ pub fn ggx_specular(n: Vec3, l: Vec3, v: Vec3, rough: f32) -> f32 {
     let a2 = alpha * alpha;
     let t = nh * nh * (a2 - 1.0) + 1.0;
     let pi_d = a2 / (t * t);
-    let vis =
-        0.5 / (nl * (nv * nv * (1.0 - a2) + a2).sqrt() + nv * (nl * nl * (1.0 - a2) + a2).sqrt());
+    let vis = 0.5 / (nl * (nv * nv * (1.0 - a2) + a2).sqrt() + nv * (nl * nl * (1.0 - a2) + a2).sqrt());
     pi_d * vis * nl
 }
 
@@ -668,22 +606,10 @@ mod tests {
     #[test]
     fn superellipse_is_zero_inside_one_outside() {
         for roundness in [0.0, 0.3, 1.0, 1e-6] {
-            assert_eq!(
-                superellipse_clip(0.0, 0.0, 0.5, 0.4, 0.6, 0.5, roundness),
-                0.0
-            );
-            assert_eq!(
-                superellipse_clip(0.1, 0.1, 0.5, 0.4, 0.6, 0.5, roundness),
-                0.0
-            );
-            assert_eq!(
-                superellipse_clip(0.7, 0.0, 0.5, 0.4, 0.6, 0.5, roundness),
-                1.0
-            );
-            assert_eq!(
-                superellipse_clip(0.0, 0.55, 0.5, 0.4, 0.6, 0.5, roundness),
-                1.0
-            );
+            assert_eq!(superellipse_clip(0.0, 0.0, 0.5, 0.4, 0.6, 0.5, roundness), 0.0);
+            assert_eq!(superellipse_clip(0.1, 0.1, 0.5, 0.4, 0.6, 0.5, roundness), 0.0);
+            assert_eq!(superellipse_clip(0.7, 0.0, 0.5, 0.4, 0.6, 0.5, roundness), 1.0);
+            assert_eq!(superellipse_clip(0.0, 0.55, 0.5, 0.4, 0.6, 0.5, roundness), 1.0);
             let mid = superellipse_clip(0.55, 0.0, 0.5, 0.4, 0.6, 0.5, roundness);
             assert!(mid > 0.0 && mid < 1.0, "roundness {roundness}: {mid}");
         }
@@ -706,27 +632,16 @@ mod tests {
         assert_eq!(distance_falloff(0.0, 2.0, 1.0, 0.5, [0.0; 2]), 0.5);
         // Smooth clamp: m at d = 0, 1 at d = falloffdist (continuous with the outer branch);
         // falloff 0 is no falloff, d = 0 included.
-        let f = super::super::model::Falloff {
-            falloff: 2.0,
-            falloffdist: 2.0,
-            maxintensity: 4.0,
-        };
+        let f = super::super::model::Falloff { falloff: 2.0, falloffdist: 2.0, maxintensity: 4.0 };
         let sb = falloff_clamp(&f);
         assert!((distance_falloff(0.0, 2.0, 2.0, 4.0, sb) - 4.0).abs() < 1e-6);
         assert!((distance_falloff(2.0, 2.0, 2.0, 4.0, sb) - 1.0).abs() < 1e-6);
         let inside = distance_falloff(1.0, 2.0, 2.0, 4.0, sb);
         assert!(inside > 1.0 && inside < 4.0);
-        let f0 = super::super::model::Falloff {
-            falloff: 0.0,
-            falloffdist: 2.0,
-            maxintensity: 4.0,
-        };
+        let f0 = super::super::model::Falloff { falloff: 0.0, falloffdist: 2.0, maxintensity: 4.0 };
         let sb0 = falloff_clamp(&f0);
         for d in [0.0, 1.0, 3.0] {
-            assert!(
-                (distance_falloff(d, 0.0, 2.0, 4.0, sb0) - 1.0).abs() < 1e-6,
-                "d {d}"
-            );
+            assert!((distance_falloff(d, 0.0, 2.0, 4.0, sb0) - 1.0).abs() < 1e-6, "d {d}");
         }
     }
 
@@ -744,24 +659,15 @@ mod tests {
                 let theta = (it as f64 + 0.5) / nt as f64 * std::f64::consts::FRAC_PI_2;
                 for ip in 0..np {
                     let phi = (ip as f64 + 0.5) / np as f64 * 2.0 * std::f64::consts::PI;
-                    let l = Vec3::new(
-                        (theta.sin() * phi.cos()) as f32,
-                        (theta.sin() * phi.sin()) as f32,
-                        theta.cos() as f32,
-                    );
-                    let d_omega = theta.sin()
-                        * (std::f64::consts::FRAC_PI_2 / nt as f64)
-                        * (2.0 * std::f64::consts::PI / np as f64);
+                    let l = Vec3::new((theta.sin() * phi.cos()) as f32, (theta.sin() * phi.sin()) as f32, theta.cos() as f32);
+                    let d_omega = theta.sin() * (std::f64::consts::FRAC_PI_2 / nt as f64) * (2.0 * std::f64::consts::PI / np as f64);
                     sum += f64::from(ggx_specular(n, l, v, rough)) * d_omega;
                 }
             }
             let albedo = sum / std::f64::consts::PI;
             // Single-scattering GGX loses energy as roughness grows (about 0.35 at alpha = 1,
             // Kulla & Conty 2017); never more than 1 comes out.
-            assert!(
-                albedo > 0.3 && albedo <= 1.001,
-                "rough {rough}: directional albedo {albedo}"
-            );
+            assert!(albedo > 0.3 && albedo <= 1.001, "rough {rough}: directional albedo {albedo}");
             if rough < 0.5 {
                 assert!(albedo > 0.85, "rough {rough}: directional albedo {albedo}");
             }

@@ -50,11 +50,7 @@ pub const RIG_VERSION: u32 = 1;
 /// the file writes it (`cookie`, dome `environment`) and returns the image or a message; the
 /// loaded image's `source` is then set to that path (so [`rig_to_json`] writes it back).
 /// [`load_rig`] resolves the paths against the rig file's folder.
-pub fn parse_rig(
-    text: &str,
-    source: &str,
-    load_image: &dyn Fn(&Path) -> Result<Image, String>,
-) -> Result<Rig, RigError> {
+pub fn parse_rig(text: &str, source: &str, load_image: &dyn Fn(&Path) -> Result<Image, String>) -> Result<Rig, RigError> {
     let root = json::parse(text).map_err(|e| RigError::Syntax {
         file: source.to_string(),
         line: e.pos.line,
@@ -71,21 +67,12 @@ pub fn parse_rig(
 
 /// Reads and parses a rig file. Relative image paths in it are relative to the file's folder;
 /// messages name the file as `path` displays.
-pub fn load_rig(
-    path: &Path,
-    load_image: &dyn Fn(&Path) -> Result<Image, String>,
-) -> Result<Rig, RigError> {
+pub fn load_rig(path: &Path, load_image: &dyn Fn(&Path) -> Result<Image, String>) -> Result<Rig, RigError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| RigError::Read {
-        file: file.clone(),
-        message: e.to_string(),
-    })?;
+    let bytes = std::fs::read(path).map_err(|e| RigError::Read { file: file.clone(), message: e.to_string() })?;
     let text = String::from_utf8(bytes).map_err(|e| RigError::Read {
         file: file.clone(),
-        message: format!(
-            "not UTF-8 text (invalid byte at offset {})",
-            e.utf8_error().valid_up_to()
-        ),
+        message: format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
     })?;
     let folder = path.parent().unwrap_or(Path::new(""));
     let resolve = |image: &Path| {
@@ -99,49 +86,23 @@ pub fn load_rig(
 }
 
 /// The top level: `{"relit_rig": 1, "lights": [...]}`.
-fn read_rig(
-    root: &json::Node,
-    load_image: &dyn Fn(&Path) -> Result<Image, String>,
-    problems: &mut Problems,
-) -> Vec<Light> {
+fn read_rig(root: &json::Node, load_image: &dyn Fn(&Path) -> Result<Image, String>, problems: &mut Problems) -> Vec<Light> {
     let Value::Object(members) = &root.value else {
-        let reason = format!(
-            "expected an object {{\"relit_rig\": 1, \"lights\": [...]}}, found {}",
-            root.value.kind()
-        );
+        let reason = format!("expected an object {{\"relit_rig\": 1, \"lights\": [...]}}, found {}", root.value.kind());
         record(problems, None, None, root.pos, reason);
         return Vec::new();
     };
-    let mut top = Fields::new(
-        members,
-        &["relit_rig", "lights"],
-        None,
-        "",
-        root.pos,
-        problems,
-    );
+    let mut top = Fields::new(members, &["relit_rig", "lights"], None, "", root.pos, problems);
 
     match top.node("relit_rig").map(|n| &n.value) {
         None => top.missing("relit_rig", "a rig file starts with \"relit_rig\": 1"),
         Some(Value::Number(n)) if n.value == RIG_VERSION as f64 => {}
         Some(Value::Number(n)) => {
             // Another version's lights would only produce misleading problems: stop here.
-            top.problem(
-                "relit_rig",
-                format!(
-                    "version {} is not supported (this relit reads version {RIG_VERSION})",
-                    n.text
-                ),
-            );
+            top.problem("relit_rig", format!("version {} is not supported (this relit reads version {RIG_VERSION})", n.text));
             return Vec::new();
         }
-        Some(other) => top.problem(
-            "relit_rig",
-            format!(
-                "expected the format version (the number {RIG_VERSION}), found {}",
-                other.kind()
-            ),
-        ),
+        Some(other) => top.problem("relit_rig", format!("expected the format version (the number {RIG_VERSION}), found {}", other.kind())),
     }
 
     let items = match top.node("lights") {
@@ -149,15 +110,9 @@ fn read_rig(
             top.missing("lights", "the rig's lights, a list");
             return Vec::new();
         }
-        Some(json::Node {
-            value: Value::Array(items),
-            ..
-        }) => items,
+        Some(json::Node { value: Value::Array(items), .. }) => items,
         Some(other) => {
-            top.problem(
-                "lights",
-                format!("expected an array of lights, found {}", other.value.kind()),
-            );
+            top.problem("lights", format!("expected an array of lights, found {}", other.value.kind()));
             return Vec::new();
         }
     };
@@ -173,29 +128,15 @@ fn read_rig(
         if let (Some(n), None) = (name, first) {
             seen.insert(n, index);
         }
-        let label = LightRef {
-            index,
-            name: name.map(str::to_string),
-            show_index: first.is_some(),
-        };
+        let label = LightRef { index, name: name.map(str::to_string), show_index: first.is_some() };
         if let (Some(first), Some(n)) = (first, name) {
             let pos = member_pos(item, "name");
             let reason = format!("duplicate name: lights[{first}] is also called \"{n}\" (names must be unique in a rig)");
-            record(
-                top.problems,
-                Some(&label),
-                Some("name".to_string()),
-                pos,
-                reason,
-            );
+            record(top.problems, Some(&label), Some("name".to_string()), pos, reason);
         }
         if let Some(l) = light::parse_light(item, label.clone(), load_image, top.problems) {
             if l.shadow.as_ref().is_some_and(|s| s.from.is_some()) {
-                shared.push(SharedShadow {
-                    light: lights.len(),
-                    label,
-                    pos: member_pos(item, "shadowfrom"),
-                });
+                shared.push(SharedShadow { light: lights.len(), label, pos: member_pos(item, "shadowfrom") });
             }
             lights.push(l);
         }
@@ -207,10 +148,7 @@ fn read_rig(
 /// Where the value of an object's first `key` member is (the object itself when it has none).
 fn member_pos(item: &json::Node, key: &str) -> Pos {
     match &item.value {
-        Value::Object(m) => m
-            .iter()
-            .find(|m| m.key == key)
-            .map_or(item.pos, |m| m.value.pos),
+        Value::Object(m) => m.iter().find(|m| m.key == key).map_or(item.pos, |m| m.value.pos),
         _ => item.pos,
     }
 }

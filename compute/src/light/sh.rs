@@ -190,21 +190,12 @@ mod tests {
             for i in 0..w {
                 let theta = std::f32::consts::PI * (j as f32 + 0.5) / h as f32;
                 let phi = 2.0 * std::f32::consts::PI * ((i as f32 + 0.5) / w as f32 - 0.5);
-                let d = Vec3::new(
-                    theta.sin() * phi.sin(),
-                    theta.cos(),
-                    -theta.sin() * phi.cos(),
-                );
+                let d = Vec3::new(theta.sin() * phi.sin(), theta.cos(), -theta.sin() * phi.cos());
                 let v = f(d);
                 rgb.extend_from_slice(&[v, 0.5 * v, 2.0 * v]);
             }
         }
-        Image {
-            source: "test".into(),
-            width: w,
-            height: h,
-            rgb,
-        }
+        Image { source: "test".into(), width: w, height: h, rgb }
     }
 
     #[test]
@@ -225,18 +216,11 @@ mod tests {
                 assert!(v.abs() < 1e-12, "coefficient {k} = {v}");
             }
         }
-        for n in [
-            Vec3::new(0.0, 1.0, 0.0),
-            Vec3::new(0.6, 0.0, -0.8),
-            Vec3::new(0.0, 0.0, 1.0),
-        ] {
+        for n in [Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.6, 0.0, -0.8), Vec3::new(0.0, 0.0, 1.0)] {
             let e = irradiance_over_pi(&sh, n);
             for (got, want) in e.to_array().iter().zip([1.0, 0.5, 2.0]) {
                 // f32 rounding of the coefficient and of SH_C0: a few 1e-8.
-                assert!(
-                    (got - want).abs() < 1e-6 * want,
-                    "E/pi at {n:?}: {got} vs {want}"
-                );
+                assert!((got - want).abs() < 1e-6 * want, "E/pi at {n:?}: {got} vs {want}");
             }
         }
     }
@@ -247,12 +231,7 @@ mod tests {
     #[test]
     fn linear_environment_gives_the_analytic_irradiance() {
         let sh = irradiance_coefficients(&image(128, 64, |d| 1.0 + 0.5 * d.y));
-        for n in [
-            Vec3::new(0.0, 1.0, 0.0),
-            Vec3::new(0.0, -1.0, 0.0),
-            Vec3::new(0.6, 0.0, -0.8),
-            Vec3::new(0.0, 0.6, 0.8),
-        ] {
+        for n in [Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.0, -1.0, 0.0), Vec3::new(0.6, 0.0, -0.8), Vec3::new(0.0, 0.6, 0.8)] {
             let e = irradiance_over_pi(&sh, n).x;
             let want = 1.0 + n.y / 3.0;
             assert!((e - want).abs() < 1e-3, "E/pi at {n:?}: {e} vs {want}");

@@ -28,11 +28,7 @@ impl Vec3 {
     }
 
     pub const fn from_array(a: [f32; 3]) -> Self {
-        Vec3 {
-            x: a[0],
-            y: a[1],
-            z: a[2],
-        }
+        Vec3 { x: a[0], y: a[1], z: a[2] }
     }
 
     pub const fn to_array(self) -> [f32; 3] {
@@ -44,11 +40,7 @@ impl Vec3 {
     }
 
     pub fn cross(self, o: Vec3) -> Vec3 {
-        Vec3::new(
-            self.y * o.z - self.z * o.y,
-            self.z * o.x - self.x * o.z,
-            self.x * o.y - self.y * o.x,
-        )
+        Vec3::new(self.y * o.z - self.z * o.y, self.z * o.x - self.x * o.z, self.x * o.y - self.y * o.x)
     }
 
     pub fn length(self) -> f32 {

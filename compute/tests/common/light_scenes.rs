@@ -2,9 +2,7 @@
 #![allow(dead_code)] // not every test binary uses every helper
 
 use relit_compute::light::gpu::{self, GpuCache, GpuLight};
-use relit_compute::light::model::{
-    BarnDoors, Blocker, Falloff, Image, Noise, Shadow, Shape, ZRange,
-};
+use relit_compute::light::model::{BarnDoors, Blocker, Falloff, Image, Noise, Shadow, Shape, ZRange};
 use relit_compute::light::{reference, CacheData, Light, LightType};
 use relit_compute::Context;
 
@@ -41,11 +39,7 @@ pub fn scene(width: u32, height: u32, seed: u64) -> CacheData {
                 let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
                 ([x, y, dz], [n[0] / len, n[1] / len, n[2] / len], ID_SPHERE)
             } else {
-                (
-                    [x, y, 0.0],
-                    [0.0, 0.0, 1.0],
-                    if x < 0.0 { ID_LEFT } else { ID_RIGHT },
-                )
+                ([x, y, 0.0], [0.0, 0.0, 1.0], if x < 0.0 { ID_LEFT } else { ID_RIGHT })
             };
             for k in 0..3 {
                 c.p[k][i] = p[k];
@@ -85,12 +79,7 @@ pub fn test_image(name: &str, width: u32, height: u32) -> Image {
             rgb.extend_from_slice(&[u * checker, v, (1.0 - u) * (0.5 + 0.5 * checker)]);
         }
     }
-    Image {
-        source: name.into(),
-        width,
-        height,
-        rgb,
-    }
+    Image { source: name.into(), width, height, rgb }
 }
 
 /// A sky-like environment: a vertical gradient with a bright warm patch (so the SH bands 1-2
@@ -101,24 +90,11 @@ pub fn sky(width: u32, height: u32) -> Image {
         for i in 0..width {
             let v = (j as f32 + 0.5) / height as f32;
             let u = (i as f32 + 0.5) / width as f32;
-            let sun = if (u - 0.3).abs() < 0.1 && (v - 0.3).abs() < 0.12 {
-                6.0
-            } else {
-                0.0
-            };
-            rgb.extend_from_slice(&[
-                0.3 + 0.7 * (1.0 - v) + sun,
-                0.4 + 0.5 * (1.0 - v) + 0.8 * sun,
-                0.9 - 0.5 * v + 0.5 * sun + 0.2 * u,
-            ]);
+            let sun = if (u - 0.3).abs() < 0.1 && (v - 0.3).abs() < 0.12 { 6.0 } else { 0.0 };
+            rgb.extend_from_slice(&[0.3 + 0.7 * (1.0 - v) + sun, 0.4 + 0.5 * (1.0 - v) + 0.8 * sun, 0.9 - 0.5 * v + 0.5 * sun + 0.2 * u]);
         }
     }
-    Image {
-        source: "sky".into(),
-        width,
-        height,
-        rgb,
-    }
+    Image { source: "sky".into(), width, height, rgb }
 }
 
 /// A light aimed at `aim` with a non-white colour, intensity and exposure: the colour component.
@@ -159,74 +135,36 @@ pub fn dome() -> Light {
 }
 
 pub fn round_shape() -> Shape {
-    Shape {
-        width: 0.3,
-        height: 0.2,
-        wedge: 0.1,
-        hedge: 0.08,
-        roundness: 1.0,
-        shearx: 0.05,
-        sheary: -0.03,
-        beamdistribution: 0.0,
-    }
+    Shape { width: 0.3, height: 0.2, wedge: 0.1, hedge: 0.08, roundness: 1.0, shearx: 0.05, sheary: -0.03, beamdistribution: 0.0 }
 }
 
 pub fn square_shape() -> Shape {
-    Shape {
-        roundness: 0.0,
-        ..round_shape()
-    }
+    Shape { roundness: 0.0, ..round_shape() }
 }
 
 /// Roundness 0.4 (a rounded rectangle, re = 5) and a beam distribution (spot only).
 pub fn superellipse_shape(beam: f32) -> Shape {
-    Shape {
-        roundness: 0.4,
-        beamdistribution: beam,
-        ..round_shape()
-    }
+    Shape { roundness: 0.4, beamdistribution: beam, ..round_shape() }
 }
 
 pub fn barn_doors() -> BarnDoors {
-    BarnDoors {
-        left: 0.3,
-        right: 0.35,
-        top: 0.25,
-        bottom: 0.3,
-        softness: 0.06,
-    }
+    BarnDoors { left: 0.3, right: 0.35, top: 0.25, bottom: 0.3, softness: 0.06 }
 }
 
 pub fn noise() -> Noise {
-    Noise {
-        noiseamp: 0.8,
-        noisefreq: 6.0,
-        noiseoffset: [0.3, 0.7],
-    }
+    Noise { noiseamp: 0.8, noisefreq: 6.0, noiseoffset: [0.3, 0.7] }
 }
 
 pub fn zrange(cuton: f32, nearedge: f32, cutoff: f32, faredge: f32) -> ZRange {
-    ZRange {
-        cuton,
-        cutoff,
-        nearedge,
-        faredge,
-    }
+    ZRange { cuton, cutoff, nearedge, faredge }
 }
 
 pub fn falloff(falloff: f32, falloffdist: f32, maxintensity: f32) -> Falloff {
-    Falloff {
-        falloff,
-        falloffdist,
-        maxintensity,
-    }
+    Falloff { falloff, falloffdist, maxintensity }
 }
 
 pub fn shadow() -> Shadow {
-    Shadow {
-        shadowcolor: [0.3, 0.2, 0.1],
-        ..Default::default()
-    }
+    Shadow { shadowcolor: [0.3, 0.2, 0.1], ..Default::default() }
 }
 
 /// Two blockers in a plane between the lights and the scene: a round one facing +z and a
@@ -269,12 +207,7 @@ pub fn shadow_mask(width: u32, height: u32) -> Vec<f32> {
 }
 
 /// Renders `light` on the GPU over an uploaded cache.
-pub fn gpu_shade(
-    ctx: &Context,
-    cache: &GpuCache,
-    light: &Light,
-    mask: Option<&[f32]>,
-) -> [Vec<f32>; 3] {
+pub fn gpu_shade(ctx: &Context, cache: &GpuCache, light: &Light, mask: Option<&[f32]>) -> [Vec<f32>; 3] {
     let mut l = GpuLight::new(ctx, light, cache.camera_position()).expect("valid light");
     l.set_shadow_mask(ctx, mask).unwrap();
     let out = gpu::output_buffer(ctx, cache).unwrap();
@@ -291,10 +224,7 @@ pub fn max_abs(a: &[Vec<f32>; 3]) -> f32 {
 }
 
 pub fn max_abs_diff(a: &[Vec<f32>; 3], b: &[Vec<f32>; 3]) -> f32 {
-    a.iter()
-        .flatten()
-        .zip(b.iter().flatten())
-        .fold(0.0f32, |m, (x, y)| m.max((x - y).abs()))
+    a.iter().flatten().zip(b.iter().flatten()).fold(0.0f32, |m, (x, y)| m.max((x - y).abs()))
 }
 
 /// Per value: `|gpu - cpu| <= rel * |cpu| + abs * max|cpu|`. `abs` is relative to the image's

@@ -6,8 +6,7 @@ use relit_compute::{Context, DeviceSelector};
 /// The device the tests run on: lavapipe when the caller pins it (VK_DRIVER_FILES, as ctest
 /// does), or what RELIT_DEVICE names. No test in these binaries changes the environment.
 pub fn context() -> Context {
-    Context::new(DeviceSelector::from_env())
-        .expect("a Vulkan 1.2 device (is mesa-vulkan-drivers installed?)")
+    Context::new(DeviceSelector::from_env()).expect("a Vulkan 1.2 device (is mesa-vulkan-drivers installed?)")
 }
 
 /// xorshift64* (Vigna 2016): deterministic test data without a crate.
@@ -39,30 +38,15 @@ pub fn test_image(width: u32, height: u32, seed: u64) -> [Vec<f32>; 4] {
     let mut planes: [Vec<f32>; 4] = Default::default();
     for y in 0..height {
         for x in 0..width {
-            let u = if width > 1 {
-                x as f32 / (width - 1) as f32
-            } else {
-                0.0
-            };
-            let v = if height > 1 {
-                y as f32 / (height - 1) as f32
-            } else {
-                0.0
-            };
+            let u = if width > 1 { x as f32 / (width - 1) as f32 } else { 0.0 };
+            let v = if height > 1 { y as f32 / (height - 1) as f32 } else { 0.0 };
             planes[0].push(-0.25 + 1.5 * u);
             planes[1].push(-0.25 + 1.5 * v);
             planes[2].push(rng.range(-0.5, 4.0));
             planes[3].push(rng.range(-0.5, 1.5));
         }
     }
-    let specials = [
-        f32::NAN,
-        f32::INFINITY,
-        f32::NEG_INFINITY,
-        -0.0,
-        1e-40,
-        0.5 / 255.0,
-    ];
+    let specials = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0, 1e-40, 0.5 / 255.0];
     for (p, plane) in planes.iter_mut().enumerate() {
         for i in (p * 5..n).step_by(17) {
             plane[i] = specials[(i / 17 + p) % specials.len()];

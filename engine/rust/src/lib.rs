@@ -139,9 +139,7 @@ impl Scene {
         let dir = allowed_dir.map(c_path).transpose()?;
         let mut raw = std::ptr::null_mut();
         // SAFETY: valid C strings (or NULL) and out pointer.
-        check(unsafe {
-            ffi::relit_scene_load_within(spec.as_ptr(), dir.as_ref().map_or(std::ptr::null(), |d| d.as_ptr()), &mut raw)
-        })?;
+        check(unsafe { ffi::relit_scene_load_within(spec.as_ptr(), dir.as_ref().map_or(std::ptr::null(), |d| d.as_ptr()), &mut raw) })?;
         Ok(Scene { raw: NonNull::new(raw).ok_or_else(|| Error::Internal("relit_scene_load_within returned NULL".into()))? })
     }
 
@@ -171,11 +169,7 @@ impl Scene {
     }
 
     /// Bakes a cache. `progress` gets (rows done, rows total) from a baker thread.
-    pub fn bake(
-        &self,
-        options: &BakeOptions,
-        progress: Option<&mut (dyn FnMut(u64, u64) + Send)>,
-    ) -> Result<(Cache, BakeStats)> {
+    pub fn bake(&self, options: &BakeOptions, progress: Option<&mut (dyn FnMut(u64, u64) + Send)>) -> Result<(Cache, BakeStats)> {
         let camera = options.camera.as_deref().map(|c| c_string("camera name", c.as_bytes())).transpose()?;
         let mut progress: Option<Progress> = progress;
         let (cb, user): (ffi::RelitProgressFn, *mut c_void) = match progress.as_mut() {
@@ -262,15 +256,8 @@ impl Cache {
     /// allocates nothing per pixel: a service checks its memory budget with it before reading.
     pub fn probe(path: &Path) -> Result<CacheProbe> {
         let p = c_path(path)?;
-        let mut raw = ffi::RelitCacheProbe {
-            width: 0,
-            height: 0,
-            channels: 0,
-            reserved: 0,
-            file_bytes: 0,
-            read_bytes: 0,
-            compression: [0; 16],
-        };
+        let mut raw =
+            ffi::RelitCacheProbe { width: 0, height: 0, channels: 0, reserved: 0, file_bytes: 0, read_bytes: 0, compression: [0; 16] };
         // SAFETY: valid C string and out pointer.
         check(unsafe { ffi::relit_cache_probe(p.as_ptr(), &mut raw) })?;
         // SAFETY: the engine NUL-terminates the 16 bytes.
@@ -310,9 +297,7 @@ impl Cache {
     pub fn channel_names() -> Vec<&'static str> {
         // SAFETY: no state; names are static strings in the engine.
         let n = unsafe { ffi::relit_cache_channel_count() };
-        (0..n)
-            .map(|i| unsafe { CStr::from_ptr(ffi::relit_cache_channel_name(i)) }.to_str().unwrap_or("?"))
-            .collect()
+        (0..n).map(|i| unsafe { CStr::from_ptr(ffi::relit_cache_channel_name(i)) }.to_str().unwrap_or("?")).collect()
     }
 
     /// One channel, width*height values, row 0 at the top.
@@ -375,9 +360,7 @@ impl Cache {
     pub fn describe(&mut self, path: &Path) -> String {
         let p = c_path(path).unwrap_or_else(|_| CString::new("cache").unwrap());
         // SAFETY: valid handle; the returned string lives in the handle until the next call.
-        unsafe { CStr::from_ptr(ffi::relit_cache_describe(self.raw.as_ptr(), p.as_ptr())) }
-            .to_string_lossy()
-            .into_owned()
+        unsafe { CStr::from_ptr(ffi::relit_cache_describe(self.raw.as_ptr(), p.as_ptr())) }.to_string_lossy().into_owned()
     }
 }
 
@@ -463,9 +446,7 @@ impl ShadowTracer {
         }
         // SAFETY: valid handles; `visible` holds one value per cache pixel; the non-caster
         // slice outlives the call.
-        check(unsafe {
-            ffi::relit_shadow_accumulate(self.raw.as_ptr(), cache.raw.as_ptr(), &raw, first, count, visible.as_mut_ptr())
-        })
+        check(unsafe { ffi::relit_shadow_accumulate(self.raw.as_ptr(), cache.raw.as_ptr(), &raw, first, count, visible.as_mut_ptr()) })
     }
 }
 
@@ -520,12 +501,7 @@ impl Default for ShadowMapLight {
     fn default() -> Self {
         let raw = shadow_map_light_default_raw();
         ShadowMapLight {
-            kind: ShadowMapKind::Spot {
-                position: raw.position,
-                direction: raw.direction,
-                up: raw.up,
-                tan_half: raw.tan_half,
-            },
+            kind: ShadowMapKind::Spot { position: raw.position, direction: raw.direction, up: raw.up, tan_half: raw.tan_half },
             resolution: raw.resolution,
             bias: raw.bias,
             blur: raw.blur,
@@ -551,8 +527,8 @@ pub fn shadow_map_mask(scene: &Scene, cache: &Cache, light: &ShadowMapLight, mas
     if mask.len() != n {
         return Err(Error::InvalidArgument(format!("shadow map mask has {} values for {n} pixels", mask.len())));
     }
-    let non_caster_count = u32::try_from(light.non_casters.len())
-        .map_err(|_| Error::InvalidArgument("too many shadow map non-casters".into()))?;
+    let non_caster_count =
+        u32::try_from(light.non_casters.len()).map_err(|_| Error::InvalidArgument("too many shadow map non-casters".into()))?;
     let mut raw = shadow_map_light_default_raw();
     match light.kind {
         ShadowMapKind::Spot { position, direction, up, tan_half } => {

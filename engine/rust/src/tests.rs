@@ -205,7 +205,8 @@ fn shadow_map_masks_come_back_through_the_abi_and_agree_with_the_tracer() {
 #[test]
 fn probe_says_what_a_read_takes_without_reading() {
     let dir = temp_dir("probe");
-    let (cache, _) = Scene::load("demo").unwrap().bake(&BakeOptions { width: 40, height: 17, ao_samples: 0, ..Default::default() }, None).unwrap();
+    let (cache, _) =
+        Scene::load("demo").unwrap().bake(&BakeOptions { width: 40, height: 17, ao_samples: 0, ..Default::default() }, None).unwrap();
     let path = dir.join("c.exr");
     cache.write(&path).unwrap();
     let p = Cache::probe(&path).unwrap();

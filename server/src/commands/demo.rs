@@ -34,8 +34,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> CliResult {
-    std::fs::create_dir_all(&args.out_dir)
-        .map_err(|e| CliError::input(format!("--out-dir {}: {e}", args.out_dir.display())))?;
+    std::fs::create_dir_all(&args.out_dir).map_err(|e| CliError::input(format!("--out-dir {}: {e}", args.out_dir.display())))?;
     let cache_path = args.out_dir.join("demo.exr");
     // 64 AO rays per pixel (16 per sample at 4 spp) keep the ao preview from looking like noise.
     let options = BakeOptions { width: args.res.0, height: args.res.1, spp: args.spp, ao_samples: 64, ..Default::default() };

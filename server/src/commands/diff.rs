@@ -70,18 +70,11 @@ fn non_negative(s: &str) -> Result<f64, String> {
 }
 
 fn positive(s: &str) -> Result<f64, String> {
-    number(s)
-        .and_then(|v| if v > 0.0 && v.is_finite() { Ok(v) } else { Err(format!("{v} must be positive and finite")) })
+    number(s).and_then(|v| if v > 0.0 && v.is_finite() { Ok(v) } else { Err(format!("{v} must be positive and finite")) })
 }
 
 fn percent(s: &str) -> Result<f64, String> {
-    number(s).and_then(|v| {
-        if (0.0..=100.0).contains(&v) {
-            Ok(v)
-        } else {
-            Err(format!("{v} is not a percentage in 0..100"))
-        }
-    })
+    number(s).and_then(|v| if (0.0..=100.0).contains(&v) { Ok(v) } else { Err(format!("{v} is not a percentage in 0..100")) })
 }
 
 fn file_error(message: impl std::fmt::Display) -> ExitCode {
@@ -144,10 +137,7 @@ pub fn run(args: Args) -> ExitCode {
         let ppd = args.ppd.unwrap_or_else(flip::default_pixels_per_degree);
         let map = diff::flip(&a, &b, ppd);
         let s = flip::summarize(&map);
-        println!(
-            "  FLIP mean = {} (median {}, 95th percentile {}, max {}) at {ppd:.2} pixels per degree",
-            s.mean, s.median, s.p95, s.max
-        );
+        println!("  FLIP mean = {} (median {}, 95th percentile {}, max {}) at {ppd:.2} pixels per degree", s.mean, s.median, s.p95, s.max);
         if let Some(limit) = args.flip_fail {
             println!("  FLIP mean {} the limit {limit}", if s.mean > limit { "exceeds" } else { "is within" });
             if s.mean > limit {

@@ -28,11 +28,8 @@ fn planes(cache: &Cache, channel: &str) -> CliResult<([Vec<f32>; 4], bool)> {
     let a = cache.plane("A")?.to_vec();
     let get = |n: &str| cache.plane(n).map(|p| p.to_vec());
     let normalise = |mut v: Vec<f32>| {
-        let (lo, hi) = v
-            .iter()
-            .zip(&a)
-            .filter(|(_, &c)| c > 0.0)
-            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (&x, _)| (lo.min(x), hi.max(x)));
+        let (lo, hi) =
+            v.iter().zip(&a).filter(|(_, &c)| c > 0.0).fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), (&x, _)| (lo.min(x), hi.max(x)));
         let span = if hi > lo { hi - lo } else { 1.0 };
         for x in &mut v {
             *x = (*x - lo) / span;
@@ -57,11 +54,7 @@ fn planes(cache: &Cache, channel: &str) -> CliResult<([Vec<f32>; 4], bool)> {
             let alpha = if channel == "A" { vec![1.0; v.len()] } else { a };
             ([v.clone(), v.clone(), v, alpha], false)
         }
-        other => {
-            return Err(CliError::usage(format!(
-                "--channel {other}: expected one of Kd, Ks, Kr, Ke, N, P, Z, rough, ao, A"
-            )))
-        }
+        other => return Err(CliError::usage(format!("--channel {other}: expected one of Kd, Ks, Kr, Ke, N, P, Z, rough, ao, A"))),
     })
 }
 

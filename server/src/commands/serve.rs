@@ -151,10 +151,7 @@ pub fn run_cmd(args: Args) -> CliResult {
             return Err(CliError::usage(format!("--listen {a}: a non-loopback address needs --token, RELIT_TOKEN or --token-file")));
         }
     }
-    let root = args
-        .root
-        .canonicalize()
-        .map_err(|e| CliError::input(format!("--root {}: {e}", args.root.display())))?;
+    let root = args.root.canonicalize().map_err(|e| CliError::input(format!("--root {}: {e}", args.root.display())))?;
     if !root.is_dir() {
         return Err(CliError::input(format!("--root {}: not a directory", root.display())));
     }
@@ -164,10 +161,8 @@ pub fn run_cmd(args: Args) -> CliResult {
     let jobs_dir = args.jobs_dir.clone().unwrap_or_else(|| root.join(".relit-jobs"));
     let jobs = relit_server::jobs::Jobs::start(ctx.clone(), root.clone(), &jobs_dir, activity.clone())
         .map_err(|e| CliError::input(format!("--jobs-dir {}: {e}", jobs_dir.display())))?;
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .build()
-        .map_err(|e| CliError::failure(format!("tokio runtime: {e}")))?;
+    let rt =
+        tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| CliError::failure(format!("tokio runtime: {e}")))?;
     rt.block_on(async move {
         let mut listeners = Vec::new();
         if let Some(a) = listen {

@@ -111,10 +111,7 @@ fn csf_terms(channel: usize, ppd: f64) -> Vec<CsfTerm> {
         terms.push((g.iter().map(|v| v / sum).collect(), a * (PI / b).sqrt() * sum * sum));
     }
     let total: f64 = terms.iter().map(|t| t.1).sum();
-    terms
-        .into_iter()
-        .map(|(k, wgt)| CsfTerm { kernel: k.iter().map(|&v| v as f32).collect(), weight: (wgt / total) as f32 })
-        .collect()
+    terms.into_iter().map(|(k, wgt)| CsfTerm { kernel: k.iter().map(|&v| v as f32).collect(), weight: (wgt / total) as f32 }).collect()
 }
 
 /// The feature detectors' 1D pieces: a Gaussian (sum 1), its first derivative (positive taps
@@ -175,10 +172,7 @@ fn perceive(rgb: &[[f32; 3]], width: usize, height: usize, ppd: f64, features: &
             }
         }
     }
-    let lab = filtered
-        .iter()
-        .map(|&p| hunt(colour::rgb_to_lab(colour::ycxcz_to_rgb(p).map(|v| v.clamp(0.0, 1.0)))))
-        .collect();
+    let lab = filtered.iter().map(|&p| hunt(colour::rgb_to_lab(colour::ycxcz_to_rgb(p).map(|v| v.clamp(0.0, 1.0))))).collect();
     // The achromatic channel normalised to [0, 1]: (Y' + 16) / 116 = Y / Yn (the paper's erratum
     // corrects the divisor from 100 to 116).
     let achromatic: Vec<f32> = opponent.iter().map(|p| (p[0] + 16.0) / 116.0).collect();
@@ -297,8 +291,7 @@ mod tests {
 
     /// Box blur of the given radius (clamped at the edges).
     fn blurred(img: &[[f32; 3]], radius: isize) -> Vec<[f32; 3]> {
-        let at =
-            |x: isize, y: isize| img[(y.clamp(0, H as isize - 1) as usize) * W + x.clamp(0, W as isize - 1) as usize];
+        let at = |x: isize, y: isize| img[(y.clamp(0, H as isize - 1) as usize) * W + x.clamp(0, W as isize - 1) as usize];
         let n = ((2 * radius + 1) * (2 * radius + 1)) as f32;
         (0..W * H)
             .map(|i| {
@@ -375,8 +368,7 @@ mod tests {
     #[test]
     fn grows_with_noise_amplitude() {
         let img = scene();
-        let scores: Vec<f64> =
-            [0.01, 0.03, 0.1, 0.2, 0.4].iter().map(|&a| mean_flip(&img, &with_noise(&img, a))).collect();
+        let scores: Vec<f64> = [0.01, 0.03, 0.1, 0.2, 0.4].iter().map(|&a| mean_flip(&img, &with_noise(&img, a))).collect();
         assert!(scores[0] > 0.0);
         assert!(scores.windows(2).all(|w| w[0] < w[1]), "{scores:?}");
     }
@@ -387,8 +379,7 @@ mod tests {
         let scores: Vec<f64> = [0.02, 0.05, 0.1, 0.2, 0.4]
             .iter()
             .map(|&s| {
-                let shifted: Vec<[f32; 3]> =
-                    img.iter().map(|p| [(p[0] + s).min(1.0), p[1], (p[2] - s).max(0.0)]).collect();
+                let shifted: Vec<[f32; 3]> = img.iter().map(|p| [(p[0] + s).min(1.0), p[1], (p[2] - s).max(0.0)]).collect();
                 mean_flip(&img, &shifted)
             })
             .collect();

@@ -20,14 +20,7 @@ pub struct Thresholds {
 
 impl Default for Thresholds {
     fn default() -> Self {
-        Thresholds {
-            fail: 1e-6,
-            fail_percent: 0.0,
-            hard_fail: f64::INFINITY,
-            warn: 1e-6,
-            warn_percent: 0.0,
-            hard_warn: f64::INFINITY,
-        }
+        Thresholds { fail: 1e-6, fail_percent: 0.0, hard_fail: f64::INFINITY, warn: 1e-6, warn_percent: 0.0, hard_warn: f64::INFINITY }
     }
 }
 
@@ -79,8 +72,7 @@ pub fn difference(a: f32, b: f32) -> f64 {
 /// Why two images cannot be compared pixel by pixel, if they cannot (idiff's "do not match in
 /// size": a different resolution or a different number of channels).
 pub fn shape_mismatch(a: &Image, b: &Image) -> Option<String> {
-    let shape =
-        |i: &Image| format!("{} x {}, {} channels ({})", i.width, i.height, i.channels.len(), i.channels.concat());
+    let shape = |i: &Image| format!("{} x {}, {} channels ({})", i.width, i.height, i.channels.len(), i.channels.concat());
     (a.width != b.width || a.height != b.height || a.channels.len() != b.channels.len())
         .then(|| format!("images do not match in size: {} vs {}", shape(a), shape(b)))
 }
@@ -101,8 +93,7 @@ pub fn compare(a: &Image, b: &Image, t: &Thresholds) -> Stats {
             failed |= d > t.fail;
             if d > max {
                 max = d;
-                max_at =
-                    Some(Location { x: (p % a.width as usize) as u32, y: (p / a.width as usize) as u32, channel: c });
+                max_at = Some(Location { x: (p % a.width as usize) as u32, y: (p / a.width as usize) as u32, channel: c });
             }
         }
         over_warn += warned as usize;

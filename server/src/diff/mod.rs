@@ -46,10 +46,7 @@ impl Image {
             Encoding::Srgb => colour::srgb_to_linear(v.clamp(0.0, 1.0)),
             Encoding::Linear => colour::tone_map_aces(if v.is_nan() { 0.0 } else { v }),
         };
-        self.values
-            .chunks_exact(nc)
-            .map(|p| if nc >= 3 { [p[0], p[1], p[2]] } else { [p[0]; 3] }.map(to_display))
-            .collect()
+        self.values.chunks_exact(nc).map(|p| if nc >= 3 { [p[0], p[1], p[2]] } else { [p[0]; 3] }.map(to_display)).collect()
     }
 }
 
@@ -91,9 +88,7 @@ fn load_png(mut file: std::fs::File) -> std::result::Result<Image, Box<dyn std::
         other => return Err(format!("unexpected PNG colour type {other:?} after expansion").into()),
     };
     let values = match info.bit_depth {
-        png::BitDepth::Sixteen => {
-            buf.chunks_exact(2).map(|s| u16::from_be_bytes([s[0], s[1]]) as f32 / 65535.0).collect()
-        }
+        png::BitDepth::Sixteen => buf.chunks_exact(2).map(|s| u16::from_be_bytes([s[0], s[1]]) as f32 / 65535.0).collect(),
         png::BitDepth::Eight => buf.iter().map(|&s| s as f32 / 255.0).collect(),
         other => return Err(format!("unexpected PNG bit depth {other:?} after expansion").into()),
     };
@@ -103,11 +98,5 @@ fn load_png(mut file: std::fs::File) -> std::result::Result<Image, Box<dyn std::
 /// The FLIP map of `test` against `reference` (same width and height) at `ppd` pixels per degree.
 pub fn flip(reference: &Image, test: &Image, ppd: f64) -> Vec<f32> {
     assert_eq!((reference.width, reference.height), (test.width, test.height), "flip: sizes differ");
-    flip::flip_map(
-        &reference.display_linear_rgb(),
-        &test.display_linear_rgb(),
-        reference.width as usize,
-        reference.height as usize,
-        ppd,
-    )
+    flip::flip_map(&reference.display_linear_rgb(), &test.display_linear_rgb(), reference.width as usize, reference.height as usize, ppd)
 }

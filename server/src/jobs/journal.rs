@@ -84,7 +84,8 @@ fn spec_json(s: &pb::JobSpec, owner: &str, reads: &[String]) -> String {
 
 fn spec_of(text: &str, what: &str) -> Result<(pb::JobSpec, String, Vec<String>)> {
     let v: serde_json::Value = serde_json::from_str(text).map_err(|e| JobError::Journal(format!("{what}: {e}")))?;
-    let text = |k: &str| v.get(k).and_then(|x| x.as_str()).map(str::to_string).ok_or_else(|| JobError::Journal(format!("{what}: no \"{k}\"")));
+    let text =
+        |k: &str| v.get(k).and_then(|x| x.as_str()).map(str::to_string).ok_or_else(|| JobError::Journal(format!("{what}: no \"{k}\"")));
     let flag = |k: &str| v.get(k).and_then(|x| x.as_bool()).unwrap_or(false);
     let spec = pb::JobSpec {
         frames: text("frames")?,
@@ -99,7 +100,11 @@ fn spec_of(text: &str, what: &str) -> Result<(pb::JobSpec, String, Vec<String>)>
         overwrite: flag("overwrite"),
     };
     let owner = text("owner").unwrap_or_else(|_| UNKNOWN_OWNER.to_string());
-    let reads = v.get("reads").and_then(|r| r.as_array()).map(|a| a.iter().filter_map(|x| x.as_str().map(str::to_string)).collect()).unwrap_or_default();
+    let reads = v
+        .get("reads")
+        .and_then(|r| r.as_array())
+        .map(|a| a.iter().filter_map(|x| x.as_str().map(str::to_string)).collect())
+        .unwrap_or_default();
     Ok((spec, owner, reads))
 }
 
@@ -346,7 +351,11 @@ mod tests {
                     let j = &j;
                     s.spawn(move || {
                         let spec = pb::JobSpec { name: format!("client {i}"), ..spec() };
-                        (j.create(&spec, &format!("user{i}"), &format!("{{\"relit_rig\": 1, \"lights\": [], \"n\": {i}}}"), &[]).unwrap(), i)
+                        (
+                            j.create(&spec, &format!("user{i}"), &format!("{{\"relit_rig\": 1, \"lights\": [], \"n\": {i}}}"), &[])
+                                .unwrap(),
+                            i,
+                        )
                     })
                 })
                 .collect();

@@ -216,7 +216,12 @@ impl Jobs {
         let t = Instant::now();
         let swept = recover::sweep(&root, &jobs_dir, &done);
         if swept != recover::Swept::default() {
-            info!(finished = swept.finished, removed = swept.removed, seconds = t.elapsed().as_secs_f64(), "temporary files of interrupted jobs recovered");
+            info!(
+                finished = swept.finished,
+                removed = swept.removed,
+                seconds = t.elapsed().as_secs_f64(),
+                "temporary files of interrupted jobs recovered"
+            );
         }
         let mut written = Written::default();
         for p in done.into_values().flatten() {
@@ -255,7 +260,8 @@ impl Jobs {
         }
         let (updates, _) = broadcast::channel(256);
         let table = Mutex::new(Table { jobs, stop: false, written });
-        let inner = Arc::new(Inner { root, journal, jobs_dir, table, wake: Condvar::new(), updates, activity, in_use, submitting: Mutex::new(()) });
+        let inner =
+            Arc::new(Inner { root, journal, jobs_dir, table, wake: Condvar::new(), updates, activity, in_use, submitting: Mutex::new(()) });
         let i = inner.clone();
         let runner = std::thread::Builder::new()
             .name("relit-jobs".into())
@@ -287,7 +293,11 @@ impl Jobs {
         }
         let out_pattern = FramePath::new(Path::new(&spec.output));
         if frames.len() > 1 && !out_pattern.is_padded() {
-            return Err(bad(format!("output {:?}: {} frames need a frame number in the name (e.g. shot.####.png)", spec.output, frames.len())));
+            return Err(bad(format!(
+                "output {:?}: {} frames need a frame number in the name (e.g. shot.####.png)",
+                spec.output,
+                frames.len()
+            )));
         }
         if !spec.exposure.is_finite() || spec.exposure.abs() > 64.0 {
             return Err(bad(format!("exposure {}: expected a finite number of stops within +-64", readable(spec.exposure))));
@@ -354,7 +364,8 @@ impl Jobs {
             }
         }
         // The rig travels with the job (a snapshot in its journal directory).
-        let mut journaled: Vec<String> = reads.keys().filter_map(|p| Some(p.strip_prefix(root).ok()?.to_string_lossy().into_owned())).collect();
+        let mut journaled: Vec<String> =
+            reads.keys().filter_map(|p| Some(p.strip_prefix(root).ok()?.to_string_lossy().into_owned())).collect();
         journaled.sort_unstable();
         let id = self.inner.journal.create(&spec, by.name(), &text, &journaled)?;
         let reading = hold_inputs(&self.inner.in_use, id, &reads);

@@ -107,7 +107,14 @@ mod tests {
         assert_eq!(classify(".~my.jobs.exr.job12.tmp"), Some(Temporary::Frame { job: 12, output: "my.jobs.exr" }));
         assert_eq!(classify(".~.~shot.0001.png.job3.tmp.4711.tmp"), Some(Temporary::Partial));
         // relit render's own temporary files, and files that only look alike, are not a job's.
-        for other in [".~shot.0001.png.4711.tmp", "shot.0001.png.job3.tmp", ".~shot.png.jobx.tmp", ".~.job3.tmp", ".~shot.png.job+3.tmp", ".~a.png.job3"] {
+        for other in [
+            ".~shot.0001.png.4711.tmp",
+            "shot.0001.png.job3.tmp",
+            ".~shot.png.jobx.tmp",
+            ".~.job3.tmp",
+            ".~shot.png.job+3.tmp",
+            ".~a.png.job3",
+        ] {
             assert_eq!(classify(other), None, "{other}");
         }
     }

@@ -153,7 +153,8 @@ fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result
     }
     let rig_text = j.rig_text(id)?;
     let rig = AnimatedRig::parse(&rig_text).map_err(|e| JobError::Rig(format!("rig {}: {e}", spec.rig)))?;
-    let kind = OutputKind::of(Path::new(&spec.output)).ok_or_else(|| JobError::BadSpec(format!("output {:?}: not .png or .exr", spec.output)))?;
+    let kind =
+        OutputKind::of(Path::new(&spec.output)).ok_or_else(|| JobError::BadSpec(format!("output {:?}: not .png or .exr", spec.output)))?;
     let opts = OutputOptions { kind, exposure: spec.exposure as f32, light_aovs: false, half: true };
     // Resolved again: the file may have changed since submission, and must still be under the root.
     let mapping = sandbox::mapping(root, &spec.mapping).map_err(JobError::Path)?;
@@ -188,7 +189,8 @@ fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result
         chunk.render(ctx, f).map_err(render)?;
         let rel = out_rel.frame(f).to_string_lossy().into_owned();
         if let Some(parent) = Path::new(&rel).parent().filter(|p| !p.as_os_str().is_empty()) {
-            sandbox::create_dirs(root, &parent.to_string_lossy(), "output folder").map_err(|m| JobError::Path(format!("frame {f}: {m}")))?;
+            sandbox::create_dirs(root, &parent.to_string_lossy(), "output folder")
+                .map_err(|m| JobError::Path(format!("frame {f}: {m}")))?;
         }
         let final_path = {
             let t = inner.table();
@@ -205,7 +207,10 @@ fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result
         };
         let tmp = temporary_name(&final_path, &tag).map_err(render)?;
         chunk.write(ctx, &tmp, &opts).map_err(render)?;
-        let committed = std::fs::File::open(&tmp).and_then(|file| file.sync_all()).map_err(|e| JobError::io(&tmp, e)).and_then(|_| j.done(id, f, &rel, false));
+        let committed = std::fs::File::open(&tmp)
+            .and_then(|file| file.sync_all())
+            .map_err(|e| JobError::io(&tmp, e))
+            .and_then(|_| j.done(id, f, &rel, false));
         if let Err(e) = committed {
             // Not journaled: the frame is not done, and its file would be an orphan.
             let _ = std::fs::remove_file(&tmp);

@@ -197,7 +197,11 @@ fn check_curve(m: &Map<String, Value>) -> Result<Curve<'_>, String> {
         let len = numbers(keys[0].1).map(|v| v.len());
         for (i, (_, v)) in keys.iter().enumerate() {
             match numbers(v) {
-                None => return Err(format!("keys[{i}]: {v} cannot be interpolated (a number or an array of numbers; use \"interp\": \"step\" for other values)")),
+                None => {
+                    return Err(format!(
+                    "keys[{i}]: {v} cannot be interpolated (a number or an array of numbers; use \"interp\": \"step\" for other values)"
+                ))
+                }
                 Some(n) if Some(n.len()) != len => {
                     return Err(format!("keys[{i}]: {} components where keys[0] has {}", n.len(), len.unwrap_or(0)))
                 }
@@ -344,9 +348,7 @@ mod tests {
 
     #[test]
     fn bad_curves_name_the_light_and_field() {
-        let err = |light: &str| {
-            AnimatedRig::parse(&format!("{{\"relit_rig\": 1, \"lights\": [{light}]}}")).unwrap_err()
-        };
+        let err = |light: &str| AnimatedRig::parse(&format!("{{\"relit_rig\": 1, \"lights\": [{light}]}}")).unwrap_err();
         assert_eq!(
             err(r#"{"name": "key", "intensity": {"keys": [[5, 1], [5, 2]]}}"#),
             "lights[0] \"key\": intensity: keys[1]: frames must increase (5 comes after 5)"
@@ -357,6 +359,8 @@ mod tests {
         assert!(err(r#"{"name": "key", "aim": {"keys": [[1, [0, 0]], [2, [0, 0, 1]]]}}"#).contains("3 components where keys[0] has 2"));
         assert!(err(r#"{"name": "key", "intensity": {"keys": [[1, 2]], "ease": 1}}"#).contains("unknown member \"ease\""));
         assert!(err(r#"{"name": "key", "type": {"keys": [[1, "omni"]], "interp": "step"}}"#).contains("type: cannot be keyframed"));
-        assert!(err(r#"{"name": "k", "blockers": [{"width": {"keys": [[1, "x"]]}}]}"#).contains("lights[0] \"k\": blockers[0].width: keys[0]"));
+        assert!(
+            err(r#"{"name": "k", "blockers": [{"width": {"keys": [[1, "x"]]}}]}"#).contains("lights[0] \"k\": blockers[0].width: keys[0]")
+        );
     }
 }

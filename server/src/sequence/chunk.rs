@@ -91,11 +91,8 @@ pub struct Chunk {
 impl Chunk {
     /// Starts reading the first frames' caches.
     pub fn new(spec: ChunkSpec) -> Chunk {
-        let paths: Vec<PathBuf> = if spec.cache.is_padded() {
-            spec.frames.iter().map(|&f| spec.cache.frame(f)).collect()
-        } else {
-            vec![spec.cache.frame(0)]
-        };
+        let paths: Vec<PathBuf> =
+            if spec.cache.is_padded() { spec.frames.iter().map(|&f| spec.cache.frame(f)).collect() } else { vec![spec.cache.frame(0)] };
         let prefetch = Prefetch::new(paths, spec.mapping.clone(), 1);
         Chunk { spec, prefetch, state: None, geometry: None, next: 0, cache_read: 0.0, schedulers: 0, lights_updated: 0, shadows_traced: 0 }
     }

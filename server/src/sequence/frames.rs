@@ -44,7 +44,10 @@ fn parse_item(item: &str) -> Result<Vec<i64>, String> {
     // The separator is the first '-' after the start's own sign.
     let Some(sep) = item.char_indices().skip(1).find(|&(_, c)| c == '-').map(|(i, _)| i) else {
         if let Some((f, s)) = item.split_once(['x', 'X']) {
-            return Err(format!("\"{item}\": a step (x{s}) needs a range such as {f}-{}x{s}", f.trim().parse::<i64>().map_or(100, |v| v + 99)));
+            return Err(format!(
+                "\"{item}\": a step (x{s}) needs a range such as {f}-{}x{s}",
+                f.trim().parse::<i64>().map_or(100, |v| v + 99)
+            ));
         }
         return Ok(vec![number(item)?]);
     };

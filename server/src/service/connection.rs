@@ -99,8 +99,15 @@ pub async fn refuse_busy<S: AsyncWrite + Unpin>(mut stream: S, message: &str) {
 
 /// Serves one accepted connection, which holds `pending` (a slot for connections that have not
 /// finished their handshake) until it has said Hello.
-pub async fn handle<S>(stream: S, peer: String, config: Arc<Config>, slots: Arc<Slots>, id: u64, pending: OwnedSemaphorePermit, mut stop: watch::Receiver<bool>)
-where
+pub async fn handle<S>(
+    stream: S,
+    peer: String,
+    config: Arc<Config>,
+    slots: Arc<Slots>,
+    id: u64,
+    pending: OwnedSemaphorePermit,
+    mut stop: watch::Receiver<bool>,
+) where
     S: AsyncRead + AsyncWrite + Send + 'static,
 {
     // Who the client is joins the span once it has said Hello: every line of the connection
@@ -176,10 +183,7 @@ async fn handshake<R: AsyncRead + Unpin>(
         _ => return Err(refused(ServiceError::unexpected("the first message must be Hello"))),
     };
     let permit = slots.connections.clone().try_acquire_owned().map_err(|_| {
-        refused(ServiceError::busy(format!(
-            "too many connections ({}, --max-connections); try again later",
-            config.limits.max_connections
-        )))
+        refused(ServiceError::busy(format!("too many connections ({}, --max-connections); try again later", config.limits.max_connections)))
     })?;
     info!(req = rid, identity = %identity.name, "hello");
     Ok((identity, Envelope { request_id: rid, body: Some(reply) }, permit))

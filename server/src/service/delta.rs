@@ -41,7 +41,12 @@ pub fn apply(
             Some(Kind::Vector(v)) => DeltaValue::Vector(v.v.clone()),
             Some(Kind::Ids(ids)) => DeltaValue::Ids(ids.ids.clone()),
             Some(Kind::Clear(_)) => DeltaValue::Clear,
-            None => return Err(format!("light \"{}\": field \"{name}\": the value is empty (set one of number, flag, text, vector, ids, clear)", light.name)),
+            None => {
+                return Err(format!(
+                    "light \"{}\": field \"{name}\": the value is empty (set one of number, flag, text, vector, ids, clear)",
+                    light.name
+                ))
+            }
         };
         delta.push((name.clone(), value));
     }

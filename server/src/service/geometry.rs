@@ -51,7 +51,9 @@ impl Geometries {
             return Ok(Some(l));
         }
         // Loaded outside the lock: another session's open does not wait for this one's BVH.
-        let Some(geometry) = crate::shadows::load_geometry(cache, stand_in, Some(root)).map_err(|e| ServiceError::bad_input(e.to_string()))? else {
+        let Some(geometry) =
+            crate::shadows::load_geometry(cache, stand_in, Some(root)).map_err(|e| ServiceError::bad_input(e.to_string()))?
+        else {
             return Ok(None);
         };
         let bytes = geometry.scene.info().triangles * BYTES_PER_TRIANGLE;

@@ -98,7 +98,14 @@ pub struct Config {
 }
 
 impl Config {
-    pub fn new(root: PathBuf, tokens: Tokens, limits: Limits, ctx: Arc<Context>, jobs: Option<Arc<crate::jobs::Jobs>>, activity: Arc<crate::jobs::Activity>) -> Config {
+    pub fn new(
+        root: PathBuf,
+        tokens: Tokens,
+        limits: Limits,
+        ctx: Arc<Context>,
+        jobs: Option<Arc<crate::jobs::Jobs>>,
+        activity: Arc<crate::jobs::Activity>,
+    ) -> Config {
         let budget = budget::Budget::new(limits.max_sessions, limits.memory);
         Config { root, tokens, limits, ctx, jobs, activity, budget, geometries: Default::default() }
     }

@@ -164,11 +164,7 @@ mod tests {
     use super::*;
 
     fn req(region: Option<(u32, u32, u32, u32)>, scale: u32) -> pb::FrameRequest {
-        pb::FrameRequest {
-            region: region.map(|(x, y, width, height)| pb::Region { x, y, width, height }),
-            scale,
-            ..Default::default()
-        }
+        pb::FrameRequest { region: region.map(|(x, y, width, height)| pb::Region { x, y, width, height }), scale, ..Default::default() }
     }
 
     #[test]

@@ -14,17 +14,17 @@ use std::time::{Duration, Instant};
 
 use relit_compute::frame::PixelFormat;
 use relit_compute::light::{CacheData, Light, Rig};
+use relit_compute::scheduler::BuildOptions;
 use relit_compute::Context;
 use relit_engine::Cache;
-use relit_compute::scheduler::BuildOptions;
 use relit_proto::pb;
 use tokio::sync::oneshot;
 use tracing::{error, info};
 
 use super::budget::Reservation;
 use super::error::{Result, ServiceError};
-use crate::numbers::readable;
 use super::pixels::{self, Pixels, View};
+use crate::numbers::readable;
 use crate::session::{Session, ShadowState, StalePolicy};
 use crate::shadows::ShadowGeometry;
 
@@ -202,7 +202,8 @@ impl State {
                     build_slice: BUILD_SLICE,
                     abort: Some(self.abort.clone()),
                 };
-                let r = Session::build(&self.ctx, &self.data, self.cache.clone(), &rig, self.geometry.clone(), StalePolicy::KeepLast, options);
+                let r =
+                    Session::build(&self.ctx, &self.data, self.cache.clone(), &rig, self.geometry.clone(), StalePolicy::KeepLast, options);
                 let _ = reply.send(match r {
                     Ok(s) => {
                         self.session = Some(s);
@@ -263,11 +264,7 @@ impl State {
     }
 
     /// Adds or removes a light after the edits queued before it (their indices are the old rig's).
-    fn structural(
-        &mut self,
-        edit_id: u64,
-        f: impl FnOnce(&Context, &mut Session) -> crate::Result<()>,
-    ) -> Result<()> {
+    fn structural(&mut self, edit_id: u64, f: impl FnOnce(&Context, &mut Session) -> crate::Result<()>) -> Result<()> {
         self.take_edits()?;
         let ctx = self.ctx.clone();
         let s = self.session()?;
@@ -283,8 +280,7 @@ impl State {
         let s = self.session()?;
         let lights: Vec<Light> = s.scheduler().lights().cloned().collect();
         let masks: Vec<Option<&[f32]>> = (0..lights.len()).map(|i| s.shadow_mask(i)).collect();
-        let picked = crate::manipulate::pick(&data, &Rig { lights: lights.clone() }, &masks, x, y)
-            .map_err(ServiceError::bad_input)?;
+        let picked = crate::manipulate::pick(&data, &Rig { lights: lights.clone() }, &masks, x, y).map_err(ServiceError::bad_input)?;
         Ok(pb::PickResult {
             object_id: picked.object_id,
             brightest_light: picked.lights.first().map(|l| l.0.clone()).unwrap_or_default(),
@@ -377,7 +373,8 @@ impl State {
 
 /// The request's format and view, once its fields are checked (region and scale against the frame).
 pub fn check_request(req: &pb::FrameRequest, width: u32, height: u32) -> Result<(pb::PixelFormat, View)> {
-    let format = pb::PixelFormat::try_from(req.format).map_err(|_| ServiceError::bad_input(format!("unknown pixel format {}", req.format)))?;
+    let format =
+        pb::PixelFormat::try_from(req.format).map_err(|_| ServiceError::bad_input(format!("unknown pixel format {}", req.format)))?;
     if !req.exposure.is_finite() || req.exposure.abs() > 64.0 {
         return Err(ServiceError::bad_input(format!("exposure {} is not a finite number of stops within +-64", readable(req.exposure))));
     }

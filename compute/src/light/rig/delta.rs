@@ -53,11 +53,7 @@ pub fn apply_delta(
     source: &str,
     load_image: &dyn Fn(&Path) -> Result<Image, String>,
 ) -> Result<Light, RigError> {
-    let label = LightRef {
-        index: 0,
-        name: (!light.name.is_empty()).then(|| light.name.clone()),
-        show_index: false,
-    };
+    let label = LightRef { index: 0, name: (!light.name.is_empty()).then(|| light.name.clone()), show_index: false };
     // A delta has no text: its problems have no position.
     let at = Pos { line: 0, column: 0 };
     let mut problems = Problems::new();
@@ -96,9 +92,7 @@ pub fn apply_delta(
         }
     }
 
-    let shadow_off = set
-        .iter()
-        .any(|(k, n)| *k == "shadow" && n.value == Value::Bool(false));
+    let shadow_off = set.iter().any(|(k, n)| *k == "shadow" && n.value == Value::Bool(false));
     let mut values: Vec<(&str, Raw<'_>)> = Vec::with_capacity(FIELDS.len());
     for field in FIELDS {
         if let Some((_, node)) = set.iter().find(|(k, _)| *k == field.name) {
@@ -112,11 +106,7 @@ pub fn apply_delta(
 
     let mut f = Fields::from_values(values, cleared, Some(label.clone()), at, &mut problems);
     let result = read_light(&mut f, load_image);
-    if result
-        .shadow
-        .as_ref()
-        .is_some_and(|s| s.from.as_deref() == Some(result.name.as_str()))
-    {
+    if result.shadow.as_ref().is_some_and(|s| s.from.as_deref() == Some(result.name.as_str())) {
         let reason = shadow::SELF_SHARE.to_string();
         record(&mut problems, Some(&label), Some("shadowfrom".to_string()), at, reason);
     }
@@ -128,13 +118,7 @@ pub fn apply_delta(
 
 /// A delta value as the JSON value a rig file would hold.
 fn node_of(v: &DeltaValue, pos: Pos) -> Node {
-    let number = |x: f64| Node {
-        value: Value::Number(Number {
-            text: f64_text(x),
-            value: x,
-        }),
-        pos,
-    };
+    let number = |x: f64| Node { value: Value::Number(Number { text: f64_text(x), value: x }), pos };
     let value = match v {
         DeltaValue::Number(x) => return number(*x),
         DeltaValue::Flag(b) => Value::Bool(*b),

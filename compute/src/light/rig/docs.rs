@@ -24,17 +24,9 @@ pub fn update_doc_tables(doc: &str) -> Result<String, String> {
     for (name, table) in doc_tables() {
         let begin = format!("<!-- BEGIN GENERATED TABLE {name} ");
         let end = format!("<!-- END GENERATED TABLE {name} -->");
-        let b = out
-            .find(&begin)
-            .ok_or_else(|| format!("no \"{begin}...-->\" line"))?;
-        let body = b + out[b..]
-            .find('\n')
-            .ok_or_else(|| format!("the \"{begin}\" marker ends the file"))?
-            + 1;
-        let e = body
-            + out[body..]
-                .find(&end)
-                .ok_or_else(|| format!("no \"{end}\" after \"{begin}\""))?;
+        let b = out.find(&begin).ok_or_else(|| format!("no \"{begin}...-->\" line"))?;
+        let body = b + out[b..].find('\n').ok_or_else(|| format!("the \"{begin}\" marker ends the file"))? + 1;
+        let e = body + out[body..].find(&end).ok_or_else(|| format!("no \"{end}\" after \"{begin}\""))?;
         out.replace_range(body..e, &table);
     }
     Ok(out)
@@ -98,10 +90,7 @@ fn components_table() -> String {
     let mut s = header(&["component", "fields (default)", "rules"]);
     for g in Group::COMPONENTS {
         let fields: Vec<&Field> = FIELDS.iter().filter(|f| f.group == g).collect();
-        let listed: Vec<String> = fields
-            .iter()
-            .map(|f| format!("{} ({})", code(f.name), default_text(f)))
-            .collect();
+        let listed: Vec<String> = fields.iter().map(|f| format!("{} ({})", code(f.name), default_text(f))).collect();
         // Fields of one range together, in the order their ranges first appear.
         let mut ranges: Vec<(String, Vec<&str>)> = Vec::new();
         for f in &fields {
@@ -114,10 +103,7 @@ fn components_table() -> String {
                 None => ranges.push((r, vec![f.name])),
             }
         }
-        let mut rules: Vec<String> = ranges
-            .into_iter()
-            .map(|(r, names)| format!("{} {r}", names.join(", ")))
-            .collect();
+        let mut rules: Vec<String> = ranges.into_iter().map(|(r, names)| format!("{} {r}", names.join(", "))).collect();
         if !g.rule().is_empty() {
             rules.push(g.rule().to_string());
         }
@@ -143,15 +129,9 @@ fn types_table() -> String {
 fn blockers_table() -> String {
     let mut s = header(&["field", "value", "default", "rule"]);
     for f in BLOCKER_FIELDS {
-        let default = f
-            .default
-            .map_or_else(|| value_text(&f.default_value()), str::to_string);
+        let default = f.default.map_or_else(|| value_text(&f.default_value()), str::to_string);
         let r = range_text(f.kind, f.range);
-        let rule = if r.is_empty() {
-            f.doc.to_string()
-        } else {
-            format!("{r}; {}", f.doc)
-        };
+        let rule = if r.is_empty() { f.doc.to_string() } else { format!("{r}; {}", f.doc) };
         s.push_str(&row(&[code(f.name), f.kind.doc(), default, rule]));
     }
     s
@@ -161,11 +141,7 @@ fn shadows_table() -> String {
     let mut s = header(&["field", "value (default)", "types", "rule and meaning"]);
     for f in FIELDS.iter().filter(|f| f.group == Group::Shadow) {
         let r = range_text(f.kind, f.range);
-        let rule = if r.is_empty() {
-            f.doc.to_string()
-        } else {
-            format!("{r}; {}", f.doc)
-        };
+        let rule = if r.is_empty() { f.doc.to_string() } else { format!("{r}; {}", f.doc) };
         let value = format!("{} ({})", f.value_text(), default_text(f));
         s.push_str(&row(&[code(f.name), value, types_text(f), rule]));
     }

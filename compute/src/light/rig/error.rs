@@ -69,12 +69,7 @@ pub enum RigError {
     Read { file: String, message: String },
     /// The text is not JSON; nothing past this point was read.
     #[error("{file}: line {line}, column {column}: JSON syntax error: {message}")]
-    Syntax {
-        file: String,
-        line: u32,
-        column: u32,
-        message: String,
-    },
+    Syntax { file: String, line: u32, column: u32, message: String },
     /// Valid JSON, not a valid rig (or a refused delta): the problems found, in file order,
     /// up to [`MAX_PROBLEMS`], and how many more there were.
     #[error("{}", problem_lines(.file, .problems, *.more))]
@@ -105,11 +100,7 @@ impl RigError {
 }
 
 fn problem_lines(file: &str, problems: &[Problem], more: usize) -> String {
-    let mut lines: Vec<String> = problems
-        .iter()
-        .take(SHOWN_PROBLEMS)
-        .map(|p| format!("{file}: {p}"))
-        .collect();
+    let mut lines: Vec<String> = problems.iter().take(SHOWN_PROBLEMS).map(|p| format!("{file}: {p}")).collect();
     let rest = problems.len().saturating_sub(SHOWN_PROBLEMS) + more;
     if rest > 0 {
         let s = if rest == 1 { "" } else { "s" };

@@ -86,28 +86,12 @@ impl Problems {
             return None;
         }
         self.list.sort_by_key(|p| (p.line, p.column));
-        Some(RigError::Invalid {
-            file: file.to_string(),
-            problems: self.list,
-            more: self.more,
-        })
+        Some(RigError::Invalid { file: file.to_string(), problems: self.list, more: self.more })
     }
 }
 
-pub(super) fn record(
-    problems: &mut Problems,
-    light: Option<&LightRef>,
-    field: Option<String>,
-    pos: Pos,
-    reason: String,
-) {
-    problems.push(Problem {
-        light: light.cloned(),
-        field,
-        reason,
-        line: pos.line,
-        column: pos.column,
-    });
+pub(super) fn record(problems: &mut Problems, light: Option<&LightRef>, field: Option<String>, pos: Pos, reason: String) {
+    problems.push(Problem { light: light.cloned(), field, reason, line: pos.line, column: pos.column });
 }
 
 /// Where a field's value comes from.
@@ -150,11 +134,7 @@ impl<'a, 'p> Fields<'a, 'p> {
         let mut suggested = Vec::new();
         for m in members {
             let unknown = !known.contains(&m.key.as_str());
-            let first = if unknown {
-                None
-            } else {
-                fields.iter().find(|(k, _)| *k == m.key)
-            };
+            let first = if unknown { None } else { fields.iter().find(|(k, _)| *k == m.key) };
             if !unknown && first.is_none() {
                 fields.push((m.key.as_str(), Raw::Json(&m.value)));
                 continue;
@@ -165,10 +145,7 @@ impl<'a, 'p> Fields<'a, 'p> {
             }
             let field = Some(format!("{prefix}{}", m.key));
             let reason = match first {
-                Some((_, Raw::Json(first))) => format!(
-                    "given twice (first at line {}, column {})",
-                    first.pos.line, first.pos.column
-                ),
+                Some((_, Raw::Json(first))) => format!("given twice (first at line {}, column {})", first.pos.line, first.pos.column),
                 Some(_) => "given twice".to_string(),
                 None => match closest(&m.key, known) {
                     Some(s) => {
@@ -180,15 +157,7 @@ impl<'a, 'p> Fields<'a, 'p> {
             };
             record(problems, light.as_ref(), field, m.key_pos, reason);
         }
-        Fields {
-            light,
-            prefix: prefix.to_string(),
-            pos,
-            fields,
-            suggested,
-            cleared: Vec::new(),
-            problems,
-        }
+        Fields { light, prefix: prefix.to_string(), pos, fields, suggested, cleared: Vec::new(), problems }
     }
 
     /// Fields whose names are already checked (a delta's), with the names a delta cleared.
@@ -199,15 +168,7 @@ impl<'a, 'p> Fields<'a, 'p> {
         pos: Pos,
         problems: &'p mut Problems,
     ) -> Self {
-        Fields {
-            light,
-            prefix: String::new(),
-            pos,
-            fields,
-            suggested: Vec::new(),
-            cleared,
-            problems,
-        }
+        Fields { light, prefix: String::new(), pos, fields, suggested: Vec::new(), cleared, problems }
     }
 
     pub fn light(&self) -> Option<&LightRef> {
@@ -285,10 +246,7 @@ impl<'a, 'p> Fields<'a, 'p> {
             Kind::Text => self.string(key).good().map(Val::Text),
             Kind::Choice { what, names } => self.choice(key, what, names).good().map(Val::Text),
             Kind::Integer(lo, hi) => self.integer(key, lo, hi).good().map(Val::Integer),
-            Kind::Ids => self
-                .ids(key)
-                .good()
-                .map(|ids| Val::Ids(std::borrow::Cow::Owned(ids))),
+            Kind::Ids => self.ids(key).good().map(|ids| Val::Ids(std::borrow::Cow::Owned(ids))),
             Kind::Degrees => self.angle(key, range).good().map(Val::Angle),
             Kind::Image | Kind::Blockers => None,
         }
@@ -315,9 +273,7 @@ impl<'a, 'p> Fields<'a, 'p> {
         let items: Vec<Result<f32, String>> = match self.raw(key) {
             None => return Got::Missing,
             Some(Raw::Json(node)) => match &node.value {
-                Value::Array(items) if items.len() == N => {
-                    items.iter().map(|item| number_of(item, range)).collect()
-                }
+                Value::Array(items) if items.len() == N => items.iter().map(|item| number_of(item, range)).collect(),
                 Value::Array(items) => {
                     let reason = format!("expected {N} numbers, found {}", items.len());
                     self.problem(key, reason);
@@ -456,19 +412,9 @@ impl<'a, 'p> Fields<'a, 'p> {
         let mut bad = false;
         for (i, item) in items.iter().enumerate() {
             let id = match &item.value {
-                Value::Number(n)
-                    if n.value.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&n.value) =>
-                {
-                    Ok(n.value as u32)
-                }
-                Value::Number(n) => Err(format!(
-                    "element {i}: {} is not an object id (ids are non-negative integers)",
-                    n.text
-                )),
-                other => Err(format!(
-                    "element {i}: expected an object id (a non-negative integer), found {}",
-                    other.kind()
-                )),
+                Value::Number(n) if n.value.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&n.value) => Ok(n.value as u32),
+                Value::Number(n) => Err(format!("element {i}: {} is not an object id (ids are non-negative integers)", n.text)),
+                other => Err(format!("element {i}: expected an object id (a non-negative integer), found {}", other.kind())),
             };
             match id {
                 Ok(id) => out.push(id),
@@ -544,10 +490,7 @@ fn number_of(node: &Node, range: Range) -> Result<f32, String> {
     // Parse the literal itself as f32 (correctly rounded) rather than rounding the f64 again.
     let v: f32 = n.text.parse().unwrap_or(n.value as f32);
     if !v.is_finite() {
-        return Err(format!(
-            "{} is not a finite number (beyond the 32-bit float range)",
-            n.text
-        ));
+        return Err(format!("{} is not a finite number (beyond the 32-bit float range)", n.text));
     }
     if !range.admits(v) {
         return Err(format!("{} is out of range ({})", n.text, range.rule()));

@@ -75,21 +75,12 @@ pub struct SyntaxError {
 /// Parses one JSON document (a leading UTF-8 byte-order mark is skipped).
 pub fn parse(text: &str) -> Result<Node, SyntaxError> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let mut p = Parser {
-        s: text.as_bytes(),
-        i: 0,
-        line: 1,
-        column: 1,
-        depth: 0,
-    };
+    let mut p = Parser { s: text.as_bytes(), i: 0, line: 1, column: 1, depth: 0 };
     p.skip_ws();
     let node = p.value()?;
     p.skip_ws();
     if p.i < p.s.len() {
-        return Err(p.error(format!(
-            "unexpected {} after the end of the document",
-            p.describe_here()
-        )));
+        return Err(p.error(format!("unexpected {} after the end of the document", p.describe_here())));
     }
     Ok(node)
 }
@@ -104,17 +95,11 @@ struct Parser<'a> {
 
 impl Parser<'_> {
     fn pos(&self) -> Pos {
-        Pos {
-            line: self.line,
-            column: self.column,
-        }
+        Pos { line: self.line, column: self.column }
     }
 
     fn error(&self, message: String) -> SyntaxError {
-        SyntaxError {
-            pos: self.pos(),
-            message,
-        }
+        SyntaxError { pos: self.pos(), message }
     }
 
     fn peek(&self) -> Option<u8> {
@@ -164,9 +149,7 @@ impl Parser<'_> {
             Some(b'"') => Value::String(self.string()?),
             Some(b'-' | b'+' | b'0'..=b'9') => self.number()?,
             Some(b) if b.is_ascii_alphabetic() => self.word(String::new(), pos)?,
-            Some(_) => {
-                return Err(self.error(format!("expected a value, found {}", self.describe_here())))
-            }
+            Some(_) => return Err(self.error(format!("expected a value, found {}", self.describe_here()))),
         };
         Ok(Node { value, pos })
     }
@@ -192,28 +175,18 @@ impl Parser<'_> {
         loop {
             self.skip_ws();
             if self.peek() != Some(b'"') {
-                return Err(self.error(format!(
-                    "expected a member name in double quotes, found {}",
-                    self.describe_here()
-                )));
+                return Err(self.error(format!("expected a member name in double quotes, found {}", self.describe_here())));
             }
             let key_pos = self.pos();
             let key = self.string()?;
             self.skip_ws();
             if self.peek() != Some(b':') {
-                return Err(self.error(format!(
-                    "expected ':' after \"{key}\", found {}",
-                    self.describe_here()
-                )));
+                return Err(self.error(format!("expected ':' after \"{key}\", found {}", self.describe_here())));
             }
             self.bump();
             self.skip_ws();
             let value = self.value()?;
-            members.push(Member {
-                key,
-                key_pos,
-                value,
-            });
+            members.push(Member { key, key_pos, value });
             self.skip_ws();
             match self.peek() {
                 Some(b',') => {
@@ -228,12 +201,7 @@ impl Parser<'_> {
                     self.depth -= 1;
                     return Ok(Value::Object(members));
                 }
-                _ => {
-                    return Err(self.error(format!(
-                        "expected ',' or '}}' after an object member, found {}",
-                        self.describe_here()
-                    )))
-                }
+                _ => return Err(self.error(format!("expected ',' or '}}' after an object member, found {}", self.describe_here()))),
             }
         }
     }
@@ -265,12 +233,7 @@ impl Parser<'_> {
                     self.depth -= 1;
                     return Ok(Value::Array(items));
                 }
-                _ => {
-                    return Err(self.error(format!(
-                        "expected ',' or ']' after an array element, found {}",
-                        self.describe_here()
-                    )))
-                }
+                _ => return Err(self.error(format!("expected ',' or ']' after an array element, found {}", self.describe_here()))),
             }
         }
     }
@@ -280,9 +243,7 @@ impl Parser<'_> {
         let mut out: Vec<u8> = Vec::new();
         loop {
             match self.peek() {
-                None => {
-                    return Err(self.error("unterminated string (missing closing '\"')".to_string()))
-                }
+                None => return Err(self.error("unterminated string (missing closing '\"')".to_string())),
                 Some(b'"') => {
                     self.bump();
                     // The input is a &str and escapes push whole characters, so this is UTF-8.
@@ -306,21 +267,13 @@ impl Parser<'_> {
                             out.extend_from_slice(c.encode_utf8(&mut buf).as_bytes());
                             continue;
                         }
-                        _ => {
-                            return Err(self.error(format!(
-                                "invalid escape '\\' followed by {}",
-                                self.describe_here()
-                            )))
-                        }
+                        _ => return Err(self.error(format!("invalid escape '\\' followed by {}", self.describe_here()))),
                     };
                     self.bump();
                     out.push(c as u8);
                 }
                 Some(b) if b < 0x20 => {
-                    return Err(self.error(format!(
-                        "{} inside a string (write it as an escape, e.g. \\n)",
-                        self.describe_here()
-                    )))
+                    return Err(self.error(format!("{} inside a string (write it as an escape, e.g. \\n)", self.describe_here())))
                 }
                 Some(b) => {
                     out.push(b);
@@ -345,8 +298,7 @@ impl Parser<'_> {
             }
             return Err(self.error("unpaired UTF-16 surrogate in a \\u escape".to_string()));
         }
-        char::from_u32(hi)
-            .ok_or_else(|| self.error("unpaired UTF-16 surrogate in a \\u escape".to_string()))
+        char::from_u32(hi).ok_or_else(|| self.error("unpaired UTF-16 surrogate in a \\u escape".to_string()))
     }
 
     fn hex4(&mut self) -> Result<u32, SyntaxError> {
@@ -354,12 +306,7 @@ impl Parser<'_> {
         for _ in 0..4 {
             let d = match self.peek() {
                 Some(b) if b.is_ascii_hexdigit() => (b as char).to_digit(16).unwrap(),
-                _ => {
-                    return Err(self.error(format!(
-                        "expected 4 hex digits after \\u, found {}",
-                        self.describe_here()
-                    )))
-                }
+                _ => return Err(self.error(format!("expected 4 hex digits after \\u, found {}", self.describe_here()))),
             };
             v = v * 16 + d;
             self.bump();
@@ -387,10 +334,7 @@ impl Parser<'_> {
                 return self.word(text, start);
             }
             if sign == b'+' {
-                return Err(SyntaxError {
-                    pos: start,
-                    message: "a number cannot start with '+'".to_string(),
-                });
+                return Err(SyntaxError { pos: start, message: "a number cannot start with '+'".to_string() });
             }
         }
         let int_start = self.pos();
@@ -399,19 +343,13 @@ impl Parser<'_> {
             return Err(self.error(format!("expected a digit, found {}", self.describe_here())));
         }
         if n > 1 && text.trim_start_matches('-').starts_with('0') {
-            return Err(SyntaxError {
-                pos: int_start,
-                message: "a number cannot have a leading zero".to_string(),
-            });
+            return Err(SyntaxError { pos: int_start, message: "a number cannot have a leading zero".to_string() });
         }
         if self.peek() == Some(b'.') {
             text.push('.');
             self.bump();
             if self.digits(&mut text) == 0 {
-                return Err(self.error(format!(
-                    "expected a digit after '.', found {}",
-                    self.describe_here()
-                )));
+                return Err(self.error(format!("expected a digit after '.', found {}", self.describe_here())));
             }
         }
         if let Some(e @ (b'e' | b'E')) = self.peek() {
@@ -422,19 +360,14 @@ impl Parser<'_> {
                 self.bump();
             }
             if self.digits(&mut text) == 0 {
-                return Err(self.error(format!(
-                    "expected a digit in the exponent, found {}",
-                    self.describe_here()
-                )));
+                return Err(self.error(format!("expected a digit in the exponent, found {}", self.describe_here())));
             }
         }
         if matches!(self.peek(), Some(b) if b.is_ascii_alphanumeric() || b == b'.' || b == b'_') {
             return Err(self.error(format!("unexpected {} in a number", self.describe_here())));
         }
         // Rust's float parser accepts exactly this grammar and rounds correctly; overflow gives inf.
-        let value = text
-            .parse::<f64>()
-            .expect("JSON number grammar parses as f64");
+        let value = text.parse::<f64>().expect("JSON number grammar parses as f64");
         Ok(Value::Number(Number { text, value }))
     }
 
@@ -461,20 +394,10 @@ impl Parser<'_> {
             "inf" | "infinity" if negative => f64::NEG_INFINITY,
             "inf" | "infinity" => f64::INFINITY,
             _ => {
-                let hint = if sign.is_empty() {
-                    " (strings need double quotes)"
-                } else {
-                    ""
-                };
-                return Err(SyntaxError {
-                    pos: start,
-                    message: format!("unexpected word '{sign}{word}'{hint}"),
-                });
+                let hint = if sign.is_empty() { " (strings need double quotes)" } else { "" };
+                return Err(SyntaxError { pos: start, message: format!("unexpected word '{sign}{word}'{hint}") });
             }
         };
-        Ok(Value::Number(Number {
-            text: format!("{sign}{word}"),
-            value,
-        }))
+        Ok(Value::Number(Number { text: format!("{sign}{word}"), value }))
     }
 }

@@ -8,8 +8,7 @@ use super::error::LightRef;
 use super::fields::{record, Fields, Got, Problems, Raw};
 use super::json::{Node, Value};
 use super::schema::{
-    self, article, takes, Range, Val, BLOCKER_DEFAULT, BLOCKER_FIELDS,
-    BLOCKER_FIELD_NAMES, FIELDS, FIELD_NAMES, TYPE_NAMES,
+    self, article, takes, Range, Val, BLOCKER_DEFAULT, BLOCKER_FIELDS, BLOCKER_FIELD_NAMES, FIELDS, FIELD_NAMES, TYPE_NAMES,
 };
 use super::shadow;
 use crate::light::model::{Blocker, Image, Light, LightType, Linking};
@@ -34,12 +33,7 @@ pub(super) fn usable_name(node: &Node) -> Option<&str> {
 
 /// Reads one light of a rig file, recording every problem. Returns the light as far as it
 /// could be read (the caller discards it when any problem was recorded).
-pub(super) fn parse_light(
-    node: &Node,
-    label: LightRef,
-    load_image: LoadImage<'_>,
-    problems: &mut Problems,
-) -> Option<Light> {
+pub(super) fn parse_light(node: &Node, label: LightRef, load_image: LoadImage<'_>, problems: &mut Problems) -> Option<Light> {
     let Value::Object(members) = &node.value else {
         let reason = format!("expected an object (a light), found {}", node.value.kind());
         record(problems, Some(&label), None, node.pos, reason);
@@ -54,10 +48,7 @@ pub(super) fn parse_light(
 pub(super) fn read_light(f: &mut Fields<'_, '_>, load_image: LoadImage<'_>) -> Light {
     let name = match f.string("name") {
         Got::Good("") => {
-            f.problem(
-                "name",
-                "is empty (every light needs a unique, non-empty name)".to_string(),
-            );
+            f.problem("name", "is empty (every light needs a unique, non-empty name)".to_string());
             String::new()
         }
         Got::Good(s) => s.to_string(),
@@ -84,24 +75,12 @@ pub(super) fn read_light(f: &mut Fields<'_, '_>, load_image: LoadImage<'_>) -> L
     // --- base parameters ---
     let position = f.vector::<3>("position", Range::Any);
     if position.is_missing() && kind.is_some_and(|k| k != LightType::Dome) {
-        f.missing(
-            "position",
-            &format!("required for a {} light", kind.unwrap().name()),
-        );
+        f.missing("position", &format!("required for a {} light", kind.unwrap().name()));
     }
     let aim = f.vector::<3>("aim", Range::Any);
-    let aim_required = matches!(
-        kind,
-        Some(LightType::Spot | LightType::Distant | LightType::Rect)
-    );
+    let aim_required = matches!(kind, Some(LightType::Spot | LightType::Distant | LightType::Rect));
     if aim.is_missing() && aim_required {
-        f.missing(
-            "aim",
-            &format!(
-                "required for a {} light: the point it aims at",
-                kind.unwrap().name()
-            ),
-        );
+        f.missing("aim", &format!("required for a {} light: the point it aims at", kind.unwrap().name()));
     }
     let up = f.vector::<3>("up", Range::Any);
     let p = position.clone().or([0.0; 3]);
@@ -112,12 +91,7 @@ pub(super) fn read_light(f: &mut Fields<'_, '_>, load_image: LoadImage<'_>) -> L
 
     // The light space needs a real position and aim (a left-out aim of an omni is a default).
     let placed = !(position.is_missing() || aim.is_missing() && aim_required);
-    if kind != Some(LightType::Dome)
-        && placed
-        && !position.is_bad()
-        && !aim.is_bad()
-        && !up.is_bad()
-    {
+    if kind != Some(LightType::Dome) && placed && !position.is_bad() && !aim.is_bad() && !up.is_bad() {
         check_light_space(f, &light);
     }
 
@@ -197,31 +171,18 @@ fn check_light_space(f: &mut Fields<'_, '_>, light: &Light) {
     let z = sub(light.aim, light.position);
     let zl = len(z);
     if zl < EPS_LENGTH {
-        f.problem(
-            "aim",
-            "is the same point as position (the light has no direction)".to_string(),
-        );
+        f.problem("aim", "is the same point as position (the light has no direction)".to_string());
         return;
     }
     let ul = len(light.up.map(f64::from));
     if ul < EPS_LENGTH {
-        f.problem(
-            "up",
-            "is a zero vector (it orients the light around its aim)".to_string(),
-        );
+        f.problem("up", "is a zero vector (it orients the light around its aim)".to_string());
         return;
     }
     let c = cross(z, light.up.map(f64::from));
     if len(c) / (zl * ul) < EPS_PARALLEL {
-        let why = if f.has("aim") {
-            "aim - position"
-        } else {
-            "world -Z, the default when aim is left out"
-        };
-        f.problem(
-            "up",
-            format!("is parallel to the aim direction ({why}): the light's x axis is undefined"),
-        );
+        let why = if f.has("aim") { "aim - position" } else { "world -Z, the default when aim is left out" };
+        f.problem("up", format!("is parallel to the aim direction ({why}): the light's x axis is undefined"));
     }
 }
 
@@ -233,21 +194,9 @@ fn check_zrange(f: &mut Fields<'_, '_>, light: &Light, bad: &[&str]) {
         return;
     }
     if !f.has("cutoff") {
-        f.problem(
-            "cuton",
-            format!(
-                "{} is beyond the default cutoff ({:e}): give a cutoff",
-                z.cuton, z.cutoff
-            ),
-        );
+        f.problem("cuton", format!("{} is beyond the default cutoff ({:e}): give a cutoff", z.cuton, z.cutoff));
     } else {
-        f.problem(
-            "cutoff",
-            format!(
-                "{} is less than cuton ({}) (must be >= cuton)",
-                z.cutoff, z.cuton
-            ),
-        );
+        f.problem("cutoff", format!("{} is less than cuton ({}) (must be >= cuton)", z.cutoff, z.cuton));
     }
 }
 
@@ -259,11 +208,7 @@ fn read_linking(f: &mut Fields<'_, '_>) -> Option<Linking> {
         (Got::Missing, e) => Some(Linking::Exclude(e.or(Vec::new()))),
         (i, Got::Missing) => Some(Linking::Include(i.or(Vec::new()))),
         (i, _) => {
-            f.problem(
-                "exclude",
-                "both \"include\" and \"exclude\" are given (a light takes one of them)"
-                    .to_string(),
-            );
+            f.problem("exclude", "both \"include\" and \"exclude\" are given (a light takes one of them)".to_string());
             Some(Linking::Include(i.or(Vec::new())))
         }
     }
@@ -282,10 +227,7 @@ fn read_blockers(f: &mut Fields<'_, '_>) -> Vec<Blocker> {
     let items = match &node.value {
         Value::Array(items) => items,
         other => {
-            f.problem(
-                "blockers",
-                format!("expected an array of blockers, found {}", other.kind()),
-            );
+            f.problem("blockers", format!("expected an array of blockers, found {}", other.kind()));
             return Vec::new();
         }
     };
@@ -293,24 +235,11 @@ fn read_blockers(f: &mut Fields<'_, '_>) -> Vec<Blocker> {
     for (i, item) in items.iter().enumerate() {
         let prefix = format!("blockers[{i}].");
         let Value::Object(members) = &item.value else {
-            f.problem(
-                "blockers",
-                format!(
-                    "element {i}: expected an object (a blocker), found {}",
-                    item.value.kind()
-                ),
-            );
+            f.problem("blockers", format!("element {i}: expected an object (a blocker), found {}", item.value.kind()));
             continue;
         };
         let light = f.light().cloned();
-        let mut b = Fields::new(
-            members,
-            &BLOCKER_FIELD_NAMES,
-            light,
-            &prefix,
-            item.pos,
-            &mut *f.problems,
-        );
+        let mut b = Fields::new(members, &BLOCKER_FIELD_NAMES, light, &prefix, item.pos, &mut *f.problems);
         out.push(read_blocker(&mut b));
     }
     out
@@ -319,16 +248,9 @@ fn read_blockers(f: &mut Fields<'_, '_>) -> Vec<Blocker> {
 fn read_blocker(b: &mut Fields<'_, '_>) -> Blocker {
     let center = b.vector::<3>("center", Range::Any);
     if center.is_missing() {
-        b.missing(
-            "center",
-            "a blocker needs the world-space centre of its plane",
-        );
+        b.missing("center", "a blocker needs the world-space centre of its plane");
     }
-    let mut blocker = Blocker {
-        name: b.string("name").or("").to_string(),
-        center: center.or(BLOCKER_DEFAULT.center),
-        ..BLOCKER_DEFAULT
-    };
+    let mut blocker = Blocker { name: b.string("name").or("").to_string(), center: center.or(BLOCKER_DEFAULT.center), ..BLOCKER_DEFAULT };
     let mut axes_bad = false;
     for field in BLOCKER_FIELDS {
         let Some(set) = field.set else { continue };
@@ -344,22 +266,13 @@ fn read_blocker(b: &mut Fields<'_, '_>) -> Blocker {
         let (x, y) = (blocker.xaxis.map(f64::from), blocker.yaxis.map(f64::from));
         let (xl, yl) = (len(x), len(y));
         if xl < EPS_LENGTH {
-            b.problem(
-                "xaxis",
-                "is a zero vector (a blocker's axes must span its plane)".to_string(),
-            );
+            b.problem("xaxis", "is a zero vector (a blocker's axes must span its plane)".to_string());
         }
         if yl < EPS_LENGTH {
-            b.problem(
-                "yaxis",
-                "is a zero vector (a blocker's axes must span its plane)".to_string(),
-            );
+            b.problem("yaxis", "is a zero vector (a blocker's axes must span its plane)".to_string());
         }
         if xl >= EPS_LENGTH && yl >= EPS_LENGTH && len(cross(x, y)) / (xl * yl) < EPS_PARALLEL {
-            b.problem(
-                "yaxis",
-                "is parallel to xaxis (a blocker's axes must span its plane)".to_string(),
-            );
+            b.problem("yaxis", "is parallel to xaxis (a blocker's axes must span its plane)".to_string());
         }
     }
     blocker
@@ -378,22 +291,13 @@ fn read_environment(f: &mut Fields<'_, '_>, load_image: LoadImage<'_>) -> Option
         }
         (true, false) => read_image(f, "environment", load_image),
         (false, true) => {
-            let c = f
-                .vector::<3>("environment_color", Range::NonNegative)
-                .good()?;
+            let c = f.vector::<3>("environment_color", Range::NonNegative).good()?;
             Some(constant_image(c))
         }
         (false, false) => {
             // A delta that cleared the dome's only environment is told about that field.
-            let key = if f.was_cleared("environment_color") {
-                "environment_color"
-            } else {
-                "environment"
-            };
-            f.missing(
-                key,
-                "a dome needs \"environment\" (a lat-long image file) or \"environment_color\": [r, g, b]",
-            );
+            let key = if f.was_cleared("environment_color") { "environment_color" } else { "environment" };
+            f.missing(key, "a dome needs \"environment\" (a lat-long image file) or \"environment_color\": [r, g, b]");
             None
         }
     }
@@ -401,12 +305,7 @@ fn read_environment(f: &mut Fields<'_, '_>, load_image: LoadImage<'_>) -> Option
 
 /// A 1 x 1 image of one colour, with an empty `source` (it came from no file).
 pub fn constant_image(rgb: [f32; 3]) -> Image {
-    Image {
-        source: String::new(),
-        width: 1,
-        height: 1,
-        rgb: rgb.to_vec(),
-    }
+    Image { source: String::new(), width: 1, height: 1, rgb: rgb.to_vec() }
 }
 
 /// Loads the image named by `key` (a path as written in the file; the caller's loader resolves
@@ -447,19 +346,11 @@ fn read_image(f: &mut Fields<'_, '_>, key: &str, load_image: LoadImage<'_>) -> O
 }
 
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f64; 3] {
-    [
-        a[0] as f64 - b[0] as f64,
-        a[1] as f64 - b[1] as f64,
-        a[2] as f64 - b[2] as f64,
-    ]
+    [a[0] as f64 - b[0] as f64, a[1] as f64 - b[1] as f64, a[2] as f64 - b[2] as f64]
 }
 
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 fn len(a: [f64; 3]) -> f64 {

@@ -15,8 +15,7 @@ use std::borrow::Cow;
 use std::sync::LazyLock;
 
 use crate::light::model::{
-    BarnDoors, Blocker, Falloff, Image, Light, LightType, Linking, Noise, Shadow, ShadowMode,
-    Shape, WhileMoving, ZRange,
+    BarnDoors, Blocker, Falloff, Image, Light, LightType, Linking, Noise, Shadow, ShadowMode, Shape, WhileMoving, ZRange,
 };
 
 use LightType::{Distant, Dome, Omni, Rect, Spot};
@@ -86,9 +85,7 @@ impl Group {
             Group::ZRange => "cutoff >= cuton",
             Group::Cookie => "the image must load",
             Group::Blockers => "`[]` leaves the component off",
-            Group::Shadow => {
-                "`\"shadow\": false` with any other shadow field is refused; see \"Shadows\" below"
-            }
+            Group::Shadow => "`\"shadow\": false` with any other shadow field is refused; see \"Shadows\" below",
             Group::Linking => "not both; ids are integers 0 .. 2^32-1 (the cache's `id` channel)",
             _ => "",
         }
@@ -466,12 +463,9 @@ fn not_for_radius(f: &Field, kind: LightType) -> String {
 fn not_for_angle(f: &Field, kind: LightType) -> String {
     match kind {
         Rect => format!("{}: {RECT_IS_SOFT}", only_for(f, kind)),
-        _ => format!(
-            "{}: {} {} light's shadow is softened by \"shadowradius\" (world units)",
-            only_for(f, kind),
-            article(kind),
-            kind.name()
-        ),
+        _ => {
+            format!("{}: {} {} light's shadow is softened by \"shadowradius\" (world units)", only_for(f, kind), article(kind), kind.name())
+        }
     }
 }
 
@@ -699,8 +693,7 @@ pub fn field_named(name: &str) -> Option<&'static Field> {
 }
 
 /// Every light field's name, for unknown-field suggestions.
-pub(super) static FIELD_NAMES: LazyLock<Vec<&'static str>> =
-    LazyLock::new(|| FIELDS.iter().map(|f| f.name).collect());
+pub(super) static FIELD_NAMES: LazyLock<Vec<&'static str>> = LazyLock::new(|| FIELDS.iter().map(|f| f.name).collect());
 
 /// One field of a blocker object.
 pub struct BlockerField {
@@ -741,19 +734,90 @@ static BLOCKER_DEFAULTS: Blocker = BLOCKER_DEFAULT;
 /// A blocker's fields, in the order `rig_to_json` writes them. `name` and `center` have no
 /// `set`: the reader's rules read them (a string; a required field).
 pub static BLOCKER_FIELDS: &[BlockerField] = &[
-    BlockerField { name: "name", kind: K::Text, range: R::Any, default: Some("\"\""), doc: "for messages and the UI", get: |b| Val::Text(&b.name), set: None },
-    BlockerField { name: "center", kind: K::Vector3, range: R::Any, default: Some("required"), doc: "world point on the blocker's plane", get: |b| Val::Vec3(b.center), set: None },
-    BlockerField { name: "xaxis", kind: K::Vector3, range: R::Any, default: None, doc: "world vector along the blocker's width: not zero", get: |b| Val::Vec3(b.xaxis), set: Some(|b, v| b.xaxis = v.vec3()) },
-    BlockerField { name: "yaxis", kind: K::Vector3, range: R::Any, default: None, doc: "world vector along its height: not zero, not parallel to `xaxis`", get: |b| Val::Vec3(b.yaxis), set: Some(|b, v| b.yaxis = v.vec3()) },
-    BlockerField { name: "width", kind: K::Number, range: R::Positive, default: None, doc: "half-size along the normalised `xaxis` (as the shape's)", get: |b| Val::Number(b.width), set: Some(|b, v| b.width = v.num()) },
-    BlockerField { name: "height", kind: K::Number, range: R::Positive, default: None, doc: "half-size along the normalised `yaxis`", get: |b| Val::Number(b.height), set: Some(|b, v| b.height = v.num()) },
-    BlockerField { name: "wedge", kind: K::Number, range: R::NonNegative, default: None, doc: "soft edge width along x", get: |b| Val::Number(b.wedge), set: Some(|b, v| b.wedge = v.num()) },
-    BlockerField { name: "hedge", kind: K::Number, range: R::NonNegative, default: None, doc: "soft edge width along y", get: |b| Val::Number(b.hedge), set: Some(|b, v| b.hedge = v.num()) },
-    BlockerField { name: "roundness", kind: K::Number, range: R::NonNegative, default: None, doc: "0 a rectangle, 1 an ellipse", get: |b| Val::Number(b.roundness), set: Some(|b, v| b.roundness = v.num()) },
+    BlockerField {
+        name: "name",
+        kind: K::Text,
+        range: R::Any,
+        default: Some("\"\""),
+        doc: "for messages and the UI",
+        get: |b| Val::Text(&b.name),
+        set: None,
+    },
+    BlockerField {
+        name: "center",
+        kind: K::Vector3,
+        range: R::Any,
+        default: Some("required"),
+        doc: "world point on the blocker's plane",
+        get: |b| Val::Vec3(b.center),
+        set: None,
+    },
+    BlockerField {
+        name: "xaxis",
+        kind: K::Vector3,
+        range: R::Any,
+        default: None,
+        doc: "world vector along the blocker's width: not zero",
+        get: |b| Val::Vec3(b.xaxis),
+        set: Some(|b, v| b.xaxis = v.vec3()),
+    },
+    BlockerField {
+        name: "yaxis",
+        kind: K::Vector3,
+        range: R::Any,
+        default: None,
+        doc: "world vector along its height: not zero, not parallel to `xaxis`",
+        get: |b| Val::Vec3(b.yaxis),
+        set: Some(|b, v| b.yaxis = v.vec3()),
+    },
+    BlockerField {
+        name: "width",
+        kind: K::Number,
+        range: R::Positive,
+        default: None,
+        doc: "half-size along the normalised `xaxis` (as the shape's)",
+        get: |b| Val::Number(b.width),
+        set: Some(|b, v| b.width = v.num()),
+    },
+    BlockerField {
+        name: "height",
+        kind: K::Number,
+        range: R::Positive,
+        default: None,
+        doc: "half-size along the normalised `yaxis`",
+        get: |b| Val::Number(b.height),
+        set: Some(|b, v| b.height = v.num()),
+    },
+    BlockerField {
+        name: "wedge",
+        kind: K::Number,
+        range: R::NonNegative,
+        default: None,
+        doc: "soft edge width along x",
+        get: |b| Val::Number(b.wedge),
+        set: Some(|b, v| b.wedge = v.num()),
+    },
+    BlockerField {
+        name: "hedge",
+        kind: K::Number,
+        range: R::NonNegative,
+        default: None,
+        doc: "soft edge width along y",
+        get: |b| Val::Number(b.hedge),
+        set: Some(|b, v| b.hedge = v.num()),
+    },
+    BlockerField {
+        name: "roundness",
+        kind: K::Number,
+        range: R::NonNegative,
+        default: None,
+        doc: "0 a rectangle, 1 an ellipse",
+        get: |b| Val::Number(b.roundness),
+        set: Some(|b, v| b.roundness = v.num()),
+    },
 ];
 
-pub(super) static BLOCKER_FIELD_NAMES: LazyLock<Vec<&'static str>> =
-    LazyLock::new(|| BLOCKER_FIELDS.iter().map(|f| f.name).collect());
+pub(super) static BLOCKER_FIELD_NAMES: LazyLock<Vec<&'static str>> = LazyLock::new(|| BLOCKER_FIELDS.iter().map(|f| f.name).collect());
 
 #[cfg(test)]
 mod tests {

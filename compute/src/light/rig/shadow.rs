@@ -27,23 +27,14 @@ const MASK_FIELDS: [&str; 9] = [
 /// fields, and a rect light has no shadow map. `kind` is None when the light's type could not
 /// be read (type-specific checks are then left out).
 pub(super) fn check_shadow(f: &mut Fields<'_, '_>, kind: Option<LightType>, light: &mut Light) {
-    let given: Vec<&str> = FIELDS
-        .iter()
-        .filter(|d| d.group == Group::Shadow && d.name != "shadow" && f.has(d.name))
-        .map(|d| d.name)
-        .collect();
+    let given: Vec<&str> =
+        FIELDS.iter().filter(|d| d.group == Group::Shadow && d.name != "shadow" && f.has(d.name)).map(|d| d.name).collect();
     if f.boolean("shadow") == Got::Good(false) {
         for key in &given {
-            f.problem(
-                key,
-                "is given but \"shadow\" is false (remove one of them)".to_string(),
-            );
+            f.problem(key, "is given but \"shadow\" is false (remove one of them)".to_string());
         }
     }
-    if kind == Some(LightType::Rect)
-        && f.has("shadowmode")
-        && light.shadow.as_ref().is_some_and(|s| s.mode == ShadowMode::Map)
-    {
+    if kind == Some(LightType::Rect) && f.has("shadowmode") && light.shadow.as_ref().is_some_and(|s| s.mode == ShadowMode::Map) {
         f.problem(
             "shadowmode",
             "\"map\" is not available on a rect light: shadow maps are for spot, distant and omni lights (a rect light's shadow is ray-traced, soft from its area)".to_string(),
@@ -66,11 +57,7 @@ pub(super) fn check_shadow(f: &mut Fields<'_, '_>, kind: Option<LightType>, ligh
 fn read_from<'a>(f: &mut Fields<'a, '_>) -> Option<&'a str> {
     match f.string("shadowfrom") {
         Got::Good("") => {
-            f.problem(
-                "shadowfrom",
-                "is empty (expected the name of the light whose shadow mask this light shares)"
-                    .to_string(),
-            );
+            f.problem("shadowfrom", "is empty (expected the name of the light whose shadow mask this light shares)".to_string());
             None
         }
         Got::Good(name) => Some(name),
@@ -93,11 +80,7 @@ pub(super) struct SharedShadow {
 /// The checks of `shadowfrom` that need the whole rig: the named light exists, is not the light
 /// itself, has a shadow, and computes its own mask (a chain of shared shadows is refused).
 /// A repeated name means the first light with it (repeats are refused on their own).
-pub(super) fn check_shared_shadows(
-    lights: &[Light],
-    shared: &[SharedShadow],
-    problems: &mut Problems,
-) {
+pub(super) fn check_shared_shadows(lights: &[Light], shared: &[SharedShadow], problems: &mut Problems) {
     for s in shared {
         let light = &lights[s.light];
         let Some(from) = light.shadow.as_ref().and_then(|sh| sh.from.as_deref()) else {
@@ -130,13 +113,7 @@ pub(super) fn check_shared_shadows(
                 },
             }
         };
-        record(
-            problems,
-            Some(&s.label),
-            Some("shadowfrom".to_string()),
-            s.pos,
-            reason,
-        );
+        record(problems, Some(&s.label), Some("shadowfrom".to_string()), s.pos, reason);
     }
 }
 
@@ -151,11 +128,7 @@ pub fn check_shared_shadows_of(lights: &[Light], source: &str) -> Result<(), sup
         .filter(|(_, l)| l.shadow.as_ref().is_some_and(|s| s.from.is_some()))
         .map(|(i, l)| SharedShadow {
             light: i,
-            label: LightRef {
-                index: i,
-                name: (!l.name.is_empty()).then(|| l.name.clone()),
-                show_index: false,
-            },
+            label: LightRef { index: i, name: (!l.name.is_empty()).then(|| l.name.clone()), show_index: false },
             pos: Pos { line: 0, column: 0 },
         })
         .collect();

@@ -23,11 +23,7 @@ pub fn rig_to_json(rig: &Rig) -> String {
         out.push_str(if i == 0 { "\n" } else { ",\n" });
         write_light(&mut out, light);
     }
-    out.push_str(if rig.lights.is_empty() {
-        "]\n}\n"
-    } else {
-        "\n  ]\n}\n"
-    });
+    out.push_str(if rig.lights.is_empty() { "]\n}\n" } else { "\n  ]\n}\n" });
     out
 }
 
@@ -46,10 +42,7 @@ fn write_light(out: &mut String, l: &Light) {
         }
     }
     out.push_str("    {\n");
-    let text: Vec<String> = lines
-        .iter()
-        .map(|(_, fields)| format!("      {}", fields.join(", ")))
-        .collect();
+    let text: Vec<String> = lines.iter().map(|(_, fields)| format!("      {}", fields.join(", "))).collect();
     out.push_str(&text.join(",\n"));
     out.push_str("\n    }");
 }
@@ -68,10 +61,7 @@ pub(super) fn value_text(v: &Val<'_>) -> String {
         Val::Image(image) => string(&image.source),
         Val::Angle(radians) => degrees(*radians),
         Val::Blockers(blockers) => {
-            let items: Vec<String> = blockers
-                .iter()
-                .map(|b| format!("        {}", blocker(b)))
-                .collect();
+            let items: Vec<String> = blockers.iter().map(|b| format!("        {}", blocker(b))).collect();
             format!("[\n{}\n      ]", items.join(",\n"))
         }
     }
@@ -155,18 +145,7 @@ mod tests {
 
     #[test]
     fn numbers_are_short_and_read_back_exactly() {
-        for v in [
-            0.0f32,
-            1.0,
-            -2.5,
-            0.1,
-            0.414,
-            1.0e30,
-            3.0e-7,
-            f32::MAX,
-            f32::MIN_POSITIVE,
-            123456.79,
-        ] {
+        for v in [0.0f32, 1.0, -2.5, 0.1, 0.414, 1.0e30, 3.0e-7, f32::MAX, f32::MIN_POSITIVE, 123456.79] {
             let s = number(v);
             assert_eq!(s.parse::<f32>().unwrap(), v, "{s}");
         }

@@ -49,4 +49,3 @@ pub struct Args {
 pub(crate) fn output_kind(path: &Path) -> CliResult<OutputKind> {
     OutputKind::of(path).ok_or_else(|| CliError::usage(format!("--out {}: expected a .png or .exr file", path.display())))
 }
-

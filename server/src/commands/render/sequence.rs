@@ -27,10 +27,7 @@ pub fn run(args: &Args, spec: &str) -> CliResult {
     let out = FramePath::new(&args.out);
     let cache_path = FramePath::new(&args.cache);
     if frames.len() > 1 && !out.is_padded() {
-        return Err(CliError::usage(format!(
-            "--out {out}: {} frames need a frame number in the name (e.g. shot.####.png)",
-            frames.len()
-        )));
+        return Err(CliError::usage(format!("--out {out}: {} frames need a frame number in the name (e.g. shot.####.png)", frames.len())));
     }
     if args.light_aovs && output_kind(&args.out)? == OutputKind::Png {
         return Err(CliError::usage("--light-aovs writes EXR layers: give an .exr --out"));
@@ -112,7 +109,10 @@ pub fn run(args: &Args, spec: &str) -> CliResult {
                 summary.take(&chunk);
                 say(format!("ERROR : frame {f} ({}/{total}): {}", k + 1, e.message));
                 summary.print(t0, Some(&ctx));
-                return Err(CliError { code: e.code, message: format!("frame {f} failed; the chunk stopped there (rerun with --skip-existing to resume)") });
+                return Err(CliError {
+                    code: e.code,
+                    message: format!("frame {f} failed; the chunk stopped there (rerun with --skip-existing to resume)"),
+                });
             }
         }
     }

@@ -5,10 +5,10 @@ use tokio::sync::{mpsc, oneshot};
 use tracing::info;
 
 use super::Reply;
-use crate::service::wire::Outgoing;
 use crate::service::error::{Result, ServiceError};
 use crate::service::handler::Handler;
 use crate::service::render::{check_request, Command, Subscription};
+use crate::service::wire::Outgoing;
 
 /// Pushed frames a second when the client does not say, and the most it may ask for.
 const DEFAULT_FPS: u32 = 120;

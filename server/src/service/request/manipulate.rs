@@ -19,8 +19,8 @@ pub fn place_highlight(h: &mut Handler, p: pb::PlaceHighlight) -> Result<Reply> 
 pub fn place_shadow(h: &mut Handler, p: pb::PlaceShadow) -> Result<Reply> {
     let s = h.rigged(p.session)?;
     let i = s.light_index(&p.light)?;
-    let light = crate::manipulate::place_shadow(&s.data, &s.lights[i], (p.from_x, p.from_y), (p.to_x, p.to_y))
-        .map_err(ServiceError::bad_input)?;
+    let light =
+        crate::manipulate::place_shadow(&s.data, &s.lights[i], (p.from_x, p.from_y), (p.to_x, p.to_y)).map_err(ServiceError::bad_input)?;
     s.queue_edit(i, light, p.edit_id);
     Ok(Reply::Ack)
 }

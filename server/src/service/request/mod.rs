@@ -8,8 +8,8 @@
 //! - `frame`: FrameRequest, Subscribe.
 //! - `manipulate`: PlaceHighlight, PlaceShadow, Pick.
 //! - `jobs`: SubmitJob, CancelJob, ListJobs, WatchJob.
-pub mod hello;
 mod frame;
+pub mod hello;
 mod jobs;
 mod manipulate;
 mod rig;

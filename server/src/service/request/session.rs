@@ -89,7 +89,8 @@ pub async fn close(h: &mut Handler, c: pb::CloseSession) -> Result<Reply> {
     let thread = s.render.stop();
     drop(s);
     if let Some(t) = thread {
-        blocking("closing the session", move || t.join().map_err(|_| ServiceError::internal("the session's render thread panicked"))).await?;
+        blocking("closing the session", move || t.join().map_err(|_| ServiceError::internal("the session's render thread panicked")))
+            .await?;
     }
     info!(session = c.session, "session closed");
     Ok(Reply::Ack)
