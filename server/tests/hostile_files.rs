@@ -11,10 +11,9 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+use common::client::Client;
 use common::{bake_demo, relit_cmd, TempDir};
-use relit_proto::pb::{self, envelope::Body, Envelope, ErrorCode};
-use relit_proto::{read_frame, write_frame, DEFAULT_MAX_FRAME};
-use tokio::net::TcpStream;
+use relit_proto::pb::{self, envelope::Body, ErrorCode};
 
 /// What a finished child did: its exit code, stdout then stderr, and its peak resident set.
 struct Run {
@@ -134,35 +133,6 @@ fn triangle_bin(path: &Path) {
     std::fs::write(path, tri).unwrap();
 }
 
-/// The smallest protocol client: Hello, then one request at a time.
-struct Client {
-    stream: TcpStream,
-    next: u64,
-}
-
-impl Client {
-    async fn hello(addr: &str) -> Client {
-        let stream = TcpStream::connect(addr).await.unwrap();
-        stream.set_nodelay(true).unwrap();
-        let mut c = Client { stream, next: 1 };
-        match c.call(Body::Hello(pb::Hello { protocol_version: 1, client: "hostile".into(), token: String::new() })).await {
-            Body::HelloReply(_) => c,
-            other => panic!("{other:?}"),
-        }
-    }
-    async fn call(&mut self, body: Body) -> Body {
-        let rid = self.next;
-        self.next += 1;
-        write_frame(&mut self.stream, &Envelope { request_id: rid, body: Some(body) }).await.unwrap();
-        let env = read_frame(&mut self.stream, DEFAULT_MAX_FRAME).await.unwrap().expect("a reply");
-        assert_eq!(env.request_id, rid);
-        env.body.unwrap()
-    }
-    async fn open(&mut self, o: pb::OpenSession) -> Body {
-        self.call(Body::OpenSession(o)).await
-    }
-}
-
 fn refusal(b: Body) -> (i32, String) {
     match b {
         Body::Error(e) => (e.code, e.message),
@@ -222,15 +192,16 @@ async fn nan_geometry_and_forged_headers_never_open_a_session() {
     let server = common::Server::start(&dir.0, &[]);
     let mut c = Client::hello(&server.addr).await;
     let (code, m) = refusal(
-        c.open(pb::OpenSession { cache: "nan.exr".into(), mapping: "generic".into(), no_shadows: true, ..Default::default() }).await,
+        c.open_session(pb::OpenSession { cache: "nan.exr".into(), mapping: "generic".into(), no_shadows: true, ..Default::default() })
+            .await,
     );
     assert_eq!(code, ErrorCode::BadInput as i32);
     assert!(m.contains("nan.exr") && m.contains(expected), "{m}");
-    let (code, m) = refusal(c.open(pb::OpenSession { cache: "forged.exr".into(), no_shadows: true, ..Default::default() }).await);
+    let (code, m) = refusal(c.open_session(pb::OpenSession { cache: "forged.exr".into(), no_shadows: true, ..Default::default() }).await);
     assert_eq!(code, ErrorCode::BadInput as i32);
     assert!(m.contains("claims 8000 x 8000 pixels"), "{m}");
     // The connection and the server go on: a good cache still opens.
-    match c.open(pb::OpenSession { cache: "demo.exr".into(), no_shadows: true, ..Default::default() }).await {
+    match c.open_session(pb::OpenSession { cache: "demo.exr".into(), no_shadows: true, ..Default::default() }).await {
         Body::SessionOpened(s) => assert_eq!((s.width, s.height), (64, 27)),
         other => panic!("{other:?}"),
     }
@@ -286,15 +257,17 @@ async fn scenes_read_nothing_outside_the_scene_folder_or_the_root() {
 
     let server = common::Server::start(&root, &[]);
     let mut c = Client::hello(&server.addr).await;
-    let (code, m) =
-        refusal(c.open(pb::OpenSession { cache: "crafted.exr".into(), shadow_geometry: "escape.gltf".into(), ..Default::default() }).await);
+    let (code, m) = refusal(
+        c.open_session(pb::OpenSession { cache: "crafted.exr".into(), shadow_geometry: "escape.gltf".into(), ..Default::default() }).await,
+    );
     assert_eq!(code, ErrorCode::BadInput as i32);
     assert!(m.contains("URI '../outside/secret.txt' is outside the allowed folder"), "{m}");
     assert!(!m.contains("12345"), "the target's size shows: {m}");
-    let (code, m) = refusal(c.open(pb::OpenSession { cache: "crafted.exr".into(), ..Default::default() }).await);
+    let (code, m) = refusal(c.open_session(pb::OpenSession { cache: "crafted.exr".into(), ..Default::default() }).await);
     assert_eq!(code, ErrorCode::BadInput as i32);
     assert!(m.contains("real.gltf") && m.contains("the scene file is outside the allowed folder"), "{m}");
-    match c.open(pb::OpenSession { cache: "crafted.exr".into(), shadow_geometry: "inside.gltf".into(), ..Default::default() }).await {
+    match c.open_session(pb::OpenSession { cache: "crafted.exr".into(), shadow_geometry: "inside.gltf".into(), ..Default::default() }).await
+    {
         Body::SessionOpened(s) => assert_eq!((s.width, s.height), (8, 8)),
         other => panic!("{other:?}"),
     }
@@ -331,7 +304,7 @@ async fn a_placement_that_would_give_a_non_finite_light_is_refused_by_the_servic
     bake_demo(&dir.join("demo.exr"), "64x27");
     let server = common::Server::start(&dir.0, &[]);
     let mut c = Client::hello(&server.addr).await;
-    let s = match c.open(pb::OpenSession { cache: "demo.exr".into(), no_shadows: true, ..Default::default() }).await {
+    let s = match c.open_session(pb::OpenSession { cache: "demo.exr".into(), no_shadows: true, ..Default::default() }).await {
         Body::SessionOpened(s) => s.session,
         other => panic!("{other:?}"),
     };

@@ -4,6 +4,7 @@ mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use common::client::Client;
 use common::{bake_demo, relit_cmd as relit, TempDir};
 use relit_proto::pb::{self, envelope::Body, Envelope, ErrorCode};
 use relit_proto::{read_frame, write_frame, DEFAULT_MAX_FRAME};
@@ -30,65 +31,15 @@ fn start_with(tag: &str, extra: &[&str]) -> Server {
     Server { addr: serve.addr.clone(), root: dir.0.clone(), _serve: serve, _dir: dir }
 }
 
-struct Client {
-    stream: TcpStream,
-    next: u64,
-}
-
-impl Client {
-    async fn connect(addr: &str) -> Client {
-        let stream = TcpStream::connect(addr).await.unwrap();
-        stream.set_nodelay(true).unwrap();
-        Client { stream, next: 1 }
-    }
-    async fn send(&mut self, body: Body) -> u64 {
-        let rid = self.next;
-        self.next += 1;
-        write_frame(&mut self.stream, &Envelope { request_id: rid, body: Some(body) }).await.unwrap();
-        rid
-    }
-    async fn call(&mut self, body: Body) -> Body {
-        let rid = self.send(body).await;
-        let env = read_frame(&mut self.stream, DEFAULT_MAX_FRAME).await.unwrap().expect("a reply");
-        assert_eq!(env.request_id, rid);
-        env.body.unwrap()
-    }
-    async fn hello(addr: &str) -> Client {
-        let mut c = Client::connect(addr).await;
-        match c.call(Body::Hello(pb::Hello { protocol_version: 1, client: "test".into(), token: String::new() })).await {
-            Body::HelloReply(r) => assert_eq!(r.protocol_version, 1),
-            other => panic!("{other:?}"),
+/// A session on demo.exr with its shadows, checking what SessionOpened says of it.
+async fn open(c: &mut Client) -> u64 {
+    match c.open_session(pb::OpenSession { cache: "demo.exr".into(), ..Default::default() }).await {
+        Body::SessionOpened(s) => {
+            assert_eq!((s.width, s.height), (64, 27));
+            assert_eq!(s.camera, "main", "the demo's camera, as the cache records it");
+            s.session
         }
-        c
-    }
-    async fn open(&mut self) -> u64 {
-        match self.call(Body::OpenSession(pb::OpenSession { cache: "demo.exr".into(), ..Default::default() })).await {
-            Body::SessionOpened(s) => {
-                assert_eq!((s.width, s.height), (64, 27));
-                assert_eq!(s.camera, "main", "the demo's camera, as the cache records it");
-                s.session
-            }
-            other => panic!("{other:?}"),
-        }
-    }
-    /// A session on demo.exr without shadows, whatever its size.
-    async fn open_unshadowed(&mut self) -> u64 {
-        match self.call(Body::OpenSession(pb::OpenSession { cache: "demo.exr".into(), no_shadows: true, ..Default::default() })).await {
-            Body::SessionOpened(s) => s.session,
-            other => panic!("{other:?}"),
-        }
-    }
-    async fn rig(&mut self, session: u64, json: &str) {
-        match self.call(Body::SetRig(pb::SetRig { session, rig_json: json.into() })).await {
-            Body::Ack(_) => {}
-            other => panic!("{other:?}"),
-        }
-    }
-    async fn frame(&mut self, session: u64) -> pb::Frame {
-        match self.call(Body::FrameRequest(pb::FrameRequest { session, ..Default::default() })).await {
-            Body::Frame(f) => f,
-            other => panic!("{other:?}"),
-        }
+        other => panic!("{other:?}"),
     }
 }
 
@@ -132,7 +83,7 @@ fn rendered(root: &Path, rig: &str) -> Vec<u8> {
 async fn deltas_coalesce_and_the_settled_frame_equals_a_batch_render() {
     let server = start("delta");
     let mut c = Client::hello(&server.addr).await;
-    let s = c.open().await;
+    let s = open(&mut c).await;
     c.rig(s, RIG).await;
     let before = c.frame(s).await;
     // A burst of 1000 deltas to one light, no acknowledgements (request id 0 streams).
@@ -160,13 +111,13 @@ async fn deltas_coalesce_and_the_settled_frame_equals_a_batch_render() {
 async fn two_sessions_do_not_disturb_each_other_and_bad_input_gets_typed_errors() {
     let server = start("bad");
     let mut a = Client::hello(&server.addr).await;
-    let sa = a.open().await;
+    let sa = open(&mut a).await;
     a.rig(sa, RIG).await;
     let fa = a.frame(sa).await;
 
     // Another client: its session, its edits, its errors.
     let mut b = Client::hello(&server.addr).await;
-    let sb = b.open().await;
+    let sb = open(&mut b).await;
     b.rig(sb, RIG).await;
     let mut nan = std::collections::HashMap::new();
     nan.insert("intensity".to_string(), num(f64::NAN));
@@ -216,7 +167,7 @@ async fn two_sessions_do_not_disturb_each_other_and_bad_input_gets_typed_errors(
 async fn direct_manipulation_moves_the_light_through_the_service() {
     let server = start("manip");
     let mut c = Client::hello(&server.addr).await;
-    let s = c.open().await;
+    let s = open(&mut c).await;
     c.rig(s, RIG).await;
     let before = c.frame(s).await;
     // Pixel (13, 12) of the 64x27 demo frame is on the painted sphere.
@@ -276,7 +227,7 @@ async fn next_pushed(c: &mut Client) -> pb::Frame {
 async fn subscribed_frames_follow_edits_without_a_backlog() {
     let server = start("subscribe");
     let mut c = Client::hello(&server.addr).await;
-    let s = c.open().await;
+    let s = open(&mut c).await;
     c.rig(s, RIG).await;
     let sub = pb::Subscribe { session: s, request: Some(pb::FrameRequest::default()), enabled: true, max_fps: 20 };
     assert!(matches!(c.call(Body::Subscribe(sub)).await, Body::Ack(_)));
@@ -321,7 +272,7 @@ async fn subscribed_frames_follow_edits_without_a_backlog() {
 async fn lights_are_added_removed_and_picked_through_the_service() {
     let server = start("addremove");
     let mut c = Client::hello(&server.addr).await;
-    let s = c.open().await;
+    let s = open(&mut c).await;
     c.rig(s, RIG).await;
     c.frame(s).await;
     let rim = r#"{"name": "rim", "type": "distant", "position": [0, 4, -3], "aim": [0, 0, 0], "intensity": 2}"#;
@@ -360,7 +311,7 @@ async fn lights_are_added_removed_and_picked_through_the_service() {
 async fn frames_come_as_half_floats_exr_regions_and_scales() {
     let server = start("formats");
     let mut c = Client::hello(&server.addr).await;
-    let s = c.open().await;
+    let s = open(&mut c).await;
     c.rig(s, RIG).await;
     c.frame(s).await;
     let ask = |format: pb::PixelFormat, region: Option<pb::Region>, scale: u32| {
@@ -426,7 +377,7 @@ async fn unknown_message_types_are_answered_and_the_connection_goes_on() {
     let (code, m) = error_of(env.body.unwrap());
     assert_eq!(code, ErrorCode::Unexpected as i32);
     assert!(m.contains("unknown message type"), "{m}");
-    let s = c.open().await;
+    let s = open(&mut c).await;
     c.rig(s, RIG).await;
     assert_eq!(c.frame(s).await.width, 64);
 }
@@ -482,10 +433,10 @@ async fn a_client_that_stops_reading_stalls_only_itself() {
     bake_demo(&dir.join("demo.exr"), "240x100");
     let serve = common::Server::start(&dir.0, &[]);
     let mut slow = Client::hello(&serve.addr).await;
-    let sa = slow.open_unshadowed().await;
+    let sa = slow.open("demo.exr").await;
     slow.rig(sa, RIG).await;
     let mut quick = Client::hello(&serve.addr).await;
-    let sb = quick.open_unshadowed().await;
+    let sb = quick.open("demo.exr").await;
     quick.rig(sb, RIG).await;
     // The slow client asks for 100 big frames and reads none of them.
     for k in 0..100u64 {

@@ -7,10 +7,9 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use common::client::Client;
 use common::{bake_demo, relit_cmd as relit, TempDir};
-use relit_proto::pb::{self, envelope::Body, Envelope, ErrorCode, ShadowState};
-use relit_proto::{read_frame, write_frame, DEFAULT_MAX_FRAME};
-use tokio::net::TcpStream;
+use relit_proto::pb::{self, envelope::Body, ErrorCode, ShadowState};
 
 /// A server on its own root holding a 64x27 demo cache (`demo.exr`, baked from the demo scene,
 /// so sessions have shadow geometry).
@@ -29,69 +28,35 @@ fn start(tag: &str) -> Server {
     Server { addr: serve.addr.clone(), root: dir.0.clone(), _serve: serve, _dir: dir }
 }
 
-struct Client {
-    stream: TcpStream,
-    next: u64,
+/// A session on demo.exr with its shadows.
+async fn open(c: &mut Client) -> u64 {
+    match c.open_session(pb::OpenSession { cache: "demo.exr".into(), ..Default::default() }).await {
+        Body::SessionOpened(s) => s.session,
+        other => panic!("{other:?}"),
+    }
 }
 
-impl Client {
-    async fn hello(addr: &str) -> Client {
-        let stream = TcpStream::connect(addr).await.unwrap();
-        stream.set_nodelay(true).unwrap();
-        let mut c = Client { stream, next: 1 };
-        match c.call(Body::Hello(pb::Hello { protocol_version: 1, client: "test".into(), token: String::new() })).await {
-            Body::HelloReply(_) => {}
-            other => panic!("{other:?}"),
+/// Frames until one is settled with every shadow exact (or off), within 60 s: the frame a
+/// batch render gives.
+async fn settled(c: &mut Client, session: u64) -> pb::Frame {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let done = |s: &pb::LightShadow| s.state == ShadowState::ShadowOff as i32 || s.state == ShadowState::ShadowExact as i32;
+    loop {
+        let f = c.frame(session).await;
+        if f.settled && f.shadows.iter().all(done) {
+            return f;
         }
-        c
+        assert!(Instant::now() < deadline, "no settled frame within 60 s: {:?}", f.shadows);
+        tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    async fn call(&mut self, body: Body) -> Body {
-        let rid = self.next;
-        self.next += 1;
-        write_frame(&mut self.stream, &Envelope { request_id: rid, body: Some(body) }).await.unwrap();
-        let env = read_frame(&mut self.stream, DEFAULT_MAX_FRAME).await.unwrap().expect("a reply");
-        assert_eq!(env.request_id, rid);
-        env.body.unwrap()
-    }
-    async fn open(&mut self) -> u64 {
-        match self.call(Body::OpenSession(pb::OpenSession { cache: "demo.exr".into(), ..Default::default() })).await {
-            Body::SessionOpened(s) => s.session,
-            other => panic!("{other:?}"),
-        }
-    }
-    async fn rig(&mut self, session: u64, json: &str) {
-        match self.call(Body::SetRig(pb::SetRig { session, rig_json: json.into() })).await {
-            Body::Ack(_) => {}
-            other => panic!("{other:?}"),
-        }
-    }
-    async fn frame(&mut self, session: u64) -> pb::Frame {
-        match self.call(Body::FrameRequest(pb::FrameRequest { session, ..Default::default() })).await {
-            Body::Frame(f) => f,
-            other => panic!("{other:?}"),
-        }
-    }
-    /// Frames until one is settled with every shadow exact (or off), within 60 s: the frame a
-    /// batch render gives.
-    async fn settled(&mut self, session: u64) -> pb::Frame {
-        let deadline = Instant::now() + Duration::from_secs(60);
-        let done = |s: &pb::LightShadow| s.state == ShadowState::ShadowOff as i32 || s.state == ShadowState::ShadowExact as i32;
-        loop {
-            let f = self.frame(session).await;
-            if f.settled && f.shadows.iter().all(done) {
-                return f;
-            }
-            assert!(Instant::now() < deadline, "no settled frame within 60 s: {:?}", f.shadows);
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
-    }
-    /// A delta, acknowledged (request id != 0): the Ack, or the Error's code and message.
-    async fn delta(&mut self, session: u64, light: &str, fields: HashMap<String, pb::Value>, edit_id: u64) -> Result<(), (i32, String)> {
-        match self.call(Body::LightDelta(pb::LightDelta { session, light: light.into(), fields, edit_id })).await {
-            Body::Ack(_) => Ok(()),
-            Body::Error(e) => Err((e.code, e.message)),
-            other => panic!("{other:?}"),
-        }
+}
+
+/// A delta, acknowledged (request id != 0): the Ack, or the Error's code and message.
+async fn delta(c: &mut Client, session: u64, light: &str, fields: HashMap<String, pb::Value>, edit_id: u64) -> Result<(), (i32, String)> {
+    match c.call(Body::LightDelta(pb::LightDelta { session, light: light.into(), fields, edit_id })).await {
+        Body::Ack(_) => Ok(()),
+        Body::Error(e) => Err((e.code, e.message)),
+        other => panic!("{other:?}"),
     }
 }
 
@@ -130,23 +95,23 @@ fn rendered(root: &Path, rig: &str, shadows: bool) -> Vec<u8> {
 async fn shadow_false_switches_a_shadow_off_and_the_frame_shows_the_light_unshadowed() {
     let server = start("shadowoff");
     let mut c = Client::hello(&server.addr).await;
-    let s = c.open().await;
+    let s = open(&mut c).await;
     c.rig(s, RIG).await;
-    let shadowed = c.settled(s).await;
+    let shadowed = settled(&mut c, s).await;
     assert_eq!(shadowed.shadows[0].state, ShadowState::ShadowExact as i32, "{:?}", shadowed.shadows);
     let unshadowed_rig = RIG.replace(", \"shadow\": true", "");
     let unshadowed = rendered(&server.root, &unshadowed_rig, false);
     // The shadow shows in this frame, or the comparison below would prove nothing.
     assert_ne!(shadowed.pixels, unshadowed, "the key's shadow is visible");
 
-    c.delta(s, "key", fields(&[("shadow", pb::value::Kind::Flag(false))]), 1).await.expect("\"shadow\": false is accepted");
-    let f = c.settled(s).await;
+    delta(&mut c, s, "key", fields(&[("shadow", pb::value::Kind::Flag(false))]), 1).await.expect("\"shadow\": false is accepted");
+    let f = settled(&mut c, s).await;
     assert_eq!(f.last_edit_id, 1);
     assert_eq!(f.shadows[0].state, ShadowState::ShadowOff as i32, "{:?}", f.shadows);
     assert_eq!(f.pixels, unshadowed, "the settled frame is the batch render of the rig without the key's shadow");
     // And on again: the shadow is back (a default shadow is the rig's `"shadow": true`).
-    c.delta(s, "key", fields(&[("shadow", pb::value::Kind::Flag(true))]), 2).await.unwrap();
-    let back = c.settled(s).await;
+    delta(&mut c, s, "key", fields(&[("shadow", pb::value::Kind::Flag(true))]), 2).await.unwrap();
+    let back = settled(&mut c, s).await;
     assert_eq!(back.shadows[0].state, ShadowState::ShadowExact as i32);
     assert_eq!(back.pixels, shadowed.pixels);
 }
@@ -155,20 +120,20 @@ async fn shadow_false_switches_a_shadow_off_and_the_frame_shows_the_light_unshad
 async fn a_cleared_field_takes_what_a_rig_file_without_it_gives() {
     let server = start("clear");
     let mut c = Client::hello(&server.addr).await;
-    let s = c.open().await;
+    let s = open(&mut c).await;
     c.rig(s, RIG).await;
-    let before = c.settled(s).await;
+    let before = settled(&mut c, s).await;
     // intensity back to its default (1), and the shape's width back to 0.414.
-    c.delta(s, "key", fields(&[("intensity", clear()), ("width", clear())]), 1).await.expect("clearing is accepted");
-    let f = c.settled(s).await;
+    delta(&mut c, s, "key", fields(&[("intensity", clear()), ("width", clear())]), 1).await.expect("clearing is accepted");
+    let f = settled(&mut c, s).await;
     assert_ne!(f.pixels, before.pixels);
     let cleared_rig = RIG.replace(", \"intensity\": 20, \"width\": 0.5", "");
     assert_eq!(f.pixels, rendered(&server.root, &cleared_rig, true));
     // A required field cannot be cleared: refused naming it, and nothing changes.
-    let (code, m) = c.delta(s, "key", fields(&[("position", clear())]), 2).await.unwrap_err();
+    let (code, m) = delta(&mut c, s, "key", fields(&[("position", clear())]), 2).await.unwrap_err();
     assert_eq!(code, ErrorCode::BadRig as i32);
     assert!(m.contains("light \"key\": field \"position\": cannot be cleared"), "{m}");
-    assert_eq!(c.settled(s).await.pixels, f.pixels);
+    assert_eq!(settled(&mut c, s).await.pixels, f.pixels);
 }
 
 /// Not a benchmark: the server decodes 2.5 MB and refuses each field by linear work, about
@@ -181,13 +146,13 @@ const HOSTILE_BOUND: Duration = Duration::from_secs(5);
 async fn a_delta_of_100k_unknown_fields_is_refused_quickly_and_the_connection_goes_on() {
     let server = start("hostile");
     let mut c = Client::hello(&server.addr).await;
-    let s = c.open().await;
+    let s = open(&mut c).await;
     c.rig(s, RIG).await;
-    let before = c.settled(s).await;
+    let before = settled(&mut c, s).await;
     let hostile: HashMap<String, pb::Value> =
         (0..100_000).map(|i| (format!("intensity{i}"), pb::Value { kind: Some(pb::value::Kind::Number(1.0)) })).collect();
     let t = Instant::now();
-    let (code, m) = c.delta(s, "key", hostile, 1).await.unwrap_err();
+    let (code, m) = delta(&mut c, s, "key", hostile, 1).await.unwrap_err();
     let took = t.elapsed();
     assert!(took < HOSTILE_BOUND, "refused in {took:?}");
     assert_eq!(code, ErrorCode::BadRig as i32);
@@ -198,8 +163,8 @@ async fn a_delta_of_100k_unknown_fields_is_refused_quickly_and_the_connection_go
     assert!(m.lines().count() <= 21, "{m}");
     assert!(m.contains("light \"key\"") && m.contains("100000"), "{m}");
     // The connection and the session go on: a good delta applies, the frame follows it.
-    c.delta(s, "key", fields(&[("intensity", pb::value::Kind::Number(10.0))]), 2).await.unwrap();
-    let f = c.settled(s).await;
+    delta(&mut c, s, "key", fields(&[("intensity", pb::value::Kind::Number(10.0))]), 2).await.unwrap();
+    let f = settled(&mut c, s).await;
     assert_eq!(f.last_edit_id, 2);
     assert_ne!(f.pixels, before.pixels);
     assert_eq!(f.pixels, rendered(&server.root, &RIG.replace("\"intensity\": 20,", "\"intensity\": 10,"), true));
