@@ -157,6 +157,7 @@ impl Scheduler {
         }
         gpu::warm(ctx, &rig.lights.iter().collect::<Vec<_>>())?;
         s.frame_pipelines.warm(ctx)?;
+        tracing::debug!(lights = rig.lights.len(), slice = s.submit_slice, "scheduler: lights uploaded, first frame next");
         // One settled frame warms the reduce and display pipelines too.
         s.settle(ctx)?;
         s.submit_slice = 0;

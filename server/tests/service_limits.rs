@@ -3,6 +3,8 @@
 //! another. Each test runs a real `relit serve` on its own root.
 mod common;
 
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::client::{error_of, spots, Client};
@@ -284,4 +286,93 @@ async fn memory_is_returned_when_sessions_close() {
         );
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
+}
+
+#[tokio::test]
+async fn a_session_mapping_resolves_under_the_root_and_is_never_quoted() {
+    let (dir, server) = serve("mapping", &[]);
+    let outside = TempDir::new("limits-mapping-outside");
+    std::fs::write(outside.join("secret.map"), "Kd top-secret-first-line\n").unwrap();
+    std::fs::write(dir.join("bad.map"), "this-line-is-secret and more words\n").unwrap();
+    let mut c = Client::hello(&server.addr).await;
+    let open =
+        |mapping: &str| pb::OpenSession { cache: "demo.exr".into(), mapping: mapping.into(), no_shadows: true, ..Default::default() };
+    let secret = outside.path("secret.map");
+    for m in ["/etc/passwd", "/dev/zero", secret.as_str(), "../secret.map"] {
+        let (code, msg) = error_of(c.open_session(open(m)).await);
+        assert_eq!(code, ErrorCode::Path, "{m}: {msg}");
+        assert!(msg.contains("outside the server's root") && !msg.contains("root:x") && !msg.contains("top-secret"), "{m}: {msg}");
+    }
+    // A mapping file under the root is read, and its bad line is named, not quoted.
+    let (code, msg) = error_of(c.open_session(open("bad.map")).await);
+    assert_eq!(code, ErrorCode::BadInput, "{msg}");
+    assert!(msg.contains("line 1") && !msg.contains("this-line-is-secret"), "{msg}");
+    // The connection is still good.
+    let s = c.open("demo.exr").await;
+    c.rig(s, &spots(1)).await;
+}
+
+/// A spot with every component a rig on the farm has (shape, barn doors, noise, two flags):
+/// a light kernel that costs milliseconds even at a small size on lavapipe.
+fn heavy_spots(n: usize) -> String {
+    let lights: Vec<String> = (0..n)
+        .map(|i| {
+            let x = (i % 13) as f64 * 0.3 - 1.8;
+            format!(
+                r#"{{"name": "h{i}", "type": "spot", "position": [{x}, 3, 3], "aim": [0, 0.5, 0], "intensity": 1,
+                    "width": 0.6, "height": 0.5, "wedge": 0.1, "barnleft": 0.5, "barnright": 0.6, "noiseamp": 0.3, "falloff": 2,
+                    "blockers": [{{"center": [0.3, 1.5, 1], "width": 0.2, "height": 0.2}}, {{"center": [-0.4, 1.2, 1]}}]}}"#
+            )
+        })
+        .collect();
+    format!(r#"{{"relit_rig": 1, "lights": [{}]}}"#, lights.join(",\n"))
+}
+
+#[tokio::test]
+async fn a_big_rig_loads_in_slices_that_let_other_sessions_through() {
+    let dir = TempDir::new("limits-slices");
+    bake_demo(&dir.join("shot.exr"), "320x134");
+    bake_demo(&dir.join("small.exr"), "64x27");
+    let log = dir.join("serve.log");
+    // The scheduler says when a rig's first (whole-rig) frame starts; the connection says when
+    // it has served a request: the log's order is the order things happened in.
+    let mut cmd = relit_cmd();
+    cmd.env("RELIT_LOG", "info,relit_compute::scheduler=debug,relit_server::service::connection=debug");
+    let server = Server::start_cmd(cmd, &dir.0, &[], Some(&log));
+    let mut b = Client::hello(&server.addr).await;
+    let sb = b.open("small.exr").await;
+    b.rig(sb, &spots(1)).await;
+    // B asks for frames for as long as A's rig loads.
+    let loading = Arc::new(AtomicBool::new(true));
+    let streamer = {
+        let loading = loading.clone();
+        tokio::spawn(async move {
+            let mut frames = 0;
+            while loading.load(Ordering::Relaxed) {
+                b.frame(sb).await;
+                frames += 1;
+            }
+            frames
+        })
+    };
+    let mut a = Client::hello(&server.addr).await;
+    let sa = a.open("shot.exr").await;
+    a.rig(sa, &heavy_spots(150)).await;
+    loading.store(false, Ordering::Relaxed);
+    let frames = streamer.await.unwrap();
+    let text = std::fs::read_to_string(&log).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let a_session = format!("session={sa}");
+    let first = lines
+        .iter()
+        .position(|l| l.contains("first frame next") && l.contains(&a_session))
+        .unwrap_or_else(|| panic!("no first-frame line:\n{text}"));
+    let set =
+        lines.iter().position(|l| l.contains("rig set") && l.contains(&a_session)).unwrap_or_else(|| panic!("no rig-set line:\n{text}"));
+    // B's connection is the first one (conn=1); A's requests are on conn=2.
+    let served = lines[first..set].iter().filter(|l| l.contains("message=served") && l.contains("conn=1")).count();
+    eprintln!("B was served {served} times while A's rig's first frame rendered");
+    // One submission for the whole first frame (150 heavy kernels, about a second here) let
+    // none of B's frames through; in slices of 4 dispatches, B is served between them.
+    assert!(served >= 3, "B was served {served} times while A's rig's first frame rendered (B asked for {frames} frames in all)");
 }

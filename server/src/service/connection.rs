@@ -88,6 +88,7 @@ async fn serve(h: &mut Handler, incoming: &mut Incoming, stop: &mut watch::Recei
                 return "the peer went away".into();
             }
         }
+        tracing::debug!(req = rid, "served");
     }
 }
 
