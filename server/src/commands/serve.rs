@@ -155,14 +155,18 @@ pub fn run_cmd(args: Args) -> CliResult {
     if !root.is_dir() {
         return Err(CliError::input(format!("--root {}: not a directory", root.display())));
     }
+    relit_server::heap::for_a_server();
     let ctx = Arc::new(Context::from_env()?);
     let limits = limits(&args, &ctx)?;
     let activity = Arc::new(relit_server::jobs::Activity::default());
     let jobs_dir = args.jobs_dir.clone().unwrap_or_else(|| root.join(".relit-jobs"));
     let jobs = relit_server::jobs::Jobs::start(ctx.clone(), root.clone(), &jobs_dir, activity.clone())
         .map_err(|e| CliError::input(format!("--jobs-dir {}: {e}", jobs_dir.display())))?;
-    let rt =
-        tokio::runtime::Builder::new_multi_thread().enable_all().build().map_err(|e| CliError::failure(format!("tokio runtime: {e}")))?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .on_thread_stop(relit_server::heap::give_back)
+        .build()
+        .map_err(|e| CliError::failure(format!("tokio runtime: {e}")))?;
     rt.block_on(async move {
         let mut listeners = Vec::new();
         if let Some(a) = listen {
