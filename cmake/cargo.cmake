@@ -20,9 +20,11 @@ add_custom_target(relit_cargo ALL
   COMMENT "cargo: building the Rust workspace")
 add_dependencies(relit_cargo relit_engine relit_spirv)
 
+# Without backtraces a failing test's message is the last thing it prints (CI keeps the tail
+# of a long log); RUST_BACKTRACE=1 on a rerun gives them.
 add_test(NAME cargo_test
   COMMAND ${CMAKE_COMMAND} -E env ${RELIT_CARGO_ENV} ${RELIT_TEST_ENV} RELIT_BIN=${CMAKE_BINARY_DIR}/bin/relit
-          ${CARGO} test --release --workspace
+          RUST_BACKTRACE=0 ${CARGO} test --release --workspace
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 set_tests_properties(cargo_test PROPERTIES LABELS "rust" TIMEOUT 1500)
 

@@ -20,6 +20,9 @@ const CLIENTS: usize = 16;
 const RUN: Duration = Duration::from_secs(25);
 /// The warm-up round: the same mix, shorter.
 const WARM_UP: Duration = Duration::from_secs(5);
+/// How long the server has to give memory back after the clients leave: the worker threads
+/// they kept busy stay 10 s idle before they exit, and a loaded CI machine is slow to.
+const SETTLE: Duration = Duration::from_secs(30);
 
 /// A small deterministic generator (xorshift), one per client, so a failure replays.
 struct Rng(u64);
@@ -63,7 +66,12 @@ fn expect_error(what: &str, b: Body, code: ErrorCode) {
     assert_eq!(got, code, "{what}: {m}");
 }
 
-async fn client(addr: String, k: usize, run: Duration) -> Tally {
+/// A value of `what` (below) in each kind of work, for the warm-up to go through in turn.
+const EVERY_KIND: [u64; 8] = [0, 35, 50, 57, 64, 70, 76, 80];
+
+/// One client's work for `run`; first `cover` times through every kind of work in turn (so that
+/// the warm-up has used every code path, on however slow a machine), then a random mix.
+async fn client(addr: String, k: usize, run: Duration, cover: usize) -> Tally {
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ (k as u64 + 1).wrapping_mul(0x1234_5678_9ABC_DEF1));
     let mut t = Tally::default();
     let mut c = Client::hello(&addr).await;
@@ -77,8 +85,13 @@ async fn client(addr: String, k: usize, run: Duration) -> Tally {
     let mut edit = 0u64;
     let mut extra = 0usize;
     let start = Instant::now();
-    while start.elapsed() < run {
-        let what = rng.below(100);
+    let mut turns = EVERY_KIND.iter().copied().cycle().take(cover * EVERY_KIND.len());
+    loop {
+        let what = match turns.next() {
+            Some(w) => w,
+            None if start.elapsed() < run => rng.below(100),
+            None => break,
+        };
         match what {
             // Streamed deltas, then the frame that includes them.
             0..=34 => {
@@ -209,8 +222,8 @@ async fn client(addr: String, k: usize, run: Duration) -> Tally {
     t
 }
 
-/// Waits until no job is queued or running; none may have failed.
-async fn wait_for_jobs(c: &mut Client) {
+/// Waits until no job is queued or running; none may have failed. Returns how many there are.
+async fn wait_for_jobs(c: &mut Client) -> usize {
     let deadline = Instant::now() + Duration::from_secs(90);
     loop {
         let Body::JobList(list) = c.call(Body::ListJobs(pb::ListJobs {})).await else { panic!("list") };
@@ -219,7 +232,7 @@ async fn wait_for_jobs(c: &mut Client) {
         }
         let open = list.jobs.iter().filter(|j| j.state <= pb::JobState::JobRunning as i32).count();
         if open == 0 {
-            return;
+            return list.jobs.len();
         }
         assert!(Instant::now() < deadline, "{open} jobs still queued or running");
         tokio::time::sleep(Duration::from_millis(200)).await;
@@ -233,11 +246,12 @@ async fn sixteen_clients_mixed_work_no_errors_and_memory_comes_back() {
     bake_demo(&dir.join("wide.exr"), "160x67");
     std::fs::write(dir.join("job_rig.json"), spots(3)).unwrap();
     let server = Server::start(&dir.0, &[]);
-    // Warm-up: a short round of the same mix, so that the server's pools reach their working
-    // size: compiled pipelines, the allocator's per-thread arenas, worker threads. That memory
+    // Warm-up: a short round of the same mix, each kind of work several times first, so that
+    // the server's pools reach their working size (compiled pipelines, the allocator's
+    // per-thread arenas, worker threads) and the code of every path is paged in. That memory
     // stays by design (measured here: about 14 MiB over a single client's warm-up, the same
     // after one round or three); what the clients' sessions, rigs and jobs take must not.
-    let warm: Vec<_> = (0..CLIENTS).map(|k| tokio::spawn(client(server.addr.clone(), k + CLIENTS, WARM_UP))).collect();
+    let warm: Vec<_> = (0..CLIENTS).map(|k| tokio::spawn(client(server.addr.clone(), k + CLIENTS, WARM_UP, 4))).collect();
     for (k, t) in warm.into_iter().enumerate() {
         t.await.unwrap_or_else(|e| panic!("warm-up client {k}: {e}"));
     }
@@ -247,7 +261,9 @@ async fn sixteen_clients_mixed_work_no_errors_and_memory_comes_back() {
     // Idle blocking threads exit after 10 s: their stacks go too.
     tokio::time::sleep(Duration::from_secs(11)).await;
     let base = server.rss();
-    eprintln!("soak: after the warm-up round the server holds {} MiB", base >> 20);
+    let base_allocated = base.saturating_sub(server.file_pages());
+    let at_base = server.memory();
+    eprintln!("soak: after the warm-up round: {at_base}");
 
     // The server's peak while the clients work, sampled every 200 ms.
     let pid = server.child.id();
@@ -263,7 +279,7 @@ async fn sixteen_clients_mixed_work_no_errors_and_memory_comes_back() {
             peak
         })
     };
-    let tasks: Vec<_> = (0..CLIENTS).map(|k| tokio::spawn(client(server.addr.clone(), k, RUN))).collect();
+    let tasks: Vec<_> = (0..CLIENTS).map(|k| tokio::spawn(client(server.addr.clone(), k, RUN, 0))).collect();
     let mut total = Tally::default();
     for (k, t) in tasks.into_iter().enumerate() {
         let t = t.await.unwrap_or_else(|e| panic!("client {k}: {e}"));
@@ -287,15 +303,31 @@ async fn sixteen_clients_mixed_work_no_errors_and_memory_comes_back() {
 
     // Let the queued jobs finish (they yield while clients work), then check memory.
     let mut c = Client::hello(&server.addr).await;
-    wait_for_jobs(&mut c).await;
+    let jobs = wait_for_jobs(&mut c).await;
     drop(c);
-    let deadline = Instant::now() + Duration::from_secs(20);
+    let left = Instant::now();
+    // The memory the server allocated must come back to within 10% of its whole RSS at the
+    // start. The pages of its libraries' code (RssFile, 58 MiB of 94 here) are left out on both
+    // sides: the kernel pages them in when a path first runs and out under memory pressure from
+    // whatever else the machine runs, which says nothing of what the server holds.
+    let mut trace = Vec::new();
     loop {
-        let now = server.rss();
-        if now <= base + base / 10 {
+        let now = server.rss().saturating_sub(server.file_pages());
+        if trace.last().is_none_or(|&(_, r)| r != now >> 20) {
+            trace.push((left.elapsed().as_millis(), now >> 20));
+        }
+        if now <= base_allocated + base / 10 {
+            eprintln!("soak: {jobs} jobs; {:.1} s after the clients left: {}", left.elapsed().as_secs_f64(), server.memory());
             break;
         }
-        assert!(Instant::now() < deadline, "server RSS {} MiB after the clients left, {} MiB at the start", now >> 20, base >> 20);
+        assert!(
+            left.elapsed() < SETTLE,
+            "server memory {} MiB {SETTLE:?} after the clients left ({}), {} MiB at the start ({at_base}); {jobs} jobs; \
+             RSS less file pages (ms after they left, MiB): {trace:?}",
+            now >> 20,
+            server.memory(),
+            base_allocated >> 20
+        );
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
 }

@@ -95,13 +95,48 @@ impl Server {
     pub fn rss(&self) -> u64 {
         rss_of(self.child.id())
     }
+
+    /// [`file_pages_of`] the server.
+    pub fn file_pages(&self) -> u64 {
+        file_pages_of(self.child.id())
+    }
+
+    /// [`memory_of`] the server.
+    pub fn memory(&self) -> String {
+        memory_of(self.child.id())
+    }
 }
 
 /// A process's resident memory (VmRSS), in bytes; 0 once it has gone.
 pub fn rss_of(pid: u32) -> u64 {
+    status_field(pid, "VmRSS") << 10
+}
+
+/// The part of a process's resident memory that is mapped files (its libraries' code, paged in
+/// as it is first run and out when the kernel likes), in bytes.
+pub fn file_pages_of(pid: u32) -> u64 {
+    status_field(pid, "RssFile") << 10
+}
+
+/// A number from /proc/PID/status (kB for the memory ones); 0 when absent.
+fn status_field(pid: u32, name: &str) -> u64 {
     let Ok(status) = std::fs::read_to_string(format!("/proc/{pid}/status")) else { return 0 };
-    let line = status.lines().find(|l| l.starts_with("VmRSS:")).unwrap_or("VmRSS: 0 kB");
-    line.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0) << 10
+    let line = status.lines().find(|l| l.split(':').next() == Some(name)).unwrap_or("x: 0");
+    line.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0)
+}
+
+/// Where a process's resident memory is, for a failure message: the heap and other
+/// anonymous memory, mapped files (libraries, caches), shared memory, and its threads.
+pub fn memory_of(pid: u32) -> String {
+    let mib = |f: &str| status_field(pid, f) >> 10;
+    format!(
+        "RSS {} MiB (anonymous {}, files {}, shared {}), {} threads",
+        mib("VmRSS"),
+        mib("RssAnon"),
+        mib("RssFile"),
+        mib("RssShmem"),
+        status_field(pid, "Threads")
+    )
 }
 
 impl Drop for Server {
