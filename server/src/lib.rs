@@ -1,8 +1,15 @@
-//! relit's session layer: what a lighting session holds beyond the GPU scheduler. Today that is
-//! shadows: masks ray-traced from the scene geometry off the frame path, progressively, with
-//! superseded work dropped (`shadows`), and a session that applies them to the scheduler frame
-//! by frame and says, per light, what state its shadow is in (`session`). The service and the
-//! command-line tool (src/main.rs) are built on it.
+//! relit_server: everything between the GPU runtime (relit-compute), the engine (relit-engine)
+//! and the user (docs/architecture.md). The command-line tool (src/main.rs) and the service are
+//! built on it.
+//!
+//! - `session` and `shadows`: a lighting session, the scheduler plus ray-traced shadows computed
+//!   off the frame path, progressively, with superseded work dropped.
+//! - `service`: `relit serve`, the relighting service (listener, connections, requests, limits).
+//! - `sequence` and `output`: farm chunks of frames and the files they write; `jobs`: those
+//!   chunks as journaled jobs of the service.
+//! - `manipulate`: direct manipulation and picking; `diff`: image comparison (idiff, FLIP).
+//! - `sandbox`, `in_use`, `images`, `heap`, `numbers`: what the others share (paths under the
+//!   root, files being read, rig images, returning memory, numbers in messages).
 
 mod cache_data;
 pub mod diff;
