@@ -34,11 +34,13 @@
 
 #include "relit/error.hpp"
 #include "relit/exr_probe.hpp"
+#include "cache_detail.hpp"
 #include "exr_write.hpp"
 
 namespace relit {
 
 namespace fs = std::filesystem;
+using detail::ensure_exr_threads;
 
 namespace {
 
@@ -48,12 +50,6 @@ constexpr const char* kCameraAttr = "relit.camera";
 constexpr const char* kSceneAttr = "relit.scene";
 constexpr const char* kSceneHashAttr = "relit.sceneHash";
 
-// OpenEXR's own worker pool, sized once to the machine: reading a 22-channel file is ~40%
-// faster with it (TOOLCHAIN.md).
-void ensure_exr_threads() {
-    static std::once_flag once;
-    std::call_once(once, [] { Imf::setGlobalThreadCount(int(std::max(1u, std::thread::hardware_concurrency()))); });
-}
 
 Imath::M44f to_imath(const glm::mat4& m) {
     // Same memory layout (see CacheHeader): x[i][j] = m[i][j].
@@ -70,14 +66,6 @@ glm::mat4 to_glm(const Imath::M44f& m) {
     return r;
 }
 
-const char* type_name(Imf::PixelType t) {
-    switch (t) {
-        case Imf::FLOAT: return "float";
-        case Imf::HALF: return "half";
-        case Imf::UINT: return "uint";
-        default: return "unknown";
-    }
-}
 
 bool required_when_mapped(const std::string& name) {
     return name.rfind("P.", 0) == 0 || name.rfind("N.", 0) == 0 || name.rfind("Kd.", 0) == 0;
@@ -101,6 +89,141 @@ std::string mappings_dir() {
 }
 
 }  // namespace
+
+// ---------------------------------------------------------------------------------------
+// Shared with cache_deep.cpp (cache_detail.hpp)
+
+namespace detail {
+
+void ensure_exr_threads() {
+    // Reading a 22-channel file is ~40% faster with OpenEXR's pool (TOOLCHAIN.md).
+    static std::once_flag once;
+    std::call_once(once, [] { Imf::setGlobalThreadCount(int(std::max(1u, std::thread::hardware_concurrency()))); });
+}
+
+const char* type_name(Imf::PixelType t) {
+    switch (t) {
+        case Imf::FLOAT: return "float";
+        case Imf::HALF: return "half";
+        case Imf::UINT: return "uint";
+        default: return "unknown";
+    }
+}
+
+std::string compression_label(Imf::Compression c) {
+    switch (c) {
+        case Imf::ZIP_COMPRESSION: return "zip";
+        case Imf::PIZ_COMPRESSION: return "piz";
+        case Imf::NO_COMPRESSION: return "none";
+        case Imf::ZIPS_COMPRESSION: return "zips";
+        case Imf::RLE_COMPRESSION: return "rle";
+        case Imf::DWAA_COMPRESSION:
+        case Imf::DWAB_COMPRESSION: return "dwa (lossy!)";
+        default: return "other";
+    }
+}
+
+void write_attributes(Imf::Header& header, const CacheHeader& h) {
+    header.insert(kVersionAttr, Imf::IntAttribute(h.version));
+    if (h.has_camera) {
+        Imf::addWorldToCamera(header, to_imath(h.world_to_camera));
+        Imf::addWorldToNDC(header, to_imath(h.world_to_ndc));
+        const glm::vec3& c = h.camera_position;
+        header.insert(kCameraPositionAttr, Imf::V3fAttribute(Imath::V3f(c.x, c.y, c.z)));
+    }
+    if (!h.camera.empty()) header.insert(kCameraAttr, Imf::StringAttribute(h.camera));
+    if (!h.scene.empty()) header.insert(kSceneAttr, Imf::StringAttribute(h.scene));
+    if (!h.scene_hash.empty()) header.insert(kSceneHashAttr, Imf::StringAttribute(h.scene_hash));
+}
+
+int read_version(const Imf::Header& hdr, const std::string& path, const ChannelMapping* mapping, int expected) {
+    const bool deep = expected == kFragmentCacheVersion;
+    if (const auto* a = hdr.findTypedAttribute<Imf::IntAttribute>(kVersionAttr)) {
+        const int v = a->value();
+        if (v == expected) return v;
+        if (v == kCacheVersion || v == kFragmentCacheVersion)
+            throw fail(ErrorKind::Format, path, ": says cache version ", v, " but is a ", deep ? "deep" : "flat",
+                       " image (version 1 caches are flat scanline images, version 2 deep scanline ones)");
+        throw fail(ErrorKind::Format, path, ": unknown cache version ", v, " (this build reads versions ", kCacheVersion,
+                   " and ", kFragmentCacheVersion, ")");
+    }
+    if (hdr.find(kVersionAttr) != hdr.end())
+        throw fail(ErrorKind::Format, path, ": attribute ", kVersionAttr, " has type ",
+                   shown(hdr.find(kVersionAttr).attribute().typeName()), ", expected int");
+    if (!mapping)
+        throw fail(ErrorKind::Format, path, ": not a relit cache (no ", kVersionAttr,
+                   " attribute); caches from other renderers need a channel mapping (--mapping)");
+    return expected;
+}
+
+void read_camera(const Imf::Header& hdr, const std::string& path, const ChannelMapping* mapping, CacheHeader& h) {
+    if (Imf::hasWorldToCamera(hdr)) {
+        h.has_camera = true;
+        h.world_to_camera = to_glm(Imf::worldToCamera(hdr));
+        h.world_to_ndc = Imf::hasWorldToNDC(hdr) ? to_glm(Imf::worldToNDC(hdr)) : glm::mat4(1.0f);
+        if (const auto* a = hdr.findTypedAttribute<Imf::V3fAttribute>(kCameraPositionAttr)) {
+            h.camera_position = glm::vec3(a->value().x, a->value().y, a->value().z);
+        } else {
+            h.camera_position = glm::vec3(glm::inverse(h.world_to_camera) * glm::vec4(0, 0, 0, 1));
+        }
+    } else if (!mapping) {
+        throw fail(ErrorKind::Format, path, ": relit cache without a worldToCamera matrix");
+    }
+    if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kCameraAttr)) h.camera = a->value();
+    if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kSceneAttr)) h.scene = a->value();
+    if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kSceneHashAttr)) h.scene_hash = a->value();
+    if (h.has_camera) {
+        const float* m = &h.world_to_camera[0][0];
+        if (!std::all_of(m, m + 16, [](float v) { return std::isfinite(v); }))
+            throw fail(ErrorKind::Format, path, ": worldToCamera has a non-finite entry");
+        const glm::vec3& c = h.camera_position;
+        if (!std::isfinite(c.x) || !std::isfinite(c.y) || !std::isfinite(c.z))
+            throw fail(ErrorKind::Format, path, ": the camera position is not finite (",
+                       hdr.findTypedAttribute<Imf::V3fAttribute>(kCameraPositionAttr) ? kCameraPositionAttr
+                                                                                      : "worldToCamera is singular",
+                       ")");
+    }
+}
+
+std::pair<std::string, std::optional<float>> ChannelResolver::resolve(const std::string& target) const {
+    if (mapping_) {
+        if (const auto* sources = mapping_->find(target)) {
+            for (const auto& src : *sources) {
+                if (src.channel.empty()) return {"", src.constant};
+                const std::string full = mapping_->prefix + src.channel;
+                if (channels_.findChannel(full)) return {full, std::nullopt};
+            }
+            return {"", std::nullopt};
+        }
+        if (channels_.findChannel(mapping_->prefix + target)) return {mapping_->prefix + target, std::nullopt};
+    }
+    if (channels_.findChannel(target)) return {target, std::nullopt};
+    return {"", std::nullopt};
+}
+
+bool ChannelResolver::required(const ChannelSpec& spec) const {
+    return mapping_ ? required_when_mapped(spec.name) : spec.required;
+}
+
+void ChannelResolver::missing(const std::string& path, const std::string& target) const {
+    if (!mapping_) throw fail(ErrorKind::Format, path, ": missing required channel ", target);
+    std::string looked;
+    if (const auto* sources = mapping_->find(target))
+        for (const auto& src : *sources)
+            if (!src.channel.empty()) looked += (looked.empty() ? "" : ", ") + shown(mapping_->prefix + src.channel);
+    throw fail(ErrorKind::Format, path, ": missing required channel ", target, " (mapping '", mapping_->name,
+               "' looked for ", looked.empty() ? target : looked, ")");
+}
+
+void rethrow_exr_error(const std::exception& e, const std::string& path) {
+    std::string what = e.what();
+    if (what.size() > 200) what = what.substr(0, 200) + "...";
+    if (what.find("Unexpected end of file") != std::string::npos || what.find("read") != std::string::npos)
+        throw fail(ErrorKind::Format, path, ": truncated or corrupt (", what, ")");
+    throw fail(ErrorKind::Format, path, ": cannot read as a cache: ", what);
+}
+
+}  // namespace detail
 
 const std::vector<ChannelSpec>& cache_channels() {
     static const std::vector<ChannelSpec> table = {
@@ -151,8 +274,12 @@ const std::vector<float>& Cache::plane(const std::string& name) const {
 void Cache::quantize() {
     const auto& t = cache_channels();
     for (size_t i = 0; i < t.size(); ++i)
-        if (t[i].type == ChannelType::Half)
-            for (float& v : planes[i]) v = float(half(v));
+        if (t[i].type == ChannelType::Half) {
+            if (i < planes.size())
+                for (float& v : planes[i]) v = float(half(v));
+            if (i < fragments.planes.size())
+                for (float& v : fragments.planes[i]) v = float(half(v));
+        }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -278,20 +405,14 @@ void write_cache(const Cache& cache, const std::string& path) {
     RELIT_CHECK_EQ(cache.ids.size(), cache.pixel_count());
     for (const auto& p : cache.planes) RELIT_CHECK_EQ(p.size(), cache.pixel_count());
 
+    if (cache.has_fragments()) return detail::write_fragment_cache(cache, path);
+
     const int w = cache.width, h = cache.height;
     Imf::Header header(w, h);
     header.compression() = Imf::ZIP_COMPRESSION;
-    header.insert(kVersionAttr, Imf::IntAttribute(cache.header.version));
-    if (cache.header.has_camera) {
-        Imf::addWorldToCamera(header, to_imath(cache.header.world_to_camera));
-        Imf::addWorldToNDC(header, to_imath(cache.header.world_to_ndc));
-        const glm::vec3& c = cache.header.camera_position;
-        header.insert(kCameraPositionAttr, Imf::V3fAttribute(Imath::V3f(c.x, c.y, c.z)));
-    }
-    if (!cache.header.camera.empty()) header.insert(kCameraAttr, Imf::StringAttribute(cache.header.camera));
-    if (!cache.header.scene.empty()) header.insert(kSceneAttr, Imf::StringAttribute(cache.header.scene));
-    if (!cache.header.scene_hash.empty())
-        header.insert(kSceneHashAttr, Imf::StringAttribute(cache.header.scene_hash));
+    CacheHeader attrs = cache.header;
+    attrs.version = kCacheVersion;
+    detail::write_attributes(header, attrs);
 
     const size_t n = cache.pixel_count();
     std::vector<std::vector<half>> halves;  // keeps converted half planes alive until writePixels
@@ -319,7 +440,7 @@ void write_cache(const Cache& cache, const std::string& path) {
 // Reading
 
 CacheProbe probe_cache(const std::string& path) {
-    const ExrProbe e = probe_exr(path);
+    const ExrProbe e = probe_exr(path, DeepImages::Allowed);
     // The planes cover the display window, which no data need back: only the absolute limits
     // bound it.
     check_image_size(path + ": the display window", e.display_width, e.display_height);
@@ -329,67 +450,90 @@ CacheProbe probe_cache(const std::string& path) {
     p.channels = e.channels;
     p.compression = e.compression;
     p.file_bytes = e.file_bytes;
+    p.deep = e.deep;
     const uint64_t pixels = uint64_t(p.width) * uint64_t(p.height);
     const uint64_t planes = pixels * (cache_channels().size() * sizeof(float) + sizeof(uint32_t));
     const uint64_t threads = std::max(1u, std::thread::hardware_concurrency());
-    p.read_bytes = planes + 2 * threads * 3 * e.chunk_unpacked;
+    if (e.deep) {
+        // The sample counts are read (and checked) to say what the fragments take: their planes
+        // and ids; the per-pixel counts and offsets (12 bytes a pixel) and the reader's copies
+        // of them (16); and OpenEXR's pointer per pixel and channel for a strip of lines.
+        p.fragments = detail::count_fragments(path);
+        const uint64_t per_fragment = cache_channels().size() * sizeof(float) + sizeof(uint32_t);
+        const uint64_t strip = uint64_t(detail::kDeepStripLines) * uint64_t(e.width) * 8 * uint64_t(e.channels + 1);
+        p.read_bytes = planes + p.fragments * per_fragment + pixels * (12 + 16) + strip;
+    } else {
+        p.fragments = 0;
+        p.read_bytes = planes + 2 * threads * 3 * e.chunk_unpacked;
+    }
     return p;
 }
 
-namespace {
-
-// Counts covered pixels (A > 0) where any of `names` is not finite; refuses naming the first.
 // Geometry is what every light reads at every pixel, so one NaN there would poison each frame
 // of a session; other channels only darken or brighten their own pixel.
-void check_finite(const Cache& cache, const std::string& path, const char* group, std::initializer_list<const char*> names) {
-    const auto& a = cache.plane("A");
-    std::vector<const std::vector<float>*> planes;
-    for (const char* n : names) planes.push_back(&cache.plane(n));
+void detail::fix_mapped_geometry(std::vector<std::vector<float>>& planes, const CacheHeader& h, bool have_z) {
+    auto plane = [&](const char* name) -> std::vector<float>& { return planes[size_t(cache_channel_index(name))]; };
+    auto& nx = plane("N.X");
+    auto& ny = plane("N.Y");
+    auto& nz = plane("N.Z");
+    const auto& px = plane("P.X");
+    const auto& py = plane("P.Y");
+    const auto& pz = plane("P.Z");
+    auto& z = plane("Z");
+    for (size_t k = 0; k < nx.size(); ++k) {
+        glm::vec3 nn(nx[k], ny[k], nz[k]);
+        const float len = glm::length(nn);
+        if (!(len > 0.0f) || !std::isfinite(len)) continue;
+        nn /= len;
+        const glm::vec3 p(px[k], py[k], pz[k]);
+        if (h.has_camera && glm::dot(nn, h.camera_position - p) < 0.0f) nn = -nn;
+        nx[k] = nn.x;
+        ny[k] = nn.y;
+        nz[k] = nn.z;
+        if (!have_z && h.has_camera) z[k] = (h.world_to_camera * glm::vec4(p, 1.0f)).z;
+    }
+}
+
+void detail::check_finite(const std::vector<std::vector<float>>& planes, const std::string& path, int width,
+                          const char* group, std::initializer_list<const char*> names,
+                          const std::vector<uint32_t>* fragment_pixel) {
+    const auto& a = planes[size_t(cache_channel_index("A"))];
+    std::vector<const std::vector<float>*> checked;
+    for (const char* n : names) checked.push_back(&planes[size_t(cache_channel_index(n))]);
     size_t bad = 0, first = 0;
     const char* first_channel = nullptr;
+    float first_value = 0.0f;
     for (size_t k = 0; k < a.size(); ++k) {
         if (!(a[k] > 0.0f)) continue;
         size_t c = 0;
-        while (c < planes.size() && std::isfinite((*planes[c])[k])) ++c;
-        if (c == planes.size()) continue;
+        while (c < checked.size() && std::isfinite((*checked[c])[k])) ++c;
+        if (c == checked.size()) continue;
         if (bad++ == 0) {
             first = k;
             first_channel = names.begin()[c];
+            first_value = (*checked[c])[k];
         }
     }
-    if (bad)
-        throw fail(ErrorKind::Format, path, ": ", group, " is not finite at ", bad, " covered pixel", bad == 1 ? "" : "s",
-                   " (first at x=", first % size_t(cache.width), ", y=", first / size_t(cache.width), ", channel ",
-                   first_channel, " = ", cache.plane(first_channel)[first],
-                   "); a cache needs finite P, N and Z wherever A > 0");
+    if (!bad) return;
+    const size_t pixel = fragment_pixel ? (*fragment_pixel)[first] : first;
+    const char* what = fragment_pixel ? " covered fragment" : " covered pixel";
+    throw fail(ErrorKind::Format, path, ": ", group, " is not finite at ", bad, what, bad == 1 ? "" : "s",
+               " (first at x=", pixel % size_t(width), ", y=", pixel / size_t(width), ", channel ", first_channel,
+               " = ", first_value, "); a cache needs finite P, N and Z wherever A > 0");
 }
 
-}  // namespace
 
 Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
     ensure_exr_threads();
-    probe_cache(path);  // every size is checked before anything is allocated per pixel
+    // Every size is checked before anything is allocated per pixel.
+    if (probe_cache(path).deep) return detail::read_fragment_cache(path, mapping);
 
     try {
         Imf::InputFile file(path.c_str());
         const Imf::Header& hdr = file.header();
 
         Cache cache;
-        // Version: a native cache carries it; a mapped one (another renderer) need not.
-        if (const auto* a = hdr.findTypedAttribute<Imf::IntAttribute>(kVersionAttr)) {
-            cache.header.version = a->value();
-            if (cache.header.version != kCacheVersion)
-                throw fail(ErrorKind::Format, path, ": unknown cache version ", cache.header.version,
-                           " (this build reads version ", kCacheVersion, ")");
-        } else if (hdr.find(kVersionAttr) != hdr.end()) {
-            throw fail(ErrorKind::Format, path, ": attribute ", kVersionAttr, " has type ",
-                       shown(hdr.find(kVersionAttr).attribute().typeName()), ", expected int");
-        } else if (!mapping) {
-            throw fail(ErrorKind::Format, path, ": not a relit cache (no ", kVersionAttr,
-                       " attribute); caches from other renderers need a channel mapping (--mapping)");
-        } else {
-            cache.header.version = kCacheVersion;
-        }
+        cache.header.version = detail::read_version(hdr, path, mapping, kCacheVersion);
 
         const Imath::Box2i dispw = hdr.displayWindow();
         const Imath::Box2i dataw = hdr.dataWindow();
@@ -402,13 +546,7 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
         const size_t n = cache.pixel_count();
         for (const ChannelSpec& s : table) cache.planes.emplace_back(n, s.fallback);
         cache.ids.assign(n, 0u);
-        cache.compression = hdr.compression() == Imf::ZIP_COMPRESSION ? "zip"
-                          : hdr.compression() == Imf::PIZ_COMPRESSION ? "piz"
-                          : hdr.compression() == Imf::NO_COMPRESSION  ? "none"
-                          : hdr.compression() == Imf::ZIPS_COMPRESSION ? "zips"
-                          : hdr.compression() == Imf::DWAA_COMPRESSION || hdr.compression() == Imf::DWAB_COMPRESSION
-                              ? "dwa (lossy!)"
-                              : "other";
+        cache.compression = detail::compression_label(hdr.compression());
 
         // Every channel must be full resolution: the cache is one sample per pixel per channel.
         const Imf::ChannelList& channels = hdr.channels();
@@ -417,7 +555,7 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
             if (ch.xSampling != 1 || ch.ySampling != 1)
                 throw fail(ErrorKind::Format, path, ": channel ", shown(it.name()), " is subsampled (", ch.xSampling, "x",
                            ch.ySampling, "); every cache channel must have one sample per pixel");
-            cache.source.push_back({it.name(), type_name(ch.type), ""});
+            cache.source.push_back({it.name(), detail::type_name(ch.type), ""});
         }
         auto source_entry = [&](const std::string& name) -> SourceChannel* {
             for (auto& s : cache.source)
@@ -432,52 +570,23 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
         auto bind = [&](const std::string& file_channel, char* base, Imf::PixelType type, size_t elem) {
             fb.insert(file_channel, Imf::Slice(type, base - origin * long(elem), elem, elem * size_t(cache.width)));
         };
-        auto resolve = [&](const std::string& target) -> std::pair<std::string, std::optional<float>> {
-            // Returns (file channel, constant); both empty if unresolved.
-            if (mapping) {
-                if (const auto* sources = mapping->find(target)) {
-                    for (const auto& s : *sources) {
-                        if (s.channel.empty()) return {"", s.constant};
-                        const std::string full = mapping->prefix + s.channel;
-                        if (channels.findChannel(full)) return {full, std::nullopt};
-                    }
-                    return {"", std::nullopt};
-                }
-                if (channels.findChannel(mapping->prefix + target)) return {mapping->prefix + target, std::nullopt};
-            }
-            if (channels.findChannel(target)) return {target, std::nullopt};
-            return {"", std::nullopt};
-        };
-        auto looked_for = [&](const std::string& target) {
-            std::string s;
-            if (mapping)
-                if (const auto* sources = mapping->find(target))
-                    for (const auto& src : *sources)
-                        if (!src.channel.empty()) s += (s.empty() ? "" : ", ") + shown(mapping->prefix + src.channel);
-            return s.empty() ? target : s;
-        };
+        const detail::ChannelResolver resolver(channels, mapping);
 
         bool have_z = true;
         for (size_t i = 0; i < table.size(); ++i) {
             const std::string name = table[i].name;
-            auto [file_channel, constant] = resolve(name);
+            auto [file_channel, constant] = resolver.resolve(name);
             if (!file_channel.empty()) {
                 bind(file_channel, (char*)cache.planes[i].data(), Imf::FLOAT, sizeof(float));
                 if (auto* s = source_entry(file_channel)) s->used_for += (s->used_for.empty() ? "" : ",") + name;
             } else if (constant) {
                 std::fill(cache.planes[i].begin(), cache.planes[i].end(), *constant);
             } else {
-                const bool required = mapping ? required_when_mapped(name) : table[i].required;
-                if (required) {
-                    if (mapping)
-                        throw fail(ErrorKind::Format, path, ": missing required channel ", name, " (mapping '",
-                                   mapping->name, "' looked for ", looked_for(name), ")");
-                    throw fail(ErrorKind::Format, path, ": missing required channel ", name);
-                }
+                if (resolver.required(table[i])) resolver.missing(path, name);
                 if (name == "Z") have_z = false;
             }
         }
-        if (auto [file_channel, constant] = resolve(kIdChannel); !file_channel.empty()) {
+        if (auto [file_channel, constant] = resolver.resolve(kIdChannel); !file_channel.empty()) {
             bind(file_channel, (char*)cache.ids.data(), Imf::UINT, sizeof(uint32_t));
             if (auto* s = source_entry(file_channel)) s->used_for = kIdChannel;
         } else if (constant) {
@@ -492,72 +601,20 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
             throw fail(ErrorKind::Format, path, ": truncated (the file ends before all pixel data)");
         file.readPixels(dataw.min.y, dataw.max.y);
 
-        // Header: camera.
         CacheHeader& h = cache.header;
-        if (Imf::hasWorldToCamera(hdr)) {
-            h.has_camera = true;
-            h.world_to_camera = to_glm(Imf::worldToCamera(hdr));
-            h.world_to_ndc = Imf::hasWorldToNDC(hdr) ? to_glm(Imf::worldToNDC(hdr)) : glm::mat4(1.0f);
-            if (const auto* a = hdr.findTypedAttribute<Imf::V3fAttribute>(kCameraPositionAttr)) {
-                h.camera_position = glm::vec3(a->value().x, a->value().y, a->value().z);
-            } else {
-                h.camera_position = glm::vec3(glm::inverse(h.world_to_camera) * glm::vec4(0, 0, 0, 1));
-            }
-        } else if (!mapping) {
-            throw fail(ErrorKind::Format, path, ": relit cache without a worldToCamera matrix");
-        }
-        if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kCameraAttr)) h.camera = a->value();
-        if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kSceneAttr)) h.scene = a->value();
-        if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kSceneHashAttr)) h.scene_hash = a->value();
-
+        detail::read_camera(hdr, path, mapping, h);
         if (mapping) {
-            // Another renderer's normals need not be unit length or face the camera.
-            auto& nx = cache.plane("N.X");
-            auto& ny = cache.plane("N.Y");
-            auto& nz = cache.plane("N.Z");
-            const auto& px = cache.plane("P.X");
-            const auto& py = cache.plane("P.Y");
-            const auto& pz = cache.plane("P.Z");
-            auto& z = cache.plane("Z");
-            for (size_t k = 0; k < n; ++k) {
-                glm::vec3 nn(nx[k], ny[k], nz[k]);
-                const float len = glm::length(nn);
-                if (!(len > 0.0f) || !std::isfinite(len)) continue;
-                nn /= len;
-                const glm::vec3 p(px[k], py[k], pz[k]);
-                if (h.has_camera && glm::dot(nn, h.camera_position - p) < 0.0f) nn = -nn;
-                nx[k] = nn.x;
-                ny[k] = nn.y;
-                nz[k] = nn.z;
-                if (!have_z && h.has_camera) z[k] = (h.world_to_camera * glm::vec4(p, 1.0f)).z;
-            }
+            detail::fix_mapped_geometry(cache.planes, h, have_z);
             cache.quantize();
         }
-        if (h.has_camera) {
-            const float* m = &h.world_to_camera[0][0];
-            if (!std::all_of(m, m + 16, [](float v) { return std::isfinite(v); }))
-                throw fail(ErrorKind::Format, path, ": worldToCamera has a non-finite entry");
-            const glm::vec3& c = h.camera_position;
-            if (!std::isfinite(c.x) || !std::isfinite(c.y) || !std::isfinite(c.z))
-                throw fail(ErrorKind::Format, path, ": the camera position is not finite (",
-                           hdr.findTypedAttribute<Imf::V3fAttribute>(kCameraPositionAttr) ? kCameraPositionAttr
-                                                                                          : "worldToCamera is singular",
-                           ")");
-        }
-        check_finite(cache, path, "P", {"P.X", "P.Y", "P.Z"});
-        check_finite(cache, path, "N", {"N.X", "N.Y", "N.Z"});
-        check_finite(cache, path, "Z", {"Z"});
+        detail::check_finite(cache.planes, path, cache.width, "P", {"P.X", "P.Y", "P.Z"});
+        detail::check_finite(cache.planes, path, cache.width, "N", {"N.X", "N.Y", "N.Z"});
+        detail::check_finite(cache.planes, path, cache.width, "Z", {"Z"});
         return cache;
     } catch (const Error&) {
         throw;
     } catch (const std::exception& e) {
-        // Iex::BaseExc derives from std::exception; its messages name the cause (short read, ...).
-        // OpenEXR's messages name the file, attributes and sizes; cut to keep them one line.
-        std::string what = e.what();
-        if (what.size() > 200) what = what.substr(0, 200) + "...";
-        if (what.find("Unexpected end of file") != std::string::npos || what.find("read") != std::string::npos)
-            throw fail(ErrorKind::Format, path, ": truncated or corrupt (", what, ")");
-        throw fail(ErrorKind::Format, path, ": cannot read as a cache: ", what);
+        detail::rethrow_exr_error(e, path);
     }
 }
 
@@ -587,6 +644,7 @@ std::string describe_cache(const Cache& cache, const std::string& path) {
     }
     os << "coverage: " << covered << " of " << cache.pixel_count() << " pixels ("
        << (cache.pixel_count() ? 100.0 * double(covered) / double(cache.pixel_count()) : 0.0) << "%) have A > 0\n";
+    os << describe_fragments(cache);
     if (!cache.source.empty()) {
         os << "file channels:";
         for (const auto& s : cache.source)

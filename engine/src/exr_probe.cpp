@@ -106,7 +106,7 @@ void check_image_size(const std::string& what, int64_t width, int64_t height) {
                    " per side and ", l.max_pixels, " pixels (RELIT_MAX_IMAGE_SIDE, RELIT_MAX_IMAGE_PIXELS)");
 }
 
-ExrProbe probe_exr(const std::string& path) {
+ExrProbe probe_exr(const std::string& path, DeepImages deep) {
     const ImageLimits limits = image_limits();
     ExrProbe probe;
     {
@@ -161,8 +161,12 @@ ExrProbe probe_exr(const std::string& path) {
         const std::string part = parts > 1 ? " part " + std::to_string(p) : "";
         exr_storage_t storage;
         check(exr_get_storage(c.ctx, p, &storage), "storage type");
-        if (storage == EXR_STORAGE_DEEP_SCANLINE || storage == EXR_STORAGE_DEEP_TILED)
-            throw fail(ErrorKind::Format, path, part, ": deep data is not supported (relit reads flat images)");
+        const bool is_deep = storage == EXR_STORAGE_DEEP_SCANLINE || storage == EXR_STORAGE_DEEP_TILED;
+        if (storage == EXR_STORAGE_DEEP_TILED || (is_deep && (deep == DeepImages::Refused || p > 0)))
+            throw fail(ErrorKind::Format, path, part, ": deep ", storage == EXR_STORAGE_DEEP_TILED ? "tiled " : "",
+                       "data is not supported here (",
+                       deep == DeepImages::Refused ? "relit reads flat images but for caches" : "caches are deep scanline images, one part",
+                       ")");
         exr_attr_box2i_t dw, dispw;
         check(exr_get_data_window(c.ctx, p, &dw), "dataWindow");
         check(exr_get_display_window(c.ctx, p, &dispw), "displayWindow");
@@ -176,7 +180,10 @@ ExrProbe probe_exr(const std::string& path) {
             throw fail(ErrorKind::Format, path, part, " claims ", chlist->num_channels, " channels; the limit is ",
                        limits.max_channels);
         uint64_t part_samples = 0;
-        for (int i = 0; i < chlist->num_channels; ++i) {
+        // A deep part's samples may be anything from none: its sample-count table, a 4-byte
+        // count per pixel, is what it must hold at least.
+        if (is_deep) part_samples = uint64_t(w) * uint64_t(h) * 4;
+        for (int i = 0; i < chlist->num_channels && !is_deep; ++i) {
             const exr_attr_chlist_entry_t& e = chlist->entries[i];
             const int64_t xs = e.x_sampling > 0 ? e.x_sampling : 1, ys = e.y_sampling > 0 ? e.y_sampling : 1;
             const uint64_t bytes = e.pixel_type == EXR_PIXEL_HALF ? 2 : 4;
@@ -191,7 +198,9 @@ ExrProbe probe_exr(const std::string& path) {
         const bool tiled = storage == EXR_STORAGE_TILED;
         // A chunk starts with its coordinates and size: y + size (8 bytes) for scanlines,
         // tile x, y, level x, y + size (20) for tiles, and a part number (4) in multi-part files.
-        const uint64_t chunk_header = (tiled ? 20 : 8) + (parts > 1 ? 4 : 0);
+        // A deep scanline chunk: y, then the packed count table's size, the packed and the
+        // unpacked data's sizes (4 + 3 x 8).
+        const uint64_t chunk_header = (is_deep ? 28 : tiled ? 20 : 8) + (parts > 1 ? 4 : 0);
         table_bytes += u128(chunks) * 8;
         const uint64_t ratio = max_ratio(comp);
         least_stored += u128(chunks) * chunk_header + (part_samples + ratio - 1) / ratio;
@@ -209,8 +218,10 @@ ExrProbe probe_exr(const std::string& path) {
             probe.display_height = int(int64_t(dispw.max.y) - dispw.min.y + 1);
             probe.channels = chlist->num_channels;
             probe.compression = compression_name(comp);
+            probe.deep = is_deep;
             uint64_t unpacked = 0;
-            check(exr_get_chunk_unpacked_size(c.ctx, p, &unpacked), "chunk size");
+            // (A deep chunk's size depends on its sample counts.)
+            if (!is_deep) check(exr_get_chunk_unpacked_size(c.ctx, p, &unpacked), "chunk size");
             probe.chunk_unpacked = unpacked;
         }
         if (table_bytes > probe.file_bytes)

@@ -11,15 +11,12 @@ namespace relit {
 
 namespace fs = std::filesystem;
 
-void write_exr_atomically(const std::string& path, const Imf::Header& header, const Imf::FrameBuffer& fb,
-                          int height, const char* what) {
+void write_atomically(const std::string& path, const char* what, const std::function<void(const char* tmp)>& write) {
     const fs::path final_path = path;
     const fs::path tmp = final_path.parent_path() /
                          (".~" + final_path.filename().string() + "." + std::to_string(::getpid()) + ".tmp");
     try {
-        Imf::OutputFile out(tmp.c_str(), header);
-        out.setFrameBuffer(fb);
-        out.writePixels(height);
+        write(tmp.c_str());
     } catch (const std::exception& e) {
         std::error_code ec;
         fs::remove(tmp, ec);
@@ -31,6 +28,15 @@ void write_exr_atomically(const std::string& path, const Imf::Header& header, co
         fs::remove(tmp, ec);
         throw fail(ErrorKind::Io, path, ": cannot write ", what, ": ", ec.message());
     }
+}
+
+void write_exr_atomically(const std::string& path, const Imf::Header& header, const Imf::FrameBuffer& fb,
+                          int height, const char* what) {
+    write_atomically(path, what, [&](const char* tmp) {
+        Imf::OutputFile out(tmp, header);
+        out.setFrameBuffer(fb);
+        out.writePixels(height);
+    });
 }
 
 }  // namespace relit

@@ -1,5 +1,7 @@
-// The lighting cache, v1 (docs/architecture.md, "The cache"): one scanline OpenEXR file per camera view
-// holding, per pixel, everything the illumination model needs.
+// The lighting cache (docs/architecture.md, "The cache"; docs/cache.md): one OpenEXR file per
+// camera view holding, per pixel, everything the illumination model needs. Version 1 is flat (a
+// scanline image, one surface per pixel); version 2 holds fragments (a deep scanline image: per
+// pixel a short list of surfaces, front to back, each with its own alpha).
 #pragma once
 
 #include <array>
@@ -12,7 +14,18 @@
 
 namespace relit {
 
+// The flat format's version, and the fragment format's. A reader takes both; write_cache writes
+// version 2 exactly when the cache has fragments.
 constexpr int kCacheVersion = 1;
+constexpr int kFragmentCacheVersion = 2;
+
+// Most fragments one pixel of a cache read from a file may have: 1024. relit's baker keeps at
+// most --max-fragments (8 by default); renderers' deep output of hair or smoke can hold hundreds
+// of samples in a pixel, and every light shades every fragment, so more than this is refused
+// (RELIT_MAX_FRAGMENTS_PER_PIXEL changes it). The whole file may hold at most as many fragments
+// as the largest flat image has pixels (exr_probe.hpp: 2^26, RELIT_MAX_IMAGE_PIXELS).
+constexpr uint32_t kMaxFragmentsPerPixel = 1024;
+uint32_t max_fragments_per_pixel();
 
 enum class ChannelType { Float, Half, Uint };
 
@@ -56,6 +69,25 @@ struct SourceChannel {
     std::string used_for;  // relit channel it feeds, or "" if unused
 };
 
+// Per pixel, the surfaces seen through it, front to back (a cache v2's deep samples). Every
+// channel of cache_channels() has a value per fragment; there `A` is the fragment's alpha: its
+// coverage of the pixel, times its opacity, as a deep image's samples carry it. A fragment's
+// weight in the pixel is its alpha times the transmittance of the fragments in front of it,
+// prod (1 - A_j) (docs/cache.md), so a pixel's weights sum to at most 1.
+struct Fragments {
+    std::vector<uint32_t> counts;             // per pixel, row 0 at the top
+    std::vector<uint64_t> first;              // per pixel: index of its first fragment
+    std::vector<std::vector<float>> planes;   // per cache_channels() entry, one value per fragment
+    std::vector<uint32_t> ids;                // object id per fragment
+
+    size_t total() const { return ids.size(); }
+    bool empty() const { return counts.empty(); }
+    // Allocates `counts` fragments for each pixel, every channel at its fallback value.
+    static Fragments blank(const std::vector<uint32_t>& counts);
+    // Each fragment's weight (alpha times the transmittance in front of it).
+    std::vector<float> weights() const;
+};
+
 struct Cache {
     int width = 0;
     int height = 0;
@@ -67,15 +99,33 @@ struct Cache {
     std::vector<uint32_t> ids;  // object id per pixel, 0 = no object
     std::vector<SourceChannel> source;  // filled by read_cache
     std::string compression = "zip";    // filled by read_cache
+    // A version-2 cache's fragments; empty for a flat one. `planes` and `ids` then hold the
+    // fragments flattened (flatten()), for whatever reads one surface per pixel.
+    Fragments fragments;
 
     // Allocates every plane with each channel's fallback value.
     static Cache blank(int width, int height);
     std::vector<float>& plane(const std::string& name);
     const std::vector<float>& plane(const std::string& name) const;
     size_t pixel_count() const { return size_t(width) * size_t(height); }
-    // Rounds every half channel through IEEE half, as writing would.
+    // Rounds every half channel through IEEE half, as writing would (fragments too).
     void quantize();
+    bool has_fragments() const { return !fragments.empty(); }
+    // Fills `planes` and `ids` from `fragments`: per pixel the weighted mean of each channel
+    // (the normal renormalised), A the sum of the weights (coverage), the id of the fragment
+    // with the largest weight (the first of equals); quantized. What a flat cache of the same
+    // samples holds, so the flat readers of a v2 cache see what v1 gave them.
+    void flatten();
 };
+
+// The cache's fragments, or for a flat cache one fragment (its planes' values) per covered pixel
+// (A > 0).
+Fragments fragments_of(const Cache& cache);
+// Orders each pixel's fragments front to back (by Z, the first of equals first).
+void sort_fragments(Fragments& fragments);
+// The lines `relit info` prints about fragments: how many, per covered pixel the mean and the
+// most, and a histogram of fragments per pixel.
+std::string describe_fragments(const Cache& cache);
 
 // A channel-name mapping for caches written by other renderers (engine/mappings/*.map):
 //   # comment
@@ -102,7 +152,8 @@ ChannelMapping load_channel_mapping(const std::string& preset_or_path);
 std::vector<std::string> channel_mapping_presets();
 
 // Writes the cache atomically (a temporary file in the same directory, then rename), ZIP
-// compression (lossless for float and half; never DWA, which is lossy on *.R/G/B).
+// compression (lossless for float and half; never DWA, which is lossy on *.R/G/B): version 2 (a
+// deep scanline image of the fragments) when it has fragments, else version 1.
 void write_cache(const Cache& cache, const std::string& path);
 
 // What read_cache would take, from the file's header alone (probe_exr and the cache's own size
@@ -117,10 +168,13 @@ struct CacheProbe {
     // plus OpenEXR's line buffers (2 per worker thread, each a decoded chunk, with a compressor
     // that keeps about two more of its size).
     uint64_t read_bytes = 0;
+    bool deep = false;       // a deep image: a cache v2 (or another renderer's deep output)
+    uint64_t fragments = 0;  // a deep file's samples in all (its sample-count table, read and checked)
 };
 
 // Refuses (Error Io / Format naming the file, the claim and the limit) what read_cache would
-// refuse from the header alone: see probe_exr, plus a display window over the size limits.
+// refuse from the header alone: see probe_exr, plus a display window over the size limits; of a
+// deep file it reads the sample-count table too, and refuses counts over the limits.
 CacheProbe probe_cache(const std::string& path);
 
 // Reads a cache. Without a mapping the file must be a relit cache of a known version;
@@ -128,6 +182,10 @@ CacheProbe probe_cache(const std::string& path);
 // and the problem: missing file, not EXR, truncated, missing required channel, unknown
 // version, subsampled (mismatched-size) channels, every refusal of probe_cache (before anything
 // is allocated per pixel), and non-finite P, N or Z at a covered pixel (A > 0; docs/cache.md).
+// A deep file (cache v2, or another renderer's deep output through a mapping) gives a cache with
+// fragments, sorted front to back, and its flattened planes; it is refused besides for a
+// truncated sample-count table, more fragments in a pixel or in all than the limits above, and
+// (native caches) a channel whose type is not the one relit writes.
 Cache read_cache(const std::string& path, const ChannelMapping* mapping = nullptr);
 
 // The text `relit info` prints: resolution, channels, camera, value ranges.

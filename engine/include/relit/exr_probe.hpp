@@ -51,17 +51,22 @@ struct ExrProbe {
     int channels = 0;
     std::string compression;     // "none", "rle", "zips", "zip", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab"
     uint64_t chunk_unpacked = 0; // part 0's largest chunk, decoded (OpenEXR's line-buffer size)
+    bool deep = false;           // part 0 is a deep scanline image
 };
+
+enum class DeepImages { Refused, Allowed };
 
 // Probes `path` and refuses with Error (Io for a missing / unreadable / non-regular file, Format
 // for a bad header), naming the file, what it claims and the limit it breaks:
-//  - deep parts (relit reads flat images only);
+//  - deep parts, unless `deep` allows them (only caches may be deep), and deep tiled ones always;
 //  - a data window wider, taller or larger than image_limits(), or more channels;
 //  - more chunks than the file has bytes for (the offset table alone takes 8 bytes per chunk);
 //  - more sample bytes than the file can hold at its compression's best ratio (exr_probe.cpp:
 //    exact for uncompressed data, 1032:1 for zlib-based ones, ...).
+// For a deep part the samples' count is not in the header: what is checked against the file's
+// bytes is its sample-count table (4 bytes a pixel), and the reader checks the counts it reads.
 // Nothing is allocated per pixel, chunk or channel beyond the header's own attributes.
-ExrProbe probe_exr(const std::string& path);
+ExrProbe probe_exr(const std::string& path, DeepImages deep = DeepImages::Refused);
 
 // Checks a w x h size (a display window the caller will allocate) against image_limits();
 // `what` names it in the message ("path: display window").
