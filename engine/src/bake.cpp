@@ -48,11 +48,97 @@ uint32_t hash32(uint32_t v) {
 float to_unit(uint32_t v) { return float(v >> 8) * (1.0f / 16777216.0f); }
 
 
+// Sums over samples: a pixel's (flat caches) or a fragment's.
 struct Accum {
     glm::dvec3 P{0.0}, N{0.0};
     glm::dvec3 Kd{0.0}, Ks{0.0}, Kr{0.0}, Ke{0.0};
     double rough = 0.0, ao = 0.0, Z = 0.0;
     int hits = 0;
+
+    Accum& operator+=(const Accum& o) {
+        P += o.P;
+        N += o.N;
+        Kd += o.Kd;
+        Ks += o.Ks;
+        Kr += o.Kr;
+        Ke += o.Ke;
+        rough += o.rough;
+        ao += o.ao;
+        Z += o.Z;
+        hits += o.hits;
+        return *this;
+    }
+    double mean_z() const { return Z / hits; }
+    glm::dvec3 mean_n() const {
+        const double l = glm::length(N);
+        return l > 0.0 ? N / l : glm::dvec3(0.0);
+    }
+};
+
+enum { PX, PY, PZ, NX, NY, NZ, KDR, KDG, KDB, KSR, KSG, KSB, ROUGH, KRR, KRG, KRB, KER, KEG, KEB, AO, A, Z, kValues };
+
+// A pixel's or a fragment's values from its samples: means, the normal renormalised; `a` is A.
+void mean_values(const Accum& acc, float a, float* vals) {
+    const double inv = 1.0 / acc.hits;
+    glm::dvec3 n = acc.N * inv;
+    const double nl = glm::length(n);
+    n = nl > 0.0 ? n / nl : glm::dvec3(0.0);
+    const float v[kValues] = {float(acc.P.x * inv),  float(acc.P.y * inv),  float(acc.P.z * inv),
+                              float(n.x),            float(n.y),            float(n.z),
+                              float(acc.Kd.x * inv), float(acc.Kd.y * inv), float(acc.Kd.z * inv),
+                              float(acc.Ks.x * inv), float(acc.Ks.y * inv), float(acc.Ks.z * inv),
+                              float(acc.rough * inv), float(acc.Kr.x * inv), float(acc.Kr.y * inv),
+                              float(acc.Kr.z * inv), float(acc.Ke.x * inv), float(acc.Ke.y * inv),
+                              float(acc.Ke.z * inv), float(acc.ao * inv),   a,
+                              float(acc.Z * inv)};
+    std::copy(v, v + kValues, vals);
+}
+
+// Samples of one pixel that hit the same surface: docs/baking.md, "Fragments".
+struct Cluster {
+    Accum acc;
+    uint32_t object = 0;
+};
+
+// The merge rule: a sample joins a fragment of the same object whose mean normal is within
+// acos(kMergeCos) of its own and whose mean tangent plane passes within kMergeGap of the
+// sample's depth from it. The plane, not the depth: a floor seen at a grazing angle spans a
+// large range of depths across one pixel but lies in its plane.
+constexpr double kMergeCos = 0.9;    // 25.8 degrees
+constexpr double kMergeGap = 0.01;   // 1% of the depth
+
+bool joins(const Cluster& c, uint32_t object, const Accum& sample) {
+    if (c.object != object) return false;
+    const glm::dvec3 n = c.acc.mean_n();
+    const glm::dvec3 p = c.acc.P / double(c.acc.hits);
+    return glm::dot(n, sample.N) >= kMergeCos && std::abs(glm::dot(sample.P - p, n)) <= kMergeGap * std::abs(sample.Z);
+}
+
+// Over the cap, the two closest fragments in depth merge, those of one object first.
+void cap_clusters(std::vector<Cluster>& clusters, size_t most) {
+    while (clusters.size() > most) {
+        size_t bi = 0, bj = 1;
+        double best = std::numeric_limits<double>::infinity();
+        for (size_t i = 0; i < clusters.size(); ++i)
+            for (size_t j = i + 1; j < clusters.size(); ++j) {
+                const double gap = std::abs(clusters[i].acc.mean_z() - clusters[j].acc.mean_z()) +
+                                   (clusters[i].object == clusters[j].object ? 0.0 : 1e30);
+                if (gap < best) {
+                    best = gap;
+                    bi = i;
+                    bj = j;
+                }
+            }
+        // The merged fragment keeps the object of the one with more samples (the first of equals).
+        if (clusters[bj].acc.hits > clusters[bi].acc.hits) clusters[bi].object = clusters[bj].object;
+        clusters[bi].acc += clusters[bj].acc;
+        clusters.erase(clusters.begin() + long(bj));
+    }
+}
+
+struct Fragment {
+    float vals[kValues];
+    uint32_t id;
 };
 
 }  // namespace
@@ -101,6 +187,8 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
         throw fail(ErrorKind::InvalidArgument, "bake resolution ", W, "x", H, " is outside 1x1 .. 16384x16384");
     if (options.spp < 1 || options.spp > 4096)
         throw fail(ErrorKind::InvalidArgument, "--spp ", options.spp, " is outside 1 .. 4096");
+    if (options.max_fragments < 1 || options.max_fragments > 64)
+        throw fail(ErrorKind::InvalidArgument, "--max-fragments ", options.max_fragments, " is outside 1 .. 64");
     if (options.ao_samples < 0 || options.ao_samples > 4096)
         throw fail(ErrorKind::InvalidArgument, "--ao-samples ", options.ao_samples, " is outside 0 .. 4096");
     if (!std::isfinite(options.ao_distance))
@@ -133,7 +221,8 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                                             "Ke.G", "Ke.B", "ao", "A", "Z"};
     std::vector<float*> out;
     for (const auto& n : names) out.push_back(cache.plane(n).data());
-    enum { PX, PY, PZ, NX, NY, NZ, KDR, KDG, KDB, KSR, KSG, KSB, ROUGH, KRR, KRG, KRB, KER, KEG, KEB, AO, A, Z };
+    const bool fragments = !options.flat;
+    std::vector<std::vector<Fragment>> pixel_fragments(fragments ? size_t(W) * size_t(H) : 0);
 
     std::atomic<uint64_t> rows_done{0};
     std::atomic<uint64_t> ao_rays{0};
@@ -144,11 +233,13 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
         RTCIntersectContext ctx;
         uint64_t local_ao = 0;
         std::vector<std::pair<uint32_t, int>> votes;
+        std::vector<Cluster> clusters;
         for (int y = rows.begin(); y < rows.end(); ++y) {
             for (int x = 0; x < W; ++x) {
                 const size_t pix = size_t(y) * size_t(W) + size_t(x);
                 Accum acc;
                 votes.clear();
+                clusters.clear();
                 for (int s = 0; s < spp; ++s) {
                     const glm::vec2 off = pixel_sample(s, spp);
                     const glm::vec3 dir = frame.direction(float(x) + off.x, float(y) + off.y);
@@ -221,33 +312,50 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                         ao = double(open) / double(ao_per_sample);
                     }
 
-                    acc.P += glm::dvec3(sp.P);
-                    acc.N += glm::dvec3(sp.N);
-                    acc.Kd += glm::dvec3(p.Kd);
-                    acc.Ks += glm::dvec3(p.Ks);
-                    acc.Kr += glm::dvec3(p.Kr);
-                    acc.Ke += glm::dvec3(p.Ke);
-                    acc.rough += p.rough;
-                    acc.ao += ao;
-                    acc.Z += double(glm::dot(sp.P - frame.origin, -frame.basis[2]));
-                    acc.hits += 1;
+                    Accum one;
+                    one.P = glm::dvec3(sp.P);
+                    one.N = glm::dvec3(sp.N);
+                    one.Kd = glm::dvec3(p.Kd);
+                    one.Ks = glm::dvec3(p.Ks);
+                    one.Kr = glm::dvec3(p.Kr);
+                    one.Ke = glm::dvec3(p.Ke);
+                    one.rough = p.rough;
+                    one.ao = ao;
+                    one.Z = double(glm::dot(sp.P - frame.origin, -frame.basis[2]));
+                    one.hits = 1;
+                    if (fragments) {
+                        auto c = std::find_if(clusters.begin(), clusters.end(),
+                                              [&](const Cluster& c) { return joins(c, sp.object, one); });
+                        if (c == clusters.end()) clusters.push_back({one, sp.object});
+                        else c->acc += one;
+                        continue;
+                    }
+                    acc += one;
                     auto it = std::find_if(votes.begin(), votes.end(), [&](auto& v) { return v.first == sp.object; });
                     if (it == votes.end()) votes.emplace_back(sp.object, 1);
                     else it->second += 1;
                 }
+                if (fragments) {
+                    // Front to back; each fragment's alpha is its share of the pixel over what
+                    // the fragments in front leave (docs/cache.md: weights), so its weight is
+                    // exactly its share. One fragment covering every sample has alpha 1.
+                    cap_clusters(clusters, size_t(options.max_fragments));
+                    std::stable_sort(clusters.begin(), clusters.end(),
+                                     [](const Cluster& a, const Cluster& b) { return a.acc.mean_z() < b.acc.mean_z(); });
+                    auto& frags = pixel_fragments[pix];
+                    int left = spp;
+                    for (const Cluster& c : clusters) {
+                        Fragment f;
+                        mean_values(c.acc, float(c.acc.hits) / float(left), f.vals);
+                        f.id = c.object;
+                        frags.push_back(f);
+                        left -= c.acc.hits;
+                    }
+                    continue;
+                }
                 if (acc.hits == 0) continue;  // the blank cache already says "no surface"
-                const double inv = 1.0 / acc.hits;
-                glm::dvec3 n = acc.N * inv;
-                const double nl = glm::length(n);
-                n = nl > 0.0 ? n / nl : glm::dvec3(0.0);
-                const float vals[] = {float(acc.P.x * inv),  float(acc.P.y * inv),  float(acc.P.z * inv),
-                                      float(n.x),            float(n.y),            float(n.z),
-                                      float(acc.Kd.x * inv), float(acc.Kd.y * inv), float(acc.Kd.z * inv),
-                                      float(acc.Ks.x * inv), float(acc.Ks.y * inv), float(acc.Ks.z * inv),
-                                      float(acc.rough * inv), float(acc.Kr.x * inv), float(acc.Kr.y * inv),
-                                      float(acc.Kr.z * inv), float(acc.Ke.x * inv), float(acc.Ke.y * inv),
-                                      float(acc.Ke.z * inv), float(acc.ao * inv),   float(acc.hits) / float(spp),
-                                      float(acc.Z * inv)};
+                float vals[kValues];
+                mean_values(acc, float(acc.hits) / float(spp), vals);
                 for (int c = 0; c <= Z; ++c) out[size_t(c)][pix] = vals[c];
                 // The id is the object covering most of the pixel (first seen wins ties).
                 auto best = std::max_element(votes.begin(), votes.end(),
@@ -267,7 +375,28 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
         options.progress(uint64_t(H), uint64_t(H));
     }
     const double trace_seconds = seconds_since(t_trace);
-    cache.quantize();  // in memory exactly what the file will hold
+    uint32_t most_fragments = 0;
+    if (fragments) {
+        std::vector<uint32_t> counts(pixel_fragments.size());
+        for (size_t k = 0; k < counts.size(); ++k) {
+            counts[k] = uint32_t(pixel_fragments[k].size());
+            most_fragments = std::max(most_fragments, counts[k]);
+        }
+        Fragments& f = cache.fragments;
+        f = Fragments::blank(counts);
+        for (size_t k = 0; k < counts.size(); ++k)
+            for (uint32_t i = 0; i < counts[k]; ++i) {
+                const Fragment& src = pixel_fragments[k][i];
+                for (int c = 0; c < kValues; ++c) f.planes[size_t(cache_channel_index(names[size_t(c)]))][f.first[k] + i] = src.vals[c];
+                f.ids[f.first[k] + i] = src.id;
+            }
+        pixel_fragments.clear();
+        cache.header.version = kFragmentCacheVersion;
+        cache.quantize();
+        cache.flatten();  // what a reader of the file gets
+    } else {
+        cache.quantize();  // in memory exactly what the file will hold
+    }
 
     if (stats) {
         stats->bvh_seconds = bvh_seconds;
@@ -276,6 +405,8 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
         stats->primary_rays = uint64_t(W) * uint64_t(H) * uint64_t(spp);
         stats->ao_rays = ao_rays;
         stats->triangles = scene.triangle_count();
+        stats->fragments = cache.has_fragments() ? uint64_t(cache.fragments.total()) : 0;
+        stats->most_fragments = most_fragments;
     }
     return cache;
 }

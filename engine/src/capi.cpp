@@ -157,6 +157,8 @@ void relit_bake_options_default(RelitBakeOptions* o) {
     o->spp = uint32_t(d.spp);
     o->ao_samples = uint32_t(d.ao_samples);
     o->ao_distance = d.ao_distance;
+    o->max_fragments = uint32_t(d.max_fragments);
+    o->flat = d.flat ? 1u : 0u;
 }
 
 RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions* options, RelitCache** out,
@@ -173,6 +175,8 @@ RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions* options,
         o.spp = int(std::min<uint32_t>(options->spp, 1u << 30));
         o.ao_samples = int(std::min<uint32_t>(options->ao_samples, 1u << 30));
         o.ao_distance = options->ao_distance;
+        o.max_fragments = int(std::min<uint32_t>(options->max_fragments, 1u << 30));
+        o.flat = options->flat != 0;
         if (options->progress) {
             auto fn = options->progress;
             void* user = options->progress_user;
@@ -188,6 +192,8 @@ RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions* options,
             stats->primary_rays = s.primary_rays;
             stats->ao_rays = s.ao_rays;
             stats->triangles = s.triangles;
+            stats->fragments = s.fragments;
+            stats->most_fragments = s.most_fragments;
         }
     });
 }
@@ -203,6 +209,8 @@ RelitStatus relit_cache_probe(const char* path, RelitCacheProbe* out) {
         out->channels = uint32_t(p.channels);
         out->file_bytes = p.file_bytes;
         out->read_bytes = p.read_bytes;
+        out->deep = p.deep ? 1u : 0u;
+        out->fragments = p.fragments;
         std::snprintf(out->compression, sizeof out->compression, "%s", p.compression.c_str());
     });
 }

@@ -1,5 +1,7 @@
 // The baker against closed-form answers: a sphere over a plane, seen from a known camera.
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <optional>
 
 #include <gmock/gmock.h>
@@ -157,7 +159,9 @@ TEST(Bake, SupersamplingGivesFractionalCoverageOnlyAtSilhouettes) {
     o.height = 45;
     o.spp = 16;
     o.ao_samples = 0;
+    o.flat = true;  // the fragment cache's counterpart: FragmentsKeepTheSurfacesOfAnEdgePixelApart
     const Cache cache = bake(scene, o, nullptr);
+    EXPECT_FALSE(cache.has_fragments());
     int partial = 0, full = 0;
     for (size_t i = 0; i < cache.pixel_count(); ++i) {
         const float a = cache.plane("A")[i];
@@ -245,6 +249,99 @@ TEST(Bake, IsDeterministic) {
     const Cache a = bake(scene, o, nullptr), b = bake(scene, o, nullptr);
     EXPECT_EQ(a.planes, b.planes);
     EXPECT_EQ(a.ids, b.ids);
+    EXPECT_EQ(a.fragments.counts, b.fragments.counts);
+    EXPECT_EQ(a.fragments.planes, b.fragments.planes);
+    EXPECT_EQ(a.fragments.ids, b.fragments.ids);
+}
+
+TEST(Bake, OneSampleFragmentCacheIsBitIdenticalToTheFlatOne) {
+    const Scene scene = analytic_scene();
+    BakeOptions o;
+    o.width = 64;
+    o.height = 36;
+    o.ao_samples = 4;
+    const Cache frags = bake(scene, o, nullptr);
+    o.flat = true;
+    const Cache flat = bake(scene, o, nullptr);
+    ASSERT_TRUE(frags.has_fragments());
+    for (size_t k = 0; k < frags.pixel_count(); ++k) EXPECT_EQ(frags.fragments.counts[k], flat.plane("A")[k] > 0.0f ? 1u : 0u);
+    ASSERT_EQ(frags.planes.size(), flat.planes.size());
+    for (size_t c = 0; c < flat.planes.size(); ++c)
+        EXPECT_EQ(0, std::memcmp(frags.planes[c].data(), flat.planes[c].data(), flat.planes[c].size() * sizeof(float)))
+            << cache_channels()[c].name;
+    EXPECT_EQ(frags.ids, flat.ids);
+    // And through a file.
+    relit::test::TempDir dir;
+    write_cache(frags, dir.file("f.exr"));
+    const Cache back = read_cache(dir.file("f.exr"));
+    EXPECT_EQ(back.header.version, kFragmentCacheVersion);
+    for (size_t c = 0; c < flat.planes.size(); ++c)
+        EXPECT_EQ(0, std::memcmp(back.planes[c].data(), flat.planes[c].data(), flat.planes[c].size() * sizeof(float)))
+            << cache_channels()[c].name;
+}
+
+TEST(Bake, FragmentsKeepTheSurfacesOfAnEdgePixelApart) {
+    const Scene scene = analytic_scene();
+    BakeOptions o;
+    o.width = 160;
+    o.height = 90;
+    o.spp = 16;
+    o.ao_samples = 0;
+    BakeStats stats;
+    const Cache cache = bake(scene, o, &stats);
+    o.flat = true;
+    const Cache flat = bake(scene, o, nullptr);
+    ASSERT_TRUE(cache.has_fragments());
+    EXPECT_EQ(stats.fragments, cache.fragments.total());
+    const Fragments& f = cache.fragments;
+    const std::vector<float> w = f.weights();
+    const auto& fa = f.planes[size_t(cache_channel_index("A"))];
+    const auto& fz = f.planes[size_t(cache_channel_index("Z"))];
+    int inside = 0, inside_one = 0, edges = 0, edges_apart = 0;
+    for (size_t k = 0; k < cache.pixel_count(); ++k) {
+        const uint64_t b = f.first[k], n = f.counts[k];
+        EXPECT_LE(n, 8u);
+        double sum = 0.0;
+        for (uint64_t i = b; i < b + n; ++i) {
+            sum += w[i];
+            if (i > b) EXPECT_GE(fz[i], fz[i - 1]) << "front to back at " << k;
+        }
+        // The weights are the share of samples that hit: the flat cache's A, up to the half
+        // precision the alphas are stored at (2^-11 each, compounded over at most 3 here).
+        EXPECT_NEAR(sum, flat.plane("A")[k], 3e-3) << k;
+        const float a = flat.plane("A")[k];
+        if (a == 1.0f && flat.ids[k] == 2) {
+            // Inside the plane (no silhouette): one fragment, alpha 1.
+            bool all_plane = true;
+            for (uint64_t i = b; i < b + n; ++i) all_plane &= f.ids[i] == 2;
+            if (!all_plane) continue;
+            ++inside;
+            if (n == 1 && fa[b] == 1.0f) ++inside_one;
+        }
+        // The sphere's silhouette over the plane: both objects are in the pixel.
+        bool sphere = false, ground = false;
+        for (uint64_t i = b; i < b + n; ++i) (f.ids[i] == 1 ? sphere : ground) = true;
+        if (sphere && ground) {
+            ++edges;
+            // The sphere's fragment lies on the sphere, not between it and the plane.
+            for (uint64_t i = b; i < b + n; ++i)
+                if (f.ids[i] == 1) {
+                    const glm::vec3 p(f.planes[0][i], f.planes[1][i], f.planes[2][i]);
+                    if (std::abs(glm::length(p - kCentre) - kRadius) < 0.01f) ++edges_apart;
+                }
+        }
+    }
+    std::printf("%d floor pixels, %d of them one fragment; %d sphere-over-floor edges, %d with the sphere's on the sphere\n",
+                inside, inside_one, edges, edges_apart);
+    EXPECT_GT(inside, 1000);
+    EXPECT_GE(inside_one, inside * 99 / 100);  // a flat floor is one fragment
+    EXPECT_GT(edges, 15);
+    EXPECT_GE(edges_apart, edges);  // every edge keeps its sphere fragment on the sphere
+    // With a cap of one, every pixel is one fragment again.
+    o.flat = false;
+    o.max_fragments = 1;
+    const Cache one = bake(scene, o, nullptr);
+    for (uint32_t n : one.fragments.counts) ASSERT_LE(n, 1u);
 }
 
 TEST(Bake, RefusesBadOptions) {
@@ -260,6 +357,15 @@ TEST(Bake, RefusesBadOptions) {
     } catch (const Error& e) {
         EXPECT_THAT(e.what(), testing::HasSubstr("--spp 0"));
     }
+    o.spp = 1;
+    o.max_fragments = 65;
+    try {
+        bake(scene, o, nullptr);
+        ADD_FAILURE();
+    } catch (const Error& e) {
+        EXPECT_THAT(e.what(), testing::HasSubstr("--max-fragments 65 is outside 1 .. 64"));
+    }
+    o.max_fragments = 8;
     o.spp = 1;
     o.camera = "nope";
     try {

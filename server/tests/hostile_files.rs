@@ -12,7 +12,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::client::Client;
-use common::{bake_demo, relit_cmd, TempDir};
+use common::{bake_demo, bake_demo_flat, relit_cmd, TempDir};
 use relit_proto::pb::{self, envelope::Body, ErrorCode};
 
 /// What a finished child did: its exit code, stdout then stderr, and its peak resident set.
@@ -149,7 +149,9 @@ fn refusal(b: Body) -> (i32, String) {
 fn info_refuses_forged_huge_headers_from_the_header_in_bounded_memory() {
     let dir = TempDir::new("hostile-info");
     let real = dir.join("demo.exr");
-    bake_demo(&real, "64x27");
+    // A flat cache: ZIP chunks of 16 lines, as renderers' caches are (a deep one's ZIPS chunks
+    // are a line each, and its forgery is refused below by its offset table).
+    bake_demo_flat(&real, "64x27");
     let baseline = relit(&["info", real.to_str().unwrap()]);
     assert_eq!(baseline.code, Some(0), "{}", baseline.text);
 
@@ -174,6 +176,16 @@ fn info_refuses_forged_huge_headers_from_the_header_in_bounded_memory() {
     assert_eq!(r.code, Some(3), "{}", r.text);
     assert!(r.text.contains("the data window claims 100000 x 100000 pixels; the limit is 65536 per side"), "{}", r.text);
     assert!(r.peak_rss_kb < baseline.peak_rss_kb + 32 * 1024, "peak {} KiB", r.peak_rss_kb);
+
+    // A fragment cache (deep) forged the same way: refused from its header too.
+    let deep = dir.join("deep.exr");
+    bake_demo(&deep, "64x27");
+    let forged_deep = dir.join("forged_deep.exr");
+    forge(&deep, &forged_deep, 8000, 8000);
+    let r = relit(&["info", forged_deep.to_str().unwrap()]);
+    assert_eq!(r.code, Some(3), "{}", r.text);
+    assert!(r.text.contains("claims 8000 x 8000 pixels in 8000 chunks"), "{}", r.text);
+    assert!(r.peak_rss_kb < baseline.peak_rss_kb + 32 * 1024, "peak {} KiB", r.peak_rss_kb);
 }
 
 /// A cache whose covered pixels hold NaN positions used to open; then every delta failed.
@@ -182,7 +194,7 @@ fn info_refuses_forged_huge_headers_from_the_header_in_bounded_memory() {
 async fn nan_geometry_and_forged_headers_never_open_a_session() {
     let dir = TempDir::new("hostile-serve");
     nan_cache(&dir.join("nan.exr"));
-    bake_demo(&dir.join("demo.exr"), "64x27");
+    bake_demo_flat(&dir.join("demo.exr"), "64x27");
     forge(&dir.join("demo.exr"), &dir.join("forged.exr"), 8000, 8000);
     let expected = "P is not finite at 1 covered pixel (first at x=2, y=1, channel P.Y";
     let r = relit(&["info", "--mapping", "generic", dir.path("nan.exr").as_str()]);

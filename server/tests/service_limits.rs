@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::client::{error_of, spots, Client};
-use common::{bake_demo, relit_cmd, text, Server, TempDir};
+use common::{bake_demo, bake_demo_flat, relit_cmd, text, Server, TempDir};
 use relit_proto::pb::{self, envelope::Body, ErrorCode};
 
 /// A root with a 64x27 demo cache (`demo.exr`) and a server on it.
@@ -125,7 +125,8 @@ async fn sessions_are_capped_per_connection_and_per_server() {
 #[tokio::test]
 async fn one_memory_budget_is_shared_by_every_session() {
     let dir = TempDir::new("limits-memory");
-    bake_demo(&dir.join("shot.exr"), "320x134");
+    // A flat cache, as the figures below are: a fragment cache's session holds its fragments too.
+    bake_demo_flat(&dir.join("shot.exr"), "320x134");
     // 100 MiB: two sessions with a 30-light rig each fit (about 41 MiB each: 8 MiB of cache,
     // 33 MiB of buffers), a third's rig does not even find its fixed buffers (about 19 MiB).
     let server = Server::start(&dir.0, &["--memory-budget-mb", "100"]);

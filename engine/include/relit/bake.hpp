@@ -1,5 +1,6 @@
 // The cache baker: primary rays from the scene camera through Embree, layered materials
-// evaluated at each hit and combined into the cache's single illumination model.
+// evaluated at each hit and combined into the cache's single illumination model, the samples
+// of each pixel kept apart as fragments where they see different surfaces.
 #pragma once
 
 #include <cstdint>
@@ -18,13 +19,17 @@ struct BakeOptions {
     int height = 301;
     std::string camera;  // empty: the scene's first camera
     // Samples per pixel. 1 traces the pixel centre. N > 1 traces a Hammersley point set in
-    // the pixel and averages the parameters over the samples that hit a surface; A is the
-    // fraction that hit. At silhouettes P, N, Z and the material parameters are therefore
-    // the mean of the covered part of the pixel only (not blended with the background), and
-    // where two surfaces share a pixel they are the coverage-weighted mean of both: P may lie
-    // between them and N is the renormalised mean. Lights then treat the pixel as one
-    // surface with coverage A.
+    // the pixel. The samples that hit the same surface (the same object, close normals and
+    // depths: docs/baking.md) merge into one fragment, the mean of their parameters, whose
+    // share of the pixel is theirs; a pixel inside a flat surface is one fragment, an edge
+    // pixel two or three. The cache is version 2 (cache.hpp: Fragments).
     int spp = 1;
+    // Most fragments a pixel keeps; over it the two closest in depth merge, those of one
+    // object first (docs/baking.md). 1 .. 64.
+    int max_fragments = 8;
+    // A version-1 cache instead: the parameters averaged over all the samples that hit, A the
+    // fraction that hit (one surface per pixel, lit as one: P may lie between two surfaces).
+    bool flat = false;
     // Ambient occlusion: cosine-weighted rays over the hemisphere around N, up to
     // ao_distance (world units; <= 0: 10% of the scene's bounding-box diagonal). 0 samples:
     // ao = 1 everywhere.
@@ -41,6 +46,8 @@ struct BakeStats {
     uint64_t primary_rays = 0;
     uint64_t ao_rays = 0;
     uint64_t triangles = 0;
+    uint64_t fragments = 0;       // in all (0 for a flat cache)
+    uint32_t most_fragments = 0;  // in one pixel
 };
 
 // Camera geometry for a bake: how pixels map to rays and the OpenEXR header matrices.

@@ -72,6 +72,8 @@ typedef struct RelitBakeOptions {
     float ao_distance;    /* world units; <= 0: 10% of the scene's bounding-box diagonal */
     RelitProgressFn progress; /* may be NULL */
     void* progress_user;
+    uint32_t max_fragments; /* most fragments a pixel keeps, 1 .. 64 (default 8) */
+    uint32_t flat;          /* nonzero: a version-1 (flat) cache, samples averaged */
 } RelitBakeOptions;
 
 typedef struct RelitBakeStats {
@@ -81,9 +83,12 @@ typedef struct RelitBakeStats {
     uint64_t primary_rays;
     uint64_t ao_rays;
     uint64_t triangles;
+    uint64_t fragments;      /* in all; 0 for a flat cache */
+    uint32_t most_fragments; /* in one pixel */
+    uint32_t reserved;
 } RelitBakeStats;
 
-/* Fills options with the defaults (720x301, first camera, 1 spp, 16 AO rays). */
+/* Fills options with the defaults (720x301, first camera, 1 spp, 16 AO rays, 8 fragments). */
 RELIT_API void relit_bake_options_default(RelitBakeOptions* options);
 /* stats may be NULL. */
 RELIT_API RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions* options, RelitCache** out,
@@ -98,10 +103,11 @@ typedef struct RelitCacheProbe {
     uint32_t width;      /* the cache's size (the display window) */
     uint32_t height;
     uint32_t channels;   /* in the file */
-    uint32_t reserved;
+    uint32_t deep;       /* nonzero: a deep image (cache version 2, fragments) */
     uint64_t file_bytes;
     uint64_t read_bytes; /* host memory relit_cache_read holds at its peak (an estimate) */
     char compression[16]; /* "zip", "piz", "none", ... NUL-terminated */
+    uint64_t fragments;   /* a deep file's fragments in all (its sample-count table, read) */
 } RelitCacheProbe;
 RELIT_API RelitStatus relit_cache_probe(const char* path, RelitCacheProbe* out);
 

@@ -39,6 +39,8 @@ pub struct RelitBakeOptions {
     pub ao_distance: f32,
     pub progress: RelitProgressFn,
     pub progress_user: *mut c_void,
+    pub max_fragments: u32,
+    pub flat: u32,
 }
 
 #[repr(C)]
@@ -50,6 +52,11 @@ pub struct RelitBakeStats {
     pub primary_rays: u64,
     pub ao_rays: u64,
     pub triangles: u64,
+    /// In all; 0 for a flat cache.
+    pub fragments: u64,
+    /// In one pixel.
+    pub most_fragments: u32,
+    pub reserved: u32,
 }
 
 #[repr(C)]
@@ -68,10 +75,11 @@ pub struct RelitCacheProbe {
     pub width: u32,
     pub height: u32,
     pub channels: u32,
-    pub reserved: u32,
+    pub deep: u32,
     pub file_bytes: u64,
     pub read_bytes: u64,
     pub compression: [c_char; 16],
+    pub fragments: u64,
 }
 
 #[repr(C)]

@@ -75,7 +75,8 @@ pub struct SceneInfo {
     pub cameras: u32,
 }
 
-/// Options for [`Scene::bake`]; `Default` gives the engine's defaults (720x301, 1 spp, 16 AO rays).
+/// Options for [`Scene::bake`]; `Default` gives the engine's defaults (720x301, 1 spp, 16 AO rays,
+/// at most 8 fragments a pixel, a version-2 cache).
 #[derive(Debug, Clone, PartialEq)]
 pub struct BakeOptions {
     pub width: u32,
@@ -86,6 +87,10 @@ pub struct BakeOptions {
     pub ao_samples: u32,
     /// World units; `<= 0` takes 10% of the scene's bounding-box diagonal.
     pub ao_distance: f32,
+    /// Most fragments a pixel keeps (1 ..= 64; docs/baking.md).
+    pub max_fragments: u32,
+    /// A version-1 cache: one surface per pixel, the samples averaged.
+    pub flat: bool,
 }
 
 impl Default for BakeOptions {
@@ -103,6 +108,8 @@ impl Default for BakeOptions {
             spp: raw.spp,
             ao_samples: raw.ao_samples,
             ao_distance: raw.ao_distance,
+            max_fragments: raw.max_fragments,
+            flat: raw.flat != 0,
         }
     }
 }
@@ -185,6 +192,8 @@ impl Scene {
             ao_distance: options.ao_distance,
             progress: cb,
             progress_user: user,
+            max_fragments: options.max_fragments,
+            flat: u32::from(options.flat),
         };
         let mut raw = std::ptr::null_mut();
         let mut stats = BakeStats::default();
@@ -225,8 +234,12 @@ pub struct CacheProbe {
     pub compression: String,
     pub file_bytes: u64,
     /// Host memory a read holds at its peak, estimated (planes and ids, 92 bytes per pixel,
-    /// plus OpenEXR's line buffers).
+    /// plus OpenEXR's line buffers, plus a fragment cache's fragments).
     pub read_bytes: u64,
+    /// A fragment cache (version 2, a deep image).
+    pub deep: bool,
+    /// Its fragments in all (0 for a flat cache).
+    pub fragments: u64,
 }
 
 /// A lighting cache in host memory: one f32 plane per channel plus object ids.
@@ -256,8 +269,16 @@ impl Cache {
     /// allocates nothing per pixel: a service checks its memory budget with it before reading.
     pub fn probe(path: &Path) -> Result<CacheProbe> {
         let p = c_path(path)?;
-        let mut raw =
-            ffi::RelitCacheProbe { width: 0, height: 0, channels: 0, reserved: 0, file_bytes: 0, read_bytes: 0, compression: [0; 16] };
+        let mut raw = ffi::RelitCacheProbe {
+            width: 0,
+            height: 0,
+            channels: 0,
+            deep: 0,
+            file_bytes: 0,
+            read_bytes: 0,
+            compression: [0; 16],
+            fragments: 0,
+        };
         // SAFETY: valid C string and out pointer.
         check(unsafe { ffi::relit_cache_probe(p.as_ptr(), &mut raw) })?;
         // SAFETY: the engine NUL-terminates the 16 bytes.
@@ -269,6 +290,8 @@ impl Cache {
             compression,
             file_bytes: raw.file_bytes,
             read_bytes: raw.read_bytes,
+            deep: raw.deep != 0,
+            fragments: raw.fragments,
         })
     }
 

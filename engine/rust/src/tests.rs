@@ -211,7 +211,11 @@ fn probe_says_what_a_read_takes_without_reading() {
     cache.write(&path).unwrap();
     let p = Cache::probe(&path).unwrap();
     assert_eq!((p.width, p.height, p.channels), (40, 17, 23));
-    assert_eq!(p.compression, "zip");
+    // A fragment cache (the default bake): deep, ZIPS, a fragment per covered pixel at 1 spp.
+    assert_eq!(p.compression, "zips");
+    assert!(p.deep);
+    let covered = cache.plane("A").unwrap().iter().filter(|&&a| a > 0.0).count() as u64;
+    assert_eq!(p.fragments, covered);
     assert_eq!(p.file_bytes, std::fs::metadata(&path).unwrap().len());
     // 22 float planes and the ids, at least; OpenEXR's buffers come on top.
     assert!(p.read_bytes >= 40 * 17 * 92, "{p:?}");

@@ -21,9 +21,15 @@ pub struct Args {
     /// Camera name (default: the scene's first camera).
     #[arg(long)]
     pub camera: Option<String>,
-    /// Samples per pixel: parameters are averaged over the samples that hit (see README).
+    /// Samples per pixel; those that see the same surface merge into one fragment (docs/baking.md).
     #[arg(long, default_value_t = 1)]
     pub spp: u32,
+    /// Most fragments a pixel keeps (1-64); over it the closest in depth merge.
+    #[arg(long, default_value_t = 8)]
+    pub max_fragments: u32,
+    /// Write a version-1 (flat) cache: one surface per pixel, the samples averaged.
+    #[arg(long)]
+    pub flat: bool,
     /// Ambient-occlusion rays per pixel (0: ao = 1).
     #[arg(long, default_value_t = 16)]
     pub ao_samples: u32,
@@ -61,8 +67,14 @@ pub fn bake_to(scene_spec: &str, options: &BakeOptions, out: &Path, quiet: bool)
     let (cache, stats) = scene.bake(options, Some(&mut progress))?;
     cache.write(out)?;
     let mrays = (stats.primary_rays as f64) / stats.trace_seconds.max(1e-9) / 1e6;
+    let fragments = if stats.fragments == 0 {
+        "flat".to_string()
+    } else {
+        let pixels = options.width as f64 * options.height as f64;
+        format!("{} fragments, {:.2} a pixel, at most {}", stats.fragments, stats.fragments as f64 / pixels, stats.most_fragments)
+    };
     println!(
-        "baked {} ({}x{}, {} spp) in {:.2} s: BVH {:.2} s, tracing {:.2} s, {:.1} M primary rays/s",
+        "baked {} ({}x{}, {} spp, {fragments}) in {:.2} s: BVH {:.2} s, tracing {:.2} s, {:.1} M primary rays/s",
         out.display(),
         options.width,
         options.height,
@@ -83,6 +95,8 @@ pub fn options_from(args: &Args) -> BakeOptions {
         spp: args.spp,
         ao_samples: args.ao_samples,
         ao_distance: args.ao_distance.unwrap_or(0.0),
+        max_fragments: args.max_fragments,
+        flat: args.flat,
     }
 }
 

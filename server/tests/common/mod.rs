@@ -48,9 +48,24 @@ impl Drop for TempDir {
     }
 }
 
-/// Bakes the demo set at `res` (e.g. "64x27") without AO into `out`.
+/// Bakes the demo set at `res` (e.g. "64x27") without AO into `out` (a version-2 cache).
 pub fn bake_demo(out: &Path, res: &str) {
-    let o = relit_cmd().args(["bake", "--quiet", "--scene", "demo", "--res", res, "--ao-samples", "0", "--out"]).arg(out).output().unwrap();
+    bake_demo_with(out, res, &[]);
+}
+
+/// [`bake_demo`] as a version-1 (flat, scanline) cache, for tests that rewrite a flat file.
+pub fn bake_demo_flat(out: &Path, res: &str) {
+    bake_demo_with(out, res, &["--flat"]);
+}
+
+fn bake_demo_with(out: &Path, res: &str, extra: &[&str]) {
+    let o = relit_cmd()
+        .args(["bake", "--quiet", "--scene", "demo", "--res", res, "--ao-samples", "0"])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "bake: {}", text(&o));
 }
 
