@@ -1,14 +1,19 @@
 // Bake benchmark: time and primary rays/s for the demo scene at the Lpics paper's 720x301
-// and at 1920x1080. Prints figures; never passes or fails on time.
+// and at 1920x1080, and fragment caches (v2) at 1, 4 and 16 spp next to flat ones (v1) of the
+// same samples baked in the same run. Prints figures; never passes or fails on time.
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <fstream>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include <unistd.h>
+
 #include "relit/bake.hpp"
+#include "relit/cache.hpp"
 #include "relit/scene.hpp"
 
 namespace {
@@ -60,5 +65,44 @@ int main(int argc, char** argv) {
                     *std::max_element(total.begin(), total.end()), median(bvh), median(trace), median(mrays),
                     c.ao ? " and AO" : "");
     }
+
+    // Fragment caches against flat ones of the same samples, baked alternately in this run.
+    const auto dir = std::filesystem::temp_directory_path() / ("relit-bench-bake-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    std::printf("fragments (720x301, ao 0; flat = the v1 cache of the same samples, same run):\n");
+    for (const int spp : {1, 4, 16}) {
+        std::vector<double> frag_s, flat_s;
+        relit::Cache frag, flat;
+        for (int r = 0; r < repeats; ++r)
+            for (const bool is_flat : {r % 2 == 1, r % 2 == 0}) {  // alternating which goes first
+                relit::BakeOptions o;
+                o.width = 720;
+                o.height = 301;
+                o.spp = spp;
+                o.ao_samples = 0;
+                o.flat = is_flat;
+                relit::BakeStats st;
+                (is_flat ? flat : frag) = relit::bake(scene, o, &st);
+                (is_flat ? flat_s : frag_s).push_back(st.total_seconds);
+            }
+        const auto fp = dir / "frag.exr", lp = dir / "flat.exr";
+        relit::write_cache(frag, fp.string());
+        relit::write_cache(flat, lp.string());
+        const relit::CacheProbe probe = relit::probe_cache(fp.string());
+        size_t covered = 0;
+        uint32_t most = 0;
+        for (uint32_t c : frag.fragments.counts) {
+            covered += c > 0;
+            most = std::max(most, c);
+        }
+        std::printf("  spp %2d: %.3f fragments per covered pixel (max %u); bake %.3f s vs flat %.3f s (%.2fx); "
+                    "file %.2f MB vs flat %.2f MB (%.2fx); host read %.1f MB; device: the flattened planes, as flat\n",
+                    spp, double(frag.fragments.total()) / double(std::max<size_t>(covered, 1)), most, median(frag_s),
+                    median(flat_s), median(frag_s) / median(flat_s), double(std::filesystem::file_size(fp)) / 1e6,
+                    double(std::filesystem::file_size(lp)) / 1e6,
+                    double(std::filesystem::file_size(fp)) / double(std::filesystem::file_size(lp)),
+                    double(probe.read_bytes) / 1e6);
+    }
+    std::filesystem::remove_all(dir);
     return 0;
 }

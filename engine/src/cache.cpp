@@ -471,6 +471,37 @@ CacheProbe probe_cache(const std::string& path) {
 
 // Geometry is what every light reads at every pixel, so one NaN there would poison each frame
 // of a session; other channels only darken or brighten their own pixel.
+bool detail::bind_channels(const ChannelResolver& resolver, const std::string& path, std::vector<std::vector<float>>& planes,
+                           std::vector<uint32_t>& ids, std::vector<SourceChannel>& source, const Bind& bind) {
+    auto source_entry = [&](const std::string& name) -> SourceChannel* {
+        for (auto& s : source)
+            if (s.name == name) return &s;
+        return nullptr;
+    };
+    const auto& table = cache_channels();
+    bool have_z = true;
+    for (size_t i = 0; i < table.size(); ++i) {
+        const std::string name = table[i].name;
+        auto [file_channel, constant] = resolver.resolve(name);
+        if (!file_channel.empty()) {
+            bind(file_channel, planes[i].data(), Imf::FLOAT, sizeof(float));
+            if (auto* s = source_entry(file_channel)) s->used_for += (s->used_for.empty() ? "" : ",") + name;
+        } else if (constant) {
+            std::fill(planes[i].begin(), planes[i].end(), *constant);
+        } else {
+            if (resolver.required(table[i])) resolver.missing(path, name);
+            if (name == "Z") have_z = false;
+        }
+    }
+    if (auto [file_channel, constant] = resolver.resolve(kIdChannel); !file_channel.empty()) {
+        bind(file_channel, ids.data(), Imf::UINT, sizeof(uint32_t));
+        if (auto* s = source_entry(file_channel)) s->used_for = kIdChannel;
+    } else if (constant) {
+        std::fill(ids.begin(), ids.end(), uint32_t(std::max(0.0f, *constant)));
+    }
+    return have_z;
+}
+
 void detail::fix_mapped_geometry(std::vector<std::vector<float>>& planes, const CacheHeader& h, bool have_z) {
     auto plane = [&](const char* name) -> std::vector<float>& { return planes[size_t(cache_channel_index(name))]; };
     auto& nx = plane("N.X");
@@ -557,41 +588,16 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
                            ch.ySampling, "); every cache channel must have one sample per pixel");
             cache.source.push_back({it.name(), detail::type_name(ch.type), ""});
         }
-        auto source_entry = [&](const std::string& name) -> SourceChannel* {
-            for (auto& s : cache.source)
-                if (s.name == name) return &s;
-            return nullptr;
-        };
-
         // Slices address the display window's pixel (0,0) at planes[..][0]; OpenEXR wants the
         // base pointer of pixel (0,0) in file coordinates.
         const long origin = long(dispw.min.x) + long(dispw.min.y) * long(cache.width);
         Imf::FrameBuffer fb;
-        auto bind = [&](const std::string& file_channel, char* base, Imf::PixelType type, size_t elem) {
-            fb.insert(file_channel, Imf::Slice(type, base - origin * long(elem), elem, elem * size_t(cache.width)));
-        };
         const detail::ChannelResolver resolver(channels, mapping);
-
-        bool have_z = true;
-        for (size_t i = 0; i < table.size(); ++i) {
-            const std::string name = table[i].name;
-            auto [file_channel, constant] = resolver.resolve(name);
-            if (!file_channel.empty()) {
-                bind(file_channel, (char*)cache.planes[i].data(), Imf::FLOAT, sizeof(float));
-                if (auto* s = source_entry(file_channel)) s->used_for += (s->used_for.empty() ? "" : ",") + name;
-            } else if (constant) {
-                std::fill(cache.planes[i].begin(), cache.planes[i].end(), *constant);
-            } else {
-                if (resolver.required(table[i])) resolver.missing(path, name);
-                if (name == "Z") have_z = false;
-            }
-        }
-        if (auto [file_channel, constant] = resolver.resolve(kIdChannel); !file_channel.empty()) {
-            bind(file_channel, (char*)cache.ids.data(), Imf::UINT, sizeof(uint32_t));
-            if (auto* s = source_entry(file_channel)) s->used_for = kIdChannel;
-        } else if (constant) {
-            std::fill(cache.ids.begin(), cache.ids.end(), uint32_t(std::max(0.0f, *constant)));
-        }
+        const bool have_z = detail::bind_channels(resolver, path, cache.planes, cache.ids, cache.source,
+                                                  [&](const std::string& file_channel, void* base, Imf::PixelType type, size_t elem) {
+                                                      fb.insert(file_channel, Imf::Slice(type, (char*)base - origin * long(elem), elem,
+                                                                                         elem * size_t(cache.width)));
+                                                  });
 
         // Pixels outside the data window have no surface.
         if (dataw != dispw) std::fill(cache.plane("A").begin(), cache.plane("A").end(), 0.0f);

@@ -333,32 +333,11 @@ Cache read_fragment_cache(const std::string& path, const ChannelMapping* mapping
             size_t elem;
         };
         std::vector<Binding> bindings;
-        auto source_entry = [&](const std::string& name) -> SourceChannel* {
-            for (auto& s : cache.source)
-                if (s.name == name) return &s;
-            return nullptr;
-        };
         const ChannelResolver resolver(channels, mapping);
-        bool have_z = true;
-        for (size_t i = 0; i < table.size(); ++i) {
-            const std::string name = table[i].name;
-            auto [file_channel, constant] = resolver.resolve(name);
-            if (!file_channel.empty()) {
-                bindings.push_back({file_channel, f.planes[i].data(), Imf::FLOAT, sizeof(float)});
-                if (auto* s = source_entry(file_channel)) s->used_for += (s->used_for.empty() ? "" : ",") + name;
-            } else if (constant) {
-                std::fill(f.planes[i].begin(), f.planes[i].end(), *constant);
-            } else {
-                if (resolver.required(table[i])) resolver.missing(path, name);
-                if (name == "Z") have_z = false;
-            }
-        }
-        if (auto [file_channel, constant] = resolver.resolve(kIdChannel); !file_channel.empty()) {
-            bindings.push_back({file_channel, f.ids.data(), Imf::UINT, sizeof(uint32_t)});
-            if (auto* s = source_entry(file_channel)) s->used_for = kIdChannel;
-        } else if (constant) {
-            std::fill(f.ids.begin(), f.ids.end(), uint32_t(std::max(0.0f, *constant)));
-        }
+        const bool have_z = bind_channels(resolver, path, f.planes, f.ids, cache.source,
+                                          [&](const std::string& file_channel, void* plane, Imf::PixelType type, size_t elem) {
+                                              bindings.push_back({file_channel, plane, type, elem});
+                                          });
 
         // In strips of kStripLines: OpenEXR's deep frame buffer takes a pointer per pixel and
         // channel (192 bytes a pixel for a whole cache), so only a strip's are ever held.

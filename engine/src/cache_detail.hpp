@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <initializer_list>
 #include <optional>
 #include <string>
@@ -57,6 +58,14 @@ constexpr int kDeepStripLines = 16;
 void write_fragment_cache(const Cache& cache, const std::string& path);
 Cache read_fragment_cache(const std::string& path, const ChannelMapping* mapping);
 uint64_t count_fragments(const std::string& path);
+
+// Binds each relit channel to the file channel that feeds it (`bind(file channel, its plane's
+// data, the type to read it as, the element size)`, recording it in `source`), or fills its
+// plane with the mapping's constant; refuses a required channel nothing feeds. Planes and ids
+// are per pixel or per fragment alike. Returns whether a file channel feeds Z.
+using Bind = std::function<void(const std::string& file_channel, void* data, Imf::PixelType type, size_t elem)>;
+bool bind_channels(const ChannelResolver& resolver, const std::string& path, std::vector<std::vector<float>>& planes,
+                   std::vector<uint32_t>& ids, std::vector<SourceChannel>& source, const Bind& bind);
 
 // Another renderer's normals need not be unit length or face the camera: renormalised and
 // turned towards it (when the header has one); a missing Z computed from P. Per pixel or per
