@@ -471,6 +471,25 @@ CacheProbe probe_cache(const std::string& path) {
 
 // Geometry is what every light reads at every pixel, so one NaN there would poison each frame
 // of a session; other channels only darken or brighten their own pixel.
+void detail::read_layout(const Imf::Header& hdr, const std::string& path, Cache& cache) {
+    const Imath::Box2i dispw = hdr.displayWindow();
+    const Imath::Box2i dataw = hdr.dataWindow();
+    cache.width = dispw.max.x - dispw.min.x + 1;
+    cache.height = dispw.max.y - dispw.min.y + 1;
+    if (dataw.min.x < dispw.min.x || dataw.min.y < dispw.min.y || dataw.max.x > dispw.max.x || dataw.max.y > dispw.max.y)
+        throw fail(ErrorKind::Format, path, ": data window extends beyond the display window");
+    cache.compression = compression_label(hdr.compression());
+    // Every channel must be full resolution: the cache is one sample per pixel per channel.
+    const Imf::ChannelList& channels = hdr.channels();
+    for (auto it = channels.begin(); it != channels.end(); ++it) {
+        const Imf::Channel& ch = it.channel();
+        if (ch.xSampling != 1 || ch.ySampling != 1)
+            throw fail(ErrorKind::Format, path, ": channel ", shown(it.name()), " is subsampled (", ch.xSampling, "x",
+                       ch.ySampling, "); every cache channel must have one sample per pixel");
+        cache.source.push_back({it.name(), type_name(ch.type), ""});
+    }
+}
+
 bool detail::bind_channels(const ChannelResolver& resolver, const std::string& path, std::vector<std::vector<float>>& planes,
                            std::vector<uint32_t>& ids, std::vector<SourceChannel>& source, const Bind& bind) {
     auto source_entry = [&](const std::string& name) -> SourceChannel* {
@@ -566,28 +585,13 @@ Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
         Cache cache;
         cache.header.version = detail::read_version(hdr, path, mapping, kCacheVersion);
 
+        detail::read_layout(hdr, path, cache);
         const Imath::Box2i dispw = hdr.displayWindow();
         const Imath::Box2i dataw = hdr.dataWindow();
-        cache.width = dispw.max.x - dispw.min.x + 1;
-        cache.height = dispw.max.y - dispw.min.y + 1;
-        if (dataw.min.x < dispw.min.x || dataw.min.y < dispw.min.y || dataw.max.x > dispw.max.x ||
-            dataw.max.y > dispw.max.y)
-            throw fail(ErrorKind::Format, path, ": data window extends beyond the display window");
-        const auto& table = cache_channels();
         const size_t n = cache.pixel_count();
-        for (const ChannelSpec& s : table) cache.planes.emplace_back(n, s.fallback);
+        for (const ChannelSpec& s : cache_channels()) cache.planes.emplace_back(n, s.fallback);
         cache.ids.assign(n, 0u);
-        cache.compression = detail::compression_label(hdr.compression());
-
-        // Every channel must be full resolution: the cache is one sample per pixel per channel.
         const Imf::ChannelList& channels = hdr.channels();
-        for (auto it = channels.begin(); it != channels.end(); ++it) {
-            const Imf::Channel& ch = it.channel();
-            if (ch.xSampling != 1 || ch.ySampling != 1)
-                throw fail(ErrorKind::Format, path, ": channel ", shown(it.name()), " is subsampled (", ch.xSampling, "x",
-                           ch.ySampling, "); every cache channel must have one sample per pixel");
-            cache.source.push_back({it.name(), detail::type_name(ch.type), ""});
-        }
         // Slices address the display window's pixel (0,0) at planes[..][0]; OpenEXR wants the
         // base pointer of pixel (0,0) in file coordinates.
         const long origin = long(dispw.min.x) + long(dispw.min.y) * long(cache.width);

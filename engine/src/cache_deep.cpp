@@ -277,24 +277,11 @@ Cache read_fragment_cache(const std::string& path, const ChannelMapping* mapping
         const Imf::Header& hdr = file.header();
         Cache cache;
         cache.header.version = read_version(hdr, path, mapping, kFragmentCacheVersion);
+        read_layout(hdr, path, cache);
         const Imath::Box2i dispw = hdr.displayWindow();
         const Imath::Box2i dataw = hdr.dataWindow();
-        cache.width = dispw.max.x - dispw.min.x + 1;
-        cache.height = dispw.max.y - dispw.min.y + 1;
-        if (dataw.min.x < dispw.min.x || dataw.min.y < dispw.min.y || dataw.max.x > dispw.max.x ||
-            dataw.max.y > dispw.max.y)
-            throw fail(ErrorKind::Format, path, ": data window extends beyond the display window");
-        cache.compression = compression_label(hdr.compression());
-
         const auto& table = cache_channels();
         const Imf::ChannelList& channels = hdr.channels();
-        for (auto it = channels.begin(); it != channels.end(); ++it) {
-            const Imf::Channel& ch = it.channel();
-            if (ch.xSampling != 1 || ch.ySampling != 1)
-                throw fail(ErrorKind::Format, path, ": channel ", shown(it.name()), " is subsampled (", ch.xSampling, "x",
-                           ch.ySampling, "); every cache channel must have one sample per pixel");
-            cache.source.push_back({it.name(), type_name(ch.type), ""});
-        }
         // A native cache has exactly the types relit writes: another type means another writer
         // that took relit's names (and values that would not round-trip).
         if (!mapping) {

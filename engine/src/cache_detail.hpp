@@ -33,6 +33,10 @@ int read_version(const Imf::Header& hdr, const std::string& path, const ChannelM
 // The camera and names; a native cache must have worldToCamera; non-finite ones are refused.
 void read_camera(const Imf::Header& hdr, const std::string& path, const ChannelMapping* mapping, CacheHeader& h);
 
+// The cache's size (the display window), compression and file channels (Cache::source); refuses
+// a data window outside the display window and subsampled channels.
+void read_layout(const Imf::Header& hdr, const std::string& path, Cache& cache);
+
 // Which file channel feeds a relit channel (through the mapping, else by its own name).
 class ChannelResolver {
 public:
