@@ -384,10 +384,12 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
         }
         Fragments& f = cache.fragments;
         f = Fragments::blank(counts);
+        std::vector<float*> plane_of;
+        for (int c = 0; c < kValues; ++c) plane_of.push_back(f.planes[size_t(cache_channel_index(names[size_t(c)]))].data());
         for (size_t k = 0; k < counts.size(); ++k)
             for (uint32_t i = 0; i < counts[k]; ++i) {
                 const Fragment& src = pixel_fragments[k][i];
-                for (int c = 0; c < kValues; ++c) f.planes[size_t(cache_channel_index(names[size_t(c)]))][f.first[k] + i] = src.vals[c];
+                for (int c = 0; c < kValues; ++c) plane_of[size_t(c)][f.first[k] + i] = src.vals[c];
                 f.ids[f.first[k] + i] = src.id;
             }
         pixel_fragments.clear();
