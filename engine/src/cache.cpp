@@ -439,11 +439,21 @@ void write_cache(const Cache& cache, const std::string& path) {
 // ---------------------------------------------------------------------------------------
 // Reading
 
-CacheProbe probe_cache(const std::string& path) {
+namespace {
+
+// The header's checks (probe_exr, deep allowed) and the display window's size.
+ExrProbe probe_header(const std::string& path) {
     const ExrProbe e = probe_exr(path, DeepImages::Allowed);
     // The planes cover the display window, which no data need back: only the absolute limits
     // bound it.
     check_image_size(path + ": the display window", e.display_width, e.display_height);
+    return e;
+}
+
+}  // namespace
+
+CacheProbe probe_cache(const std::string& path) {
+    const ExrProbe e = probe_header(path);
     CacheProbe p;
     p.width = e.display_width;
     p.height = e.display_height;
@@ -458,7 +468,7 @@ CacheProbe probe_cache(const std::string& path) {
         // The sample counts are read (and checked) to say what the fragments take: their planes
         // and ids; the per-pixel counts and offsets (12 bytes a pixel) and the reader's copies
         // of them (16); and OpenEXR's pointer per pixel and channel for a strip of lines.
-        p.fragments = detail::count_fragments(path);
+        p.fragments = detail::count_fragments(path, e.file_bytes);
         const uint64_t per_fragment = cache_channels().size() * sizeof(float) + sizeof(uint32_t);
         const uint64_t strip = uint64_t(detail::kDeepStripLines) * uint64_t(e.width) * 8 * uint64_t(e.channels + 1);
         p.read_bytes = planes + p.fragments * per_fragment + pixels * (12 + 16) + strip;
@@ -546,7 +556,7 @@ void detail::fix_mapped_geometry(std::vector<std::vector<float>>& planes, const 
 
 void detail::check_finite(const std::vector<std::vector<float>>& planes, const std::string& path, int width,
                           const char* group, std::initializer_list<const char*> names,
-                          const std::vector<uint32_t>* fragment_pixel) {
+                          const std::vector<uint64_t>* fragment_first) {
     const auto& a = planes[size_t(cache_channel_index("A"))];
     std::vector<const std::vector<float>*> checked;
     for (const char* n : names) checked.push_back(&planes[size_t(cache_channel_index(n))]);
@@ -565,8 +575,13 @@ void detail::check_finite(const std::vector<std::vector<float>>& planes, const s
         }
     }
     if (!bad) return;
-    const size_t pixel = fragment_pixel ? (*fragment_pixel)[first] : first;
-    const char* what = fragment_pixel ? " covered fragment" : " covered pixel";
+    // A fragment's pixel: the last whose first fragment is at or before it (pixels without
+    // fragments share their successor's `first`).
+    const size_t pixel =
+        fragment_first
+            ? size_t(std::upper_bound(fragment_first->begin(), fragment_first->end(), uint64_t(first)) - fragment_first->begin() - 1)
+            : first;
+    const char* what = fragment_first ? " covered fragment" : " covered pixel";
     throw fail(ErrorKind::Format, path, ": ", group, " is not finite at ", bad, what, bad == 1 ? "" : "s",
                " (first at x=", pixel % size_t(width), ", y=", pixel / size_t(width), ", channel ", first_channel,
                " = ", first_value, "); a cache needs finite P, N and Z wherever A > 0");
@@ -575,8 +590,10 @@ void detail::check_finite(const std::vector<std::vector<float>>& planes, const s
 
 Cache read_cache(const std::string& path, const ChannelMapping* mapping) {
     ensure_exr_threads();
-    // Every size is checked before anything is allocated per pixel.
-    if (probe_cache(path).deep) return detail::read_fragment_cache(path, mapping);
+    // Every size is checked before anything is allocated per pixel (a deep file's counts by
+    // its reader, before it allocates a fragment).
+    const ExrProbe e = probe_header(path);
+    if (e.deep) return detail::read_fragment_cache(path, mapping, e.file_bytes);
 
     try {
         Imf::InputFile file(path.c_str());

@@ -208,8 +208,7 @@ Imf::PixelType exr_type(ChannelType t) {
 
 }  // namespace
 
-uint64_t count_fragments(const std::string& path) {
-    const uint64_t file_bytes = probe_exr(path, DeepImages::Allowed).file_bytes;
+uint64_t count_fragments(const std::string& path, uint64_t file_bytes) {
     try {
         Imf::DeepScanLineInputFile file(path.c_str());
         const DeepCounts d = read_counts(file, path);
@@ -269,9 +268,8 @@ void write_fragment_cache(const Cache& cache, const std::string& path) {
     });
 }
 
-Cache read_fragment_cache(const std::string& path, const ChannelMapping* mapping) {
+Cache read_fragment_cache(const std::string& path, const ChannelMapping* mapping, uint64_t file_bytes) {
     ensure_exr_threads();
-    const uint64_t file_bytes = probe_exr(path, DeepImages::Allowed).file_bytes;
     try {
         Imf::DeepScanLineInputFile file(path.c_str());
         const Imf::Header& hdr = file.header();
@@ -359,14 +357,10 @@ Cache read_fragment_cache(const std::string& path, const ChannelMapping* mapping
 
         read_camera(hdr, path, mapping, cache.header);
         const CacheHeader& h = cache.header;
-        // Which pixel each fragment belongs to, for messages.
-        std::vector<uint32_t> pixel_of(f.total());
-        for (size_t k = 0; k < counts.size(); ++k)
-            for (uint64_t i = f.first[k]; i < f.first[k] + counts[k]; ++i) pixel_of[i] = uint32_t(k);
         if (mapping) fix_mapped_geometry(f.planes, h, have_z);
-        check_finite(f.planes, path, cache.width, "P", {"P.X", "P.Y", "P.Z"}, &pixel_of);
-        check_finite(f.planes, path, cache.width, "N", {"N.X", "N.Y", "N.Z"}, &pixel_of);
-        check_finite(f.planes, path, cache.width, "Z", {"Z"}, &pixel_of);
+        check_finite(f.planes, path, cache.width, "P", {"P.X", "P.Y", "P.Z"}, &f.first);
+        check_finite(f.planes, path, cache.width, "N", {"N.X", "N.Y", "N.Z"}, &f.first);
+        check_finite(f.planes, path, cache.width, "Z", {"Z"}, &f.first);
         sort_fragments(f);
         if (mapping) cache.quantize();
         cache.flatten();

@@ -60,8 +60,9 @@ constexpr int kDeepStripLines = 16;
 // Cache v2 (cache_deep.cpp): the deep scanline writer and reader, and the reader's count of a
 // deep file's fragments (checked against the limits in cache.hpp and the file's bytes).
 void write_fragment_cache(const Cache& cache, const std::string& path);
-Cache read_fragment_cache(const std::string& path, const ChannelMapping* mapping);
-uint64_t count_fragments(const std::string& path);
+// `file_bytes`: the file's size, from its probe (probe_exr), which the caller has run.
+Cache read_fragment_cache(const std::string& path, const ChannelMapping* mapping, uint64_t file_bytes);
+uint64_t count_fragments(const std::string& path, uint64_t file_bytes);
 
 // Binds each relit channel to the file channel that feeds it (`bind(file channel, its plane's
 // data, the type to read it as, the element size)`, recording it in `source`), or fills its
@@ -77,10 +78,10 @@ bool bind_channels(const ChannelResolver& resolver, const std::string& path, std
 void fix_mapped_geometry(std::vector<std::vector<float>>& planes, const CacheHeader& h, bool have_z);
 
 // Counts covered pixels (A > 0) where any of `names` is not finite; refuses naming the first
-// (x, y from the display window's top left). `fragment_pixel` maps a value's index to its pixel
-// (null: values are pixels).
+// (x, y from the display window's top left). `fragment_first`: each pixel's first fragment,
+// when the values are fragments (null: values are pixels).
 void check_finite(const std::vector<std::vector<float>>& planes, const std::string& path, int width, const char* group,
-                  std::initializer_list<const char*> names, const std::vector<uint32_t>* fragment_pixel = nullptr);
+                  std::initializer_list<const char*> names, const std::vector<uint64_t>* fragment_first = nullptr);
 
 // An OpenEXR exception (Iex derives from std::exception) as Error(Format) naming the file, cut
 // to one line: OpenEXR's messages name the file, attributes and sizes.
