@@ -351,29 +351,15 @@ TEST(Bake, RefusesBadOptions) {
     EXPECT_THROW(bake(scene, o, nullptr), Error);
     o.width = 10;
     o.spp = 0;
-    try {
-        bake(scene, o, nullptr);
-        ADD_FAILURE();
-    } catch (const Error& e) {
-        EXPECT_THAT(e.what(), testing::HasSubstr("--spp 0"));
-    }
+    relit::test::expect_error([&] { bake(scene, o, nullptr); }, ErrorKind::InvalidArgument, {"--spp 0"});
     o.spp = 1;
     o.max_fragments = 65;
-    try {
-        bake(scene, o, nullptr);
-        ADD_FAILURE();
-    } catch (const Error& e) {
-        EXPECT_THAT(e.what(), testing::HasSubstr("--max-fragments 65 is outside 1 .. 64"));
-    }
+    relit::test::expect_error([&] { bake(scene, o, nullptr); }, ErrorKind::InvalidArgument,
+                              {"--max-fragments 65 is outside 1 .. 64"});
     o.max_fragments = 8;
-    o.spp = 1;
     o.camera = "nope";
-    try {
-        bake(scene, o, nullptr);
-        ADD_FAILURE();
-    } catch (const Error& e) {
-        EXPECT_THAT(e.what(), testing::HasSubstr("no camera named 'nope' (cameras: cam)"));
-    }
+    relit::test::expect_error([&] { bake(scene, o, nullptr); }, ErrorKind::InvalidArgument,
+                              {"no camera named 'nope' (cameras: cam)"});
 }
 
 TEST(Bake, ProgressReachesTheTotal) {

@@ -30,20 +30,11 @@
 using relit::Cache;
 using relit::ErrorKind;
 using relit::Fragments;
+using relit::test::expect_error;
 using testing::HasSubstr;
 
 namespace {
 
-template <typename F>
-void expect_error(F&& body, ErrorKind kind, std::initializer_list<std::string> pieces) {
-    try {
-        body();
-        ADD_FAILURE() << "no error thrown";
-    } catch (const relit::Error& e) {
-        EXPECT_EQ(int(e.kind()), int(kind)) << e.what();
-        for (const auto& p : pieces) EXPECT_THAT(e.what(), HasSubstr(p));
-    }
-}
 
 size_t channel(const char* name) { return size_t(relit::cache_channel_index(name)); }
 

@@ -25,6 +25,7 @@
 
 using relit::Cache;
 using relit::ErrorKind;
+using relit::test::expect_error;
 using testing::HasSubstr;
 
 namespace {
@@ -49,17 +50,6 @@ Cache random_cache(int w, int h, uint32_t seed) {
     return c;
 }
 
-// Expects `body` to throw relit::Error of `kind` whose message contains every piece.
-template <typename F>
-void expect_error(F&& body, ErrorKind kind, std::initializer_list<std::string> pieces) {
-    try {
-        body();
-        ADD_FAILURE() << "no error thrown";
-    } catch (const relit::Error& e) {
-        EXPECT_EQ(int(e.kind()), int(kind)) << e.what();
-        for (const auto& p : pieces) EXPECT_THAT(e.what(), HasSubstr(p));
-    }
-}
 
 // Writes an EXR by hand: float channels filled with `value`, optional relit.cache version.
 void write_raw_exr(const std::string& path, const std::vector<std::string>& channels, int w, int h,

@@ -4,14 +4,30 @@
 #include <atomic>
 #include <cmath>
 #include <filesystem>
+#include <initializer_list>
 #include <string>
 #include <unistd.h>
 
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <glm/glm.hpp>
 
+#include "relit/error.hpp"
 #include "relit/scene.hpp"
 
 namespace relit::test {
+
+// Expects `body` to throw relit::Error of `kind` whose message contains every piece.
+template <typename F>
+void expect_error(F&& body, ErrorKind kind, std::initializer_list<std::string> pieces) {
+    try {
+        body();
+        ADD_FAILURE() << "no error thrown";
+    } catch (const relit::Error& e) {
+        EXPECT_EQ(int(e.kind()), int(kind)) << e.what();
+        for (const auto& piece : pieces) EXPECT_THAT(e.what(), testing::HasSubstr(piece));
+    }
+}
 
 // A fresh directory under the system temp dir, removed at scope exit. Unique per process and
 // call, so parallel ctest runs never collide.
