@@ -15,6 +15,13 @@
 //
 // Pixel layout (DESIGN.md): row-major, row 0 at the top, pixel (x, y) at i = y * width + x; a
 // plane of N = width * height floats; an RGB or XYZ quantity is three consecutive planes.
+//
+// Fragments (docs/cache.md, "Version 2"): the cache's planes (bindings 0-6) hold one value per
+// *slot*, a surface to shade, with stride pc.slots: slot i < N is pixel i's front surface, a
+// fragment cache's further fragments follow, and binding 17 chains each pixel's slots front to
+// back. A slot's A is its weight (alpha times the transmittance in front). The light's output,
+// like everything after it, stays per pixel: sum over the pixel's slots of A * (diffuse +
+// specular), added front to back; a shadow mask holds one value per slot.
 
 #include "light_params.glsl"
 #include "uberlight.glsl"
@@ -106,6 +113,8 @@ layout(std430, set = 0, binding = 13) writeonly buffer Result { float result[]; 
 layout(std430, set = 0, binding = 14) readonly buffer Cold { float cold[]; };
 layout(std430, set = 0, binding = 15) writeonly buffer Frame { float frame[]; };
 layout(std430, set = 0, binding = 16) writeonly buffer Out { uint outp[]; };
+// FLAG_FRAGMENTS: per slot, the next slot of the same pixel (0: none).
+layout(std430, set = 0, binding = 17) readonly buffer SlotNext { uint slot_next[]; };
 
 // Push constants: the grid and everything every pixel of a light reads (its frame, colour,
 // contribution multipliers, falloff), 128 bytes, the most every Vulkan device offers. On
@@ -116,9 +125,9 @@ layout(std430, set = 0, binding = 16) writeonly buffer Out { uint outp[]; };
 layout(push_constant) uniform Push {
     uint width;          // pixels
     uint height;         // pixels
-    uint pixels;         // width * height: the plane stride
+    uint pixels;         // width * height: the output's plane stride
     uint light;          // index of this light in `lights`
-    uint flags;          // FLAG_SHADOW_MASK: binding 10 holds `pixels` mask values
+    uint flags;          // FLAG_SHADOW_MASK: binding 10 holds `slots` mask values
     float diffuse;       // contribution multipliers
     float specular;
     float falloff;       // falloff exponent
@@ -133,12 +142,13 @@ layout(push_constant) uniform Push {
     vec3 color;          // color * intensity * 2^exposure (linear RGB)
     float display_scale;  // FUSE: 2^exposure for the display pixels
     vec3 camera;         // world-space camera position (V points towards it)
-    float unused1;
+    uint slots;          // the cache planes' stride: pixels + further fragments
 } pc;
 
 const uint FLAG_SHADOW_MASK = 1u;
 const uint FLAG_FUSE_SRGB = 2u;  // FUSE: RGBA8 pixels sRGB-encoded
 const uint FLAG_FUSE_HALF = 4u;  // FUSE: RGBA16F pixels
+const uint FLAG_FRAGMENTS = 8u;  // binding 17 holds `slots` slot links
 
 #include "display_common.glsl"
 #include "display_store.glsl"
@@ -487,6 +497,19 @@ vec3 shade_dome(uint i, uint n) {
     return rgb;
 }
 
+// One slot's diffuse + specular (not yet weighted), 0 for an object unlinked from the light.
+vec3 shade_slot(uint s, uint stride) {
+    if (HAS_LINKING && !linked(cache_ids[s])) {
+        return vec3(0.0);
+    }
+    if (IS_DOME) {
+        return shade_dome(s, stride);
+    } else if (IS_RECT) {
+        return shade_rect(s, stride);
+    }
+    return shade_point(s, stride);
+}
+
 void main() {
     uvec2 g = gl_GlobalInvocationID.xy;
     // The grid is rounded up to whole workgroups: the extra invocations must not touch memory.
@@ -494,18 +517,23 @@ void main() {
         return;
     }
     uint n = pc.pixels;
+    uint stride = pc.slots;
     uint i = g.y * pc.width + g.x;
-    float a = cache_misc[2u * n + i];
-    vec3 rgb = vec3(0.0);
-    if (a != 0.0 && (!HAS_LINKING || linked(cache_ids[i]))) {
-        if (IS_DOME) {
-            rgb = shade_dome(i, n);
-        } else if (IS_RECT) {
-            rgb = shade_rect(i, n);
-        } else {
-            rgb = shade_point(i, n);
+    // The front slot, then the pixel's further fragments added front to back (precise: the
+    // reference adds the weighted terms one by one, no FMA), premultiplied by each weight.
+    float a = cache_misc[2u * stride + i];
+    precise vec3 rgb = vec3(0.0);
+    if (a != 0.0) {
+        rgb = a * shade_slot(i, stride);
+    }
+    if ((pc.flags & FLAG_FRAGMENTS) != 0u) {
+        for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
+            float w = cache_misc[2u * stride + s];
+            a += w;
+            if (w != 0.0) {
+                rgb += w * shade_slot(s, stride);
+            }
         }
-        rgb = a * rgb;  // premultiplied by coverage
     }
     result[i] = rgb.r;
     result[n + i] = rgb.g;

@@ -5,7 +5,8 @@
 //
 // Every buffer is planar RGB: R plane, G plane, B plane, N = width * height floats each, row 0 at
 // the top. One dispatch adds COUNT light buffers, in binding order, to a starting value:
-//   FLAG_INIT_KE: Ke * A from the cache (emission, added once per frame, premultiplied like the lights)
+//   FLAG_INIT_KE: the cache's emission (per pixel the sum of Ke * A over its slots, computed on
+//   the host: CacheData::emission; added once per frame, premultiplied like the lights)
 //   FLAG_COPY:    the base buffer (the scheduler's sum of the lights not being edited)
 //   neither:      the accumulator's current content
 // The sum is one f32 addition per light in a fixed order, marked `precise` so no driver may
@@ -26,8 +27,8 @@ layout(constant_id = 0) const uint COUNT = 24u;
 layout(std430, set = 0, binding = 0) buffer Acc { float acc[]; };
 layout(std430, set = 0, binding = 1) readonly buffer Base { float base[]; };
 layout(std430, set = 0, binding = 2) readonly buffer Ke { float ke[]; };
-// rough, ao, A, Z planes; A is the third.
-layout(std430, set = 0, binding = 3) readonly buffer Misc { float misc[]; };
+// Per pixel, the cache's coverage (the display's alpha): CacheData::coverage.
+layout(std430, set = 0, binding = 3) readonly buffer Coverage { float coverage[]; };
 layout(std430, set = 0, binding = 4) readonly buffer Light0 { float l0[]; };
 layout(std430, set = 0, binding = 5) readonly buffer Light1 { float l1[]; };
 layout(std430, set = 0, binding = 6) readonly buffer Light2 { float l2[]; };
@@ -80,7 +81,7 @@ void main() {
     uint i = p.y * pc.width + p.x;
     precise vec3 s;
     if ((pc.flags & FLAG_INIT_KE) != 0u) {
-        s = vec3(ke[i], ke[n + i], ke[2u * n + i]) * misc[2u * n + i];
+        s = vec3(ke[i], ke[n + i], ke[2u * n + i]);
     } else if ((pc.flags & FLAG_COPY) != 0u) {
         s = vec3(base[i], base[n + i], base[2u * n + i]);
     } else {
@@ -114,6 +115,6 @@ void main() {
     acc[n + i] = s.g;
     acc[2u * n + i] = s.b;
     if ((pc.flags & FLAG_DISPLAY) != 0u) {
-        store_pixel(i, s, misc[2u * n + i], pc.scale, (pc.flags & FLAG_SRGB) != 0u, (pc.flags & FLAG_HALF) != 0u);
+        store_pixel(i, s, coverage[i], pc.scale, (pc.flags & FLAG_SRGB) != 0u, (pc.flags & FLAG_HALF) != 0u);
     }
 }

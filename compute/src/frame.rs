@@ -18,7 +18,7 @@ pub const LIGHTS_PER_REDUCE: usize = 24;
 /// a constant count keeps lavapipe from reading all 24 bindings (see reduce.comp).
 pub const REDUCE_SIZES: [u32; 6] = [24, 16, 8, 4, 2, 1];
 
-/// 24 light bindings + acc, base, ke, misc and the display output.
+/// 24 light bindings + acc, base, ke, coverage and the display output.
 pub const REDUCE: Kernel = Kernel::new(kernels::REDUCE, 5 + LIGHTS_PER_REDUCE as u32, 16);
 pub const FRAME_DISPLAY: Kernel = Kernel::new(kernels::FRAME_DISPLAY, 3, 16);
 
@@ -112,14 +112,15 @@ impl FrameDisplayPush {
     }
 }
 
-/// One reduce step's bindings: acc, base, ke, misc, the lights padded with `dummy` (never read:
+/// One reduce step's bindings: acc, base, the emission and the coverage (per pixel: GpuCache::ke,
+/// GpuCache::coverage), the lights padded with `dummy` (never read:
 /// the pipeline's COUNT is `lights.len()`), and the display output. The caller keeps the vector
 /// alive while the dispatch exists.
 pub fn reduce_bindings<'a>(
     acc: &'a Buffer,
     base: Option<&'a Buffer>,
     ke: &'a Buffer,
-    misc: &'a Buffer,
+    coverage: &'a Buffer,
     lights: &[&'a Buffer],
     out: &'a Buffer,
     dummy: &'a Buffer,
@@ -129,7 +130,7 @@ pub fn reduce_bindings<'a>(
     b.push(acc);
     b.push(base.unwrap_or(dummy));
     b.push(ke);
-    b.push(misc);
+    b.push(coverage);
     b.extend_from_slice(lights);
     b.resize(4 + LIGHTS_PER_REDUCE, dummy);
     b.push(out);
@@ -172,7 +173,7 @@ impl FramePipelines {
     }
 }
 
-/// Planar-RGB `frame` + coverage (in `misc`) -> packed pixels in `out` (a dispatch to submit).
+/// Planar-RGB `frame` + coverage (GpuCache::coverage) -> packed pixels in `out` (a dispatch to submit).
 pub fn display_dispatch<'a>(pipelines: &'a FramePipelines, bindings: &'a [&'a Buffer; 3], push: &'a FrameDisplayPush) -> Dispatch<'a> {
     Dispatch::new(&pipelines.display, bindings, push.width, push.height).push(push)
 }

@@ -171,13 +171,14 @@ impl Scheduler {
         }
     }
 
-    /// Bytes a scheduler over a `width` x `height` cache needs whatever the rig: the cache on
-    /// the device, the cold sum, the frame, the display output and up to 24 scratch buffers
-    /// for folded lights. Each light with a buffer of its own adds [`Scheduler::light_bytes`].
-    pub fn fixed_bytes(width: u32, height: u32, lights: usize) -> u64 {
+    /// Bytes a scheduler over a `width` x `height` cache of `slots` slots needs whatever the
+    /// rig: the cache on the device, the cold sum, the frame, the display output and up to 24
+    /// scratch buffers for folded lights. Each light with a buffer of its own adds
+    /// [`Scheduler::light_bytes`].
+    pub fn fixed_bytes(width: u32, height: u32, slots: usize, lights: usize) -> u64 {
         let n = width as u64 * height as u64;
         let scratch = lights.min(frame::LIGHTS_PER_REDUCE) as u64;
-        GpuCache::bytes_per_pixel() * n + (3 + 3 + 2 + 3 * scratch) * 4 * n
+        GpuCache::device_bytes(n, slots as u64) + (3 + 3 + 2 + 3 * scratch) * 4 * n
     }
 
     /// Bytes of one light's own buffer over a `width` x `height` cache.
@@ -522,7 +523,7 @@ impl Scheduler {
                 flags |= f;
                 scale = s;
             }
-            let bindings = frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.misc(), &bufs, &self.pixels_out, &self.dummy);
+            let bindings = frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.coverage(), &bufs, &self.pixels_out, &self.dummy);
             steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, list.len()));
         }
         let pipelines: Vec<Arc<Pipeline>> = light_jobs.iter().map(|&(i, _)| self.slots[i].gpu.pipeline(ctx)).collect::<Result<_>>()?;
@@ -624,7 +625,7 @@ impl Scheduler {
     /// width*height*4 bytes (RGBA8) or *8 (RGBA16F, little-endian halves).
     pub fn read_pixels(&mut self, ctx: &Context, exposure: f32, format: PixelFormat) -> Result<(Vec<u8>, Option<u64>)> {
         let push = FrameDisplayPush::new(self.width(), self.height(), exposure, format);
-        let bindings = [&self.frame, self.cache.misc(), &self.pixels_out];
+        let bindings = [&self.frame, self.cache.coverage(), &self.pixels_out];
         let t = ctx.dispatch(&frame::display_dispatch(&self.frame_pipelines, &bindings, &push))?;
         let n = self.cache.pixels() * format.bytes_per_pixel();
         let mut bytes = vec![0u8; n];

@@ -394,6 +394,46 @@ fn linking_include_and_exclude_partition_the_objects() {
     assert!(sphere_lit > 100 && other_lit > 100);
 }
 
+/// A fragment cache (docs/cache.md "Version 2"; pixels with two and three surfaces): every type
+/// shades each fragment and sums them weighted, with a shadow mask per fragment and linking per
+/// fragment's object, as the reference does. The terms are positive, so a sum's relative error
+/// is at most its worst term's: the single-surface tolerances hold. The extra fragments must
+/// change the image, and a light linked to the hidden objects only lights the extra fragments.
+#[test]
+fn every_type_shades_each_fragment_like_the_reference() {
+    let ctx = common::context();
+    let flat = ls::test_cache();
+    let cache = common::with_fragments(&flat);
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let flat_gpu = GpuCache::upload(&ctx, &flat).unwrap();
+    let mask: Vec<f32> = (0..cache.slots()).map(|s| ((s as f32 * 0.37).sin() * 0.5 + 0.5).clamp(0.0, 1.0)).collect();
+    let flat_mask = &mask[..flat.pixels()];
+    let cases = [
+        ("spot", ls::spot(), POINT),
+        ("omni", ls::omni(), POINT),
+        ("distant", ls::distant(), POINT),
+        ("rect", ls::rect(), RECT),
+        ("dome", ls::dome(), DOME),
+    ];
+    for (kind, base, tol) in cases {
+        let shadowed = if kind == "dome" { base.clone() } else { with(&base, |l| l.shadow = Some(ls::shadow())) };
+        let gpu = ls::gpu_shade(&ctx, &gcache, &shadowed, Some(&mask));
+        let cpu = ls::cpu_shade(&cache, &shadowed, Some(&mask));
+        ls::assert_close(&format!("{kind} over fragments"), &gpu, &cpu, tol);
+        let front_only = ls::gpu_shade(&ctx, &flat_gpu, &shadowed, Some(flat_mask));
+        ls::assert_effect(&format!("{kind}: the extra fragments"), &gpu, &front_only);
+        // Linked to the objects behind only: the front surfaces get nothing.
+        let hidden: Vec<u32> = (1..=3).flat_map(|id| [id + 100, id + 200]).collect();
+        let linked = with(&shadowed, |l| l.linking = Some(Linking::Include(hidden.clone())));
+        let gpu = ls::gpu_shade(&ctx, &gcache, &linked, Some(&mask));
+        ls::assert_close(&format!("{kind} linked to the hidden objects"), &gpu, &ls::cpu_shade(&cache, &linked, Some(&mask)), tol);
+        for i in (0..cache.pixels()).filter(|&i| cache.slots_of(i).count() == 1) {
+            assert!(gpu.iter().all(|plane| plane[i] == 0.0), "{kind}: pixel {i} has no hidden fragment but is lit");
+        }
+        assert!(ls::max_abs(&gpu) > 0.0, "{kind}: the hidden fragments are lit");
+    }
+}
+
 /// Shadow mask: where m = 0 the diffuse is the shadow colour times the unshadowed diffuse and
 /// the highlight is gone; where m = 1 the light is as without shadow; the GPU agrees.
 #[test]
@@ -446,7 +486,7 @@ fn shadow_mask_tints_diffuse_and_removes_highlights() {
     l.set_shadow_mask(&ctx, Some(&mask[..n - 1])).unwrap();
     let out = gpu::output_buffer(&ctx, &gcache).unwrap();
     let err = gpu::render_light(&ctx, &gcache, &l, &out).unwrap_err();
-    assert!(matches!(err, Error::ImageSize { what: "shadow mask", .. }), "{err}");
+    assert!(matches!(err, Error::ImageSize { what, .. } if what.starts_with("shadow mask")), "{err}");
 }
 
 /// White furnace: a uniform white dome of intensity 1 gives Kd * ao (diffuse) and Kr * ao

@@ -272,6 +272,45 @@ fn fused_edit_frame_equals_the_reduce_path_bit_for_bit() {
     }
 }
 
+/// On a fragment cache (pixels with two and three surfaces) the edit path, the fused display
+/// and the settled frame agree bit for bit with the batch render, and the alpha is the pixels'
+/// coverage; the frame differs from the front surfaces' alone where the extra fragments are.
+#[test]
+fn a_fragment_cache_gives_the_same_bits_on_every_path() {
+    let ctx = common::context();
+    let flat = cache();
+    let c = common::with_fragments(&flat);
+    assert!(c.slots() > c.pixels() + 100, "{} slots for {} pixels", c.slots(), c.pixels());
+    let rig = rig(6);
+    let batch = render_batch(&ctx, &c, &rig).unwrap();
+    let mut fused = Scheduler::new(&ctx, &c, &rig).unwrap();
+    let mut plain = Scheduler::new(&ctx, &c, &rig).unwrap();
+    let fmt = PixelFormat::Rgba8 { srgb: false };
+    for k in 0..3 {
+        let l = moved(&rig.lights[1], 0.05 * k as f32);
+        fused.set_light(&ctx, 1, l.clone()).unwrap();
+        plain.set_light(&ctx, 1, l).unwrap();
+        let (px_fused, _) = fused.render_pixels(&ctx, 0.0, fmt).unwrap();
+        plain.render(&ctx).unwrap();
+        let (px_plain, _) = plain.read_pixels(&ctx, 0.0, fmt).unwrap();
+        assert_eq!(bits(&fused.read_frame().unwrap()), bits(&plain.read_frame().unwrap()), "edit {k}");
+        assert_eq!(px_fused, px_plain, "edit {k}: fused and reduced display bytes");
+    }
+    fused.set_light(&ctx, 1, rig.lights[1].clone()).unwrap();
+    let (settled, _) = fused.settle_pixels(&ctx, 0.0, fmt).unwrap();
+    assert_eq!(bits(&fused.read_frame().unwrap()), bits(&batch), "settled vs batch");
+    let coverage = c.coverage();
+    for (i, px) in settled.chunks_exact(4).enumerate() {
+        let want = (coverage[i].clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u8;
+        assert_eq!(px[3], want, "alpha of pixel {i} (coverage {})", coverage[i]);
+    }
+    let front_only = render_batch(&ctx, &flat, &rig).unwrap();
+    let n = c.pixels();
+    let changed = (0..n).filter(|&i| (0..3).any(|ch| batch[ch * n + i] != front_only[ch * n + i])).count();
+    let layered = (0..c.pixels()).filter(|&i| c.slots_of(i).count() > 1).count();
+    assert!(changed >= layered * 9 / 10, "{changed} pixels changed, {layered} have fragments");
+}
+
 #[test]
 fn folded_lights_over_the_buffer_budget_give_the_same_frames() {
     let ctx = common::context();

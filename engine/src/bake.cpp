@@ -100,6 +100,8 @@ struct Cluster {
     uint32_t object = 0;
 };
 
+
+
 // The merge rule: a sample joins a fragment of the same object whose mean normal is within
 // acos(kMergeCos) of its own and whose mean tangent plane passes within kMergeGap of the
 // sample's depth from it. The plane, not the depth: a floor seen at a grazing angle spans a
@@ -189,6 +191,11 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
         throw fail(ErrorKind::InvalidArgument, "--spp ", options.spp, " is outside 1 .. 4096");
     if (options.max_fragments < 1 || options.max_fragments > 64)
         throw fail(ErrorKind::InvalidArgument, "--max-fragments ", options.max_fragments, " is outside 1 .. 64");
+    if (options.keep_samples && options.flat)
+        throw fail(ErrorKind::InvalidArgument, "--keep-samples keeps fragments: it cannot make a --flat cache");
+    if (options.keep_samples && options.max_fragments < options.spp)
+        throw fail(ErrorKind::InvalidArgument, "--keep-samples needs --max-fragments (", options.max_fragments,
+                   ") of at least --spp (", options.spp, ")");
     if (options.ao_samples < 0 || options.ao_samples > 4096)
         throw fail(ErrorKind::InvalidArgument, "--ao-samples ", options.ao_samples, " is outside 0 .. 4096");
     if (!std::isfinite(options.ao_distance))
@@ -324,8 +331,10 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                     one.Z = double(glm::dot(sp.P - frame.origin, -frame.basis[2]));
                     one.hits = 1;
                     if (fragments) {
-                        auto c = std::find_if(clusters.begin(), clusters.end(),
-                                              [&](const Cluster& c) { return joins(c, sp.object, one); });
+                        auto c = options.keep_samples
+                                     ? clusters.end()
+                                     : std::find_if(clusters.begin(), clusters.end(),
+                                                    [&](const Cluster& c) { return joins(c, sp.object, one); });
                         if (c == clusters.end()) clusters.push_back({one, sp.object});
                         else c->acc += one;
                         continue;
@@ -347,6 +356,46 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                     for (const Cluster& c : clusters) {
                         Fragment f;
                         mean_values(c.acc, float(c.acc.hits) / float(left), f.vals);
+                        if (c.acc.hits > 1) {
+                            // The mean of the samples' positions lies below a convex or bumpy
+                            // surface (a chord's midpoint: on a sphere of radius R seen through
+                            // a footprint d, about d^2 / 8R below it), which a shadow ray's small
+                            // offset along N does not clear: the surface would shadow itself in
+                            // specks. So P is the fragment's own surface where the camera ray
+                            // through the mean meets it in front of the mean (a point the
+                            // camera sees, as a one-sample fragment's is), else the mean (a
+                            // concave or flat surface: the mean is on or in front of it).
+                            const glm::vec3 mean(c.acc.P / double(c.acc.hits));
+                            const glm::vec3 ray = mean - frame.origin;
+                            const float depth = glm::dot(ray, -frame.basis[2]);
+                            if (depth > frame.znear) {
+                                RTCRayHit rh{};
+                                const glm::vec3 dir = ray / depth;  // t is view depth
+                                rh.ray.org_x = frame.origin.x;
+                                rh.ray.org_y = frame.origin.y;
+                                rh.ray.org_z = frame.origin.z;
+                                rh.ray.dir_x = dir.x;
+                                rh.ray.dir_y = dir.y;
+                                rh.ray.dir_z = dir.z;
+                                rh.ray.tnear = frame.znear;
+                                rh.ray.tfar = depth;
+                                rh.ray.mask = ~0u;
+                                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                                rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                                rtcInitIntersectContext(&ctx);
+                                rtcIntersect1(rtc.get(), &ctx, &rh);
+                                if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID && rh.hit.geomID + 1 == c.object) {
+                                    const Mesh& mesh = scene.meshes[rh.hit.geomID];
+                                    const uint32_t* tri = &mesh.indices[3 * size_t(rh.hit.primID)];
+                                    const float bu = rh.hit.u, bv = rh.hit.v, bw = 1.0f - bu - bv;
+                                    const glm::vec3 hit = bw * mesh.positions[tri[0]] + bu * mesh.positions[tri[1]] +
+                                                          bv * mesh.positions[tri[2]];
+                                    f.vals[PX] = hit.x;
+                                    f.vals[PY] = hit.y;
+                                    f.vals[PZ] = hit.z;
+                                }
+                            }
+                        }
                         f.id = c.object;
                         frags.push_back(f);
                         left -= c.acc.hits;

@@ -126,6 +126,48 @@ Fragments fragments_of(const Cache& cache) {
     return f;
 }
 
+Slots slots_of(const Cache& cache) {
+    Slots s;
+    s.pixels = cache.pixel_count();
+    if (!cache.has_fragments()) {
+        s.planes = cache.planes;
+        s.ids = cache.ids;
+        return s;
+    }
+    const Fragments& f = cache.fragments;
+    const size_t n = s.pixels;
+    size_t extra = 0;
+    for (uint32_t c : f.counts) extra += c > 1 ? c - 1 : 0;
+    if (n + extra > size_t(UINT32_MAX))
+        throw fail(ErrorKind::Format, "a cache of ", n, " pixels and ", n + extra,
+                   " surfaces to shade is over the 2^32 that slot indices hold");
+    const auto& table = cache_channels();
+    const size_t A = size_t(cache_channel_index("A"));
+    const std::vector<float> w = f.weights();
+    s.planes.reserve(table.size());
+    for (const ChannelSpec& spec : table) s.planes.emplace_back(n + extra, spec.fallback);
+    s.planes[A].assign(n + extra, 0.0f);
+    s.ids.assign(n + extra, 0u);
+    s.next.assign(extra ? n + extra : 0, 0u);
+    auto copy = [&](uint64_t from, size_t to) {
+        for (size_t c = 0; c < table.size(); ++c) s.planes[c][to] = c == A ? w[from] : f.planes[c][from];
+        s.ids[to] = f.ids[from];
+    };
+    size_t slot = n;
+    for (size_t k = 0; k < n; ++k) {
+        const uint64_t begin = f.first[k], count = f.counts[k];
+        if (count == 0) continue;
+        copy(begin, k);
+        size_t previous = k;
+        for (uint64_t i = begin + 1; i < begin + count; ++i, ++slot) {
+            copy(i, slot);
+            s.next[previous] = uint32_t(slot);
+            previous = slot;
+        }
+    }
+    return s;
+}
+
 namespace detail {
 
 namespace {

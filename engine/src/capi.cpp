@@ -57,6 +57,27 @@ struct RelitBytes {
 struct RelitCache {
     relit::Cache cache;
     std::string description;
+    // A fragment cache's slots (relit::slots_of), built when it is read or baked; empty for a
+    // flat cache, whose slots are its planes.
+    relit::Slots slots;
+
+    RelitCache(relit::Cache c) : cache(std::move(c)) {
+        if (cache.has_fragments()) slots = relit::slots_of(cache);
+    }
+    size_t slot_count() const { return cache.has_fragments() ? slots.count() : cache.pixel_count(); }
+    const std::vector<float>& slot_plane(const std::string& name) const {
+        if (!cache.has_fragments()) return cache.plane(name);
+        const int i = relit::cache_channel_index(name);
+        if (i < 0) return cache.plane(name);  // refuses the unknown name
+        return slots.planes[size_t(i)];
+    }
+    // The points shadow passes shade: every slot (A its weight; weight 0 gets mask 1).
+    relit::ShadowPoints shadow_points() const {
+        return {{slot_plane("P.X").data(), slot_plane("P.Y").data(), slot_plane("P.Z").data()},
+                {slot_plane("N.X").data(), slot_plane("N.Y").data(), slot_plane("N.Z").data()},
+                slot_plane("A").data(),
+                slot_count()};
+    }
 };
 
 namespace {
@@ -159,6 +180,7 @@ void relit_bake_options_default(RelitBakeOptions* o) {
     o->ao_distance = d.ao_distance;
     o->max_fragments = uint32_t(d.max_fragments);
     o->flat = d.flat ? 1u : 0u;
+    o->keep_samples = d.keep_samples ? 1u : 0u;
 }
 
 RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions* options, RelitCache** out,
@@ -177,13 +199,14 @@ RelitStatus relit_bake(const RelitScene* scene, const RelitBakeOptions* options,
         o.ao_distance = options->ao_distance;
         o.max_fragments = int(std::min<uint32_t>(options->max_fragments, 1u << 30));
         o.flat = options->flat != 0;
+        o.keep_samples = options->keep_samples != 0;
         if (options->progress) {
             auto fn = options->progress;
             void* user = options->progress_user;
             o.progress = [fn, user](uint64_t done, uint64_t total) { fn(user, done, total); };
         }
         relit::BakeStats s;
-        auto* c = new RelitCache{relit::bake(scene->scene, o, &s), {}};
+        auto* c = new RelitCache(relit::bake(scene->scene, o, &s));
         *out = c;
         if (stats) {
             stats->bvh_seconds = s.bvh_seconds;
@@ -222,9 +245,9 @@ RelitStatus relit_cache_read(const char* path, const char* mapping, RelitCache**
         *out = nullptr;
         if (mapping) {
             const relit::ChannelMapping m = relit::load_channel_mapping(mapping);
-            *out = new RelitCache{relit::read_cache(path, &m), {}};
+            *out = new RelitCache(relit::read_cache(path, &m));
         } else {
-            *out = new RelitCache{relit::read_cache(path, nullptr), {}};
+            *out = new RelitCache(relit::read_cache(path, nullptr));
         }
     });
 }
@@ -257,6 +280,28 @@ const float* relit_cache_plane(const RelitCache* cache, const char* channel) {
         result = cache->cache.plane(channel).data();
     });
     return result;
+}
+
+uint64_t relit_cache_slot_count(const RelitCache* cache) { return cache ? cache->slot_count() : 0; }
+
+const float* relit_cache_slot_plane(const RelitCache* cache, const char* channel) {
+    const float* result = nullptr;
+    guarded([&] {
+        require(cache, "cache");
+        require(channel, "channel name");
+        result = cache->slot_plane(channel).data();
+    });
+    return result;
+}
+
+const uint32_t* relit_cache_slot_ids(const RelitCache* cache) {
+    if (!cache) return nullptr;
+    return cache->cache.has_fragments() ? cache->slots.ids.data() : cache->cache.ids.data();
+}
+
+const uint32_t* relit_cache_slot_next(const RelitCache* cache) {
+    if (!cache || cache->slots.next.empty()) return nullptr;
+    return cache->slots.next.data();
 }
 
 const uint32_t* relit_cache_ids(const RelitCache* cache) { return cache ? cache->cache.ids.data() : nullptr; }
@@ -317,12 +362,8 @@ RelitStatus relit_shadow_accumulate(const RelitShadowTracer* tracer, const Relit
         light.axis_y = {l->axis_y[0], l->axis_y[1], l->axis_y[2]};
         light.size = {l->size[0], l->size[1]};
         light.non_casters.assign(l->non_casters, l->non_casters + l->non_caster_count);
-        const relit::Cache& c = cache->cache;
-        const relit::ShadowPoints pts{{c.plane("P.X").data(), c.plane("P.Y").data(), c.plane("P.Z").data()},
-                                      {c.plane("N.X").data(), c.plane("N.Y").data(), c.plane("N.Z").data()},
-                                      c.plane("A").data(),
-                                      c.pixel_count()};
-        std::vector<float> v(visible, visible + c.pixel_count());
+        const relit::ShadowPoints pts = cache->shadow_points();
+        std::vector<float> v(visible, visible + pts.count);
         tracer->tracer.accumulate(pts, light, first_sample, count, v);
         std::copy(v.begin(), v.end(), visible);
     });
@@ -377,13 +418,9 @@ RelitStatus relit_shadow_map_mask(const RelitScene* scene, const RelitCache* cac
         light.samples = int(std::min<uint32_t>(l->samples, 1u << 30));
         light.non_casters.assign(l->non_casters, l->non_casters + l->non_caster_count);
         light.validate();  // before building any BVH
-        const relit::Cache& c = cache->cache;
-        const relit::ShadowPoints pts{{c.plane("P.X").data(), c.plane("P.Y").data(), c.plane("P.Z").data()},
-                                      {c.plane("N.X").data(), c.plane("N.Y").data(), c.plane("N.Z").data()},
-                                      c.plane("A").data(),
-                                      c.pixel_count()};
+        const relit::ShadowPoints pts = cache->shadow_points();
         const relit::ShadowMap map = relit::ShadowMap::render(scene->shadow_map_scene(), light, relit::bounds_of(pts));
-        std::vector<float> mask(c.pixel_count());
+        std::vector<float> mask(pts.count);
         map.lookup(pts, mask);
         std::copy(mask.begin(), mask.end(), mask_out);
     });

@@ -4,7 +4,7 @@ use relit_engine::Cache;
 
 use crate::{Error, Result};
 
-/// Copies every channel the light kernels read. Refuses a cache without camera matrices: the
+/// Copies every channel the light kernels read, per slot (a fragment cache's fragments too). Refuses a cache without camera matrices: the
 /// specular term needs the camera position.
 pub fn cache_data(cache: &Cache) -> Result<CacheData> {
     let header = cache.header();
@@ -16,7 +16,9 @@ pub fn cache_data(cache: &Cache) -> Result<CacheData> {
     if !header.camera_position.iter().all(|v| v.is_finite()) {
         return Err(Error::Session(format!("the cache's camera position {:?} is not finite", header.camera_position)));
     }
-    let plane = |n: &str| cache.plane(n).map(|p| p.to_vec());
+    // Every slot (relit.h): the pixels' front surfaces, then a fragment cache's further
+    // fragments with their links; A is each slot's weight.
+    let plane = |n: &str| cache.slot_plane(n).map(|p| p.to_vec());
     let three = |a: &str, b: &str, c: &str| -> Result<[Vec<f32>; 3]> { Ok([plane(a)?, plane(b)?, plane(c)?]) };
     let data = CacheData {
         width: cache.width(),
@@ -32,7 +34,8 @@ pub fn cache_data(cache: &Cache) -> Result<CacheData> {
         ao: plane("ao")?,
         a: plane("A")?,
         z: plane("Z")?,
-        ids: cache.ids().to_vec(),
+        ids: cache.slot_ids().to_vec(),
+        next: cache.slot_next().map(|n| n.to_vec()).unwrap_or_default(),
     };
     data.check().map_err(Error::Session)?;
     Ok(data)

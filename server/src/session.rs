@@ -83,7 +83,8 @@ pub struct Session {
     scheduler: Scheduler,
     worker: Option<ShadowWorker>,
     slots: Vec<ShadowSlot>,
-    pixels: usize,
+    /// Shadow masks hold one value per cache slot: this many.
+    mask_len: usize,
     policy: StalePolicy,
     edited: bool,
     /// For lights sharing another light's shadow (`shadowfrom`): that light's index.
@@ -127,7 +128,7 @@ impl Session {
             scheduler,
             worker,
             slots: vec![ShadowSlot::default(); rig.lights.len()],
-            pixels: data.pixels(),
+            mask_len: data.slots(),
             policy,
             edited: true,
             shared: shared_sources(rig),
@@ -151,7 +152,7 @@ impl Session {
             Some(request) => {
                 let same = matches!(&self.slots[index].wanted, Some((_, r)) if *r == request);
                 if !same {
-                    let generation = worker.request(key, &request, self.pixels);
+                    let generation = worker.request(key, &request, self.mask_len);
                     self.slots[index].wanted = Some((generation, request));
                 }
             }

@@ -165,7 +165,7 @@ pub fn load_geometry(cache: &Cache, stand_in: Option<&str>, root: Option<&std::p
 
 /// Masks (1 = lit) for every light with a shadow, in rig order (shared shadows copied from
 /// their source); None for the others. Also returns the seconds it took.
-/// One request's converged mask (all its samples), `n` pixels, 1 = lit.
+/// One request's converged mask (all its samples), `n` cache slots, 1 = lit.
 pub fn mask(geometry: &ShadowGeometry, cache: &Cache, r: &ShadowRequest, n: usize) -> Result<Vec<f32>> {
     let mut visible = vec![0.0f32; n];
     geometry.accumulate(cache, r, 0, r.target, &mut visible)?;
@@ -174,7 +174,7 @@ pub fn mask(geometry: &ShadowGeometry, cache: &Cache, r: &ShadowRequest, n: usiz
 }
 
 pub fn masks(geometry: &ShadowGeometry, cache: &Cache, rig: &Rig) -> Result<(Vec<Option<Vec<f32>>>, f64)> {
-    let n = cache.width() as usize * cache.height() as usize;
+    let n = cache.slot_count();
     let t = Instant::now();
     let mut out = Vec::with_capacity(rig.lights.len());
     for light in &rig.lights {

@@ -1,8 +1,9 @@
 //! The GPU side of lights: the cache and light buffers, and the uberlight kernel
 //! (`compute/kernels/light.comp`) specialized per (light type, component mask).
 //!
-//! - [`GpuCache`]: a lighting cache uploaded once, as the kernel's bindings 0-6 (plus Ke for the
-//!   reduction).
+//! - [`GpuCache`]: a lighting cache uploaded once, as the kernel's bindings 0-6 and 17 (one value
+//!   per slot: a fragment cache's fragments too), plus the per-pixel emission and coverage for
+//!   the reduction and the display.
 //! - [`GpuLight`]: one light's parameters, blockers, link ids, shadow mask, cookie and
 //!   environment (bindings 7-12), rewritten in place by [`GpuLight::update`] when the light is
 //!   edited.
@@ -23,7 +24,7 @@ use std::sync::Arc;
 
 use super::cache::CacheData;
 use super::model::{Components, Image, Light, LightType};
-use super::params::{allowed_components, link_ids, validate, BlockerParams, LightParams, LightPush, FLAG_SHADOW_MASK};
+use super::params::{allowed_components, link_ids, validate, BlockerParams, LightParams, LightPush, FLAG_FRAGMENTS, FLAG_SHADOW_MASK};
 use super::sh::{self, Sh9};
 use crate::buffer::Buffer;
 use crate::context::Context;
@@ -34,7 +35,7 @@ use crate::kernels;
 use crate::pipeline::Pipeline;
 
 /// Number of storage buffers the light kernel binds.
-pub const BINDINGS: usize = 17;
+pub const BINDINGS: usize = 18;
 
 /// Push-constant flags of the fused variant (light.comp): sRGB RGBA8 or RGBA16F pixels.
 pub const FLAG_FUSE_SRGB: u32 = 2;
@@ -75,54 +76,66 @@ pub fn light_pipeline(ctx: &Context, spec: LightSpec) -> Result<Arc<Pipeline>> {
     ctx.pipeline(&KERNEL, &spec)
 }
 
-/// A lighting cache on the device, laid out for the light kernel: planar f32 (plane stride =
-/// pixels), XYZ or RGB as three consecutive planes.
+/// A lighting cache on the device, laid out for the light kernel: planar f32 with one value per
+/// slot (plane stride = slots: the pixels' front surfaces, then a fragment cache's further
+/// fragments), XYZ or RGB as three consecutive planes, and the slot links; plus per pixel the
+/// emission and the coverage, which is what the reductions and the display read.
 pub struct GpuCache {
     width: u32,
     height: u32,
+    slots: usize,
     camera_position: [f32; 3],
     p: Buffer,
     n: Buffer,
     kd: Buffer,
     ks: Buffer,
     kr: Buffer,
-    /// rough, ao, A, Z planes.
+    /// rough, ao, A (the slot's weight), Z planes.
     misc: Buffer,
     ids: Buffer,
+    /// Slot links, or a 1-value dummy when every pixel has one slot.
+    next: Buffer,
+    /// Per pixel: [`CacheData::emission`], three planes.
     ke: Buffer,
+    /// Per pixel: [`CacheData::coverage`].
+    coverage: Buffer,
 }
 
 impl GpuCache {
     /// Uploads `cache`. Fails with [`Error::ImageSize`] naming the first channel whose length is
-    /// not width * height (after [`CacheData::check`]), [`Error::EmptyBuffer`] for an empty
-    /// image, and [`Error::BufferTooLarge`] before allocating anything when the largest buffer
-    /// (misc: 4 floats per pixel) would exceed the device's `maxStorageBufferRange` (lavapipe:
-    /// 128 MiB, i.e. at most 8 388 608 pixels).
+    /// not one per slot (or slot links that [`CacheData::check`] refuses), [`Error::EmptyBuffer`]
+    /// for an empty image, and [`Error::BufferTooLarge`] before allocating anything when the
+    /// largest buffer (misc: 4 floats per slot) would exceed the device's
+    /// `maxStorageBufferRange` (lavapipe: 128 MiB, i.e. at most 8 388 608 slots).
     pub fn upload(ctx: &Context, cache: &CacheData) -> Result<GpuCache> {
         check_cache(cache)?;
         let pixels = cache.pixels();
+        let slots = cache.slots();
         if pixels == 0 {
             return Err(Error::EmptyBuffer);
         }
         let max = ctx.max_storage_buffer_range();
-        let largest = (pixels as u64).saturating_mul(4 * 4);
+        let largest = (slots as u64).saturating_mul(4 * 4);
         if largest > max {
             return Err(Error::BufferTooLarge { size: largest, max });
         }
         let planes3 = |planes: &[Vec<f32>; 3]| -> Result<Buffer> {
-            let mut b = Buffer::zeroed::<f32>(ctx, 3 * pixels)?;
+            let len = planes[0].len();
+            let mut b = Buffer::zeroed::<f32>(ctx, 3 * len)?;
             for (k, plane) in planes.iter().enumerate() {
-                b.write_at((k * pixels * 4) as u64, plane)?;
+                b.write_at((k * len * 4) as u64, plane)?;
             }
             Ok(b)
         };
-        let mut misc = Buffer::zeroed::<f32>(ctx, 4 * pixels)?;
+        let mut misc = Buffer::zeroed::<f32>(ctx, 4 * slots)?;
         for (k, plane) in [&cache.rough, &cache.ao, &cache.a, &cache.z].into_iter().enumerate() {
-            misc.write_at((k * pixels * 4) as u64, plane)?;
+            misc.write_at((k * slots * 4) as u64, plane)?;
         }
+        let next = if cache.has_fragments() { Buffer::from_slice(ctx, &cache.next)? } else { Buffer::zeroed::<u32>(ctx, 1)? };
         Ok(GpuCache {
             width: cache.width,
             height: cache.height,
+            slots,
             camera_position: cache.camera_position,
             p: planes3(&cache.p)?,
             n: planes3(&cache.n)?,
@@ -131,13 +144,26 @@ impl GpuCache {
             kr: planes3(&cache.kr)?,
             misc,
             ids: Buffer::from_slice(ctx, &cache.ids)?,
-            ke: planes3(&cache.ke)?,
+            next,
+            ke: planes3(&cache.emission())?,
+            coverage: Buffer::from_slice(ctx, &cache.coverage())?,
         })
     }
 
-    /// Device bytes per pixel: P, N, Kd, Ks, Kr, Ke (3 floats each), rough/ao/A/Z and the id.
+    /// Device bytes per slot: P, N, Kd, Ks, Kr (3 floats each), rough/ao/A/Z, the id and its
+    /// link.
+    pub fn bytes_per_slot() -> u64 {
+        4 * (5 * 3 + 4 + 2)
+    }
+
+    /// Device bytes per pixel besides its slots: the emission (3 floats) and the coverage.
     pub fn bytes_per_pixel() -> u64 {
-        4 * (6 * 3 + 4 + 1)
+        4 * 4
+    }
+
+    /// Device bytes of a cache of `pixels` pixels and `slots` slots.
+    pub fn device_bytes(pixels: u64, slots: u64) -> u64 {
+        slots * Self::bytes_per_slot() + pixels * Self::bytes_per_pixel()
     }
 
     pub fn width(&self) -> u32 {
@@ -150,6 +176,16 @@ impl GpuCache {
 
     pub fn pixels(&self) -> usize {
         self.width as usize * self.height as usize
+    }
+
+    /// Surfaces the light kernel shades: the pixels' front slots plus further fragments.
+    pub fn slots(&self) -> usize {
+        self.slots
+    }
+
+    /// Whether some pixel has more than one slot (the links are real).
+    pub fn has_fragments(&self) -> bool {
+        self.slots > self.pixels()
     }
 
     /// World-space camera position of the cache header (V points towards it).
@@ -177,28 +213,39 @@ impl GpuCache {
         &self.kr
     }
 
-    /// rough, ao, A, Z: four planes.
+    /// rough, ao, A (weight), Z: four planes of one value per slot.
     pub fn misc(&self) -> &Buffer {
         &self.misc
+    }
+
+    /// Per slot, the next slot of its pixel (a 1-value dummy without fragments).
+    pub fn next(&self) -> &Buffer {
+        &self.next
+    }
+
+    /// Per pixel, the coverage (the display's alpha).
+    pub fn coverage(&self) -> &Buffer {
+        &self.coverage
     }
 
     pub fn ids(&self) -> &Buffer {
         &self.ids
     }
 
-    /// Emission Ke, three planes (not read by the light kernel: the frame adds Ke * A once).
+    /// Emission per pixel, premultiplied ([`CacheData::emission`]), three planes (not read by
+    /// the light kernel: the frame adds it once).
     pub fn ke(&self) -> &Buffer {
         &self.ke
     }
 }
 
-/// [`CacheData::check`] as this crate's error, naming the channel.
+/// [`CacheData::check`] as this crate's error, naming the channel (or the slot links).
 fn check_cache(cache: &CacheData) -> Result<()> {
-    if cache.check().is_ok() {
+    let Err(message) = cache.check() else {
         return Ok(());
-    }
-    let n = cache.pixels();
-    let planes: [(&'static str, usize); 24] = [
+    };
+    let n = cache.slots();
+    let planes: [(&'static str, usize); 23] = [
         ("cache P.X", cache.p[0].len()),
         ("cache P.Y", cache.p[1].len()),
         ("cache P.Z", cache.p[2].len()),
@@ -222,10 +269,11 @@ fn check_cache(cache: &CacheData) -> Result<()> {
         ("cache A", cache.a.len()),
         ("cache Z", cache.z.len()),
         ("cache id", cache.ids.len()),
-        ("cache", n), // unreachable: check() failed, so some channel differs
     ];
-    let (what, got) = planes.into_iter().find(|&(_, len)| len != n).unwrap_or(("cache", 0));
-    Err(Error::ImageSize { what, width: cache.width, height: cache.height, expected: n, got })
+    match planes.into_iter().find(|&(_, len)| len != n) {
+        Some((what, got)) => Err(Error::ImageSize { what, width: cache.width, height: cache.height, expected: n, got }),
+        None => Err(Error::InvalidCache(message)),
+    }
 }
 
 /// One light's buffers on the device (bindings 7-12 of the light kernel).
@@ -314,7 +362,7 @@ impl GpuLight {
         Ok(())
     }
 
-    /// Sets (or with `None` removes) the light's shadow mask: one value per cache pixel in [0, 1],
+    /// Sets (or with `None` removes) the light's shadow mask: one value per cache slot in [0, 1],
     /// 1 = unoccluded, from the shadow engine. Written in place when it fits. Without a mask a
     /// light with the shadow component renders unoccluded (the shadow is not computed yet).
     /// The length is checked against the cache when the dispatch is built.
@@ -374,7 +422,7 @@ impl GpuLight {
         b
     }
 
-    /// The kernel's 14 bindings for this light over `cache`, writing into `out` (at least 3 *
+    /// The kernel's bindings for this light over `cache`, writing into `out` (at least 3 *
     /// pixels floats). Unchecked building block: [`LightDispatch::new`] checks the sizes.
     pub fn bindings<'a>(&'a self, cache: &'a GpuCache, out: &'a Buffer) -> [&'a Buffer; BINDINGS] {
         [
@@ -396,19 +444,25 @@ impl GpuLight {
             out,
             out,
             out,
+            &cache.next,
         ]
     }
 
     /// The push constants for this light over `cache`. The shadow-mask flag is set only when the
-    /// mask set has exactly one value per pixel of `cache`, so the kernel can never read past it.
+    /// mask set has exactly one value per slot of `cache`, so the kernel can never read past it.
     pub fn push(&self, cache: &GpuCache) -> LightPush {
-        let mask_fits = self.shadow_len == Some(cache.pixels());
+        let mask_fits = self.shadow_len == Some(cache.slots());
+        let mut flags = if mask_fits { FLAG_SHADOW_MASK } else { 0 };
+        if cache.has_fragments() {
+            flags |= FLAG_FRAGMENTS;
+        }
         LightPush {
             width: cache.width,
             height: cache.height,
             pixels: cache.pixels() as u32,
+            slots: cache.slots() as u32,
             light: 0,
-            flags: if mask_fits { FLAG_SHADOW_MASK } else { 0 },
+            flags,
             ..self.push
         }
     }
@@ -499,7 +553,7 @@ pub struct LightDispatch<'a> {
 
 impl<'a> LightDispatch<'a> {
     /// Checks that `out` holds 3 * pixels floats and that a shadow mask, when the light has one
-    /// and the shadow component, has one value per pixel ([`Error::ImageSize`] otherwise).
+    /// and the shadow component, has one value per slot ([`Error::ImageSize`] otherwise).
     pub fn new(ctx: &Context, cache: &'a GpuCache, light: &'a GpuLight, out: &'a Buffer) -> Result<LightDispatch<'a>> {
         let pixels = cache.pixels();
         let size_error = |what, expected, got| Error::ImageSize { what, width: cache.width, height: cache.height, expected, got };
@@ -507,8 +561,8 @@ impl<'a> LightDispatch<'a> {
             return Err(size_error("light output (3 planes)", 3 * pixels, out.len::<f32>()));
         }
         if let Some(len) = light.shadow_len {
-            if light.components() & Components::SHADOW != 0 && len != pixels {
-                return Err(size_error("shadow mask", pixels, len));
+            if light.components() & Components::SHADOW != 0 && len != cache.slots() {
+                return Err(size_error("shadow mask (one value per cache slot)", cache.slots(), len));
             }
         }
         Ok(LightDispatch {
@@ -561,7 +615,7 @@ pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
     }
     let dummy = WarmBuffers::new(ctx)?;
     let buffers = dummy.bindings();
-    let push = LightPush { width: 1, height: 1, pixels: 1, ..Default::default() };
+    let push = LightPush { width: 1, height: 1, pixels: 1, slots: 1, ..Default::default() };
     let dispatches: Vec<Dispatch> = new.iter().map(|p| Dispatch::new(p, &buffers, 1, 1).push(&push)).collect();
     ctx.submit(&dispatches)?;
     Ok(new.len())
@@ -611,6 +665,7 @@ impl WarmBuffers {
             &self.out,
             &self.out,
             &self.out,
+            &self.ids,
         ]
     }
 }

@@ -401,7 +401,8 @@ pub struct LightPush {
     pub display_scale: f32,
     /// World-space camera position.
     pub camera: [f32; 3],
-    pub unused1: f32,
+    /// The cache planes' stride: one value per slot (pixels plus further fragments).
+    pub slots: u32,
 }
 
 // SAFETY: repr(C) of 4-byte scalars (arrays of them included): no padding, all bit patterns valid.
@@ -409,7 +410,8 @@ unsafe impl Pod for LightPush {}
 
 impl LightPush {
     /// The light's part of the push constants for a validated `light` seen from `camera` (world
-    /// space); the grid fields (`width`, `height`, `pixels`, `flags`) are 0, for the caller.
+    /// space); the grid fields (`width`, `height`, `pixels`, `slots`, `flags`) are 0, for the
+    /// caller.
     pub fn for_light(light: &Light, camera: [f32; 3]) -> Self {
         let frame = LightFrame::of(light);
         let mut p = LightPush {
@@ -435,9 +437,13 @@ impl LightPush {
     }
 }
 
-/// [`LightPush::flags`]: binding 10 holds a shadow mask of `pixels` values; without it the kernel
+/// [`LightPush::flags`]: binding 10 holds a shadow mask of `slots` values; without it the kernel
 /// uses 1 (unoccluded) and never reads the (dummy) buffer.
 pub const FLAG_SHADOW_MASK: u32 = 1;
+
+/// [`LightPush::flags`]: binding 17 holds `slots` slot links (a fragment cache); without it the
+/// kernel shades each pixel's front slot only and never reads the (dummy) buffer.
+pub const FLAG_FRAGMENTS: u32 = 8;
 
 #[cfg(test)]
 mod tests {
@@ -501,7 +507,7 @@ mod tests {
             ("color", offset_of!(LightPush, color), 96),
             ("display_scale", offset_of!(LightPush, display_scale), 108),
             ("camera", offset_of!(LightPush, camera), 112),
-            ("unused1", offset_of!(LightPush, unused1), 124),
+            ("slots", offset_of!(LightPush, slots), 124),
         ];
         for (name, got, want) in push {
             assert_eq!(got, want, "LightPush::{name}");

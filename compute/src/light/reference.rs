@@ -31,19 +31,23 @@ use super::params::{allowed_components, falloff_clamp, light_color, link_ids, re
 use super::sh::{self, Sh9};
 use super::vec3::Vec3;
 
-/// One light's contribution `A * (diffuse + specular)` to every pixel of `cache`, as three planes
-/// (R, G, B) of `cache.pixels()` values. Emission is not included (see [`render_frame`]).
-/// `shadow_mask` (1 = unoccluded), when given, must hold one value per pixel; it is used only
+/// One light's contribution to every pixel of `cache`, as three planes (R, G, B) of
+/// `cache.pixels()` values: per pixel, the sum over its slots, front to back, of the slot's
+/// weight A times its diffuse + specular. Emission is not included (see [`render_frame`]).
+/// `shadow_mask` (1 = unoccluded), when given, must hold one value per slot; it is used only
 /// when the light has the shadow component, and `None` means unoccluded.
 pub fn shade_light(cache: &CacheData, light: &Light, shadow_mask: Option<&[f32]>) -> [Vec<f32>; 3] {
     let n = cache.pixels();
     if let Some(m) = shadow_mask {
-        assert_eq!(m.len(), n, "shadow mask of light {:?}: one value per pixel", light.name);
+        assert_eq!(m.len(), cache.slots(), "shadow mask of light {:?}: one value per cache slot", light.name);
     }
     let setup = Setup::new(light, cache.camera_position);
     let mut out = [Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n)];
     for i in 0..n {
-        let rgb = shade_pixel(&setup, cache, i, shadow_mask);
+        // The first slot's value itself, then the others added front to back, as light.comp.
+        let mut slots = cache.slots_of(i);
+        let first = slots.next().map_or(Vec3::ZERO, |s| shade_slot(&setup, cache, s, shadow_mask));
+        let rgb = slots.fold(first, |sum, s| sum + shade_slot(&setup, cache, s, shadow_mask));
         out[0].push(rgb.x);
         out[1].push(rgb.y);
         out[2].push(rgb.z);
@@ -51,12 +55,11 @@ pub fn shade_light(cache: &CacheData, light: &Light, shadow_mask: Option<&[f32]>
     out
 }
 
-/// The frame: `Ke * A` plus every active light ([`Rig::is_active`]: not muted; the soloed ones
+/// The frame: the emission ([`CacheData::emission`], `Ke * A` per slot) plus every active light ([`Rig::is_active`]: not muted; the soloed ones
 /// if any are), summed per pixel in one canonical order: `((Ke*A + L0) + L1) + ...` in rig order.
 /// `masks[k]` is light k's shadow mask; `masks` may be shorter than the rig (missing = `None`).
 pub fn render_frame(cache: &CacheData, rig: &Rig, masks: &[Option<&[f32]>]) -> [Vec<f32>; 3] {
-    let n = cache.pixels();
-    let mut frame: [Vec<f32>; 3] = std::array::from_fn(|c| (0..n).map(|i| cache.ke[c][i] * cache.a[i]).collect());
+    let mut frame = cache.emission();
     for (k, light) in rig.lights.iter().enumerate() {
         if !rig.is_active(k) {
             continue;
@@ -138,8 +141,8 @@ impl Pixel {
     }
 }
 
-fn shade_pixel(s: &Setup, cache: &CacheData, i: usize, shadow_mask: Option<&[f32]>) -> Vec3 {
-    // docs/lights.md: "A pixel with A = 0 gets 0", and so does an object unlinked from the light.
+fn shade_slot(s: &Setup, cache: &CacheData, i: usize, shadow_mask: Option<&[f32]>) -> Vec3 {
+    // docs/lights.md: "A surface with A = 0 gets 0", and so does an object unlinked from the light.
     let a = cache.a[i];
     if a == 0.0 {
         return Vec3::ZERO;
@@ -155,7 +158,7 @@ fn shade_pixel(s: &Setup, cache: &CacheData, i: usize, shadow_mask: Option<&[f32
         LightType::Rect => shade_rect(s, &px, m),
         LightType::Spot | LightType::Omni | LightType::Distant => shade_point(s, &px, m),
     };
-    // The frame is premultiplied by coverage.
+    // The frame is premultiplied by coverage (the slot's weight).
     a * rgb
 }
 

@@ -54,3 +54,48 @@ pub fn test_image(width: u32, height: u32, seed: u64) -> [Vec<f32>; 4] {
     }
     planes
 }
+
+/// `c` as a fragment cache: every fourth pixel (x % 4 == 1) of a covered pixel gets a second
+/// surface behind it, and x % 7 == 3 two more, each a different object (id + 100, + 200) with
+/// its own position, normal, colours and roughness; the front slot keeps 0.6 (or 0.5) of the
+/// pixel's weight and the others share the rest, so weights still sum to the pixel's coverage.
+pub fn with_fragments(c: &relit_compute::light::CacheData) -> relit_compute::light::CacheData {
+    let mut f = c.clone();
+    let pixels = c.pixels();
+    f.next = vec![0; pixels];
+    let mut rng = Rng::new(7);
+    for i in 0..pixels {
+        let x = i % c.width as usize;
+        let extra = if x % 7 == 3 { 2 } else { usize::from(x % 4 == 1) };
+        if extra == 0 || c.a[i] == 0.0 {
+            continue;
+        }
+        let coverage = c.a[i];
+        let front = if extra == 1 { 0.6 } else { 0.5 };
+        f.a[i] = coverage * front;
+        let mut previous = i;
+        for k in 0..extra {
+            let s = f.ids.len();
+            let push3 = |planes: &mut [Vec<f32>; 3], v: [f32; 3]| planes.iter_mut().zip(v).for_each(|(p, v)| p.push(v));
+            let depth = 0.3 * (k + 1) as f32;
+            push3(&mut f.p, [c.p[0][i] + 0.05, c.p[1][i] - 0.02 * k as f32, c.p[2][i] - depth]);
+            let (nx, ny) = (rng.range(-0.4, 0.4), rng.range(-0.4, 0.4));
+            let len = (nx * nx + ny * ny + 1.0f32).sqrt();
+            push3(&mut f.n, [nx / len, ny / len, 1.0 / len]);
+            push3(&mut f.kd, [rng.range(0.1, 0.9), rng.range(0.1, 0.9), rng.range(0.1, 0.9)]);
+            push3(&mut f.ks, [0.04, 0.05, 0.06]);
+            push3(&mut f.kr, [0.02, 0.02, 0.02]);
+            push3(&mut f.ke, [0.0, if k == 0 { 0.1 } else { 0.0 }, 0.0]);
+            f.rough.push(rng.range(0.2, 0.8));
+            f.ao.push(rng.range(0.5, 1.0));
+            f.a.push(coverage * (1.0 - front) / extra as f32);
+            f.z.push(c.z[i] + depth);
+            f.ids.push(c.ids[i] + 100 * (k as u32 + 1));
+            f.next.push(0);
+            f.next[previous] = s as u32;
+            previous = s;
+        }
+    }
+    f.check().expect("a well-formed fragment cache");
+    f
+}

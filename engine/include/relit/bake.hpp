@@ -30,6 +30,9 @@ struct BakeOptions {
     // A version-1 cache instead: the parameters averaged over all the samples that hit, A the
     // fraction that hit (one surface per pixel, lit as one: P may lie between two surfaces).
     bool flat = false;
+    // Every sample its own fragment, none merged (max_fragments must be >= spp): a pixel's
+    // fragments are then its samples, a reference to test the merge rule against. Not with flat.
+    bool keep_samples = false;
     // Ambient occlusion: cosine-weighted rays over the hemisphere around N, up to
     // ao_distance (world units; <= 0: 10% of the scene's bounding-box diagonal). 0 samples:
     // ao = 1 everywhere.

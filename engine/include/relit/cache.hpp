@@ -121,6 +121,25 @@ struct Cache {
 // The cache's fragments, or for a flat cache one fragment (its planes' values) per covered pixel
 // (A > 0).
 Fragments fragments_of(const Cache& cache);
+// The cache as the light kernels and the shadow passes see it: one "slot" per surface to
+// shade. Slot i < pixels is pixel i's front fragment (or its flat surface); the other fragments
+// follow, pixel by pixel, front to back, and `next` chains each pixel's slots. In every plane
+// `A` is the slot's weight in its pixel (its alpha times the transmittance in front of it), so a
+// pixel's colour is the weighted sum of its slots' shading. A flat cache is its planes as they
+// are (A its coverage) with no chains; a pixel without fragments has a front slot of weight 0.
+struct Slots {
+    size_t pixels = 0;
+    std::vector<std::vector<float>> planes;  // per cache_channels() entry, one value per slot
+    std::vector<uint32_t> ids;
+    // Per slot, the pixel's next slot (0: none; a next slot is always >= pixels). Empty when
+    // every pixel has one slot.
+    std::vector<uint32_t> next;
+
+    size_t count() const { return ids.size(); }
+};
+// Refuses (Error Format) a cache whose slots would not fit 32-bit slot indices.
+Slots slots_of(const Cache& cache);
+
 // Orders each pixel's fragments front to back (by Z, the first of equals first).
 void sort_fragments(Fragments& fragments);
 // The lines `relit info` prints about fragments: how many, per covered pixel the mean and the

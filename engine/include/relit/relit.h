@@ -74,6 +74,7 @@ typedef struct RelitBakeOptions {
     void* progress_user;
     uint32_t max_fragments; /* most fragments a pixel keeps, 1 .. 64 (default 8) */
     uint32_t flat;          /* nonzero: a version-1 (flat) cache, samples averaged */
+    uint32_t keep_samples;  /* nonzero: every sample its own fragment (needs max_fragments >= spp) */
 } RelitBakeOptions;
 
 typedef struct RelitBakeStats {
@@ -129,6 +130,19 @@ RELIT_API const float* relit_cache_plane(const RelitCache* cache, const char* ch
 /* width*height object ids, 0 = no object. */
 RELIT_API const uint32_t* relit_cache_ids(const RelitCache* cache);
 
+/* The surfaces the light kernels shade, "slots" (engine/include/relit/cache.hpp, Slots): slot
+ * i < width*height is pixel i's front fragment (a flat cache: its one surface), the rest are the
+ * pixels' further fragments, pixel by pixel, front to back. In slot planes, A is the slot's
+ * weight in its pixel (alpha times the transmittance in front); for a flat cache the slot planes
+ * are the planes. */
+RELIT_API uint64_t relit_cache_slot_count(const RelitCache* cache);
+/* slot_count floats of a channel; NULL (and an error) for an unknown name. */
+RELIT_API const float* relit_cache_slot_plane(const RelitCache* cache, const char* channel);
+RELIT_API const uint32_t* relit_cache_slot_ids(const RelitCache* cache);
+/* slot_count links: each slot's next slot in the same pixel, 0 for none; NULL when every pixel
+ * has one slot. */
+RELIT_API const uint32_t* relit_cache_slot_next(const RelitCache* cache);
+
 typedef struct RelitCacheHeader {
     int32_t version;
     int32_t has_camera;
@@ -175,8 +189,9 @@ typedef struct RelitShadowLight {
     uint32_t non_caster_count;
 } RelitShadowLight;
 
-/* Adds samples first_sample .. first_sample + count - 1 to `visible` (width*height sums of
- * visible samples, one per cache pixel); the mask is visible / samples so far. */
+/* Adds samples first_sample .. first_sample + count - 1 to `visible` (relit_cache_slot_count
+ * sums of visible samples, one per cache slot: per fragment, from its own P and N); the mask is
+ * visible / samples so far. */
 RELIT_API RelitStatus relit_shadow_accumulate(const RelitShadowTracer* tracer, const RelitCache* cache,
                                               const RelitShadowLight* light, uint32_t first_sample, uint32_t count,
                                               float* visible);
@@ -216,8 +231,9 @@ typedef struct RelitShadowMapLight {
  * 1024 texels, bias 0.001, blur 0, 32 samples, no non-casters. */
 RELIT_API void relit_shadow_map_light_default(RelitShadowMapLight* light);
 
-/* Renders the light's shadow map from the scene's geometry and writes width*height visibility
- * values (1 = lit, 0 = shadowed, filtered in between; 1 where the cache has no surface) to
+/* Renders the light's shadow map from the scene's geometry and writes relit_cache_slot_count
+ * visibility values (one per slot; 1 = lit, 0 = shadowed, filtered in between; 1 where the
+ * slot has no surface) to
  * mask_out. The scene builds its shadow-map BVH on the first call and keeps it (thread-safe),
  * so later calls only render the map and look it up. */
 RELIT_API RelitStatus relit_shadow_map_mask(const RelitScene* scene, const RelitCache* cache,

@@ -41,6 +41,7 @@ pub struct RelitBakeOptions {
     pub progress_user: *mut c_void,
     pub max_fragments: u32,
     pub flat: u32,
+    pub keep_samples: u32,
 }
 
 #[repr(C)]
@@ -206,6 +207,10 @@ extern "C" {
     pub fn relit_cache_channel_name(i: u32) -> *const c_char;
     pub fn relit_cache_plane(cache: *const RelitCache, channel: *const c_char) -> *const f32;
     pub fn relit_cache_ids(cache: *const RelitCache) -> *const u32;
+    pub fn relit_cache_slot_count(cache: *const RelitCache) -> u64;
+    pub fn relit_cache_slot_plane(cache: *const RelitCache, channel: *const c_char) -> *const f32;
+    pub fn relit_cache_slot_ids(cache: *const RelitCache) -> *const u32;
+    pub fn relit_cache_slot_next(cache: *const RelitCache) -> *const u32;
     pub fn relit_cache_header(cache: *const RelitCache, out: *mut RelitCacheHeader) -> RelitStatus;
     pub fn relit_cache_describe(cache: *mut RelitCache, path: *const c_char) -> *const c_char;
 }

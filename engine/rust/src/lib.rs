@@ -91,6 +91,8 @@ pub struct BakeOptions {
     pub max_fragments: u32,
     /// A version-1 cache: one surface per pixel, the samples averaged.
     pub flat: bool,
+    /// Every sample its own fragment, none merged (needs `max_fragments >= spp`): a reference.
+    pub keep_samples: bool,
 }
 
 impl Default for BakeOptions {
@@ -110,6 +112,7 @@ impl Default for BakeOptions {
             ao_distance: raw.ao_distance,
             max_fragments: raw.max_fragments,
             flat: raw.flat != 0,
+            keep_samples: raw.keep_samples != 0,
         }
     }
 }
@@ -194,6 +197,7 @@ impl Scene {
             progress_user: user,
             max_fragments: options.max_fragments,
             flat: u32::from(options.flat),
+            keep_samples: u32::from(options.keep_samples),
         };
         let mut raw = std::ptr::null_mut();
         let mut stats = BakeStats::default();
@@ -341,6 +345,40 @@ impl Cache {
         unsafe { std::slice::from_raw_parts(ffi::relit_cache_ids(self.raw.as_ptr()), self.pixels()) }
     }
 
+    /// The surfaces the light kernels shade (relit.h, "slots"): slot i < width*height is pixel
+    /// i's front fragment (a flat cache: its one surface), further fragments follow, pixel by
+    /// pixel, front to back.
+    pub fn slot_count(&self) -> usize {
+        // SAFETY: valid handle.
+        unsafe { ffi::relit_cache_slot_count(self.raw.as_ptr()) as usize }
+    }
+
+    /// One channel per slot ([`Cache::slot_count`] values); `A` is the slot's weight in its
+    /// pixel. For a flat cache, [`Cache::plane`].
+    pub fn slot_plane(&self, channel: &str) -> Result<&[f32]> {
+        let c = c_string("channel name", channel.as_bytes())?;
+        // SAFETY: valid handle and C string.
+        let p = unsafe { ffi::relit_cache_slot_plane(self.raw.as_ptr(), c.as_ptr()) };
+        if p.is_null() {
+            return Err(Error::InvalidArgument(last_error()));
+        }
+        // SAFETY: the engine guarantees slot_count floats that live as long as the handle.
+        Ok(unsafe { std::slice::from_raw_parts(p, self.slot_count()) })
+    }
+
+    /// Object id per slot.
+    pub fn slot_ids(&self) -> &[u32] {
+        // SAFETY: valid handle; slot_count ids living as long as the handle.
+        unsafe { std::slice::from_raw_parts(ffi::relit_cache_slot_ids(self.raw.as_ptr()), self.slot_count()) }
+    }
+
+    /// Per slot, the next slot of the same pixel (0: none); `None` when every pixel has one.
+    pub fn slot_next(&self) -> Option<&[u32]> {
+        // SAFETY: valid handle; NULL or slot_count links living as long as the handle.
+        let p = unsafe { ffi::relit_cache_slot_next(self.raw.as_ptr()) };
+        (!p.is_null()).then(|| unsafe { std::slice::from_raw_parts(p, self.slot_count()) })
+    }
+
     pub fn header(&self) -> CacheHeader {
         let mut h = ffi::RelitCacheHeader {
             version: 0,
@@ -422,8 +460,9 @@ impl ShadowTracer {
         Ok(ShadowTracer { raw: NonNull::new(raw).ok_or_else(|| Error::Internal("relit_shadow_tracer_new returned NULL".into()))? })
     }
 
-    /// Adds samples `first .. first + count` to `visible` (one sum per cache pixel; the mask is
-    /// visible / samples so far). `non_casters`: object ids that cast no shadow for this light.
+    /// Adds samples `first .. first + count` to `visible` (one sum per cache slot,
+    /// [`Cache::slot_count`]: per fragment, from its own P and N; the mask is visible / samples
+    /// so far). `non_casters`: object ids that cast no shadow for this light.
     pub fn accumulate(
         &self,
         cache: &Cache,
@@ -433,9 +472,9 @@ impl ShadowTracer {
         count: u32,
         visible: &mut [f32],
     ) -> Result<()> {
-        let n = cache.width() as usize * cache.height() as usize;
+        let n = cache.slot_count();
         if visible.len() != n {
-            return Err(Error::InvalidArgument(format!("shadow sums have {} values for {n} pixels", visible.len())));
+            return Err(Error::InvalidArgument(format!("shadow sums have {} values for {n} cache slots", visible.len())));
         }
         let mut raw = ffi::RelitShadowLight {
             kind: 0,
@@ -467,7 +506,7 @@ impl ShadowTracer {
                 raw.size = size;
             }
         }
-        // SAFETY: valid handles; `visible` holds one value per cache pixel; the non-caster
+        // SAFETY: valid handles; `visible` holds one value per cache slot; the non-caster
         // slice outlives the call.
         check(unsafe { ffi::relit_shadow_accumulate(self.raw.as_ptr(), cache.raw.as_ptr(), &raw, first, count, visible.as_mut_ptr()) })
     }
@@ -542,13 +581,13 @@ impl ShadowMapLight {
 }
 
 /// Renders `light`'s shadow map from `scene`'s geometry and looks it up for every pixel of
-/// `cache`: `mask` gets one visibility per pixel (1 = lit, 0 = shadowed, percentage-closer
-/// filtered in between; 1 where the cache has no surface). The scene builds its shadow-map BVH
+/// `cache`: `mask` gets one visibility per slot ([`Cache::slot_count`]; 1 = lit, 0 = shadowed,
+/// percentage-closer filtered in between; 1 where the slot has no surface). The scene builds its shadow-map BVH
 /// on the first call and keeps it, so moving a light re-renders only the map.
 pub fn shadow_map_mask(scene: &Scene, cache: &Cache, light: &ShadowMapLight, mask: &mut [f32]) -> Result<()> {
-    let n = cache.pixels();
+    let n = cache.slot_count();
     if mask.len() != n {
-        return Err(Error::InvalidArgument(format!("shadow map mask has {} values for {n} pixels", mask.len())));
+        return Err(Error::InvalidArgument(format!("shadow map mask has {} values for {n} cache slots", mask.len())));
     }
     let non_caster_count =
         u32::try_from(light.non_casters.len()).map_err(|_| Error::InvalidArgument("too many shadow map non-casters".into()))?;
@@ -576,7 +615,7 @@ pub fn shadow_map_mask(scene: &Scene, cache: &Cache, light: &ShadowMapLight, mas
     raw.samples = light.samples;
     raw.non_casters = light.non_casters.as_ptr();
     raw.non_caster_count = non_caster_count;
-    // SAFETY: valid handles; `mask` holds one value per cache pixel; the non-caster slice
+    // SAFETY: valid handles; `mask` holds one value per cache slot; the non-caster slice
     // outlives the call.
     check(unsafe { ffi::relit_shadow_map_mask(scene.raw.as_ptr(), cache.raw.as_ptr(), &raw, mask.as_mut_ptr()) })
 }

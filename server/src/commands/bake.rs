@@ -30,6 +30,10 @@ pub struct Args {
     /// Write a version-1 (flat) cache: one surface per pixel, the samples averaged.
     #[arg(long)]
     pub flat: bool,
+    /// Keep every sample its own fragment, none merged (needs --max-fragments >= --spp): a
+    /// reference to compare the merged cache with.
+    #[arg(long)]
+    pub keep_samples: bool,
     /// Ambient-occlusion rays per pixel (0: ao = 1).
     #[arg(long, default_value_t = 16)]
     pub ao_samples: u32,
@@ -97,6 +101,7 @@ pub fn options_from(args: &Args) -> BakeOptions {
         ao_distance: args.ao_distance.unwrap_or(0.0),
         max_fragments: args.max_fragments,
         flat: args.flat,
+        keep_samples: args.keep_samples,
     }
 }
 

@@ -138,15 +138,15 @@ impl Chunk {
                 update_lights(ctx, &mut s.scheduler, &s.rig, &rig)?;
                 self.lights_updated += rig.lights.len();
                 s.cache = l.engine;
-                s.alpha = l.data.a;
-                s.shadows = vec![None; rig.lights.len()]; // masks are per pixel of a cache
+                s.alpha = l.data.coverage();
+                s.shadows = vec![None; rig.lights.len()]; // masks are per slot of a cache
                 s.rig = rig;
             }
             (loaded, _) => {
                 let (cache, alpha, scheduler) = match loaded {
                     Some(l) => {
                         let scheduler = Scheduler::new(ctx, &l.data, &rig)?;
-                        (l.engine, l.data.a, scheduler)
+                        (l.engine, l.data.coverage(), scheduler)
                     }
                     None => {
                         // The rig changed its lights: a new scheduler on the same cache.

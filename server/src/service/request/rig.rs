@@ -28,7 +28,7 @@ pub async fn set_rig(h: &mut Handler, r: pb::SetRig) -> Result<Reply> {
     }
     let max_lights = limits.max_lights;
     let s = h.session(r.session)?;
-    let (w, hgt) = (s.data.width, s.data.height);
+    let (w, hgt, slots) = (s.data.width, s.data.height, s.data.slots());
     let images = loader_under(h.config.root.clone());
     let too_many = move |n: usize| {
         ServiceError::bad_rig(format!("SetRig: the rig has {n} lights; this server takes at most {max_lights} in a session (--max-lights)"))
@@ -53,9 +53,8 @@ pub async fn set_rig(h: &mut Handler, r: pb::SetRig) -> Result<Reply> {
     // The scheduler's buffers: what it needs whatever happens (its fixed buffers, one hot light,
     // the shadow masks) and what it would like (a buffer for every light).
     let shadowed = rig.lights.iter().filter(|l| l.shadow.is_some()).count() as u64;
-    let pixels = w as u64 * hgt as u64;
     let light = Scheduler::light_bytes(w, hgt);
-    let min = Scheduler::fixed_bytes(w, hgt, n) + light + shadowed * 8 * pixels + n as u64 * LIGHT_OVERHEAD;
+    let min = Scheduler::fixed_bytes(w, hgt, slots, n) + light + shadowed * 8 * slots as u64 + n as u64 * LIGHT_OVERHEAD;
     let want = min + (n as u64).saturating_sub(1) * light;
     let want = want.min(min + relit_compute::scheduler::default_buffer_budget());
     let memory = h.config.budget.reserve(min, want, &format!("a rig of {n} lights at {w}x{hgt}"))?;

@@ -16,10 +16,18 @@ use crate::service::render::{Held, RenderThread};
 
 static SESSIONS: AtomicU64 = AtomicU64::new(1);
 
-/// Host bytes per cache pixel a session holds: the engine's copy (the shadow tracer reads it)
-/// and the kernels' (CacheData), each about the device's layout.
-pub fn cache_bytes_per_pixel() -> u64 {
-    2 * GpuCache::bytes_per_pixel()
+/// Host bytes a session on a cache of `pixels` pixels holds, `fragments` of them in all for a
+/// fragment cache (0 for a flat one): the engine's copy (the shadow passes read it) and the
+/// kernels' (CacheData), each about the device's layout. A fragment cache's engine copy holds
+/// its flattened planes, its fragments (with per-pixel counts and offsets) and its slots; a
+/// cache has at most pixels + fragments slots.
+pub fn cache_host_bytes(pixels: u64, fragments: u64) -> u64 {
+    let flat = GpuCache::device_bytes(pixels, pixels);
+    if fragments == 0 {
+        return 2 * flat;
+    }
+    let slots = GpuCache::device_bytes(pixels, pixels + fragments);
+    flat + fragments * GpuCache::bytes_per_slot() + 12 * pixels + 2 * slots
 }
 
 pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
@@ -46,7 +54,7 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
         let probe = relit_engine::Cache::probe(&path).map_err(|e| ServiceError::bad_input(e.to_string()))?;
         let pixels = probe.width as u64 * probe.height as u64;
         let what = format!("a session on {name} ({}x{})", probe.width, probe.height);
-        let memory = config.budget.open_session((pixels * cache_bytes_per_pixel()).max(probe.read_bytes), &what)?;
+        let memory = config.budget.open_session(cache_host_bytes(pixels, probe.fragments).max(probe.read_bytes), &what)?;
         let cache = relit_engine::Cache::read(&path, mapping.as_deref()).map_err(|e| ServiceError::bad_input(e.to_string()))?;
         let data = crate::cache_data(&cache).map_err(|e| ServiceError::bad_input(e.to_string()))?;
         let geometry = match no_shadows {
