@@ -314,3 +314,32 @@ fn the_demo_stone_at_4_spp_does_not_shadow_itself() {
     assert!(stone > 5000, "the stone covers {stone} pixels");
     assert!(share(dark, stone) < 0.1, "{dark} of {stone} stone pixels shadow themselves ({:.3}%)", share(dark, stone));
 }
+
+/// A one-sample fragment cache renders exactly as today's flat cache of the same bake: every
+/// pixel one fragment of weight 1, shaded by the same kernel, shadowed from the same point.
+#[test]
+fn a_1_spp_fragment_cache_renders_bit_identically_to_the_flat_cache() {
+    let dir = TempDir::new("fragments-1spp");
+    let rig = concat!(env!("CARGO_MANIFEST_DIR"), "/../examples/rigs/demo.json");
+    let frame = |extra: &[&str]| {
+        let (cache, out) = (dir.path(&format!("c{}.exr", extra.len())), dir.path(&format!("f{}.exr", extra.len())));
+        let mut args = vec!["bake", "--scene", "demo", "--res", "240x100", "--ao-samples", "4", "--out", &cache];
+        args.extend_from_slice(extra);
+        let o = relit(&args);
+        assert!(o.status.success(), "bake: {}", text(&o));
+        let o = relit(&["render", "--cache", &cache, "--rig", rig, "--out", &out]);
+        assert!(o.status.success(), "render: {}", text(&o));
+        let im = relit_server::diff::load(Path::new(&out)).unwrap();
+        (
+            relit_engine::Cache::probe(Path::new(&cache)).unwrap().deep,
+            im.channels.clone(),
+            im.values.iter().map(|v| v.to_bits()).collect::<Vec<u32>>(),
+        )
+    };
+    let (deep, channels, fragments) = frame(&[]);
+    let (flat_deep, flat_channels, flat) = frame(&["--flat"]);
+    assert!(deep && !flat_deep, "one fragment cache (deep) and one flat cache");
+    assert_eq!(channels, flat_channels);
+    let differ = fragments.iter().zip(&flat).filter(|(a, b)| a != b).count();
+    assert_eq!(differ, 0, "{differ} of {} values differ", flat.len());
+}
