@@ -3,7 +3,9 @@
 //! - kernel GPU time of a simple, an average and a heavy light (Lpics' Table 2 in spirit);
 //! - the whole rig from scratch with 10, 100 and 1000 lights;
 //! - one light edit to the RGBA8 frame in host memory: median and p95 over repeated edits;
-//! - applying a light delta: the old JSON round trip against `apply_delta` (CPU, `deltas.rs`).
+//! - applying a light delta: the old JSON round trip against `apply_delta` (CPU, `deltas.rs`);
+//! - fragment caches at 1, 4 and 16 spp: size, bake time and one edit with 100 lights
+//!   (`fragments.rs`).
 //!
 //! Figures only: nothing here passes or fails on time.
 use std::time::Instant;
@@ -17,6 +19,7 @@ use relit_compute::{Buffer, Context};
 use relit_engine::{BakeOptions, Scene};
 
 mod deltas;
+mod fragments;
 mod sequence;
 mod service;
 mod shadows;
@@ -141,6 +144,9 @@ fn main() {
     if std::env::var("RELIT_BENCH_SEQUENCE").map_or(true, |v| v != "0") {
         sequence::run(&ctx, &scene);
     }
+    if std::env::var("RELIT_BENCH_FRAGMENTS").map_or(true, |v| v != "0") {
+        fragments::run(&ctx, &scene, edits);
+    }
     if std::env::var("RELIT_BENCH_SHADOWS").map_or(true, |v| v != "0") {
         let cache = bake_cache(&scene, 720, 301);
         let data = cache_data(&cache);
@@ -150,7 +156,7 @@ fn main() {
         let cache = bake(&scene, w, h);
         println!("\n== {w}x{h} ({} pixels) ==", w * h);
         let gpu_cache = GpuCache::upload(&ctx, &cache).expect("upload");
-        let mask = vec![0.7f32; cache.pixels()];
+        let mask = vec![0.7f32; cache.slots()];
         for (label, light, m) in [
             ("simple  (colour + falloff)", simple(0), None),
             ("average (shape, z range, falloff, barn doors)", average(1), None),

@@ -42,7 +42,7 @@ pub fn run(ctx: &Context, scene: Scene, cache: Cache, data: &CacheData) {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     );
     let tracer = ShadowTracer::new(&scene).expect("tracer");
-    let n = (cache.width() * cache.height()) as usize;
+    let n = cache.slot_count();
     for (label, light, samples) in [
         ("hard (point light, 1 ray per pixel)", ShadowLight::Point { position: [2.0, 3.5, 2.5], radius: 0.0 }, 1u32),
         (
