@@ -54,6 +54,9 @@ struct Accum {
     glm::dvec3 Kd{0.0}, Ks{0.0}, Kr{0.0}, Ke{0.0};
     double rough = 0.0, ao = 0.0, Z = 0.0;
     int hits = 0;
+    // The samples' coverage: a sample's surface weighs its alpha times what the surfaces in front
+    // of it let through (1 for an opaque surface seen directly).
+    double weight = 0.0;
 
     Accum& operator+=(const Accum& o) {
         P += o.P;
@@ -66,6 +69,7 @@ struct Accum {
         ao += o.ao;
         Z += o.Z;
         hits += o.hits;
+        weight += o.weight;
         return *this;
     }
     double mean_z() const { return Z / hits; }
@@ -95,6 +99,10 @@ void mean_values(const Accum& acc, float a, float* vals) {
 }
 
 // Samples of one pixel that hit the same surface: docs/baking.md, "Fragments".
+// Most surfaces one primary ray records (docs/baking.md, "Transparency"): past them, what is left
+// of the sample is dropped (it adds nothing to the pixel's coverage).
+constexpr int kMaxLayers = 8;
+
 struct Cluster {
     Accum acc;
     uint32_t object = 0;
@@ -250,99 +258,120 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                 for (int s = 0; s < spp; ++s) {
                     const glm::vec2 off = pixel_sample(s, spp);
                     const glm::vec3 dir = frame.direction(float(x) + off.x, float(y) + off.y);
-                    RTCRayHit rh{};
-                    rh.ray.org_x = frame.origin.x;
-                    rh.ray.org_y = frame.origin.y;
-                    rh.ray.org_z = frame.origin.z;
-                    rh.ray.dir_x = dir.x;
-                    rh.ray.dir_y = dir.y;
-                    rh.ray.dir_z = dir.z;
-                    rh.ray.tnear = frame.znear;  // |dir . forward| = 1, so t is view depth
-                    rh.ray.tfar = std::numeric_limits<float>::infinity();
-                    rh.ray.mask = ~0u;
-                    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-                    rtcInitIntersectContext(&ctx);
-                    rtcIntersect1(rtc.get(), &ctx, &rh);
-                    if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) continue;
+                    // The primary ray goes on through what does not cover it all (docs/baking.md,
+                    // "Transparency"): each blended surface is a layer weighing its alpha times
+                    // what the layers in front let through; a mask's cut-outs are looked through.
+                    float through = 1.0f;
+                    float tnear = frame.znear;  // |dir . forward| = 1, so t is view depth
+                    for (int layer = 0; layer < kMaxLayers && through > 0.0f; ++layer) {
+                        RTCRayHit rh{};
+                        rh.ray.org_x = frame.origin.x;
+                        rh.ray.org_y = frame.origin.y;
+                        rh.ray.org_z = frame.origin.z;
+                        rh.ray.dir_x = dir.x;
+                        rh.ray.dir_y = dir.y;
+                        rh.ray.dir_z = dir.z;
+                        rh.ray.tnear = tnear;
+                        rh.ray.tfar = std::numeric_limits<float>::infinity();
+                        rh.ray.mask = ~0u;
+                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                        rtcInitIntersectContext(&ctx);
+                        rtcIntersect1(rtc.get(), &ctx, &rh);
+                        if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
+                        // The next layer starts just past this hit (the offset scales with the depth,
+                        // as float spacing does).
+                        tnear = rh.ray.tfar + 1e-5f * std::max(1.0f, rh.ray.tfar);
 
-                    const Mesh& mesh = scene.meshes[rh.hit.geomID];
-                    const uint32_t* tri = &mesh.indices[3 * size_t(rh.hit.primID)];
-                    const float bu = rh.hit.u, bv = rh.hit.v, bw = 1.0f - bu - bv;
-                    const glm::vec3& v0 = mesh.positions[tri[0]];
-                    const glm::vec3& v1 = mesh.positions[tri[1]];
-                    const glm::vec3& v2 = mesh.positions[tri[2]];
-                    ShadingPoint sp;
-                    // Barycentric interpolation is exact on the triangle, unlike org + t * dir.
-                    sp.P = bw * v0 + bu * v1 + bv * v2;
-                    sp.Ng = glm::normalize(glm::cross(v1 - v0, v2 - v0));
-                    if (!mesh.normals.empty()) {
-                        sp.N = bw * mesh.normals[tri[0]] + bu * mesh.normals[tri[1]] + bv * mesh.normals[tri[2]];
-                        const float len = glm::length(sp.N);
-                        sp.N = len > 0.0f ? sp.N / len : sp.Ng;
-                    } else {
-                        sp.N = sp.Ng;
-                    }
-                    // Face the camera: the cache stores normals on the viewer's side.
-                    if (glm::dot(sp.Ng, dir) > 0.0f) sp.Ng = -sp.Ng;
-                    if (glm::dot(sp.N, dir) > 0.0f) sp.N = -sp.N;
-                    if (!mesh.uvs.empty())
-                        sp.uv = bw * mesh.uvs[tri[0]] + bu * mesh.uvs[tri[1]] + bv * mesh.uvs[tri[2]];
-                    sp.object = rh.hit.geomID + 1;
-                    const SurfaceParams p = combine_layers(scene.materials[mesh.material], sp);
-
-                    double ao = 1.0;
-                    if (ao_per_sample > 0) {
-                        // Offset along the geometric normal, scaled with the magnitude of P, so
-                        // the occlusion ray does not hit its own triangle (float spacing grows with |P|).
-                        const float scale = std::max({1.0f, std::abs(sp.P.x), std::abs(sp.P.y), std::abs(sp.P.z)});
-                        const glm::vec3 org = sp.P + sp.Ng * (1e-4f * scale);
-                        glm::vec3 t, b;
-                        basis_around(sp.N, t, b);
-                        int open = 0;
-                        for (int k = 0; k < ao_per_sample; ++k) {
-                            // Cosine-weighted hemisphere (Malley's method) over a stratified
-                            // Hammersley set, rotated per pixel by a hash.
-                            const uint32_t h = hash32(uint32_t(pix) * 9781u + uint32_t(s) * 131u);
-                            const float u1 = (float(k) + 0.5f) / float(ao_per_sample);
-                            const float u2 = std::fmod(radical_inverse2(uint32_t(k)) + to_unit(h), 1.0f);
-                            const float r = std::sqrt(u1), phi = 6.28318530718f * u2;
-                            const glm::vec3 d = t * (r * std::cos(phi)) + b * (r * std::sin(phi)) +
-                                                sp.N * std::sqrt(std::max(0.0f, 1.0f - u1));
-                            if (glm::dot(d, sp.Ng) <= 0.0f) continue;  // below the surface: blocked
-                            RTCRay ray = occlusion_ray(org, d, ao_distance);
-                            rtcInitIntersectContext(&ctx);
-                            rtcOccluded1(rtc.get(), &ctx, &ray);
-                            if (ray.tfar >= 0.0f) ++open;  // Embree sets tfar = -inf when occluded
+                        const Mesh& mesh = scene.meshes[rh.hit.geomID];
+                        const Material& material = scene.materials[mesh.material];
+                        const uint32_t* tri = &mesh.indices[3 * size_t(rh.hit.primID)];
+                        const float bu = rh.hit.u, bv = rh.hit.v, bw = 1.0f - bu - bv;
+                        float alpha = 1.0f;
+                        if (!material.opaque()) {
+                            const float va = mesh.alphas.empty()
+                                                 ? 1.0f
+                                                 : bw * mesh.alphas[tri[0]] + bu * mesh.alphas[tri[1]] + bv * mesh.alphas[tri[2]];
+                            alpha = material.alpha_at(va);
+                            if (alpha <= 0.0f) continue;  // a cut-out or a clear surface: look through
                         }
-                        local_ao += uint64_t(ao_per_sample);
-                        ao = double(open) / double(ao_per_sample);
-                    }
+                        const glm::vec3& v0 = mesh.positions[tri[0]];
+                        const glm::vec3& v1 = mesh.positions[tri[1]];
+                        const glm::vec3& v2 = mesh.positions[tri[2]];
+                        ShadingPoint sp;
+                        // Barycentric interpolation is exact on the triangle, unlike org + t * dir.
+                        sp.P = bw * v0 + bu * v1 + bv * v2;
+                        sp.Ng = glm::normalize(glm::cross(v1 - v0, v2 - v0));
+                        if (!mesh.normals.empty()) {
+                            sp.N = bw * mesh.normals[tri[0]] + bu * mesh.normals[tri[1]] + bv * mesh.normals[tri[2]];
+                            const float len = glm::length(sp.N);
+                            sp.N = len > 0.0f ? sp.N / len : sp.Ng;
+                        } else {
+                            sp.N = sp.Ng;
+                        }
+                        // Face the camera: the cache stores normals on the viewer's side.
+                        if (glm::dot(sp.Ng, dir) > 0.0f) sp.Ng = -sp.Ng;
+                        if (glm::dot(sp.N, dir) > 0.0f) sp.N = -sp.N;
+                        if (!mesh.uvs.empty())
+                            sp.uv = bw * mesh.uvs[tri[0]] + bu * mesh.uvs[tri[1]] + bv * mesh.uvs[tri[2]];
+                        sp.object = rh.hit.geomID + 1;
+                        const SurfaceParams p = combine_layers(scene.materials[mesh.material], sp);
 
-                    Accum one;
-                    one.P = glm::dvec3(sp.P);
-                    one.N = glm::dvec3(sp.N);
-                    one.Kd = glm::dvec3(p.Kd);
-                    one.Ks = glm::dvec3(p.Ks);
-                    one.Kr = glm::dvec3(p.Kr);
-                    one.Ke = glm::dvec3(p.Ke);
-                    one.rough = p.rough;
-                    one.ao = ao;
-                    one.Z = double(glm::dot(sp.P - frame.origin, -frame.basis[2]));
-                    one.hits = 1;
-                    if (fragments) {
-                        auto c = options.keep_samples
-                                     ? clusters.end()
-                                     : std::find_if(clusters.begin(), clusters.end(),
-                                                    [&](const Cluster& c) { return joins(c, sp.object, one); });
-                        if (c == clusters.end()) clusters.push_back({one, sp.object});
-                        else c->acc += one;
-                        continue;
+                        double ao = 1.0;
+                        if (ao_per_sample > 0) {
+                            // Offset along the geometric normal, scaled with the magnitude of P, so
+                            // the occlusion ray does not hit its own triangle (float spacing grows with |P|).
+                            const float scale = std::max({1.0f, std::abs(sp.P.x), std::abs(sp.P.y), std::abs(sp.P.z)});
+                            const glm::vec3 org = sp.P + sp.Ng * (1e-4f * scale);
+                            glm::vec3 t, b;
+                            basis_around(sp.N, t, b);
+                            int open = 0;
+                            for (int k = 0; k < ao_per_sample; ++k) {
+                                // Cosine-weighted hemisphere (Malley's method) over a stratified
+                                // Hammersley set, rotated per pixel by a hash.
+                                const uint32_t h = hash32(uint32_t(pix) * 9781u + uint32_t(s) * 131u);
+                                const float u1 = (float(k) + 0.5f) / float(ao_per_sample);
+                                const float u2 = std::fmod(radical_inverse2(uint32_t(k)) + to_unit(h), 1.0f);
+                                const float r = std::sqrt(u1), phi = 6.28318530718f * u2;
+                                const glm::vec3 d = t * (r * std::cos(phi)) + b * (r * std::sin(phi)) +
+                                                    sp.N * std::sqrt(std::max(0.0f, 1.0f - u1));
+                                if (glm::dot(d, sp.Ng) <= 0.0f) continue;  // below the surface: blocked
+                                RTCRay ray = occlusion_ray(org, d, ao_distance);
+                                rtcInitIntersectContext(&ctx);
+                                rtcOccluded1(rtc.get(), &ctx, &ray);
+                                if (ray.tfar >= 0.0f) ++open;  // Embree sets tfar = -inf when occluded
+                            }
+                            local_ao += uint64_t(ao_per_sample);
+                            ao = double(open) / double(ao_per_sample);
+                        }
+
+                        Accum one;
+                        one.P = glm::dvec3(sp.P);
+                        one.N = glm::dvec3(sp.N);
+                        one.Kd = glm::dvec3(p.Kd);
+                        one.Ks = glm::dvec3(p.Ks);
+                        one.Kr = glm::dvec3(p.Kr);
+                        one.Ke = glm::dvec3(p.Ke);
+                        one.rough = p.rough;
+                        one.ao = ao;
+                        one.Z = double(glm::dot(sp.P - frame.origin, -frame.basis[2]));
+                        one.hits = 1;
+                        one.weight = double(through * alpha);
+                        through *= 1.0f - alpha;
+                        if (fragments) {
+                            auto c = options.keep_samples
+                                         ? clusters.end()
+                                         : std::find_if(clusters.begin(), clusters.end(),
+                                                        [&](const Cluster& c) { return joins(c, sp.object, one); });
+                            if (c == clusters.end()) clusters.push_back({one, sp.object});
+                            else c->acc += one;
+                            continue;
+                        }
+                        acc += one;
+                        auto it = std::find_if(votes.begin(), votes.end(), [&](auto& v) { return v.first == sp.object; });
+                        if (it == votes.end()) votes.emplace_back(sp.object, 1);
+                        else it->second += 1;
                     }
-                    acc += one;
-                    auto it = std::find_if(votes.begin(), votes.end(), [&](auto& v) { return v.first == sp.object; });
-                    if (it == votes.end()) votes.emplace_back(sp.object, 1);
-                    else it->second += 1;
                 }
                 if (fragments) {
                     // Front to back; each fragment's alpha is its share of the pixel over what
@@ -352,10 +381,10 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                     std::stable_sort(clusters.begin(), clusters.end(),
                                      [](const Cluster& a, const Cluster& b) { return a.acc.mean_z() < b.acc.mean_z(); });
                     auto& frags = pixel_fragments[pix];
-                    int left = spp;
+                    double left = spp;
                     for (const Cluster& c : clusters) {
                         Fragment f;
-                        mean_values(c.acc, float(c.acc.hits) / float(left), f.vals);
+                        mean_values(c.acc, std::min(1.0f, float(c.acc.weight) / float(left)), f.vals);
                         if (c.acc.hits > 1) {
                             // The mean of the samples' positions lies below a convex or bumpy
                             // surface (a chord's midpoint: on a sphere of radius R seen through
@@ -398,13 +427,13 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                         }
                         f.id = c.object;
                         frags.push_back(f);
-                        left -= c.acc.hits;
+                        left -= c.acc.weight;
                     }
                     continue;
                 }
                 if (acc.hits == 0) continue;  // the blank cache already says "no surface"
                 float vals[kValues];
-                mean_values(acc, float(acc.hits) / float(spp), vals);
+                mean_values(acc, float(acc.weight) / float(spp), vals);
                 for (int c = 0; c <= Z; ++c) out[size_t(c)][pix] = vals[c];
                 // The id is the object covering most of the pixel (first seen wins ties).
                 auto best = std::max_element(votes.begin(), votes.end(),

@@ -5,7 +5,11 @@
 // Material mapping (glTF metallic-roughness to the cache's illumination model, docs/architecture.md
 // "The cache"; all values linear):
 //
-//   baseColor = pbrMetallicRoughness.baseColorFactor.rgb      (alpha ignored: no transparency)
+//   baseColor = pbrMetallicRoughness.baseColorFactor.rgb
+//   alpha     = baseColorFactor.a * COLOR_0.a (vertex colour, when present; its rgb is not
+//               applied yet), used as alphaMode says: OPAQUE ignores it, MASK keeps what has
+//               alpha >= alphaCutoff (default 0.5), BLEND covers alpha of what lies behind
+//               (docs/baking.md, "Transparency")
 //   metallic  = pbrMetallicRoughness.metallicFactor
 //   Kd    = baseColor * (1 - metallic)
 //   Ks    = mix(vec3(0.04), baseColor, metallic)              (F0 of a dielectric is 0.04)
@@ -28,12 +32,12 @@
 //     then hold the .gltf too. Paths are resolved one component at a time, symlinks followed,
 //     looking at nothing outside the folder; `..` above it, absolute paths and symlinks that
 //     lead out are refused (ErrorKind::Io) naming the URI and nothing about its target;
-//   - accessors: componentType float for POSITION / NORMAL / TEXCOORD_0; unsigned byte/short
-//     (normalized) for TEXCOORD_0; unsigned byte/short/int for indices; types SCALAR, VEC2,
-//     VEC3; byteOffset, bufferView byteStride. Every read is bounds-checked against its
+//   - accessors: componentType float for POSITION / NORMAL / TEXCOORD_0 / COLOR_0; unsigned
+//     byte/short (normalized) for TEXCOORD_0 and COLOR_0; unsigned byte/short/int for indices;
+//     types SCALAR, VEC2, VEC3, VEC4 (COLOR_0); byteOffset, bufferView byteStride. Every read is bounds-checked against its
 //     bufferView and buffer before any byte is touched;
-//   - primitives with mode 4 (triangles, the default), POSITION, optional NORMAL, TEXCOORD_0
-//     and indices (non-indexed primitives get 0..n-1);
+//   - primitives with mode 4 (triangles, the default), POSITION, optional NORMAL, TEXCOORD_0,
+//     COLOR_0 (its alpha) and indices (non-indexed primitives get 0..n-1);
 //   - the node hierarchy (matrix, or TRS with rotation as an xyzw quaternion) of the default
 //     `scene`, else scene 0, else every root node when the file has no scenes. Normals go
 //     through the inverse transpose and are renormalized; a transform with a negative
@@ -332,6 +336,8 @@ struct AccessorRule {
 const AccessorRule kRuleVec3Float{"VEC3", {{kFloat, false}}};
 const AccessorRule kRuleTexcoord{"VEC2", {{kFloat, false}, {kUnsignedByte, true}, {kUnsignedShort, true}}};
 const AccessorRule kRuleIndices{"SCALAR", {{kUnsignedByte, false}, {kUnsignedShort, false}, {kUnsignedInt, false}}};
+const AccessorRule kRuleColor3{"VEC3", {{kFloat, false}, {kUnsignedByte, true}, {kUnsignedShort, true}}};
+const AccessorRule kRuleColor4{"VEC4", {{kFloat, false}, {kUnsignedByte, true}, {kUnsignedShort, true}}};
 
 class Loader {
 public:
@@ -670,7 +676,7 @@ private:
         v.normalized = norm && norm->get<bool>();
         const std::string type = get_string(a, "type", where);
         if (type != rule.type) throw bad(where, ": type is ", shown(type), " but ", rule.type, " is required");
-        v.components = type == "SCALAR" ? 1 : type == "VEC2" ? 2 : 3;
+        v.components = type == "SCALAR" ? 1 : type == "VEC2" ? 2 : type == "VEC3" ? 3 : 4;
         bool allowed = false;
         for (const auto& [t, n] : rule.components) allowed |= (t == v.component_type && n == v.normalized);
         if (!allowed) {
@@ -731,6 +737,22 @@ private:
         return out;
     }
 
+    // COLOR_0's alpha per vertex (VEC4), or empty for a VEC3 colour (alpha 1). Each alpha is
+    // checked to be in [0, 1] (normalized integers are; a float may not be).
+    std::vector<float> read_vertex_alpha(uint64_t index, const std::string& who) {
+        const json& a = element("accessors", index, who);
+        const bool rgba = find(a, "type") && a["type"].is_string() && a["type"].get<std::string>() == "VEC4";
+        const AccessorView v = accessor(index, who, rgba ? kRuleColor4 : kRuleColor3);
+        if (!rgba) return {};
+        std::vector<float> out(v.count);
+        for (uint64_t i = 0; i < v.count; ++i) {
+            out[i] = v.get(i, 3);
+            if (!(out[i] >= 0.0f && out[i] <= 1.0f))
+                throw bad("accessor ", index, " (", who, "): alpha ", out[i], " of element ", i, " is outside [0, 1]");
+        }
+        return out;
+    }
+
     std::vector<uint32_t> read_indices(uint64_t index, const std::string& who) {
         const AccessorView v = accessor(index, who, kRuleIndices);
         std::vector<uint32_t> out(v.count);
@@ -781,10 +803,26 @@ private:
                 warn(where, ": emissiveStrength ", strength, " is not a finite value >= 0; using 1");
                 strength = 1.0;
             }
+            float opacity = 1.0f;
+            if (auto c = get_numbers(pbr, "baseColorFactor", 4, pbr_where))
+                opacity = factor01((*c)[3], pbr_where, "baseColorFactor alpha");
             std::string name = name_of(m);
             if (name.empty()) name = "material" + std::to_string(i);
-            scene_.materials.push_back(
-                constant_material(name, map_metallic_roughness(base, metallic, rough, emissive * static_cast<float>(strength))));
+            Material material =
+                constant_material(name, map_metallic_roughness(base, metallic, rough, emissive * static_cast<float>(strength)));
+            material.opacity = opacity;
+            if (find(m, "alphaMode")) {
+                const std::string mode = get_string(m, "alphaMode", where);
+                if (mode == "MASK") material.alpha_mode = AlphaMode::Mask;
+                else if (mode == "BLEND") material.alpha_mode = AlphaMode::Blend;
+                else if (mode != "OPAQUE") throw bad(where, ": alphaMode ", shown(mode), " is not OPAQUE, MASK or BLEND");
+            }
+            if (find(m, "alphaCutoff")) {
+                const double cutoff = get_number(m, "alphaCutoff", where, 0.5);
+                if (!(cutoff >= 0.0) || !std::isfinite(cutoff)) throw bad(where, ": alphaCutoff ", cutoff, " is not a finite value >= 0");
+                material.alpha_cutoff = static_cast<float>(cutoff);
+            }
+            scene_.materials.push_back(std::move(material));
         }
     }
 
@@ -945,6 +983,12 @@ private:
                 m.uvs = read_texcoord(ai, mesh_where + " primitive " + std::to_string(p) + " TEXCOORD_0");
                 if (m.uvs.size() != n)
                     throw bad(where, ": TEXCOORD_0 accessor ", ai, " has ", m.uvs.size(), " elements but POSITION has ", n);
+            }
+            if (find(attrs, "COLOR_0")) {
+                const uint64_t ai = get_uint(attrs, "COLOR_0", where);
+                m.alphas = read_vertex_alpha(ai, mesh_where + " primitive " + std::to_string(p) + " COLOR_0");
+                if (!m.alphas.empty() && m.alphas.size() != n)
+                    throw bad(where, ": COLOR_0 accessor ", ai, " has ", m.alphas.size(), " elements but POSITION has ", n);
             }
             if (find(prim, "indices")) {
                 const uint64_t ai = get_uint(prim, "indices", where);

@@ -10,6 +10,16 @@ float luminance(const glm::vec3& c) { return 0.2126f * c.r + 0.7152f * c.g + 0.0
 
 }  // namespace
 
+float Material::alpha_at(float vertex_alpha) const {
+    const float a = std::clamp(opacity * vertex_alpha, 0.0f, 1.0f);
+    switch (alpha_mode) {
+        case AlphaMode::Opaque: return 1.0f;
+        case AlphaMode::Mask: return a >= alpha_cutoff ? 1.0f : 0.0f;
+        case AlphaMode::Blend: return a;
+    }
+    return 1.0f;
+}
+
 Material constant_material(const std::string& name, const SurfaceParams& params) {
     Material m;
     m.name = name;

@@ -10,6 +10,8 @@
 #include <embree3/rtcore.h>
 #include <glm/glm.hpp>
 
+#include "relit/material.hpp"
+
 namespace relit {
 
 // Orthonormal basis (t, b) around a unit normal n (Duff et al. 2017, "Building an Orthonormal
@@ -52,20 +54,63 @@ inline uint32_t pixel_hash(uint32_t v) {
 
 // An Embree context carrying the object ids (the cache's `id`: geometry id + 1) that do not
 // cast for the light being traced.
+// What a shadow ray's filter needs of a mesh that does not cover everything behind it
+// (Material::alpha_at; docs/shadows.md, "Transparency").
+struct AlphaGeometry {
+    Material material;  // its alpha mode, opacity and cutoff (no layers)
+    std::vector<uint32_t> indices;
+    std::vector<float> alphas;  // per vertex, or empty
+
+    float alpha(uint32_t prim, float u, float v) const {
+        float va = 1.0f;
+        if (!alphas.empty()) {
+            const uint32_t* t = &indices[3 * size_t(prim)];
+            va = (1.0f - u - v) * alphas[t[0]] + u * alphas[t[1]] + v * alphas[t[2]];
+        }
+        return material.alpha_at(va);
+    }
+};
+
 struct NonCasterContext {
     RTCIntersectContext base;  // first member: Embree passes a pointer to it
     const std::vector<uint32_t>* non_casters;
+    // Per geometry (mesh index), its alpha geometry or null where opaque; null when all are.
+    const std::vector<const AlphaGeometry*>* alpha = nullptr;
+    // Per ray of the stream (RTCRay::id): the light let through so far, and the last primitive
+    // that attenuated it (the filter may see one hit twice).
+    float* through = nullptr;
+    uint64_t* last = nullptr;
 };
 
 // Filter function: hits on non-casting objects are ignored (the scene is built with
-// RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION, see embree_scene.cpp).
+// RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION, see embree_scene.cpp); a partly transparent surface
+// multiplies what the ray carries by 1 - alpha and lets it go on (a mask's cut-out lets it
+// through whole), so the ray counts as occluded only by an opaque surface or when next to
+// nothing is left.
 inline void skip_non_casters(const RTCFilterFunctionNArguments* args) {
     const auto* ctx = reinterpret_cast<const NonCasterContext*>(args->context);
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
-        const uint32_t id = RTCHitN_geomID(args->hit, args->N, i) + 1;
-        if (std::find(ctx->non_casters->begin(), ctx->non_casters->end(), id) != ctx->non_casters->end())
+        const uint32_t geom = RTCHitN_geomID(args->hit, args->N, i);
+        if (ctx->non_casters && std::find(ctx->non_casters->begin(), ctx->non_casters->end(), geom + 1) != ctx->non_casters->end()) {
             args->valid[i] = 0;
+            continue;
+        }
+        const AlphaGeometry* g = ctx->alpha && geom < ctx->alpha->size() ? (*ctx->alpha)[geom] : nullptr;
+        if (!g) continue;  // opaque: occluded
+        const uint32_t prim = RTCHitN_primID(args->hit, args->N, i);
+        const float a = g->alpha(prim, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i));
+        if (a >= 1.0f) continue;
+        if (a > 0.0f) {
+            const unsigned ray = RTCRayN_id(args->ray, args->N, i);
+            const uint64_t key = (uint64_t(geom) << 32) | prim;
+            if (ctx->last[ray] != key) {
+                ctx->last[ray] = key;
+                ctx->through[ray] *= 1.0f - a;
+            }
+            if (ctx->through[ray] <= 1e-6f) continue;  // nothing left: occluded
+        }
+        args->valid[i] = 0;  // looked through
     }
 }
 

@@ -44,6 +44,8 @@ void Scene::validate(const std::string& where) const {
             throw fail(ErrorKind::Format, what, ": ", m.normals.size(), " normals for ", m.positions.size(), " positions");
         if (!m.uvs.empty() && m.uvs.size() != m.positions.size())
             throw fail(ErrorKind::Format, what, ": ", m.uvs.size(), " uvs for ", m.positions.size(), " positions");
+        if (!m.alphas.empty() && m.alphas.size() != m.positions.size())
+            throw fail(ErrorKind::Format, what, ": ", m.alphas.size(), " vertex alphas for ", m.positions.size(), " positions");
         for (uint32_t idx : m.indices)
             if (idx >= m.positions.size())
                 throw fail(ErrorKind::Format, what, ": index ", idx, " out of range (", m.positions.size(), " vertices)");
@@ -53,9 +55,13 @@ void Scene::validate(const std::string& where) const {
         if (m.material >= materials.size())
             throw fail(ErrorKind::Format, what, ": material ", m.material, " out of range (", materials.size(), " materials)");
     }
-    for (const Material& mat : materials)
+    for (const Material& mat : materials) {
+        if (!(mat.opacity >= 0.0f && mat.opacity <= 1.0f) || !(mat.alpha_cutoff >= 0.0f) || !std::isfinite(mat.alpha_cutoff))
+            throw fail(ErrorKind::Format, where, ": material '", mat.name, "' has opacity ", mat.opacity, " and alpha cutoff ",
+                       mat.alpha_cutoff, " (opacity in [0, 1], cutoff >= 0)");
         for (const Layer& l : mat.layers)
             if (!l.params) throw fail(ErrorKind::Internal, where, ": material '", mat.name, "' layer '", l.name, "' has no parameters");
+    }
 }
 
 // The hash feeds raw float and index bytes; on a big-endian host they would differ.

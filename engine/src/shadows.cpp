@@ -52,8 +52,28 @@ glm::vec2 concentric_disk(glm::vec2 u) {
 struct ShadowTracer::Impl {
     EmbreeDevice device;
     EmbreeScene scene;
+    // The meshes that do not cover everything behind them, and per mesh a pointer to its entry
+    // (null: opaque); `alpha_of` is empty when every mesh is opaque.
+    std::vector<AlphaGeometry> alpha;
+    std::vector<const AlphaGeometry*> alpha_of;
     mutable std::atomic<uint64_t> rays{0};
-    Impl(const Scene& s) : device(), scene(device, s) {}
+    Impl(const Scene& s) : device(), scene(device, s) {
+        for (const Mesh& m : s.meshes) {
+            const Material& mat = s.materials[m.material];
+            if (mat.opaque()) continue;
+            Material rule;
+            rule.name = mat.name;
+            rule.alpha_mode = mat.alpha_mode;
+            rule.opacity = mat.opacity;
+            rule.alpha_cutoff = mat.alpha_cutoff;
+            alpha.push_back({rule, m.indices, m.alphas});
+        }
+        if (alpha.empty()) return;
+        alpha_of.assign(s.meshes.size(), nullptr);
+        size_t k = 0;
+        for (size_t i = 0; i < s.meshes.size(); ++i)
+            if (!s.materials[s.meshes[i].material].opaque()) alpha_of[i] = &alpha[k++];
+    }
 };
 
 ShadowTracer::ShadowTracer(const Scene& scene) {
@@ -87,9 +107,16 @@ void ShadowTracer::accumulate(const ShadowPoints& pts, const ShadowLight& light,
         // path for incoherent rays (rtcOccluded1M) is ~2x faster than single rays here.
         fc.base.flags = RTC_INTERSECT_CONTEXT_FLAG_INCOHERENT;
         fc.non_casters = &light.non_casters;
-        if (!light.non_casters.empty()) fc.base.filter = skip_non_casters;
         uint64_t local = 0;
         constexpr size_t kStream = 256;
+        std::vector<float> through(kStream, 1.0f);
+        std::vector<uint64_t> last(kStream, ~uint64_t{0});
+        if (!impl_->alpha_of.empty()) {
+            fc.alpha = &impl_->alpha_of;
+            fc.through = through.data();
+            fc.last = last.data();
+        }
+        if (!light.non_casters.empty() || fc.alpha) fc.base.filter = skip_non_casters;
         std::vector<RTCRay> stream;
         std::vector<size_t> owner;
         stream.reserve(kStream);
@@ -97,9 +124,13 @@ void ShadowTracer::accumulate(const ShadowPoints& pts, const ShadowLight& light,
         auto flush = [&] {
             if (stream.empty()) return;
             rtcOccluded1M(impl_->scene.get(), &fc.base, stream.data(), unsigned(stream.size()), sizeof(RTCRay));
-            // Embree sets tfar = -inf on occluded rays. Counts are whole numbers in float: exact.
-            for (size_t k = 0; k < stream.size(); ++k)
-                if (stream[k].tfar >= 0.0f) visible[owner[k]] += 1.0f;
+            // Embree sets tfar = -inf on occluded rays. What an unoccluded ray carries is 1 (whole
+            // numbers in float: exact) unless partly transparent surfaces attenuated it.
+            for (size_t k = 0; k < stream.size(); ++k) {
+                if (stream[k].tfar >= 0.0f) visible[owner[k]] += through[k];
+                through[k] = 1.0f;
+                last[k] = ~uint64_t{0};
+            }
             local += stream.size();
             stream.clear();
             owner.clear();
@@ -154,6 +185,7 @@ void ShadowTracer::accumulate(const ShadowPoints& pts, const ShadowLight& light,
                     }
                 }
                 stream.push_back(occlusion_ray(org, dir, tfar));
+                stream.back().id = unsigned(stream.size() - 1);
                 owner.push_back(i);
                 if (stream.size() == kStream) flush();
             }

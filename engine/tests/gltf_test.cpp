@@ -311,6 +311,46 @@ TEST_F(GltfTest, MetallicRoughnessMapsToTheCacheModel) {
     expect_vec3(d.Ke, {0, 0, 0}, "default Ke");
 }
 
+// alphaMode, alphaCutoff and the baseColorFactor's alpha, with COLOR_0's alpha per vertex
+// (docs/baking.md, "Transparency"); bad values are refused naming them.
+TEST_F(GltfTest, AlphaModesAndVertexAlphaAreRead) {
+    Builder b = reference_scene();
+    // The reference quad's 4 vertices get RGBA colours whose alphas are 1, 0.5, 0, 0.25.
+    const std::vector<float> rgba = {1, 1, 1, 1, 1, 1, 1, 0.5f, 1, 1, 1, 0, 1, 1, 1, 0.25f};
+    const int colour = b.add_accessor(b.add_view(rgba.data(), rgba.size() * 4), kFloat, 4, "VEC4");
+    b.doc["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] = colour;
+    b.doc["materials"][0]["alphaMode"] = "MASK";
+    b.doc["materials"][0]["alphaCutoff"] = 0.2;
+    const relit::Scene s = relit::load_gltf(write_gltf("alpha.gltf", b.gltf_embedded()));
+    const relit::Material& m = s.materials[0];
+    EXPECT_EQ(static_cast<int>(m.alpha_mode), static_cast<int>(relit::AlphaMode::Mask));
+    EXPECT_FLOAT_EQ(m.opacity, 0.5f);  // baseColorFactor's alpha
+    EXPECT_FLOAT_EQ(m.alpha_cutoff, 0.2f);
+    EXPECT_EQ(s.meshes[0].alphas, (std::vector<float>{1, 0.5f, 0, 0.25f}));
+    EXPECT_EQ(m.alpha_at(1.0f), 1.0f);  // 0.5 >= 0.2: kept
+    EXPECT_EQ(m.alpha_at(0.3f), 0.0f);  // 0.15 < 0.2: cut
+    EXPECT_TRUE(s.materials[1].opaque());  // the default material
+    relit::Material blend = m;
+    blend.alpha_mode = relit::AlphaMode::Blend;
+    EXPECT_FLOAT_EQ(blend.alpha_at(0.5f), 0.25f);
+    blend.alpha_mode = relit::AlphaMode::Opaque;
+    EXPECT_EQ(blend.alpha_at(0.0f), 1.0f);
+
+    b.doc["materials"][0]["alphaMode"] = "GLASS";
+    std::string path = write_gltf("bad_mode.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "material 0", "alphaMode", "GLASS");
+    b.doc["materials"][0]["alphaMode"] = "BLEND";
+    b.doc["materials"][0]["alphaCutoff"] = -1;
+    path = write_gltf("bad_cutoff.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "alphaCutoff", "-1");
+    b.doc["materials"][0].erase("alphaCutoff");
+    const std::vector<float> wild = {1, 1, 1, 1, 1, 1, 1, 2, 1, 1, 1, 0, 1, 1, 1, 0};
+    b.doc["meshes"][0]["primitives"][0]["attributes"]["COLOR_0"] =
+        b.add_accessor(b.add_view(wild.data(), wild.size() * 4), kFloat, 4, "VEC4");
+    path = write_gltf("bad_alpha.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(path), path, "COLOR_0", "alpha 2", "element 1");
+}
+
 TEST_F(GltfTest, DefaultMaterialIsBuiltOnce) {
     Builder b = reference_scene();
     b.doc["nodes"].push_back({{"name", "Second"}, {"mesh", 0}});

@@ -113,10 +113,11 @@ pub fn place_shadow(c: &CacheData, light: &Light, from: (u32, u32), to: (u32, u3
     usable(out, &format!("pixels ({}, {}) -> ({}, {})", from.0, from.1, to.0, to.1))
 }
 
-/// What is under pixel (x, y): the object id (0: no surface) and every active light that
-/// lights it, brightest first, with its contribution's luminance (Rec. 709 weights). Each light
-/// is shaded at that one pixel on the CPU (the reference shader the GPU kernel is tested
-/// against), with the shadow mask the frame shows for it (`masks[i]`, one value per pixel).
+/// What is under pixel (x, y): the object id of its front surface (0: no surface) and every
+/// active light that lights the pixel, brightest first, with its contribution's luminance
+/// (Rec. 709 weights). Each light is shaded at that one pixel on the CPU (the reference shader
+/// the GPU kernel is tested against), every fragment of it, with the shadow mask the frame shows
+/// for it (`masks[i]`, one value per cache slot).
 pub fn pick(c: &CacheData, rig: &Rig, masks: &[Option<&[f32]>], x: u32, y: u32) -> Result<Picked, String> {
     if x >= c.width || y >= c.height {
         return Err(format!("pixel ({x}, {y}) is outside the {}x{} frame", c.width, c.height));
@@ -131,7 +132,7 @@ pub fn pick(c: &CacheData, rig: &Rig, masks: &[Option<&[f32]>], x: u32, y: u32) 
         if !rig.is_active(k) {
             continue;
         }
-        let mask = masks.get(k).copied().flatten().map(|m| vec![m[i]]);
+        let mask = masks.get(k).copied().flatten().map(|m| c.slots_of(i).map(|s| m[s]).collect::<Vec<f32>>());
         let rgb = shade_light(&one, light, mask.as_deref());
         let y = 0.2126 * rgb[0][0] + 0.7152 * rgb[1][0] + 0.0722 * rgb[2][0];
         if y > 0.0 {

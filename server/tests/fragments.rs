@@ -18,11 +18,29 @@ struct Mesh {
     normals: Vec<[f32; 3]>,
     indices: Vec<u32>,
     material: usize,
+    /// COLOR_0's alpha per vertex (written as an RGBA float colour), or empty.
+    alphas: Vec<f32>,
+}
+
+/// A glTF metallic-roughness material: base colour, metallic, roughness, and its alpha with the
+/// alphaMode ("OPAQUE", "MASK" with alphaCutoff 0.5, "BLEND").
+struct Mat {
+    color: [f32; 3],
+    metallic: f32,
+    rough: f32,
+    alpha: f32,
+    mode: &'static str,
+}
+
+impl Mat {
+    fn opaque(color: [f32; 3], metallic: f32, rough: f32) -> Self {
+        Mat { color, metallic, rough, alpha: 1.0, mode: "OPAQUE" }
+    }
 }
 
 impl Mesh {
     fn new(material: usize) -> Self {
-        Mesh { positions: Vec::new(), normals: Vec::new(), indices: Vec::new(), material }
+        Mesh { positions: Vec::new(), normals: Vec::new(), indices: Vec::new(), material, alphas: Vec::new() }
     }
 
     /// A quad a, b, c, d (counter-clockwise seen from its front) with a flat normal.
@@ -79,8 +97,8 @@ impl Mesh {
 }
 
 /// Writes `scene.gltf` and `scene.bin`: each mesh a node (an object id), one camera looking down
-/// -z from `eye`. Materials: (base colour, metallic, roughness).
-fn write_gltf(dir: &Path, meshes: &[Mesh], materials: &[([f32; 3], f32, f32)], eye: [f32; 3], yfov: f32) -> String {
+/// -z from `eye`.
+fn write_gltf(dir: &Path, meshes: &[Mesh], materials: &[Mat], eye: [f32; 3], yfov: f32) -> String {
     let mut bin: Vec<u8> = Vec::new();
     let (mut views, mut accessors, mut json_meshes, mut nodes) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (k, m) in meshes.iter().enumerate() {
@@ -105,8 +123,15 @@ fn write_gltf(dir: &Path, meshes: &[Mesh], materials: &[([f32; 3], f32, f32)], e
         accessors.push(format!(r#"{{"bufferView":{nv},"componentType":5126,"count":{count},"type":"VEC3"}}"#));
         accessors.push(format!(r#"{{"bufferView":{iv},"componentType":5125,"count":{},"type":"SCALAR"}}"#, m.indices.len()));
         let a = accessors.len() - 3;
+        let mut colour = String::new();
+        if !m.alphas.is_empty() {
+            let rgba: Vec<u8> = m.alphas.iter().flat_map(|&al| [1.0f32, 1.0, 1.0, al]).flat_map(|f| f.to_le_bytes()).collect();
+            let cv = view(rgba, 34962);
+            accessors.push(format!(r#"{{"bufferView":{cv},"componentType":5126,"count":{count},"type":"VEC4"}}"#));
+            colour = format!(r#","COLOR_0":{}"#, accessors.len() - 1);
+        }
         json_meshes.push(format!(
-            r#"{{"primitives":[{{"attributes":{{"POSITION":{a},"NORMAL":{}}},"indices":{},"material":{}}}]}}"#,
+            r#"{{"primitives":[{{"attributes":{{"POSITION":{a},"NORMAL":{}{colour}}},"indices":{},"material":{}}}]}}"#,
             a + 1,
             a + 2,
             m.material
@@ -116,10 +141,10 @@ fn write_gltf(dir: &Path, meshes: &[Mesh], materials: &[([f32; 3], f32, f32)], e
     nodes.push(format!(r#"{{"camera":0,"translation":{eye:?}}}"#));
     let mats: Vec<String> = materials
         .iter()
-        .map(|(c, metal, rough)| {
+        .map(|m| {
             format!(
-                r#"{{"pbrMetallicRoughness":{{"baseColorFactor":[{},{},{},1],"metallicFactor":{metal},"roughnessFactor":{rough}}}}}"#,
-                c[0], c[1], c[2]
+                r#"{{"pbrMetallicRoughness":{{"baseColorFactor":[{},{},{},{}],"metallicFactor":{},"roughnessFactor":{}}},"alphaMode":"{}"}}"#,
+                m.color[0], m.color[1], m.color[2], m.alpha, m.metallic, m.rough, m.mode
             )
         })
         .collect();
@@ -156,11 +181,11 @@ fn test_scene(dir: &Path) -> String {
         meshes.push(Mesh::cuboid([x, 0.0, -1.0], [x + width, 2.3, -1.0 + width], 4));
     }
     let materials = [
-        ([0.45, 0.45, 0.42], 0.0, 0.8), // floor
-        ([0.75, 0.68, 0.6], 0.0, 0.9),  // wall
-        ([0.8, 0.18, 0.12], 0.0, 0.3),  // sphere: a highlight
-        ([0.15, 0.3, 0.75], 0.0, 0.5),  // box
-        ([0.9, 0.85, 0.2], 0.0, 0.6),   // posts
+        Mat::opaque([0.45, 0.45, 0.42], 0.0, 0.8), // floor
+        Mat::opaque([0.75, 0.68, 0.6], 0.0, 0.9),  // wall
+        Mat::opaque([0.8, 0.18, 0.12], 0.0, 0.3),  // sphere: a highlight
+        Mat::opaque([0.15, 0.3, 0.75], 0.0, 0.5),  // box
+        Mat::opaque([0.9, 0.85, 0.2], 0.0, 0.6),   // posts
     ];
     write_gltf(dir, &meshes, &materials, [0.0, 1.3, 6.0], 0.55)
 }
@@ -342,4 +367,98 @@ fn a_1_spp_fragment_cache_renders_bit_identically_to_the_flat_cache() {
     assert_eq!(channels, flat_channels);
     let differ = fragments.iter().zip(&flat).filter(|(a, b)| a != b).count();
     assert_eq!(differ, 0, "{differ} of {} values differ", flat.len());
+}
+
+/// Transparency (docs/baking.md, "Transparency"): over a lit wall, a 50% BLEND pane gives the
+/// analytic blend of the two surfaces, a MASK leaf (vertex alpha 1 at its edges, 0 down its
+/// middle, cutoff 0.5) shows the wall through its cut, and a 50% pane out of view casts a 50%
+/// shadow on the wall. Tolerance 1/255 on linear values: the cache stores Kd as half (2^-11
+/// relative, under 5e-4 here) and the blend is one weighted sum; nothing else is approximate.
+#[test]
+fn transparency_blends_cuts_through_and_casts_partial_shadows() {
+    let dir = TempDir::new("fragments-alpha");
+    let quad = |corners: [[f32; 3]; 4], material: usize| {
+        let mut m = Mesh::new(material);
+        m.quad(corners);
+        m
+    };
+    let wall = quad([[-6.0, -4.0, -1.0], [6.0, -4.0, -1.0], [6.0, 4.0, -1.0], [-6.0, 4.0, -1.0]], 0);
+    let pane = quad([[-2.0, -1.0, 0.0], [-0.2, -1.0, 0.0], [-0.2, 1.0, 0.0], [-2.0, 1.0, 0.0]], 1);
+    // The leaf: two quads side by side, alpha 1 at x = 0.2 and 2.0, 0 at x = 1.1.
+    let mut leaf = Mesh::new(2);
+    leaf.quad([[0.2, -1.0, 0.0], [1.1, -1.0, 0.0], [1.1, 1.0, 0.0], [0.2, 1.0, 0.0]]);
+    leaf.quad([[1.1, -1.0, 0.0], [2.0, -1.0, 0.0], [2.0, 1.0, 0.0], [1.1, 1.0, 0.0]]);
+    leaf.alphas = vec![1.0, 0.0, 0.0, 1.0, 0.0, 1.0, 1.0, 0.0];
+    // Out of the camera's view (it sees y within +-1.7 at z = 0.5), in the oblique light's way.
+    let top = quad([[-6.0, 2.0, 0.5], [6.0, 2.0, 0.5], [6.0, 4.0, 0.5], [-6.0, 4.0, 0.5]], 3);
+    let (kd_wall, kd_pane, kd_leaf) = ([0.6f32, 0.5, 0.4], [0.2f32, 0.4, 0.8], [0.1f32, 0.7, 0.2]);
+    let materials = [
+        Mat::opaque(kd_wall, 0.0, 1.0),
+        Mat { color: kd_pane, metallic: 0.0, rough: 1.0, alpha: 0.5, mode: "BLEND" },
+        Mat { color: kd_leaf, metallic: 0.0, rough: 1.0, alpha: 1.0, mode: "MASK" },
+        Mat { color: [0.5; 3], metallic: 0.0, rough: 1.0, alpha: 0.5, mode: "BLEND" },
+    ];
+    let scene = write_gltf(&dir.0, &[wall, pane, leaf, top], &materials, [0.0, 0.0, 4.0], 0.9);
+    let cache = dir.path("alpha.exr");
+    let o = relit(&["bake", "--scene", &scene, "--res", "160x120", "--spp", "4", "--ao-samples", "0", "--out", &cache]);
+    assert!(o.status.success(), "bake: {}", text(&o));
+    let render = |rig: &str, name: &str| {
+        let (rig_path, out) = (dir.join(&format!("{name}.json")), dir.path(&format!("{name}.exr")));
+        std::fs::write(&rig_path, rig).unwrap();
+        let o = relit(&["render", "--cache", &cache, "--rig", rig_path.to_str().unwrap(), "--out", &out]);
+        assert!(o.status.success(), "render {name}: {}", text(&o));
+        frame_rgb(Path::new(&out))
+    };
+    let engine = relit_engine::Cache::read(Path::new(&cache), None).unwrap();
+    let data = relit_server::cache_data(&engine).unwrap();
+    let p = |i: usize| [data.p[0][i], data.p[1][i], data.p[2][i]];
+    // The wall point of pixel i seen through z = 0 (the camera is at z = 4, the wall at z = -1).
+    let at_z0 = |i: usize| (p(i)[0] * 0.8, p(i)[1] * 0.8);
+    let check = |frame: &[Vec<f32>; 3], pixels: &[usize], want: [f32; 3], what: &str| {
+        assert!(pixels.len() > 50, "{what}: {} pixels to look at", pixels.len());
+        for &i in pixels {
+            for c in 0..3 {
+                let got = frame[c][i];
+                assert!((got - want[c]).abs() <= 1.0 / 255.0, "{what}: pixel {i} channel {c}: {got} vs {}", want[c]);
+            }
+        }
+    };
+
+    // Lit head-on by a distant light (N.L = 1, no specular): a surface gives its Kd.
+    let front = render(
+        r#"{"relit_rig": 1, "lights": [{"name": "front", "type": "distant", "position": [0, 0, 10], "aim": [0, 0, 0], "specular": 0}]}"#,
+        "front",
+    );
+    let inside = |i: usize, x0: f32, x1: f32| {
+        let (x, y) = (p(i)[0], p(i)[1]);
+        x > x0 && x < x1 && y.abs() < 0.9
+    };
+    let pane_px: Vec<usize> = (0..data.pixels()).filter(|&i| data.ids[i] == 2 && inside(i, -1.9, -0.3)).collect();
+    assert!(pane_px.iter().all(|&i| data.slots_of(i).count() == 2), "the pane's pixels hold the pane and the wall");
+    check(&front, &pane_px, std::array::from_fn(|c| 0.5 * kd_pane[c] + 0.5 * kd_wall[c]), "50% pane over the wall");
+    let leaf_px: Vec<usize> =
+        (0..data.pixels()).filter(|&i| data.ids[i] == 3 && (inside(i, 0.25, 0.55) || inside(i, 1.65, 1.95))).collect();
+    check(&front, &leaf_px, kd_leaf, "the leaf where it is opaque");
+    let cut_px: Vec<usize> = (0..data.pixels())
+        .filter(|&i| {
+            let (x, y) = at_z0(i);
+            data.ids[i] == 1 && x > 0.75 && x < 1.45 && y.abs() < 0.9
+        })
+        .collect();
+    assert!(cut_px.iter().all(|&i| data.slots_of(i).count() == 1), "the cut holds the wall alone");
+    check(&front, &cut_px, kd_wall, "the wall through the leaf's cut");
+
+    // Lit from above and in front (N.L = cos 45 degrees) with a hard ray-traced shadow: the top
+    // pane's shadow falls on the wall between y = 0.5 and 2.5 (the light travels along (0, -1, -1)).
+    let oblique = render(
+        r#"{"relit_rig": 1, "lights": [{"name": "sun", "type": "distant", "position": [0, 10, 10], "aim": [0, 0, 0],
+            "specular": 0, "shadow": true}]}"#,
+        "oblique",
+    );
+    let wall_at = |x: f32, y: f32| -> Vec<usize> {
+        (0..data.pixels()).filter(|&i| data.ids[i] == 1 && (p(i)[0] - x).abs() < 0.3 && (p(i)[1] - y).abs() < 0.3).collect()
+    };
+    let cos45 = std::f32::consts::FRAC_1_SQRT_2;
+    check(&oblique, &wall_at(3.0, -0.8), std::array::from_fn(|c| kd_wall[c] * cos45), "the wall in the open");
+    check(&oblique, &wall_at(3.0, 1.5), std::array::from_fn(|c| 0.5 * kd_wall[c] * cos45), "the wall behind the 50% pane");
 }

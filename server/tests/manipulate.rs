@@ -107,6 +107,45 @@ fn a_pick_names_the_object_and_the_lights_brightest_first_as_the_gpu_renders_the
     assert!(e.contains("(240, 0)"), "{e}");
 }
 
+/// On a fragment cache (the demo at 4 spp) a pick at a pixel of several fragments names the
+/// front one's object and sums every fragment's light with its own shadow, as the GPU frame does.
+#[test]
+fn a_pick_on_a_fragment_pixel_names_the_front_object_and_shades_every_fragment() {
+    let ctx = Context::new(DeviceSelector::from_env()).unwrap();
+    let scene = Scene::load("demo").unwrap();
+    let (cache, _) = scene.bake(&BakeOptions { width: 240, height: 100, spp: 4, ao_samples: 0, ..Default::default() }, None).unwrap();
+    let data = relit_server::cache_data(&cache).unwrap();
+    let mut key = Light::new("key", LightType::Omni, [1.0, 3.0, 3.0]);
+    key.intensity = 10.0;
+    key.shadow = Some(Shadow::default());
+    let rig = Rig { lights: vec![key] };
+    let tracer = ShadowTracer::new(&scene).unwrap();
+    let geometry = ShadowGeometry { scene, tracer };
+    let (m, _) = masks(&geometry, &cache, &rig).unwrap();
+    let mask = m[0].as_ref().expect("a shadow mask");
+    assert_eq!(mask.len(), data.slots(), "one mask value per fragment");
+    let mut s = Scheduler::new(&ctx, &data, &rig).unwrap();
+    s.set_shadow_mask(&ctx, 0, Some(mask)).unwrap();
+    let c = s.light_contribution(&ctx, 0).unwrap();
+    let n = data.pixels();
+    let layered: Vec<usize> = (0..n).filter(|&i| data.slots_of(i).count() > 1).collect();
+    assert!(layered.len() > 50, "{} pixels with fragments", layered.len());
+    let mut lit = 0;
+    for &i in layered.iter().step_by(7) {
+        let slots: Vec<usize> = data.slots_of(i).collect();
+        let front = *slots.iter().min_by(|&&a, &&b| data.z[a].total_cmp(&data.z[b])).unwrap();
+        let (x, y) = (i as u32 % data.width, i as u32 / data.width);
+        let picked = relit_server::manipulate::pick(&data, &rig, &[Some(mask)], x, y).unwrap();
+        assert_eq!(picked.object_id, data.ids[front], "pixel ({x}, {y}): the front fragment's object");
+        let gpu = 0.2126 * c[i] + 0.7152 * c[n + i] + 0.0722 * c[2 * n + i];
+        let cpu = picked.lights.first().map_or(0.0, |l| l.1);
+        // 1e-3 relative, as above: CPU reference and kernel agree to about 1e-5 per fragment.
+        assert!((cpu - gpu).abs() <= 1e-3 * gpu.abs().max(1e-3), "pixel ({x}, {y}): CPU {cpu} vs GPU {gpu}");
+        lit += usize::from(gpu > 0.0);
+    }
+    assert!(lit > 10, "{lit} of the picked fragment pixels are lit");
+}
+
 /// A 4x3 cache, every pixel covered, all at the origin facing the camera at (0, 0, 5).
 fn crafted() -> relit_compute::light::CacheData {
     let mut c = relit_compute::light::CacheData::blank(4, 3);

@@ -53,9 +53,25 @@ struct Layer {
     std::function<float(const ShadingPoint&)> mask;
 };
 
+// How a material covers what is behind it (glTF alphaMode; docs/baking.md, "Transparency").
+enum class AlphaMode {
+    Opaque,  // alpha ignored: covers everything behind it
+    Mask,    // opaque where alpha >= the cutoff, absent (looked through) elsewhere
+    Blend,   // covers alpha of what is behind it: a primary ray goes on, a shadow ray is attenuated
+};
+
 struct Material {
     std::string name;
     std::vector<Layer> layers;  // bottom first; the bottom layer is combined over black
+    AlphaMode alpha_mode = AlphaMode::Opaque;
+    float opacity = 1.0f;       // glTF baseColorFactor's alpha
+    float alpha_cutoff = 0.5f;  // Mask only
+
+    bool opaque() const { return alpha_mode == AlphaMode::Opaque; }
+    // The coverage of a point whose vertex alpha (glTF COLOR_0's) is `vertex_alpha`: 1 for an
+    // opaque material, 0 or 1 for a mask (opacity * vertex alpha against the cutoff), opacity *
+    // vertex alpha in [0, 1] for a blend.
+    float alpha_at(float vertex_alpha) const;
 };
 
 // A single opaque layer with constant parameters (what a glTF material becomes).

@@ -16,6 +16,7 @@ struct Mesh {
     std::vector<glm::vec3> positions;  // world space
     std::vector<glm::vec3> normals;    // world space, per vertex; empty: use the geometric normal
     std::vector<glm::vec2> uvs;        // per vertex; empty: uv = (0,0)
+    std::vector<float> alphas;         // per vertex (glTF COLOR_0's alpha); empty: 1
     std::vector<uint32_t> indices;     // three per triangle, counter-clockwise front faces
     uint32_t material = 0;             // index into Scene::materials
 };
