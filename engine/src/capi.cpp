@@ -169,6 +169,33 @@ const char* relit_scene_camera_name(const RelitScene* scene, uint32_t i) {
     return scene->scene.cameras[i].name.c_str();
 }
 
+uint32_t relit_scene_light_count(const RelitScene* scene) {
+    return scene ? uint32_t(std::min<size_t>(scene->scene.lights.size(), UINT32_MAX)) : 0;
+}
+
+RelitStatus relit_scene_light(const RelitScene* scene, uint32_t i, RelitSceneLight* out) {
+    return guarded([&] {
+        require(scene, "scene");
+        require(out, "output pointer");
+        if (i >= scene->scene.lights.size())
+            throw relit::fail(relit::ErrorKind::InvalidArgument, "scene light ", i, " is out of range (",
+                              scene->scene.lights.size(), " lights)");
+        const relit::SceneLight& l = scene->scene.lights[i];
+        out->kind = int32_t(l.kind);
+        out->name = l.name.c_str();
+        out->intensity = l.intensity;
+        out->range = l.range;
+        out->inner_cone = l.inner_cone;
+        out->outer_cone = l.outer_cone;
+        for (int k = 0; k < 3; ++k) {
+            out->color[k] = l.color[k];
+            out->position[k] = l.position[k];
+            out->direction[k] = l.direction[k];
+            out->up[k] = l.up[k];
+        }
+    });
+}
+
 void relit_bake_options_default(RelitBakeOptions* o) {
     if (!o) return;
     const relit::BakeOptions d;

@@ -44,7 +44,11 @@
 //     determinant flips triangle winding so front faces stay counter-clockwise;
 //   - perspective cameras on nodes (camera_to_world = the node's world matrix with scale and
 //     shear removed; yfov, znear; aspectRatio and zfar are not used by relit);
-//   - KHR_materials_emissive_strength (the only extension accepted in extensionsRequired).
+//   - KHR_materials_emissive_strength;
+//   - KHR_lights_punctual: point, spot and directional lights on nodes become Scene::lights
+//     (the baker does not use them; `relit rig from-gltf` and `relit bake --rig-out` turn them
+//     into a rig: docs/gltf-lights.md). These two are the extensions accepted in
+//     extensionsRequired.
 //
 // Skipped with a warning on stderr (the rest of the file still loads):
 //   - primitives with another mode (points, lines, strips, fans) or without POSITION;
@@ -118,7 +122,7 @@ constexpr int kFloat = 5126;
 
 constexpr int kModeTriangles = 4;
 
-const std::set<std::string> kSupportedRequiredExtensions = {"KHR_materials_emissive_strength"};
+const std::set<std::string> kSupportedRequiredExtensions = {"KHR_materials_emissive_strength", "KHR_lights_punctual"};
 
 uint32_t component_size(int type) {
     switch (type) {
@@ -408,6 +412,7 @@ private:
     Scene scene_;
     std::optional<uint32_t> default_material_;
     std::set<std::string> camera_names_;
+    std::set<std::string> light_names_;
 
     template <typename... Args>
     Error bad(const Args&... args) const {
@@ -586,7 +591,8 @@ private:
                 unknown += (unknown.empty() ? "" : ", ") + shown(e.get<std::string>());
         }
         if (!unknown.empty())
-            throw bad("requires unsupported glTF extension(s): ", unknown, " (relit supports: KHR_materials_emissive_strength)");
+            throw bad("requires unsupported glTF extension(s): ", unknown,
+                      " (relit supports: KHR_materials_emissive_strength, KHR_lights_punctual)");
     }
 
     // ---- buffers and accessors ---------------------------------------------------------
@@ -925,6 +931,9 @@ private:
             const glm::dmat4 world = item.parent * local_matrix(node, where);
             if (find(node, "mesh")) add_mesh(get_uint(node, "mesh", where), item.node, node, world);
             if (find(node, "camera")) add_camera(get_uint(node, "camera", where), item.node, node, world);
+            const json& node_ext = get_object(node, "extensions", where);
+            const json& node_lights = get_object(node_ext, "KHR_lights_punctual", where + " extensions");
+            if (find(node_lights, "light")) add_light(get_uint(node_lights, "light", where + " KHR_lights_punctual"), item.node, node, world);
             const std::vector<uint64_t> kids = children(node, where);
             for (auto it = kids.rbegin(); it != kids.rend(); ++it) stack.push_back({*it, world, where});
         }
@@ -1088,6 +1097,65 @@ private:
         if (name.empty()) name = "camera" + std::to_string(camera_index);
         c.name = unique_camera_name(name);
         scene_.cameras.push_back(std::move(c));
+    }
+
+    // A KHR_lights_punctual light on a node: its parameters checked as the extension's spec
+    // says (type, colour, intensity >= 0, range > 0, 0 <= inner < outer <= pi/2), placed by the
+    // node's world transform (position; -Z the direction, +Y up, scale removed).
+    void add_light(uint64_t light_index, uint64_t node_index, const json& node, const glm::dmat4& world) {
+        const std::string node_where = "node " + std::to_string(node_index) + quoted_name(node);
+        const json& ext = get_object(doc_, "extensions", "the file");
+        const json& punctual = get_object(ext, "KHR_lights_punctual", "extensions");
+        const json* lights = find(punctual, "lights");
+        if (!lights || !lights->is_array() || light_index >= lights->size())
+            throw bad(node_where, " refers to KHR_lights_punctual light ", light_index, " but the file has ",
+                      lights && lights->is_array() ? lights->size() : 0);
+        const json& l = (*lights)[light_index];
+        const std::string where = "KHR_lights_punctual light " + std::to_string(light_index) + quoted_name(l) + " (" + node_where + ")";
+        if (!l.is_object()) throw bad(where, ": not an object");
+        SceneLight out;
+        const std::string type = get_string(l, "type", where);
+        if (type == "point") out.kind = SceneLight::Kind::Point;
+        else if (type == "spot") out.kind = SceneLight::Kind::Spot;
+        else if (type == "directional") out.kind = SceneLight::Kind::Directional;
+        else throw bad(where, ": type ", shown(type), " is not point, spot or directional");
+        if (auto c = get_numbers(l, "color", 3, where))
+            for (int k = 0; k < 3; ++k) {
+                if (!((*c)[k] >= 0.0) || !std::isfinite((*c)[k])) throw bad(where, ": color component ", (*c)[k], " is not >= 0");
+                out.color[k] = static_cast<float>((*c)[k]);
+            }
+        const double intensity = get_number(l, "intensity", where, 1.0);
+        if (!(intensity >= 0.0) || !std::isfinite(intensity)) throw bad(where, ": intensity ", intensity, " is not a finite value >= 0");
+        out.intensity = static_cast<float>(intensity);
+        if (find(l, "range")) {
+            const double range = get_number(l, "range", where);
+            if (!(range > 0.0) || !std::isfinite(range)) throw bad(where, ": range ", range, " is not > 0");
+            out.range = static_cast<float>(range);
+        }
+        if (out.kind == SceneLight::Kind::Spot) {
+            const json& spot = get_object(l, "spot", where);
+            const double inner = get_number(spot, "innerConeAngle", where + " spot", 0.0);
+            const double outer = get_number(spot, "outerConeAngle", where + " spot", 0.78539816339744831);
+            if (!(inner >= 0.0 && inner < outer && outer <= 1.5707963267948966))
+                throw bad(where, ": spot cone angles ", inner, " and ", outer, " are not 0 <= inner < outer <= pi/2");
+            out.inner_cone = static_cast<float>(inner);
+            out.outer_cone = static_cast<float>(outer);
+        }
+        const glm::dvec3 z(world[2]), y(world[1]);
+        const double zl = glm::length(z), yl = glm::length(y);
+        if (!(zl > 0.0) || !(yl > 0.0) || !std::isfinite(zl) || !std::isfinite(yl))
+            throw bad(where, ": the node's world transform is singular");
+        out.position = glm::vec3(glm::dvec3(world[3]));
+        out.direction = glm::vec3(-z / zl);
+        out.up = glm::vec3(y / yl);
+        std::string name = name_of(l);
+        if (name.empty()) name = name_of(node);
+        if (name.empty()) name = "light" + std::to_string(light_index);
+        std::string unique = name;
+        for (int k = 2; light_names_.count(unique); ++k) unique = name + "#" + std::to_string(k);
+        light_names_.insert(unique);
+        out.name = unique;
+        scene_.lights.push_back(std::move(out));
     }
 
     // The synthesized camera documented at the top of this file.

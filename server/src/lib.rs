@@ -13,6 +13,7 @@
 
 mod cache_data;
 pub mod diff;
+pub mod gltf_lights;
 pub mod heap;
 pub mod images;
 pub mod in_use;

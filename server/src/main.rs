@@ -37,6 +37,8 @@ enum Command {
     /// Compare two images (PNG or EXR) like OpenImageIO's idiff, optionally with FLIP.
     /// Exit codes are idiff's: 0 pass, 1 warning, 2 failure, 3 size mismatch, 4 file error.
     Diff(commands::diff::Args),
+    /// Rig files from other sources: `relit rig from-gltf SCENE --out rig.json`.
+    Rig(commands::rig::Args),
 }
 
 fn main() -> ExitCode {
@@ -52,6 +54,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => commands::demo::run(a),
         Command::Render(a) => commands::render::run(a),
         Command::Serve(a) => commands::serve::run_cmd(a),
+        Command::Rig(a) => commands::rig::run(a),
         // diff exits with idiff's codes, not the tool's (commands/diff.rs, docs/diff.md).
         Command::Diff(a) => return commands::diff::run(a),
     };

@@ -58,6 +58,24 @@ RELIT_API RelitStatus relit_scene_info(const RelitScene* scene, RelitSceneInfo* 
 /* Name of camera i (NULL if out of range). */
 RELIT_API const char* relit_scene_camera_name(const RelitScene* scene, uint32_t i);
 
+/* The lights the scene file carries (glTF KHR_lights_punctual; engine/include/relit/scene.hpp,
+ * SceneLight), in the file's units. */
+typedef struct RelitSceneLight {
+    int32_t kind;          /* 0 point, 1 spot, 2 directional */
+    const char* name;      /* owned by the scene */
+    float color[3];
+    float intensity;       /* point, spot: candela; directional: lux */
+    float range;           /* 0: none given */
+    float inner_cone;      /* spot: radians from the axis */
+    float outer_cone;
+    float position[3];
+    float direction[3];    /* unit */
+    float up[3];           /* unit */
+} RelitSceneLight;
+RELIT_API uint32_t relit_scene_light_count(const RelitScene* scene);
+/* Light i; an error (InvalidArgument) if out of range. */
+RELIT_API RelitStatus relit_scene_light(const RelitScene* scene, uint32_t i, RelitSceneLight* out);
+
 /* ---- baking ---- */
 
 /* Called with (user, rows done, rows total) from a baker thread, never concurrently. */

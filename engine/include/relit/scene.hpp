@@ -31,6 +31,22 @@ struct Camera {
     float znear = 0.01f;  // rays start at this distance along the view axis
 };
 
+// A light the scene file carries (glTF KHR_lights_punctual), in the file's units: the starting
+// point of a rig (docs/gltf-lights.md), not used by the baker.
+struct SceneLight {
+    enum class Kind { Point, Spot, Directional };
+    Kind kind = Kind::Point;
+    std::string name;                    // the light's, else its node's, else "light<N>"; unique
+    glm::vec3 color{1.0f};               // linear
+    float intensity = 1.0f;              // point, spot: candela; directional: lux
+    float range = 0.0f;                  // 0: none given
+    float inner_cone = 0.0f;             // spot: radians from the axis
+    float outer_cone = 0.78539816339f;   // spot: radians (pi / 4 by default)
+    glm::vec3 position{0.0f};            // world space
+    glm::vec3 direction{0.0f, 0.0f, -1.0f};  // world space, unit: the node's -Z
+    glm::vec3 up{0.0f, 1.0f, 0.0f};          // world space, unit: the node's +Y
+};
+
 struct Scene {
     std::string source;  // "demo" or the file path it was loaded from
     // What the scene was built from, as 16 lower-case hex digits of a 64-bit FNV-1a hash
@@ -42,6 +58,7 @@ struct Scene {
     std::vector<Mesh> meshes;           // mesh i has object id i + 1 (0 means "no object")
     std::vector<Material> materials;
     std::vector<Camera> cameras;        // the first is the default camera
+    std::vector<SceneLight> lights;     // in node order
 
     size_t triangle_count() const;
     // Finds a camera by name; an empty name picks the first. Throws InvalidArgument naming

@@ -27,6 +27,20 @@ pub struct RelitSceneInfo {
     pub cameras: u32,
 }
 
+#[repr(C)]
+pub struct RelitSceneLight {
+    pub kind: i32,
+    pub name: *const c_char,
+    pub color: [f32; 3],
+    pub intensity: f32,
+    pub range: f32,
+    pub inner_cone: f32,
+    pub outer_cone: f32,
+    pub position: [f32; 3],
+    pub direction: [f32; 3],
+    pub up: [f32; 3],
+}
+
 pub type RelitProgressFn = Option<unsafe extern "C" fn(user: *mut c_void, done: u64, total: u64)>;
 
 #[repr(C)]
@@ -191,6 +205,8 @@ extern "C" {
     pub fn relit_scene_free(scene: *mut RelitScene);
     pub fn relit_scene_info(scene: *const RelitScene, out: *mut RelitSceneInfo) -> RelitStatus;
     pub fn relit_scene_camera_name(scene: *const RelitScene, i: u32) -> *const c_char;
+    pub fn relit_scene_light_count(scene: *const RelitScene) -> u32;
+    pub fn relit_scene_light(scene: *const RelitScene, i: u32, out: *mut RelitSceneLight) -> RelitStatus;
     pub fn relit_bake_options_default(options: *mut RelitBakeOptions);
     pub fn relit_bake(
         scene: *const RelitScene,

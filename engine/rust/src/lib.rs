@@ -119,6 +119,29 @@ impl Default for BakeOptions {
 
 pub type BakeStats = ffi::RelitBakeStats;
 
+/// A glTF KHR_lights_punctual light's type (cone angles in radians from the axis).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SceneLightKind {
+    Point,
+    Spot { inner_cone: f32, outer_cone: f32 },
+    Directional,
+}
+
+/// A light the scene file carries, in the file's units ([`Scene::lights`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneLight {
+    pub kind: SceneLightKind,
+    pub name: String,
+    pub color: [f32; 3],
+    /// Point and spot: candela; directional: lux.
+    pub intensity: f32,
+    pub range: Option<f32>,
+    pub position: [f32; 3],
+    /// The way it shines (unit).
+    pub direction: [f32; 3],
+    pub up: [f32; 3],
+}
+
 type Progress<'a> = &'a mut (dyn FnMut(u64, u64) + Send);
 
 unsafe extern "C" fn progress_trampoline(user: *mut c_void, done: u64, total: u64) {
@@ -166,6 +189,37 @@ impl Scene {
                 // SAFETY: in-range index; the pointer lives as long as the scene.
                 let p = unsafe { ffi::relit_scene_camera_name(self.raw.as_ptr(), i) };
                 (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+            })
+            .collect()
+    }
+
+    /// The lights the file carries (glTF KHR_lights_punctual), in its units, in node order.
+    pub fn lights(&self) -> Result<Vec<SceneLight>> {
+        // SAFETY: valid handle.
+        let n = unsafe { ffi::relit_scene_light_count(self.raw.as_ptr()) };
+        (0..n)
+            .map(|i| {
+                let mut raw = std::mem::MaybeUninit::<ffi::RelitSceneLight>::zeroed();
+                // SAFETY: valid handle, in-range index and out pointer; the engine fills every field.
+                check(unsafe { ffi::relit_scene_light(self.raw.as_ptr(), i, raw.as_mut_ptr()) })?;
+                let raw = unsafe { raw.assume_init() };
+                let kind = match raw.kind {
+                    0 => SceneLightKind::Point,
+                    1 => SceneLightKind::Spot { inner_cone: raw.inner_cone, outer_cone: raw.outer_cone },
+                    _ => SceneLightKind::Directional,
+                };
+                // SAFETY: a NUL-terminated string living as long as the scene.
+                let name = unsafe { CStr::from_ptr(raw.name) }.to_string_lossy().into_owned();
+                Ok(SceneLight {
+                    kind,
+                    name,
+                    color: raw.color,
+                    intensity: raw.intensity,
+                    range: (raw.range > 0.0).then_some(raw.range),
+                    position: raw.position,
+                    direction: raw.direction,
+                    up: raw.up,
+                })
             })
             .collect()
     }

@@ -43,6 +43,9 @@ pub struct Args {
     /// Also write a PNG of the diffuse channel (Kd over A) here.
     #[arg(long)]
     pub preview: Option<PathBuf>,
+    /// Also write the scene's lights (glTF KHR_lights_punctual) as a rig here (docs/gltf-lights.md).
+    #[arg(long)]
+    pub rig_out: Option<PathBuf>,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
@@ -50,12 +53,21 @@ pub struct Args {
 
 /// Loads, bakes and writes; prints a summary line. Shared with `relit demo`.
 pub fn bake_to(scene_spec: &str, options: &BakeOptions, out: &Path, quiet: bool) -> CliResult<Cache> {
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        if !parent.is_dir() {
-            return Err(CliError::usage(format!("--out {}: directory {} does not exist", out.display(), parent.display())));
+    check_out_dir(out)?;
+    bake_scene(&Scene::load(scene_spec)?, scene_spec, options, out, quiet)
+}
+
+fn check_out_dir(out: &Path) -> CliResult {
+    match out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(parent) if !parent.is_dir() => {
+            Err(CliError::usage(format!("--out {}: directory {} does not exist", out.display(), parent.display())))
         }
+        _ => Ok(()),
     }
-    let scene = Scene::load(scene_spec)?;
+}
+
+/// Bakes a loaded scene and writes the cache; prints a summary line.
+fn bake_scene(scene: &Scene, scene_spec: &str, options: &BakeOptions, out: &Path, quiet: bool) -> CliResult<Cache> {
     let info = scene.info();
     if !quiet {
         eprintln!(
@@ -111,7 +123,13 @@ pub fn run(args: Args) -> CliResult {
             return Err(CliError::usage(format!("--ao-distance {d}: must be a positive number")));
         }
     }
-    let cache = bake_to(&args.scene, &options_from(&args), &args.out, args.quiet)?;
+    check_out_dir(&args.out)?;
+    let scene = Scene::load(&args.scene)?;
+    let cache = bake_scene(&scene, &args.scene, &options_from(&args), &args.out, args.quiet)?;
+    if let Some(rig) = &args.rig_out {
+        let count = super::rig::write_rig_of(&scene, rig)?;
+        println!("rig {} ({count} lights from the scene)", rig.display());
+    }
     if let Some(png) = &args.preview {
         let device = super::preview::write_preview(&cache, "Kd", png)?;
         println!("preview {} (Kd, on {device})", png.display());

@@ -4,4 +4,5 @@ pub mod diff;
 pub mod info;
 pub mod preview;
 pub mod render;
+pub mod rig;
 pub mod serve;
