@@ -99,6 +99,23 @@ void mean_values(const Accum& acc, float a, float* vals) {
 }
 
 // Samples of one pixel that hit the same surface: docs/baking.md, "Fragments".
+// A ray from the camera for rtcIntersect1, between tnear and tfar, nothing hit yet.
+RTCRayHit camera_ray(const glm::vec3& origin, const glm::vec3& dir, float tnear, float tfar) {
+    RTCRayHit rh{};
+    rh.ray.org_x = origin.x;
+    rh.ray.org_y = origin.y;
+    rh.ray.org_z = origin.z;
+    rh.ray.dir_x = dir.x;
+    rh.ray.dir_y = dir.y;
+    rh.ray.dir_z = dir.z;
+    rh.ray.tnear = tnear;
+    rh.ray.tfar = tfar;
+    rh.ray.mask = ~0u;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    return rh;
+}
+
 // Most surfaces one primary ray records (docs/baking.md, "Transparency"): past them, what is left
 // of the sample is dropped (it adds nothing to the pixel's coverage).
 constexpr int kMaxLayers = 8;
@@ -231,6 +248,7 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
     cache.header.camera = camera.name;
     cache.header.scene = scene.source;
     cache.header.scene_hash = scene.content_hash;
+    for (const Mesh& m : scene.meshes) cache.header.objects.push_back(m.name);
     const std::vector<std::string> names = {"P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "Kd.R", "Kd.G", "Kd.B",
                                             "Ks.R", "Ks.G", "Ks.B", "rough", "Kr.R", "Kr.G", "Kr.B", "Ke.R",
                                             "Ke.G", "Ke.B", "ao", "A", "Z"};
@@ -264,18 +282,7 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                     float through = 1.0f;
                     float tnear = frame.znear;  // |dir . forward| = 1, so t is view depth
                     for (int layer = 0; layer < kMaxLayers && through > 0.0f; ++layer) {
-                        RTCRayHit rh{};
-                        rh.ray.org_x = frame.origin.x;
-                        rh.ray.org_y = frame.origin.y;
-                        rh.ray.org_z = frame.origin.z;
-                        rh.ray.dir_x = dir.x;
-                        rh.ray.dir_y = dir.y;
-                        rh.ray.dir_z = dir.z;
-                        rh.ray.tnear = tnear;
-                        rh.ray.tfar = std::numeric_limits<float>::infinity();
-                        rh.ray.mask = ~0u;
-                        rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                        rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                        RTCRayHit rh = camera_ray(frame.origin, dir, tnear, std::numeric_limits<float>::infinity());
                         rtcInitIntersectContext(&ctx);
                         rtcIntersect1(rtc.get(), &ctx, &rh);
                         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
@@ -398,19 +405,8 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                             const glm::vec3 ray = mean - frame.origin;
                             const float depth = glm::dot(ray, -frame.basis[2]);
                             if (depth > frame.znear) {
-                                RTCRayHit rh{};
-                                const glm::vec3 dir = ray / depth;  // t is view depth
-                                rh.ray.org_x = frame.origin.x;
-                                rh.ray.org_y = frame.origin.y;
-                                rh.ray.org_z = frame.origin.z;
-                                rh.ray.dir_x = dir.x;
-                                rh.ray.dir_y = dir.y;
-                                rh.ray.dir_z = dir.z;
-                                rh.ray.tnear = frame.znear;
-                                rh.ray.tfar = depth;
-                                rh.ray.mask = ~0u;
-                                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                                rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                                // dir / depth: t is view depth.
+                                RTCRayHit rh = camera_ray(frame.origin, ray / depth, frame.znear, depth);
                                 rtcInitIntersectContext(&ctx);
                                 rtcIntersect1(rtc.get(), &ctx, &rh);
                                 if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID && rh.hit.geomID + 1 == c.object) {

@@ -28,6 +28,7 @@
 #include <ImfIntAttribute.h>
 #include <ImfStandardAttributes.h>
 #include <ImfStringAttribute.h>
+#include <ImfStringVectorAttribute.h>
 #include <ImfTestFile.h>
 #include <ImfThreading.h>
 #include <ImfVecAttribute.h>
@@ -49,6 +50,7 @@ constexpr const char* kCameraPositionAttr = "relit.cameraPosition";
 constexpr const char* kCameraAttr = "relit.camera";
 constexpr const char* kSceneAttr = "relit.scene";
 constexpr const char* kSceneHashAttr = "relit.sceneHash";
+constexpr const char* kObjectsAttr = "relit.objects";
 
 
 Imath::M44f to_imath(const glm::mat4& m) {
@@ -134,6 +136,7 @@ void write_attributes(Imf::Header& header, const CacheHeader& h) {
     if (!h.camera.empty()) header.insert(kCameraAttr, Imf::StringAttribute(h.camera));
     if (!h.scene.empty()) header.insert(kSceneAttr, Imf::StringAttribute(h.scene));
     if (!h.scene_hash.empty()) header.insert(kSceneHashAttr, Imf::StringAttribute(h.scene_hash));
+    if (!h.objects.empty()) header.insert(kObjectsAttr, Imf::StringVectorAttribute(h.objects));
 }
 
 int read_version(const Imf::Header& hdr, const std::string& path, const ChannelMapping* mapping, int expected) {
@@ -172,6 +175,12 @@ void read_camera(const Imf::Header& hdr, const std::string& path, const ChannelM
     if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kCameraAttr)) h.camera = a->value();
     if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kSceneAttr)) h.scene = a->value();
     if (const auto* a = hdr.findTypedAttribute<Imf::StringAttribute>(kSceneHashAttr)) h.scene_hash = a->value();
+    if (const auto* a = hdr.findTypedAttribute<Imf::StringVectorAttribute>(kObjectsAttr)) {
+        h.objects = a->value();
+    } else if (hdr.find(kObjectsAttr) != hdr.end()) {
+        throw fail(ErrorKind::Format, path, ": attribute ", kObjectsAttr, " is of type ", hdr[kObjectsAttr].typeName(),
+                   ", not a string vector (the objects' names)");
+    }
     if (h.has_camera) {
         const float* m = &h.world_to_camera[0][0];
         if (!std::all_of(m, m + 16, [](float v) { return std::isfinite(v); }))
@@ -672,6 +681,14 @@ std::string describe_cache(const Cache& cache, const std::string& path) {
     os << "coverage: " << covered << " of " << cache.pixel_count() << " pixels ("
        << (cache.pixel_count() ? 100.0 * double(covered) / double(cache.pixel_count()) : 0.0) << "%) have A > 0\n";
     os << describe_fragments(cache);
+    if (!cache.header.objects.empty()) {
+        // Every object, up to a screenful; ids are 1-based, as in the id channel and in rigs.
+        constexpr size_t kShown = 64;
+        const auto& names = cache.header.objects;
+        os << "objects:  " << names.size() << " (id name)\n";
+        for (size_t i = 0; i < std::min(names.size(), kShown); ++i) os << "  " << i + 1 << " " << names[i] << "\n";
+        if (names.size() > kShown) os << "  ... and " << names.size() - kShown << " more\n";
+    }
     if (!cache.source.empty()) {
         os << "file channels:";
         for (const auto& s : cache.source)

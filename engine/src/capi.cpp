@@ -309,6 +309,15 @@ const float* relit_cache_plane(const RelitCache* cache, const char* channel) {
     return result;
 }
 
+uint32_t relit_cache_object_count(const RelitCache* cache) {
+    return cache ? uint32_t(std::min<size_t>(cache->cache.header.objects.size(), UINT32_MAX)) : 0;
+}
+
+const char* relit_cache_object_name(const RelitCache* cache, uint32_t id) {
+    if (!cache || id == 0 || id > cache->cache.header.objects.size()) return nullptr;
+    return cache->cache.header.objects[id - 1].c_str();
+}
+
 uint64_t relit_cache_slot_count(const RelitCache* cache) { return cache ? cache->slot_count() : 0; }
 
 const float* relit_cache_slot_plane(const RelitCache* cache, const char* channel) {

@@ -18,6 +18,7 @@
 #include <ImfIntAttribute.h>
 #include <ImfOutputFile.h>
 #include <ImfStandardAttributes.h>
+#include <ImfStringAttribute.h>
 
 #include "relit/cache.hpp"
 #include "relit/error.hpp"
@@ -53,10 +54,12 @@ Cache random_cache(int w, int h, uint32_t seed) {
 
 // Writes an EXR by hand: float channels filled with `value`, optional relit.cache version.
 void write_raw_exr(const std::string& path, const std::vector<std::string>& channels, int w, int h,
-                   std::optional<int> version, float value = 0.5f, int subsample_index = -1) {
+                   std::optional<int> version, float value = 0.5f, int subsample_index = -1,
+                   const std::string& objects_as_string = "") {
     Imf::Header header(w, h);
     header.compression() = Imf::ZIP_COMPRESSION;
     if (version) header.insert("relit.cache", Imf::IntAttribute(*version));
+    if (!objects_as_string.empty()) header.insert("relit.objects", Imf::StringAttribute(objects_as_string));
     Imath::M44f m;  // identity
     Imf::addWorldToCamera(header, m);
     Imf::addWorldToNDC(header, m);
@@ -181,6 +184,28 @@ TEST(CacheRefusal, OptionalChannelsMayBeAbsent) {
     const Cache c = relit::read_cache(dir.file("noao.exr"));
     EXPECT_EQ(c.plane("ao")[0], 1.0f);  // the documented fallback
     EXPECT_EQ(c.plane("Kd.G")[5], 0.5f);
+}
+
+// The objects' names (relit.objects, a string vector) round-trip in flat and fragment caches and
+// show in `relit info`; a relit.objects of another type is refused naming it.
+TEST(Cache, ObjectNamesRoundTripAndAreListed) {
+    relit::test::TempDir dir;
+    Cache a = random_cache(9, 7, 3);
+    a.header.objects = {"crate/0", "floor", "lamp shade/1"};
+    relit::write_cache(a, dir.file("flat.exr"));
+    const Cache b = relit::read_cache(dir.file("flat.exr"));
+    EXPECT_EQ(b.header.objects, a.header.objects);
+    Cache c = a;
+    c.fragments = relit::fragments_of(a);
+    relit::write_cache(c, dir.file("deep.exr"));
+    EXPECT_EQ(relit::read_cache(dir.file("deep.exr")).header.objects, a.header.objects);
+    const std::string info = relit::describe_cache(b, "flat.exr");
+    EXPECT_THAT(info, HasSubstr("objects:  3 (id name)"));
+    EXPECT_THAT(info, HasSubstr("  3 lamp shade/1\n"));
+    EXPECT_TRUE(relit::read_cache(dir.file("deep.exr")).header.objects.size() == 3);
+    write_raw_exr(dir.file("odd.exr"), all_channels(), 8, 8, 1, 0.5f, -1, "crate");
+    expect_error([&] { relit::read_cache(dir.file("odd.exr")); }, ErrorKind::Format,
+                 {dir.file("odd.exr"), "relit.objects", "string vector"});
 }
 
 TEST(CacheRefusal, UnknownVersion) {

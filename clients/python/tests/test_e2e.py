@@ -371,6 +371,7 @@ def test_adding_and_removing_a_light(server, session):
 def test_pick_names_the_object_and_the_lights(session):
     r = session.pick(20, 18)  # on the painted sphere
     assert r.object_id == 4
+    assert r.object_name == "painted_sphere"  # the cache's relit.objects, from the demo's meshes
     assert r.brightest_light in ("key", "fill") and r.lights[0] == r.brightest_light
     assert set(r.lights) <= {"key", "fill"}
     session.mute("key")

@@ -60,6 +60,10 @@ struct CacheHeader {
     // Scene::content_hash of what it was baked from (16 hex digits, attribute relit.sceneHash);
     // empty in caches that predate it or come from other renderers.
     std::string scene_hash;
+    // The objects' names, object id i + 1 at index i (attribute relit.objects, a string vector):
+    // the baker writes its meshes' names (a glTF node's or mesh's name and the primitive's index,
+    // "crate/0"; the demo's objects by what they are). Empty when the cache names none.
+    std::vector<std::string> objects;
 };
 
 // One channel as it was found in the file (for `relit info`).

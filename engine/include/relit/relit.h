@@ -174,6 +174,11 @@ RELIT_API RelitStatus relit_cache_header(const RelitCache* cache, RelitCacheHead
 /* The report `relit info` prints; owned by the cache handle. */
 RELIT_API const char* relit_cache_describe(RelitCache* cache, const char* path);
 
+/* The objects' names (attribute relit.objects): how many, and the name of object `id` (1-based,
+ * as in the id channel); NULL when the cache names no object of that id. Owned by the cache. */
+RELIT_API uint32_t relit_cache_object_count(const RelitCache* cache);
+RELIT_API const char* relit_cache_object_name(const RelitCache* cache, uint32_t id);
+
 /* What the cache was baked from ("demo" or a scene path; "" if unknown). */
 RELIT_API const char* relit_cache_scene(const RelitCache* cache);
 

@@ -224,6 +224,8 @@ extern "C" {
     pub fn relit_cache_plane(cache: *const RelitCache, channel: *const c_char) -> *const f32;
     pub fn relit_cache_ids(cache: *const RelitCache) -> *const u32;
     pub fn relit_cache_slot_count(cache: *const RelitCache) -> u64;
+    pub fn relit_cache_object_count(cache: *const RelitCache) -> u32;
+    pub fn relit_cache_object_name(cache: *const RelitCache, id: u32) -> *const c_char;
     pub fn relit_cache_slot_plane(cache: *const RelitCache, channel: *const c_char) -> *const f32;
     pub fn relit_cache_slot_ids(cache: *const RelitCache) -> *const u32;
     pub fn relit_cache_slot_next(cache: *const RelitCache) -> *const u32;

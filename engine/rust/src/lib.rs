@@ -399,6 +399,21 @@ impl Cache {
         unsafe { std::slice::from_raw_parts(ffi::relit_cache_ids(self.raw.as_ptr()), self.pixels()) }
     }
 
+    /// The name of object `id` (1-based, as in the id channel; attribute relit.objects), or
+    /// `None` when the cache names no object of that id.
+    pub fn object_name(&self, id: u32) -> Option<String> {
+        // SAFETY: valid handle; the string lives as long as the handle.
+        let p = unsafe { ffi::relit_cache_object_name(self.raw.as_ptr(), id) };
+        (!p.is_null()).then(|| unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned())
+    }
+
+    /// Every object's name, object id i + 1 at index i (empty when the cache names none).
+    pub fn object_names(&self) -> Vec<String> {
+        // SAFETY: valid handle.
+        let n = unsafe { ffi::relit_cache_object_count(self.raw.as_ptr()) };
+        (1..=n).map(|id| self.object_name(id).unwrap_or_default()).collect()
+    }
+
     /// The surfaces the light kernels shade (relit.h, "slots"): slot i < width*height is pixel
     /// i's front fragment (a flat cache: its one surface), further fragments follow, pixel by
     /// pixel, front to back.

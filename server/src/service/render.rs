@@ -290,6 +290,7 @@ impl State {
             object_id: picked.object_id,
             brightest_light: picked.lights.first().map(|l| l.0.clone()).unwrap_or_default(),
             lights: picked.lights.into_iter().map(|l| l.0).collect(),
+            object_name: self.cache.object_name(picked.object_id).unwrap_or_default(),
         })
     }
 

@@ -130,11 +130,13 @@ class Frame:
 
 class PickResult(NamedTuple):
     """What is under a pixel: ``object_id`` (0: no surface), the light contributing most there,
-    and every contributing light, brightest first."""
+    every contributing light, brightest first, and the object's name in the cache ("" when the
+    cache names none)."""
 
     object_id: int
     brightest_light: str
     lights: List[str]
+    object_name: str = ""
 
 
 def _shadow_state(n: int) -> str:

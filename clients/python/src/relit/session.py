@@ -183,9 +183,9 @@ class Session:
         return msg.edit_id
 
     def pick(self, x: int, y: int) -> PickResult:
-        """What is under pixel (x, y): the object id and the lights contributing there."""
+        """What is under pixel (x, y): the object (id and name) and the lights contributing there."""
         r = self.client.call("pick", pb.Pick(session=self.id, x=_pixel("x", x), y=_pixel("y", y)))
-        return PickResult(r.object_id, r.brightest_light, list(r.lights))
+        return PickResult(r.object_id, r.brightest_light, list(r.lights), r.object_name)
 
     # -- frames -------------------------------------------------------------------------------
 
