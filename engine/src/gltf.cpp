@@ -54,6 +54,8 @@
 //   - primitives with another mode (points, lines, strips, fans) or without POSITION;
 //   - primitives under a singular world transform (zero scale: no area, no normal);
 //   - orthographic cameras (relit's Camera is a pinhole).
+// Skipped with one warning naming them: extensions the file uses (extensionsUsed) but does not
+// require, other than the two above.
 // Ignored silently: texture references, skins, morph targets, animations, extras, uv sets
 // other than TEXCOORD_0, accessor min/max. UVs are kept as glTF stores them (origin top left).
 //
@@ -378,6 +380,7 @@ public:
         if (!doc_.is_object()) throw bad("the top-level JSON value is not an object");
         check_asset();
         check_required_extensions();
+        warn_unused_extensions();
         buffers_.resize(top_array("buffers").size());
         external_hashes_.resize(buffers_.size());
         check_image_uris();
@@ -593,6 +596,21 @@ private:
         if (!unknown.empty())
             throw bad("requires unsupported glTF extension(s): ", unknown,
                       " (relit supports: KHR_materials_emissive_strength, KHR_lights_punctual)");
+    }
+
+    // Extensions the file uses but does not require, and relit does not apply, are named in
+    // one warning: the file loads as if they were absent, which the glTF spec allows.
+    void warn_unused_extensions() const {
+        const json* used = find(doc_, "extensionsUsed");
+        if (!used) return;
+        if (!used->is_array()) throw bad("'extensionsUsed' is not an array");
+        std::string skipped;
+        for (const json& e : *used) {
+            if (!e.is_string()) throw bad("'extensionsUsed' holds a non-string (", shown(e.dump()), ")");
+            if (!kSupportedRequiredExtensions.count(e.get<std::string>()))
+                skipped += (skipped.empty() ? "" : ", ") + shown(e.get<std::string>());
+        }
+        if (!skipped.empty()) warn("uses glTF extension(s) relit does not apply: ", skipped, "; the file loads without them");
     }
 
     // ---- buffers and accessors ---------------------------------------------------------

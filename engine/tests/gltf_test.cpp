@@ -351,6 +351,23 @@ TEST_F(GltfTest, AlphaModesAndVertexAlphaAreRead) {
     EXPECT_MESSAGE(load_error(path), path, "COLOR_0", "alpha 2", "element 1");
 }
 
+// An optional extension relit does not apply is named in a warning and the file loads; a
+// required one is refused naming it.
+TEST_F(GltfTest, OptionalExtensionsAreSkippedWithAWarningRequiredOnesRefused) {
+    Builder b = reference_scene();
+    b.doc["extensionsUsed"] = {"KHR_materials_emissive_strength", "KHR_texture_transform", "EXT_fancy"};
+    const std::string path = write_gltf("optional.gltf", b.gltf_embedded());
+    testing::internal::CaptureStderr();
+    const relit::Scene s = relit::load_gltf(path);
+    const std::string err = testing::internal::GetCapturedStderr();
+    EXPECT_EQ(s.meshes.size(), 2u);
+    EXPECT_MESSAGE(err, path, "does not apply", "KHR_texture_transform", "EXT_fancy");
+    EXPECT_EQ(err.find("emissive_strength"), std::string::npos) << err;
+    b.doc["extensionsRequired"] = {"KHR_materials_emissive_strength", "EXT_fancy"};
+    const std::string required = write_gltf("required.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(required), required, "requires unsupported", "EXT_fancy");
+}
+
 TEST_F(GltfTest, DefaultMaterialIsBuiltOnce) {
     Builder b = reference_scene();
     b.doc["nodes"].push_back({{"name", "Second"}, {"mesh", 0}});
