@@ -70,6 +70,8 @@ enum FrameState {
 pub struct Scheduler {
     cache: GpuCache,
     camera_position: [f32; 3],
+    /// The cache's object names: lights' linking names are matched against them.
+    objects: Vec<String>,
     frame_pipelines: FramePipelines,
     slots: Vec<Slot>,
     /// Indices of lights being edited, ascending.
@@ -134,6 +136,7 @@ impl Scheduler {
         let frame_pipelines = FramePipelines::new(ctx)?;
         let mut s = Scheduler {
             camera_position: cache.camera_position,
+            objects: cache.object_names.clone(),
             frame_pipelines,
             slots: Vec::with_capacity(rig.lights.len()),
             hot: Vec::new(),
@@ -197,7 +200,7 @@ impl Scheduler {
     }
 
     fn push_slot(&mut self, ctx: &Context, light: Light) -> Result<()> {
-        let gpu = GpuLight::new(ctx, &light, self.camera_position)?;
+        let gpu = GpuLight::new(ctx, &light.resolved(&self.objects), self.camera_position)?;
         let out = if self.persistent_bytes + self.buffer_bytes() <= self.budget {
             self.persistent_bytes += self.buffer_bytes();
             Some(Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?)
@@ -262,7 +265,7 @@ impl Scheduler {
         self.check_index(index)?;
         let before = self.active_set();
         gpu::warm(ctx, &[&light])?;
-        self.slots[index].gpu.update(ctx, &light)?;
+        self.slots[index].gpu.update(ctx, &light.resolved(&self.objects))?;
         self.slots[index].light = light;
         let v = self.bump();
         self.slots[index].version = v;
@@ -342,9 +345,10 @@ impl Scheduler {
         }
         self.cache = GpuCache::upload(ctx, cache)?;
         self.camera_position = cache.camera_position;
+        self.objects = cache.object_names.clone();
         for slot in &mut self.slots {
-            // Per-light constants depend on the camera (view vectors).
-            slot.gpu = GpuLight::new(ctx, &slot.light, self.camera_position)?;
+            // Per-light constants depend on the camera (view vectors), linking on the names.
+            slot.gpu = GpuLight::new(ctx, &slot.light.resolved(&self.objects), self.camera_position)?;
         }
         self.invalidate();
         Ok(())

@@ -414,16 +414,23 @@ refusal!(
     ["light \"key\"", "field \"include\"", "element 1: -1 is not an object id (ids are non-negative integers)"]
 );
 refusal!(fractional_id, spot(r#", "exclude": [1.5]"#), ["light \"key\"", "field \"exclude\"", "element 0: 1.5 is not an object id"]);
+// A string in a linking list is an object name (or glob): "4" names an object called 4. What
+// is neither an id nor a name is refused, and so is an empty name.
 refusal!(
-    string_id,
-    spot(r#", "include": ["4"]"#),
-    ["light \"key\"", "field \"include\"", "element 0: expected an object id (a non-negative integer), found a string"]
+    neither_id_nor_name,
+    spot(r#", "include": [4, true]"#),
+    ["light \"key\"", "field \"include\"", "element 1: expected an object id or name, found a boolean"]
+);
+refusal!(
+    empty_object_name,
+    spot(r#", "exclude": ["crate*", ""]"#),
+    ["light \"key\"", "field \"exclude\"", "element 1: an empty object name"]
 );
 refusal!(id_beyond_32_bits, spot(r#", "include": [4294967296]"#), ["light \"key\"", "field \"include\"", "4294967296 is not an object id"]);
 refusal!(
     ids_not_a_list,
     spot(r#", "include": 4"#),
-    ["light \"key\"", "field \"include\"", "expected an array of object ids, found a number"]
+    ["light \"key\"", "field \"include\"", "expected an array of object ids and names, found a number"]
 );
 
 #[test]

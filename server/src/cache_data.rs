@@ -36,6 +36,7 @@ pub fn cache_data(cache: &Cache) -> Result<CacheData> {
         z: plane("Z")?,
         ids: cache.slot_ids().to_vec(),
         next: cache.slot_next().map(|n| n.to_vec()).unwrap_or_default(),
+        object_names: cache.object_names(),
     };
     data.check().map_err(Error::Session)?;
     Ok(data)

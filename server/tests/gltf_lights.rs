@@ -113,3 +113,42 @@ fn bad_gltf_lights_are_refused_naming_them() {
     assert!(text(&o).contains("no lights"), "{}", text(&o));
     assert!(!dir.join("demo.json").exists());
 }
+
+/// Linking by name: a light whose rig includes `"stone*"` lights only the stone's pixels (the
+/// demo names its objects in the cache: relit.objects), one excluding `"*wall"` lights all but
+/// the walls, and the names survive writing the rig back. Ids keep working beside names.
+#[test]
+fn a_rig_links_lights_by_object_name_and_glob() {
+    let ctx = relit_compute::Context::new(relit_compute::DeviceSelector::from_env()).unwrap();
+    let scene = relit_engine::Scene::load("demo").unwrap();
+    let options = relit_engine::BakeOptions { width: 120, height: 50, spp: 4, ao_samples: 0, ..Default::default() };
+    let (cache, _) = scene.bake(&options, None).unwrap();
+    let data = relit_server::cache_data(&cache).unwrap();
+    assert_eq!(data.object_names[5], "stone_blob", "object 6 is the stone");
+    let rig_text = r#"{"relit_rig": 1, "lights": [
+      {"name": "on_stone", "type": "omni", "position": [0, 3, 4], "intensity": 4, "include": ["stone*"]},
+      {"name": "not_walls", "type": "omni", "position": [0, 3, 4], "intensity": 4, "exclude": ["*wall", 1]}]}"#;
+    let rig = parse_rig(rig_text, "names.json", &no_images).unwrap();
+    assert_eq!(rig.lights[0].link_names, ["stone*"]);
+    let written = rig_to_json(&rig);
+    assert!(written.contains(r#""include": ["stone*"]"#) && written.contains(r#""exclude": [1, "*wall"]"#), "{written}");
+    let mut s = relit_compute::scheduler::Scheduler::new(&ctx, &data, &rig).unwrap();
+    let n = data.pixels();
+    for (k, lit_when) in [(0usize, &(|id: u32| id == 6) as &dyn Fn(u32) -> bool), (1, &|id: u32| id != 1 && id != 2 && id != 3)] {
+        let c = s.light_contribution(&ctx, k).unwrap();
+        let (mut lit, mut dark) = (0, 0);
+        for i in 0..n {
+            // Every fragment of the pixel of a linked object may light it; a pixel of only
+            // unlinked objects must be black.
+            let any_linked = data.slots_of(i).any(|sl| data.a[sl] > 0.0 && lit_when(data.ids[sl]));
+            let v = c[i] + c[n + i] + c[2 * n + i];
+            if any_linked {
+                lit += usize::from(v > 0.0);
+            } else {
+                assert_eq!(v, 0.0, "light {k}: pixel {i} (object {}) is lit", data.ids[i]);
+                dark += 1;
+            }
+        }
+        assert!(lit > 100 && dark > 100, "light {k}: {lit} lit and {dark} dark pixels");
+    }
+}

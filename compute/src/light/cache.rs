@@ -29,6 +29,9 @@ pub struct CacheData {
     /// Per slot, the next slot of the same pixel (0: none; a next slot is >= width * height and
     /// greater than the slot linking to it). Empty when every pixel has one slot.
     pub next: Vec<u32>,
+    /// The objects' names, object id i + 1 at index i (the cache's relit.objects; empty when it
+    /// names none): what linking by name matches ([`crate::light::Light::resolved`]).
+    pub object_names: Vec<String>,
 }
 
 impl CacheData {
@@ -53,6 +56,7 @@ impl CacheData {
             z: z(),
             ids: vec![0; n],
             next: Vec::new(),
+            object_names: Vec::new(),
         }
     }
 
@@ -122,6 +126,7 @@ impl CacheData {
             z: one(&self.z),
             ids: slots.iter().map(|&s| self.ids[s]).collect(),
             next,
+            object_names: self.object_names.clone(),
         }
     }
 

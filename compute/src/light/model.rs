@@ -287,6 +287,10 @@ pub struct Light {
     pub blockers: Vec<Blocker>,
     pub shadow: Option<Shadow>,
     pub linking: Option<Linking>,
+    /// Object names or glob patterns (`*` any run of characters, `?` one) in the linking list
+    /// beside its ids (`"include": [3, "crate*"]`), matched against the cache's object names
+    /// ([`Light::resolved`]); empty without linking.
+    pub link_names: Vec<String>,
     /// Rect lights: the emitter's size in world units along light-space x and y.
     pub area_size: [f32; 2],
     /// Dome lights: the environment.
@@ -318,9 +322,33 @@ impl Light {
             blockers: Vec::new(),
             shadow: None,
             linking: None,
+            link_names: Vec::new(),
             area_size: [1.0, 1.0],
             environment: None,
         }
+    }
+
+    /// This light with its linking names matched against a cache's objects (object id i + 1 is
+    /// `objects[i]`): the ids of every object a name or pattern matches join the list's ids,
+    /// and the names are dropped. What the kernels and the CPU reference shade with; the light
+    /// without names is returned as it is.
+    pub fn resolved(&self, objects: &[String]) -> std::borrow::Cow<'_, Light> {
+        if self.link_names.is_empty() {
+            return std::borrow::Cow::Borrowed(self);
+        }
+        let mut out = self.clone();
+        let matched =
+            objects.iter().enumerate().filter(|(_, name)| self.link_names.iter().any(|p| glob_matches(p, name))).map(|(i, _)| i as u32 + 1);
+        match &mut out.linking {
+            Some(Linking::Include(ids)) | Some(Linking::Exclude(ids)) => {
+                ids.extend(matched);
+                ids.sort_unstable();
+                ids.dedup();
+            }
+            None => {}
+        }
+        out.link_names.clear();
+        std::borrow::Cow::Owned(out)
     }
 
     /// The specialization mask this light's kernel is compiled with.
@@ -377,5 +405,51 @@ impl Rig {
         let any_solo = self.lights.iter().any(|l| l.solo);
         let l = &self.lights[i];
         !l.mute && (!any_solo || l.solo)
+    }
+}
+
+/// Whether `name` matches `pattern`: `*` matches any run of characters (none included), `?`
+/// exactly one, everything else itself (case-sensitive, no escapes: object names rarely hold
+/// `*` or `?`). Iterative with one backtrack point, so linear-ish in the lengths, never
+/// exponential.
+pub fn glob_matches(pattern: &str, name: &str) -> bool {
+    let (p, n): (Vec<char>, Vec<char>) = (pattern.chars().collect(), name.chars().collect());
+    let (mut pi, mut ni) = (0usize, 0usize);
+    let mut star: Option<(usize, usize)> = None; // (pattern index after '*', name index)
+    while ni < n.len() {
+        if pi < p.len() && (p[pi] == '?' || p[pi] == n[ni]) {
+            pi += 1;
+            ni += 1;
+        } else if pi < p.len() && p[pi] == '*' {
+            star = Some((pi + 1, ni));
+            pi += 1;
+        } else if let Some((sp, sn)) = star {
+            pi = sp;
+            ni = sn + 1;
+            star = Some((sp, sn + 1));
+        } else {
+            return false;
+        }
+    }
+    p[pi..].iter().all(|&c| c == '*')
+}
+
+#[cfg(test)]
+mod glob_tests {
+    use super::glob_matches;
+
+    #[test]
+    fn globs_match_as_documented() {
+        for (p, n) in
+            [("crate*", "crate/0"), ("crate*", "crate"), ("*lamp*", "desk lamp/2"), ("c?ate", "crate"), ("*", ""), ("a*b*c", "aXbYc")]
+        {
+            assert!(glob_matches(p, n), "{p} should match {n}");
+        }
+        for (p, n) in [("crate*", "Crate/0"), ("crate", "crate/0"), ("c?ate", "cate"), ("a*b*c", "aXbY"), ("?", "")] {
+            assert!(!glob_matches(p, n), "{p} should not match {n}");
+        }
+        // A long run of stars over a long name stays fast (no exponential backtracking).
+        let name = "a".repeat(2000);
+        assert!(!glob_matches(&format!("{}b", "*a".repeat(50)), &name));
     }
 }

@@ -41,7 +41,9 @@ pub fn shade_light(cache: &CacheData, light: &Light, shadow_mask: Option<&[f32]>
     if let Some(m) = shadow_mask {
         assert_eq!(m.len(), cache.slots(), "shadow mask of light {:?}: one value per cache slot", light.name);
     }
-    let setup = Setup::new(light, cache.camera_position);
+    // Linking names matched against the cache's objects, as the scheduler does for the kernel.
+    let light = light.resolved(&cache.object_names);
+    let setup = Setup::new(&light, cache.camera_position);
     let mut out = [Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n)];
     for i in 0..n {
         // The first slot's value itself, then the others added front to back, as light.comp.

@@ -247,6 +247,9 @@ impl<'a, 'p> Fields<'a, 'p> {
             Kind::Choice { what, names } => self.choice(key, what, names).good().map(Val::Text),
             Kind::Integer(lo, hi) => self.integer(key, lo, hi).good().map(Val::Integer),
             Kind::Ids => self.ids(key).good().map(|ids| Val::Ids(std::borrow::Cow::Owned(ids))),
+            Kind::Links => {
+                self.links(key).good().map(|(ids, names)| Val::Links(std::borrow::Cow::Owned(ids), std::borrow::Cow::Owned(names)))
+            }
             Kind::Degrees => self.angle(key, range).good().map(Val::Angle),
             Kind::Image | Kind::Blockers => None,
         }
@@ -387,6 +390,51 @@ impl<'a, 'p> Fields<'a, 'p> {
         };
         self.problem(key, reason);
         Got::Bad
+    }
+
+    /// A linking list: object ids (as [`Fields::ids`]) and object names or glob patterns
+    /// (non-empty strings of at most 256 bytes), in any order.
+    pub fn links(&mut self, key: &str) -> Got<(Vec<u32>, Vec<String>)> {
+        let node: &'a Node = match self.raw(key) {
+            None => return Got::Missing,
+            Some(Raw::Model(Val::Links(ids, names))) => return Got::Good((ids.to_vec(), names.to_vec())),
+            Some(Raw::Model(Val::Ids(ids))) => return Got::Good((ids.to_vec(), Vec::new())),
+            Some(Raw::Json(node)) => node,
+            Some(Raw::Model(_)) => {
+                self.problem(key, "expected an array of object ids and names".to_string());
+                return Got::Bad;
+            }
+        };
+        let Value::Array(items) = &node.value else {
+            let reason = format!("expected an array of object ids and names, found {}", node.value.kind());
+            self.problem(key, reason);
+            return Got::Bad;
+        };
+        let (mut ids, mut names) = (Vec::new(), Vec::new());
+        let mut bad = false;
+        for (i, item) in items.iter().enumerate() {
+            let reason = match &item.value {
+                Value::Number(n) if n.value.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&n.value) => {
+                    ids.push(n.value as u32);
+                    continue;
+                }
+                Value::String(s) if !s.is_empty() && s.len() <= 256 => {
+                    names.push(s.clone());
+                    continue;
+                }
+                Value::String(s) if s.is_empty() => format!("element {i}: an empty object name"),
+                Value::String(s) => format!("element {i}: an object name of {} bytes (at most 256)", s.len()),
+                Value::Number(n) => format!("element {i}: {} is not an object id (ids are non-negative integers)", n.text),
+                other => format!("element {i}: expected an object id or name, found {}", other.kind()),
+            };
+            self.problem(key, reason);
+            bad = true;
+        }
+        if bad {
+            Got::Bad
+        } else {
+            Got::Good((ids, names))
+        }
     }
 
     /// A list of object ids: non-negative integers that fit 32 bits (the cache's `id` channel).

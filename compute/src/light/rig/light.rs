@@ -115,7 +115,7 @@ pub(super) fn read_light(f: &mut Fields<'_, '_>, load_image: LoadImage<'_>) -> L
     }
     light.blockers = read_blockers(f);
     shadow::check_shadow(f, kind, &mut light);
-    light.linking = read_linking(f);
+    (light.linking, light.link_names) = read_linking(f);
     if kind == Some(LightType::Dome) || f.has("environment") || f.has("environment_color") {
         light.environment = read_environment(f, load_image);
     }
@@ -200,16 +200,24 @@ fn check_zrange(f: &mut Fields<'_, '_>, light: &Light, bad: &[&str]) {
     }
 }
 
-fn read_linking(f: &mut Fields<'_, '_>) -> Option<Linking> {
-    let include = f.ids("include");
-    let exclude = f.ids("exclude");
+/// The linking list (ids) and its names.
+fn read_linking(f: &mut Fields<'_, '_>) -> (Option<Linking>, Vec<String>) {
+    let include = f.links("include");
+    let exclude = f.links("exclude");
     match (include, exclude) {
-        (Got::Missing, Got::Missing) => None,
-        (Got::Missing, e) => Some(Linking::Exclude(e.or(Vec::new()))),
-        (i, Got::Missing) => Some(Linking::Include(i.or(Vec::new()))),
+        (Got::Missing, Got::Missing) => (None, Vec::new()),
+        (Got::Missing, e) => {
+            let (ids, names) = e.or((Vec::new(), Vec::new()));
+            (Some(Linking::Exclude(ids)), names)
+        }
+        (i, Got::Missing) => {
+            let (ids, names) = i.or((Vec::new(), Vec::new()));
+            (Some(Linking::Include(ids)), names)
+        }
         (i, _) => {
             f.problem("exclude", "both \"include\" and \"exclude\" are given (a light takes one of them)".to_string());
-            Some(Linking::Include(i.or(Vec::new())))
+            let (ids, names) = i.or((Vec::new(), Vec::new()));
+            (Some(Linking::Include(ids)), names)
         }
     }
 }

@@ -86,7 +86,7 @@ impl Group {
             Group::Cookie => "the image must load",
             Group::Blockers => "`[]` leaves the component off",
             Group::Shadow => "`\"shadow\": false` with any other shadow field is refused; see \"Shadows\" below",
-            Group::Linking => "not both; ids are integers 0 .. 2^32-1 (the cache's `id` channel)",
+            Group::Linking => "not both; ids are integers 0 .. 2^32-1 (the cache's `id` channel), names match the cache's object names",
             _ => "",
         }
     }
@@ -163,6 +163,8 @@ pub enum Kind {
     Integer(u32, u32),
     /// A list of object ids (non-negative integers that fit 32 bits: the cache's `id` channel).
     Ids,
+    /// A list of object ids and object names or glob patterns (linking).
+    Links,
     /// An image file path, loaded by the caller's loader.
     Image,
     /// Degrees in the file, radians in the model.
@@ -186,6 +188,7 @@ impl Kind {
             }
             Kind::Integer(lo, hi) => format!("integer, {lo} to {hi}"),
             Kind::Ids => "array of object ids".into(),
+            Kind::Links => "array of object ids and names (globs: `*`, `?`)".into(),
             Kind::Image => "string (image file)".into(),
             Kind::Degrees => "degrees".into(),
             Kind::Blockers => "array of blocker objects".into(),
@@ -206,6 +209,8 @@ pub enum Val<'a> {
     Text(&'a str),
     Integer(u32),
     Ids(Cow<'a, [u32]>),
+    /// Object ids and names (or patterns) of one linking list.
+    Links(Cow<'a, [u32]>, Cow<'a, [String]>),
     Image(Cow<'a, Image>),
     /// Radians (a `Degrees` field).
     Angle(f32),
@@ -669,14 +674,14 @@ pub static FIELDS: &[Field] = &[
         .default("none")
         .doc("a light's name: a shared shadow, this light uses the named light's mask instead of computing one"),
     // linking
-    field("include", G::Linking, K::Ids, 17, |l| match &l.linking {
-        Some(Linking::Include(ids)) => Some(Val::Ids(Cow::Borrowed(ids))),
+    field("include", G::Linking, K::Links, 17, |l| match &l.linking {
+        Some(Linking::Include(ids)) => Some(Val::Links(Cow::Borrowed(ids), Cow::Borrowed(&l.link_names))),
         _ => None,
     }, None)
     .default("none")
-    .doc("only these objects are lit (ids are the cache's `id` channel, integers 0 .. 2^32-1)"),
-    field("exclude", G::Linking, K::Ids, 17, |l| match &l.linking {
-        Some(Linking::Exclude(ids)) => Some(Val::Ids(Cow::Borrowed(ids))),
+    .doc("only these objects are lit: ids (the cache's `id` channel, integers 0 .. 2^32-1) or names and globs (`\"crate*\"`: the cache's object names, `relit info`)"),
+    field("exclude", G::Linking, K::Links, 17, |l| match &l.linking {
+        Some(Linking::Exclude(ids)) => Some(Val::Links(Cow::Borrowed(ids), Cow::Borrowed(&l.link_names))),
         _ => None,
     }, None)
     .default("none")

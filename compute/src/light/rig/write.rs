@@ -58,6 +58,10 @@ pub(super) fn value_text(v: &Val<'_>) -> String {
         Val::Text(t) => string(t),
         Val::Integer(i) => i.to_string(),
         Val::Ids(ids) => id_list(ids),
+        Val::Links(ids, names) => {
+            let items: Vec<String> = ids.iter().map(|i| i.to_string()).chain(names.iter().map(|n| string(n))).collect();
+            format!("[{}]", items.join(", "))
+        }
         Val::Image(image) => string(&image.source),
         Val::Angle(radians) => degrees(*radians),
         Val::Blockers(blockers) => {
