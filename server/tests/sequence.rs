@@ -27,7 +27,8 @@ const AT_FRAME_2: &str = r#"{"relit_rig": 1, "lights": [
 /// Bakes one small demo cache and copies it to shot.0001..3.exr (bake has no per-frame camera).
 fn caches(dir: &TempDir, frames: &[u32]) {
     let first = dir.path("base.exr");
-    let o = relit(&["bake", "--scene", "demo", "--res", "64x27", "--ao-samples", "0", "--out", &first, "--quiet"]);
+    // 4 spp: a fragment cache with edge pixels of two and three fragments, as the demo bakes.
+    let o = relit(&["bake", "--scene", "demo", "--res", "64x27", "--spp", "4", "--ao-samples", "0", "--out", &first, "--quiet"]);
     assert!(o.status.success(), "{}", text(&o));
     for f in frames {
         std::fs::copy(&first, dir.path(&format!("shot.{f:04}.exr"))).unwrap();

@@ -178,7 +178,7 @@ impl Chunk {
             if let Some(g) = g {
                 // Only a light whose shadow changed (or that is new with this cache) is traced:
                 // a light at rest keeps its mask.
-                let n = s.cache.width() as usize * s.cache.height() as usize;
+                let n = s.cache.slot_count(); // a mask value per cache slot (per fragment)
                 let shared = shared_sources(&s.rig);
                 let mut changed = vec![false; s.rig.lights.len()];
                 for (i, light) in s.rig.lights.iter().enumerate() {
