@@ -25,6 +25,7 @@ use crate::dispatch::Dispatch;
 use crate::error::{Error, Result};
 use crate::frame::{self, FrameDisplayPush, FramePipelines, PixelFormat, ReducePush};
 use crate::light::gpu::{self, GpuCache, GpuLight};
+use crate::light::model::Linking;
 use crate::light::{CacheData, Light, Rig};
 use crate::pipeline::Pipeline;
 
@@ -50,6 +51,9 @@ pub struct FrameReport {
 
 struct Slot {
     light: Light,
+    /// The light's linking with its names matched against the cache's objects: what its kernel
+    /// shades with (kept, so an edit that leaves the linking alone matches nothing again).
+    links: Option<Linking>,
     gpu: GpuLight,
     /// The light's contribution: planar RGB, premultiplied by coverage. None for a folded light
     /// (over the buffer budget): re-rendered into a scratch buffer whenever a sum needs it.
@@ -199,8 +203,10 @@ impl Scheduler {
         3 * 4 * self.cache.pixels() as u64
     }
 
-    fn push_slot(&mut self, ctx: &Context, light: Light) -> Result<()> {
-        let gpu = GpuLight::new(ctx, &light.resolved(&self.objects), self.camera_position)?;
+    fn push_slot(&mut self, ctx: &Context, mut light: Light) -> Result<()> {
+        let links = light.resolved_linking(&self.objects);
+        let camera = self.camera_position;
+        let gpu = with_links(&mut light, &links, |l| GpuLight::new(ctx, l, camera))?;
         let out = if self.persistent_bytes + self.buffer_bytes() <= self.budget {
             self.persistent_bytes += self.buffer_bytes();
             Some(Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?)
@@ -208,7 +214,7 @@ impl Scheduler {
             None
         };
         let version = self.bump();
-        self.slots.push(Slot { light, gpu, out, version, rendered: None });
+        self.slots.push(Slot { light, links, gpu, out, version, rendered: None });
         Ok(())
     }
 
@@ -261,12 +267,19 @@ impl Scheduler {
     }
 
     /// Replaces light `index`. It becomes hot; a change of mute or solo invalidates the cold sum.
-    pub fn set_light(&mut self, ctx: &Context, index: usize, light: Light) -> Result<()> {
+    pub fn set_light(&mut self, ctx: &Context, index: usize, mut light: Light) -> Result<()> {
         self.check_index(index)?;
         let before = self.active_set();
         gpu::warm(ctx, &[&light])?;
-        self.slots[index].gpu.update(ctx, &light.resolved(&self.objects))?;
-        self.slots[index].light = light;
+        let slot = &mut self.slots[index];
+        let links = if (&light.linking, &light.link_names) == (&slot.light.linking, &slot.light.link_names) {
+            slot.links.clone()
+        } else {
+            light.resolved_linking(&self.objects)
+        };
+        with_links(&mut light, &links, |l| slot.gpu.update(ctx, l))?;
+        slot.light = light;
+        slot.links = links;
         let v = self.bump();
         self.slots[index].version = v;
         if self.active_set() != before {
@@ -346,9 +359,11 @@ impl Scheduler {
         self.cache = GpuCache::upload(ctx, cache)?;
         self.camera_position = cache.camera_position;
         self.objects = cache.object_names.clone();
+        let camera = self.camera_position;
         for slot in &mut self.slots {
             // Per-light constants depend on the camera (view vectors), linking on the names.
-            slot.gpu = GpuLight::new(ctx, &slot.light.resolved(&self.objects), self.camera_position)?;
+            slot.links = slot.light.resolved_linking(&self.objects);
+            slot.gpu = with_links(&mut slot.light, &slot.links, |l| GpuLight::new(ctx, l, camera))?;
         }
         self.invalidate();
         Ok(())
@@ -648,4 +663,17 @@ impl Scheduler {
 pub fn render_batch(ctx: &Context, cache: &CacheData, rig: &Rig) -> Result<Vec<f32>> {
     let s = Scheduler::new(ctx, cache, rig)?;
     s.read_frame()
+}
+
+/// Runs `f` on `light` with `links` (its linking with names matched against the cache's
+/// objects) in place of its own linking: what its kernel shades, without copying the light (its
+/// cookie or environment can be megabytes). A light without names is its own links.
+fn with_links<T>(light: &mut Light, links: &Option<Linking>, f: impl FnOnce(&Light) -> T) -> T {
+    if light.link_names.is_empty() {
+        return f(light);
+    }
+    let own = std::mem::replace(&mut light.linking, links.clone());
+    let out = f(light);
+    light.linking = own;
+    out
 }

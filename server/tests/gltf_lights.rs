@@ -133,6 +133,10 @@ fn a_rig_links_lights_by_object_name_and_glob() {
     let written = rig_to_json(&rig);
     assert!(written.contains(r#""include": ["stone*"]"#) && written.contains(r#""exclude": [1, "*wall"]"#), "{written}");
     let mut s = relit_compute::scheduler::Scheduler::new(&ctx, &data, &rig).unwrap();
+    // An edit that leaves the linking alone keeps it (the matched ids are reused, not lost).
+    let mut moved = rig.lights[0].clone();
+    moved.position[0] += 0.5;
+    s.set_light(&ctx, 0, moved).unwrap();
     let n = data.pixels();
     for (k, lit_when) in [(0usize, &(|id: u32| id == 6) as &dyn Fn(u32) -> bool), (1, &|id: u32| id != 1 && id != 2 && id != 3)] {
         let c = s.light_contribution(&ctx, k).unwrap();

@@ -30,7 +30,7 @@ pub struct CacheData {
     /// greater than the slot linking to it). Empty when every pixel has one slot.
     pub next: Vec<u32>,
     /// The objects' names, object id i + 1 at index i (the cache's relit.objects; empty when it
-    /// names none): what linking by name matches ([`crate::light::Light::resolved`]).
+    /// names none): what linking by name matches ([`crate::light::Light::resolved_linking`]).
     pub object_names: Vec<String>,
 }
 

@@ -289,7 +289,7 @@ pub struct Light {
     pub linking: Option<Linking>,
     /// Object names or glob patterns (`*` any run of characters, `?` one) in the linking list
     /// beside its ids (`"include": [3, "crate*"]`), matched against the cache's object names
-    /// ([`Light::resolved`]); empty without linking.
+    /// ([`Light::resolved_linking`]); empty without linking.
     pub link_names: Vec<String>,
     /// Rect lights: the emitter's size in world units along light-space x and y.
     pub area_size: [f32; 2],
@@ -328,27 +328,22 @@ impl Light {
         }
     }
 
-    /// This light with its linking names matched against a cache's objects (object id i + 1 is
-    /// `objects[i]`): the ids of every object a name or pattern matches join the list's ids,
-    /// and the names are dropped. What the kernels and the CPU reference shade with; the light
-    /// without names is returned as it is.
-    pub fn resolved(&self, objects: &[String]) -> std::borrow::Cow<'_, Light> {
+    /// This light's linking with its names matched against a cache's objects (object id i + 1
+    /// is `objects[i]`): the ids of every object a name or pattern matches join the list's ids.
+    /// What the kernels and the CPU reference shade with; without names, the linking as it is.
+    pub fn resolved_linking(&self, objects: &[String]) -> Option<Linking> {
+        let mut linking = self.linking.clone();
         if self.link_names.is_empty() {
-            return std::borrow::Cow::Borrowed(self);
+            return linking;
         }
-        let mut out = self.clone();
         let matched =
             objects.iter().enumerate().filter(|(_, name)| self.link_names.iter().any(|p| glob_matches(p, name))).map(|(i, _)| i as u32 + 1);
-        match &mut out.linking {
-            Some(Linking::Include(ids)) | Some(Linking::Exclude(ids)) => {
-                ids.extend(matched);
-                ids.sort_unstable();
-                ids.dedup();
-            }
-            None => {}
+        if let Some(Linking::Include(ids) | Linking::Exclude(ids)) = &mut linking {
+            ids.extend(matched);
+            ids.sort_unstable();
+            ids.dedup();
         }
-        out.link_names.clear();
-        std::borrow::Cow::Owned(out)
+        linking
     }
 
     /// The specialization mask this light's kernel is compiled with.

@@ -25,9 +25,9 @@
 use std::f32::consts::PI;
 
 use super::cache::CacheData;
-use super::model::{Components, Image, Light, LightType, Rig};
+use super::model::{Components, Image, Light, LightType, Linking, Rig};
 use super::noise::noise2;
-use super::params::{allowed_components, falloff_clamp, light_color, link_ids, rect_diffuse_scale, BlockerFrame, LightFrame, LINK_EXCLUDE};
+use super::params::{allowed_components, falloff_clamp, light_color, rect_diffuse_scale, BlockerFrame, LightFrame};
 use super::sh::{self, Sh9};
 use super::vec3::Vec3;
 
@@ -41,9 +41,7 @@ pub fn shade_light(cache: &CacheData, light: &Light, shadow_mask: Option<&[f32]>
     if let Some(m) = shadow_mask {
         assert_eq!(m.len(), cache.slots(), "shadow mask of light {:?}: one value per cache slot", light.name);
     }
-    // Linking names matched against the cache's objects, as the scheduler does for the kernel.
-    let light = light.resolved(&cache.object_names);
-    let setup = Setup::new(&light, cache.camera_position);
+    let setup = Setup::new(light, cache.camera_position, &cache.object_names);
     let mut out = [Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n)];
     for i in 0..n {
         // The first slot's value itself, then the others added front to back, as light.comp.
@@ -80,6 +78,9 @@ pub fn render_frame(cache: &CacheData, rig: &Rig, masks: &[Option<&[f32]>]) -> [
 /// What a light needs per pixel, derived once.
 struct Setup<'a> {
     light: &'a Light,
+    /// The light's linking with its names matched against the cache's objects, as the
+    /// scheduler gives the kernel.
+    linking: Option<Linking>,
     /// The component mask the kernel is specialized with: the light's components that its type
     /// has.
     mask: u32,
@@ -95,9 +96,10 @@ struct Setup<'a> {
 }
 
 impl<'a> Setup<'a> {
-    fn new(light: &'a Light, camera: [f32; 3]) -> Self {
+    fn new(light: &'a Light, camera: [f32; 3], objects: &[String]) -> Self {
         Setup {
             light,
+            linking: light.resolved_linking(objects),
             mask: light.components() & allowed_components(light.kind),
             position: Vec3::from_array(light.position),
             frame: LightFrame::of(light),
@@ -149,7 +151,7 @@ fn shade_slot(s: &Setup, cache: &CacheData, i: usize, shadow_mask: Option<&[f32]
     if a == 0.0 {
         return Vec3::ZERO;
     }
-    if s.has(Components::LINKING) && !linked(s.light, cache.ids[i]) {
+    if s.has(Components::LINKING) && !linked(&s.linking, cache.ids[i]) {
         return Vec3::ZERO;
     }
     // The shadow engine's mask, 1 = unoccluded; 1 without a mask (not computed yet).
@@ -165,13 +167,11 @@ fn shade_slot(s: &Setup, cache: &CacheData, i: usize, shadow_mask: Option<&[f32]
 }
 
 /// Linking: include (only the listed ids are lit) or exclude (all but the listed ids).
-fn linked(light: &Light, id: u32) -> bool {
-    let (mode, ids) = link_ids(light);
-    let found = ids.contains(&id);
-    if mode == LINK_EXCLUDE {
-        !found
-    } else {
-        found
+fn linked(linking: &Option<Linking>, id: u32) -> bool {
+    match linking {
+        Some(Linking::Include(ids)) => ids.contains(&id),
+        Some(Linking::Exclude(ids)) => !ids.contains(&id),
+        None => true,
     }
 }
 
