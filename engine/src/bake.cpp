@@ -98,34 +98,15 @@ void mean_values(const Accum& acc, float a, float* vals) {
     std::copy(v, v + kValues, vals);
 }
 
-// Samples of one pixel that hit the same surface: docs/baking.md, "Fragments".
-// A ray from the camera for rtcIntersect1, between tnear and tfar, nothing hit yet.
-RTCRayHit camera_ray(const glm::vec3& origin, const glm::vec3& dir, float tnear, float tfar) {
-    RTCRayHit rh{};
-    rh.ray.org_x = origin.x;
-    rh.ray.org_y = origin.y;
-    rh.ray.org_z = origin.z;
-    rh.ray.dir_x = dir.x;
-    rh.ray.dir_y = dir.y;
-    rh.ray.dir_z = dir.z;
-    rh.ray.tnear = tnear;
-    rh.ray.tfar = tfar;
-    rh.ray.mask = ~0u;
-    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-    return rh;
-}
-
 // Most surfaces one primary ray records (docs/baking.md, "Transparency"): past them, what is left
 // of the sample is dropped (it adds nothing to the pixel's coverage).
 constexpr int kMaxLayers = 8;
 
+// Samples of one pixel that hit the same surface: docs/baking.md, "Fragments".
 struct Cluster {
     Accum acc;
     uint32_t object = 0;
 };
-
-
 
 // The merge rule: a sample joins a fragment of the same object whose mean normal is within
 // acos(kMergeCos) of its own and whose mean tangent plane passes within kMergeGap of the
@@ -282,7 +263,7 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                     float through = 1.0f;
                     float tnear = frame.znear;  // |dir . forward| = 1, so t is view depth
                     for (int layer = 0; layer < kMaxLayers && through > 0.0f; ++layer) {
-                        RTCRayHit rh = camera_ray(frame.origin, dir, tnear, std::numeric_limits<float>::infinity());
+                        RTCRayHit rh = intersection_ray(frame.origin, dir, tnear, std::numeric_limits<float>::infinity());
                         rtcInitIntersectContext(&ctx);
                         rtcIntersect1(rtc.get(), &ctx, &rh);
                         if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) break;
@@ -322,7 +303,7 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                         if (!mesh.uvs.empty())
                             sp.uv = bw * mesh.uvs[tri[0]] + bu * mesh.uvs[tri[1]] + bv * mesh.uvs[tri[2]];
                         sp.object = rh.hit.geomID + 1;
-                        const SurfaceParams p = combine_layers(scene.materials[mesh.material], sp);
+                        const SurfaceParams p = combine_layers(material, sp);
 
                         double ao = 1.0;
                         if (ao_per_sample > 0) {
@@ -406,7 +387,7 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                             const float depth = glm::dot(ray, -frame.basis[2]);
                             if (depth > frame.znear) {
                                 // dir / depth: t is view depth.
-                                RTCRayHit rh = camera_ray(frame.origin, ray / depth, frame.znear, depth);
+                                RTCRayHit rh = intersection_ray(frame.origin, ray / depth, frame.znear, depth);
                                 rtcInitIntersectContext(&ctx);
                                 rtcIntersect1(rtc.get(), &ctx, &rh);
                                 if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID && rh.hit.geomID + 1 == c.object) {

@@ -124,7 +124,7 @@ constexpr int kFloat = 5126;
 
 constexpr int kModeTriangles = 4;
 
-const std::set<std::string> kSupportedRequiredExtensions = {"KHR_materials_emissive_strength", "KHR_lights_punctual"};
+const std::set<std::string> kAppliedExtensions = {"KHR_materials_emissive_strength", "KHR_lights_punctual"};
 
 uint32_t component_size(int type) {
     switch (type) {
@@ -583,16 +583,22 @@ private:
         if (min_version != "2.0") throw bad("asset.minVersion '", shown(min_version), "' (only 2.0 is supported)");
     }
 
-    void check_required_extensions() const {
-        const json* req = find(doc_, "extensionsRequired");
-        if (!req) return;
-        if (!req->is_array()) throw bad("'extensionsRequired' is not an array");
-        std::string unknown;
-        for (const json& e : *req) {
-            if (!e.is_string()) throw bad("'extensionsRequired' holds a non-string (", shown(e.dump()), ")");
-            if (!kSupportedRequiredExtensions.count(e.get<std::string>()))
-                unknown += (unknown.empty() ? "" : ", ") + shown(e.get<std::string>());
+    // The names in the file's `key` list ("extensionsRequired", "extensionsUsed") that relit
+    // does not apply, quoted and joined; "" when none or no such list.
+    std::string unapplied_extensions(const char* key) const {
+        const json* list = find(doc_, key);
+        if (!list) return "";
+        if (!list->is_array()) throw bad("'", key, "' is not an array");
+        std::string out;
+        for (const json& e : *list) {
+            if (!e.is_string()) throw bad("'", key, "' holds a non-string (", shown(e.dump()), ")");
+            if (!kAppliedExtensions.count(e.get<std::string>())) out += (out.empty() ? "" : ", ") + shown(e.get<std::string>());
         }
+        return out;
+    }
+
+    void check_required_extensions() const {
+        const std::string unknown = unapplied_extensions("extensionsRequired");
         if (!unknown.empty())
             throw bad("requires unsupported glTF extension(s): ", unknown,
                       " (relit supports: KHR_materials_emissive_strength, KHR_lights_punctual)");
@@ -601,15 +607,7 @@ private:
     // Extensions the file uses but does not require, and relit does not apply, are named in
     // one warning: the file loads as if they were absent, which the glTF spec allows.
     void warn_unused_extensions() const {
-        const json* used = find(doc_, "extensionsUsed");
-        if (!used) return;
-        if (!used->is_array()) throw bad("'extensionsUsed' is not an array");
-        std::string skipped;
-        for (const json& e : *used) {
-            if (!e.is_string()) throw bad("'extensionsUsed' holds a non-string (", shown(e.dump()), ")");
-            if (!kSupportedRequiredExtensions.count(e.get<std::string>()))
-                skipped += (skipped.empty() ? "" : ", ") + shown(e.get<std::string>());
-        }
+        const std::string skipped = unapplied_extensions("extensionsUsed");
         if (!skipped.empty()) warn("uses glTF extension(s) relit does not apply: ", skipped, "; the file loads without them");
     }
 
@@ -813,8 +811,11 @@ private:
             const json& pbr = get_object(m, "pbrMetallicRoughness", where);
             const std::string pbr_where = where + " pbrMetallicRoughness";
             glm::vec3 base(1.0f);
-            if (auto c = get_numbers(pbr, "baseColorFactor", 4, pbr_where))
+            float opacity = 1.0f;
+            if (auto c = get_numbers(pbr, "baseColorFactor", 4, pbr_where)) {
                 for (int k = 0; k < 3; ++k) base[k] = factor01((*c)[k], pbr_where, "baseColorFactor component");
+                opacity = factor01((*c)[3], pbr_where, "baseColorFactor alpha");
+            }
             const float metallic = factor01(get_number(pbr, "metallicFactor", pbr_where, 1.0), pbr_where, "metallicFactor");
             const float rough = factor01(get_number(pbr, "roughnessFactor", pbr_where, 1.0), pbr_where, "roughnessFactor");
             glm::vec3 emissive(0.0f);
@@ -827,9 +828,6 @@ private:
                 warn(where, ": emissiveStrength ", strength, " is not a finite value >= 0; using 1");
                 strength = 1.0;
             }
-            float opacity = 1.0f;
-            if (auto c = get_numbers(pbr, "baseColorFactor", 4, pbr_where))
-                opacity = factor01((*c)[3], pbr_where, "baseColorFactor alpha");
             std::string name = name_of(m);
             if (name.empty()) name = "material" + std::to_string(i);
             Material material =

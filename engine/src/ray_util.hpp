@@ -26,6 +26,23 @@ inline void basis_around(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
 
 // An occlusion ray from org along dir (not necessarily unit) up to ray parameter tfar.
 // After rtcOccluded*, tfar < 0 (Embree sets -inf) means something was hit.
+// A ray for rtcIntersect1 from org along dir between tnear and tfar, nothing hit yet.
+inline RTCRayHit intersection_ray(const glm::vec3& org, const glm::vec3& dir, float tnear, float tfar) {
+    RTCRayHit rh{};
+    rh.ray.org_x = org.x;
+    rh.ray.org_y = org.y;
+    rh.ray.org_z = org.z;
+    rh.ray.dir_x = dir.x;
+    rh.ray.dir_y = dir.y;
+    rh.ray.dir_z = dir.z;
+    rh.ray.tnear = tnear;
+    rh.ray.tfar = tfar;
+    rh.ray.mask = ~0u;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    return rh;
+}
+
 inline RTCRay occlusion_ray(const glm::vec3& org, const glm::vec3& dir, float tfar) {
     RTCRay ray{};
     ray.org_x = org.x;
@@ -52,8 +69,6 @@ inline uint32_t pixel_hash(uint32_t v) {
     return v;
 }
 
-// An Embree context carrying the object ids (the cache's `id`: geometry id + 1) that do not
-// cast for the light being traced.
 // What a shadow ray's filter needs of a mesh that does not cover everything behind it
 // (Material::alpha_at; docs/shadows.md, "Transparency").
 struct AlphaGeometry {
@@ -71,6 +86,8 @@ struct AlphaGeometry {
     }
 };
 
+// An Embree context carrying the object ids (the cache's `id`: geometry id + 1) that do not
+// cast for the light being traced, and the partly transparent meshes the filter attenuates by.
 struct NonCasterContext {
     RTCIntersectContext base;  // first member: Embree passes a pointer to it
     const std::vector<uint32_t>* non_casters;

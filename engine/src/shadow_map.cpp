@@ -174,18 +174,7 @@ ShadowMap ShadowMap::render(const EmbreeScene& scene, const ShadowMapLight& ligh
             for (int i = 0; i < R; ++i) {
                 glm::vec3 org, dir;
                 map.texel_ray(face, float(i), float(j), org, dir);
-                RTCRayHit rh{};
-                rh.ray.org_x = org.x;
-                rh.ray.org_y = org.y;
-                rh.ray.org_z = org.z;
-                rh.ray.dir_x = dir.x;
-                rh.ray.dir_y = dir.y;
-                rh.ray.dir_z = dir.z;
-                rh.ray.tnear = 0.0f;
-                rh.ray.tfar = kInf;
-                rh.ray.mask = ~0u;
-                rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-                rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+                RTCRayHit rh = intersection_ray(org, dir, 0.0f, kInf);
                 rtcIntersect1(scene.get(), &fc.base, &rh);
                 out[i] = rh.hit.geomID == RTC_INVALID_GEOMETRY_ID ? kInf : rh.ray.tfar;  // depth along the view axis
                 ++local;

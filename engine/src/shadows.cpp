@@ -61,12 +61,9 @@ struct ShadowTracer::Impl {
         for (const Mesh& m : s.meshes) {
             const Material& mat = s.materials[m.material];
             if (mat.opaque()) continue;
-            Material rule;
-            rule.name = mat.name;
-            rule.alpha_mode = mat.alpha_mode;
-            rule.opacity = mat.opacity;
-            rule.alpha_cutoff = mat.alpha_cutoff;
-            alpha.push_back({rule, m.indices, m.alphas});
+            Material rule = mat;
+            rule.layers.clear();  // the filter needs the alpha rule only
+            alpha.push_back({std::move(rule), m.indices, m.alphas});
         }
         if (alpha.empty()) return;
         alpha_of.assign(s.meshes.size(), nullptr);
