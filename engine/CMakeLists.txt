@@ -7,6 +7,11 @@ find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
+# Texture images: libspng (PNG) and libjpeg-turbo's TurboJPEG API (JPEG), both with plain error
+# codes (no setjmp) and image-size limits; Debian's libspng-dev and libturbojpeg0-dev.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SPNG REQUIRED IMPORTED_TARGET spng)
+pkg_check_modules(TURBOJPEG REQUIRED IMPORTED_TARGET libturbojpeg)
 
 file(GLOB RELIT_ENGINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(FILTER RELIT_ENGINE_SOURCES EXCLUDE REGEX ".*/capi\\.cpp$")
@@ -16,7 +21,8 @@ add_library(relit_engine_core STATIC ${RELIT_ENGINE_SOURCES})
 target_include_directories(relit_engine_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(relit_engine_core
   PUBLIC glm::glm OpenEXR::OpenEXR Imath::Imath
-  PRIVATE OpenEXR::OpenEXRCore embree TBB::tbb nlohmann_json::nlohmann_json Threads::Threads)
+  PRIVATE OpenEXR::OpenEXRCore embree TBB::tbb nlohmann_json::nlohmann_json Threads::Threads
+          PkgConfig::SPNG PkgConfig::TURBOJPEG)
 target_compile_options(relit_engine_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_compile_definitions(relit_engine_core PUBLIC
   RELIT_MAPPINGS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/mappings")

@@ -8,6 +8,7 @@ PACKAGES=(
   mesa-vulkan-drivers libvulkan1 libvulkan-dev vulkan-tools
   glslang-tools spirv-tools
   libembree-dev libtbb-dev libopenexr-dev libimath-dev libglm-dev nlohmann-json3-dev
+  libspng-dev libturbojpeg0-dev
   protobuf-compiler libgtest-dev libgmock-dev cmake ninja-build pkg-config g++ make
   python3 python3-venv python3-pip curl ca-certificates
 )

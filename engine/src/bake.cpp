@@ -51,6 +51,9 @@ float to_unit(uint32_t v) { return float(v >> 8) * (1.0f / 16777216.0f); }
 // Sums over samples: a pixel's (flat caches) or a fragment's.
 struct Accum {
     glm::dvec3 P{0.0}, N{0.0};
+    // The interpolated normal, before a normal map bends it: what the merge rule compares
+    // (a bumpy normal map must not split one surface into fragments).
+    glm::dvec3 Nm{0.0};
     glm::dvec3 Kd{0.0}, Ks{0.0}, Kr{0.0}, Ke{0.0};
     double rough = 0.0, ao = 0.0, Z = 0.0;
     int hits = 0;
@@ -61,6 +64,7 @@ struct Accum {
     Accum& operator+=(const Accum& o) {
         P += o.P;
         N += o.N;
+        Nm += o.Nm;
         Kd += o.Kd;
         Ks += o.Ks;
         Kr += o.Kr;
@@ -73,9 +77,9 @@ struct Accum {
         return *this;
     }
     double mean_z() const { return Z / hits; }
-    glm::dvec3 mean_n() const {
-        const double l = glm::length(N);
-        return l > 0.0 ? N / l : glm::dvec3(0.0);
+    glm::dvec3 mean_merge_n() const {
+        const double l = glm::length(Nm);
+        return l > 0.0 ? Nm / l : glm::dvec3(0.0);
     }
 };
 
@@ -117,9 +121,9 @@ constexpr double kMergeGap = 0.01;   // 1% of the depth
 
 bool joins(const Cluster& c, uint32_t object, const Accum& sample) {
     if (c.object != object) return false;
-    const glm::dvec3 n = c.acc.mean_n();
+    const glm::dvec3 n = c.acc.mean_merge_n();
     const glm::dvec3 p = c.acc.P / double(c.acc.hits);
-    return glm::dot(n, sample.N) >= kMergeCos && std::abs(glm::dot(sample.P - p, n)) <= kMergeGap * std::abs(sample.Z);
+    return glm::dot(n, sample.Nm) >= kMergeCos && std::abs(glm::dot(sample.P - p, n)) <= kMergeGap * std::abs(sample.Z);
 }
 
 // Over the cap, the two closest fragments in depth merge, those of one object first.
@@ -148,6 +152,39 @@ struct Fragment {
     float vals[kValues];
     uint32_t id;
 };
+
+template <typename T>
+T interpolate(const std::vector<T>& v, const uint32_t* tri, float bw, float bu, float bv) {
+    return bw * v[tri[0]] + bu * v[tri[1]] + bv * v[tri[2]];
+}
+
+// How the uv sets change across one sample's extent on screen (docs/textures.md, "Footprint"):
+// the camera rays through the sample's point moved `step` pixels along x and along y meet the
+// hit triangle's plane (ray differentials, Igehy 1999); the barycentric change of those points
+// times the triangle's uv edges. An offset ray parallel to the plane or meeting it behind the
+// camera (a surface seen edge-on) leaves that derivative zero.
+void set_footprint(ShadingPoint& sp, const CameraFrame& frame, glm::vec2 pixel, float step, const Mesh& mesh,
+                   const uint32_t* tri) {
+    if (mesh.uvs.empty() && mesh.uvs1.empty()) return;
+    const glm::vec3& v0 = mesh.positions[tri[0]];
+    const glm::vec3 e1 = mesh.positions[tri[1]] - v0, e2 = mesh.positions[tri[2]] - v0;
+    const glm::vec3 ng = glm::cross(e1, e2);
+    const float d00 = glm::dot(e1, e1), d01 = glm::dot(e1, e2), d11 = glm::dot(e2, e2);
+    const float den = d00 * d11 - d01 * d01;
+    if (!(den > 0.0f)) return;
+    for (int axis = 0; axis < 2; ++axis) {
+        const glm::vec3 dir = frame.direction(pixel.x + (axis == 0 ? step : 0.0f), pixel.y + (axis == 1 ? step : 0.0f));
+        const float t = glm::dot(v0 - frame.origin, ng) / glm::dot(dir, ng);
+        if (!(t > 0.0f) || !std::isfinite(t)) continue;
+        const glm::vec3 dp = frame.origin + t * dir - sp.P;
+        const float d20 = glm::dot(dp, e1), d21 = glm::dot(dp, e2);
+        const float a = (d11 * d20 - d01 * d21) / den, b = (d00 * d21 - d01 * d20) / den;
+        if (!mesh.uvs.empty())
+            sp.duv[0][axis] = a * (mesh.uvs[tri[1]] - mesh.uvs[tri[0]]) + b * (mesh.uvs[tri[2]] - mesh.uvs[tri[0]]);
+        if (!mesh.uvs1.empty())
+            sp.duv[1][axis] = a * (mesh.uvs1[tri[1]] - mesh.uvs1[tri[0]]) + b * (mesh.uvs1[tri[2]] - mesh.uvs1[tri[0]]);
+    }
+}
 
 }  // namespace
 
@@ -220,6 +257,8 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
     if (!(ao_distance > 0.0f)) ao_distance = 1.0f;
     const int spp = options.spp;
     const int ao_per_sample = options.ao_samples == 0 ? 0 : std::max(1, options.ao_samples / spp);
+    // A sample stands for 1/spp of its pixel's area: its texel footprint is 1/sqrt(spp) pixels wide.
+    const float footprint_step = 1.0f / std::sqrt(float(spp));
 
     Cache cache = Cache::blank(W, H);
     cache.header.has_camera = true;
@@ -275,35 +314,51 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                         const Material& material = scene.materials[mesh.material];
                         const uint32_t* tri = &mesh.indices[3 * size_t(rh.hit.primID)];
                         const float bu = rh.hit.u, bv = rh.hit.v, bw = 1.0f - bu - bv;
-                        float alpha = 1.0f;
-                        if (!material.opaque()) {
-                            const float va = mesh.alphas.empty()
-                                                 ? 1.0f
-                                                 : bw * mesh.alphas[tri[0]] + bu * mesh.alphas[tri[1]] + bv * mesh.alphas[tri[2]];
-                            alpha = material.alpha_at(va);
-                            if (alpha <= 0.0f) continue;  // a cut-out or a clear surface: look through
-                        }
                         const glm::vec3& v0 = mesh.positions[tri[0]];
                         const glm::vec3& v1 = mesh.positions[tri[1]];
                         const glm::vec3& v2 = mesh.positions[tri[2]];
                         ShadingPoint sp;
                         // Barycentric interpolation is exact on the triangle, unlike org + t * dir.
                         sp.P = bw * v0 + bu * v1 + bv * v2;
+                        if (!mesh.uvs.empty()) sp.uv = interpolate(mesh.uvs, tri, bw, bu, bv);
+                        if (!mesh.uvs1.empty()) sp.uv1 = interpolate(mesh.uvs1, tri, bw, bu, bv);
+                        if (!mesh.colors.empty()) sp.color = interpolate(mesh.colors, tri, bw, bu, bv);
+                        set_footprint(sp, frame, glm::vec2(float(x) + off.x, float(y) + off.y), footprint_step, mesh, tri);
+                        float alpha = 1.0f;
+                        if (!material.opaque()) {
+                            const float va = mesh.alphas.empty() ? 1.0f : interpolate(mesh.alphas, tri, bw, bu, bv);
+                            alpha = material.coverage(sp, va);
+                            if (alpha <= 0.0f) continue;  // a cut-out or a clear surface: look through
+                        }
                         sp.Ng = glm::normalize(glm::cross(v1 - v0, v2 - v0));
                         if (!mesh.normals.empty()) {
-                            sp.N = bw * mesh.normals[tri[0]] + bu * mesh.normals[tri[1]] + bv * mesh.normals[tri[2]];
+                            sp.N = interpolate(mesh.normals, tri, bw, bu, bv);
                             const float len = glm::length(sp.N);
                             sp.N = len > 0.0f ? sp.N / len : sp.Ng;
                         } else {
                             sp.N = sp.Ng;
                         }
-                        // Face the camera: the cache stores normals on the viewer's side.
+                        if (!mesh.tangents.empty()) {
+                            // The tangent frame in the plane of N; the handedness of the first corner.
+                            const glm::vec3 t = glm::vec3(interpolate(mesh.tangents, tri, bw, bu, bv));
+                            const glm::vec3 tp = t - sp.N * glm::dot(sp.N, t);
+                            const float len = glm::length(tp);
+                            if (len > 0.0f && std::isfinite(len)) {
+                                sp.T = tp / len;
+                                sp.B = (mesh.tangents[tri[0]].w < 0.0f ? -1.0f : 1.0f) * glm::cross(sp.N, sp.T);
+                            }
+                        }
+                        // Face the camera: the cache stores normals on the viewer's side. A back
+                        // face turns its whole tangent frame, so a normal map bends it alike.
                         if (glm::dot(sp.Ng, dir) > 0.0f) sp.Ng = -sp.Ng;
-                        if (glm::dot(sp.N, dir) > 0.0f) sp.N = -sp.N;
-                        if (!mesh.uvs.empty())
-                            sp.uv = bw * mesh.uvs[tri[0]] + bu * mesh.uvs[tri[1]] + bv * mesh.uvs[tri[2]];
+                        if (glm::dot(sp.N, dir) > 0.0f) {
+                            sp.N = -sp.N;
+                            sp.T = -sp.T;
+                            sp.B = -sp.B;
+                        }
                         sp.object = rh.hit.geomID + 1;
                         const SurfaceParams p = combine_layers(material, sp);
+                        const glm::vec3 shading_n = material.normal ? material.normal(sp) : sp.N;
 
                         double ao = 1.0;
                         if (ao_per_sample > 0) {
@@ -332,10 +387,14 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                             local_ao += uint64_t(ao_per_sample);
                             ao = double(open) / double(ao_per_sample);
                         }
+                        // The material's own occlusion (a glTF occlusionTexture) multiplies the
+                        // baked ao, or is the ao where none is baked.
+                        if (material.occlusion) ao *= double(material.occlusion(sp));
 
                         Accum one;
                         one.P = glm::dvec3(sp.P);
-                        one.N = glm::dvec3(sp.N);
+                        one.N = glm::dvec3(shading_n);
+                        one.Nm = glm::dvec3(sp.N);
                         one.Kd = glm::dvec3(p.Kd);
                         one.Ks = glm::dvec3(p.Ks);
                         one.Kr = glm::dvec3(p.Kr);
@@ -394,8 +453,7 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                                     const Mesh& mesh = scene.meshes[rh.hit.geomID];
                                     const uint32_t* tri = &mesh.indices[3 * size_t(rh.hit.primID)];
                                     const float bu = rh.hit.u, bv = rh.hit.v, bw = 1.0f - bu - bv;
-                                    const glm::vec3 hit = bw * mesh.positions[tri[0]] + bu * mesh.positions[tri[1]] +
-                                                          bv * mesh.positions[tri[2]];
+                                    const glm::vec3 hit = interpolate(mesh.positions, tri, bw, bu, bv);
                                     f.vals[PX] = hit.x;
                                     f.vals[PY] = hit.y;
                                     f.vals[PZ] = hit.z;

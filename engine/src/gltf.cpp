@@ -3,23 +3,36 @@
 // primitive is flattened to world space into one relit::Mesh.
 //
 // Material mapping (glTF metallic-roughness to the cache's illumination model, docs/architecture.md
-// "The cache"; all values linear):
+// "The cache", docs/textures.md; all values linear, each factor times its texture where given):
 //
-//   baseColor = pbrMetallicRoughness.baseColorFactor.rgb
-//   alpha     = baseColorFactor.a * COLOR_0.a (vertex colour, when present; its rgb is not
-//               applied yet), used as alphaMode says: OPAQUE ignores it, MASK keeps what has
-//               alpha >= alphaCutoff (default 0.5), BLEND covers alpha of what lies behind
-//               (docs/baking.md, "Transparency")
-//   metallic  = pbrMetallicRoughness.metallicFactor
+//   baseColor = baseColorFactor.rgb * baseColorTexture.rgb (sRGB decoded) * COLOR_0.rgb
+//   alpha     = baseColorFactor.a * baseColorTexture.a * COLOR_0.a, used as alphaMode says:
+//               OPAQUE ignores it, MASK keeps what has alpha >= alphaCutoff (default 0.5),
+//               BLEND covers alpha of what lies behind (docs/baking.md, "Transparency")
+//   metallic  = metallicFactor * metallicRoughnessTexture.b
+//   rough     = roughnessFactor * metallicRoughnessTexture.g
+//   F0        = 0.04, or ((ior - 1) / (ior + 1))^2 (KHR_materials_ior), times specularColorFactor *
+//               specularColorTexture.rgb (capped at 1) and specularFactor * specularTexture.a
+//               (KHR_materials_specular)
 //   Kd    = baseColor * (1 - metallic)
-//   Ks    = mix(vec3(0.04), baseColor, metallic)              (F0 of a dielectric is 0.04)
-//   rough = pbrMetallicRoughness.roughnessFactor
+//   Ks    = mix(F0, baseColor, metallic)
 //   Kr    = Ks * (1 - rough)^2                                (mirror-like reflection fades with roughness)
-//   Ke    = emissiveFactor * emissive_strength                (KHR_materials_emissive_strength, default 1)
+//   Ke    = emissiveFactor * emissiveTexture.rgb (sRGB) * emissive_strength (KHR_materials_emissive_strength)
+//   N     = the normalTexture's tangent-space normal (x, y times `scale`) in the frame of the
+//           TANGENT attribute, or of tangents generated from the normal map's uv set (scene.hpp:
+//           generate_tangents) when the file has none
+//   ao    = baked ao * (1 + strength * (occlusionTexture.r - 1)); the occlusion alone when no
+//           AO is baked (--ao-samples 0)
+//   KHR_materials_clearcoat: an "add" layer (material.hpp) over the above, a dielectric coat
+//           (Ks 0.04, Kd 0) of roughness clearcoatRoughnessFactor * clearcoatRoughnessTexture.g
+//           covering clearcoatFactor * clearcoatTexture.r; clearcoatNormalTexture is not applied.
 //
-// Textures are not sampled yet: texture references (baseColorTexture, metallicRoughnessTexture,
-// normalTexture, occlusionTexture, emissiveTexture) are ignored and only the factors are used.
-// Factors outside their spec range ([0,1], emissive >= 0) are clamped with a warning.
+// Textures: PNG and JPEG images (engine/src/texture.cpp: libspng, TurboJPEG) from data: URIs, files
+// beside the .gltf, or bufferViews (.glb); samplers' wrap modes and filters, mip-mapped
+// minification over each sample's footprint (trilinear when the sampler gives no minFilter);
+// texture coordinate sets 0 and 1; KHR_texture_transform (offset, rotation, scale, texCoord).
+// A texture with texCoord > 1, or without a PNG/JPEG `source` (KTX2, WebP), is not applied
+// (warned). Factors outside their spec range ([0,1], emissive >= 0) are clamped with a warning.
 // A primitive without a material gets the glTF default material (spec, "Default Material":
 // baseColor 1, metallic 1, roughness 1, no emission), built once and named "default".
 // Each glTF material i becomes Scene::materials[i], named after the material or "material<i>".
@@ -27,47 +40,51 @@
 // Supported:
 //   - buffers: base64 data: URIs, relative file URIs (percent-decoded, relative to the .gltf's
 //     folder), the GLB BIN chunk (buffer 0 without uri). Every file URI, of buffers and of
-//     images (which are not read), must resolve inside the allowed folder: the .gltf's folder,
-//     or the root the caller gives (load_gltf's allowed_dir: the service's root), which must
-//     then hold the .gltf too. Paths are resolved one component at a time, symlinks followed,
-//     looking at nothing outside the folder; `..` above it, absolute paths and symlinks that
-//     lead out are refused (ErrorKind::Io) naming the URI and nothing about its target;
-//   - accessors: componentType float for POSITION / NORMAL / TEXCOORD_0 / COLOR_0; unsigned
-//     byte/short (normalized) for TEXCOORD_0 and COLOR_0; unsigned byte/short/int for indices;
-//     types SCALAR, VEC2, VEC3, VEC4 (COLOR_0); byteOffset, bufferView byteStride. Every read is bounds-checked against its
-//     bufferView and buffer before any byte is touched;
-//   - primitives with mode 4 (triangles, the default), POSITION, optional NORMAL, TEXCOORD_0,
-//     COLOR_0 (its alpha) and indices (non-indexed primitives get 0..n-1);
+//     images, must resolve inside the allowed folder: the .gltf's folder, or the root the caller
+//     gives (load_gltf's allowed_dir: the service's root), which must then hold the .gltf too.
+//     Paths are resolved one component at a time, symlinks followed, looking at nothing outside
+//     the folder; `..` above it, absolute paths and symlinks that lead out are refused
+//     (ErrorKind::Io) naming the URI and nothing about its target;
+//   - accessors: float POSITION / NORMAL / TANGENT / TEXCOORD_n / COLOR_0; unsigned byte/short
+//     (normalized) for TEXCOORD_n and COLOR_0; with KHR_mesh_quantization also (signed or
+//     unsigned, normalized or not) byte/short POSITION and TEXCOORD_n, normalized byte/short
+//     NORMAL and TANGENT; unsigned byte/short/int for indices; byteOffset, bufferView byteStride;
+//     sparse accessors (with or without a bufferView) for attributes. Every read is
+//     bounds-checked against its bufferView and buffer before any byte is touched;
+//   - primitives with mode 4 (triangles, the default), POSITION, optional NORMAL, TANGENT,
+//     TEXCOORD_0, TEXCOORD_1, COLOR_0 and indices (non-indexed primitives get 0..n-1);
 //   - the node hierarchy (matrix, or TRS with rotation as an xyzw quaternion) of the default
 //     `scene`, else scene 0, else every root node when the file has no scenes. Normals go
-//     through the inverse transpose and are renormalized; a transform with a negative
-//     determinant flips triangle winding so front faces stay counter-clockwise;
+//     through the inverse transpose and are renormalized, tangents through the matrix; a
+//     transform with a negative determinant flips triangle winding so front faces stay
+//     counter-clockwise (and the tangents' handedness);
 //   - perspective cameras on nodes (camera_to_world = the node's world matrix with scale and
 //     shear removed; yfov, znear; aspectRatio and zfar are not used by relit);
-//   - KHR_materials_emissive_strength;
 //   - KHR_lights_punctual: point, spot and directional lights on nodes become Scene::lights
 //     (the baker does not use them; `relit rig from-gltf` and `relit bake --rig-out` turn them
-//     into a rig: docs/gltf-lights.md). These two are the extensions accepted in
-//     extensionsRequired.
+//     into a rig: docs/gltf-lights.md);
+//   - the extensions in kAppliedExtensions, which are the ones accepted in extensionsRequired.
 //
 // Skipped with a warning on stderr (the rest of the file still loads):
 //   - primitives with another mode (points, lines, strips, fans) or without POSITION;
 //   - primitives under a singular world transform (zero scale: no area, no normal);
 //   - orthographic cameras (relit's Camera is a pinhole).
 // Skipped with one warning naming them: extensions the file uses (extensionsUsed) but does not
-// require, other than the two above.
-// Ignored silently: texture references, skins, morph targets, animations, extras, uv sets
-// other than TEXCOORD_0, accessor min/max. UVs are kept as glTF stores them (origin top left).
+// require, other than the applied ones.
+// Ignored silently: skins, morph targets, animations, extras, COLOR_1 and TEXCOORD_2 and up,
+// accessor min/max. UVs are kept as glTF stores them (origin top left).
 //
 // Refused with relit::Error (ErrorKind::Format, the message names the file and the accessor /
-// buffer / mesh / node / camera): malformed JSON or GLB, missing or out-of-range references,
-// reads outside a buffer, index values past the vertex count, sparse accessors, accessors
-// without a bufferView, any other component type or normalization than listed above, node
-// hierarchies that are not trees, extensionsRequired naming anything but the extension above,
-// URIs with a scheme (http:, file:, ...), and asset.version other than 2.x. A file that cannot
-// be opened or read, or is not a regular file, is ErrorKind::Io. Messages quote names and
-// values from the JSON cut to 64 characters, and never the parser's excerpt of the input: a
-// path named by someone else may not be glTF at all, and its content must not come back.
+// buffer / image / mesh / node / camera): malformed JSON or GLB, missing or out-of-range
+// references, reads outside a buffer, index values past the vertex count, sparse index
+// accessors, accessors without a bufferView or sparse data, any other component type or
+// normalization than listed above, node hierarchies that are not trees, extensionsRequired
+// naming anything not applied, URIs with a scheme (http:, file:, ...), asset.version other
+// than 2.x, and images that are not PNG or JPEG, are truncated or corrupt, or are larger than
+// texture.hpp's limits. A file that cannot be opened or read, or is not a regular file, is
+// ErrorKind::Io. Messages quote names and values from the JSON cut to 64 characters, and never
+// the parser's excerpt of the input: a path named by someone else may not be glTF at all, and
+// its content must not come back.
 //
 // Cameras are named after the glTF camera, else its node, else "camera<N>" with N the glTF
 // camera index; a repeated name gets "#2", "#3", ... appended. Cameras are listed in node
@@ -88,6 +105,8 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <map>
+#include <memory>
 #include <optional>
 #include <set>
 #include <sstream>
@@ -102,6 +121,7 @@
 #include "relit/error.hpp"
 #include "relit/material.hpp"
 #include "relit/scene.hpp"
+#include "relit/texture.hpp"
 
 namespace relit {
 
@@ -117,19 +137,29 @@ constexpr uint32_t kGlbMagic = 0x46546C67;      // "glTF"
 constexpr uint32_t kGlbChunkJson = 0x4E4F534A;  // "JSON"
 constexpr uint32_t kGlbChunkBin = 0x004E4942;   // "BIN\0"
 
+constexpr int kByte = 5120;
 constexpr int kUnsignedByte = 5121;
+constexpr int kShort = 5122;
 constexpr int kUnsignedShort = 5123;
 constexpr int kUnsignedInt = 5125;
 constexpr int kFloat = 5126;
 
 constexpr int kModeTriangles = 4;
 
-const std::set<std::string> kAppliedExtensions = {"KHR_materials_emissive_strength", "KHR_lights_punctual"};
+const std::set<std::string> kAppliedExtensions = {
+    "KHR_materials_emissive_strength", "KHR_lights_punctual", "KHR_texture_transform", "KHR_mesh_quantization",
+    "KHR_materials_clearcoat",         "KHR_materials_specular", "KHR_materials_ior"};
+
+// The glTF sampler enums.
+constexpr int kNearest = 9728, kLinear = 9729;
+constexpr int kNearestMipmapNearest = 9984, kLinearMipmapNearest = 9985, kNearestMipmapLinear = 9986,
+              kLinearMipmapLinear = 9987;
+constexpr int kClampToEdge = 33071, kMirroredRepeat = 33648, kRepeat = 10497;
 
 uint32_t component_size(int type) {
     switch (type) {
-        case 5120: case kUnsignedByte: return 1;   // BYTE, UNSIGNED_BYTE
-        case 5122: case kUnsignedShort: return 2;  // SHORT, UNSIGNED_SHORT
+        case kByte: case kUnsignedByte: return 1;
+        case kShort: case kUnsignedShort: return 2;
         case kUnsignedInt: case kFloat: return 4;
         default: return 0;
     }
@@ -306,26 +336,35 @@ bool has_scheme(const std::string& uri) {
 
 // Where an accessor's elements lie, after every bound has been checked.
 struct AccessorView {
-    const uint8_t* data = nullptr;  // first element
+    const uint8_t* data = nullptr;  // first element; null: every element is zero (a sparse accessor without a bufferView)
     uint64_t stride = 0;            // bytes between elements
     uint64_t count = 0;
     int component_type = 0;
     uint32_t components = 0;
     bool normalized = false;
 
-    // Component c of element i as a float, normalized integers mapped to [0,1].
+    // Component c of element i as a float; normalized integers map to [0, 1] (unsigned) or
+    // [-1, 1] (signed, max(c / MAX, -1): glTF spec, "Animations"/KHR_mesh_quantization).
     float get(uint64_t i, uint32_t c) const {
-        const uint8_t* p = data + i * stride + c * component_size(component_type);
-        switch (component_type) {
+        if (!data) return 0.0f;
+        return value(data + i * stride + c * component_size(component_type), component_type, normalized);
+    }
+    static float value(const uint8_t* p, int type, bool normalized) {
+        switch (type) {
             case kFloat: return load_le<float>(p);
             case kUnsignedByte: return normalized ? load_le<uint8_t>(p) / 255.0f : load_le<uint8_t>(p);
             case kUnsignedShort: return normalized ? load_le<uint16_t>(p) / 65535.0f : load_le<uint16_t>(p);
+            case kByte: return normalized ? std::max(load_le<int8_t>(p) / 127.0f, -1.0f) : load_le<int8_t>(p);
+            case kShort: return normalized ? std::max(load_le<int16_t>(p) / 32767.0f, -1.0f) : load_le<int16_t>(p);
             default: return static_cast<float>(load_le<uint32_t>(p));
         }
     }
     uint32_t get_uint(uint64_t i) const {
-        const uint8_t* p = data + i * stride;
-        switch (component_type) {
+        if (!data) return 0;
+        return uint_value(data + i * stride, component_type);
+    }
+    static uint32_t uint_value(const uint8_t* p, int type) {
+        switch (type) {
             case kUnsignedByte: return load_le<uint8_t>(p);
             case kUnsignedShort: return load_le<uint16_t>(p);
             default: return load_le<uint32_t>(p);
@@ -333,17 +372,25 @@ struct AccessorView {
     }
 };
 
-// What an accessor may be for one use (POSITION, NORMAL, ...).
+// What an accessor may be for one use (POSITION, NORMAL, ...): its types, and the
+// (componentType, normalized) pairs allowed by the core spec and, when the file uses it, by
+// KHR_mesh_quantization.
 struct AccessorRule {
-    const char* type;                   // "SCALAR", "VEC2", "VEC3"
+    std::vector<const char*> types;                // "SCALAR", "VEC2", "VEC3", "VEC4"
     std::vector<std::pair<int, bool>> components;  // allowed (componentType, normalized) pairs
+    std::vector<std::pair<int, bool>> quantized;   // allowed in addition under KHR_mesh_quantization
 };
 
-const AccessorRule kRuleVec3Float{"VEC3", {{kFloat, false}}};
-const AccessorRule kRuleTexcoord{"VEC2", {{kFloat, false}, {kUnsignedByte, true}, {kUnsignedShort, true}}};
-const AccessorRule kRuleIndices{"SCALAR", {{kUnsignedByte, false}, {kUnsignedShort, false}, {kUnsignedInt, false}}};
-const AccessorRule kRuleColor3{"VEC3", {{kFloat, false}, {kUnsignedByte, true}, {kUnsignedShort, true}}};
-const AccessorRule kRuleColor4{"VEC4", {{kFloat, false}, {kUnsignedByte, true}, {kUnsignedShort, true}}};
+const AccessorRule kRulePosition{{"VEC3"}, {{kFloat, false}},
+                                 {{kByte, false}, {kByte, true}, {kUnsignedByte, false}, {kUnsignedByte, true},
+                                  {kShort, false}, {kShort, true}, {kUnsignedShort, false}, {kUnsignedShort, true}}};
+const AccessorRule kRuleNormal{{"VEC3"}, {{kFloat, false}}, {{kByte, true}, {kShort, true}}};
+const AccessorRule kRuleTangent{{"VEC4"}, {{kFloat, false}}, {{kByte, true}, {kShort, true}}};
+const AccessorRule kRuleTexcoord{{"VEC2"}, {{kFloat, false}, {kUnsignedByte, true}, {kUnsignedShort, true}},
+                                 {{kByte, false}, {kByte, true}, {kUnsignedByte, false}, {kShort, false}, {kShort, true},
+                                  {kUnsignedShort, false}}};
+const AccessorRule kRuleIndices{{"SCALAR"}, {{kUnsignedByte, false}, {kUnsignedShort, false}, {kUnsignedInt, false}}, {}};
+const AccessorRule kRuleColor{{"VEC3", "VEC4"}, {{kFloat, false}, {kUnsignedByte, true}, {kUnsignedShort, true}}, {}};
 
 class Loader {
 public:
@@ -381,6 +428,7 @@ public:
         check_asset();
         check_required_extensions();
         warn_unused_extensions();
+        quantization_ = declares_extension("KHR_mesh_quantization");
         buffers_.resize(top_array("buffers").size());
         external_hashes_.resize(buffers_.size());
         check_image_uris();
@@ -397,6 +445,12 @@ public:
                 hasher_.add_u64(i);
                 hasher_.add_u64(*external_hashes_[i]);
             }
+        // Then each image file read, in the order read (materials in file order).
+        for (const auto& [index, hash] : image_hashes_) {
+            hasher_.add_string("image");
+            hasher_.add_u64(index);
+            hasher_.add_u64(hash);
+        }
         scene_.content_hash = hasher_.hex();
         return std::move(scene_);
     }
@@ -416,6 +470,13 @@ private:
     std::optional<uint32_t> default_material_;
     std::set<std::string> camera_names_;
     std::set<std::string> light_names_;
+    bool quantization_ = false;  // KHR_mesh_quantization: more accessor component types
+    std::map<size_t, int> normal_sets_;  // material index -> uv set its normal map reads (tangents are made for it)
+    // Decoded images (by glTF image index) and textures made of them (by texture index, colour
+    // space), each read once however many materials use it.
+    std::vector<std::optional<Image8>> images_;
+    std::map<std::pair<uint64_t, bool>, std::shared_ptr<const Texture>> textures_;
+    std::vector<std::pair<uint64_t, uint64_t>> image_hashes_;  // (image index, hash) of image files read
 
     template <typename... Args>
     Error bad(const Args&... args) const {
@@ -597,11 +658,23 @@ private:
         return out;
     }
 
+    bool declares_extension(const char* name) const {
+        for (const char* key : {"extensionsUsed", "extensionsRequired"}) {
+            const json* list = find(doc_, key);
+            if (list && list->is_array())
+                for (const json& e : *list)
+                    if (e.is_string() && e.get<std::string>() == name) return true;
+        }
+        return false;
+    }
+
     void check_required_extensions() const {
         const std::string unknown = unapplied_extensions("extensionsRequired");
-        if (!unknown.empty())
-            throw bad("requires unsupported glTF extension(s): ", unknown,
-                      " (relit supports: KHR_materials_emissive_strength, KHR_lights_punctual)");
+        if (!unknown.empty()) {
+            std::string supported;
+            for (const std::string& e : kAppliedExtensions) supported += (supported.empty() ? "" : ", ") + e;
+            throw bad("requires unsupported glTF extension(s): ", unknown, " (relit supports: ", supported, ")");
+        }
     }
 
     // Extensions the file uses but does not require, and relit does not apply, are named in
@@ -629,12 +702,7 @@ private:
             if (!uri_json->is_string()) throw bad(where, ": 'uri' is not a string");
             const std::string& uri = uri_json->get_ref<const std::string&>();
             if (uri.rfind("data:", 0) == 0) {
-                const size_t comma = uri.find(',');
-                if (comma == std::string::npos || comma < 12 || uri.compare(comma - 7, 7, ";base64") != 0)
-                    throw bad(where, ": data URI is not base64 (expected 'data:<type>;base64,...')");
-                auto decoded = decode_base64(std::string_view(uri).substr(comma + 1));
-                if (!decoded) throw bad(where, ": data URI holds invalid base64");
-                data = std::move(*decoded);
+                data = data_uri_bytes(uri, where);
             } else {
                 const fs::path file = file_uri(uri, where);
                 data = read_file(file, path_ + ": " + where + " (URI '" + shown(uri) + "')");
@@ -666,8 +734,8 @@ private:
         return *file;
     }
 
-    // Images are not read (textures are not sampled yet), but their file URIs follow the
-    // buffers' rule all the same, so that a scene loads or not the same way once they are.
+    // Every image's file URI follows the buffers' rule, used by a material or not: a scene
+    // naming a file outside its folder is refused however it is used.
     void check_image_uris() const {
         const json& images = top_array("images");
         for (size_t i = 0; i < images.size(); ++i) {
@@ -682,36 +750,15 @@ private:
         }
     }
 
-    // Resolves and bounds-checks accessor `index` for one use. `who` names the use
-    // ("mesh 0 'Quad' primitive 1 POSITION").
-    AccessorView accessor(uint64_t index, const std::string& who, const AccessorRule& rule) {
-        const json& a = element("accessors", index, who);
-        const std::string where = "accessor " + std::to_string(index) + quoted_name(a) + " (" + who + ")";
-        if (find(a, "sparse")) throw bad(where, ": sparse accessors are not supported");
-        if (!find(a, "bufferView")) throw bad(where, ": accessors without a bufferView are not supported");
-
-        AccessorView v;
-        const uint64_t ct = get_uint(a, "componentType", where);
-        v.component_type = ct <= 0xFFFF ? static_cast<int>(ct) : 0;
-        const json* norm = find(a, "normalized");
-        if (norm && !norm->is_boolean()) throw bad(where, ": 'normalized' is not a boolean");
-        v.normalized = norm && norm->get<bool>();
-        const std::string type = get_string(a, "type", where);
-        if (type != rule.type) throw bad(where, ": type is ", shown(type), " but ", rule.type, " is required");
-        v.components = type == "SCALAR" ? 1 : type == "VEC2" ? 2 : type == "VEC3" ? 3 : 4;
-        bool allowed = false;
-        for (const auto& [t, n] : rule.components) allowed |= (t == v.component_type && n == v.normalized);
-        if (!allowed) {
-            std::string list;
-            for (const auto& [t, n] : rule.components)
-                list += (list.empty() ? "" : ", ") + std::string(n ? "normalized " : "") + component_name(t);
-            throw bad(where, ": componentType ", ct, " (", component_name(v.component_type), v.normalized ? ", normalized" : "",
-                      ") is not supported here (expected ", list, ")");
-        }
-        v.count = get_uint(a, "count", where);
-        const uint64_t offset = get_uint(a, "byteOffset", where, 0);
-
-        const uint64_t view_index = get_uint(a, "bufferView", where);
+    // Bytes [offset, offset + bytes) of bufferView `view_index`, checked against the view and
+    // its buffer; `stride` is the view's byteStride (0 when absent, checked to be a multiple
+    // of 4 in [4, 252]).
+    struct ViewBytes {
+        const uint8_t* data;
+        uint64_t length;  // of the view, from `offset`
+        uint64_t stride;
+    };
+    ViewBytes view_bytes(uint64_t view_index, uint64_t offset, const std::string& where) {
         const json& bv = element("bufferViews", view_index, where);
         const std::string view_where = "bufferView " + std::to_string(view_index) + quoted_name(bv) + " (used by " + where + ")";
         const uint64_t buffer_index = get_uint(bv, "buffer", view_where);
@@ -721,58 +768,177 @@ private:
         if (view_offset > buf.size() || view_length > buf.size() - view_offset)
             throw bad(view_where, ": bytes [", view_offset, ", ", view_offset + view_length, ") lie outside buffer ",
                       buffer_index, " (", buf.size(), " bytes)");
-
-        const uint64_t element_size = uint64_t{component_size(v.component_type)} * v.components;
-        v.stride = element_size;
-        if (const json* s = find(bv, "byteStride"); s) {
-            const uint64_t stride = get_uint(bv, "byteStride", view_where);
+        if (offset > view_length)
+            throw bad(where, ": byteOffset ", offset, " runs out of bounds of bufferView ", view_index, " (", view_length, " bytes)");
+        uint64_t stride = 0;
+        if (find(bv, "byteStride")) {
+            stride = get_uint(bv, "byteStride", view_where);
             if (stride < 4 || stride > 252 || stride % 4 != 0)
                 throw bad(view_where, ": byteStride ", stride, " is not a multiple of 4 in [4, 252]");
-            if (stride < element_size)
-                throw bad(where, ": byteStride ", stride, " of bufferView ", view_index, " is smaller than an element (",
-                          element_size, " bytes)");
-            v.stride = stride;
         }
-        if (v.count > 0) {
-            // Last byte read: offset + stride * (count - 1) + element_size, checked without overflow.
-            const bool fits = offset <= view_length && element_size <= view_length - offset &&
-                              (v.count - 1) <= (view_length - offset - element_size) / v.stride;
-            if (!fits)
-                throw bad(where, ": ", v.count, " elements of ", element_size, " bytes (stride ", v.stride, ") from byteOffset ",
-                          offset, " run out of bounds of bufferView ", view_index, " (", view_length, " bytes)");
+        return {buf.data() + view_offset + offset, view_length - offset, stride};
+    }
+
+    // Whether `count` elements of `size` bytes, `stride` apart, fit in `length` bytes (no overflow).
+    static bool elements_fit(uint64_t count, uint64_t size, uint64_t stride, uint64_t length) {
+        return count == 0 || (size <= length && (count - 1) <= (length - size) / stride);
+    }
+
+    // Resolves and bounds-checks accessor `index` for one use. `who` names the use
+    // ("mesh 0 'Quad' primitive 1 POSITION"). A sparse accessor is refused unless `sparse`
+    // is given: then its substitution is returned there (the dense view reads zeros where
+    // the accessor has no bufferView).
+    struct Sparse {
+        uint64_t count = 0;
+        const uint8_t* indices = nullptr;
+        int index_type = 0;
+        const uint8_t* values = nullptr;  // tightly packed elements
+    };
+    AccessorView accessor(uint64_t index, const std::string& who, const AccessorRule& rule, Sparse* sparse = nullptr) {
+        const json& a = element("accessors", index, who);
+        const std::string where = "accessor " + std::to_string(index) + quoted_name(a) + " (" + who + ")";
+        if (find(a, "sparse") && !sparse) throw bad(where, ": sparse accessors are not supported here");
+        if (!find(a, "bufferView") && !find(a, "sparse"))
+            throw bad(where, ": accessors without a bufferView (all zeros) are not supported here");
+
+        AccessorView v;
+        const uint64_t ct = get_uint(a, "componentType", where);
+        v.component_type = ct <= 0xFFFF ? static_cast<int>(ct) : 0;
+        const json* norm = find(a, "normalized");
+        if (norm && !norm->is_boolean()) throw bad(where, ": 'normalized' is not a boolean");
+        v.normalized = norm && norm->get<bool>();
+        const std::string type = get_string(a, "type", where);
+        if (std::none_of(rule.types.begin(), rule.types.end(), [&](const char* t) { return type == t; })) {
+            std::string list;
+            for (const char* t : rule.types) list += (list.empty() ? "" : " or ") + std::string(t);
+            throw bad(where, ": type is ", shown(type), " but ", list, " is required");
         }
-        v.data = buf.data() + view_offset + offset;
+        v.components = type == "SCALAR" ? 1 : type == "VEC2" ? 2 : type == "VEC3" ? 3 : 4;
+        auto listed = [&](const std::vector<std::pair<int, bool>>& pairs) {
+            return std::any_of(pairs.begin(), pairs.end(),
+                               [&](const auto& p) { return p.first == v.component_type && p.second == v.normalized; });
+        };
+        if (!listed(rule.components) && !(quantization_ && listed(rule.quantized))) {
+            std::string list;
+            auto add = [&](const std::vector<std::pair<int, bool>>& pairs) {
+                for (const auto& [t, n] : pairs)
+                    list += (list.empty() ? "" : ", ") + std::string(n ? "normalized " : "") + component_name(t);
+            };
+            add(rule.components);
+            if (quantization_) add(rule.quantized);
+            const bool needs_quantization = !quantization_ && listed(rule.quantized);
+            throw bad(where, ": componentType ", ct, " (", component_name(v.component_type), v.normalized ? ", normalized" : "",
+                      ") is not supported here (expected ", list, ")",
+                      needs_quantization ? "; it is allowed by KHR_mesh_quantization, which the file does not use" : "");
+        }
+        v.count = get_uint(a, "count", where);
+        const uint64_t element_size = uint64_t{component_size(v.component_type)} * v.components;
+        v.stride = element_size;
+        if (find(a, "bufferView")) {
+            const uint64_t view_index = get_uint(a, "bufferView", where);
+            const ViewBytes view = view_bytes(view_index, get_uint(a, "byteOffset", where, 0), where);
+            if (view.stride) {
+                if (view.stride < element_size)
+                    throw bad(where, ": byteStride ", view.stride, " of bufferView ", view_index,
+                              " is smaller than an element (", element_size, " bytes)");
+                v.stride = view.stride;
+            }
+            if (!elements_fit(v.count, element_size, v.stride, view.length))
+                throw bad(where, ": ", v.count, " elements of ", element_size, " bytes (stride ", v.stride,
+                          ") run out of bounds of bufferView ", view_index, " (", view.length, " bytes after byteOffset)");
+            v.data = view.data;
+        }
+        if (const json* sp = find(a, "sparse")) {
+            const std::string sw = where + " sparse";
+            if (!sp->is_object()) throw bad(sw, ": not an object");
+            Sparse& out = *sparse;
+            out.count = get_uint(*sp, "count", sw);
+            if (out.count == 0 || out.count > v.count)
+                throw bad(sw, ": count ", out.count, " is not in [1, ", v.count, "] (the accessor's count)");
+            const json* idx = find(*sp, "indices");
+            const json* val = find(*sp, "values");
+            if (!idx || !idx->is_object() || !val || !val->is_object()) throw bad(sw, ": 'indices' or 'values' is missing");
+            const uint64_t it = get_uint(*idx, "componentType", sw + " indices");
+            if (it != kUnsignedByte && it != kUnsignedShort && it != kUnsignedInt)
+                throw bad(sw, " indices: componentType ", it, " is not UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+            out.index_type = static_cast<int>(it);
+            const ViewBytes iv = view_bytes(get_uint(*idx, "bufferView", sw + " indices"),
+                                            get_uint(*idx, "byteOffset", sw + " indices", 0), sw + " indices");
+            const ViewBytes vv = view_bytes(get_uint(*val, "bufferView", sw + " values"),
+                                            get_uint(*val, "byteOffset", sw + " values", 0), sw + " values");
+            const uint64_t isize = component_size(out.index_type);
+            if (!elements_fit(out.count, isize, isize, iv.length))
+                throw bad(sw, ": ", out.count, " indices run out of bounds of their bufferView");
+            if (!elements_fit(out.count, element_size, element_size, vv.length))
+                throw bad(sw, ": ", out.count, " values run out of bounds of their bufferView");
+            out.indices = iv.data;
+            out.values = vv.data;
+            for (uint64_t k = 0; k < out.count; ++k) {
+                const uint32_t target = AccessorView::uint_value(out.indices + k * isize, out.index_type);
+                if (target >= v.count)
+                    throw bad(sw, ": index ", target, " (element ", k, ") is out of range (", v.count, " elements)");
+            }
+        }
         return v;
     }
 
-    std::vector<glm::vec3> read_vec3(uint64_t index, const std::string& who) {
-        const AccessorView v = accessor(index, who, kRuleVec3Float);
-        std::vector<glm::vec3> out(v.count);
-        for (uint64_t i = 0; i < v.count; ++i) out[i] = {v.get(i, 0), v.get(i, 1), v.get(i, 2)};
+    // An attribute accessor as `components` floats per element, sparse substitutions applied.
+    std::vector<float> read_floats(uint64_t index, const std::string& who, const AccessorRule& rule, uint32_t* components = nullptr) {
+        Sparse sparse;
+        const AccessorView v = accessor(index, who, rule, &sparse);
+        std::vector<float> out(v.count * v.components);
+        for (uint64_t i = 0; i < v.count; ++i)
+            for (uint32_t c = 0; c < v.components; ++c) out[i * v.components + c] = v.get(i, c);
+        const uint64_t isize = component_size(sparse.index_type);
+        const uint64_t csize = component_size(v.component_type);
+        for (uint64_t k = 0; k < sparse.count; ++k) {
+            const uint64_t i = AccessorView::uint_value(sparse.indices + k * isize, sparse.index_type);
+            for (uint32_t c = 0; c < v.components; ++c)
+                out[i * v.components + c] =
+                    AccessorView::value(sparse.values + (k * v.components + c) * csize, v.component_type, v.normalized);
+        }
+        if (components) *components = v.components;
+        return out;
+    }
+
+    std::vector<glm::vec3> read_vec3(uint64_t index, const std::string& who, const AccessorRule& rule) {
+        const std::vector<float> f = read_floats(index, who, rule);
+        std::vector<glm::vec3> out(f.size() / 3);
+        for (size_t i = 0; i < out.size(); ++i) out[i] = {f[3 * i], f[3 * i + 1], f[3 * i + 2]};
+        return out;
+    }
+
+    std::vector<glm::vec4> read_vec4(uint64_t index, const std::string& who, const AccessorRule& rule) {
+        const std::vector<float> f = read_floats(index, who, rule);
+        std::vector<glm::vec4> out(f.size() / 4);
+        for (size_t i = 0; i < out.size(); ++i) out[i] = {f[4 * i], f[4 * i + 1], f[4 * i + 2], f[4 * i + 3]};
         return out;
     }
 
     std::vector<glm::vec2> read_texcoord(uint64_t index, const std::string& who) {
-        const AccessorView v = accessor(index, who, kRuleTexcoord);
-        std::vector<glm::vec2> out(v.count);
-        for (uint64_t i = 0; i < v.count; ++i) out[i] = {v.get(i, 0), v.get(i, 1)};
+        const std::vector<float> f = read_floats(index, who, kRuleTexcoord);
+        std::vector<glm::vec2> out(f.size() / 2);
+        for (size_t i = 0; i < out.size(); ++i) out[i] = {f[2 * i], f[2 * i + 1]};
         return out;
     }
 
-    // COLOR_0's alpha per vertex (VEC4), or empty for a VEC3 colour (alpha 1). Each alpha is
-    // checked to be in [0, 1] (normalized integers are; a float may not be).
-    std::vector<float> read_vertex_alpha(uint64_t index, const std::string& who) {
-        const json& a = element("accessors", index, who);
-        const bool rgba = find(a, "type") && a["type"].is_string() && a["type"].get<std::string>() == "VEC4";
-        const AccessorView v = accessor(index, who, rgba ? kRuleColor4 : kRuleColor3);
-        if (!rgba) return {};
-        std::vector<float> out(v.count);
-        for (uint64_t i = 0; i < v.count; ++i) {
-            out[i] = v.get(i, 3);
-            if (!(out[i] >= 0.0f && out[i] <= 1.0f))
-                throw bad("accessor ", index, " (", who, "): alpha ", out[i], " of element ", i, " is outside [0, 1]");
+    // COLOR_0 per vertex: its rgb, and its alpha (empty for a VEC3 colour: alpha 1). Each value
+    // is checked to be in [0, 1] (normalized integers are; a float may not be).
+    void read_vertex_colors(uint64_t index, const std::string& who, std::vector<glm::vec3>& rgb, std::vector<float>& alpha) {
+        uint32_t n = 0;
+        const std::vector<float> f = read_floats(index, who, kRuleColor, &n);
+        const size_t count = n ? f.size() / n : 0;
+        for (size_t k = 0; k < f.size(); ++k)
+            if (!(f[k] >= 0.0f && f[k] <= 1.0f))
+                throw bad("accessor ", index, " (", who, "): ", (k % n == 3 ? "alpha " : "colour component "), f[k],
+                          " of element ", k / n, " is outside [0, 1]");
+        rgb.resize(count);
+        for (size_t i = 0; i < count; ++i) rgb[i] = {f[i * n], f[i * n + 1], f[i * n + 2]};
+        alpha.clear();
+        if (n == 4) {
+            alpha.resize(count);
+            for (size_t i = 0; i < count; ++i) alpha[i] = f[i * n + 3];
         }
-        return out;
     }
 
     std::vector<uint32_t> read_indices(uint64_t index, const std::string& who) {
@@ -792,16 +958,183 @@ private:
         return static_cast<float>(x);
     }
 
-    // The mapping documented at the top of this file.
-    static SurfaceParams map_metallic_roughness(glm::vec3 base, float metallic, float rough, glm::vec3 emissive) {
+    // ---- images and textures ---------------------------------------------------------
+
+    // The bytes of a base64 data: URI; `where` names its owner.
+    std::vector<uint8_t> data_uri_bytes(const std::string& uri, const std::string& where) const {
+        const size_t comma = uri.find(',');
+        if (comma == std::string::npos || comma < 12 || uri.compare(comma - 7, 7, ";base64") != 0)
+            throw bad(where, ": data URI is not base64 (expected 'data:<type>;base64,...')");
+        auto decoded = decode_base64(std::string_view(uri).substr(comma + 1));
+        if (!decoded) throw bad(where, ": data URI holds invalid base64");
+        return std::move(*decoded);
+    }
+
+    // Image `index` decoded, from a data: URI, a file beside the scene (inside the allowed
+    // folder, as buffers), or a bufferView (.glb). Messages name the image and its file.
+    const Image8& image(uint64_t index, const std::string& who) {
+        const json& im = element("images", index, who);
+        images_.resize(top_array("images").size());
+        if (images_[index]) return *images_[index];
+        const std::string where = "image " + std::to_string(index) + quoted_name(im);
+        std::string label = path_ + ": " + where;
+        std::vector<uint8_t> bytes;
+        if (const json* uri = find(im, "uri")) {
+            if (!uri->is_string()) throw bad(where, ": 'uri' is not a string");
+            const std::string& u = uri->get_ref<const std::string&>();
+            if (u.rfind("data:", 0) == 0) {
+                bytes = data_uri_bytes(u, where);
+            } else {
+                const fs::path file = file_uri(u, where);
+                label += " (file '" + shown(u) + "')";
+                bytes = read_file(file, label);
+                ContentHasher h;
+                h.add_u64(bytes.size());
+                h.add(bytes.data(), bytes.size());
+                image_hashes_.emplace_back(index, h.value());
+            }
+        } else if (find(im, "bufferView")) {
+            const ViewBytes view = view_bytes(get_uint(im, "bufferView", where), 0, where);
+            bytes.assign(view.data, view.data + view.length);
+        } else {
+            throw bad(where, ": has neither 'uri' nor 'bufferView'");
+        }
+        images_[index] = decode_image(bytes.data(), bytes.size(), label);
+        return *images_[index];
+    }
+
+    static Wrap wrap_mode(uint64_t v, bool& ok) {
+        ok = true;
+        switch (v) {
+            case kRepeat: return Wrap::Repeat;
+            case kClampToEdge: return Wrap::Clamp;
+            case kMirroredRepeat: return Wrap::Mirror;
+            default: ok = false; return Wrap::Repeat;
+        }
+    }
+
+    // A texture's sampler; without one (or without minFilter) minification is trilinear, the
+    // glTF spec leaving the choice to the implementation.
+    Sampler sampler_of(const json& texture, const std::string& where) const {
+        Sampler s;
+        if (!find(texture, "sampler")) return s;
+        const uint64_t index = get_uint(texture, "sampler", where);
+        const json& sm = element("samplers", index, where);
+        const std::string sw = "sampler " + std::to_string(index) + quoted_name(sm) + " (" + where + ")";
+        bool ok = true;
+        const uint64_t ws = get_uint(sm, "wrapS", sw, kRepeat), wt = get_uint(sm, "wrapT", sw, kRepeat);
+        s.wrap_s = wrap_mode(ws, ok);
+        if (!ok) throw bad(sw, ": wrapS ", ws, " is not 33071, 33648 or 10497");
+        s.wrap_t = wrap_mode(wt, ok);
+        if (!ok) throw bad(sw, ": wrapT ", wt, " is not 33071, 33648 or 10497");
+        if (find(sm, "magFilter")) {
+            const uint64_t f = get_uint(sm, "magFilter", sw);
+            if (f != kNearest && f != kLinear) throw bad(sw, ": magFilter ", f, " is not 9728 or 9729");
+            s.mag = f == kNearest ? Filter::Nearest : Filter::Linear;
+        }
+        if (find(sm, "minFilter")) {
+            const uint64_t f = get_uint(sm, "minFilter", sw);
+            switch (f) {
+                case kNearest: s.min = Filter::Nearest; s.mipmaps = false; break;
+                case kLinear: s.min = Filter::Linear; s.mipmaps = false; break;
+                case kNearestMipmapNearest: s.min = Filter::Nearest; s.mip = Filter::Nearest; break;
+                case kLinearMipmapNearest: s.min = Filter::Linear; s.mip = Filter::Nearest; break;
+                case kNearestMipmapLinear: s.min = Filter::Nearest; s.mip = Filter::Linear; break;
+                case kLinearMipmapLinear: s.min = Filter::Linear; s.mip = Filter::Linear; break;
+                default: throw bad(sw, ": minFilter ", f, " is not one of 9728, 9729, 9984-9987");
+            }
+        }
+        return s;
+    }
+
+    // Texture `index` ready for lookups in one colour space; null (warned) when it has no
+    // image relit can read.
+    std::shared_ptr<const Texture> texture(uint64_t index, bool srgb, const std::string& who) {
+        const auto key = std::make_pair(index, srgb);
+        if (auto it = textures_.find(key); it != textures_.end()) return it->second;
+        const json& t = element("textures", index, who);
+        const std::string where = "texture " + std::to_string(index) + quoted_name(t) + " (" + who + ")";
+        std::shared_ptr<const Texture> tex;
+        if (!find(t, "source")) {
+            // Its image is only in an extension (KTX2, WebP) relit does not read.
+            warn(where, ": no PNG or JPEG 'source'; the texture is not applied");
+        } else {
+            const Image8& img = image(get_uint(t, "source", where), where);
+            tex = std::make_shared<const Texture>(img, srgb, sampler_of(t, where));
+        }
+        textures_[key] = tex;
+        return tex;
+    }
+
+    // A material's texture reference {index, texCoord, KHR_texture_transform}; an empty slot
+    // when absent or unusable (warned).
+    TextureSlot texture_info(const json& owner, const char* key, bool srgb, const std::string& where) {
+        const json* info = find(owner, key);
+        if (!info) return {};
+        const std::string w = where + " " + key;
+        if (!info->is_object()) throw bad(w, ": not an object");
+        TextureSlot slot;
+        uint64_t texcoord = get_uint(*info, "texCoord", w, 0);
+        const json& ext = get_object(*info, "extensions", w);
+        if (find(ext, "KHR_texture_transform")) {
+            const json& tt = get_object(ext, "KHR_texture_transform", w + " extensions");
+            const std::string tw = w + " KHR_texture_transform";
+            glm::vec2 offset(0.0f), scale(1.0f);
+            if (auto o = get_numbers(tt, "offset", 2, tw)) offset = {float((*o)[0]), float((*o)[1])};
+            if (auto sc = get_numbers(tt, "scale", 2, tw)) scale = {float((*sc)[0]), float((*sc)[1])};
+            const float rotation = float(get_number(tt, "rotation", tw, 0.0));
+            if (!std::isfinite(offset.x + offset.y + scale.x + scale.y + rotation))
+                throw bad(tw, ": offset, rotation and scale must be finite");
+            slot.transform = texture_transform(offset, rotation, scale);
+            texcoord = get_uint(tt, "texCoord", tw, texcoord);
+        }
+        if (texcoord > 1) {
+            warn(w, ": texCoord ", texcoord, " (relit reads TEXCOORD_0 and TEXCOORD_1); the texture is not applied");
+            return {};
+        }
+        slot.texcoord = int(texcoord);
+        slot.texture = texture(get_uint(*info, "index", w), srgb, w);
+        return slot;
+    }
+
+    // The mapping documented at the top of this file and in docs/textures.md. `f0` is the
+    // dielectric reflectance at normal incidence (0.04: IOR 1.5).
+    static SurfaceParams map_metallic_roughness(glm::vec3 base, float metallic, float rough, glm::vec3 emissive,
+                                                glm::vec3 f0 = glm::vec3(0.04f)) {
         SurfaceParams p;
         p.Kd = base * (1.0f - metallic);
-        p.Ks = glm::mix(glm::vec3(0.04f), base, metallic);
+        p.Ks = glm::mix(f0, base, metallic);
         p.rough = rough;
         p.Kr = p.Ks * (1.0f - rough) * (1.0f - rough);
         p.Ke = emissive;
         return p;
     }
+
+    // A glTF material's factors and textures, evaluated per shading point.
+    struct Pbr {
+        glm::vec3 base{1.0f};
+        float metallic = 1.0f, rough = 1.0f;
+        glm::vec3 emissive{0.0f};
+        glm::vec3 f0{0.04f};  // dielectric F0: KHR_materials_ior, KHR_materials_specular
+        TextureSlot base_tex, mr_tex, emissive_tex, specular_tex, specular_color_tex;
+
+        SurfaceParams at(const ShadingPoint& sp) const {
+            glm::vec3 b = base * sp.color;
+            if (base_tex) b *= glm::vec3(sample(base_tex, sp));
+            float m = metallic, r = rough;
+            if (mr_tex) {
+                const glm::vec4 t = sample(mr_tex, sp);
+                r *= t.g;  // glTF: roughness in G, metalness in B
+                m *= t.b;
+            }
+            glm::vec3 f = f0;
+            if (specular_tex) f *= sample(specular_tex, sp).a;
+            if (specular_color_tex) f = glm::min(f * glm::vec3(sample(specular_color_tex, sp)), glm::vec3(1.0f));
+            glm::vec3 e = emissive;
+            if (emissive_tex) e *= glm::vec3(sample(emissive_tex, sp));
+            return map_metallic_roughness(b, m, r, e, f);
+        }
+    };
 
     void load_materials() {
         const json& mats = top_array("materials");
@@ -810,14 +1143,16 @@ private:
             const std::string where = "material " + std::to_string(i) + quoted_name(m);
             const json& pbr = get_object(m, "pbrMetallicRoughness", where);
             const std::string pbr_where = where + " pbrMetallicRoughness";
-            glm::vec3 base(1.0f);
+            auto pattern = std::make_shared<Pbr>();
             float opacity = 1.0f;
             if (auto c = get_numbers(pbr, "baseColorFactor", 4, pbr_where)) {
-                for (int k = 0; k < 3; ++k) base[k] = factor01((*c)[k], pbr_where, "baseColorFactor component");
+                for (int k = 0; k < 3; ++k) pattern->base[k] = factor01((*c)[k], pbr_where, "baseColorFactor component");
                 opacity = factor01((*c)[3], pbr_where, "baseColorFactor alpha");
             }
-            const float metallic = factor01(get_number(pbr, "metallicFactor", pbr_where, 1.0), pbr_where, "metallicFactor");
-            const float rough = factor01(get_number(pbr, "roughnessFactor", pbr_where, 1.0), pbr_where, "roughnessFactor");
+            pattern->metallic = factor01(get_number(pbr, "metallicFactor", pbr_where, 1.0), pbr_where, "metallicFactor");
+            pattern->rough = factor01(get_number(pbr, "roughnessFactor", pbr_where, 1.0), pbr_where, "roughnessFactor");
+            pattern->base_tex = texture_info(pbr, "baseColorTexture", true, pbr_where);
+            pattern->mr_tex = texture_info(pbr, "metallicRoughnessTexture", false, pbr_where);
             glm::vec3 emissive(0.0f);
             if (auto e = get_numbers(m, "emissiveFactor", 3, where))
                 for (int k = 0; k < 3; ++k) emissive[k] = factor01((*e)[k], where, "emissiveFactor component");
@@ -828,10 +1163,17 @@ private:
                 warn(where, ": emissiveStrength ", strength, " is not a finite value >= 0; using 1");
                 strength = 1.0;
             }
+            pattern->emissive = emissive * static_cast<float>(strength);
+            pattern->emissive_tex = texture_info(m, "emissiveTexture", true, where);
+            load_specular(*pattern, ext, where);
+
             std::string name = name_of(m);
             if (name.empty()) name = "material" + std::to_string(i);
-            Material material =
-                constant_material(name, map_metallic_roughness(base, metallic, rough, emissive * static_cast<float>(strength)));
+            Material material;
+            material.name = name;
+            material.layers.push_back(Layer{name, LayerBlend::Over, [pattern](const ShadingPoint& sp) { return pattern->at(sp); }, {}});
+            add_clearcoat(material, ext, where);
+            add_normal_and_occlusion(material, m, where);
             material.opacity = opacity;
             if (find(m, "alphaMode")) {
                 const std::string mode = get_string(m, "alphaMode", where);
@@ -844,14 +1186,99 @@ private:
                 if (!(cutoff >= 0.0) || !std::isfinite(cutoff)) throw bad(where, ": alphaCutoff ", cutoff, " is not a finite value >= 0");
                 material.alpha_cutoff = static_cast<float>(cutoff);
             }
+            if (!material.opaque() && pattern->base_tex) {
+                const TextureSlot slot = pattern->base_tex;
+                material.alpha = [slot](const ShadingPoint& sp) { return sample(slot, sp).a; };
+            }
             scene_.materials.push_back(std::move(material));
+        }
+    }
+
+    // KHR_materials_ior and KHR_materials_specular set the dielectric F0:
+    // ((ior - 1) / (ior + 1))^2 * specularColor * specular, capped at 1 (docs/textures.md).
+    void load_specular(Pbr& p, const json& ext, const std::string& where) {
+        if (find(ext, "KHR_materials_ior")) {
+            const std::string w = where + " KHR_materials_ior";
+            const double ior = get_number(get_object(ext, "KHR_materials_ior", where), "ior", w, 1.5);
+            if (!(ior >= 1.0 || ior == 0.0) || !std::isfinite(ior)) throw bad(w, ": ior ", ior, " is not 0 or >= 1");
+            const double r = ior == 0.0 ? 1.0 : (ior - 1.0) / (ior + 1.0);  // ior 0: the spec's "infinitely reflective"
+            p.f0 = glm::vec3(float(r * r));
+        }
+        if (!find(ext, "KHR_materials_specular")) return;
+        const json& sp = get_object(ext, "KHR_materials_specular", where);
+        const std::string w = where + " KHR_materials_specular";
+        const float specular = factor01(get_number(sp, "specularFactor", w, 1.0), w, "specularFactor");
+        glm::vec3 color(1.0f);
+        if (auto c = get_numbers(sp, "specularColorFactor", 3, w))
+            for (int k = 0; k < 3; ++k) {
+                if (!((*c)[k] >= 0.0) || !std::isfinite((*c)[k])) throw bad(w, ": specularColorFactor ", (*c)[k], " is not >= 0");
+                color[k] = float((*c)[k]);
+            }
+        p.f0 = glm::min(p.f0 * color, glm::vec3(1.0f)) * specular;
+        p.specular_tex = texture_info(sp, "specularTexture", false, w);
+        p.specular_color_tex = texture_info(sp, "specularColorTexture", true, w);
+    }
+
+    // KHR_materials_clearcoat becomes an "add" layer (material.hpp): a dielectric coat (F0 0.04)
+    // with its own roughness, covering clearcoatFactor * clearcoatTexture.r of the surface.
+    // The coat's own normal map (clearcoatNormalTexture) is not applied.
+    void add_clearcoat(Material& material, const json& ext, const std::string& where) {
+        if (!find(ext, "KHR_materials_clearcoat")) return;
+        const json& cc = get_object(ext, "KHR_materials_clearcoat", where);
+        const std::string w = where + " KHR_materials_clearcoat";
+        const float factor = factor01(get_number(cc, "clearcoatFactor", w, 0.0), w, "clearcoatFactor");
+        const float rough = factor01(get_number(cc, "clearcoatRoughnessFactor", w, 0.0), w, "clearcoatRoughnessFactor");
+        const TextureSlot factor_tex = texture_info(cc, "clearcoatTexture", false, w);
+        const TextureSlot rough_tex = texture_info(cc, "clearcoatRoughnessTexture", false, w);
+        if (find(cc, "clearcoatNormalTexture")) warn(w, ": clearcoatNormalTexture is not applied (the coat uses the base normal)");
+        if (factor <= 0.0f) return;
+        Layer coat;
+        coat.name = material.name + "/clearcoat";
+        coat.blend = LayerBlend::Add;
+        coat.params = [rough, rough_tex](const ShadingPoint& sp) {
+            const float r = rough_tex ? rough * sample(rough_tex, sp).g : rough;
+            return map_metallic_roughness(glm::vec3(0.0f), 0.0f, r, glm::vec3(0.0f));  // Kd 0, Ks 0.04
+        };
+        coat.mask = [factor, factor_tex](const ShadingPoint& sp) { return factor_tex ? factor * sample(factor_tex, sp).r : factor; };
+        material.layers.push_back(std::move(coat));
+    }
+
+    // normalTexture (tangent space, with `scale`) and occlusionTexture (with `strength`).
+    void add_normal_and_occlusion(Material& material, const json& m, const std::string& where) {
+        const TextureSlot normal = texture_info(m, "normalTexture", false, where);
+        if (normal) {
+            const float scale = float(get_number(get_object(m, "normalTexture", where), "scale", where + " normalTexture", 1.0));
+            material.normal = [normal, scale](const ShadingPoint& sp) {
+                if (sp.T == glm::vec3(0.0f)) return sp.N;  // no tangent frame
+                glm::vec3 t = glm::vec3(sample(normal, sp)) * 2.0f - 1.0f;
+                t.x *= scale;
+                t.y *= scale;
+                const glm::vec3 n = sp.T * t.x + sp.B * t.y + sp.N * t.z;
+                const float len = glm::length(n);
+                return len > 0.0f && std::isfinite(len) ? n / len : sp.N;
+            };
+            normal_sets_[scene_.materials.size()] = normal.texcoord;
+        }
+        const TextureSlot occlusion = texture_info(m, "occlusionTexture", false, where);
+        if (occlusion) {
+            const float strength = factor01(
+                get_number(get_object(m, "occlusionTexture", where), "strength", where + " occlusionTexture", 1.0), where,
+                "occlusionTexture strength");
+            material.occlusion = [occlusion, strength](const ShadingPoint& sp) {
+                return 1.0f + strength * (sample(occlusion, sp).r - 1.0f);
+            };
         }
     }
 
     uint32_t default_material() {
         if (!default_material_) {
             default_material_ = static_cast<uint32_t>(scene_.materials.size());
-            scene_.materials.push_back(constant_material("default", map_metallic_roughness(glm::vec3(1.0f), 1.0f, 1.0f, glm::vec3(0.0f))));
+            // The glTF default material (base 1, metallic 1, roughness 1), vertex colours applied.
+            auto pattern = std::make_shared<const Pbr>();
+            Material m;
+            m.name = "default";
+            m.layers.push_back(Layer{m.name, LayerBlend::Over, [pattern](const ShadingPoint& sp) { return pattern->at(sp); }, {}});
+            scene_.materials.push_back(std::move(m));
         }
         return *default_material_;
     }
@@ -994,26 +1421,34 @@ private:
             }
             Mesh m;
             m.name = base + "/" + std::to_string(p);
-            m.positions = read_vec3(get_uint(attrs, "POSITION", where), mesh_where + " primitive " + std::to_string(p) + " POSITION");
+            const std::string attr_where = mesh_where + " primitive " + std::to_string(p) + " ";
+            m.positions = read_vec3(get_uint(attrs, "POSITION", where), attr_where + "POSITION", kRulePosition);
             const size_t n = m.positions.size();
             if (n > UINT32_MAX) throw bad(where, ": ", n, " vertices is more than 32-bit indices can address");
             if (find(attrs, "NORMAL")) {
                 const uint64_t ai = get_uint(attrs, "NORMAL", where);
-                m.normals = read_vec3(ai, mesh_where + " primitive " + std::to_string(p) + " NORMAL");
+                m.normals = read_vec3(ai, attr_where + "NORMAL", kRuleNormal);
                 if (m.normals.size() != n)
                     throw bad(where, ": NORMAL accessor ", ai, " has ", m.normals.size(), " elements but POSITION has ", n);
             }
-            if (find(attrs, "TEXCOORD_0")) {
-                const uint64_t ai = get_uint(attrs, "TEXCOORD_0", where);
-                m.uvs = read_texcoord(ai, mesh_where + " primitive " + std::to_string(p) + " TEXCOORD_0");
-                if (m.uvs.size() != n)
-                    throw bad(where, ": TEXCOORD_0 accessor ", ai, " has ", m.uvs.size(), " elements but POSITION has ", n);
+            for (const char* set : {"TEXCOORD_0", "TEXCOORD_1"}) {
+                if (!find(attrs, set)) continue;
+                const uint64_t ai = get_uint(attrs, set, where);
+                std::vector<glm::vec2>& uvs = set[9] == '0' ? m.uvs : m.uvs1;
+                uvs = read_texcoord(ai, attr_where + set);
+                if (uvs.size() != n) throw bad(where, ": ", set, " accessor ", ai, " has ", uvs.size(), " elements but POSITION has ", n);
             }
             if (find(attrs, "COLOR_0")) {
                 const uint64_t ai = get_uint(attrs, "COLOR_0", where);
-                m.alphas = read_vertex_alpha(ai, mesh_where + " primitive " + std::to_string(p) + " COLOR_0");
-                if (!m.alphas.empty() && m.alphas.size() != n)
-                    throw bad(where, ": COLOR_0 accessor ", ai, " has ", m.alphas.size(), " elements but POSITION has ", n);
+                read_vertex_colors(ai, attr_where + "COLOR_0", m.colors, m.alphas);
+                if (m.colors.size() != n)
+                    throw bad(where, ": COLOR_0 accessor ", ai, " has ", m.colors.size(), " elements but POSITION has ", n);
+            }
+            if (find(attrs, "TANGENT")) {
+                const uint64_t ai = get_uint(attrs, "TANGENT", where);
+                m.tangents = read_vec4(ai, attr_where + "TANGENT", kRuleTangent);
+                if (m.tangents.size() != n)
+                    throw bad(where, ": TANGENT accessor ", ai, " has ", m.tangents.size(), " elements but POSITION has ", n);
             }
             if (find(prim, "indices")) {
                 const uint64_t ai = get_uint(prim, "indices", where);
@@ -1057,9 +1492,25 @@ private:
                 warn(where, ": a NORMAL is zero or not finite; the primitive uses geometric normals");
                 m.normals.clear();
             }
+            // Tangents go with the model matrix (they lie along the surface); a mirroring
+            // transform flips the handedness, as it flips cross(normal, tangent).
+            for (glm::vec4& t : m.tangents) {
+                const glm::dvec3 d = linear * glm::dvec3(t);
+                const double len = glm::length(d);
+                const float w = (t.w < 0.0f ? -1.0f : 1.0f) * (det < 0.0 ? -1.0f : 1.0f);
+                t = len > 0.0 && std::isfinite(len) ? glm::vec4(glm::vec3(d / len), w) : glm::vec4(0.0f, 0.0f, 0.0f, w);
+            }
             // A mirroring transform turns counter-clockwise triangles clockwise: swap two corners.
             if (det < 0.0)
                 for (size_t k = 0; k + 2 < m.indices.size(); k += 3) std::swap(m.indices[k + 1], m.indices[k + 2]);
+            if (m.tangents.empty()) {
+                auto set = normal_sets_.find(m.material);
+                if (set != normal_sets_.end()) {
+                    const std::vector<glm::vec2>& uvs = set->second == 1 ? m.uvs1 : m.uvs;
+                    if (uvs.empty()) warn(where, ": its material's normal map reads TEXCOORD_", set->second, ", which the primitive lacks; not applied");
+                    else m.tangents = generate_tangents(m.positions, m.normals, uvs, m.indices);
+                }
+            }
             scene_.meshes.push_back(std::move(m));
         }
     }

@@ -10,6 +10,14 @@ float luminance(const glm::vec3& c) { return 0.2126f * c.r + 0.7152f * c.g + 0.0
 
 }  // namespace
 
+glm::vec4 sample(const TextureSlot& slot, const ShadingPoint& sp) {
+    const int set = slot.texcoord == 1 ? 1 : 0;
+    const glm::vec2 uv = set == 1 ? sp.uv1 : sp.uv;
+    const glm::mat2 linear(slot.transform);
+    const glm::vec2 at = glm::vec2(slot.transform * glm::vec3(uv, 1.0f));
+    return slot.texture->sample(at, linear * sp.duv[set][0], linear * sp.duv[set][1]);
+}
+
 float Material::alpha_at(float vertex_alpha) const {
     const float a = std::clamp(opacity * vertex_alpha, 0.0f, 1.0f);
     switch (alpha_mode) {

@@ -72,17 +72,21 @@ inline uint32_t pixel_hash(uint32_t v) {
 // What a shadow ray's filter needs of a mesh that does not cover everything behind it
 // (Material::alpha_at; docs/shadows.md, "Transparency").
 struct AlphaGeometry {
-    Material material;  // its alpha mode, opacity and cutoff (no layers)
+    Material material;  // its alpha mode, opacity, cutoff and alpha pattern (no layers)
     std::vector<uint32_t> indices;
-    std::vector<float> alphas;  // per vertex, or empty
+    std::vector<float> alphas;          // per vertex, or empty
+    std::vector<glm::vec2> uvs, uvs1;   // kept where the material has an alpha pattern (a texture)
 
     float alpha(uint32_t prim, float u, float v) const {
-        float va = 1.0f;
-        if (!alphas.empty()) {
-            const uint32_t* t = &indices[3 * size_t(prim)];
-            va = (1.0f - u - v) * alphas[t[0]] + u * alphas[t[1]] + v * alphas[t[2]];
-        }
-        return material.alpha_at(va);
+        const uint32_t* t = &indices[3 * size_t(prim)];
+        const float w = 1.0f - u - v;
+        const float va = alphas.empty() ? 1.0f : w * alphas[t[0]] + u * alphas[t[1]] + v * alphas[t[2]];
+        if (!material.alpha) return material.alpha_at(va);
+        // The pattern at the hit, read at the texture's finest level (a shadow ray has no footprint).
+        ShadingPoint sp;
+        if (!uvs.empty()) sp.uv = w * uvs[t[0]] + u * uvs[t[1]] + v * uvs[t[2]];
+        if (!uvs1.empty()) sp.uv1 = w * uvs1[t[0]] + u * uvs1[t[1]] + v * uvs1[t[2]];
+        return material.coverage(sp, va);
     }
 };
 

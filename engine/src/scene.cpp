@@ -46,6 +46,12 @@ void Scene::validate(const std::string& where) const {
             throw fail(ErrorKind::Format, what, ": ", m.uvs.size(), " uvs for ", m.positions.size(), " positions");
         if (!m.alphas.empty() && m.alphas.size() != m.positions.size())
             throw fail(ErrorKind::Format, what, ": ", m.alphas.size(), " vertex alphas for ", m.positions.size(), " positions");
+        if (!m.uvs1.empty() && m.uvs1.size() != m.positions.size())
+            throw fail(ErrorKind::Format, what, ": ", m.uvs1.size(), " second-set uvs for ", m.positions.size(), " positions");
+        if (!m.colors.empty() && m.colors.size() != m.positions.size())
+            throw fail(ErrorKind::Format, what, ": ", m.colors.size(), " vertex colours for ", m.positions.size(), " positions");
+        if (!m.tangents.empty() && m.tangents.size() != m.positions.size())
+            throw fail(ErrorKind::Format, what, ": ", m.tangents.size(), " tangents for ", m.positions.size(), " positions");
         for (uint32_t idx : m.indices)
             if (idx >= m.positions.size())
                 throw fail(ErrorKind::Format, what, ": index ", idx, " out of range (", m.positions.size(), " vertices)");
@@ -123,6 +129,56 @@ Scene load_scene(const std::string& spec, const std::string& allowed_dir) {
     };
     if (ends_with(".gltf") || ends_with(".glb")) return load_gltf(spec, allowed_dir);
     throw fail(ErrorKind::InvalidArgument, "scene '", shown(spec), "': expected 'demo' or a .gltf/.glb file");
+}
+
+std::vector<glm::vec4> generate_tangents(const std::vector<glm::vec3>& positions, const std::vector<glm::vec3>& normals,
+                                         const std::vector<glm::vec2>& uvs, const std::vector<uint32_t>& indices) {
+    const size_t n = positions.size();
+    std::vector<glm::dvec3> tan(n, glm::dvec3(0.0)), bit(n, glm::dvec3(0.0)), face_n(n, glm::dvec3(0.0));
+    for (size_t k = 0; k + 2 < indices.size(); k += 3) {
+        const uint32_t i[3] = {indices[k], indices[k + 1], indices[k + 2]};
+        const glm::dvec3 p[3] = {positions[i[0]], positions[i[1]], positions[i[2]]};
+        const glm::dvec2 t[3] = {uvs[i[0]], uvs[i[1]], uvs[i[2]]};
+        const glm::dvec3 e1 = p[1] - p[0], e2 = p[2] - p[0];
+        const glm::dvec2 d1 = t[1] - t[0], d2 = t[2] - t[0];
+        const glm::dvec3 ng = glm::cross(e1, e2);
+        const double area = glm::length(ng);
+        if (!(area > 0.0)) continue;
+        const double r = d1.x * d2.y - d2.x * d1.y;
+        glm::dvec3 ft(0.0), fb(0.0);
+        if (std::abs(r) > 0.0 && std::isfinite(1.0 / r)) {
+            ft = (e1 * d2.y - e2 * d1.y) / r;   // dP/du
+            fb = -(e2 * d1.x - e1 * d2.x) / r;  // -dP/dv: glTF's v grows down the image
+            const double lt = glm::length(ft), lb = glm::length(fb);
+            ft = lt > 0.0 ? ft / lt : glm::dvec3(0.0);
+            fb = lb > 0.0 ? fb / lb : glm::dvec3(0.0);
+        }
+        for (int c = 0; c < 3; ++c) {
+            const glm::dvec3 a = glm::normalize(p[(c + 1) % 3] - p[c]), b = glm::normalize(p[(c + 2) % 3] - p[c]);
+            const double angle = std::acos(std::clamp(glm::dot(a, b), -1.0, 1.0));
+            if (!std::isfinite(angle)) continue;
+            tan[i[c]] += ft * angle;
+            bit[i[c]] += fb * angle;
+            face_n[i[c]] += ng / area * angle;
+        }
+    }
+    std::vector<glm::vec4> out(n);
+    for (size_t v = 0; v < n; ++v) {
+        glm::dvec3 nv = normals.empty() ? face_n[v] : glm::dvec3(normals[v]);
+        const double ln = glm::length(nv);
+        nv = ln > 0.0 ? nv / ln : glm::dvec3(0.0, 0.0, 1.0);
+        glm::dvec3 t = tan[v] - nv * glm::dot(nv, tan[v]);
+        double lt = glm::length(t);
+        if (!(lt > 1e-12) || !std::isfinite(lt)) {
+            // Any direction orthogonal to the normal.
+            t = std::abs(nv.x) < 0.9 ? glm::cross(nv, glm::dvec3(1.0, 0.0, 0.0)) : glm::cross(nv, glm::dvec3(0.0, 1.0, 0.0));
+            lt = glm::length(t);
+        }
+        t /= lt;
+        const double w = glm::dot(glm::cross(nv, t), bit[v]) < 0.0 ? -1.0 : 1.0;
+        out[v] = glm::vec4(glm::vec3(t), float(w));
+    }
+    return out;
 }
 
 }  // namespace relit

@@ -63,7 +63,11 @@ struct ShadowTracer::Impl {
             if (mat.opaque()) continue;
             Material rule = mat;
             rule.layers.clear();  // the filter needs the alpha rule only
-            alpha.push_back({std::move(rule), m.indices, m.alphas});
+            rule.normal = nullptr;
+            rule.occlusion = nullptr;
+            const bool pattern = bool(rule.alpha);
+            alpha.push_back({std::move(rule), m.indices, m.alphas, pattern ? m.uvs : std::vector<glm::vec2>{},
+                             pattern ? m.uvs1 : std::vector<glm::vec2>{}});
         }
         if (alpha.empty()) return;
         alpha_of.assign(s.meshes.size(), nullptr);

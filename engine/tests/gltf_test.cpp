@@ -17,115 +17,17 @@
 #include "relit/error.hpp"
 #include "relit/material.hpp"
 #include "relit/scene.hpp"
+#include "gltf_builder.hpp"
 
 namespace {
 
 using json = nlohmann::json;
 namespace fs = std::filesystem;
-
-constexpr int kUnsignedByte = 5121;
-constexpr int kUnsignedShort = 5123;
-constexpr int kUnsignedInt = 5125;
-constexpr int kFloat = 5126;
+using namespace relit::test::gltf;
 
 // Values are stored as float32 and transformed in double: 1e-5 covers the float rounding of
 // coordinates of magnitude ~10.
 constexpr float kTol = 1e-5f;
-
-std::string base64(const std::vector<uint8_t>& data) {
-    static const char* abc = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    std::string out;
-    size_t i = 0;
-    for (; i + 2 < data.size(); i += 3) {
-        const uint32_t v = (data[i] << 16) | (data[i + 1] << 8) | data[i + 2];
-        out += abc[(v >> 18) & 63], out += abc[(v >> 12) & 63], out += abc[(v >> 6) & 63], out += abc[v & 63];
-    }
-    if (i + 1 == data.size()) {
-        const uint32_t v = data[i] << 16;
-        out += abc[(v >> 18) & 63], out += abc[(v >> 12) & 63], out += "==";
-    } else if (i + 2 == data.size()) {
-        const uint32_t v = (data[i] << 16) | (data[i + 1] << 8);
-        out += abc[(v >> 18) & 63], out += abc[(v >> 12) & 63], out += abc[(v >> 6) & 63], out += '=';
-    }
-    return out;
-}
-
-void write_bytes(const fs::path& p, const std::vector<uint8_t>& bytes) {
-    std::ofstream out(p, std::ios::binary);
-    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    ASSERT_TRUE(out.good()) << p;
-}
-
-void write_text(const fs::path& p, const std::string& text) {
-    std::ofstream out(p, std::ios::binary);
-    out << text;
-    ASSERT_TRUE(out.good()) << p;
-}
-
-void put_u32(std::vector<uint8_t>& out, uint32_t v) {
-    for (int k = 0; k < 4; ++k) out.push_back(static_cast<uint8_t>(v >> (8 * k)));
-}
-
-// Accumulates one binary buffer and the JSON that describes it.
-struct Builder {
-    std::vector<uint8_t> bin;
-    json doc = {{"asset", {{"version", "2.0"}}}, {"bufferViews", json::array()}, {"accessors", json::array()}};
-
-    int add_view(const void* data, size_t bytes, int stride = 0) {
-        while (bin.size() % 4) bin.push_back(0);
-        const size_t offset = bin.size();
-        bin.insert(bin.end(), static_cast<const uint8_t*>(data), static_cast<const uint8_t*>(data) + bytes);
-        json v = {{"buffer", 0}, {"byteOffset", offset}, {"byteLength", bytes}};
-        if (stride) v["byteStride"] = stride;
-        doc["bufferViews"].push_back(v);
-        return static_cast<int>(doc["bufferViews"].size() - 1);
-    }
-    int add_accessor(int view, int component_type, size_t count, const char* type, size_t offset = 0, bool normalized = false) {
-        json a = {{"bufferView", view}, {"componentType", component_type}, {"count", count}, {"type", type}};
-        if (offset) a["byteOffset"] = offset;
-        if (normalized) a["normalized"] = true;
-        doc["accessors"].push_back(a);
-        return static_cast<int>(doc["accessors"].size() - 1);
-    }
-    int vec3(const std::vector<glm::vec3>& v) {
-        return add_accessor(add_view(v.data(), v.size() * sizeof(glm::vec3)), kFloat, v.size(), "VEC3");
-    }
-    int vec2(const std::vector<glm::vec2>& v) {
-        return add_accessor(add_view(v.data(), v.size() * sizeof(glm::vec2)), kFloat, v.size(), "VEC2");
-    }
-    template <typename T>
-    int scalars(const std::vector<T>& v, int component_type) {
-        return add_accessor(add_view(v.data(), v.size() * sizeof(T)), component_type, v.size(), "SCALAR");
-    }
-
-    // The JSON with buffer 0 set to `buffer`.
-    json with_buffer(json buffer) const {
-        json d = doc;
-        buffer["byteLength"] = bin.size();
-        d["buffers"] = json::array({buffer});
-        return d;
-    }
-    std::string gltf_embedded() const {
-        return with_buffer({{"uri", "data:application/octet-stream;base64," + base64(bin)}}).dump(1);
-    }
-    std::vector<uint8_t> glb() const {
-        std::string js = with_buffer(json::object()).dump();
-        while (js.size() % 4) js += ' ';
-        std::vector<uint8_t> b = bin;
-        while (b.size() % 4) b.push_back(0);
-        std::vector<uint8_t> out;
-        put_u32(out, 0x46546C67);  // "glTF"
-        put_u32(out, 2);
-        put_u32(out, static_cast<uint32_t>(12 + 8 + js.size() + 8 + b.size()));
-        put_u32(out, static_cast<uint32_t>(js.size()));
-        put_u32(out, 0x4E4F534A);  // "JSON"
-        out.insert(out.end(), js.begin(), js.end());
-        put_u32(out, static_cast<uint32_t>(b.size()));
-        put_u32(out, 0x004E4942);  // "BIN\0"
-        out.insert(out.end(), b.begin(), b.end());
-        return out;
-    }
-};
 
 json quat_y90() { return json::array({0.0, std::sqrt(0.5), 0.0, std::sqrt(0.5)}); }
 
@@ -355,13 +257,13 @@ TEST_F(GltfTest, AlphaModesAndVertexAlphaAreRead) {
 // required one is refused naming it.
 TEST_F(GltfTest, OptionalExtensionsAreSkippedWithAWarningRequiredOnesRefused) {
     Builder b = reference_scene();
-    b.doc["extensionsUsed"] = {"KHR_materials_emissive_strength", "KHR_texture_transform", "EXT_fancy"};
+    b.doc["extensionsUsed"] = {"KHR_materials_emissive_strength", "KHR_materials_transmission", "EXT_fancy"};
     const std::string path = write_gltf("optional.gltf", b.gltf_embedded());
     testing::internal::CaptureStderr();
     const relit::Scene s = relit::load_gltf(path);
     const std::string err = testing::internal::GetCapturedStderr();
     EXPECT_EQ(s.meshes.size(), 2u);
-    EXPECT_MESSAGE(err, path, "does not apply", "KHR_texture_transform", "EXT_fancy");
+    EXPECT_MESSAGE(err, path, "does not apply", "KHR_materials_transmission", "EXT_fancy");
     EXPECT_EQ(err.find("emissive_strength"), std::string::npos) << err;
     b.doc["extensionsRequired"] = {"KHR_materials_emissive_strength", "EXT_fancy"};
     const std::string required = write_gltf("required.gltf", b.gltf_embedded());
@@ -439,6 +341,70 @@ TEST_F(GltfTest, InterleavedStrideAndQuantizedTexcoords) {
     EXPECT_NEAR(m.uvs[1].x, 1.0f, 1e-6f);
     EXPECT_NEAR(m.uvs[2].y, 32768.0f / 65535.0f, 1e-6f);
     EXPECT_EQ(m.indices, (std::vector<uint32_t>{2, 1, 0}));
+}
+
+// KHR_mesh_quantization: normalized SHORT positions (a node scale restores the size), BYTE
+// normals and unnormalized BYTE uvs; without the extension declared those types are refused
+// naming it.
+TEST_F(GltfTest, MeshQuantizationReadsIntegerAttributes) {
+    Builder b;
+    const std::vector<int16_t> pos16 = {0, 0, 0, 0, 32767, 0, 0, 0, 0, -32767, 0, 0, -32768, 32767, 0, 0};  // VEC3 + 2 bytes of padding
+    const int pos = b.add_accessor(b.add_view(pos16.data(), pos16.size() * 2, 8), kShort, 4, "VEC3", 0, true);
+    const std::vector<int8_t> n8 = {0, 0, 127, 0, 0, 0, 127, 0, 0, 0, 127, 0, 0, 0, 127, 0};
+    const int nrm = b.add_accessor(b.add_view(n8.data(), n8.size(), 4), kByte, 4, "VEC3", 0, true);
+    const std::vector<int8_t> uv8 = {0, 0, 1, 0, 0, -1, 2, 2};
+    const int uv = b.add_accessor(b.add_view(uv8.data(), uv8.size()), kByte, 4, "VEC2");
+    const int idx = b.scalars<uint8_t>({0, 1, 2, 0, 2, 3}, kUnsignedByte);
+    b.doc["meshes"] = json::array({{{"primitives", {{{"attributes", {{"POSITION", pos}, {"NORMAL", nrm}, {"TEXCOORD_0", uv}}},
+                                                      {"indices", idx}}}}}});
+    b.doc["nodes"] = json::array({{{"mesh", 0}, {"scale", {2, 2, 2}}}});
+    const std::string plain = write_gltf("plain.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(plain), plain, "POSITION", "SHORT", "KHR_mesh_quantization");
+    b.doc["extensionsUsed"] = {"KHR_mesh_quantization"};
+    b.doc["extensionsRequired"] = {"KHR_mesh_quantization"};
+    const relit::Scene s = relit::load_gltf(write_gltf("quantized.gltf", b.gltf_embedded()));
+    ASSERT_EQ(s.meshes.size(), 1u);
+    const relit::Mesh& m = s.meshes[0];
+    expect_vec3(m.positions[1], {2, 0, 0}, "32767 normalized is 1, scaled by 2");
+    expect_vec3(m.positions[2], {0, -2, 0}, "-32767 normalized is -1");
+    expect_vec3(m.positions[3], {-2, 2, 0}, "-32768 normalized is clamped to -1");
+    expect_vec3(m.normals[3], {0, 0, 1}, "BYTE normal");
+    EXPECT_EQ(m.uvs[2], glm::vec2(0, -1));
+    EXPECT_EQ(m.uvs[3], glm::vec2(2, 2));
+}
+
+// Sparse accessors: substitutions over a bufferView's values, and over zeros when the accessor
+// has no bufferView; an index past the accessor's count is refused.
+TEST_F(GltfTest, SparseAccessorsSubstituteTheirValues) {
+    Builder b = reference_scene();
+    const std::vector<uint8_t> which = {2};
+    const std::vector<glm::vec3> moved = {{5, 5, 0}};
+    json& pos_accessor = b.doc["accessors"][0];
+    pos_accessor["sparse"] = {{"count", 1},
+                              {"indices", {{"bufferView", b.add_view(which.data(), 1)}, {"componentType", kUnsignedByte}}},
+                              {"values", {{"bufferView", b.add_view(moved.data(), sizeof(glm::vec3))}}}};
+    // An accessor of sparse data only (zeros elsewhere) as the uv set: uvs 1 and 3 given.
+    const std::vector<uint16_t> uv_at = {1, 3};
+    const std::vector<glm::vec2> uv_val = {{0.25f, 0.5f}, {1, 1}};
+    b.doc["accessors"].push_back({{"componentType", kFloat},
+                                  {"count", 4},
+                                  {"type", "VEC2"},
+                                  {"sparse",
+                                   {{"count", 2},
+                                    {"indices", {{"bufferView", b.add_view(uv_at.data(), 4)}, {"componentType", kUnsignedShort}}},
+                                    {"values", {{"bufferView", b.add_view(uv_val.data(), sizeof(glm::vec2) * 2)}}}}}});
+    b.doc["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = int(b.doc["accessors"].size()) - 1;
+    const relit::Scene s = relit::load_gltf(write_gltf("sparse.gltf", b.gltf_embedded()));
+    // The quad: rotated 90 degrees about y, scaled 2, translated (1, 2, 3): local (5, 5, 0) -> (1, 12, -7).
+    expect_vec3(s.meshes[0].positions[2], {1, 12, -7}, "substituted position");
+    expect_vec3(s.meshes[0].positions[1], {1, 2, 1}, "untouched position");
+    EXPECT_EQ(s.meshes[0].uvs[0], glm::vec2(0, 0));
+    EXPECT_EQ(s.meshes[0].uvs[1], glm::vec2(0.25f, 0.5f));
+    EXPECT_EQ(s.meshes[0].uvs[3], glm::vec2(1, 1));
+    const std::vector<uint16_t> past = {1, 9};
+    b.doc["accessors"].back()["sparse"]["indices"]["bufferView"] = b.add_view(past.data(), 4);
+    const std::string bad = write_gltf("sparse_bad.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(bad), bad, "sparse", "index 9", "out of range");
 }
 
 TEST_F(GltfTest, NoScenesUsesEveryRootNode) {

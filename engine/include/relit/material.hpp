@@ -13,17 +13,31 @@
 
 #include <glm/glm.hpp>
 
+#include "relit/texture.hpp"
+
 namespace relit {
 
 // What a pattern may look at. All vectors are world space; uv is the mesh's first texture
-// coordinate set (0,0 where the mesh has none).
+// coordinate set, uv1 its second ((0,0) where the mesh has none).
 struct ShadingPoint {
     glm::vec3 P{0.0f};   // world-space position of the hit
-    glm::vec3 N{0.0f};   // world-space unit shading normal, facing the camera
+    glm::vec3 N{0.0f};   // world-space unit shading normal (interpolated, before any normal map), facing the camera
     glm::vec3 Ng{0.0f};  // world-space unit geometric normal, facing the camera
     glm::vec2 uv{0.0f};
+    glm::vec2 uv1{0.0f};
+    // How each uv set changes across the sample's extent on screen (the texel footprint a
+    // lookup filters over, docs/textures.md): [set][0] along x, [set][1] along y. Zero: a point.
+    glm::vec2 duv[2][2] = {{glm::vec2(0.0f), glm::vec2(0.0f)}, {glm::vec2(0.0f), glm::vec2(0.0f)}};
+    glm::vec3 color{1.0f};  // vertex colour (glTF COLOR_0's rgb), 1 where the mesh has none
+    // World-space unit tangent and bitangent of uv set 0 (glTF TANGENT, or generated), in the
+    // plane of N; zero where the mesh has none.
+    glm::vec3 T{0.0f};
+    glm::vec3 B{0.0f};
     unsigned object = 0; // object id (1-based; see Scene)
 };
+
+// A texture lookup at a shading point: the slot's uv set and transform, over the footprint.
+glm::vec4 sample(const TextureSlot& slot, const ShadingPoint& sp);
 
 // The cache's illumination model (docs/architecture.md, "The cache"). Linear values, no units beyond
 // reflectance in [0,1] for Kd/Ks/Kr; Ke is emitted radiance in the same linear units as lights.
@@ -66,12 +80,23 @@ struct Material {
     AlphaMode alpha_mode = AlphaMode::Opaque;
     float opacity = 1.0f;       // glTF baseColorFactor's alpha
     float alpha_cutoff = 0.5f;  // Mask only
+    // A coverage pattern (glTF baseColorTexture's alpha) multiplying opacity; empty means 1.
+    std::function<float(const ShadingPoint&)> alpha;
+    // The shading normal (a normal map), world-space unit, on the side of sp.N; empty means sp.N.
+    std::function<glm::vec3(const ShadingPoint&)> normal;
+    // Occlusion the material carries (glTF occlusionTexture), multiplied into the baked ao;
+    // empty means 1.
+    std::function<float(const ShadingPoint&)> occlusion;
 
     bool opaque() const { return alpha_mode == AlphaMode::Opaque; }
     // The coverage of a point whose vertex alpha (glTF COLOR_0's) is `vertex_alpha`: 1 for an
     // opaque material, 0 or 1 for a mask (opacity * vertex alpha against the cutoff), opacity *
     // vertex alpha in [0, 1] for a blend.
     float alpha_at(float vertex_alpha) const;
+    // The same with the alpha pattern at `sp` multiplied in.
+    float coverage(const ShadingPoint& sp, float vertex_alpha) const {
+        return alpha_at(alpha ? vertex_alpha * alpha(sp) : vertex_alpha);
+    }
 };
 
 // A single opaque layer with constant parameters (what a glTF material becomes).

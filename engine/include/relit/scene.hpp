@@ -16,7 +16,13 @@ struct Mesh {
     std::vector<glm::vec3> positions;  // world space
     std::vector<glm::vec3> normals;    // world space, per vertex; empty: use the geometric normal
     std::vector<glm::vec2> uvs;        // per vertex; empty: uv = (0,0)
+    std::vector<glm::vec2> uvs1;       // per vertex, the second uv set (glTF TEXCOORD_1); empty: (0,0)
     std::vector<float> alphas;         // per vertex (glTF COLOR_0's alpha); empty: 1
+    std::vector<glm::vec3> colors;     // per vertex (glTF COLOR_0's rgb, linear); empty: 1
+    // Per vertex, world space: xyz a unit tangent along +u of the uv set the material's normal
+    // map reads, w the handedness (+1 or -1: bitangent = w * cross(normal, tangent), pointing
+    // along -v, "up" in the image, as glTF's tangent space has it). Empty: no tangent frame.
+    std::vector<glm::vec4> tangents;
     std::vector<uint32_t> indices;     // three per triangle, counter-clockwise front faces
     uint32_t material = 0;             // index into Scene::materials
 };
@@ -89,6 +95,17 @@ private:
 // bit patterns of positions, normals, uvs and indices (each array prefixed by its length).
 // Deterministic wherever the meshes are (bit-for-bit the same floats give the same hash).
 std::string mesh_content_hash(const std::vector<Mesh>& meshes);
+
+// Per-vertex tangents for a mesh that has uvs but no TANGENT (glTF: "client implementations
+// SHOULD calculate tangents using default MikkTSpace algorithms"): each triangle's dP/du and
+// -dP/dv, weighted by the triangle's angle at the vertex as MikkTSpace weighs them, summed per
+// vertex, made orthogonal to the vertex normal (the angle-weighted face normal where `normals`
+// is empty); w is the handedness. Unlike the reference mikktspace.c (which no Debian package
+// ships) vertices are not split where neighbouring triangles disagree in handedness or the
+// tangent turns sharply; glTF exporters split vertices at uv seams already. A vertex whose
+// triangles have degenerate uvs gets any unit tangent orthogonal to its normal.
+std::vector<glm::vec4> generate_tangents(const std::vector<glm::vec3>& positions, const std::vector<glm::vec3>& normals,
+                                         const std::vector<glm::vec2>& uvs, const std::vector<uint32_t>& indices);
 
 // The built-in demo (engine/src/demo_scene.cpp): over a million triangles, layered materials.
 Scene make_demo_scene();
