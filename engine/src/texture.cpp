@@ -6,6 +6,8 @@
 #include <cstring>
 
 #include <spng.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 #include <turbojpeg.h>
 
 #include "relit/error.hpp"
@@ -114,9 +116,19 @@ float bound_coordinate(float u, Wrap mode) {
 float srgb_to_linear(uint8_t v) { return srgb_table()[v]; }
 
 uint8_t linear_to_srgb8(float v) {
-    v = std::clamp(std::isnan(v) ? 0.0f : v, 0.0f, 1.0f);
-    const double s = v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(double(v), 1.0 / 2.4) - 0.055;
-    return uint8_t(std::lround(std::clamp(s, 0.0, 1.0) * 255.0));
+    // Code k is the nearest 8-bit sRGB encoding of v when v lies between the linear values of
+    // the encodings (k - 0.5) / 255 and (k + 0.5) / 255: 255 comparisons' worth of table,
+    // searched in 8 steps instead of a pow per value (mip levels convert millions of them).
+    static const std::array<float, 255> edges = [] {
+        std::array<float, 255> e{};
+        for (int k = 0; k < 255; ++k) {
+            const double c = (k + 0.5) / 255.0;
+            e[size_t(k)] = float(c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
+        }
+        return e;
+    }();
+    if (!(v > 0.0f)) return 0;  // NaN too
+    return uint8_t(std::upper_bound(edges.begin(), edges.end(), v) - edges.begin());
 }
 
 Image8 decode_image(const uint8_t* data, size_t size, const std::string& label) {
@@ -181,32 +193,47 @@ Texture::Texture(const Image8& image, bool srgb, const Sampler& sampler) : srgb_
     if (!sampler.mipmaps) return;
     // Each level box-filters the one above in linear light (2 or 3 source texels per axis when a
     // size is odd, so every texel counts once), kept as float between levels.
+    // The first level reads the 8-bit image through the decoding table; later ones the float
+    // level before them.
     const auto& table = srgb_table();
-    std::vector<float> cur(image.rgba.size());
-    for (size_t i = 0; i < cur.size(); ++i)
-        cur[i] = (srgb && i % 4 != 3) ? table[image.rgba[i]] : float(image.rgba[i]) / 255.0f;
+    std::array<float, 256> linear{};
+    for (int i = 0; i < 256; ++i) linear[size_t(i)] = float(i) / 255.0f;
+    std::vector<float> cur;
     int w = image.width, h = image.height;
     while (w > 1 || h > 1) {
         const int nw = std::max(1, w / 2), nh = std::max(1, h / 2);
         std::vector<float> next(size_t(nw) * size_t(nh) * 4);
         Level level{nw, nh, std::vector<uint8_t>(next.size())};
-        for (int y = 0; y < nh; ++y) {
+        auto box = [&](int x, int y) {
+            const int x0 = int(int64_t(x) * w / nw), x1 = int(int64_t(x + 1) * w / nw);
             const int y0 = int(int64_t(y) * h / nh), y1 = int(int64_t(y + 1) * h / nh);
-            for (int x = 0; x < nw; ++x) {
-                const int x0 = int(int64_t(x) * w / nw), x1 = int(int64_t(x + 1) * w / nw);
-                float sum[4] = {0, 0, 0, 0};
-                for (int sy = y0; sy < y1; ++sy)
-                    for (int sx = x0; sx < x1; ++sx)
-                        for (int c = 0; c < 4; ++c) sum[c] += cur[(size_t(sy) * size_t(w) + size_t(sx)) * 4 + size_t(c)];
-                const float inv = 1.0f / float((x1 - x0) * (y1 - y0));
-                for (int c = 0; c < 4; ++c) {
-                    const size_t k = (size_t(y) * size_t(nw) + size_t(x)) * 4 + size_t(c);
-                    next[k] = sum[c] * inv;
-                    level.rgba[k] = (srgb && c != 3) ? linear_to_srgb8(next[k])
-                                                     : uint8_t(std::lround(std::clamp(next[k], 0.0f, 1.0f) * 255.0f));
+            float sum[4] = {0, 0, 0, 0};
+            for (int sy = y0; sy < y1; ++sy)
+                for (int sx = x0; sx < x1; ++sx) {
+                    const size_t at = (size_t(sy) * size_t(w) + size_t(sx)) * 4;
+                    if (cur.empty()) {
+                        const uint8_t* p = &image.rgba[at];
+                        const auto& rgb = srgb ? table : linear;
+                        sum[0] += rgb[p[0]];
+                        sum[1] += rgb[p[1]];
+                        sum[2] += rgb[p[2]];
+                        sum[3] += linear[p[3]];
+                    } else {
+                        for (int c = 0; c < 4; ++c) sum[c] += cur[at + size_t(c)];
+                    }
                 }
+            const float inv = 1.0f / float((x1 - x0) * (y1 - y0));
+            for (int c = 0; c < 4; ++c) {
+                const size_t k = (size_t(y) * size_t(nw) + size_t(x)) * 4 + size_t(c);
+                next[k] = sum[c] * inv;
+                level.rgba[k] = (srgb && c != 3) ? linear_to_srgb8(next[k])
+                                                 : uint8_t(std::lround(std::clamp(next[k], 0.0f, 1.0f) * 255.0f));
             }
-        }
+        };
+        tbb::parallel_for(tbb::blocked_range<int>(0, nh, 16), [&](const tbb::blocked_range<int>& rows) {
+            for (int y = rows.begin(); y < rows.end(); ++y)
+                for (int x = 0; x < nw; ++x) box(x, y);
+        });
         levels_.push_back(std::move(level));
         cur = std::move(next);
         w = nw;

@@ -524,6 +524,13 @@ TEST(Texture, DecodeRoundTripsAndMipLevelsKeepTheMean) {
         for (int x = 0; x < 6; ++x) mean0 += tex.texel(0, x, y).r / 30.0;
     // Level 2 is the mean of all 30 texels, to 8-bit rounding.
     EXPECT_NEAR(tex.texel(2, 0, 0).r, mean0, 0.5 / 255.0 + 1e-6);
+    // The 8-bit sRGB encoding is the nearest code in encoded space (what GPUs' sRGB formats do).
+    for (int k = 0; k <= 100000; ++k) {
+        const double v = k / 100000.0;
+        const double enc = v <= 0.0031308 ? 12.92 * v : 1.055 * std::pow(v, 1.0 / 2.4) - 0.055;
+        if (std::abs(enc * 255.0 - std::floor(enc * 255.0) - 0.5) < 1e-4) continue;  // a tie, within float rounding
+        ASSERT_EQ(int(relit::linear_to_srgb8(float(v))), int(std::lround(enc * 255.0))) << v;
+    }
     relit::test::expect_error([] { relit::decode_image(nullptr, 0, "empty.png"); }, relit::ErrorKind::Format,
                               {"empty.png", "not a PNG or JPEG"});
 }

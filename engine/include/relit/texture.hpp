@@ -25,8 +25,8 @@ struct Image8 {
     std::vector<uint8_t> rgba;
 };
 
-// Decodes a PNG (any bit depth and colour type; 16-bit channels keep their top 8 bits, grey is
-// spread over R, G, B, missing alpha is 255) or a baseline/progressive JPEG, told apart by
+// Decodes a PNG (any bit depth and colour type; 16-bit channels reduced to 8 bits by libspng, grey
+// spread over R, G, B, missing alpha 255) or a baseline/progressive JPEG, told apart by
 // their signatures. Refused with relit::Error (ErrorKind::Format) naming `label` and what is
 // wrong: neither format, truncated, corrupt, larger than the limits above. Never reads
 // outside [data, data + size).
