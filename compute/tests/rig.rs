@@ -626,7 +626,7 @@ refusal!(
 refusal!(
     shadownoncasters_not_a_list,
     spot(r#", "shadownoncasters": 3"#),
-    ["light \"key\"", "field \"shadownoncasters\"", "expected an array of object ids, found a number"]
+    ["light \"key\"", "field \"shadownoncasters\"", "expected an array of object ids and names, found a number"]
 );
 refusal!(
     shadoworigin_wrong_length,

@@ -85,6 +85,8 @@ pub struct Session {
     slots: Vec<ShadowSlot>,
     /// Shadow masks hold one value per cache slot: this many.
     mask_len: usize,
+    /// The cache's object names (id i + 1 is objects[i]), for shadow linking by name.
+    objects: Vec<String>,
     policy: StalePolicy,
     edited: bool,
     /// For lights sharing another light's shadow (`shadowfrom`): that light's index.
@@ -129,6 +131,7 @@ impl Session {
             worker,
             slots: vec![ShadowSlot::default(); rig.lights.len()],
             mask_len: data.slots(),
+            objects: data.object_names.clone(),
             policy,
             edited: true,
             shared: shared_sources(rig),
@@ -148,7 +151,7 @@ impl Session {
     fn request(&mut self, index: usize, light: &Light) {
         let Some(worker) = self.worker.as_mut() else { return };
         let key = self.keys[index];
-        match shadow_request(light) {
+        match shadow_request(light, &self.objects) {
             Some(request) => {
                 let same = matches!(&self.slots[index].wanted, Some((_, r)) if *r == request);
                 if !same {

@@ -68,11 +68,13 @@ impl ShadowGeometry {
 /// None when the light has no shadow of its own (none, a dome, or it shares another light's).
 /// A cheated `shadoworigin` moves where the rays go (and the centre of a soft or area light);
 /// `shadowradius` makes a spot or omni a sphere light, `shadowangle` a distant light a sun disk.
-pub fn shadow_request(light: &Light) -> Option<ShadowRequest> {
+/// Non-casters named by name or glob are matched against `objects`, the cache's object names.
+pub fn shadow_request(light: &Light, objects: &[String]) -> Option<ShadowRequest> {
     let shadow = light.shadow.as_ref()?;
     if shadow.from.is_some() {
         return None;
     }
+    let noncasters = shadow.resolved_noncasters(objects);
     let origin = shadow.origin.unwrap_or(light.position);
     let z = normalize(sub(light.aim, light.position));
     let soft_samples = shadow.samples.max(1);
@@ -107,11 +109,11 @@ pub fn shadow_request(light: &Light) -> Option<ShadowRequest> {
             bias: shadow.bias,
             blur: shadow.blur,
             samples: shadow.samples.max(1),
-            non_casters: shadow.noncasters.clone(),
+            non_casters: noncasters.clone(),
         }
     });
     let target = if map.is_some() { 1 } else { target };
-    Some(ShadowRequest { geometry, noncasters: shadow.noncasters.clone(), target, map })
+    Some(ShadowRequest { geometry, noncasters, target, map })
 }
 
 /// For each light that shares another's shadow (`shadowfrom`), the index of that light.
@@ -177,8 +179,9 @@ pub fn masks(geometry: &ShadowGeometry, cache: &Cache, rig: &Rig) -> Result<(Vec
     let n = cache.slot_count();
     let t = Instant::now();
     let mut out = Vec::with_capacity(rig.lights.len());
+    let objects = cache.object_names();
     for light in &rig.lights {
-        out.push(match shadow_request(light) {
+        out.push(match shadow_request(light, &objects) {
             Some(r) => Some(mask(geometry, cache, &r, n)?),
             None => None,
         });

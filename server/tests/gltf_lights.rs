@@ -156,3 +156,31 @@ fn a_rig_links_lights_by_object_name_and_glob() {
         assert!(lit > 100 && dark > 100, "light {k}: {lit} lit and {dark} dark pixels");
     }
 }
+
+/// Shadow linking by name: `"shadownoncasters": ["stone*"]` gives exactly the mask of the
+/// stone's id (6), which differs from the mask with the stone casting; the names survive
+/// writing the rig back.
+#[test]
+fn a_rig_shadow_links_objects_by_name_and_glob() {
+    let scene = relit_engine::Scene::load("demo").unwrap();
+    let options = relit_engine::BakeOptions { width: 120, height: 50, spp: 4, ao_samples: 0, ..Default::default() };
+    let (cache, _) = scene.bake(&options, None).unwrap();
+    assert_eq!(cache.object_names()[5], "stone_blob", "object 6 is the stone");
+    let geometry = relit_server::shadows::load_geometry(&cache, None, None).unwrap().expect("the demo's geometry");
+    let light = |extra: &str| {
+        format!(r#"{{"name": "key{}", "type": "omni", "position": [0.5, 3, 2], "intensity": 4, "shadow": true{extra}}}"#, extra.len())
+    };
+    let rig_text = format!(
+        r#"{{"relit_rig": 1, "lights": [{}, {}, {}]}}"#,
+        light(""),
+        light(r#", "shadownoncasters": [6]"#),
+        light(r#", "shadownoncasters": ["stone*"]"#)
+    );
+    let rig = parse_rig(&rig_text, "shadow-names.json", &no_images).unwrap();
+    assert!(rig_to_json(&rig).contains(r#""shadownoncasters": ["stone*"]"#), "{}", rig_to_json(&rig));
+    let (masks, _) = relit_server::shadows::masks(&geometry, &cache, &rig).unwrap();
+    let (all, by_id, by_name) = (masks[0].as_ref().unwrap(), masks[1].as_ref().unwrap(), masks[2].as_ref().unwrap());
+    assert_eq!(by_id, by_name, "the glob names the stone as its id does");
+    let lit_more = all.iter().zip(by_id).filter(|(a, b)| **b > **a).count();
+    assert!(lit_more > 20, "without the stone casting, {lit_more} slots come out of its shadow");
+}

@@ -232,7 +232,7 @@ fn a_settling_worker_starts_no_pass_while_a_light_keeps_moving() {
     // A drag: a new position every 20 ms for 0.4 s, each superseding the last before it settles.
     let mut last = 0;
     for k in 0..20 {
-        let req = shadows::shadow_request(&key_at(2.0 - 0.05 * k as f32)).unwrap();
+        let req = shadows::shadow_request(&key_at(2.0 - 0.05 * k as f32), &[]).unwrap();
         last = w.request(0, &req, pixels);
         std::thread::sleep(Duration::from_millis(20));
     }

@@ -217,6 +217,9 @@ pub struct Shadow {
     pub samples: u32,
     /// Object ids that cast no shadow for this light (shadow linking).
     pub noncasters: Vec<u32>,
+    /// Object names or glob patterns beside those ids (`"shadownoncasters": ["crate*"]`),
+    /// matched against the cache's object names ([`Shadow::resolved_noncasters`]).
+    pub noncaster_names: Vec<String>,
     /// "Cheated" shadows: shadow rays go to this world point instead of the light's position.
     /// Spot, omni and rect lights only.
     pub origin: Option<[f32; 3]>,
@@ -234,6 +237,27 @@ pub struct Shadow {
     pub while_moving: WhileMoving,
 }
 
+impl Shadow {
+    /// The non-casting object ids with the names matched against a cache's objects (object id
+    /// i + 1 is `objects[i]`), sorted; the ids as they are without names.
+    pub fn resolved_noncasters(&self, objects: &[String]) -> Vec<u32> {
+        let mut ids = self.noncasters.clone();
+        if self.noncaster_names.is_empty() {
+            return ids;
+        }
+        ids.extend(
+            objects
+                .iter()
+                .enumerate()
+                .filter(|(_, name)| self.noncaster_names.iter().any(|p| glob_matches(p, name)))
+                .map(|(i, _)| i as u32 + 1),
+        );
+        ids.sort_unstable();
+        ids.dedup();
+        ids
+    }
+}
+
 impl Default for Shadow {
     fn default() -> Self {
         Shadow {
@@ -242,6 +266,7 @@ impl Default for Shadow {
             angle: 0.0,
             samples: 64,
             noncasters: Vec::new(),
+            noncaster_names: Vec::new(),
             origin: None,
             from: None,
             mode: ShadowMode::RayTraced,

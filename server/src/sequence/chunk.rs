@@ -165,7 +165,8 @@ impl Chunk {
             }
         }
         let s = self.state.as_mut().expect("a state");
-        let shadowed = s.rig.lights.iter().any(|l| shadow_request(l).is_some()) || s.shadows.iter().any(Option::is_some);
+        let objects = s.cache.object_names();
+        let shadowed = s.rig.lights.iter().any(|l| shadow_request(l, &objects).is_some()) || s.shadows.iter().any(Option::is_some);
         if self.spec.shadows && shadowed {
             let g = match &self.geometry {
                 Some(g) => g.clone(),
@@ -182,7 +183,7 @@ impl Chunk {
                 let shared = shared_sources(&s.rig);
                 let mut changed = vec![false; s.rig.lights.len()];
                 for (i, light) in s.rig.lights.iter().enumerate() {
-                    let want = shadow_request(light);
+                    let want = shadow_request(light, &objects);
                     let same = match (&want, &s.shadows[i]) {
                         (Some(r), Some((had, _))) => r == had,
                         (None, None) => true,

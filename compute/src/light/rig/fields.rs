@@ -246,7 +246,6 @@ impl<'a, 'p> Fields<'a, 'p> {
             Kind::Text => self.string(key).good().map(Val::Text),
             Kind::Choice { what, names } => self.choice(key, what, names).good().map(Val::Text),
             Kind::Integer(lo, hi) => self.integer(key, lo, hi).good().map(Val::Integer),
-            Kind::Ids => self.ids(key).good().map(|ids| Val::Ids(std::borrow::Cow::Owned(ids))),
             Kind::Links => {
                 self.links(key).good().map(|(ids, names)| Val::Links(std::borrow::Cow::Owned(ids), std::borrow::Cow::Owned(names)))
             }
@@ -434,48 +433,6 @@ impl<'a, 'p> Fields<'a, 'p> {
             Got::Bad
         } else {
             Got::Good((ids, names))
-        }
-    }
-
-    /// A list of object ids: non-negative integers that fit 32 bits (the cache's `id` channel).
-    pub fn ids(&mut self, key: &str) -> Got<Vec<u32>> {
-        let node: &'a Node = match self.raw(key) {
-            None => return Got::Missing,
-            Some(Raw::Model(Val::Ids(ids))) => return Got::Good(ids.to_vec()),
-            Some(Raw::Json(node)) => node,
-            Some(Raw::Model(_)) => {
-                self.problem(key, "expected an array of object ids".to_string());
-                return Got::Bad;
-            }
-        };
-        let items = match &node.value {
-            Value::Array(items) => items,
-            _ => {
-                let reason = format!("expected an array of object ids, found {}", node.value.kind());
-                self.problem(key, reason);
-                return Got::Bad;
-            }
-        };
-        let mut out = Vec::with_capacity(items.len());
-        let mut bad = false;
-        for (i, item) in items.iter().enumerate() {
-            let id = match &item.value {
-                Value::Number(n) if n.value.fract() == 0.0 && (0.0..=u32::MAX as f64).contains(&n.value) => Ok(n.value as u32),
-                Value::Number(n) => Err(format!("element {i}: {} is not an object id (ids are non-negative integers)", n.text)),
-                other => Err(format!("element {i}: expected an object id (a non-negative integer), found {}", other.kind())),
-            };
-            match id {
-                Ok(id) => out.push(id),
-                Err(reason) => {
-                    self.problem(key, reason);
-                    bad = true;
-                }
-            }
-        }
-        if bad {
-            Got::Bad
-        } else {
-            Got::Good(out)
         }
     }
 

@@ -161,8 +161,6 @@ pub enum Kind {
     },
     /// A whole number in `min ..= max`.
     Integer(u32, u32),
-    /// A list of object ids (non-negative integers that fit 32 bits: the cache's `id` channel).
-    Ids,
     /// A list of object ids and object names or glob patterns (linking).
     Links,
     /// An image file path, loaded by the caller's loader.
@@ -187,7 +185,6 @@ impl Kind {
                 quoted.join(" or ")
             }
             Kind::Integer(lo, hi) => format!("integer, {lo} to {hi}"),
-            Kind::Ids => "array of object ids".into(),
             Kind::Links => "array of object ids and names (globs: `*`, `?`)".into(),
             Kind::Image => "string (image file)".into(),
             Kind::Degrees => "degrees".into(),
@@ -254,10 +251,11 @@ impl Val<'_> {
             _ => 0,
         }
     }
-    pub fn into_ids(self) -> Vec<u32> {
+    pub fn into_links(self) -> (Vec<u32>, Vec<String>) {
         match self {
-            Val::Ids(ids) => ids.into_owned(),
-            _ => Vec::new(),
+            Val::Links(ids, names) => (ids.into_owned(), names.into_owned()),
+            Val::Ids(ids) => (ids.into_owned(), Vec::new()),
+            _ => (Vec::new(), Vec::new()),
         }
     }
 }
@@ -667,9 +665,14 @@ pub static FIELDS: &[Field] = &[
         .only(&[Spot, Omni, Distant], not_for_map)
         .unless_default()
         .doc("the shadow map's width and height in texels"),
-    field("shadownoncasters", G::Shadow, K::Ids, 16, |l| l.shadow.as_ref().map(|s| Val::Ids(Cow::Borrowed(&s.noncasters))), Some(|l, v| shadow(l).noncasters = v.into_ids()))
+    field("shadownoncasters", G::Shadow, K::Links, 16, |l| l.shadow.as_ref().map(|s| Val::Links(Cow::Borrowed(&s.noncasters), Cow::Borrowed(&s.noncaster_names))), Some(|l, v| {
+        let (ids, names) = v.into_links();
+        let s = shadow(l);
+        s.noncasters = ids;
+        s.noncaster_names = names;
+    }))
         .unless_default()
-        .doc("shadow linking: these objects (ids as in `include`) cast no shadow for this light; they are still lit by it"),
+        .doc("shadow linking: these objects (ids, names and globs as in `include`) cast no shadow for this light; they are still lit by it"),
     field("shadowfrom", G::Shadow, K::Text, 16, |l| l.shadow.as_ref().and_then(|s| s.from.as_deref()).map(Val::Text), None)
         .default("none")
         .doc("a light's name: a shared shadow, this light uses the named light's mask instead of computing one"),
@@ -843,7 +846,7 @@ mod tests {
                 K::Flag => Val::Flag(true),
                 K::Integer(lo, _) => Val::Integer(lo + 1),
                 K::Choice { names, .. } => Val::Text(names[names.len() - 1]),
-                K::Ids => Val::Ids(Cow::Owned(vec![3, 1])),
+                K::Links => Val::Links(Cow::Owned(vec![1, 3]), Cow::Owned(vec!["crate*".to_string()])),
                 other => panic!("{}: a plain field of kind {other:?}", f.name),
             };
             let mut l = Light::new("k", Rect, [0.0; 3]);

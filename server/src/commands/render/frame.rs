@@ -34,7 +34,7 @@ pub fn run(args: Args) -> CliResult {
     let mut scheduler = Scheduler::new(&ctx, &cache, &rig)?;
     let setup = t_setup.elapsed();
     let mut shadow_note = String::new();
-    if !args.no_shadows && rig.lights.iter().any(|l| relit_server::shadows::shadow_request(l).is_some()) {
+    if !args.no_shadows && rig.lights.iter().any(|l| relit_server::shadows::shadow_request(l, &[]).is_some()) {
         if let Some(geometry) = relit_server::shadows::load_geometry(&engine_cache, args.shadow_geometry.as_deref(), None)? {
             let (masks, secs) = relit_server::shadows::masks(&geometry, &engine_cache, &rig)?;
             let count = masks.iter().filter(|m| m.is_some()).count();
