@@ -1469,7 +1469,7 @@ fn docs_rig_md_field_tables_are_generated_from_the_field_table() {
 // ---------------------------------------------------------------------------------------------
 // deltas (docs/rig.md, "Deltas"): a few fields of one light, on the model
 
-use DeltaValue::{Clear, Flag, Ids, Number, Text, Vector};
+use DeltaValue::{Clear, Flag, Links, Number, Text, Vector};
 
 fn delta_with(light: &Light, fields: &[(&str, DeltaValue)], load: &dyn Fn(&Path) -> Result<Image, String>) -> Result<Light, RigError> {
     let fields: Vec<(String, DeltaValue)> = fields.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
@@ -1546,7 +1546,7 @@ fn shadow_false_in_a_delta_switches_the_shadow_off() {
 fn empty_blockers_in_a_delta_switch_blockers_off() {
     let light = rich_spot();
     assert_eq!(light.blockers.len(), 1);
-    for empty in [Vector(vec![]), Ids(vec![])] {
+    for empty in [Vector(vec![]), Links(vec![], vec![])] {
         let off = delta_ok(&light, &[("blockers", empty)]);
         assert!(off.blockers.is_empty());
         assert_eq!(off.components() & Components::BLOCKERS, 0);

@@ -35,6 +35,11 @@ def test_id_fields_are_id_lists_whatever_their_length():
     assert list(to_value("include", np.array([4], dtype=np.int64)).ids.ids) == [4]
 
 
+def test_id_fields_take_object_names_beside_ids():
+    v = to_value("shadownoncasters", [3, "crate*", 7, "stone_blob"]).ids
+    assert list(v.ids) == [3, 7] and list(v.names) == ["crate*", "stone_blob"]
+
+
 def test_nan_is_sent_and_left_to_the_server():
     # The server refuses it naming the light and the field, exactly as in a rig file.
     assert math.isnan(to_value("intensity", float("nan")).number)

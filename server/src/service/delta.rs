@@ -39,7 +39,7 @@ pub fn apply(
             Some(Kind::Flag(b)) => DeltaValue::Flag(*b),
             Some(Kind::Text(t)) => DeltaValue::Text(t.clone()),
             Some(Kind::Vector(v)) => DeltaValue::Vector(v.v.clone()),
-            Some(Kind::Ids(ids)) => DeltaValue::Ids(ids.ids.clone()),
+            Some(Kind::Ids(ids)) => DeltaValue::Links(ids.ids.clone(), ids.names.clone()),
             Some(Kind::Clear(_)) => DeltaValue::Clear,
             None => {
                 return Err(format!(
@@ -105,14 +105,18 @@ mod tests {
         fields.insert("mute".to_string(), value(Kind::Flag(true)));
         fields.insert("shadowmode".to_string(), value(Kind::Text("map".into())));
         fields.insert("color".to_string(), value(Kind::Vector(pb::Vector { v: vec![1.0, 0.5, 0.25] })));
-        fields.insert("include".to_string(), value(Kind::Ids(pb::IdList { ids: vec![4] })));
+        fields.insert("include".to_string(), value(Kind::Ids(pb::IdList { ids: vec![4], names: vec!["crate*".into()] })));
+        fields.insert("shadownoncasters".to_string(), value(Kind::Ids(pb::IdList { ids: vec![], names: vec!["stone?".into()] })));
         fields.insert("up".to_string(), value(Kind::Clear(pb::Clear {})));
         let mut l = spot();
         l.up = [0.0, 0.0, 1.0];
         let out = apply(&l, &fields, None, &no_images).unwrap();
         assert_eq!((out.intensity, out.mute, out.color, out.up), (3.0, true, [1.0, 0.5, 0.25], [0.0, 1.0, 0.0]));
-        assert_eq!(out.shadow.unwrap().mode, relit_compute::light::model::ShadowMode::Map);
+        let shadow = out.shadow.unwrap();
+        assert_eq!(shadow.mode, relit_compute::light::model::ShadowMode::Map);
+        assert_eq!(shadow.noncaster_names, ["stone?"]);
         assert_eq!(out.linking, Some(relit_compute::light::model::Linking::Include(vec![4])));
+        assert_eq!(out.link_names, ["crate*"]);
     }
 
     #[test]

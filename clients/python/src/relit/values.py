@@ -1,7 +1,7 @@
 """Python values -> ``relit.v1.Value`` for light deltas (docs/rig.md names the fields).
 
 The client refuses only what it cannot put on the wire (a dict, None, a vector of the wrong
-length, an id that is not a uint32); whether a value is in range, or is finite, is the server's
+length, an id that is neither a uint32 nor a name); whether a value is in range, or is finite, is the server's
 call, so that a refusal reads the same as it would for a rig file.
 
 ``CLEAR`` as a value clears the field: it goes back to what a rig file that leaves it out gives
@@ -14,7 +14,8 @@ import numpy as np
 
 from . import relit_pb2 as pb
 
-#: Fields whose value is a list of object ids (the cache's ``id`` channel), sent as ``IdList``.
+#: Fields whose value is a list of object ids (the cache's ``id`` channel) and object names or
+#: globs (``"crate*"``: the cache's object names), sent as ``IdList``.
 ID_FIELDS = frozenset({"include", "exclude", "shadownoncasters"})
 
 _UINT32_MAX = 0xFFFFFFFF
@@ -71,7 +72,7 @@ def to_value(field: str, x: Any) -> "pb.Value":
     """The wire Value of rig field ``field`` set to ``x``.
 
     bool -> flag, int/float -> number, str -> text, a sequence of 2 or 3 numbers -> vector,
-    a sequence of ints for ``include`` / ``exclude`` / ``shadownoncasters`` -> ids, ``[]`` for
+    a sequence of ints and names for ``include`` / ``exclude`` / ``shadownoncasters`` -> ids, ``[]`` for
     ``blockers`` -> an empty vector (blockers off), :data:`CLEAR` -> clear; a
     ``relit_pb2.Value`` is passed through. Raises ValueError naming the field otherwise.
     """
@@ -84,11 +85,15 @@ def to_value(field: str, x: Any) -> "pb.Value":
     if field in ID_FIELDS:
         if not _is_sequence(x):
             raise ValueError(f"field {field!r}: expected a list of object ids, got {type(x).__name__}")
-        ids = list(x)
-        for i in ids:
-            if not _is_int(i) or not 0 <= int(i) <= _UINT32_MAX:
-                raise ValueError(f"field {field!r}: object id {i!r} is not an integer in 0 .. 2^32-1")
-        return pb.Value(ids=pb.IdList(ids=[int(i) for i in ids]))
+        ids, names = [], []
+        for i in x:
+            if isinstance(i, str):
+                names.append(i)
+            elif not _is_int(i) or not 0 <= int(i) <= _UINT32_MAX:
+                raise ValueError(f"field {field!r}: {i!r} is neither an object id (an integer in 0 .. 2^32-1) nor a name")
+            else:
+                ids.append(int(i))
+        return pb.Value(ids=pb.IdList(ids=ids, names=names))
     if _is_number(x):
         return pb.Value(number=float(x))
     if isinstance(x, str):

@@ -28,7 +28,8 @@ pub enum DeltaValue {
     Text(String),
     /// A vector of numbers; empty, it is `[]` (`"blockers": []` switches blockers off).
     Vector(Vec<f64>),
-    Ids(Vec<u32>),
+    /// A linking list: object ids and object names or globs.
+    Links(Vec<u32>, Vec<String>),
     /// Back to what a rig file that leaves the field out gives, the light's other fields as
     /// they are.
     Clear,
@@ -124,7 +125,9 @@ fn node_of(v: &DeltaValue, pos: Pos) -> Node {
         DeltaValue::Flag(b) => Value::Bool(*b),
         DeltaValue::Text(t) => Value::String(t.clone()),
         DeltaValue::Vector(xs) => Value::Array(xs.iter().map(|x| number(*x)).collect()),
-        DeltaValue::Ids(ids) => Value::Array(ids.iter().map(|&i| number(i as f64)).collect()),
+        DeltaValue::Links(ids, names) => Value::Array(
+            ids.iter().map(|&i| number(i as f64)).chain(names.iter().map(|n| Node { value: Value::String(n.clone()), pos })).collect(),
+        ),
         DeltaValue::Clear => Value::Null,
     };
     Node { value, pos }
