@@ -86,6 +86,11 @@
 // the parser's excerpt of the input: a path named by someone else may not be glTF at all, and
 // its content must not come back.
 //
+// Each primitive becomes an object named "<node path>/<mesh name>/<primitive index>": the names
+// of the nodes from the scene's root down to the mesh's node joined by '/' (an unnamed node is
+// "node<N>"), the mesh's name (else "mesh<N>"), the primitive's index: "Shelf/crate_01/Crate/0".
+// Rigs link to them by glob (docs/lights.md, "linking").
+//
 // Cameras are named after the glTF camera, else its node, else "camera<N>" with N the glTF
 // camera index; a repeated name gets "#2", "#3", ... appended. Cameras are listed in node
 // traversal order (depth first, children in file order): the first is the default.
@@ -1359,11 +1364,12 @@ private:
         struct Item {
             uint64_t node;
             glm::dmat4 parent;
-            std::string via;  // who refers to this node, for messages
+            std::string via;          // who refers to this node, for messages
+            std::string parent_path;  // the names of the nodes above it, joined by '/'
         };
         std::vector<Item> stack;
         const std::vector<uint64_t> roots = root_nodes();
-        for (auto it = roots.rbegin(); it != roots.rend(); ++it) stack.push_back({*it, glm::dmat4(1.0), "the scene"});
+        for (auto it = roots.rbegin(); it != roots.rend(); ++it) stack.push_back({*it, glm::dmat4(1.0), "the scene", ""});
         while (!stack.empty()) {
             Item item = std::move(stack.back());
             stack.pop_back();
@@ -1372,28 +1378,33 @@ private:
             if (visited[item.node]) throw bad(where, " is reached more than once (the node hierarchy must be a tree)");
             visited[item.node] = true;
             const glm::dmat4 world = item.parent * local_matrix(node, where);
-            if (find(node, "mesh")) add_mesh(get_uint(node, "mesh", where), item.node, node, world);
+            std::string name = name_of(node);
+            if (name.empty()) name = "node" + std::to_string(item.node);
+            const std::string path = item.parent_path.empty() ? name : item.parent_path + "/" + name;
+            if (find(node, "mesh")) add_mesh(get_uint(node, "mesh", where), item.node, node, world, path);
             if (find(node, "camera")) add_camera(get_uint(node, "camera", where), item.node, node, world);
             const json& node_ext = get_object(node, "extensions", where);
             const json& node_lights = get_object(node_ext, "KHR_lights_punctual", where + " extensions");
             if (find(node_lights, "light")) add_light(get_uint(node_lights, "light", where + " KHR_lights_punctual"), item.node, node, world);
             const std::vector<uint64_t> kids = children(node, where);
-            for (auto it = kids.rbegin(); it != kids.rend(); ++it) stack.push_back({*it, world, where});
+            for (auto it = kids.rbegin(); it != kids.rend(); ++it) stack.push_back({*it, world, where, path});
         }
     }
 
     // ---- meshes ---------------------------------------------------------------------------
 
-    void add_mesh(uint64_t mesh_index, uint64_t node_index, const json& node, const glm::dmat4& world) {
+    // The primitives of mesh `mesh_index` on the node at `path` (its and its ancestors' names),
+    // each named "<path>/<mesh name>/<primitive index>" (docs/cache.md, "Objects").
+    void add_mesh(uint64_t mesh_index, uint64_t node_index, const json& node, const glm::dmat4& world, const std::string& path) {
         const std::string node_where = "node " + std::to_string(node_index) + quoted_name(node);
         const json& mesh = element("meshes", mesh_index, node_where);
         const std::string mesh_where = "mesh " + std::to_string(mesh_index) + quoted_name(mesh);
         const json* prims = find(mesh, "primitives");
         if (!prims || !prims->is_array()) throw bad(mesh_where, ": 'primitives' is missing or not an array");
 
-        std::string base = name_of(node);
-        if (base.empty()) base = name_of(mesh);
-        if (base.empty()) base = "mesh" + std::to_string(mesh_index);
+        std::string mesh_name = name_of(mesh);
+        if (mesh_name.empty()) mesh_name = "mesh" + std::to_string(mesh_index);
+        const std::string base = path + "/" + mesh_name;
 
         const glm::dmat3 linear(world);
         const double det = glm::determinant(linear);

@@ -81,7 +81,7 @@ void expect_reference_scene(const relit::Scene& s, const std::string& path) {
     EXPECT_EQ(s.source, path);
     ASSERT_EQ(s.meshes.size(), 2u);
     const relit::Mesh& quad = s.meshes[0];
-    EXPECT_EQ(quad.name, "Quad/0");
+    EXPECT_EQ(quad.name, "Root/Quad/QuadMesh/0");
     ASSERT_EQ(quad.positions.size(), 4u);
     expect_vec3(quad.positions[0], {1, 2, 3}, "quad vertex 0");
     expect_vec3(quad.positions[1], {1, 2, 1}, "quad vertex 1");
@@ -95,7 +95,7 @@ void expect_reference_scene(const relit::Scene& s, const std::string& path) {
     EXPECT_EQ(quad.material, 0u);
 
     const relit::Mesh& tri = s.meshes[1];
-    EXPECT_EQ(tri.name, "Quad/1");
+    EXPECT_EQ(tri.name, "Root/Quad/QuadMesh/1");
     ASSERT_EQ(tri.positions.size(), 3u);
     expect_vec3(tri.positions[0], {1, 2, 3}, "triangle vertex 0");
     expect_vec3(tri.positions[1], {3, 2, 3}, "triangle vertex 1");
@@ -279,7 +279,7 @@ TEST_F(GltfTest, DefaultMaterialIsBuiltOnce) {
     EXPECT_EQ(s.materials.size(), 2u);
     EXPECT_EQ(s.meshes[1].material, 1u);
     EXPECT_EQ(s.meshes[3].material, 1u);
-    EXPECT_EQ(s.meshes[3].name, "Second/1");
+    EXPECT_EQ(s.meshes[3].name, "Root/Second/QuadMesh/1");
 }
 
 TEST_F(GltfTest, MirroringTransformFlipsWinding) {
@@ -291,7 +291,7 @@ TEST_F(GltfTest, MirroringTransformFlipsWinding) {
     const relit::Scene s = relit::load_gltf(write_gltf("mirror.gltf", b.gltf_embedded()));
     ASSERT_EQ(s.meshes.size(), 1u);
     const relit::Mesh& m = s.meshes[0];
-    EXPECT_EQ(m.name, "mesh0/0");
+    EXPECT_EQ(m.name, "node0/mesh0/0");
     expect_vec3(m.positions[1], {-1, 0, 0}, "mirrored vertex");
     EXPECT_EQ(m.indices, (std::vector<uint32_t>{0, 2, 1}));
     expect_vec3(m.normals[0], {0, 0, 1}, "normal through the inverse transpose");
@@ -335,7 +335,7 @@ TEST_F(GltfTest, InterleavedStrideAndQuantizedTexcoords) {
     const relit::Scene s = relit::load_gltf(write_gltf("stride.gltf", b.gltf_embedded()));
     ASSERT_EQ(s.meshes.size(), 1u);
     const relit::Mesh& m = s.meshes[0];
-    EXPECT_EQ(m.name, "M/0");
+    EXPECT_EQ(m.name, "node0/M/0");
     expect_vec3(m.positions[2], {0, 1, 0}, "third position");
     expect_vec3(m.normals[2], {0, 0, 1}, "third normal");
     EXPECT_NEAR(m.uvs[1].x, 1.0f, 1e-6f);
@@ -415,7 +415,7 @@ TEST_F(GltfTest, NoScenesUsesEveryRootNode) {
     b.doc["nodes"].push_back({{"name", "Loose"}, {"translation", {0, 0, -10}}, {"mesh", 0}});
     const relit::Scene s = relit::load_gltf(write_gltf("roots.gltf", b.gltf_embedded()));
     ASSERT_EQ(s.meshes.size(), 4u);
-    EXPECT_EQ(s.meshes[2].name, "Loose/0");
+    EXPECT_EQ(s.meshes[2].name, "Loose/QuadMesh/0");
     expect_vec3(s.meshes[2].positions[1], {1, 0, -10}, "untransformed quad vertex 1, moved");
 }
 
@@ -426,7 +426,7 @@ TEST_F(GltfTest, DefaultSceneIsHonoured) {
     b.doc["scene"] = 1;
     const relit::Scene s = relit::load_gltf(write_gltf("scene1.gltf", b.gltf_embedded()));
     ASSERT_EQ(s.meshes.size(), 2u);
-    EXPECT_EQ(s.meshes[0].name, "Other/0");
+    EXPECT_EQ(s.meshes[0].name, "Other/QuadMesh/0");
     ASSERT_EQ(s.cameras.size(), 1u);
     EXPECT_EQ(s.cameras[0].name, "auto");  // scene 1 has no camera
 }
@@ -485,7 +485,7 @@ TEST_F(GltfTest, NonTriangleModesAreSkipped) {
     b.doc["meshes"][0]["primitives"][1]["mode"] = 1;  // lines
     const relit::Scene s = relit::load_gltf(write_gltf("lines.gltf", b.gltf_embedded()));
     ASSERT_EQ(s.meshes.size(), 1u);
-    EXPECT_EQ(s.meshes[0].name, "Quad/0");
+    EXPECT_EQ(s.meshes[0].name, "Root/Quad/QuadMesh/0");
     EXPECT_EQ(s.materials.size(), 1u);  // no primitive needed the default
 }
 

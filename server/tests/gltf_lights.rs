@@ -184,3 +184,65 @@ fn a_rig_shadow_links_objects_by_name_and_glob() {
     let lit_more = all.iter().zip(by_id).filter(|(a, b)| **b > **a).count();
     assert!(lit_more > 20, "without the stone casting, {lit_more} slots come out of its shadow");
 }
+
+/// Objects by name from a glTF file's node hierarchy: a floor (node "Floor", mesh "Ground") and
+/// a crate lid above it (node "crate_01" under "Shelf", mesh "Crate"). The cache names them by
+/// path ("Shelf/crate_01/Crate/0", listed by `relit info`), and a light whose rig includes
+/// `"crate*"` lights only the crate's pixels while `"Floor/*"` lights only the floor's.
+#[test]
+fn a_rig_including_crate_glob_lights_only_the_crates_pixels() {
+    let dir = TempDir::new("gltf-names");
+    let quad = |half: f32, y: f32| -> Vec<u8> {
+        [[-half, y, half], [half, y, half], [half, y, -half], [-half, y, -half]].iter().flatten().flat_map(|f| f.to_le_bytes()).collect()
+    };
+    let mut bin = quad(5.0, 0.0);
+    bin.extend(quad(1.0, 0.5));
+    bin.extend([[0.0f32, 1.0, 0.0]; 4].iter().flatten().flat_map(|f| f.to_le_bytes()));
+    bin.extend([0u32, 1, 2, 0, 2, 3].iter().flat_map(|i| i.to_le_bytes()));
+    std::fs::write(dir.join("crate.bin"), &bin).unwrap();
+    let gltf = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1,3]}],
+"nodes":[{"name":"Floor","mesh":0},{"name":"Shelf","children":[2]},{"name":"crate_01","mesh":1},
+  {"camera":0,"translation":[0,6,0],"rotation":[-0.70710678,0,0,0.70710678]}],
+"cameras":[{"type":"perspective","perspective":{"yfov":1.2,"znear":0.1}}],
+"meshes":[{"name":"Ground","primitives":[{"attributes":{"POSITION":0,"NORMAL":2},"indices":3}]},
+  {"name":"Crate","primitives":[{"attributes":{"POSITION":1,"NORMAL":2},"indices":3}]}],
+"accessors":[{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[-5,0,-5],"max":[5,0,5]},
+  {"bufferView":1,"componentType":5126,"count":4,"type":"VEC3","min":[-1,0.5,-1],"max":[1,0.5,1]},
+  {"bufferView":2,"componentType":5126,"count":4,"type":"VEC3"},{"bufferView":3,"componentType":5125,"count":6,"type":"SCALAR"}],
+"bufferViews":[{"buffer":0,"byteLength":48},{"buffer":0,"byteOffset":48,"byteLength":48},
+  {"buffer":0,"byteOffset":96,"byteLength":48},{"buffer":0,"byteOffset":144,"byteLength":24}],
+"buffers":[{"byteLength":168,"uri":"crate.bin"}]}"#;
+    let scene = dir.path("crate.gltf");
+    std::fs::write(&scene, gltf).unwrap();
+    let cache_path = dir.path("crate.exr");
+    let o = relit(&["bake", "--scene", &scene, "--res", "64x64", "--ao-samples", "0", "--out", &cache_path]);
+    assert!(o.status.success(), "bake: {}", text(&o));
+    let o = relit(&["info", &cache_path]);
+    assert!(text(&o).contains("Shelf/crate_01/Crate/0") && text(&o).contains("Floor/Ground/0"), "info: {}", text(&o));
+
+    let ctx = relit_compute::Context::new(relit_compute::DeviceSelector::from_env()).unwrap();
+    let cache = relit_engine::Cache::read(Path::new(&cache_path), None).unwrap();
+    let data = relit_server::cache_data(&cache).unwrap();
+    assert_eq!(data.object_names, ["Floor/Ground/0", "Shelf/crate_01/Crate/0"]);
+    let rig_text = r#"{"relit_rig": 1, "lights": [
+      {"name": "crates", "type": "omni", "position": [0, 4, 0], "intensity": 8, "include": ["crate*"]},
+      {"name": "floor", "type": "omni", "position": [0, 4, 0], "intensity": 8, "include": ["Floor/*"]}]}"#;
+    let rig = parse_rig(rig_text, "crate.json", &no_images).unwrap();
+    let mut s = relit_compute::scheduler::Scheduler::new(&ctx, &data, &rig).unwrap();
+    let n = data.pixels();
+    for (k, object) in [(0usize, 2u32), (1, 1)] {
+        let c = s.light_contribution(&ctx, k).unwrap();
+        let (mut lit, mut dark) = (0, 0);
+        for i in 0..n {
+            let v = c[i] + c[n + i] + c[2 * n + i];
+            if data.ids[i] == object {
+                assert!(v > 0.0, "light {k}: pixel {i} of object {object} is dark");
+                lit += 1;
+            } else {
+                assert_eq!(v, 0.0, "light {k}: pixel {i} (object {}) is lit", data.ids[i]);
+                dark += 1;
+            }
+        }
+        assert!(lit > 100 && dark > 100, "light {k}: {lit} lit and {dark} dark pixels");
+    }
+}

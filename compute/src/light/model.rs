@@ -249,7 +249,7 @@ impl Shadow {
             objects
                 .iter()
                 .enumerate()
-                .filter(|(_, name)| self.noncaster_names.iter().any(|p| glob_matches(p, name)))
+                .filter(|(_, name)| self.noncaster_names.iter().any(|p| object_matches(p, name)))
                 .map(|(i, _)| i as u32 + 1),
         );
         ids.sort_unstable();
@@ -361,8 +361,11 @@ impl Light {
         if self.link_names.is_empty() {
             return linking;
         }
-        let matched =
-            objects.iter().enumerate().filter(|(_, name)| self.link_names.iter().any(|p| glob_matches(p, name))).map(|(i, _)| i as u32 + 1);
+        let matched = objects
+            .iter()
+            .enumerate()
+            .filter(|(_, name)| self.link_names.iter().any(|p| object_matches(p, name)))
+            .map(|(i, _)| i as u32 + 1);
         if let Some(Linking::Include(ids) | Linking::Exclude(ids)) = &mut linking {
             ids.extend(matched);
             ids.sort_unstable();
@@ -428,6 +431,15 @@ impl Rig {
     }
 }
 
+/// Whether the object called `name` (a path: "Shelf/crate_01/Crate/0", docs/cache.md "Objects")
+/// is named by `pattern`: the glob matches the whole name, or the part after any `/` in it. So
+/// `"crate*"` names every object at or under a node whose name starts with `crate`,
+/// `"Shelf/*"` everything under the top node `Shelf`, `"*/Crate/*"` every primitive of the
+/// mesh `Crate`.
+pub fn object_matches(pattern: &str, name: &str) -> bool {
+    glob_matches(pattern, name) || name.match_indices('/').any(|(i, _)| glob_matches(pattern, &name[i + 1..]))
+}
+
 /// Whether `name` matches `pattern`: `*` matches any run of characters (none included), `?`
 /// exactly one, everything else itself (case-sensitive, no escapes: object names rarely hold
 /// `*` or `?`). Iterative with one backtrack point, so linear-ish in the lengths, never
@@ -456,7 +468,19 @@ pub fn glob_matches(pattern: &str, name: &str) -> bool {
 
 #[cfg(test)]
 mod glob_tests {
-    use super::glob_matches;
+    use super::{glob_matches, object_matches};
+
+    #[test]
+    fn object_names_match_by_any_trailing_part_of_their_path() {
+        let name = "Shelf/crate_01/Crate/0";
+        for p in ["crate*", "Shelf/*", "*/Crate/*", "Shelf/crate_01/Crate/0", "Crate/0", "*"] {
+            assert!(object_matches(p, name), "{p} should name {name}");
+        }
+        for p in ["crate_01", "Crate", "helf/*", "rate*", "shelf/*"] {
+            assert!(!object_matches(p, name), "{p} should not name {name}");
+        }
+        assert!(object_matches("stone*", "stone_blob"), "a name without a path");
+    }
 
     #[test]
     fn globs_match_as_documented() {

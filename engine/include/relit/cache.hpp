@@ -61,8 +61,8 @@ struct CacheHeader {
     // empty in caches that predate it or come from other renderers.
     std::string scene_hash;
     // The objects' names, object id i + 1 at index i (attribute relit.objects, a string vector):
-    // the baker writes its meshes' names (a glTF node's or mesh's name and the primitive's index,
-    // "crate/0"; the demo's objects by what they are). Empty when the cache names none.
+    // the baker writes its meshes' names (a glTF primitive's node path, mesh name and index,
+    // "Shelf/crate_01/Crate/0"; the demo's objects by what they are). Empty when the cache names none.
     std::vector<std::string> objects;
 };
 
