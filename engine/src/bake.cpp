@@ -282,8 +282,24 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
     std::mutex progress_mutex;
     const auto t_trace = Clock::now();
 
+    // Ambient-occlusion rays see through what does not cover everything (the shadow rays' rule,
+    // docs/shadows.md "Transparency"): a cut-out lets the ray through, a blended surface lets
+    // 1 - alpha of it through, and the open fraction of a ray counts.
+    const AlphaSet alpha_set(scene);
+
     tbb::parallel_for(tbb::blocked_range<int>(0, H, 4), [&](const tbb::blocked_range<int>& rows) {
         RTCIntersectContext ctx;
+        NonCasterContext ao_ctx;
+        float ao_through = 1.0f;
+        uint64_t ao_last = ~uint64_t{0};
+        rtcInitIntersectContext(&ao_ctx.base);
+        ao_ctx.non_casters = nullptr;
+        if (!alpha_set.of.empty()) {
+            ao_ctx.alpha = &alpha_set.of;
+            ao_ctx.through = &ao_through;
+            ao_ctx.last = &ao_last;
+            ao_ctx.base.filter = skip_non_casters;
+        }
         uint64_t local_ao = 0;
         std::vector<std::pair<uint32_t, int>> votes;
         std::vector<Cluster> clusters;
@@ -368,7 +384,7 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                             const glm::vec3 org = sp.P + sp.Ng * (1e-4f * scale);
                             glm::vec3 t, b;
                             basis_around(sp.N, t, b);
-                            int open = 0;
+                            double open = 0.0;
                             for (int k = 0; k < ao_per_sample; ++k) {
                                 // Cosine-weighted hemisphere (Malley's method) over a stratified
                                 // Hammersley set, rotated per pixel by a hash.
@@ -379,13 +395,14 @@ Cache bake(const Scene& scene, const BakeOptions& options, BakeStats* stats) {
                                 const glm::vec3 d = t * (r * std::cos(phi)) + b * (r * std::sin(phi)) +
                                                     sp.N * std::sqrt(std::max(0.0f, 1.0f - u1));
                                 if (glm::dot(d, sp.Ng) <= 0.0f) continue;  // below the surface: blocked
-                                RTCRay ray = occlusion_ray(org, d, ao_distance);
-                                rtcInitIntersectContext(&ctx);
-                                rtcOccluded1(rtc.get(), &ctx, &ray);
-                                if (ray.tfar >= 0.0f) ++open;  // Embree sets tfar = -inf when occluded
+                                RTCRay ray = occlusion_ray(org, d, ao_distance);  // id 0: ao_through
+                                ao_through = 1.0f;
+                                ao_last = ~uint64_t{0};
+                                rtcOccluded1(rtc.get(), &ao_ctx.base, &ray);
+                                if (ray.tfar >= 0.0f) open += ao_through;  // Embree sets tfar = -inf when occluded
                             }
                             local_ao += uint64_t(ao_per_sample);
-                            ao = double(open) / double(ao_per_sample);
+                            ao = open / double(ao_per_sample);
                         }
                         // The material's own occlusion (a glTF occlusionTexture) multiplies the
                         // baked ao, or is the ao where none is baked.

@@ -18,12 +18,14 @@
 #include "relit/shadow_map.hpp"
 #include "relit/shadows.hpp"
 #include "relit/scene.hpp"
+#include "ray_util.hpp"
 
 // The BVH shadow maps are rendered from, built from a scene on first use.
 struct RelitShadowMapGeometry {
     relit::EmbreeDevice device;
     relit::EmbreeScene scene;
-    explicit RelitShadowMapGeometry(const relit::Scene& s) : device(), scene(device, s) {}
+    relit::AlphaSet alpha;
+    explicit RelitShadowMapGeometry(const relit::Scene& s) : device(), scene(device, s), alpha(s) {}
 };
 
 struct RelitScene {
@@ -32,13 +34,13 @@ struct RelitScene {
     mutable std::mutex shadow_map_mutex;
     mutable std::unique_ptr<RelitShadowMapGeometry> shadow_map_geometry;
 
-    const relit::EmbreeScene& shadow_map_scene() const {
+    const RelitShadowMapGeometry& shadow_map_geometry_built() const {
         std::lock_guard<std::mutex> lock(shadow_map_mutex);
         if (!shadow_map_geometry) {
             scene.validate(scene.source);
             shadow_map_geometry = std::make_unique<RelitShadowMapGeometry>(scene);
         }
-        return shadow_map_geometry->scene;
+        return *shadow_map_geometry;
     }
 };
 
@@ -455,7 +457,8 @@ RelitStatus relit_shadow_map_mask(const RelitScene* scene, const RelitCache* cac
         light.non_casters.assign(l->non_casters, l->non_casters + l->non_caster_count);
         light.validate();  // before building any BVH
         const relit::ShadowPoints pts = cache->shadow_points();
-        const relit::ShadowMap map = relit::ShadowMap::render(scene->shadow_map_scene(), light, relit::bounds_of(pts));
+        const RelitShadowMapGeometry& g = scene->shadow_map_geometry_built();
+        const relit::ShadowMap map = relit::ShadowMap::render(g.scene, light, relit::bounds_of(pts), &g.alpha);
         std::vector<float> mask(pts.count);
         map.lookup(pts, mask);
         std::copy(mask.begin(), mask.end(), mask_out);

@@ -11,6 +11,7 @@
 #include <glm/glm.hpp>
 
 #include "relit/material.hpp"
+#include "relit/scene.hpp"
 
 namespace relit {
 
@@ -24,8 +25,6 @@ inline void basis_around(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
     b = glm::vec3(c, sign + n.y * n.y * a, -n.y);
 }
 
-// An occlusion ray from org along dir (not necessarily unit) up to ray parameter tfar.
-// After rtcOccluded*, tfar < 0 (Embree sets -inf) means something was hit.
 // A ray for rtcIntersect1 from org along dir between tnear and tfar, nothing hit yet.
 inline RTCRayHit intersection_ray(const glm::vec3& org, const glm::vec3& dir, float tnear, float tfar) {
     RTCRayHit rh{};
@@ -43,6 +42,8 @@ inline RTCRayHit intersection_ray(const glm::vec3& org, const glm::vec3& dir, fl
     return rh;
 }
 
+// An occlusion ray from org along dir (not necessarily unit) up to ray parameter tfar.
+// After rtcOccluded*, tfar < 0 (Embree sets -inf) means something was hit.
 inline RTCRay occlusion_ray(const glm::vec3& org, const glm::vec3& dir, float tfar) {
     RTCRay ray{};
     ray.org_x = org.x;
@@ -90,6 +91,34 @@ struct AlphaGeometry {
     }
 };
 
+// The scene's meshes that do not cover everything behind them, and per mesh a pointer to its
+// entry (null: opaque); `of` is empty when every mesh is opaque.
+struct AlphaSet {
+    std::vector<AlphaGeometry> geometry;
+    std::vector<const AlphaGeometry*> of;
+
+    explicit AlphaSet(const Scene& s) {
+        for (const Mesh& m : s.meshes) {
+            const Material& mat = s.materials[m.material];
+            if (mat.opaque()) continue;
+            Material rule = mat;
+            rule.layers.clear();  // the filter needs the alpha rule only
+            rule.normal = nullptr;
+            rule.occlusion = nullptr;
+            const bool pattern = bool(rule.alpha);
+            geometry.push_back({std::move(rule), m.indices, m.alphas, pattern ? m.uvs : std::vector<glm::vec2>{},
+                                pattern ? m.uvs1 : std::vector<glm::vec2>{}});
+        }
+        if (geometry.empty()) return;
+        of.assign(s.meshes.size(), nullptr);
+        size_t k = 0;
+        for (size_t i = 0; i < s.meshes.size(); ++i)
+            if (!s.materials[s.meshes[i].material].opaque()) of[i] = &geometry[k++];
+    }
+    AlphaSet(const AlphaSet&) = delete;  // `of` points into `geometry`
+    AlphaSet& operator=(const AlphaSet&) = delete;
+};
+
 // An Embree context carrying the object ids (the cache's `id`: geometry id + 1) that do not
 // cast for the light being traced, and the partly transparent meshes the filter attenuates by.
 struct NonCasterContext {
@@ -132,6 +161,24 @@ inline void skip_non_casters(const RTCFilterFunctionNArguments* args) {
             if (ctx->through[ray] <= 1e-6f) continue;  // nothing left: occluded
         }
         args->valid[i] = 0;  // looked through
+    }
+}
+
+// Filter function for depth maps (shadow maps): hits on non-casters are ignored, and so is a
+// surface whose coverage at the hit is under one half (a mask's cut-out, a faint pane); a
+// depth map holds one surface per texel, so partial transparency cannot be carried.
+inline void skip_for_depth(const RTCFilterFunctionNArguments* args) {
+    const auto* ctx = reinterpret_cast<const NonCasterContext*>(args->context);
+    for (unsigned i = 0; i < args->N; ++i) {
+        if (args->valid[i] != -1) continue;
+        const uint32_t geom = RTCHitN_geomID(args->hit, args->N, i);
+        if (ctx->non_casters && std::find(ctx->non_casters->begin(), ctx->non_casters->end(), geom + 1) != ctx->non_casters->end()) {
+            args->valid[i] = 0;
+            continue;
+        }
+        const AlphaGeometry* g = ctx->alpha && geom < ctx->alpha->size() ? (*ctx->alpha)[geom] : nullptr;
+        if (g && g->alpha(RTCHitN_primID(args->hit, args->N, i), RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i)) < 0.5f)
+            args->valid[i] = 0;
     }
 }
 

@@ -99,10 +99,12 @@ ShadowMap ShadowMap::render(const Scene& scene, const ShadowMapLight& light, con
     scene.validate(scene.source);
     EmbreeDevice device;
     EmbreeScene rtc(device, scene);
-    return render(rtc, light, receivers);
+    const AlphaSet alpha(scene);
+    return render(rtc, light, receivers, &alpha);
 }
 
-ShadowMap ShadowMap::render(const EmbreeScene& scene, const ShadowMapLight& light, const ShadowMapBounds& receivers) {
+ShadowMap ShadowMap::render(const EmbreeScene& scene, const ShadowMapLight& light, const ShadowMapBounds& receivers,
+                            const AlphaSet* alpha) {
     light.validate();
     ShadowMap map;
     map.light_ = light;
@@ -166,7 +168,8 @@ ShadowMap ShadowMap::render(const EmbreeScene& scene, const ShadowMapLight& ligh
         NonCasterContext fc;
         rtcInitIntersectContext(&fc.base);
         fc.non_casters = &light.non_casters;
-        if (!light.non_casters.empty()) fc.base.filter = skip_non_casters;
+        if (alpha && !alpha->of.empty()) fc.alpha = &alpha->of;
+        if (!light.non_casters.empty() || fc.alpha) fc.base.filter = skip_for_depth;
         uint64_t local = 0;
         for (size_t row = rows.begin(); row < rows.end(); ++row) {
             const int face = int(row / size_t(R)), j = int(row % size_t(R));

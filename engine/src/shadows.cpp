@@ -52,29 +52,9 @@ glm::vec2 concentric_disk(glm::vec2 u) {
 struct ShadowTracer::Impl {
     EmbreeDevice device;
     EmbreeScene scene;
-    // The meshes that do not cover everything behind them, and per mesh a pointer to its entry
-    // (null: opaque); `alpha_of` is empty when every mesh is opaque.
-    std::vector<AlphaGeometry> alpha;
-    std::vector<const AlphaGeometry*> alpha_of;
+    AlphaSet alpha;
     mutable std::atomic<uint64_t> rays{0};
-    Impl(const Scene& s) : device(), scene(device, s) {
-        for (const Mesh& m : s.meshes) {
-            const Material& mat = s.materials[m.material];
-            if (mat.opaque()) continue;
-            Material rule = mat;
-            rule.layers.clear();  // the filter needs the alpha rule only
-            rule.normal = nullptr;
-            rule.occlusion = nullptr;
-            const bool pattern = bool(rule.alpha);
-            alpha.push_back({std::move(rule), m.indices, m.alphas, pattern ? m.uvs : std::vector<glm::vec2>{},
-                             pattern ? m.uvs1 : std::vector<glm::vec2>{}});
-        }
-        if (alpha.empty()) return;
-        alpha_of.assign(s.meshes.size(), nullptr);
-        size_t k = 0;
-        for (size_t i = 0; i < s.meshes.size(); ++i)
-            if (!s.materials[s.meshes[i].material].opaque()) alpha_of[i] = &alpha[k++];
-    }
+    Impl(const Scene& s) : device(), scene(device, s), alpha(s) {}
 };
 
 ShadowTracer::ShadowTracer(const Scene& scene) {
@@ -112,8 +92,8 @@ void ShadowTracer::accumulate(const ShadowPoints& pts, const ShadowLight& light,
         constexpr size_t kStream = 256;
         std::vector<float> through(kStream, 1.0f);
         std::vector<uint64_t> last(kStream, ~uint64_t{0});
-        if (!impl_->alpha_of.empty()) {
-            fc.alpha = &impl_->alpha_of;
+        if (!impl_->alpha.of.empty()) {
+            fc.alpha = &impl_->alpha.of;
             fc.through = through.data();
             fc.last = last.data();
         }

@@ -381,3 +381,48 @@ TEST(Bake, ProgressReachesTheTotal) {
     EXPECT_EQ(total, 40u);
     EXPECT_GE(calls, 1);
 }
+
+// Ambient-occlusion rays see through a mask's cut-outs: a vertical card standing on the floor
+// (the plane x = 0, seen edge-on from above) darkens the floor beside it when opaque, and not at
+// all when it is cut out everywhere (alpha 0 under a MASK).
+TEST(Bake, AmbientOcclusionSeesThroughCutouts) {
+    relit::Mesh floor = relit::test::quad({-5, 0, -5}, {5, 0, 5}, 0.0f, 0);
+    relit::Mesh card;
+    card.name = "card";
+    card.positions = {{0, 0, -2}, {0, 0, 2}, {0, 2, 2}, {0, 2, -2}};
+    card.indices = {0, 1, 2, 0, 2, 3};
+    card.alphas = {0, 0, 0, 0};
+    card.material = 1;
+    relit::Scene s;
+    s.source = "ao cut-out test";
+    s.meshes = {floor, card};
+    relit::Material grey = relit::constant_material("grey", relit::SurfaceParams{{0.5f, 0.5f, 0.5f}, {}, 1.0f, {}, {}});
+    relit::Material cut = grey;
+    cut.alpha_mode = relit::AlphaMode::Mask;
+    s.materials = {grey, cut};
+    relit::Camera cam;
+    cam.camera_to_world = glm::inverse(glm::lookAt(glm::vec3(0, 10, 0), glm::vec3(0, 0, 0), glm::vec3(0, 0, -1)));
+    cam.yfov = 0.6f;
+    s.cameras = {cam};
+    relit::BakeOptions o;
+    o.width = o.height = 64;
+    o.ao_samples = 64;
+    o.ao_distance = 1.0f;
+    auto floor_ao_near_card = [&](const relit::Scene& scene) {
+        const relit::Cache c = relit::bake(scene, o, nullptr);
+        double sum = 0.0;
+        int n = 0;
+        for (size_t i = 0; i < c.pixel_count(); ++i) {
+            const float x = c.plane("P.X")[i], z = c.plane("P.Z")[i];
+            if (std::abs(c.plane("P.Y")[i]) < 1e-4f && std::abs(x) > 0.05f && std::abs(x) < 0.3f && std::abs(z) < 1.5f) {
+                sum += c.plane("ao")[i];
+                ++n;
+            }
+        }
+        EXPECT_GT(n, 20);
+        return sum / n;
+    };
+    EXPECT_EQ(floor_ao_near_card(s), 1.0) << "every AO ray passes the cut-out card";
+    s.materials[1].alpha_mode = relit::AlphaMode::Opaque;
+    EXPECT_LT(floor_ao_near_card(s), 0.85) << "the opaque card occludes the floor beside it";
+}

@@ -414,3 +414,56 @@ TEST(ShadowMap, BadParametersAreInvalidArgumentsNamingTheField) {
     l.resolution = 16;
     EXPECT_NO_THROW((void)ShadowMap::render(sphere_scene(), l, bounds_of(points(sphere_cache()))));
 }
+
+namespace {
+
+// A floor (object 2) under a masked card at y = 1 over x, z in [-1, 1] (object 1) whose vertex
+// alpha runs from 0 at x = -1 to 1 at x = 1: cut out where x < 0 (alpha < the cutoff 0.5).
+Scene cutout_scene() {
+    Mesh card = relit::test::quad({-1, 0, -1}, {1, 0, 1}, 1.0f, 1);
+    card.alphas = {0.0f, 1.0f, 1.0f, 0.0f};  // quad's corners: (-1,-1), (1,-1), (1,1), (-1,1)
+    Scene s = make_scene({card, relit::test::quad({-5, 0, -5}, {5, 0, 5}, 0.0f, 0)});
+    Material mask = constant_material("mask", SurfaceParams{{0.5f, 0.5f, 0.5f}, {}, 1.0f, {}, {}});
+    mask.alpha_mode = AlphaMode::Mask;
+    s.materials.push_back(mask);
+    return s;
+}
+
+}  // namespace
+
+// Shadow maps look through a mask's cut-outs as the ray tracer does: the floor seen through the
+// card's cut half (x < 0) is lit by a spot straight above; with the card opaque the same floor
+// points are in its shadow.
+TEST(ShadowMap, MaskCutoutsLetTheLightThroughAsRayTracedShadowsDo) {
+    const Scene s = cutout_scene();
+    BakeOptions o;
+    o.width = o.height = 160;
+    o.ao_samples = 0;
+    const Cache c = bake(s, o, nullptr);
+    ShadowLight rt;
+    rt.kind = ShadowLight::Kind::Point;
+    rt.position = {0, 4, 0};
+    const std::vector<float> ref = traced(s, c, rt);
+    const std::vector<float> map = mapped(s, c, spot_down());
+    int through = 0;
+    for (size_t i = 0; i < c.pixel_count(); ++i) {
+        const glm::vec3 p = point_of(c, i);
+        // Floor points seen through the cut half, away from the card's edges by 4 map texels.
+        if (std::abs(p.y) < 1e-3f && p.x > -0.9f && p.x < -0.1f && std::abs(p.z) < 0.9f) {
+            EXPECT_EQ(ref[i], 1.0f) << "the ray tracer sees through the cut-out at " << p.x << ", " << p.z;
+            EXPECT_EQ(map[i], 1.0f) << "the shadow map sees through the cut-out at " << p.x << ", " << p.z;
+            ++through;
+        }
+    }
+    EXPECT_GT(through, 200);
+    // The same card opaque: those floor points are in its shadow in both.
+    Scene opaque = s;
+    opaque.materials[1].alpha_mode = AlphaMode::Opaque;
+    const std::vector<float> shadowed = mapped(opaque, c, spot_down());
+    int dark = 0;
+    for (size_t i = 0; i < c.pixel_count(); ++i) {
+        const glm::vec3 p = point_of(c, i);
+        if (std::abs(p.y) < 1e-3f && p.x > -0.9f && p.x < -0.1f && std::abs(p.z) < 0.9f) dark += shadowed[i] == 0.0f;
+    }
+    EXPECT_EQ(dark, through);
+}

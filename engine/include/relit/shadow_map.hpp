@@ -83,6 +83,8 @@ struct ShadowMapBounds {
 // The bounds of the covered (A > 0), finite points.
 ShadowMapBounds bounds_of(const ShadowPoints& points);
 
+struct AlphaSet;
+
 class ShadowMap {
 public:
     // Renders the depth map: one Embree ray per texel centre from the light, +inf where nothing
@@ -91,8 +93,13 @@ public:
     // omni) or from the map plane (distant), which lies before every caster. `receivers` sizes
     // the distant map and is unused otherwise. Runs on all cores (TBB). Throws
     // Error(InvalidArgument) for a bad light (validate()).
-    static ShadowMap render(const EmbreeScene& scene, const ShadowMapLight& light, const ShadowMapBounds& receivers);
-    // The same with a BVH built for this one map (prefer the EmbreeScene overload for many maps).
+    // With `alpha` (the scene's partly transparent meshes, engine/src/ray_util.hpp), a surface
+    // casts where its coverage is at least one half: a mask's cut-outs let the light through,
+    // a pane of alpha 0.3 does not cast (a depth map holds one surface per texel). Without it
+    // every surface casts.
+    static ShadowMap render(const EmbreeScene& scene, const ShadowMapLight& light, const ShadowMapBounds& receivers,
+                            const AlphaSet* alpha = nullptr);
+    // The same with a BVH (and alpha set) built for this one map (prefer the EmbreeScene overload for many maps).
     static ShadowMap render(const Scene& scene, const ShadowMapLight& light, const ShadowMapBounds& receivers);
 
     // mask[i] = filtered visibility of point i in [0, 1] (see the top of this file); exactly 1
