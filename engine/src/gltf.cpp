@@ -1253,12 +1253,23 @@ private:
         const TextureSlot normal = texture_info(m, "normalTexture", false, where);
         if (normal) {
             const float scale = float(get_number(get_object(m, "normalTexture", where), "scale", where + " normalTexture", 1.0));
-            material.normal = [normal, scale](const ShadingPoint& sp) {
+            // A KHR_texture_transform turns the map's axes against the uvs': the map's +x is the
+            // uv direction M^-1 (1, 0), its +y (up, -v') M^-1 (0, -1), on the surface
+            // dP = T du - B dv (B points along -v).
+            const glm::mat2 inv = glm::inverse(glm::mat2(normal.transform));
+            const bool turned = glm::mat2(normal.transform) != glm::mat2(1.0f) && std::isfinite(inv[0][0] + inv[0][1] + inv[1][0] + inv[1][1]);
+            const glm::vec2 ax = inv * glm::vec2(1.0f, 0.0f), ay = inv * glm::vec2(0.0f, -1.0f);
+            material.normal = [normal, scale, turned, ax, ay](const ShadingPoint& sp) {
                 if (sp.T == glm::vec3(0.0f)) return sp.N;  // no tangent frame
                 glm::vec3 t = glm::vec3(sample(normal, sp)) * 2.0f - 1.0f;
                 t.x *= scale;
                 t.y *= scale;
-                const glm::vec3 n = sp.T * t.x + sp.B * t.y + sp.N * t.z;
+                glm::vec3 T = sp.T, B = sp.B;
+                if (turned) {
+                    T = glm::normalize(sp.T * ax.x - sp.B * ax.y);
+                    B = glm::normalize(sp.T * ay.x - sp.B * ay.y);
+                }
+                const glm::vec3 n = T * t.x + B * t.y + sp.N * t.z;
                 const float len = glm::length(n);
                 return len > 0.0f && std::isfinite(len) ? n / len : sp.N;
             };

@@ -132,6 +132,18 @@ struct NonCasterContext {
     uint64_t* last = nullptr;
 };
 
+// What a filter function sees of hit i: nothing when it is on an object that casts no shadow
+// for the light (the hit is to be ignored), else the hit's alpha geometry (null: opaque).
+struct FilterHit {
+    bool non_caster;
+    const AlphaGeometry* alpha;
+};
+inline FilterHit filter_hit(const NonCasterContext* ctx, uint32_t geom) {
+    if (ctx->non_casters && std::find(ctx->non_casters->begin(), ctx->non_casters->end(), geom + 1) != ctx->non_casters->end())
+        return {true, nullptr};
+    return {false, ctx->alpha && geom < ctx->alpha->size() ? (*ctx->alpha)[geom] : nullptr};
+}
+
 // Filter function: hits on non-casting objects are ignored (the scene is built with
 // RTC_SCENE_FLAG_CONTEXT_FILTER_FUNCTION, see embree_scene.cpp); a partly transparent surface
 // multiplies what the ray carries by 1 - alpha and lets it go on (a mask's cut-out lets it
@@ -142,14 +154,14 @@ inline void skip_non_casters(const RTCFilterFunctionNArguments* args) {
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
         const uint32_t geom = RTCHitN_geomID(args->hit, args->N, i);
-        if (ctx->non_casters && std::find(ctx->non_casters->begin(), ctx->non_casters->end(), geom + 1) != ctx->non_casters->end()) {
+        const FilterHit h = filter_hit(ctx, geom);
+        if (h.non_caster) {
             args->valid[i] = 0;
             continue;
         }
-        const AlphaGeometry* g = ctx->alpha && geom < ctx->alpha->size() ? (*ctx->alpha)[geom] : nullptr;
-        if (!g) continue;  // opaque: occluded
+        if (!h.alpha) continue;  // opaque: occluded
         const uint32_t prim = RTCHitN_primID(args->hit, args->N, i);
-        const float a = g->alpha(prim, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i));
+        const float a = h.alpha->alpha(prim, RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i));
         if (a >= 1.0f) continue;
         if (a > 0.0f) {
             const unsigned ray = RTCRayN_id(args->ray, args->N, i);
@@ -171,13 +183,10 @@ inline void skip_for_depth(const RTCFilterFunctionNArguments* args) {
     const auto* ctx = reinterpret_cast<const NonCasterContext*>(args->context);
     for (unsigned i = 0; i < args->N; ++i) {
         if (args->valid[i] != -1) continue;
-        const uint32_t geom = RTCHitN_geomID(args->hit, args->N, i);
-        if (ctx->non_casters && std::find(ctx->non_casters->begin(), ctx->non_casters->end(), geom + 1) != ctx->non_casters->end()) {
-            args->valid[i] = 0;
-            continue;
-        }
-        const AlphaGeometry* g = ctx->alpha && geom < ctx->alpha->size() ? (*ctx->alpha)[geom] : nullptr;
-        if (g && g->alpha(RTCHitN_primID(args->hit, args->N, i), RTCHitN_u(args->hit, args->N, i), RTCHitN_v(args->hit, args->N, i)) < 0.5f)
+        const FilterHit h = filter_hit(ctx, RTCHitN_geomID(args->hit, args->N, i));
+        if (h.non_caster ||
+            (h.alpha && h.alpha->alpha(RTCHitN_primID(args->hit, args->N, i), RTCHitN_u(args->hit, args->N, i),
+                                       RTCHitN_v(args->hit, args->N, i)) < 0.5f))
             args->valid[i] = 0;
     }
 }

@@ -275,17 +275,22 @@ TEST(GltfTexture, NormalMapTiltsTheNormalByTheExpectedAngle) {
         float scale;
         bool file_tangents;
         glm::vec3 towards;
+        float rotation = 0.0f;  // KHR_texture_transform on the normal map
     };
     const Case cases[] = {
         {"generated tangents", along_t, 1.0f, false, {1, 0, 0}},
         {"scale 0.5", along_t, 0.5f, false, {1, 0, 0}},
         {"bitangent is up in the image", along_b, 1.0f, false, {0, 1, 0}},
         {"the file's TANGENT (+Y)", along_t, 1.0f, true, {0, 1, 0}},
+        // Rotated 90 degrees (u' = v, v' = -u): the map's +x runs along +v, down the quad.
+        {"a map turned by KHR_texture_transform", along_t, 1.0f, false, {0, -1, 0}, float(M_PI / 2)},
     };
     for (const Case& c : cases) {
         TexturedQuad q;
         const int img = q.png("n.png", make_image(4, 4, [&](int, int) { return c.texel; }));
         q.material()["normalTexture"] = {{"index", q.texture(img)}, {"scale", c.scale}};
+        if (c.rotation != 0.0f)
+            q.material()["normalTexture"]["extensions"] = {{"KHR_texture_transform", {{"rotation", c.rotation}}}};
         if (c.file_tangents) {
             const std::vector<glm::vec4> tan(4, glm::vec4(0, 1, 0, 1));
             q.b.doc["meshes"][0]["primitives"][0]["attributes"]["TANGENT"] =
