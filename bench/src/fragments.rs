@@ -48,7 +48,7 @@ fn measure(ctx: &Context, scene: &Scene, spp: u32, edits: usize) -> Figures {
         l.position[0] += if k % 2 == 0 { 0.05 } else { -0.05 };
         let t = Instant::now();
         s.set_light(ctx, 0, l).expect("edit");
-        s.render_pixels(ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("render");
+        s.render_pixels(ctx, 0.0, PixelFormat::SRGB8).expect("render");
         if k >= 5 {
             lat.push(t.elapsed().as_secs_f64() * 1e3);
         }

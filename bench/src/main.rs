@@ -179,7 +179,7 @@ fn main() {
             for _ in 0..reps {
                 s.invalidate();
                 let t = Instant::now();
-                s.settle_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("settle");
+                s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).expect("settle");
                 whole.push(t.elapsed().as_secs_f64() * 1e3);
             }
             let (whole_med, _, whole_min, whole_max) = stats(whole);
@@ -192,7 +192,7 @@ fn main() {
                 l.position[0] += if k % 2 == 0 { 0.05 } else { -0.05 };
                 let t = Instant::now();
                 s.set_light(&ctx, 0, l).expect("edit");
-                let (_px, r) = s.render_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).expect("render");
+                let (_px, r) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).expect("render");
                 let td = r.gpu_ns_display;
                 let ms = t.elapsed().as_secs_f64() * 1e3;
                 if k >= 5 {

@@ -60,7 +60,7 @@ fn in_process_edit_ms(ctx: &Context, cache: &relit_engine::Cache) -> f64 {
         l.position[0] = 2.0 + 0.5 * ((k as f32) * 0.1).sin();
         let t = Instant::now();
         s.set_light(ctx, 0, l).unwrap();
-        s.render_pixels(ctx, 0.0, relit_compute::frame::PixelFormat::Rgba8 { srgb: true }).unwrap();
+        s.render_pixels(ctx, 0.0, relit_compute::frame::PixelFormat::SRGB8).unwrap();
         if k >= 10 {
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }

@@ -62,7 +62,7 @@ pub fn run(ctx: &Context, scene: Scene, cache: Cache, data: &CacheData) {
     }
     let geometry = Arc::new(ShadowGeometry { scene, tracer });
     let cache = Arc::new(cache);
-    let fmt = PixelFormat::Rgba8 { srgb: true };
+    let fmt = PixelFormat::SRGB8;
     println!(
         "(a moved light's first pass waits {:?} for it to rest on this device: RELIT_SHADOW_SETTLE_MS)",
         relit_server::session::shadow_settle(ctx)

@@ -22,6 +22,7 @@ layout(push_constant) uniform Push {
 
 const uint FLAG_SRGB = 1u;
 const uint FLAG_HALF = 2u;
+const uint FLAG_STRAIGHT = 4u;  // RGBA8: colour divided by coverage (PNG's straight alpha)
 
 #include "display_common.glsl"
 #include "display_store.glsl"
@@ -34,5 +35,5 @@ void main() {
     uint n = pc.width * pc.height;
     uint i = p.y * pc.width + p.x;
     vec3 rgb = vec3(frame[i], frame[n + i], frame[2u * n + i]);
-    store_pixel(i, rgb, coverage[i], pc.scale, (pc.flags & FLAG_SRGB) != 0u, (pc.flags & FLAG_HALF) != 0u);
+    store_pixel(i, rgb, coverage[i], pc.scale, (pc.flags & FLAG_SRGB) != 0u, (pc.flags & FLAG_HALF) != 0u, (pc.flags & FLAG_STRAIGHT) != 0u);
 }

@@ -149,6 +149,7 @@ const uint FLAG_SHADOW_MASK = 1u;
 const uint FLAG_FUSE_SRGB = 2u;  // FUSE: RGBA8 pixels sRGB-encoded
 const uint FLAG_FUSE_HALF = 4u;  // FUSE: RGBA16F pixels
 const uint FLAG_FRAGMENTS = 8u;  // binding 17 holds `slots` slot links
+const uint FLAG_FUSE_STRAIGHT = 16u;  // FUSE: RGBA8 colour divided by coverage (straight alpha)
 
 #include "display_common.glsl"
 #include "display_store.glsl"
@@ -544,6 +545,7 @@ void main() {
         frame[i] = f.r;
         frame[n + i] = f.g;
         frame[2u * n + i] = f.b;
-        store_pixel(i, f, a, pc.display_scale, (pc.flags & FLAG_FUSE_SRGB) != 0u, (pc.flags & FLAG_FUSE_HALF) != 0u);
+        store_pixel(i, f, a, pc.display_scale, (pc.flags & FLAG_FUSE_SRGB) != 0u, (pc.flags & FLAG_FUSE_HALF) != 0u,
+                    (pc.flags & FLAG_FUSE_STRAIGHT) != 0u);
     }
 }

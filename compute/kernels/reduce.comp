@@ -68,6 +68,7 @@ const uint FLAG_COPY = 2u;
 const uint FLAG_DISPLAY = 4u;
 const uint FLAG_SRGB = 8u;
 const uint FLAG_HALF = 16u;
+const uint FLAG_STRAIGHT = 32u;  // RGBA8: colour divided by coverage (PNG's straight alpha)
 
 #include "display_common.glsl"
 #include "display_store.glsl"
@@ -115,6 +116,6 @@ void main() {
     acc[n + i] = s.g;
     acc[2u * n + i] = s.b;
     if ((pc.flags & FLAG_DISPLAY) != 0u) {
-        store_pixel(i, s, coverage[i], pc.scale, (pc.flags & FLAG_SRGB) != 0u, (pc.flags & FLAG_HALF) != 0u);
+        store_pixel(i, s, coverage[i], pc.scale, (pc.flags & FLAG_SRGB) != 0u, (pc.flags & FLAG_HALF) != 0u, (pc.flags & FLAG_STRAIGHT) != 0u);
     }
 }

@@ -28,6 +28,8 @@ pub const FLAG_COPY: u32 = 2;
 pub const FLAG_DISPLAY: u32 = 4;
 pub const FLAG_SRGB: u32 = 8;
 pub const FLAG_HALF: u32 = 16;
+/// RGBA8: straight (unassociated) alpha, the colour divided by coverage.
+pub const FLAG_STRAIGHT: u32 = 32;
 
 crate::spec_constants! {
     /// The reduce kernel's specialization: how many light buffers it adds.
@@ -53,8 +55,7 @@ unsafe impl Pod for ReducePush {}
 /// Reduce flags that make the step also write display pixels in `format` at `exposure`.
 pub fn display_flags(exposure: f32, format: PixelFormat) -> (u32, f32) {
     let f = match format {
-        PixelFormat::Rgba8 { srgb: true } => FLAG_DISPLAY | FLAG_SRGB,
-        PixelFormat::Rgba8 { srgb: false } => FLAG_DISPLAY,
+        PixelFormat::Rgba8 { srgb, straight } => FLAG_DISPLAY | if srgb { FLAG_SRGB } else { 0 } | if straight { FLAG_STRAIGHT } else { 0 },
         PixelFormat::Rgba16f => FLAG_DISPLAY | FLAG_HALF,
     };
     (f, exposure_scale(exposure))
@@ -76,13 +77,19 @@ pub fn reduce_chunks(n: usize) -> Vec<usize> {
 /// Output pixel formats of the frame display kernel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum PixelFormat {
-    /// 8 bits per channel, sRGB-encoded or linear; alpha = coverage.
-    Rgba8 { srgb: bool },
+    /// 8 bits per channel, sRGB-encoded or linear; alpha = coverage. The colour is premultiplied
+    /// by coverage, or with `straight` divided by it (unassociated, as PNG stores it).
+    Rgba8 { srgb: bool, straight: bool },
     /// Linear half floats (HDR), exposure applied; alpha = coverage.
     Rgba16f,
 }
 
 impl PixelFormat {
+    /// sRGB RGBA8, premultiplied: what clients draw and the service filters.
+    pub const SRGB8: PixelFormat = PixelFormat::Rgba8 { srgb: true, straight: false };
+    /// sRGB RGBA8 with straight alpha: what PNG files hold.
+    pub const PNG8: PixelFormat = PixelFormat::Rgba8 { srgb: true, straight: true };
+
     pub fn bytes_per_pixel(self) -> usize {
         match self {
             PixelFormat::Rgba8 { .. } => 4,
@@ -105,7 +112,7 @@ unsafe impl Pod for FrameDisplayPush {}
 impl FrameDisplayPush {
     pub fn new(width: u32, height: u32, exposure: f32, format: PixelFormat) -> Self {
         let flags = match format {
-            PixelFormat::Rgba8 { srgb } => srgb as u32,
+            PixelFormat::Rgba8 { srgb, straight } => srgb as u32 | if straight { 4 } else { 0 },
             PixelFormat::Rgba16f => 2,
         };
         FrameDisplayPush { width, height, scale: exposure_scale(exposure), flags }

@@ -609,6 +609,9 @@ impl Scheduler {
         if display_flags & frame::FLAG_HALF != 0 {
             push.flags |= gpu::FLAG_FUSE_HALF;
         }
+        if display_flags & frame::FLAG_STRAIGHT != 0 {
+            push.flags |= gpu::FLAG_FUSE_STRAIGHT;
+        }
         push.display_scale = scale;
         let times = ctx.submit(&[Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)])?;
         self.slots[index].rendered = Some(self.slots[index].version);

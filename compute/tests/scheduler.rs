@@ -198,7 +198,7 @@ fn pixels_come_back_in_both_formats() {
     let ctx = common::context();
     let c = cache();
     let mut s = Scheduler::new(&ctx, &c, &rig(3)).unwrap();
-    let (rgba8, _) = s.read_pixels(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).unwrap();
+    let (rgba8, _) = s.read_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     assert_eq!(rgba8.len(), c.pixels() * 4);
     let (half, _) = s.read_pixels(&ctx, 1.0, PixelFormat::Rgba16f).unwrap();
     assert_eq!(half.len(), c.pixels() * 8);
@@ -227,7 +227,7 @@ fn fused_display_gives_the_same_bytes_as_the_separate_display_kernel() {
     let ctx = common::context();
     let rig = rig(30); // 30 lights: a 24 + 4 + 2 chain of reduce steps
     let mut s = Scheduler::new(&ctx, &cache(), &rig).unwrap();
-    for format in [PixelFormat::Rgba8 { srgb: true }, PixelFormat::Rgba8 { srgb: false }, PixelFormat::Rgba16f] {
+    for format in [PixelFormat::SRGB8, PixelFormat::PNG8, PixelFormat::Rgba8 { srgb: false, straight: false }, PixelFormat::Rgba16f] {
         for k in 1..3 {
             s.set_light(&ctx, 5, moved(&rig.lights[5], 0.1 * k as f32)).unwrap();
             let (fused, report) = s.render_pixels(&ctx, 0.5, format).unwrap();
@@ -253,7 +253,7 @@ fn fused_edit_frame_equals_the_reduce_path_bit_for_bit() {
     let rig = rig(8);
     let mut fused = Scheduler::new(&ctx, &c, &rig).unwrap();
     let mut plain = Scheduler::new(&ctx, &c, &rig).unwrap();
-    let fmt = PixelFormat::Rgba8 { srgb: true };
+    let fmt = PixelFormat::SRGB8;
     for k in 0..4 {
         let l = moved(&rig.lights[2], 0.05 * k as f32);
         fused.set_light(&ctx, 2, l.clone()).unwrap();
@@ -285,7 +285,7 @@ fn a_fragment_cache_gives_the_same_bits_on_every_path() {
     let batch = render_batch(&ctx, &c, &rig).unwrap();
     let mut fused = Scheduler::new(&ctx, &c, &rig).unwrap();
     let mut plain = Scheduler::new(&ctx, &c, &rig).unwrap();
-    let fmt = PixelFormat::Rgba8 { srgb: false };
+    let fmt = PixelFormat::Rgba8 { srgb: false, straight: false };
     for k in 0..3 {
         let l = moved(&rig.lights[1], 0.05 * k as f32);
         fused.set_light(&ctx, 1, l.clone()).unwrap();

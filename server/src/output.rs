@@ -69,7 +69,10 @@ pub fn write_atomic(
     })
 }
 
-/// Encodes `width` x `height` RGBA8 pixels as a PNG into `out`.
+/// Encodes `width` x `height` RGBA8 pixels as a PNG into `out`, tagged sRGB: the `sRGB` chunk
+/// (perceptual intent) with the `gAMA` and `cHRM` values the PNG spec gives as its fallback
+/// (11.3.2.5), so viewers that read only those agree. Frames hold straight alpha
+/// ([`PixelFormat::PNG8`]).
 pub fn encode_png_rgba8<W: std::io::Write>(
     out: W,
     width: u32,
@@ -82,6 +85,9 @@ pub fn encode_png_rgba8<W: std::io::Write>(
     enc.set_color(png::ColorType::Rgba);
     enc.set_depth(png::BitDepth::Eight);
     enc.set_compression(compression);
+    enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    enc.set_source_gamma(png::ScaledFloat::from_scaled(45455));
+    enc.set_source_chromaticities(png::SourceChromaticities::new((0.3127, 0.3290), (0.64, 0.33), (0.30, 0.60), (0.15, 0.06)));
     let mut writer = enc.write_header()?;
     writer.write_image_data(rgba)?;
     writer.finish()
@@ -97,7 +103,7 @@ pub fn write_frame(ctx: &Context, scheduler: &mut Scheduler, alpha: &[f32], rig:
     let (w, h) = (scheduler.width(), scheduler.height());
     match opts.kind {
         OutputKind::Png => {
-            let (rgba, _) = scheduler.read_pixels(ctx, opts.exposure, PixelFormat::Rgba8 { srgb: true })?;
+            let (rgba, _) = scheduler.read_pixels(ctx, opts.exposure, PixelFormat::PNG8)?;
             write_png_rgba8(path, w, h, &rgba)?;
         }
         OutputKind::Exr => {

@@ -52,7 +52,7 @@ fn batch(ctx: &Context, data: &CacheData, cache: &Cache, geometry: &ShadowGeomet
             s.set_shadow_mask(ctx, i, Some(m)).unwrap();
         }
     }
-    s.settle_pixels(ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).unwrap().0
+    s.settle_pixels(ctx, 0.0, PixelFormat::SRGB8).unwrap().0
 }
 
 #[test]
@@ -67,7 +67,7 @@ fn a_drag_never_shows_an_old_shadow_as_current_and_ends_at_the_batch_render() {
     let rig = Rig { lights: vec![key_at(2.0), rect_fill(), kicker()] };
     let mut session = Session::new(&ctx, &data, cache.clone(), &rig, Some(geometry.clone()), StalePolicy::KeepLast).unwrap();
     assert!(session.wait_for_shadows(&ctx, Duration::from_secs(60)).unwrap());
-    let fmt = PixelFormat::Rgba8 { srgb: true };
+    let fmt = PixelFormat::SRGB8;
     let first = session.frame(&ctx, 0.0, fmt).unwrap();
     assert!(matches!(first.shadows[0], ShadowState::Exact { samples: 1 }));
     assert!(matches!(first.shadows[1], ShadowState::Exact { samples: 64 }));
@@ -124,7 +124,7 @@ fn shadowwhilemoving_none_shows_no_shadow_until_the_first_pass() {
     let rig = Rig { lights: vec![clear(2.0)] };
     let mut session = Session::new(&ctx, &data, Arc::new(cache), &rig, Some(geometry), StalePolicy::KeepLast).unwrap();
     assert!(session.wait_for_shadows(&ctx, Duration::from_secs(60)).unwrap());
-    let fmt = PixelFormat::Rgba8 { srgb: true };
+    let fmt = PixelFormat::SRGB8;
     let with_shadow = session.frame(&ctx, 0.0, fmt).unwrap();
     // Move the key and immediately render: under Clear the frame has no key shadow at all,
     // which is the same as rendering the moved light unshadowed.
@@ -162,8 +162,8 @@ fn shadow_map_mode_goes_through_the_worker_and_matches_the_batch_masks() {
     assert!(map.iter().any(|&m| m > 0.0 && m < 1.0), "blur gives a filtered edge");
     let mut session = Session::new(&ctx, &data, cache.clone(), &rig, Some(geometry.clone()), StalePolicy::KeepLast).unwrap();
     assert!(session.wait_for_shadows(&ctx, Duration::from_secs(60)).unwrap());
-    session.frame(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).unwrap();
-    let f = session.frame(&ctx, 0.0, PixelFormat::Rgba8 { srgb: true }).unwrap();
+    session.frame(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+    let f = session.frame(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     assert!(f.report.settled);
     assert!(matches!(f.shadows[0], ShadowState::Exact { samples: 1 }));
     assert_eq!(f.pixels, batch(&ctx, &data, &cache, &geometry, &rig));

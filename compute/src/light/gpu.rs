@@ -40,6 +40,7 @@ pub const BINDINGS: usize = 18;
 /// Push-constant flags of the fused variant (light.comp): sRGB RGBA8 or RGBA16F pixels.
 pub const FLAG_FUSE_SRGB: u32 = 2;
 pub const FLAG_FUSE_HALF: u32 = 4;
+pub const FLAG_FUSE_STRAIGHT: u32 = 16;
 
 /// `light.comp`: bindings 0-13 as [`GpuLight::bindings`] lists them, push constants
 /// [`LightPush`], specialization [`LightSpec`].

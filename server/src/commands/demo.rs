@@ -68,8 +68,8 @@ pub fn run(args: Args) -> CliResult {
     }
     scheduler.settle(&ctx)?;
     let (w, h) = (scheduler.width(), scheduler.height());
-    let srgb = PixelFormat::Rgba8 { srgb: true };
-    let (rgba, _) = scheduler.read_pixels(&ctx, 0.0, srgb)?;
+    let srgb = PixelFormat::SRGB8;
+    let (rgba, _) = scheduler.read_pixels(&ctx, 0.0, PixelFormat::PNG8)?;
     let lit = args.out_dir.join("demo_lit.png");
     write_png_rgba8(&lit, w, h, &rgba)?;
     written.push(lit);
@@ -98,7 +98,7 @@ pub fn run(args: Args) -> CliResult {
     if let Some(m) = &key_mask[0] {
         scheduler.set_shadow_mask(&ctx, key, Some(m))?;
     }
-    let (rgba, _) = scheduler.settle_pixels(&ctx, 0.0, srgb)?;
+    let (rgba, _) = scheduler.settle_pixels(&ctx, 0.0, PixelFormat::PNG8)?;
     let reshadow = t_shadow.elapsed().as_secs_f64();
     let dragged = args.out_dir.join("demo_lit_key_moved.png");
     write_png_rgba8(&dragged, w, h, &rgba)?;

@@ -94,17 +94,22 @@ fn filter(width: u32, view: &View, texel: impl Fn(usize) -> [f32; 4]) -> Vec<[f3
     out
 }
 
-/// The view of an sRGB RGBA8 frame, as sRGB RGBA8.
-pub fn view_srgb8(rgba: &[u8], width: u32, view: &View) -> Vec<u8> {
+/// The view of an sRGB RGBA8 frame, as sRGB RGBA8. A `straight` frame (PNG's unassociated
+/// alpha) is averaged by coverage: each texel's linear colour weighs its alpha, and the mean is
+/// divided by the mean alpha again, so a silhouette keeps its colour instead of darkening.
+pub fn view_srgb8(rgba: &[u8], width: u32, view: &View, straight: bool) -> Vec<u8> {
     if view.scale == 1 {
         return crop(rgba, 4, width, view);
     }
     let lut: Vec<f32> = (0..=255u8).map(srgb_to_linear).collect();
     let px = filter(width, view, |i| {
         let p = &rgba[4 * i..4 * i + 4];
-        [lut[p[0] as usize], lut[p[1] as usize], lut[p[2] as usize], p[3] as f32 / 255.0]
+        let a = p[3] as f32 / 255.0;
+        let w = if straight { a } else { 1.0 };
+        [lut[p[0] as usize] * w, lut[p[1] as usize] * w, lut[p[2] as usize] * w, a]
     });
     px.iter()
+        .map(|p| if straight && p[3] > 0.0 { [p[0] / p[3], p[1] / p[3], p[2] / p[3], p[3]] } else { *p })
         .flat_map(|p| [linear_to_srgb(p[0]), linear_to_srgb(p[1]), linear_to_srgb(p[2]), (p[3].clamp(0.0, 1.0) * 255.0 + 0.5) as u8])
         .collect()
 }
@@ -130,7 +135,9 @@ pub fn encode(pixels: &Pixels, width: u32, height: u32, view: &View, format: pb:
     let (ow, oh) = view.out_size();
     let bytes = match (format, pixels) {
         (pb::PixelFormat::Rgba8 | pb::PixelFormat::Png, Pixels::Srgb8(rgba)) => {
-            let v = if view.is_whole(width, height) { rgba.clone() } else { view_srgb8(rgba, width, view) };
+            // PNG frames are rendered with straight alpha (render.rs), RGBA8 ones premultiplied.
+            let straight = format == pb::PixelFormat::Png;
+            let v = if view.is_whole(width, height) { rgba.clone() } else { view_srgb8(rgba, width, view, straight) };
             if format == pb::PixelFormat::Png {
                 png_bytes(ow, oh, &v)?
             } else {
@@ -183,7 +190,7 @@ mod tests {
     fn a_crop_is_the_frame_s_own_bytes() {
         let rgba: Vec<u8> = (0..4 * 4 * 3).map(|i| i as u8).collect();
         let v = View::of(&req(Some((1, 1, 2, 2)), 1), 4, 3).unwrap();
-        let out = view_srgb8(&rgba, 4, &v);
+        let out = view_srgb8(&rgba, 4, &v, false);
         assert_eq!(out.len(), 16);
         assert_eq!(&out[..4], &rgba[4 * 5..4 * 6]); // pixel (1, 1)
         assert_eq!(&out[12..], &rgba[4 * 10..4 * 11]); // pixel (2, 2)
@@ -198,12 +205,24 @@ mod tests {
             rgba.extend([v, v, v, 255]);
         }
         let v = View::of(&req(None, 2), 2, 1).unwrap();
-        let out = view_srgb8(&rgba, 2, &v);
+        let out = view_srgb8(&rgba, 2, &v, false);
         assert_eq!(out, vec![188, 188, 188, 255]);
         // Partial edge boxes average what they cover: 3 pixels at scale 2 give 2.
         let rgba3 = [10u8, 10, 10, 255, 10, 10, 10, 255, 200, 200, 200, 255];
         let v3 = View::of(&req(None, 2), 3, 1).unwrap();
-        assert_eq!(&view_srgb8(&rgba3, 3, &v3)[4..], &[200, 200, 200, 255]);
+        assert_eq!(&view_srgb8(&rgba3, 3, &v3, false)[4..], &[200, 200, 200, 255]);
+    }
+
+    #[test]
+    fn straight_frames_scale_weighted_by_coverage() {
+        // A white pixel half covered next to an empty one: premultiplied, the box holds a
+        // quarter of the light; straight, the colour of what is covered (white), at alpha 1/4.
+        let rgba = [255u8, 255, 255, 128, 0, 0, 0, 0];
+        let v = View::of(&req(None, 2), 2, 1).unwrap();
+        let out = view_srgb8(&rgba, 2, &v, true);
+        assert_eq!(out, vec![255, 255, 255, 64]);
+        let premultiplied = view_srgb8(&rgba, 2, &v, false);
+        assert!(premultiplied[0] < 200, "{premultiplied:?}");
     }
 
     #[test]

@@ -349,7 +349,13 @@ impl State {
         let edit_seen = self.edit_seen;
         let s = self.session()?;
         let half = matches!(format, pb::PixelFormat::Rgba16f | pb::PixelFormat::ExrHalf);
-        let display = if half { PixelFormat::Rgba16f } else { PixelFormat::Rgba8 { srgb: true } };
+        // PNG holds straight alpha (the colour of the covered part); raw RGBA8 stays
+        // premultiplied, as clients composite it.
+        let display = match format {
+            _ if half => PixelFormat::Rgba16f,
+            pb::PixelFormat::Png => PixelFormat::PNG8,
+            _ => PixelFormat::SRGB8,
+        };
         let f = s.frame(&ctx, req.exposure as f32, display).map_err(|e| ServiceError::internal(e.to_string()))?;
         let (w, h) = (s.scheduler().width(), s.scheduler().height());
         let t_encode = Instant::now();
