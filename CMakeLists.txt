@@ -31,3 +31,15 @@ add_subdirectory(compute)
 include(cmake/cargo.cmake)
 include(cmake/python.cmake)
 add_subdirectory(bench)
+
+# `cmake --install build --prefix PREFIX`: the tool in bin/ (it finds the engine library in
+# ../lib beside itself; the kernels are compiled into it), the engine library in lib/, the
+# docs, README, LICENSE and examples in share/. The `install_tree` test installs into the build
+# tree and runs what it installed.
+install(PROGRAMS ${CMAKE_BINARY_DIR}/bin/relit DESTINATION bin)
+install(TARGETS relit_engine LIBRARY DESTINATION lib)
+install(FILES README.md LICENSE DESTINATION share/doc/relit)
+install(DIRECTORY docs/ DESTINATION share/doc/relit/docs)
+install(DIRECTORY examples/ DESTINATION share/relit/examples)
+add_test(NAME install_tree COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/check_install.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(install_tree PROPERTIES LABELS "install" ENVIRONMENT "${RELIT_TEST_ENV}")

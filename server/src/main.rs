@@ -11,7 +11,7 @@ mod progress;
 mod scene_data;
 
 #[derive(Parser)]
-#[command(name = "relit", version, about = "Lpics-style relighting: bake lighting caches, relight them on the GPU")]
+#[command(name = "relit", version = concat!(env!("CARGO_PKG_VERSION"), " (git ", env!("RELIT_GIT_REV"), ")"), about = "Lpics-style relighting: bake lighting caches, relight them on the GPU")]
 struct Cli {
     /// Log lines on stderr as logfmt (default) or JSON; RELIT_LOG sets the levels.
     #[arg(long, global = true, value_enum, default_value_t)]
