@@ -5,6 +5,7 @@
 
 #include <Imath/half.h>
 #include <ImfChannelList.h>
+#include <ImfStandardAttributes.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
@@ -41,6 +42,9 @@ void build_exr(ExrImage& img, const std::string& what, int width, int height,
     const size_t n = size_t(width) * size_t(height);
     img.header = Imf::Header(width, height);
     img.header.compression() = Imf::ZIP_COMPRESSION;
+    // The working space: linear Rec. 709 / sRGB primaries, D65 white (OpenEXR's default
+    // chromaticities, written out so readers need not assume them).
+    Imf::addChromaticities(img.header, Imf::Chromaticities());
     img.halves.reserve(channels.size());
     for (const auto& c : channels) {
         if (half_float) {

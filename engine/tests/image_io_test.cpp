@@ -6,6 +6,9 @@
 
 #include <Imath/half.h>
 
+#include <ImfInputFile.h>
+#include <ImfStandardAttributes.h>
+
 #include "relit/error.hpp"
 #include "relit/image_io.hpp"
 #include "test_util.hpp"
@@ -51,4 +54,20 @@ TEST(ImageIo, RefusesDuplicateChannelsAndBadFiles) {
     } catch (const relit::Error& e) {
         EXPECT_NE(std::string(e.what()).find("no R, G, B"), std::string::npos) << e.what();
     }
+}
+
+// Images name their colour space: Rec. 709 primaries and a D65 white point (the working space),
+// in the standard `chromaticities` attribute, exactly.
+TEST(ImageIo, ImagesCarryTheWorkingSpaceChromaticities) {
+    relit::test::TempDir dir;
+    const std::vector<float> v(4, 0.5f);
+    const std::string path = dir.file("c.exr");
+    relit::write_exr(path, 2, 2, {{"R", v.data()}, {"G", v.data()}, {"B", v.data()}}, true);
+    Imf::InputFile in(path.c_str());
+    ASSERT_TRUE(Imf::hasChromaticities(in.header()));
+    const Imf::Chromaticities& c = Imf::chromaticities(in.header());
+    EXPECT_EQ(c.red, Imath::V2f(0.64f, 0.33f));
+    EXPECT_EQ(c.green, Imath::V2f(0.30f, 0.60f));
+    EXPECT_EQ(c.blue, Imath::V2f(0.15f, 0.06f));
+    EXPECT_EQ(c.white, Imath::V2f(0.3127f, 0.3290f));
 }

@@ -5,7 +5,7 @@ import zlib
 import numpy as np
 import pytest
 
-from relit.png import decode_png, encode_png
+from relit.png import decode, decode_png, encode_png
 
 
 def image(h: int = 7, w: int = 11, seed: int = 1) -> np.ndarray:
@@ -92,3 +92,24 @@ def test_encode_refuses_arrays_that_are_not_rgba8():
         encode_png(np.zeros((2, 2, 3), dtype=np.uint8))
     with pytest.raises(ValueError):
         encode_png(np.zeros((2, 2, 4), dtype=np.float32))
+
+
+def test_decode_uses_pillow_when_installed_and_agrees_with_the_built_in_decoder():
+    pytest.importorskip("PIL")
+    import relit.png
+
+    a = image(33, 57, seed=4)
+    data = _filtered_png(a, [0, 1, 2, 3, 4])  # every filter type, Paeth included
+    assert np.array_equal(decode(data), a)
+    assert np.array_equal(decode(data), decode_png(data))
+    # Pillow, not the built-in decoder, did it: the built-in one is not called.
+    calls = []
+    original = relit.png.decode_png
+    relit.png.decode_png = lambda d: calls.append(d) or original(d)
+    try:
+        decode(data)
+    finally:
+        relit.png.decode_png = original
+    assert calls == []
+    with pytest.raises(ValueError):
+        decode(data[:40])

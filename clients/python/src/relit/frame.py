@@ -5,7 +5,8 @@ from typing import Dict, List, NamedTuple, Optional, Tuple, Union
 import numpy as np
 
 from . import relit_pb2 as pb
-from .png import decode_png, encode_png
+from . import png
+from .png import encode_png
 
 #: PixelFormat wire values by client name. RGBA16F (3) is numbered here as well as in the
 #: schema, so the client can ask for it while the generated module predates it.
@@ -98,7 +99,7 @@ class Frame:
         if self.format == "rgba16f":
             return self._raw(np.dtype("<f2"), 2)
         if self.format == "png":
-            a = decode_png(self.data)
+            a = png.decode(self.data)
             if a.shape[:2] != (self.height, self.width):
                 raise ValueError(f"the PNG is {a.shape[1]} x {a.shape[0]}, the frame says {self.width} x {self.height}")
             return a

@@ -1,7 +1,10 @@
 """A small PNG encoder and decoder for 8-bit RGBA, non-interlaced: what the server sends
 (the Rust ``png`` crate's RGBA8 output) and what ``Frame.save`` writes. Anything else is
-refused with the reason; this is not a general PNG library.
+refused with the reason; this is not a general PNG library. :func:`decode` uses Pillow when
+it is installed (``pip install relit-client[png]``): the pure-Python decoder takes seconds on a
+1080p PNG whose rows use the Paeth filter, Pillow a fraction of one.
 """
+import io
 import struct
 import zlib
 from typing import List
@@ -112,3 +115,19 @@ def decode_png(data: bytes) -> np.ndarray:
     except zlib.error as e:
         raise ValueError(f"PNG image data does not inflate: {e}") from None
     return _unfilter(raw, w, h)
+
+
+def decode(data: bytes) -> np.ndarray:
+    """The (H, W, 4) uint8 RGBA array of a PNG: Pillow's decoder when Pillow is installed (any
+    PNG it reads, converted to RGBA), else :func:`decode_png`."""
+    try:
+        from PIL import Image
+    except ImportError:
+        return decode_png(data)
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            if im.format != "PNG":
+                raise ValueError(f"not a PNG file ({im.format})")
+            return np.array(im.convert("RGBA"), dtype=np.uint8)
+    except (OSError, SyntaxError) as e:  # what Pillow raises for damaged files
+        raise ValueError(f"not a readable PNG file ({e})") from e
