@@ -466,10 +466,19 @@ RelitStatus relit_shadow_map_mask(const RelitScene* scene, const RelitCache* cac
 }
 
 RelitStatus relit_image_write_exr(const char* path, uint32_t width, uint32_t height, const RelitImageChannel* channels,
-                                  uint32_t count, int32_t half_float) {
+                                  uint32_t count, int32_t half_float, const float* world_to_camera,
+                                  const float* world_to_ndc) {
     return guarded([&] {
         require(path, "image path");
-        relit::write_exr(path, image_side(width), image_side(height), image_channels(channels, count), half_float != 0);
+        if (!world_to_camera != !world_to_ndc)
+            throw relit::fail(relit::ErrorKind::InvalidArgument, path, ": a frame's camera needs both matrices");
+        relit::ExrCamera camera{};
+        if (world_to_camera) {
+            std::copy(world_to_camera, world_to_camera + 16, camera.world_to_camera);
+            std::copy(world_to_ndc, world_to_ndc + 16, camera.world_to_ndc);
+        }
+        relit::write_exr(path, image_side(width), image_side(height), image_channels(channels, count), half_float != 0,
+                         world_to_camera ? &camera : nullptr);
     });
 }
 

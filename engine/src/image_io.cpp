@@ -27,8 +27,15 @@ struct ExrImage {
     std::vector<std::vector<half>> halves;
 };
 
+Imath::M44f imath_of(const float* m) {
+    Imath::M44f r;  // x[i][j] = m[i * 4 + j]: the same column-major layout as the cache header
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) r[i][j] = m[i * 4 + j];
+    return r;
+}
+
 void build_exr(ExrImage& img, const std::string& what, int width, int height,
-               const std::vector<ImageChannel>& channels, bool half_float) {
+               const std::vector<ImageChannel>& channels, bool half_float, const ExrCamera* camera = nullptr) {
     if (width <= 0 || height <= 0)
         throw fail(ErrorKind::InvalidArgument, what, ": image size ", width, "x", height, " is not positive");
     if (channels.empty()) throw fail(ErrorKind::InvalidArgument, what, ": no channels to write");
@@ -45,6 +52,10 @@ void build_exr(ExrImage& img, const std::string& what, int width, int height,
     // The working space: linear Rec. 709 / sRGB primaries, D65 white (OpenEXR's default
     // chromaticities, written out so readers need not assume them).
     Imf::addChromaticities(img.header, Imf::Chromaticities());
+    if (camera) {
+        Imf::addWorldToCamera(img.header, imath_of(camera->world_to_camera));
+        Imf::addWorldToNDC(img.header, imath_of(camera->world_to_ndc));
+    }
     img.halves.reserve(channels.size());
     for (const auto& c : channels) {
         if (half_float) {
@@ -81,9 +92,9 @@ private:
 }  // namespace
 
 void write_exr(const std::string& path, int width, int height, const std::vector<ImageChannel>& channels,
-               bool half_float) {
+               bool half_float, const ExrCamera* camera) {
     ExrImage img;
-    build_exr(img, path, width, height, channels, half_float);
+    build_exr(img, path, width, height, channels, half_float, camera);
     write_exr_atomically(path, img.header, img.fb, height, "image");
 }
 

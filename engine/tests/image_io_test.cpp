@@ -71,3 +71,27 @@ TEST(ImageIo, ImagesCarryTheWorkingSpaceChromaticities) {
     EXPECT_EQ(c.blue, Imath::V2f(0.15f, 0.06f));
     EXPECT_EQ(c.white, Imath::V2f(0.3127f, 0.3290f));
 }
+
+// A frame written with its camera carries OpenEXR's worldToCamera and worldToNDC, the cache
+// header's matrices element for element (column-major m[col * 4 + row] = Imath x[col][row]).
+TEST(ImageIo, FramesCarryTheirCameraMatrices) {
+    relit::test::TempDir dir;
+    const std::vector<float> v(4, 0.25f);
+    relit::ExrCamera cam{};
+    for (int k = 0; k < 16; ++k) {
+        cam.world_to_camera[k] = float(k) + 0.5f;
+        cam.world_to_ndc[k] = -float(k);
+    }
+    const std::string with = dir.file("with.exr"), without = dir.file("without.exr");
+    relit::write_exr(with, 2, 2, {{"R", v.data()}}, false, &cam);
+    relit::write_exr(without, 2, 2, {{"R", v.data()}}, false);
+    Imf::InputFile in(with.c_str());
+    ASSERT_TRUE(Imf::hasWorldToCamera(in.header()) && Imf::hasWorldToNDC(in.header()));
+    for (int c = 0; c < 4; ++c)
+        for (int r = 0; r < 4; ++r) {
+            EXPECT_EQ(Imf::worldToCamera(in.header())[c][r], cam.world_to_camera[c * 4 + r]);
+            EXPECT_EQ(Imf::worldToNDC(in.header())[c][r], cam.world_to_ndc[c * 4 + r]);
+        }
+    Imf::InputFile plain(without.c_str());
+    EXPECT_FALSE(Imf::hasWorldToCamera(plain.header()));
+}

@@ -98,8 +98,16 @@ pub fn write_png_rgba8(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Res
 }
 
 /// Writes the scheduler's current frame to `path`, atomically. `alpha` is the cache's
-/// coverage, the EXR's A channel.
-pub fn write_frame(ctx: &Context, scheduler: &mut Scheduler, alpha: &[f32], rig: &Rig, path: &Path, opts: &OutputOptions) -> Result<()> {
+/// coverage, the EXR's A channel; `camera` the cache header whose camera an EXR frame records.
+pub fn write_frame(
+    ctx: &Context,
+    scheduler: &mut Scheduler,
+    alpha: &[f32],
+    rig: &Rig,
+    path: &Path,
+    opts: &OutputOptions,
+    camera: Option<&relit_engine::CacheHeader>,
+) -> Result<()> {
     let (w, h) = (scheduler.width(), scheduler.height());
     match opts.kind {
         OutputKind::Png => {
@@ -129,7 +137,7 @@ pub fn write_frame(ctx: &Context, scheduler: &mut Scheduler, alpha: &[f32], rig:
                 }
             }
             let refs: Vec<(&str, &[f32])> = layers.iter().map(|(n, v)| (n.as_str(), v.as_slice())).collect();
-            relit_engine::write_exr(path, w, h, &refs, opts.half)?;
+            relit_engine::write_exr_frame(path, w, h, &refs, opts.half, camera)?;
         }
     }
     Ok(())

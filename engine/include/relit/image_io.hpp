@@ -12,10 +12,18 @@ struct ImageChannel {
     const float* data;   // width * height values, row 0 at the top
 };
 
+// The camera a frame was rendered from: OpenEXR's standard worldToCamera and worldToNDC
+// attributes, column-major (m[col * 4 + row]), as the cache header holds them.
+struct ExrCamera {
+    float world_to_camera[16];
+    float world_to_ndc[16];
+};
+
 // Writes a scanline EXR with ZIP compression (lossless), half or float channels, atomically
-// (temporary file, then rename). Channel names must be unique and non-empty.
+// (temporary file, then rename). Channel names must be unique and non-empty. Every image
+// carries the working space's chromaticities; a frame with `camera` its camera matrices.
 void write_exr(const std::string& path, int width, int height, const std::vector<ImageChannel>& channels,
-               bool half_float);
+               bool half_float, const ExrCamera* camera = nullptr);
 
 // The same file's bytes, in memory (frames sent over the network).
 std::vector<char> encode_exr(int width, int height, const std::vector<ImageChannel>& channels, bool half_float);

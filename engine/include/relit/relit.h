@@ -269,9 +269,12 @@ typedef struct RelitImageChannel {
     const float* data;  /* width*height values, row 0 at the top */
 } RelitImageChannel;
 
-/* ZIP-compressed scanline EXR, half (half_float != 0) or float, written atomically. */
+/* ZIP-compressed scanline EXR, half (half_float != 0) or float, written atomically, with the
+ * working space's chromaticities; with world_to_camera and world_to_ndc (16 floats each,
+ * column-major, both or neither: NULL) a frame's worldToCamera and worldToNDC attributes. */
 RELIT_API RelitStatus relit_image_write_exr(const char* path, uint32_t width, uint32_t height,
-                                            const RelitImageChannel* channels, uint32_t count, int32_t half_float);
+                                            const RelitImageChannel* channels, uint32_t count, int32_t half_float,
+                                            const float* world_to_camera, const float* world_to_ndc);
 
 typedef struct RelitBytes RelitBytes;
 /* The same EXR, encoded into memory; free with relit_bytes_free. */

@@ -179,6 +179,8 @@ extern "C" {
         channels: *const RelitImageChannel,
         count: u32,
         half_float: i32,
+        world_to_camera: *const f32,
+        world_to_ndc: *const f32,
     ) -> RelitStatus;
     pub fn relit_image_encode_exr(
         width: u32,

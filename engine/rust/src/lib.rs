@@ -692,12 +692,31 @@ pub fn shadow_map_mask(scene: &Scene, cache: &Cache, light: &ShadowMapLight, mas
 /// Writes a ZIP-compressed scanline EXR (half or float) atomically. Each channel is
 /// `(name, width*height values)`; names like `key.R` make layers (light groups).
 pub fn write_exr(path: &Path, width: u32, height: u32, channels: &[(&str, &[f32])], half_float: bool) -> Result<()> {
+    write_exr_frame(path, width, height, channels, half_float, None)
+}
+
+/// [`write_exr`] for a frame: with the camera of a cache header that has one, the file's
+/// `worldToCamera` and `worldToNDC` attributes say where it was seen from (compositors read them).
+pub fn write_exr_frame(
+    path: &Path,
+    width: u32,
+    height: u32,
+    channels: &[(&str, &[f32])],
+    half_float: bool,
+    camera: Option<&CacheHeader>,
+) -> Result<()> {
     let what = path.display().to_string();
     let names = exr_channel_names(&what, width, height, channels)?;
     let raw = exr_channels(&names, channels);
     let p = c_path(path)?;
-    // SAFETY: every pointer is valid for the call; each data slice holds width*height floats.
-    check(unsafe { ffi::relit_image_write_exr(p.as_ptr(), width, height, raw.as_ptr(), raw.len() as u32, half_float as i32) })
+    let camera = camera.filter(|h| h.has_camera);
+    let (w2c, w2ndc) = match camera {
+        Some(h) => (h.world_to_camera.as_ptr(), h.world_to_ndc.as_ptr()),
+        None => (std::ptr::null(), std::ptr::null()),
+    };
+    // SAFETY: every pointer is valid for the call; each data slice holds width*height floats;
+    // the matrices are 16 floats or both null.
+    check(unsafe { ffi::relit_image_write_exr(p.as_ptr(), width, height, raw.as_ptr(), raw.len() as u32, half_float as i32, w2c, w2ndc) })
 }
 
 /// The EXR [`write_exr`] would write, as bytes in memory (frames sent over the network).

@@ -221,7 +221,8 @@ impl Chunk {
     pub fn write(&mut self, ctx: &Context, path: &Path, opts: &OutputOptions) -> Result<f64> {
         let t = Instant::now();
         let s = self.state.as_mut().ok_or_else(|| Error::Session("no frame rendered yet".into()))?;
-        write_frame(ctx, &mut s.scheduler, &s.alpha, &s.rig, path, opts)?;
+        let camera = s.cache.header();
+        write_frame(ctx, &mut s.scheduler, &s.alpha, &s.rig, path, opts, Some(&camera))?;
         Ok(t.elapsed().as_secs_f64())
     }
 }

@@ -49,7 +49,7 @@ pub fn run(args: Args) -> CliResult {
     }
     let (w, h) = (scheduler.width(), scheduler.height());
     let opts = OutputOptions { kind, exposure: args.exposure, light_aovs: args.light_aovs, half: args.half };
-    write_frame(&ctx, &mut scheduler, &cache.coverage(), &rig, &args.out, &opts)?;
+    write_frame(&ctx, &mut scheduler, &cache.coverage(), &rig, &args.out, &opts, Some(&engine_cache.header()))?;
     println!(
         "rendered {} ({}x{}, {} lights) on {} in {:.3} s (device setup and pipeline warm-up {:.3} s{shadow_note})",
         args.out.display(),
