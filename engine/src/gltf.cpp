@@ -482,6 +482,7 @@ private:
     std::vector<std::optional<Image8>> images_;
     std::map<std::pair<uint64_t, bool>, std::shared_ptr<const Texture>> textures_;
     std::vector<std::pair<uint64_t, uint64_t>> image_hashes_;  // (image index, hash) of image files read
+    uint64_t image_bytes_ = 0;                                 // decoded so far
 
     template <typename... Args>
     Error bad(const Args&... args) const {
@@ -837,6 +838,11 @@ private:
                       needs_quantization ? "; it is allowed by KHR_mesh_quantization, which the file does not use" : "");
         }
         v.count = get_uint(a, "count", where);
+        // A bufferView bounds the count by its bytes; an accessor of sparse data only has none,
+        // and its zeros are allocated: bound it (64 M elements, a 1 GiB VEC4 float attribute).
+        constexpr uint64_t kMostSparseOnly = uint64_t(1) << 26;
+        if (!find(a, "bufferView") && v.count > kMostSparseOnly)
+            throw bad(where, ": count ", v.count, " of an accessor without a bufferView is more than ", kMostSparseOnly);
         const uint64_t element_size = uint64_t{component_size(v.component_type)} * v.components;
         v.stride = element_size;
         if (find(a, "bufferView")) {
@@ -1005,6 +1011,13 @@ private:
             throw bad(where, ": has neither 'uri' nor 'bufferView'");
         }
         images_[index] = decode_image(bytes.data(), bytes.size(), label);
+        // Each image is bounded by texture.hpp's limits; all of them together by 4 GiB decoded
+        // (plus a third for mip levels): small files of huge blank images must not exhaust memory.
+        constexpr uint64_t kMostImageBytes = uint64_t(4) << 30;
+        image_bytes_ += images_[index]->rgba.size();
+        if (image_bytes_ > kMostImageBytes)
+            throw bad(where, ": the scene's images decode to more than ", kMostImageBytes >> 30, " GiB together (",
+                      image_bytes_ >> 20, " MiB with this one)");
         return *images_[index];
     }
 

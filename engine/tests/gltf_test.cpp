@@ -405,6 +405,10 @@ TEST_F(GltfTest, SparseAccessorsSubstituteTheirValues) {
     b.doc["accessors"].back()["sparse"]["indices"]["bufferView"] = b.add_view(past.data(), 4);
     const std::string bad = write_gltf("sparse_bad.gltf", b.gltf_embedded());
     EXPECT_MESSAGE(load_error(bad), bad, "sparse", "index 9", "out of range");
+    // A sparse-only accessor claiming billions of zeros is refused before anything is allocated.
+    b.doc["accessors"].back()["count"] = uint64_t{4000000000};
+    const std::string huge = write_gltf("sparse_huge.gltf", b.gltf_embedded());
+    EXPECT_MESSAGE(load_error(huge), huge, "count 4000000000", "without a bufferView");
 }
 
 TEST_F(GltfTest, NoScenesUsesEveryRootNode) {
