@@ -138,6 +138,11 @@ fn render_writes_png_and_exr_with_light_groups() {
     for name in ["key.R", "fill.G", "rim.B", "sun.R", "sky.B", "A\0"] {
         assert!(has(name), "no channel {name} in the EXR");
     }
+    // The frame says where it was seen from and in which colour space (attribute names and
+    // types are plain text too): the cache's camera, the working space's primaries.
+    for attribute in ["worldToCamera\0m44f", "worldToNDC\0m44f", "chromaticities\0chromaticities"] {
+        assert!(has(attribute), "no attribute {attribute} in the EXR frame");
+    }
 }
 
 #[test]
