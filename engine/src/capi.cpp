@@ -465,30 +465,37 @@ RelitStatus relit_shadow_map_mask(const RelitScene* scene, const RelitCache* cac
     });
 }
 
+// A frame's camera from the C ABI's two optional matrices (both or neither).
+std::optional<relit::ExrCamera> exr_camera(const float* world_to_camera, const float* world_to_ndc) {
+    if (!world_to_camera != !world_to_ndc)
+        throw relit::fail(relit::ErrorKind::InvalidArgument, "a frame's camera needs both matrices");
+    if (!world_to_camera) return std::nullopt;
+    relit::ExrCamera camera{};
+    std::copy(world_to_camera, world_to_camera + 16, camera.world_to_camera);
+    std::copy(world_to_ndc, world_to_ndc + 16, camera.world_to_ndc);
+    return camera;
+}
+
 RelitStatus relit_image_write_exr(const char* path, uint32_t width, uint32_t height, const RelitImageChannel* channels,
                                   uint32_t count, int32_t half_float, const float* world_to_camera,
                                   const float* world_to_ndc) {
     return guarded([&] {
         require(path, "image path");
-        if (!world_to_camera != !world_to_ndc)
-            throw relit::fail(relit::ErrorKind::InvalidArgument, path, ": a frame's camera needs both matrices");
-        relit::ExrCamera camera{};
-        if (world_to_camera) {
-            std::copy(world_to_camera, world_to_camera + 16, camera.world_to_camera);
-            std::copy(world_to_ndc, world_to_ndc + 16, camera.world_to_ndc);
-        }
+        const auto camera = exr_camera(world_to_camera, world_to_ndc);
         relit::write_exr(path, image_side(width), image_side(height), image_channels(channels, count), half_float != 0,
-                         world_to_camera ? &camera : nullptr);
+                         camera ? &*camera : nullptr);
     });
 }
 
 RelitStatus relit_image_encode_exr(uint32_t width, uint32_t height, const RelitImageChannel* channels,
-                                   uint32_t count, int32_t half_float, RelitBytes** out) {
+                                   uint32_t count, int32_t half_float, const float* world_to_camera,
+                                   const float* world_to_ndc, RelitBytes** out) {
     return guarded([&] {
         require(out, "output pointer");
         *out = nullptr;
+        const auto camera = exr_camera(world_to_camera, world_to_ndc);
         *out = new RelitBytes{relit::encode_exr(image_side(width), image_side(height), image_channels(channels, count),
-                                                half_float != 0)};
+                                                half_float != 0, camera ? &*camera : nullptr)};
     });
 }
 

@@ -98,9 +98,10 @@ void write_exr(const std::string& path, int width, int height, const std::vector
     write_exr_atomically(path, img.header, img.fb, height, "image");
 }
 
-std::vector<char> encode_exr(int width, int height, const std::vector<ImageChannel>& channels, bool half_float) {
+std::vector<char> encode_exr(int width, int height, const std::vector<ImageChannel>& channels, bool half_float,
+                             const ExrCamera* camera) {
     ExrImage img;
-    build_exr(img, "EXR frame", width, height, channels, half_float);
+    build_exr(img, "EXR frame", width, height, channels, half_float, camera);
     MemoryStream stream;
     try {
         Imf::OutputFile out(stream, img.header);

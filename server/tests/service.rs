@@ -331,6 +331,9 @@ async fn frames_come_as_half_floats_exr_regions_and_scales() {
         other => panic!("{other:?}"),
     };
     assert_eq!(&exr.pixels[..4], &[0x76, 0x2f, 0x31, 0x01], "OpenEXR magic");
+    // It says where it was seen from and in which colour space (attribute names are plain text).
+    let has = |s: &[u8]| exr.pixels.windows(s.len()).any(|w| w == s);
+    assert!(has(b"worldToCamera\0m44f") && has(b"worldToNDC\0m44f") && has(b"chromaticities\0"), "EXR frame attributes");
     let path = server.root.join("frame.exr");
     std::fs::write(&path, &exr.pixels).unwrap();
     let (w, h, rgb) = relit_engine::read_exr_rgb(&path).unwrap();

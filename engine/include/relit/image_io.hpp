@@ -26,7 +26,8 @@ void write_exr(const std::string& path, int width, int height, const std::vector
                bool half_float, const ExrCamera* camera = nullptr);
 
 // The same file's bytes, in memory (frames sent over the network).
-std::vector<char> encode_exr(int width, int height, const std::vector<ImageChannel>& channels, bool half_float);
+std::vector<char> encode_exr(int width, int height, const std::vector<ImageChannel>& channels, bool half_float,
+                             const ExrCamera* camera = nullptr);
 
 struct RgbImage {
     int width = 0;

@@ -277,9 +277,10 @@ RELIT_API RelitStatus relit_image_write_exr(const char* path, uint32_t width, ui
                                             const float* world_to_camera, const float* world_to_ndc);
 
 typedef struct RelitBytes RelitBytes;
-/* The same EXR, encoded into memory; free with relit_bytes_free. */
+/* The same EXR, encoded into memory (the same optional camera); free with relit_bytes_free. */
 RELIT_API RelitStatus relit_image_encode_exr(uint32_t width, uint32_t height, const RelitImageChannel* channels,
-                                             uint32_t count, int32_t half_float, RelitBytes** out);
+                                             uint32_t count, int32_t half_float, const float* world_to_camera,
+                                             const float* world_to_ndc, RelitBytes** out);
 RELIT_API const uint8_t* relit_bytes_data(const RelitBytes* bytes);
 RELIT_API size_t relit_bytes_size(const RelitBytes* bytes);
 RELIT_API void relit_bytes_free(RelitBytes* bytes);

@@ -188,6 +188,8 @@ extern "C" {
         channels: *const RelitImageChannel,
         count: u32,
         half_float: i32,
+        world_to_camera: *const f32,
+        world_to_ndc: *const f32,
         out: *mut *mut RelitBytes,
     ) -> RelitStatus;
     pub fn relit_bytes_data(bytes: *const RelitBytes) -> *const u8;

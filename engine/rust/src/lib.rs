@@ -709,23 +709,29 @@ pub fn write_exr_frame(
     let names = exr_channel_names(&what, width, height, channels)?;
     let raw = exr_channels(&names, channels);
     let p = c_path(path)?;
-    let camera = camera.filter(|h| h.has_camera);
-    let (w2c, w2ndc) = match camera {
-        Some(h) => (h.world_to_camera.as_ptr(), h.world_to_ndc.as_ptr()),
-        None => (std::ptr::null(), std::ptr::null()),
-    };
+    let (w2c, w2ndc) = camera_pointers(camera);
     // SAFETY: every pointer is valid for the call; each data slice holds width*height floats;
     // the matrices are 16 floats or both null.
     check(unsafe { ffi::relit_image_write_exr(p.as_ptr(), width, height, raw.as_ptr(), raw.len() as u32, half_float as i32, w2c, w2ndc) })
 }
 
-/// The EXR [`write_exr`] would write, as bytes in memory (frames sent over the network).
-pub fn encode_exr(width: u32, height: u32, channels: &[(&str, &[f32])], half_float: bool) -> Result<Vec<u8>> {
+/// The matrices of a header that has a camera, as the C ABI takes them (both null otherwise).
+fn camera_pointers(camera: Option<&CacheHeader>) -> (*const f32, *const f32) {
+    match camera.filter(|h| h.has_camera) {
+        Some(h) => (h.world_to_camera.as_ptr(), h.world_to_ndc.as_ptr()),
+        None => (std::ptr::null(), std::ptr::null()),
+    }
+}
+
+/// The EXR [`write_exr_frame`] would write, as bytes in memory (frames sent over the network).
+pub fn encode_exr(width: u32, height: u32, channels: &[(&str, &[f32])], half_float: bool, camera: Option<&CacheHeader>) -> Result<Vec<u8>> {
     let names = exr_channel_names("EXR frame", width, height, channels)?;
     let raw = exr_channels(&names, channels);
     let mut out = std::ptr::null_mut();
-    // SAFETY: every pointer is valid for the call; each data slice holds width*height floats.
-    check(unsafe { ffi::relit_image_encode_exr(width, height, raw.as_ptr(), raw.len() as u32, half_float as i32, &mut out) })?;
+    let (w2c, w2ndc) = camera_pointers(camera);
+    // SAFETY: every pointer is valid for the call; each data slice holds width*height floats;
+    // the matrices are 16 floats or both null.
+    check(unsafe { ffi::relit_image_encode_exr(width, height, raw.as_ptr(), raw.len() as u32, half_float as i32, w2c, w2ndc, &mut out) })?;
     // SAFETY: a successful encode returned a valid handle holding `size` bytes, freed here.
     unsafe {
         let bytes = std::slice::from_raw_parts(ffi::relit_bytes_data(out), ffi::relit_bytes_size(out)).to_vec();

@@ -104,14 +104,32 @@ fn encoded_exr_frames_are_the_bytes_of_the_written_file() {
     let b = [1.0f32; 6];
     let channels: [(&str, &[f32]); 3] = [("R", &r), ("G", &g), ("B", &b)];
     write_exr(&path, 3, 2, &channels, true).unwrap();
-    let bytes = encode_exr(3, 2, &channels, true).unwrap();
+    let bytes = encode_exr(3, 2, &channels, true, None).unwrap();
     assert_eq!(bytes, std::fs::read(&path).unwrap(), "the in-memory encoder writes the file's bytes");
     let copy = dir.join("copy.exr");
     std::fs::write(&copy, &bytes).unwrap();
     let (w, h, rgb) = read_exr_rgb(&copy).unwrap();
     assert_eq!((w, h), (3, 2));
     assert_eq!(&rgb[9..12], &[1024.0, 0.5, 1.0]);
-    assert!(matches!(encode_exr(0, 2, &channels, true), Err(Error::InvalidArgument(m)) if m.contains("EXR frame")));
+    assert!(matches!(encode_exr(0, 2, &channels, true, None), Err(Error::InvalidArgument(m)) if m.contains("EXR frame")));
+    // A frame with its camera: the same bytes in memory and on disk, with both attributes.
+    let camera = CacheHeader {
+        version: 1,
+        has_camera: true,
+        world_to_camera: std::array::from_fn(|k| k as f32),
+        world_to_ndc: std::array::from_fn(|k| -(k as f32)),
+        camera_position: [0.0; 3],
+    };
+    let framed = dir.join("framed.exr");
+    write_exr_frame(&framed, 3, 2, &channels, true, Some(&camera)).unwrap();
+    let with = encode_exr(3, 2, &channels, true, Some(&camera)).unwrap();
+    assert_eq!(with, std::fs::read(&framed).unwrap());
+    let has = |b: &[u8], s: &[u8]| b.windows(s.len()).any(|w| w == s);
+    assert!(has(&with, b"worldToCamera\0m44f") && has(&with, b"worldToNDC\0m44f"));
+    assert!(!has(&bytes, b"worldToCamera"), "no camera, no matrices");
+    // A header without a camera writes none.
+    let none = CacheHeader { has_camera: false, ..camera };
+    assert_eq!(encode_exr(3, 2, &channels, true, Some(&none)).unwrap(), bytes);
     std::fs::remove_dir_all(dir).unwrap();
 }
 

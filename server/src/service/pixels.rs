@@ -131,7 +131,15 @@ fn crop(bytes: &[u8], bpp: usize, width: u32, view: &View) -> Vec<u8> {
 }
 
 /// Encodes the view of a frame in the requested wire format: (width, height, bytes).
-pub fn encode(pixels: &Pixels, width: u32, height: u32, view: &View, format: pb::PixelFormat) -> Result<(u32, u32, Vec<u8>), String> {
+/// EXR frames record `camera` (the cache header's) when it has one.
+pub fn encode(
+    pixels: &Pixels,
+    width: u32,
+    height: u32,
+    view: &View,
+    format: pb::PixelFormat,
+    camera: Option<&relit_engine::CacheHeader>,
+) -> Result<(u32, u32, Vec<u8>), String> {
     let (ow, oh) = view.out_size();
     let bytes = match (format, pixels) {
         (pb::PixelFormat::Rgba8 | pb::PixelFormat::Png, Pixels::Srgb8(rgba)) => {
@@ -152,7 +160,7 @@ pub fn encode(pixels: &Pixels, width: u32, height: u32, view: &View, format: pb:
             let px = view_half(h, width, view);
             let plane = |c: usize| px.iter().map(|p| p[c]).collect::<Vec<f32>>();
             let (r, g, b, a) = (plane(0), plane(1), plane(2), plane(3));
-            relit_engine::encode_exr(ow, oh, &[("R", &r), ("G", &g), ("B", &b), ("A", &a)], true).map_err(|e| e.to_string())?
+            relit_engine::encode_exr(ow, oh, &[("R", &r), ("G", &g), ("B", &b), ("A", &a)], true, camera).map_err(|e| e.to_string())?
         }
         _ => return Err(format!("internal: {format:?} asked of the wrong pixel layout")),
     };
@@ -231,7 +239,7 @@ mod tests {
         let halves: Vec<u8> = vals.iter().flat_map(|v| f16::from_f32(*v).to_le_bytes()).collect();
         let v = View::of(&req(None, 2), 2, 1).unwrap();
         assert_eq!(view_half(&halves, 2, &v), vec![[2.0, 3.0, 4.0, 1.0]]);
-        let (w, h, bytes) = encode(&Pixels::Half(halves), 2, 1, &v, pb::PixelFormat::Rgba16f).unwrap();
+        let (w, h, bytes) = encode(&Pixels::Half(halves), 2, 1, &v, pb::PixelFormat::Rgba16f, None).unwrap();
         assert_eq!((w, h, bytes.len()), (1, 1, 8));
     }
 }

@@ -347,6 +347,8 @@ impl State {
         self.take_edits()?;
         let ctx = self.ctx.clone();
         let edit_seen = self.edit_seen;
+        // A region or a scale is still the cache's camera: the matrices name the full frame.
+        let camera = self.cache.header();
         let s = self.session()?;
         let half = matches!(format, pb::PixelFormat::Rgba16f | pb::PixelFormat::ExrHalf);
         // PNG holds straight alpha (the colour of the covered part); raw RGBA8 stays
@@ -360,7 +362,7 @@ impl State {
         let (w, h) = (s.scheduler().width(), s.scheduler().height());
         let t_encode = Instant::now();
         let px = if half { Pixels::Half(f.pixels) } else { Pixels::Srgb8(f.pixels) };
-        let (ow, oh, bytes) = pixels::encode(&px, w, h, &view, format).map_err(ServiceError::internal)?;
+        let (ow, oh, bytes) = pixels::encode(&px, w, h, &view, format, Some(&camera)).map_err(ServiceError::internal)?;
         let encode_ms = t_encode.elapsed().as_secs_f64() * 1e3;
         let names: Vec<String> = s.scheduler().lights().map(|l| l.name.clone()).collect();
         Ok(pb::Frame {
