@@ -397,7 +397,6 @@ impl<'a, 'p> Fields<'a, 'p> {
         let node: &'a Node = match self.raw(key) {
             None => return Got::Missing,
             Some(Raw::Model(Val::Links(ids, names))) => return Got::Good((ids.to_vec(), names.to_vec())),
-            Some(Raw::Model(Val::Ids(ids))) => return Got::Good((ids.to_vec(), Vec::new())),
             Some(Raw::Json(node)) => node,
             Some(Raw::Model(_)) => {
                 self.problem(key, "expected an array of object ids and names".to_string());

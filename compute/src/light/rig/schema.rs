@@ -205,7 +205,6 @@ pub enum Val<'a> {
     /// Strings and choices (a choice by its name).
     Text(&'a str),
     Integer(u32),
-    Ids(Cow<'a, [u32]>),
     /// Object ids and names (or patterns) of one linking list.
     Links(Cow<'a, [u32]>, Cow<'a, [String]>),
     Image(Cow<'a, Image>),
@@ -254,7 +253,6 @@ impl Val<'_> {
     pub fn into_links(self) -> (Vec<u32>, Vec<String>) {
         match self {
             Val::Links(ids, names) => (ids.into_owned(), names.into_owned()),
-            Val::Ids(ids) => (ids.into_owned(), Vec::new()),
             _ => (Vec::new(), Vec::new()),
         }
     }

@@ -57,7 +57,6 @@ pub(super) fn value_text(v: &Val<'_>) -> String {
         Val::Flag(b) => b.to_string(),
         Val::Text(t) => string(t),
         Val::Integer(i) => i.to_string(),
-        Val::Ids(ids) => id_list(ids),
         Val::Links(ids, names) => {
             let items: Vec<String> = ids.iter().map(|i| i.to_string()).chain(names.iter().map(|n| string(n))).collect();
             format!("[{}]", items.join(", "))
@@ -114,11 +113,6 @@ fn shortest(v: f64) -> String {
 
 fn vector(v: &[f32]) -> String {
     let items: Vec<String> = v.iter().map(|x| number(*x)).collect();
-    format!("[{}]", items.join(", "))
-}
-
-fn id_list(ids: &[u32]) -> String {
-    let items: Vec<String> = ids.iter().map(|i| i.to_string()).collect();
     format!("[{}]", items.join(", "))
 }
 
