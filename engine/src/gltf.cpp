@@ -692,6 +692,33 @@ private:
 
     // ---- buffers and accessors ---------------------------------------------------------
 
+    // What a buffer's or an image's `uri` holds: a base64 data: URI's bytes, or a file's inside
+    // the allowed folder, with the FNV hash of every byte of it (the scene's content hash).
+    // `label` is how messages name the file: "<scene>: <where> (URI '<uri>')".
+    struct UriBytes {
+        std::vector<uint8_t> bytes;
+        std::optional<uint64_t> file_hash;  // none for a data: URI (part of the scene file)
+        std::string label;
+    };
+    UriBytes uri_bytes(const json& uri, const std::string& where) const {
+        if (!uri.is_string()) throw bad(where, ": 'uri' is not a string");
+        const std::string& u = uri.get_ref<const std::string&>();
+        UriBytes out;
+        out.label = path_ + ": " + where;
+        if (u.rfind("data:", 0) == 0) {
+            out.bytes = data_uri_bytes(u, where);
+            return out;
+        }
+        const fs::path file = file_uri(u, where);
+        out.label += " (URI '" + shown(u) + "')";
+        out.bytes = read_file(file, out.label);
+        ContentHasher h;
+        h.add_u64(out.bytes.size());
+        h.add(out.bytes.data(), out.bytes.size());
+        out.file_hash = h.value();
+        return out;
+    }
+
     // The bytes of buffer `index` (at least its byteLength), loaded on first use.
     const std::vector<uint8_t>& buffer(uint64_t index, const std::string& who) {
         const json& b = element("buffers", index, who);
@@ -705,18 +732,9 @@ private:
             if (!glb_bin_) throw bad(where, " refers to the GLB BIN chunk but the file has none");
             data = std::move(*glb_bin_);  // only buffer 0 uses it, and buffers_ caches the result
         } else {
-            if (!uri_json->is_string()) throw bad(where, ": 'uri' is not a string");
-            const std::string& uri = uri_json->get_ref<const std::string&>();
-            if (uri.rfind("data:", 0) == 0) {
-                data = data_uri_bytes(uri, where);
-            } else {
-                const fs::path file = file_uri(uri, where);
-                data = read_file(file, path_ + ": " + where + " (URI '" + shown(uri) + "')");
-                ContentHasher h;  // every byte of the file, before it is cut to byteLength
-                h.add_u64(data.size());
-                h.add(data.data(), data.size());
-                external_hashes_[index] = h.value();
-            }
+            UriBytes got = uri_bytes(*uri_json, where);  // hashed whole, before it is cut to byteLength
+            data = std::move(got.bytes);
+            external_hashes_[index] = got.file_hash;
         }
         if (data.size() < byte_length)
             throw bad(where, ": byteLength is ", byte_length, " but its data has only ", data.size(), " bytes");
@@ -991,19 +1009,10 @@ private:
         std::string label = path_ + ": " + where;
         std::vector<uint8_t> bytes;
         if (const json* uri = find(im, "uri")) {
-            if (!uri->is_string()) throw bad(where, ": 'uri' is not a string");
-            const std::string& u = uri->get_ref<const std::string&>();
-            if (u.rfind("data:", 0) == 0) {
-                bytes = data_uri_bytes(u, where);
-            } else {
-                const fs::path file = file_uri(u, where);
-                label += " (file '" + shown(u) + "')";
-                bytes = read_file(file, label);
-                ContentHasher h;
-                h.add_u64(bytes.size());
-                h.add(bytes.data(), bytes.size());
-                image_hashes_.emplace_back(index, h.value());
-            }
+            UriBytes got = uri_bytes(*uri, where);
+            bytes = std::move(got.bytes);
+            label = std::move(got.label);
+            if (got.file_hash) image_hashes_.emplace_back(index, *got.file_hash);
         } else if (find(im, "bufferView")) {
             const ViewBytes view = view_bytes(get_uint(im, "bufferView", where), 0, where);
             bytes.assign(view.data, view.data + view.length);
