@@ -153,11 +153,6 @@ struct Fragment {
     uint32_t id;
 };
 
-template <typename T>
-T interpolate(const std::vector<T>& v, const uint32_t* tri, float bw, float bu, float bv) {
-    return bw * v[tri[0]] + bu * v[tri[1]] + bv * v[tri[2]];
-}
-
 // How the uv sets change across one sample's extent on screen (docs/textures.md, "Footprint"):
 // the camera rays through the sample's point moved `step` pixels along x and along y meet the
 // hit triangle's plane (ray differentials, Igehy 1999); the barycentric change of those points

@@ -25,6 +25,13 @@ inline void basis_around(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
     b = glm::vec3(c, sign + n.y * n.y * a, -n.y);
 }
 
+// A per-vertex attribute at a hit: the corners of triangle `tri` weighted by its barycentric
+// coordinates (bw = 1 - u - v, bu = Embree's u, bv = its v), in that order.
+template <typename T>
+T interpolate(const std::vector<T>& v, const uint32_t* tri, float bw, float bu, float bv) {
+    return bw * v[tri[0]] + bu * v[tri[1]] + bv * v[tri[2]];
+}
+
 // A ray for rtcIntersect1 from org along dir between tnear and tfar, nothing hit yet.
 inline RTCRayHit intersection_ray(const glm::vec3& org, const glm::vec3& dir, float tnear, float tfar) {
     RTCRayHit rh{};
@@ -81,12 +88,12 @@ struct AlphaGeometry {
     float alpha(uint32_t prim, float u, float v) const {
         const uint32_t* t = &indices[3 * size_t(prim)];
         const float w = 1.0f - u - v;
-        const float va = alphas.empty() ? 1.0f : w * alphas[t[0]] + u * alphas[t[1]] + v * alphas[t[2]];
+        const float va = alphas.empty() ? 1.0f : interpolate(alphas, t, w, u, v);
         if (!material.alpha) return material.alpha_at(va);
         // The pattern at the hit, read at the texture's finest level (a shadow ray has no footprint).
         ShadingPoint sp;
-        if (!uvs.empty()) sp.uv = w * uvs[t[0]] + u * uvs[t[1]] + v * uvs[t[2]];
-        if (!uvs1.empty()) sp.uv1 = w * uvs1[t[0]] + u * uvs1[t[1]] + v * uvs1[t[2]];
+        if (!uvs.empty()) sp.uv = interpolate(uvs, t, w, u, v);
+        if (!uvs1.empty()) sp.uv1 = interpolate(uvs1, t, w, u, v);
         return material.coverage(sp, va);
     }
 };
