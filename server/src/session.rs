@@ -305,8 +305,14 @@ impl Session {
 
     /// Renders a frame now with whatever shadows have arrived.
     pub fn frame(&mut self, ctx: &Context, exposure: f32, format: PixelFormat) -> Result<Frame> {
+        self.frame_with(ctx, exposure, format, true)
+    }
+
+    /// [`Session::frame`]; with `may_settle` false an interactive frame even at rest (a
+    /// subscription holds the settle back until the lights have rested a while).
+    pub fn frame_with(&mut self, ctx: &Context, exposure: f32, format: PixelFormat, may_settle: bool) -> Result<Frame> {
         self.poll_shadows(ctx)?;
-        let settle = !self.edited && self.shadows_exact();
+        let settle = may_settle && !self.edited && self.shadows_exact();
         let (pixels, report) = if settle {
             self.scheduler.settle_pixels(ctx, exposure, format)?
         } else {

@@ -91,6 +91,14 @@ impl RenderThread {
 /// How often a subscribed session looks for shadow passes while a shadow is not exact.
 const SHADOW_POLL: Duration = Duration::from_millis(10);
 
+/// How long a subscribed session's lights must rest (no edit) before it pushes the settled
+/// frame. During a drag the next edit comes within a frame or two (a browser sends input
+/// events at its 60 Hz refresh, 17 ms apart); settling between two of them would put the settle's
+/// sums in front of the next edit. At rest the settled frame follows this much later: the
+/// interactive frame differs from it only in the order of the float additions, and shadows refine
+/// meanwhile whatever this is.
+const SETTLE_REST: Duration = Duration::from_millis(50);
+
 struct State {
     ctx: Arc<Context>,
     data: Arc<CacheData>,
@@ -102,6 +110,8 @@ struct State {
     subscription: Option<Subscription>,
     /// Whether the last pushed frame was settled (nothing more would change it).
     pushed_settled: bool,
+    /// When the last edit was taken into the session (the settled frame waits for a rest).
+    edited_at: Option<Instant>,
     last_push: Option<Instant>,
     abort: Arc<AtomicBool>,
     /// What the session's memory is reserved by: the cache (from OpenSession) and the rig's
@@ -142,6 +152,7 @@ impl RenderThread {
             edit_seen: 0,
             subscription: None,
             pushed_settled: false,
+            edited_at: None,
             last_push: None,
             abort: abort.clone(),
             rig_memory: None,
@@ -189,8 +200,9 @@ impl State {
         if s.shadows_exact() && self.pushed_settled && !edits {
             return None;
         }
-        let rest = self.last_push.map_or(Duration::ZERO, |t| sub.interval.saturating_sub(t.elapsed()));
-        Some(rest.clamp(Duration::from_millis(1), SHADOW_POLL))
+        let interval = self.last_push.map_or(Duration::ZERO, |t| sub.interval.saturating_sub(t.elapsed()));
+        let rest = if edits { Duration::ZERO } else { self.rest_left() };
+        Some(interval.max(rest).clamp(Duration::from_millis(1), SHADOW_POLL))
     }
 
     fn command(&mut self, cmd: Command) {
@@ -223,7 +235,7 @@ impl State {
             }
             Command::Frame(req, reply) => {
                 let t0 = Instant::now();
-                let r = self.frame(&req, t0);
+                let r = self.frame(&req, t0, true);
                 let _ = reply.send(r);
             }
             Command::AddLight(light, edit_id, reply) => {
@@ -258,6 +270,7 @@ impl State {
         };
         if !lights.is_empty() {
             self.pushed_settled = false;
+            self.edited_at = Some(Instant::now());
         }
         let ctx = self.ctx.clone();
         let s = self.session()?;
@@ -276,6 +289,7 @@ impl State {
         f(&ctx, s).map_err(|e| ServiceError::bad_rig(e.to_string()))?;
         self.edit_seen = self.edit_seen.max(edit_id);
         self.pushed_settled = false;
+        self.edited_at = Some(Instant::now());
         Ok(())
     }
 
@@ -293,6 +307,11 @@ impl State {
             lights: picked.lights.into_iter().map(|l| l.0).collect(),
             object_name: self.cache.object_name(picked.object_id).unwrap_or_default(),
         })
+    }
+
+    /// How long until the lights have rested [`SETTLE_REST`] since the last edit.
+    fn rest_left(&self) -> Duration {
+        self.edited_at.map_or(Duration::ZERO, |t| SETTLE_REST.saturating_sub(t.elapsed()))
     }
 
     /// Pushes a frame when subscribed, the last one was taken, and this one would differ.
@@ -318,8 +337,8 @@ impl State {
                 false
             }
         };
-        // After the last change, one more frame: the settled one.
-        let settle = s.shadows_exact() && !self.pushed_settled;
+        // After the last change, one more frame: the settled one, once the lights rest.
+        let settle = s.shadows_exact() && !self.pushed_settled && self.rest_left().is_zero();
         if !(edits || changed || settle) {
             return;
         }
@@ -327,10 +346,16 @@ impl State {
         // The rate limit counts from the start of a render, so a frame that takes most of
         // the interval to render does not halve the rate.
         let started = Instant::now();
-        match self.frame(&request, started) {
+        let may_settle = self.rest_left().is_zero();
+        match self.frame(&request, started, may_settle) {
             Ok(frame) => {
                 self.pushed_settled = frame.settled;
                 self.last_push = Some(started);
+                if edits {
+                    // The rest counts from when the client can have seen the edit's frame:
+                    // an edit that took longer than the rest to render is no rest.
+                    self.edited_at = Some(Instant::now());
+                }
                 if let Some(sub) = &self.subscription {
                     let _ = sub.frames.try_send(frame);
                 }
@@ -343,7 +368,8 @@ impl State {
         }
     }
 
-    fn frame(&mut self, req: &pb::FrameRequest, t0: Instant) -> Result<pb::Frame> {
+    /// Renders and encodes a frame; `may_settle`: see [`Session::frame_with`].
+    fn frame(&mut self, req: &pb::FrameRequest, t0: Instant, may_settle: bool) -> Result<pb::Frame> {
         let (format, view) = check_request(req, self.data.width, self.data.height)?;
         if req.light_aovs && (format != pb::PixelFormat::ExrHalf || !view.is_whole(self.data.width, self.data.height)) {
             return Err(ServiceError::bad_input(
@@ -364,7 +390,7 @@ impl State {
             pb::PixelFormat::Png => PixelFormat::PNG8,
             _ => PixelFormat::SRGB8,
         };
-        let f = s.frame(&ctx, req.exposure as f32, display).map_err(|e| ServiceError::internal(e.to_string()))?;
+        let f = s.frame_with(&ctx, req.exposure as f32, display, may_settle).map_err(|e| ServiceError::internal(e.to_string()))?;
         let (w, h) = (s.scheduler().width(), s.scheduler().height());
         let t_encode = Instant::now();
         let px = if half { Pixels::Half(f.pixels) } else { Pixels::Srgb8(f.pixels) };
