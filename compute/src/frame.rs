@@ -16,7 +16,7 @@ pub const LIGHTS_PER_REDUCE: usize = 24;
 /// The light counts reduce pipelines are built for (the COUNT specialization constant); any
 /// number of lights is summed as a chain of these, largest first. Few sizes keep warm-up short;
 /// a constant count keeps lavapipe from reading all 24 bindings (see reduce.comp).
-pub const REDUCE_SIZES: [u32; 6] = [24, 16, 8, 4, 2, 1];
+pub const REDUCE_SIZES: [u32; 10] = [24, 16, 8, 7, 6, 5, 4, 3, 2, 1];
 
 /// 24 light bindings + acc, base, ke, coverage and the display output.
 pub const REDUCE: Kernel = Kernel::new(kernels::REDUCE, 5 + LIGHTS_PER_REDUCE as u32, 16);

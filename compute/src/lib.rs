@@ -37,6 +37,7 @@ mod pod;
 pub mod scheduler;
 mod spec;
 mod spirv;
+pub mod sum_tree;
 
 pub use buffer::Buffer;
 pub use context::Context;

@@ -2,20 +2,25 @@
 //!
 //! Each light owns a buffer holding its last contribution and a version. A frame dispatches only
 //! the lights whose version (parameters or shadow mask) changed since their buffer was written,
-//! then reduces. Lights being edited are "hot"; the sum of all the others ("cold", plus the
-//! emission Ke * A) is kept in its own buffer, so an edit costs one light kernel plus one
-//! reduction over the hot lights, whether the rig has 10 lights or 1000. The cold sum is rebuilt
-//! only when the hot set gains a light (an artist grabs another light) or the set of active
-//! lights changes (mute, solo, add, remove).
+//! then sums. The sum is a tree of partial sums over the rig's lights in rig order
+//! ([`crate::sum_tree`]: about 4 items a node, a shape that depends on the light names alone);
+//! every node keeps its sum and a signature of what it holds, so a frame sums again only the
+//! nodes whose lights changed: O(log N) of them for one changed light, a mute, a solo, an add or a
+//! remove. The settled frame is the emission Ke * A plus the tree's top, summed in that one
+//! canonical order, so it is bit-identical to a batch render of the same rig (`render_batch`,
+//! which builds the same tree), whatever sequence of edits led to it.
+//!
+//! Lights being edited are "hot"; the sum of all the others ("cold", plus Ke * A) is kept in its
+//! own buffer, built from the largest subtrees without a hot light (about 3 sums a level), so
+//! a drag costs one light kernel fused with cold + light, whether the rig has 10 lights or 1000.
+//! The cold sum is rebuilt when the hot set gains a light (an artist grabs another light) or the
+//! set of active lights changes (mute, solo, add, remove).
 //!
 //! Per-light buffers cost 12 bytes a pixel each (1000 lights at 1920x1080: 25 GB), so they are
 //! kept within a memory budget: lights past it are "folded" and have no buffer of their own;
 //! whenever a sum needs one it is re-rendered into a scratch buffer right before the reduction
 //! step that adds it (same kernel, same inputs: the same bits). Hot lights always get a buffer.
-//!
-//! [`Scheduler::settle`] sums every active light in rig order from Ke * A: one canonical
-//! summation order, so a settled frame is bit-identical to a batch render of the same rig
-//! (`render_batch`), whatever sequence of edits led to it.
+use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
@@ -28,14 +33,20 @@ use crate::light::gpu::{self, GpuCache, GpuLight};
 use crate::light::model::Linking;
 use crate::light::{CacheData, Light, Rig};
 use crate::pipeline::Pipeline;
+use crate::sum_tree::{self, Item, Shape};
 
 /// What one frame did, for tests, logs and the protocol's timings.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FrameReport {
     /// Light kernels dispatched for this frame.
     pub lights_dispatched: usize,
-    /// Light buffers added by the reduction (hot lights only on an interactive frame).
+    /// Buffers the reduction added: the items of the tree nodes summed again, the cold sum's
+    /// and the frame's (on an interactive frame the hot lights, the cold sum not counted).
     pub buffers_summed: usize,
+    /// Reduce dispatches.
+    pub reduce_dispatches: usize,
+    /// Partial-sum tree nodes summed again.
+    pub nodes_summed: usize,
     /// Whether the cold sum was rebuilt for this frame.
     pub cold_rebuilt: bool,
     /// Whether this frame used the canonical order (bit-identical to a batch render).
@@ -58,6 +69,10 @@ struct Slot {
     /// The light's contribution: planar RGB, premultiplied by coverage. None for a folded light
     /// (over the buffer budget): re-rendered into a scratch buffer whenever a sum needs it.
     out: Option<Buffer>,
+    /// Unique in the scheduler's life: how tree nodes are known across adds and removes.
+    uid: u64,
+    /// The light's rank in the partial-sum tree ([`sum_tree::rank`] of its name).
+    rank: u32,
     version: u64,
     /// Version whose contribution `out` holds.
     rendered: Option<u64>,
@@ -78,9 +93,19 @@ pub struct Scheduler {
     objects: Vec<String>,
     frame_pipelines: FramePipelines,
     slots: Vec<Slot>,
+    /// The partial-sum tree over the lights (stale after an add, a remove or a rename), and
+    /// its nodes' buffers.
+    shape: Shape,
+    shape_stale: bool,
+    nodes: Vec<NodeSlot>,
+    /// Buffers of nodes that are gone, for new ones.
+    spare: Vec<Buffer>,
+    node_bytes: u64,
+    next_uid: u64,
     /// Indices of lights being edited, ascending.
     hot: Vec<usize>,
-    /// Ke * A + every active light not in `hot`, in rig order; valid for `cold_for`.
+    /// Ke * A + every active light not in `hot` (the tree's largest subtrees without a hot
+    /// light); valid for `cold_for`.
     cold: Buffer,
     cold_for: Option<Vec<usize>>,
     frame: Buffer,
@@ -89,7 +114,7 @@ pub struct Scheduler {
     pixels_out: Buffer,
     dummy: Buffer,
     next_version: u64,
-    /// Scratch buffers for folded lights, one per light in a reduce step (at most 24).
+    /// Scratch buffers for folded lights, one per light in a reduce step (at most 25).
     scratch: Vec<Buffer>,
     /// Bytes of per-light buffers allowed (hot lights may exceed it) and in use.
     budget: u64,
@@ -143,6 +168,12 @@ impl Scheduler {
             objects: cache.object_names.clone(),
             frame_pipelines,
             slots: Vec::with_capacity(rig.lights.len()),
+            shape: Shape::default(),
+            shape_stale: true,
+            nodes: Vec::new(),
+            spare: Vec::new(),
+            node_bytes: 0,
+            next_uid: 0,
             hot: Vec::new(),
             cold: Buffer::zeroed::<f32>(ctx, 3 * n)?,
             cold_for: None,
@@ -178,14 +209,16 @@ impl Scheduler {
         }
     }
 
-    /// Bytes a scheduler over a `width` x `height` cache of `slots` slots needs whatever the
-    /// rig: the cache on the device, the cold sum, the frame, the display output and up to 24
-    /// scratch buffers for folded lights. Each light with a buffer of its own adds
-    /// [`Scheduler::light_bytes`].
-    pub fn fixed_bytes(width: u32, height: u32, slots: usize, lights: usize) -> u64 {
+    /// Bytes a scheduler over a `width` x `height` cache of `slots` slots needs for `rig`
+    /// besides its lights' own buffers: the cache on the device, the cold sum, the frame, the
+    /// display output, the partial-sum tree's nodes and up to 25 scratch buffers for folded
+    /// lights. Each light with a buffer of its own adds [`Scheduler::light_bytes`].
+    pub fn fixed_bytes(width: u32, height: u32, slots: usize, rig: &Rig) -> u64 {
         let n = width as u64 * height as u64;
-        let scratch = lights.min(frame::LIGHTS_PER_REDUCE) as u64;
-        GpuCache::device_bytes(n, slots as u64) + (3 + 3 + 2 + 3 * scratch) * 4 * n
+        let lights = rig.lights.len();
+        let scratch = lights.min(frame::LIGHTS_PER_REDUCE + 1) as u64;
+        let nodes = Shape::of_names(rig.lights.iter().map(|l| l.name.as_str())).nodes.len() as u64;
+        GpuCache::device_bytes(n, slots as u64) + (3 + 3 + 2 + 3 * scratch + 3 * nodes) * 4 * n
     }
 
     /// Bytes of one light's own buffer over a `width` x `height` cache.
@@ -214,7 +247,10 @@ impl Scheduler {
             None
         };
         let version = self.bump();
-        self.slots.push(Slot { light, links, gpu, out, version, rendered: None });
+        let (uid, rank) = (self.next_uid, sum_tree::rank(&light.name));
+        self.next_uid += 1;
+        self.slots.push(Slot { light, links, gpu, out, uid, rank, version, rendered: None });
+        self.shape_stale = true;
         Ok(())
     }
 
@@ -280,6 +316,10 @@ impl Scheduler {
             light.resolved_linking(&self.objects)
         };
         with_links(&mut light, &links, |l| slot.gpu.update(ctx, l))?;
+        if light.name != slot.light.name {
+            slot.rank = sum_tree::rank(&light.name);
+            self.shape_stale = true;
+        }
         slot.light = light;
         slot.links = links;
         let v = self.bump();
@@ -332,6 +372,7 @@ impl Scheduler {
             }
         }
         self.cold_for = None;
+        self.shape_stale = true;
         self.state = FrameState::Stale;
         Ok(slot.light)
     }
@@ -371,11 +412,14 @@ impl Scheduler {
         Ok(())
     }
 
-    /// Marks every light dirty and drops the cold sum: the next frame re-renders everything
-    /// (benchmarks; a cache reload).
+    /// Marks every light dirty and drops the cold sum and the tree's sums: the next frame
+    /// re-renders and re-sums everything (benchmarks; a cache reload).
     pub fn invalidate(&mut self) {
         for s in &mut self.slots {
             s.rendered = None;
+        }
+        for n in &mut self.nodes {
+            n.sig = None;
         }
         self.hot.clear();
         self.cold_for = None;
@@ -420,25 +464,35 @@ impl Scheduler {
         if self.state == FrameState::Interactive {
             return Ok(FrameReport { settled: false, ..Default::default() });
         }
+        self.reshape();
         let active = self.active_set();
-        let dirty = self.dirty(&active);
-        let hot: Vec<usize> = self.hot.iter().copied().filter(|&i| active[i]).collect();
+        let eval = self.evaluate(&active);
         let rebuild = self.cold_for.as_ref() != Some(&self.hot);
-        let cold: Vec<usize> = if rebuild {
-            (0..self.slots.len()).filter(|&i| active[i] && self.hot.binary_search(&i).is_err()).collect()
-        } else {
-            Vec::new()
-        };
+        let hot: Vec<usize> = self.hot.iter().copied().filter(|&i| active[i]).collect();
         // The edit path of one light being dragged: its kernel adds the cold sum and writes the
         // display pixels itself (light.comp, FUSE), one dispatch for the whole frame.
-        if let (Some((flags, scale)), false, [h], [d]) = (display, rebuild, hot.as_slice(), dirty.as_slice()) {
-            if h == d {
+        if let (Some((flags, scale)), false, [h]) = (display, rebuild, hot.as_slice()) {
+            let slot = &self.slots[*h];
+            if slot.out.is_some() && slot.rendered != Some(slot.version) {
                 let report = self.run_fused(ctx, *h, flags, scale)?;
                 self.state = FrameState::Interactive;
                 return Ok(report);
             }
         }
-        let report = self.run(ctx, &dirty, rebuild.then_some(cold.as_slice()), true, &hot, display)?;
+        let mut plan = Planner::new(self, &eval);
+        if rebuild {
+            // The cold sum: the emission and every subtree without a hot light, largest first
+            // (about FANOUT - 1 items a level for each hot light).
+            let mut cover = Vec::new();
+            for &item in &self.shape.top {
+                plan.cover(item, &mut cover);
+            }
+            plan.sum(Target::Cold, Start::Ke, &cover, false);
+        }
+        let terms: Vec<Term> = hot.iter().map(|&i| plan.ensure(Item::Light(i))).collect();
+        plan.sum(Target::Frame, Start::Base(Term::Cold), &terms, display.is_some());
+        let plan = plan.finish();
+        let report = self.run(ctx, plan, display)?;
         if rebuild {
             self.cold_for = Some(self.hot.clone());
         }
@@ -446,8 +500,10 @@ impl Scheduler {
         Ok(FrameReport { cold_rebuilt: rebuild, ..report })
     }
 
-    /// Renders the frame in the canonical order (Ke * A, then every active light in rig order)
-    /// and ends the edit: no light is hot afterwards. Bit-identical to [`render_batch`].
+    /// Renders the frame in the canonical order (the emission, then the partial-sum tree's
+    /// top, every node summed from its items in rig order) and ends the edit: no light is hot
+    /// afterwards. Only the nodes whose lights changed are summed again (O(log N) of them for
+    /// one changed light). Bit-identical to [`render_batch`].
     pub fn settle(&mut self, ctx: &Context) -> Result<FrameReport> {
         self.settle_with(ctx, None)
     }
@@ -456,105 +512,141 @@ impl Scheduler {
         if self.state == FrameState::Settled {
             return Ok(FrameReport { settled: true, ..Default::default() });
         }
+        self.reshape();
         let active = self.active_set();
-        let dirty = self.dirty(&active);
-        let all: Vec<usize> = (0..self.slots.len()).filter(|&i| active[i]).collect();
-        let report = self.run(ctx, &dirty, None, false, &all, display)?;
+        let eval = self.evaluate(&active);
+        let mut plan = Planner::new(self, &eval);
+        let terms: Vec<Term> = self.shape.top.iter().filter(|&&item| eval.nonempty(item)).map(|&item| plan.ensure(item)).collect();
+        plan.sum(Target::Frame, Start::Ke, &terms, display.is_some());
+        let plan = plan.finish();
+        let report = self.run(ctx, plan, display)?;
         self.hot.clear();
         self.cold_for = None;
         self.state = FrameState::Settled;
         Ok(FrameReport { settled: true, ..report })
     }
 
-    fn dirty(&self, active: &[bool]) -> Vec<usize> {
-        // Folded lights are not dirty: they are rendered where a sum needs them.
-        (0..self.slots.len())
-            .filter(|&i| active[i] && self.slots[i].out.is_some() && self.slots[i].rendered != Some(self.slots[i].version))
-            .collect()
+    /// Rebuilds the tree's shape after lights were added, removed or renamed. A node over the
+    /// same first and last light as before keeps its buffer (and, where its items are the
+    /// same, its sum); buffers of nodes that are gone are kept for new ones.
+    fn reshape(&mut self) {
+        if !self.shape_stale {
+            return;
+        }
+        let shape = Shape::build(&self.slots.iter().map(|s| s.rank).collect::<Vec<_>>());
+        let uid = |(a, b): (usize, usize)| (self.slots[a].uid, self.slots[b].uid);
+        let mut old: HashMap<(u64, u64), NodeSlot> = std::mem::take(&mut self.nodes).into_iter().map(|n| (n.span, n)).collect();
+        let nodes: Vec<NodeSlot> =
+            shape.spans.iter().map(|&span| old.remove(&uid(span)).unwrap_or(NodeSlot { span: uid(span), buf: None, sig: None })).collect();
+        self.spare.extend(old.into_values().filter_map(|n| n.buf));
+        self.nodes = nodes;
+        self.shape = shape;
+        self.shape_stale = false;
+        self.cold_for = None;
     }
 
-    /// One submission: the light kernels of `dirty`; if `cold` is given, the cold sum rebuilt
-    /// from Ke * A and those lights; then the frame = (the cold sum if `from_cold`, else Ke * A)
-    /// plus `lights`, in the order given. Folded lights in a sum are rendered into scratch buffers
-    /// right before the reduce step that adds them.
-    fn run(
-        &mut self,
-        ctx: &Context,
-        dirty: &[usize],
-        cold: Option<&[usize]>,
-        from_cold: bool,
-        lights: &[usize],
-        display: Option<(u32, f32)>,
-    ) -> Result<FrameReport> {
-        // Plan the reduce steps: (sum into the cold buffer?, start from base?, lights, display?).
-        let mut plan: Vec<(bool, bool, Vec<usize>, bool)> = Vec::new();
-        let mut chain = |into_cold: bool, from_base: bool, list: &[usize], show: bool| {
-            let mut sizes = frame::reduce_chunks(list.len());
-            if sizes.is_empty() {
-                sizes.push(0); // no lights: the step still sets the start value
-            }
-            let (last, mut at) = (sizes.len() - 1, 0);
-            for (k, size) in sizes.into_iter().enumerate() {
-                plan.push((into_cold, k == 0 && from_base, list[at..at + size].to_vec(), show && k == last));
-                at += size;
-            }
-        };
-        if let Some(list) = cold {
-            chain(true, false, list, false);
+    /// What every node sums now: its items with an active light, and a signature of its sum
+    /// (equal signatures: equal bits).
+    fn evaluate(&self, active: &[bool]) -> Eval {
+        let n = self.shape.nodes.len();
+        let mut eval =
+            Eval { leaf: Vec::with_capacity(self.slots.len()), sig: vec![None; n], kids: vec![Vec::new(); n], hot: vec![false; n] };
+        for (i, s) in self.slots.iter().enumerate() {
+            eval.leaf.push(active[i].then(|| mix(mix(s.uid) ^ s.version)));
         }
-        chain(false, from_cold, lights, display.is_some());
-        // Enough scratch buffers for the most folded lights any one step adds.
-        let need = plan.iter().map(|(_, _, l, _)| l.iter().filter(|&&i| self.slots[i].out.is_none()).count()).max().unwrap_or(0);
+        let hot_light = |i: usize| self.hot.binary_search(&i).is_ok();
+        for (j, items) in self.shape.nodes.iter().enumerate() {
+            let kids: Vec<Item> = items.iter().copied().filter(|&c| eval.nonempty(c)).collect();
+            eval.sig[j] = match kids.as_slice() {
+                [] => None,
+                [one] => eval.item_sig(*one),
+                many => Some(many.iter().fold(0x9e37_79b9_7f4a_7c15, |h, &c| mix(h ^ eval.item_sig(c).unwrap()))),
+            };
+            eval.hot[j] = items.iter().any(|&c| match c {
+                Item::Light(i) => hot_light(i),
+                Item::Node(k) => eval.hot[k],
+            });
+            eval.kids[j] = kids;
+        }
+        eval
+    }
+
+    /// One submission: the planned light kernels, then the reduce steps (a folded light summed
+    /// by a step is rendered into a scratch buffer right before it).
+    fn run(&mut self, ctx: &Context, plan: Plan, display: Option<(u32, f32)>) -> Result<FrameReport> {
+        // Buffers first: nodes summed for the first time, and enough scratch buffers.
+        let bytes = self.buffer_bytes();
+        for step in &plan.steps {
+            if let Target::Node(j) = step.target {
+                if self.nodes[j].buf.is_none() {
+                    self.nodes[j].buf = Some(match self.spare.pop() {
+                        Some(b) => b,
+                        None => Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?,
+                    });
+                    self.node_bytes += bytes;
+                }
+            }
+        }
+        let folded = |t: &Term| matches!(t, Term::Light(i) if self.slots[*i].out.is_none());
+        let need = plan.steps.iter().map(|s| s.terms.iter().chain(s.base()).filter(|t| folded(t)).count()).max().unwrap_or(0);
         while self.scratch.len() < need {
             self.scratch.push(Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?);
         }
 
         // Everything the dispatches borrow, built first. A light dispatch is (slot, target).
         let (w, h) = (self.cache.width(), self.cache.height());
-        let mut light_jobs: Vec<(usize, &Buffer)> = dirty.iter().map(|&i| (i, self.slots[i].out.as_ref().unwrap())).collect();
-        let mut step_jobs: Vec<(usize, usize)> = Vec::new(); // (first light job, end) before each step
+        let slots = &self.slots;
+        let nodes = &self.nodes;
+        let mut light_jobs: Vec<(usize, &Buffer)> = plan.render.iter().map(|&i| (i, slots[i].out.as_ref().unwrap())).collect();
+        let first_jobs = light_jobs.len();
+        let mut step_jobs: Vec<(usize, usize)> = Vec::new(); // light jobs (first, end) before each step
         let mut steps: Vec<(Vec<&Buffer>, ReducePush, usize)> = Vec::new();
-        let mut prev_into_cold: Option<bool> = None;
-        for (into_cold, from_base, list, show) in &plan {
+        for step in &plan.steps {
             let first = light_jobs.len();
             let mut scratch = self.scratch.iter();
-            let bufs: Vec<&Buffer> = list
-                .iter()
-                .map(|&i| match &self.slots[i].out {
-                    Some(b) => b,
-                    None => {
-                        let b = scratch.next().expect("scratch buffers were allocated for this step");
-                        light_jobs.push((i, b));
-                        b
-                    }
-                })
-                .collect();
-            step_jobs.push((first, light_jobs.len()));
-            // Each chain's first step starts from the cold sum (COPY) or from Ke * A.
-            let first_of_chain = prev_into_cold != Some(*into_cold);
-            prev_into_cold = Some(*into_cold);
-            let mut flags = match (first_of_chain, *from_base) {
-                (_, true) => frame::FLAG_COPY,
-                (true, false) => frame::FLAG_INIT_KE,
-                (false, false) => 0,
+            let mut buffer = |t: &Term| -> &Buffer {
+                match *t {
+                    Term::Cold => &self.cold,
+                    Term::Node(j) => nodes[j].buf.as_ref().expect("summed nodes have buffers"),
+                    Term::Light(i) => match &slots[i].out {
+                        Some(b) => b,
+                        None => {
+                            let b = scratch.next().expect("scratch buffers were allocated for this step");
+                            light_jobs.push((i, b));
+                            b
+                        }
+                    },
+                }
             };
-            let (acc, base) = if *into_cold { (&self.cold, None) } else { (&self.frame, from_base.then_some(&self.cold)) };
+            let base = step.base().map(&mut buffer);
+            let bufs: Vec<&Buffer> = step.terms.iter().map(&mut buffer).collect();
+            step_jobs.push((first, light_jobs.len()));
+            let mut flags = match step.start {
+                Start::Ke => frame::FLAG_INIT_KE,
+                Start::Base(_) => frame::FLAG_COPY,
+                Start::Acc => 0,
+            };
+            let acc = match step.target {
+                Target::Cold => &self.cold,
+                Target::Frame => &self.frame,
+                Target::Node(j) => nodes[j].buf.as_ref().unwrap(),
+            };
             let mut scale = 1.0;
-            if let (true, Some((f, s))) = (*show, display) {
+            if let (true, Some((f, s))) = (step.show, display) {
                 flags |= f;
                 scale = s;
             }
             let bindings = frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.coverage(), &bufs, &self.pixels_out, &self.dummy);
-            steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, list.len()));
+            steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, bufs.len()));
         }
-        let pipelines: Vec<Arc<Pipeline>> = light_jobs.iter().map(|&(i, _)| self.slots[i].gpu.pipeline(ctx)).collect::<Result<_>>()?;
-        let light_bindings: Vec<_> = light_jobs.iter().map(|&(i, out)| self.slots[i].gpu.bindings(&self.cache, out)).collect();
-        let light_push: Vec<_> = light_jobs.iter().map(|&(i, _)| self.slots[i].gpu.push(&self.cache)).collect();
+        let pipelines: Vec<Arc<Pipeline>> = light_jobs.iter().map(|&(i, _)| slots[i].gpu.pipeline(ctx)).collect::<Result<_>>()?;
+        let light_bindings: Vec<_> = light_jobs.iter().map(|&(i, out)| slots[i].gpu.bindings(&self.cache, out)).collect();
+        let light_push: Vec<_> = light_jobs.iter().map(|&(i, _)| slots[i].gpu.push(&self.cache)).collect();
 
         let mut dispatches: Vec<Dispatch> = Vec::with_capacity(light_jobs.len() + steps.len());
         let mut is_light: Vec<bool> = Vec::new();
         let light_dispatch = |k: usize| Dispatch::new(&pipelines[k], &light_bindings[k], w, h).push(&light_push[k]);
-        for k in 0..dirty.len() {
+        for k in 0..first_jobs {
             dispatches.push(light_dispatch(k));
             is_light.push(true);
         }
@@ -567,36 +659,60 @@ impl Scheduler {
             is_light.push(false);
         }
         let times = if self.submit_slice == 0 {
-            ctx.submit(&dispatches)?
+            ctx.submit(&dispatches)
         } else {
             let mut all = Some(Vec::with_capacity(dispatches.len()));
+            let mut r = Ok(());
             for slice in dispatches.chunks(self.submit_slice) {
-                self.check_abort()?;
-                match (ctx.submit_background(slice)?, all.as_mut()) {
+                r = self.check_abort().and_then(|_| ctx.submit_background(slice)).map(|t| match (t, all.as_mut()) {
                     (Some(t), Some(a)) => a.extend(t),
                     _ => all = None,
+                });
+                if r.is_err() {
+                    break;
                 }
             }
-            all
+            r.map(|_| all)
+        };
+        let mut report = FrameReport {
+            lights_dispatched: light_jobs.len(),
+            buffers_summed: plan
+                .steps
+                .iter()
+                .map(|s| s.terms.len() + usize::from(matches!(s.start, Start::Base(Term::Light(_) | Term::Node(_)))))
+                .sum(),
+            reduce_dispatches: steps.len(),
+            nodes_summed: plan.computed.len(),
+            displayed: display.is_some(),
+            ..Default::default()
         };
         drop(dispatches);
-
-        let summed = lights.len() + cold.map_or(0, |c| c.len());
-        let mut report =
-            FrameReport { lights_dispatched: light_jobs.len(), buffers_summed: summed, displayed: display.is_some(), ..Default::default() };
+        drop(steps);
+        drop(light_bindings);
+        drop(light_jobs);
+        let times = match times {
+            Ok(t) => t,
+            Err(e) => {
+                // A failed or stopped submission leaves sums half written: trust none of them.
+                for n in &mut self.nodes {
+                    n.sig = None;
+                }
+                self.cold_for = None;
+                return Err(e);
+            }
+        };
         if let Some(t) = times {
             report.gpu_ns_lights = Some(t.iter().zip(&is_light).filter(|(_, &l)| l).map(|(t, _)| t).sum());
             report.gpu_ns_reduce = Some(t.iter().zip(&is_light).filter(|(_, &l)| !l).map(|(t, _)| t).sum());
         }
-        drop(steps);
-        drop(light_bindings);
-        drop(light_jobs);
-        for &i in dirty {
+        for &i in &plan.render {
             self.slots[i].rendered = Some(self.slots[i].version);
+        }
+        for &(j, sig) in &plan.computed {
+            self.nodes[j].sig = Some(sig);
         }
         Ok(report)
     }
-
     /// One dispatch: light `index`'s kernel, fused with frame = cold + it and the display.
     fn run_fused(&mut self, ctx: &Context, index: usize, display_flags: u32, scale: f32) -> Result<FrameReport> {
         let slot = &self.slots[index];
@@ -687,4 +803,196 @@ fn with_links<T>(light: &mut Light, links: &Option<Linking>, f: impl FnOnce(&Lig
     let out = f(light);
     light.linking = own;
     out
+}
+
+/// A node's buffer and what it holds.
+struct NodeSlot {
+    /// The node's first and last light (their uids): how a reshaped tree finds its buffer.
+    span: (u64, u64),
+    buf: Option<Buffer>,
+    /// The signature ([`Eval`]) of the sum `buf` holds.
+    sig: Option<u64>,
+}
+
+/// The tree's state for one frame ([`Scheduler::evaluate`]).
+struct Eval {
+    /// Per light: its signature (uid and version) if active, None if not.
+    leaf: Vec<Option<u64>>,
+    /// Per node: the signature of its sum (None: no active light under it).
+    sig: Vec<Option<u64>>,
+    /// Per node: its items that have an active light under them.
+    kids: Vec<Vec<Item>>,
+    /// Per node: whether a hot light is under it.
+    hot: Vec<bool>,
+}
+
+impl Eval {
+    fn item_sig(&self, item: Item) -> Option<u64> {
+        match item {
+            Item::Light(i) => self.leaf[i],
+            Item::Node(j) => self.sig[j],
+        }
+    }
+
+    fn nonempty(&self, item: Item) -> bool {
+        self.item_sig(item).is_some()
+    }
+}
+
+/// splitmix64's finaliser: mixes signatures.
+fn mix(mut h: u64) -> u64 {
+    h = h.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    h ^ (h >> 31)
+}
+
+/// Where a value to sum lives.
+#[derive(Clone, Copy, Debug)]
+enum Term {
+    /// A light's buffer (a scratch buffer rendered just before, for a folded light).
+    Light(usize),
+    /// A node's buffer.
+    Node(usize),
+    /// The cold sum.
+    Cold,
+}
+
+/// What a reduce step writes.
+#[derive(Clone, Copy, Debug)]
+enum Target {
+    Node(usize),
+    Cold,
+    Frame,
+}
+
+/// What a reduce step starts from.
+#[derive(Clone, Copy, Debug)]
+enum Start {
+    /// The cache's emission.
+    Ke,
+    /// A copy of another sum.
+    Base(Term),
+    /// The target's own content (a later step of a chain).
+    Acc,
+}
+
+/// One reduce dispatch: target = start + terms, in order.
+struct Step {
+    target: Target,
+    start: Start,
+    terms: Vec<Term>,
+    show: bool,
+}
+
+impl Step {
+    fn base(&self) -> Option<&Term> {
+        match &self.start {
+            Start::Base(t) => Some(t),
+            _ => None,
+        }
+    }
+}
+
+/// A frame's work: light kernels into the lights' own buffers, then the reduce steps in order;
+/// the nodes summed, with the signatures their buffers hold afterwards.
+struct Plan {
+    render: Vec<usize>,
+    steps: Vec<Step>,
+    computed: Vec<(usize, u64)>,
+}
+
+/// Builds a [`Plan`]: what must be rendered and summed, children before parents, for the sums
+/// a frame reads to be up to date.
+struct Planner<'a> {
+    s: &'a Scheduler,
+    eval: &'a Eval,
+    queued: Vec<bool>,
+    planned: Vec<bool>,
+    plan: Plan,
+}
+
+impl<'a> Planner<'a> {
+    fn new(s: &'a Scheduler, eval: &'a Eval) -> Self {
+        Planner {
+            s,
+            eval,
+            queued: vec![false; s.slots.len()],
+            planned: vec![false; s.nodes.len()],
+            plan: Plan { render: Vec::new(), steps: Vec::new(), computed: Vec::new() },
+        }
+    }
+
+    fn finish(self) -> Plan {
+        self.plan
+    }
+
+    /// Where an item's sum lives: a node with one active item is that item's sum.
+    fn term(&self, item: Item) -> Term {
+        match item {
+            Item::Light(i) => Term::Light(i),
+            Item::Node(j) => match self.eval.kids[j].as_slice() {
+                [one] => self.term(*one),
+                _ => Term::Node(j),
+            },
+        }
+    }
+
+    /// Plans what makes `item`'s sum current (its light rendered, its node summed again from
+    /// its items) and says where it lives.
+    fn ensure(&mut self, item: Item) -> Term {
+        let t = self.term(item);
+        match t {
+            Term::Light(i) => {
+                let slot = &self.s.slots[i];
+                if slot.out.is_some() && slot.rendered != Some(slot.version) && !self.queued[i] {
+                    self.queued[i] = true;
+                    self.plan.render.push(i);
+                }
+            }
+            Term::Node(j) => {
+                let sig = self.eval.sig[j];
+                if !self.planned[j] && self.s.nodes[j].sig != sig {
+                    self.planned[j] = true;
+                    let kids = self.eval.kids[j].clone();
+                    let terms: Vec<Term> = kids.into_iter().map(|k| self.ensure(k)).collect();
+                    self.sum(Target::Node(j), Start::Base(terms[0]), &terms[1..], false);
+                    self.plan.computed.push((j, sig.expect("a summed node has active lights")));
+                }
+            }
+            Term::Cold => {}
+        }
+        t
+    }
+
+    /// Adds to `out` the sums under `item` that hold no hot light: the biggest such subtrees.
+    fn cover(&mut self, item: Item, out: &mut Vec<Term>) {
+        if !self.eval.nonempty(item) {
+            return;
+        }
+        match item {
+            Item::Light(i) if self.s.hot.binary_search(&i).is_ok() => {}
+            Item::Node(j) if self.eval.hot[j] => {
+                for k in self.eval.kids[j].clone() {
+                    self.cover(k, out);
+                }
+            }
+            _ => out.push(self.ensure(item)),
+        }
+    }
+
+    /// target = start + terms, as a chain of reduce steps (24 terms at most each); `show`: the
+    /// last step also writes the display pixels.
+    fn sum(&mut self, target: Target, start: Start, terms: &[Term], show: bool) {
+        let mut sizes = frame::reduce_chunks(terms.len());
+        if sizes.is_empty() {
+            sizes.push(0); // nothing to add: the step still sets the start value
+        }
+        let (last, mut at) = (sizes.len() - 1, 0);
+        for (k, size) in sizes.into_iter().enumerate() {
+            let start = if k == 0 { start } else { Start::Acc };
+            self.plan.steps.push(Step { target, start, terms: terms[at..at + size].to_vec(), show: show && k == last });
+            at += size;
+        }
+    }
 }

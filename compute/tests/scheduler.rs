@@ -6,6 +6,7 @@ use relit_compute::frame::PixelFormat;
 use relit_compute::light::model::{Falloff, Shape};
 use relit_compute::light::{CacheData, Light, LightType, Rig};
 use relit_compute::scheduler::{render_batch, Scheduler};
+use relit_compute::sum_tree::{Item, Shape as TreeShape};
 
 /// A 40x30 cache: a tilted plane facing the camera, varied coefficients, a few empty pixels.
 fn cache() -> CacheData {
@@ -97,9 +98,10 @@ fn one_edit_dispatches_one_light_kernel() {
     s.set_light(&ctx, 7, moved(&rig.lights[7], -0.4)).unwrap();
     let r = s.render(&ctx).unwrap();
     assert_eq!((r.lights_dispatched, r.buffers_summed, r.cold_rebuilt), (1, 2, false));
-    // Settling re-sums everything but dispatches nothing new.
+    // Settling sums again the tree nodes over lights 3 and 7, dispatching nothing new.
     let r = s.settle(&ctx).unwrap();
-    assert_eq!((r.lights_dispatched, r.buffers_summed, r.settled), (0, 10, true));
+    let (nodes, buffers) = settle_sums(&tree_of(&rig), &[3, 7]);
+    assert_eq!((r.lights_dispatched, r.nodes_summed, r.buffers_summed, r.settled), (0, nodes, buffers, true));
 }
 
 #[test]
@@ -225,7 +227,8 @@ fn half_to_f32(h: u16) -> f32 {
 #[test]
 fn fused_display_gives_the_same_bytes_as_the_separate_display_kernel() {
     let ctx = common::context();
-    let rig = rig(30); // 30 lights: a 24 + 4 + 2 chain of reduce steps
+    let rig = rig(30);
+    let (_, settle_buffers) = settle_sums(&tree_of(&rig), &[5]);
     let mut s = Scheduler::new(&ctx, &cache(), &rig).unwrap();
     for format in [PixelFormat::SRGB8, PixelFormat::PNG8, PixelFormat::Rgba8 { srgb: false, straight: false }, PixelFormat::Rgba16f] {
         for k in 1..3 {
@@ -236,7 +239,8 @@ fn fused_display_gives_the_same_bytes_as_the_separate_display_kernel() {
             assert_eq!(fused, separate, "{format:?}");
         }
         let (fused, report) = s.settle_pixels(&ctx, 0.5, format).unwrap();
-        assert!(report.displayed && report.settled && report.buffers_summed == 30);
+        assert!(report.displayed && report.settled);
+        assert_eq!(report.buffers_summed, settle_buffers, "the nodes over light 5 and the top");
         let (separate, _) = s.read_pixels(&ctx, 0.5, format).unwrap();
         assert_eq!(fused, separate, "{format:?} settled");
         // Nothing changed: the frame is displayed on its own and still matches.
@@ -327,7 +331,16 @@ fn folded_lights_over_the_buffer_budget_give_the_same_frames() {
     assert_eq!(s.persistent_lights(), 6);
     let first = s.render(&ctx).unwrap();
     assert!(first.cold_rebuilt);
-    assert_eq!(first.lights_dispatched, 1 + 24, "the hot light plus the 24 other folded lights of the cold sum");
+    // The cold sum adds the largest subtrees without light 20 (their sums kept from the build):
+    // only the folded lights among them that are lights, not nodes, are rendered again.
+    let t = tree_of(&rig);
+    let over: Vec<usize> = path(&t, 20);
+    let mut items: Vec<Item> = t.top.clone();
+    for &j in &over {
+        items.extend(t.nodes[j].iter().copied());
+    }
+    let folded_in_cover = items.iter().filter(|&&c| matches!(c, Item::Light(i) if i >= 5 && i != 20)).count();
+    assert_eq!(first.lights_dispatched, 1 + folded_in_cover, "the hot light plus the folded lights beside its path");
     s.set_light(&ctx, 20, moved(&rig.lights[20], 0.2)).unwrap();
     let r = s.render(&ctx).unwrap();
     assert_eq!((r.lights_dispatched, r.buffers_summed), (1, 1));
@@ -408,4 +421,232 @@ fn a_scheduler_built_in_slices_within_a_budget_gives_the_batch_bits_and_stops_wh
     abort.store(true, Ordering::Relaxed);
     let e = Scheduler::build(&ctx, &c, &r, options).err().expect("an aborted build fails");
     assert!(e.to_string().contains("cancelled"), "{e}");
+}
+
+// -- the partial-sum tree ------------------------------------------------------------------
+
+fn tree_of(r: &Rig) -> TreeShape {
+    TreeShape::of_names(r.lights.iter().map(|l| l.name.as_str()))
+}
+
+/// The tree nodes over light `i`, top first, and the items of each.
+fn path(t: &TreeShape, i: usize) -> Vec<usize> {
+    fn find(t: &TreeShape, item: Item, i: usize, out: &mut Vec<usize>) -> bool {
+        match item {
+            Item::Light(k) => k == i,
+            Item::Node(j) => {
+                out.push(j);
+                if t.nodes[j].iter().any(|&c| find(t, c, i, out)) {
+                    return true;
+                }
+                out.pop();
+                false
+            }
+        }
+    }
+    let mut out = Vec::new();
+    assert!(t.top.iter().any(|&c| find(t, c, i, &mut out)), "light {i} is in the tree");
+    out
+}
+
+/// Buffers a settle sums after the lights `changed` changed (every light active): the items of
+/// every node over them, and the top's.
+fn settle_sums(t: &TreeShape, changed: &[usize]) -> (usize, usize) {
+    let mut nodes: Vec<usize> = changed.iter().flat_map(|&i| path(t, i)).collect();
+    nodes.sort();
+    nodes.dedup();
+    (nodes.len(), nodes.iter().map(|&j| t.nodes[j].len()).sum::<usize>() + t.top.len())
+}
+
+#[test]
+fn settles_sum_again_only_the_nodes_over_the_changed_lights() {
+    let ctx = common::context();
+    let r = rig(40);
+    let t = tree_of(&r);
+    assert!(!t.nodes.is_empty(), "40 lights make a tree of more than its top");
+    let mut s = Scheduler::new(&ctx, &cache(), &r).unwrap();
+    s.set_light(&ctx, 3, moved(&r.lights[3], 0.2)).unwrap();
+    s.render(&ctx).unwrap();
+    s.set_light(&ctx, 31, moved(&r.lights[31], 0.2)).unwrap();
+    s.render(&ctx).unwrap();
+    let report = s.settle(&ctx).unwrap();
+    let (nodes, buffers) = settle_sums(&t, &[3, 31]);
+    assert_eq!((report.lights_dispatched, report.nodes_summed, report.buffers_summed), (0, nodes, buffers));
+    let mut now = r.clone();
+    now.lights[3] = moved(&r.lights[3], 0.2);
+    now.lights[31] = moved(&r.lights[31], 0.2);
+    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &cache(), &now).unwrap()));
+}
+
+/// A rig of 1000 lights at 8x8 (the kernels are cheap; the counts are what is measured): every
+/// kind of edit sums O(log N) buffers, and the settled frame after it equals a batch render.
+#[test]
+fn grab_mute_solo_add_and_remove_on_1000_lights_sum_log_n_buffers() {
+    let ctx = common::context();
+    let c = small_cache(8, 8);
+    let mut r = rig(1000);
+    let mut s = Scheduler::new(&ctx, &c, &r).unwrap();
+    let depth = tree_of(&r).depth();
+    // About FANOUT items a node over `depth` levels for the settle, and as many for the cold sum
+    // of a grab: 8 a level is twice the expected fan-out, room for the hash's luck on a path.
+    let bound = 8 * depth;
+    let check = |what: &str, report: &relit_compute::scheduler::FrameReport| {
+        assert!(report.buffers_summed <= bound, "{what}: {} buffers summed (bound {bound}, depth {depth})", report.buffers_summed);
+        assert!(report.reduce_dispatches <= 2 * depth + 2, "{what}: {} reduce dispatches", report.reduce_dispatches);
+    };
+    let step = |s: &mut Scheduler, r: &Rig, what: &str| {
+        let grab = s.render(&ctx).unwrap();
+        check(&format!("{what} (interactive)"), &grab);
+        let settle = s.settle(&ctx).unwrap();
+        check(&format!("{what} (settle)"), &settle);
+        eprintln!(
+            "{what}: interactive {} buffers in {} reduces, settle {} in {} ({} nodes)",
+            grab.buffers_summed, grab.reduce_dispatches, settle.buffers_summed, settle.reduce_dispatches, settle.nodes_summed
+        );
+        assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, r).unwrap()), "{what}: settled vs batch");
+    };
+    for (i, what) in [(17usize, "grab"), (640, "grab another"), (999, "grab the last")] {
+        r.lights[i] = moved(&r.lights[i], 0.1);
+        s.set_light(&ctx, i, r.lights[i].clone()).unwrap();
+        step(&mut s, &r, what);
+    }
+    r.lights[300].mute = true;
+    s.set_light(&ctx, 300, r.lights[300].clone()).unwrap();
+    step(&mut s, &r, "mute");
+    r.lights[512].solo = true;
+    s.set_light(&ctx, 512, r.lights[512].clone()).unwrap();
+    step(&mut s, &r, "solo");
+    r.lights[512].solo = false;
+    s.set_light(&ctx, 512, r.lights[512].clone()).unwrap();
+    step(&mut s, &r, "unsolo");
+    let extra = light(1000);
+    r.lights.push(extra.clone());
+    s.add_light(&ctx, extra).unwrap();
+    step(&mut s, &r, "add");
+    for i in [0usize, 444, 998] {
+        r.lights.remove(i);
+        s.remove_light(i).unwrap();
+        step(&mut s, &r, &format!("remove light {i}"));
+    }
+}
+
+fn small_cache(w: u32, h: u32) -> CacheData {
+    let big = cache();
+    let mut c = CacheData::blank(w, h);
+    c.camera_position = big.camera_position;
+    for y in 0..h {
+        for x in 0..w {
+            let (i, j) = ((y * w + x) as usize, (y * 3 * big.width + x * 4) as usize);
+            for k in 0..3 {
+                c.p[k][i] = big.p[k][j];
+                c.n[k][i] = big.n[k][j];
+                c.kd[k][i] = big.kd[k][j];
+                c.ks[k][i] = big.ks[k][j];
+                c.ke[k][i] = big.ke[k][j];
+            }
+            c.rough[i] = big.rough[j];
+            c.a[i] = big.a[j];
+            c.z[i] = big.z[j];
+            c.ids[i] = big.ids[j];
+        }
+    }
+    c
+}
+
+/// Seeded sequences of every kind of operation (edit the hot light, grab another, mute, solo,
+/// add, remove, a new shadow mask, all with lights over the buffer budget): after every step
+/// the interactive frame matches a fresh scheduler's within float reassociation, and the
+/// settled frame (every few steps) equals it bit for bit.
+#[test]
+fn random_operation_sequences_match_a_fresh_render_after_every_step() {
+    let ctx = common::context();
+    let c = cache();
+    let per_light = Scheduler::light_bytes(c.width, c.height);
+    for seed in 1..=6u64 {
+        let mut rng = common::Rng::new(seed * 7919);
+        let mut r = rig(6 + (seed as usize * 5) % 14);
+        let mut masks: Vec<Option<Vec<f32>>> = vec![None; r.lights.len()];
+        // Odd seeds: room for 4 light buffers, the others folded.
+        let budget = if seed % 2 == 1 { 4 * per_light } else { 1 << 30 };
+        let mut s = Scheduler::with_budget(&ctx, &c, &r, budget).unwrap();
+        let mut next_light = 100;
+        let mut hot: Option<usize> = None;
+        for k in 0..40 {
+            let n = r.lights.len();
+            let pick = (rng.next_u64() % n as u64) as usize;
+            let what = match rng.next_u64() % 10 {
+                0..=2 if hot.is_some() => {
+                    let i = hot.unwrap();
+                    r.lights[i] = moved(&r.lights[i], rng.range(-0.2, 0.2));
+                    s.set_light(&ctx, i, r.lights[i].clone()).unwrap();
+                    format!("edit hot light {i}")
+                }
+                0..=3 => {
+                    r.lights[pick].intensity = rng.range(0.5, 6.0);
+                    s.set_light(&ctx, pick, r.lights[pick].clone()).unwrap();
+                    hot = Some(pick);
+                    format!("grab light {pick}")
+                }
+                4 => {
+                    r.lights[pick].mute = !r.lights[pick].mute;
+                    s.set_light(&ctx, pick, r.lights[pick].clone()).unwrap();
+                    format!("mute {pick}: {}", r.lights[pick].mute)
+                }
+                5 => {
+                    r.lights[pick].solo = !r.lights[pick].solo;
+                    s.set_light(&ctx, pick, r.lights[pick].clone()).unwrap();
+                    format!("solo {pick}: {}", r.lights[pick].solo)
+                }
+                6 if n < 24 => {
+                    r.lights.push(light(next_light));
+                    next_light += 1;
+                    masks.push(None);
+                    s.add_light(&ctx, r.lights[n].clone()).unwrap();
+                    format!("add light {n}")
+                }
+                7 if n > 2 => {
+                    r.lights.remove(pick);
+                    masks.remove(pick);
+                    s.remove_light(pick).unwrap();
+                    hot = hot.and_then(|h| match h.cmp(&pick) {
+                        std::cmp::Ordering::Less => Some(h),
+                        std::cmp::Ordering::Equal => None,
+                        std::cmp::Ordering::Greater => Some(h - 1),
+                    });
+                    format!("remove light {pick}")
+                }
+                _ => {
+                    let mask = (!rng.next_u64().is_multiple_of(3)).then(|| {
+                        let cut = rng.range(0.0, 40.0);
+                        (0..c.pixels()).map(|p| if ((p % 40) as f32) < cut { 1.0 } else { 0.25 }).collect::<Vec<f32>>()
+                    });
+                    s.set_shadow_mask(&ctx, pick, mask.as_deref()).unwrap();
+                    masks[pick] = mask;
+                    format!("shadow mask of {pick}")
+                }
+            };
+            let fresh = {
+                let mut f = Scheduler::new(&ctx, &c, &r).unwrap();
+                for (i, m) in masks.iter().enumerate() {
+                    if m.is_some() {
+                        f.set_shadow_mask(&ctx, i, m.as_deref()).unwrap();
+                    }
+                }
+                f.settle(&ctx).unwrap();
+                f.read_frame().unwrap()
+            };
+            s.render(&ctx).unwrap();
+            let interactive = s.read_frame().unwrap();
+            // Sums of up to ~24 terms of magnitude <= ~10 in another order: 1e-5 relative is
+            // about 100 ulp of headroom over the reassociation error.
+            for (p, (a, b)) in interactive.iter().zip(&fresh).enumerate() {
+                assert!((a - b).abs() <= 1e-5 * b.abs().max(1.0), "seed {seed} step {k} ({what}): value {p} interactive {a} vs fresh {b}");
+            }
+            if k % 3 == 2 {
+                s.settle(&ctx).unwrap();
+                hot = None;
+                assert_eq!(bits(&s.read_frame().unwrap()), bits(&fresh), "seed {seed} step {k} ({what}): settled vs fresh");
+            }
+        }
+    }
 }

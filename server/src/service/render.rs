@@ -208,12 +208,7 @@ impl State {
     fn command(&mut self, cmd: Command) {
         match cmd {
             Command::SetRig(rig, memory, reply) => {
-                let fixed = relit_compute::scheduler::Scheduler::fixed_bytes(
-                    self.data.width,
-                    self.data.height,
-                    self.data.slots(),
-                    rig.lights.len(),
-                );
+                let fixed = relit_compute::scheduler::Scheduler::fixed_bytes(self.data.width, self.data.height, self.data.slots(), &rig);
                 let options = BuildOptions {
                     budget: Some(memory.bytes().saturating_sub(fixed)),
                     build_slice: BUILD_SLICE,

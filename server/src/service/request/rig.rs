@@ -54,7 +54,7 @@ pub async fn set_rig(h: &mut Handler, r: pb::SetRig) -> Result<Reply> {
     // the shadow masks) and what it would like (a buffer for every light).
     let shadowed = rig.lights.iter().filter(|l| l.shadow.is_some()).count() as u64;
     let light = Scheduler::light_bytes(w, hgt);
-    let min = Scheduler::fixed_bytes(w, hgt, slots, n) + light + shadowed * 8 * slots as u64 + n as u64 * LIGHT_OVERHEAD;
+    let min = Scheduler::fixed_bytes(w, hgt, slots, &rig) + light + shadowed * 8 * slots as u64 + n as u64 * LIGHT_OVERHEAD;
     let want = min + (n as u64).saturating_sub(1) * light;
     let want = want.min(min + relit_compute::scheduler::default_buffer_budget());
     let memory = h.config.budget.reserve(min, want, &format!("a rig of {n} lights at {w}x{hgt}"))?;
