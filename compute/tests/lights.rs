@@ -202,6 +202,13 @@ fn omni_components_match_reference() {
         Case::new("omni zrange", with(&base, |l| l.zrange = Some(ls::zrange(4.0, 0.6, 5.2, 0.5))), base.clone(), POINT),
         Case::new("omni falloff (smooth clamp)", with(&base, |l| l.falloff = Some(ls::falloff(2.0, 4.5, 2.5))), base.clone(), POINT),
         Case::new("omni falloff (inverse square)", with(&base, |l| l.falloff = Some(ls::falloff(2.0, 1.0, 1.0))), base.clone(), POINT),
+        // Every branch of pow_falloff (uberlight.glsl) but 0 (the light without falloff, which
+        // no case can tell from the base): 1, 2 above, the exact cube, and pow() for the others.
+        Case::new("omni falloff 1 (linear)", with(&base, |l| l.falloff = Some(ls::falloff(1.0, 2.0, 1.0))), base.clone(), POINT),
+        Case::new("omni falloff 3 (cube)", with(&base, |l| l.falloff = Some(ls::falloff(3.0, 2.0, 1.0))), base.clone(), POINT),
+        Case::new("omni falloff 3 (smooth clamp)", with(&base, |l| l.falloff = Some(ls::falloff(3.0, 4.5, 2.5))), base.clone(), POINT),
+        Case::new("omni falloff 0.5 (pow)", with(&base, |l| l.falloff = Some(ls::falloff(0.5, 2.0, 1.0))), base.clone(), POINT),
+        Case::new("omni falloff 4 (pow, smooth clamp)", with(&base, |l| l.falloff = Some(ls::falloff(4.0, 4.5, 3.0))), base.clone(), POINT),
         // Noise on the lat-long of the direction: atan2 on the GPU (LOOKUP).
         Case::new("omni noise", with(&base, |l| l.noise = Some(Noise { noisefreq: 8.0, ..ls::noise() })), base.clone(), LOOKUP),
         Case::new("omni blockers", with(&base, |l| l.blockers = ls::blockers(2.5)), base.clone(), POINT),

@@ -1522,6 +1522,29 @@ fn a_delta_gives_what_editing_the_rig_file_gives() {
 }
 
 #[test]
+fn blockers_in_a_delta_are_json_checked_as_in_a_rig_file() {
+    let light = rich_spot();
+    let two = r#"[{"name": "flag", "center": [0, 1, 2], "width": 0.5},
+                  {"center": [1, 1, 1], "xaxis": [0, 0, 1], "roundness": 0}]"#;
+    let edited = delta_ok(&light, &[("blockers", DeltaValue::Json(two.into()))]);
+    let file = only_light(&rig_of(&[&spot(&format!(
+        r#", "intensity": 20, "roundness": 0.5, "shadowradius": 0.1, "shadowsamples": 16,
+        "blockers": {two}, "include": [4, 5]"#
+    ))]));
+    assert_eq!(edited, file);
+    assert_eq!(edited.blockers.len(), 2);
+    // Bad JSON names the field and where in the value; a bad blocker names its field, with no
+    // position (a delta has no file), as any delta value's problem.
+    let (e, n) = delta_refused(&light, &[("blockers", DeltaValue::Json("[{\"center\": [0, 1, 2],".into()))]);
+    assert!(e.contains("\"blockers\"") && e.contains("not JSON") && e.contains("line 1"), "{e}");
+    assert_eq!(n, 1);
+    let (e, _) = delta_refused(&light, &[("blockers", DeltaValue::Json(r#"[{"center": [0, 1, 2], "width": -1}]"#.into()))]);
+    assert!(e.contains("blockers[0].width") && !e.contains("line 1"), "{e}");
+    // [] as JSON is blockers off, as the empty vector is.
+    assert!(delta_ok(&light, &[("blockers", DeltaValue::Json("[]".into()))]).blockers.is_empty());
+}
+
+#[test]
 fn shadow_false_in_a_delta_switches_the_shadow_off() {
     let light = rich_spot();
     assert!(light.shadow.is_some());

@@ -26,6 +26,7 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfIntAttribute.h>
+#include <ImfMultiPartInputFile.h>
 #include <ImfStandardAttributes.h>
 #include <ImfStringAttribute.h>
 #include <ImfStringVectorAttribute.h>
@@ -485,6 +486,9 @@ CacheProbe probe_cache(const std::string& path) {
         p.fragments = 0;
         p.read_bytes = planes + 2 * threads * 3 * e.chunk_unpacked;
     }
+    // The header alone (the probe above has checked what OpenEXR will allocate for it).
+    const Imf::MultiPartInputFile file(path.c_str());
+    if (const auto* a = file.header(0).findTypedAttribute<Imf::IntAttribute>(kVersionAttr)) p.version = a->value();
     return p;
 }
 

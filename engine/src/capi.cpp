@@ -267,6 +267,7 @@ RelitStatus relit_cache_probe(const char* path, RelitCacheProbe* out) {
         out->read_bytes = p.read_bytes;
         out->deep = p.deep ? 1u : 0u;
         out->fragments = p.fragments;
+        out->version = uint32_t(std::max(0, p.version));
         std::snprintf(out->compression, sizeof out->compression, "%s", p.compression.c_str());
     });
 }

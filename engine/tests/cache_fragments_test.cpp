@@ -188,6 +188,7 @@ TEST(FragmentCache, ProbeCountsFragmentsBeforeTheRead) {
     const relit::CacheProbe p = relit::probe_cache(dir.file("a.exr"));
     EXPECT_TRUE(p.deep);
     EXPECT_EQ(p.fragments, a.fragments.total());
+    EXPECT_EQ(p.version, 2) << "a fragment cache says version 2";
     // Its estimate covers at least the fragments' planes and ids.
     EXPECT_GE(p.read_bytes, a.fragments.total() * (relit::cache_channels().size() * 4 + 4));
 }

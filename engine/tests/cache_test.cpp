@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <map>
 #include <random>
 
 #include <sys/stat.h>
@@ -15,6 +16,7 @@
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
+#include <ImfInputFile.h>
 #include <ImfIntAttribute.h>
 #include <ImfOutputFile.h>
 #include <ImfStandardAttributes.h>
@@ -103,6 +105,60 @@ TEST(Cache, RoundTripIsBitExact) {
     EXPECT_EQ(b.header.scene, "test");
     EXPECT_EQ(b.header.version, relit::kCacheVersion);
     EXPECT_EQ(b.compression, "zip");
+}
+
+// Other writers crop an image's data window to what is covered, and place the display window
+// anywhere: a cache whose data window is part of its display window is read with each pixel at
+// its place in the display window, and everything outside it empty (A = 0, id 0, every other
+// channel its fallback).
+TEST(Cache, ADataWindowInsideTheDisplayWindowIsReadInPlace) {
+    relit::test::TempDir dir;
+    const int w = 12, h = 8;
+    relit::write_cache(random_cache(w, h, 5), dir.file("full.exr"));
+    const Cache full = relit::read_cache(dir.file("full.exr"));
+    // full.exr's channels and attributes, with the display window at (100, 50) and the data
+    // window its columns 3-8, rows 2-6.
+    Imf::InputFile in(dir.file("full.exr").c_str());
+    Imf::Header header = in.header();
+    const Imath::V2i at(100, 50);
+    header.displayWindow() = Imath::Box2i(at, at + Imath::V2i(w - 1, h - 1));
+    header.dataWindow() = Imath::Box2i(at + Imath::V2i(3, 2), at + Imath::V2i(8, 6));
+    std::map<std::string, std::vector<char>> samples;
+    Imf::FrameBuffer from, to;
+    for (auto it = header.channels().begin(); it != header.channels().end(); ++it) {
+        const Imf::PixelType type = it.channel().type;
+        const size_t elem = type == Imf::HALF ? 2 : 4;
+        std::vector<char>& v = samples[it.name()];
+        v.resize(size_t(w) * h * elem);
+        from.insert(it.name(), Imf::Slice(type, v.data(), elem, elem * w));
+        // File pixel (x, y) is full's pixel (x - 100, y - 50).
+        to.insert(it.name(), Imf::Slice(type, v.data() - (long(at.x) + long(at.y) * w) * long(elem), elem, elem * w));
+    }
+    in.setFrameBuffer(from);
+    in.readPixels(0, h - 1);
+    {
+        Imf::OutputFile out(dir.file("part.exr").c_str(), header);
+        out.setFrameBuffer(to);
+        out.writePixels(5);
+    }
+    const Cache part = relit::read_cache(dir.file("part.exr"));
+    ASSERT_EQ(part.width, w);
+    ASSERT_EQ(part.height, h);
+    const auto& channels = relit::cache_channels();
+    int inside = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const size_t i = size_t(y) * w + x;
+            const bool in_data = x >= 3 && x <= 8 && y >= 2 && y <= 6;
+            inside += in_data;
+            for (size_t k = 0; k < channels.size(); ++k) {
+                const float want = in_data ? full.planes[k][i] : channels[k].name == "A" ? 0.0f : channels[k].fallback;
+                EXPECT_EQ(std::memcmp(&part.planes[k][i], &want, sizeof want), 0)
+                    << channels[k].name << " at (" << x << ", " << y << "): " << part.planes[k][i] << " vs " << want;
+            }
+            EXPECT_EQ(part.ids[i], in_data ? full.ids[i] : 0u) << "id at (" << x << ", " << y << ")";
+        }
+    EXPECT_EQ(inside, 6 * 5);
 }
 
 TEST(Cache, HalfChannelsAreStoredAsHalfAndFloatAsFloat) {

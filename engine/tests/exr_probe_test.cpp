@@ -274,6 +274,24 @@ TEST(ExrProbe, TheCacheProbeDescribesAValidCache) {
     EXPECT_EQ(p.compression, "zip");
     EXPECT_EQ(p.file_bytes, std::filesystem::file_size(path));
     EXPECT_GE(p.read_bytes, 40u * 30u * 92u);
+    EXPECT_EQ(p.version, 1) << "a flat cache says version 1";
+    // An EXR that is no relit cache (a rendered frame's channels, no relit.cache attribute)
+    // probes with version 0: the cache browser says so without reading it.
+    {
+        Imf::Header header(8, 4);
+        std::vector<float> v(8 * 4, 0.5f);
+        Imf::FrameBuffer fb;
+        for (const char* c : {"R", "G", "B"}) {
+            header.channels().insert(c, Imf::Channel(Imf::FLOAT));
+            fb.insert(c, Imf::Slice(Imf::FLOAT, (char*)v.data(), sizeof(float), sizeof(float) * 8));
+        }
+        Imf::OutputFile out(dir.file("frame.exr").c_str(), header);
+        out.setFrameBuffer(fb);
+        out.writePixels(4);
+    }
+    const relit::CacheProbe frame = relit::probe_cache(dir.file("frame.exr"));
+    EXPECT_EQ(frame.width, 8);
+    EXPECT_EQ(frame.version, 0);
     // Missing, non-regular and non-EXR files are refused as the reader refuses them.
     EXPECT_THAT(error_of([&] { relit::probe_cache(dir.file("nope.exr")); }, ErrorKind::Io), HasSubstr("no such file"));
     EXPECT_THAT(error_of([&] { relit::probe_cache("/dev/zero"); }, ErrorKind::Io), HasSubstr("not a regular file"));

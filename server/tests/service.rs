@@ -530,3 +530,93 @@ async fn exr_frames_carry_light_aovs_and_light_groups() {
         assert!(m.contains("light_aovs") && m.contains("EXR_HALF"), "{why}: {m}");
     }
 }
+
+#[tokio::test]
+async fn list_caches_shows_folders_and_caches_under_the_root_and_nothing_outside() {
+    let server = start("browse");
+    let root = &server.root;
+    std::fs::create_dir_all(root.join("shots/sq010")).unwrap();
+    bake_demo(&root.join("shots/sq010/b.exr"), "32x16");
+    std::fs::write(root.join("shots/broken.exr"), b"not an EXR at all").unwrap();
+    std::fs::write(root.join("shots/notes.txt"), b"not listed").unwrap();
+    // A rendered frame: an EXR, but no cache.
+    std::fs::write(root.join("cmp.json"), RIG).unwrap();
+    let o = relit()
+        .args(["render", "--no-shadows", "--cache"])
+        .arg(root.join("demo.exr"))
+        .arg("--rig")
+        .arg(root.join("cmp.json"))
+        .arg("--out")
+        .arg(root.join("shots/frame.exr"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::write(root.join("shots/.hidden.exr"), b"hidden").unwrap();
+    // A link that leads out of the root is not listed (and cannot be listed into).
+    let outside = TempDir::new("browse-outside");
+    bake_demo(&outside.join("secret.exr"), "8x8");
+    std::os::unix::fs::symlink(&outside.0, root.join("shots/escape")).unwrap();
+    std::os::unix::fs::symlink(outside.join("secret.exr"), root.join("shots/secret.exr")).unwrap();
+    let mut c = Client::hello(&server.addr).await;
+    let list = |b: Body| match b {
+        Body::CacheList(l) => l,
+        other => panic!("{other:?}"),
+    };
+    let top = list(c.call(Body::ListCaches(pb::ListCaches { dir: String::new() })).await);
+    let paths: Vec<&str> = top.entries.iter().map(|e| e.path.as_str()).collect();
+    assert_eq!(paths, ["shots", "demo.exr"], "folders first, then caches");
+    let demo = &top.entries[1];
+    assert_eq!((demo.folder, demo.width, demo.height, demo.error.as_str()), (false, 64, 27, ""));
+    assert!(demo.bytes > 1000);
+    let shots = list(c.call(Body::ListCaches(pb::ListCaches { dir: "shots/".into() })).await);
+    let paths: Vec<&str> = shots.entries.iter().map(|e| e.path.as_str()).collect();
+    assert_eq!(paths, ["shots/sq010", "shots/broken.exr", "shots/frame.exr"], "no link out of the root, no hidden or non-EXR file");
+    let broken = &shots.entries[1];
+    assert_eq!((broken.width, broken.height), (0, 0));
+    assert!(broken.error.contains("broken.exr"), "{}", broken.error);
+    let frame = &shots.entries[2];
+    assert!(frame.error.contains("not a relit cache"), "a rendered frame: {}", frame.error);
+    let sq = list(c.call(Body::ListCaches(pb::ListCaches { dir: "shots/sq010".into() })).await);
+    assert_eq!((sq.entries.len(), sq.entries[0].width, sq.entries[0].height), (1, 32, 16));
+    // What it lists opens.
+    let opened = c.open_session(pb::OpenSession { cache: sq.entries[0].path.clone(), ..Default::default() }).await;
+    assert!(matches!(opened, Body::SessionOpened(ref s) if (s.width, s.height) == (32, 16)), "{opened:?}");
+    // Outside the root, through a link, a file, or nothing: PATH errors, the connection goes on.
+    for dir in ["..", "/etc", "shots/escape", "demo.exr", "nowhere"] {
+        let (code, message) = error_of(c.call(Body::ListCaches(pb::ListCaches { dir: dir.into() })).await);
+        assert_eq!(code, ErrorCode::Path as i32, "{dir}: {message}");
+        assert!(!message.contains(outside.0.to_str().unwrap()), "{dir}: the message names the outside: {message}");
+    }
+    assert_eq!(list(c.call(Body::ListCaches(pb::ListCaches { dir: ".".into() })).await).entries.len(), 2);
+}
+
+#[tokio::test]
+async fn blockers_are_set_by_a_json_delta_and_bad_json_is_refused_by_name() {
+    let server = start("blockers");
+    let mut c = Client::hello(&server.addr).await;
+    let s = open(&mut c).await;
+    c.rig(s, RIG).await;
+    let before = c.frame(s).await;
+    let json = |t: &str| pb::Value { kind: Some(pb::value::Kind::Json(t.into())) };
+    let delta = |v: pb::Value, edit_id: u64| {
+        Body::LightDelta(pb::LightDelta { session: s, light: "key".into(), fields: [("blockers".to_string(), v)].into(), edit_id })
+    };
+    let blocker = r#"[{"name": "flag", "center": [1, 2, 1], "xaxis": [1, 0, 0], "yaxis": [0, 0, 1], "width": 0.6, "height": 0.6}]"#;
+    assert!(matches!(c.call(delta(json(blocker), 3)).await, Body::Ack(_)));
+    let blocked = c.frame(s).await;
+    assert_eq!(blocked.last_edit_id, 3);
+    assert_ne!(blocked.pixels, before.pixels, "the blocker darkens the key's beam");
+    let rig = match c.call(Body::GetRig(pb::GetRig { session: s })).await {
+        Body::Rig(r) => r,
+        other => panic!("{other:?}"),
+    };
+    let doc: serde_json::Value = serde_json::from_str(&rig.rig_json).unwrap();
+    assert_eq!(doc["lights"][0]["blockers"][0]["name"], "flag");
+    let (code, message) = error_of(c.call(delta(json("[{\"center\": "), 4)).await);
+    assert_eq!(code, ErrorCode::BadRig as i32);
+    assert!(message.contains("\"blockers\"") && message.contains("not JSON"), "{message}");
+    let (_, message) = error_of(c.call(delta(json(r#"[{"center": [0, 1, 0], "width": "wide"}]"#), 5)).await);
+    assert!(message.contains("blockers[0].width"), "{message}");
+    // The refused deltas changed nothing.
+    assert_eq!(c.frame(s).await.pixels, blocked.pixels);
+}

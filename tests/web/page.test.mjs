@@ -245,3 +245,132 @@ test("a killed server shows disconnected; the page reconnects and restores the s
     await stop(server);
   }
 });
+
+const canvasPixels = (page) =>
+  page.evaluate(() => {
+    const c = document.getElementById("canvas");
+    return Array.from(c.getContext("2d").getImageData(0, 0, c.width, c.height).data);
+  });
+
+test("the A/B wipe shows the snapshot left of the divider and the live frame right of it", async () => {
+  const server = await serve();
+  const page = await openPage(server.url);
+  try {
+    const a = await opened(page);
+    await page.click("#snap");
+    await page.click(`#lights tr[data-light="key"] input[data-flag="mute"]`);
+    const live = await settled(page);
+    assert.ok(differ(a, live), "muting the key changed the frame");
+    // The divider at 30 % of the width (its slider), then dragged to 70 % with the mouse.
+    for (const [how, at] of [["slider", 0.3], ["drag", 0.7]]) {
+      if (how === "slider") {
+        await page.$eval("#wipe", (s, v) => {
+          s.value = String(v);
+          s.dispatchEvent(new Event("input", { bubbles: true }));
+        }, at);
+      } else {
+        const box = await (await page.$("#canvas")).boundingBox();
+        const undo = await page.evaluate(() => window.relit.undo.length);
+        await page.mouse.move(box.x + 0.3 * box.width, box.y + box.height / 2);
+        await page.mouse.down();
+        for (let i = 1; i <= 4; i++) await page.mouse.move(box.x + (0.3 + (0.4 * i) / 4) * box.width, box.y + box.height / 2);
+        await page.mouse.up();
+        assert.equal(await page.evaluate(() => window.relit.undo.length), undo, "dragging the divider places no light");
+      }
+      const wipe = await page.evaluate(() => window.relit.wipe);
+      assert.ok(Math.abs(wipe - at) < 0.02, `${how}: the wipe is at ${wipe}, wanted ${at}`);
+      const shown = await canvasPixels(page);
+      const split = Math.round(wipe * 96);
+      const expected = a.map((v, i) => ((i / 4) % 96 < split ? v : live[i]));
+      same(shown, expected, `${how}: A left of column ${split}, the live frame right of it`);
+      await shot(page, `wipe-${how}`);
+    }
+    // Off: the live frame alone.
+    await page.click("#wipe-on");
+    same(await canvasPixels(page), live, "the wipe off shows the live frame");
+  } finally {
+    await page.close();
+    await stop(server);
+  }
+});
+
+test("the cache browser lists folders and caches under the root; a click opens another cache", async () => {
+  mkdirSync(join(root, "shots", "sq010"), { recursive: true });
+  relit(["bake", "--quiet", "--scene", "demo", "--res", "64x32", "--spp", "1", "--ao-samples", "0", "--out", join(root, "shots", "sq010", "other.exr")]);
+  // A rendered frame is an EXR but no cache: listed, and said to be none.
+  writeFileSync(join(root, "shots", "rig.json"), JSON.stringify({ relit_rig: 1, lights: [{ name: "k", type: "omni", position: [0, 3, 3] }] }));
+  relit(["render", "--cache", join(root, "demo.exr"), "--rig", join(root, "shots", "rig.json"), "--out", join(root, "shots", "frame.exr")]);
+  const server = await serve();
+  const page = await openPage(server.url);
+  try {
+    await opened(page);
+    await page.click("#browse");
+    await page.waitForSelector('#browser-list tr[data-path="shots"]');
+    const top = await page.$$eval("#browser-list tr", (rows) => rows.map((r) => r.dataset.path));
+    assert.ok(top.includes("demo.exr") && top.indexOf("shots") < top.indexOf("demo.exr"), `folders first: ${top}`);
+    await page.click('#browser-list tr[data-path="shots"]');
+    await page.waitForSelector('#browser-list tr[data-path="shots/frame.exr"]');
+    const bad = await page.$eval('#browser-list tr[data-path="shots/frame.exr"]', (r) => [r.className, r.textContent]);
+    assert.equal(bad[0], "bad", "a frame is not a cache");
+    assert.match(bad[1], /not a cache/);
+    await shot(page, "browser");
+    await page.click('#browser-list tr[data-path="shots/sq010"]');
+    await page.waitForSelector('#browser-list tr[data-path="shots/sq010/other.exr"]');
+    const info = await page.$eval('#browser-list tr[data-path="shots/sq010/other.exr"]', (r) => r.textContent);
+    assert.match(info, /64 × 32/);
+    await page.click('#browser-list tr[data-path="shots/sq010/other.exr"]');
+    await page.waitForFunction(() => document.getElementById("canvas").width === 64 && window.relit.lastFrame.pixels.length === 64 * 32 * 4, { timeout: 60000 });
+    await settled(page);
+    assert.match(await page.$eval("#status", (e) => e.textContent), /shots\/sq010\/other\.exr: 64 x 32/);
+    assert.ok(await page.$eval("#browser", (e) => e.hidden), "the browser closes");
+    await shot(page, "browsed");
+  } finally {
+    await page.close();
+    await stop(server);
+  }
+});
+
+test("blockers and linking are edited with controls: a blocker darkens, a picked object is excluded", async () => {
+  const server = await serve();
+  const page = await openPage(server.url);
+  try {
+    const first = await opened(page);
+    await selectLight(page, "key");
+    const rig = async () => JSON.parse(await page.evaluate(() => window.relitApi.getRig())).lights.find((l) => l.name === "key");
+    await page.click('#inspector input[data-component="blockers"]');
+    await page.waitForSelector('#inspector fieldset[data-blocker="0"]');
+    const blocked = await settled(page);
+    assert.ok(differ(first, blocked), "a blocker in the beam changed the frame");
+    // Wider: the number field of the first blocker's width.
+    const width = await page.$('#inspector fieldset[data-blocker="0"] input[data-number="width"]');
+    await width.click({ clickCount: 3 });
+    await width.type("0.8");
+    await width.press("Tab");
+    await page.waitForFunction(() => window.relit.rig.lights.find((l) => l.name === "key").blockers[0].width === 0.8);
+    const wider = await settled(page);
+    assert.ok(differ(blocked, wider), "a wider blocker changed the frame");
+    assert.equal((await rig()).blockers[0].width, 0.8, "GetRig has the blocker's new width");
+    await shot(page, "blocker");
+    // Remove it: the frame is the first one again.
+    await page.click('#inspector fieldset[data-blocker="0"] legend button');
+    await page.waitForFunction(() => !window.relit.rig.lights.find((l) => l.name === "key").blockers.length);
+    same(await settled(page), first, "without the blocker the frame is the first one");
+    // Linking: hover the sphere, switch linking on, exclude the picked object.
+    const box = await (await page.$("#canvas")).boundingBox();
+    await page.mouse.move(box.x + ((20 + 0.5) / 96) * box.width, box.y + ((18 + 0.5) / 40) * box.height);
+    await page.waitForFunction(() => window.relit.picked && window.relit.picked.id > 0, { timeout: 30000 });
+    const picked = await page.evaluate(() => window.relit.picked);
+    await page.click('#inspector input[data-component="linking"]');
+    await page.waitForSelector('#inspector .links[data-field="exclude"] button');
+    same(await settled(page), first, "an empty exclude list changes nothing");
+    await page.$$eval('#inspector .links[data-field="exclude"] button', (bs) => bs.find((b) => b.textContent === "+ picked").click());
+    await page.waitForFunction(() => (window.relit.rig.lights.find((l) => l.name === "key").exclude || []).length === 1);
+    const excluded = await settled(page);
+    assert.ok(differ(first, excluded), "excluding the sphere from the key changed the frame");
+    assert.deepEqual((await rig()).exclude, [picked.name || picked.id], "GetRig has the excluded object");
+    await shot(page, "linking");
+  } finally {
+    await page.close();
+    await stop(server);
+  }
+});

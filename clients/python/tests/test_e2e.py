@@ -120,6 +120,51 @@ def test_get_rig_has_every_edit_and_save_rig_writes_it(session, tmp_path):
     assert json.loads((tmp_path / "saved.json").read_text()) == rig
 
 
+def settled_frame(session) -> relit.Frame:
+    """The session's settled frame (a frame after a frame with no edit between settles, once
+    shadows are exact): bit-identical whatever edits led there."""
+    for _ in range(200):
+        f = session.frame()
+        if f.settled:
+            return f
+    raise AssertionError("no settled frame after 200 frames")
+
+
+def test_blockers_are_edited_as_dicts_and_read_back(session):
+    before = settled_frame(session)
+    session.edit("key", blockers=[{"name": "flag", "center": [1, 2, 1], "yaxis": [0, 0, 1], "width": 0.6, "height": 0.6}])
+    blocked = session.frame()
+    assert blocked.data != before.data, "a blocker in the key's beam changes the frame"
+    key = next(l for l in session.get_rig()["lights"] if l["name"] == "key")
+    assert key["blockers"][0]["name"] == "flag" and key["blockers"][0]["width"] == 0.6
+    with pytest.raises(relit.RelitError) as e:
+        session.edit("key", blockers=[{"center": [1, 2, 1], "width": -1}], ack=True)
+    assert e.value.code == "BAD_RIG" and "blockers[0].width" in str(e.value)
+    session.edit("key", blockers=[])
+    assert settled_frame(session).data == before.data
+
+
+def test_list_caches_lists_what_open_takes(client, server):
+    sub = server.root / "browse" / "sq010"
+    sub.mkdir(parents=True, exist_ok=True)
+    (server.root / "browse" / "broken.exr").write_bytes(b"not an EXR")
+    import shutil
+
+    shutil.copy(server.root / "demo.exr", sub / "copy.exr")
+    top = {e.path: e for e in client.list_caches()}
+    assert top["demo.exr"].is_cache and (top["demo.exr"].width, top["demo.exr"].height) == (WIDTH, HEIGHT)
+    assert top["browse"].folder
+    inside = client.list_caches("browse")
+    assert [e.path for e in inside] == ["browse/sq010", "browse/broken.exr"]
+    assert not inside[1].is_cache and "broken.exr" in inside[1].error
+    (copy,) = client.list_caches("browse/sq010")
+    with client.open(copy.path, no_shadows=True) as s:
+        assert (s.width, s.height) == (copy.width, copy.height)
+    with pytest.raises(relit.RelitError) as e:
+        client.list_caches("../..")
+    assert e.value.code == "PATH"
+
+
 def test_a_placed_shadow_is_an_edit(session):
     # The sphere's centre pixel onto the floor below-right (manipulate.rs's, scaled).
     eid = session.place_shadow("key", (20, 18), (30, 36))

@@ -1,4 +1,5 @@
 """Python values -> wire Values for deltas (no server needed)."""
+import json
 import math
 
 import numpy as np
@@ -55,7 +56,8 @@ def test_nan_is_sent_and_left_to_the_server():
         ("include", [-1], "object id"),
         ("include", [2**32], "object id"),
         ("include", 4, "list of object ids"),
-        ("blockers", [{"center": [0, 0, 0]}], "2 or 3 numbers"),
+        ("blockers", [1, 2, 3], "list of blocker dicts"),
+        ("blockers", [{"center": [0, float("nan"), 0]}], "JSON"),
         ("shape", {"width": 1}, "object"),
         ("intensity", None, "NoneType"),
     ],
@@ -95,3 +97,10 @@ def test_empty_blockers_are_an_empty_vector_and_other_empty_lists_are_refused():
     with pytest.raises(ValueError) as e:
         to_value("position", [])
     assert "2 or 3 numbers" in str(e.value)
+
+
+def test_blockers_are_sent_as_json_as_a_rig_file_holds_them():
+    blockers = [{"name": "flag", "center": [0, 1.5, 2], "width": 0.3}, {"center": (1, 1, 1)}]
+    v = to_value("blockers", blockers)
+    assert kind(v) == "json"
+    assert json.loads(v.json) == [{"name": "flag", "center": [0, 1.5, 2], "width": 0.3}, {"center": [1, 1, 1]}]

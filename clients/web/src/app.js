@@ -4,7 +4,7 @@
 // subscribed frames. Every state the page shows comes from the server's replies and frames;
 // on a lost connection it reconnects and restores the session (cache, rig, subscription).
 import { Connection, PixelFormat, ShadowState, value } from "./protocol.js";
-import { COMPONENTS, GENERAL } from "./fields.js";
+import { BLOCKER, COMPONENTS, GENERAL } from "./fields.js";
 import defaultRig from "relit-default-rig";
 
 const $ = (id) => document.getElementById(id);
@@ -24,6 +24,9 @@ const state = {
   undo: [],
   redo: [],
   exposure: 0,
+  picked: null, // the object last hovered: { id, name }
+  snapshot: null, // the A/B wipe's A: { pixels, width, height, label }
+  wipe: 0.5, // where the wipe divides A (left) from the live frame, 0..1
   wantOpen: false,
   reconnectTimer: null,
 };
@@ -100,6 +103,8 @@ async function attempt(f) {
 async function openCache() {
   state.wantOpen = true;
   const opened = await call("open_session", { cache: $("cache").value });
+  // Another cache replaces the session (the rig carries over): the old one is closed.
+  if (state.session) await call("close_session", { session: state.session }).catch(() => {});
   state.session = Number(opened.session);
   state.width = opened.width;
   state.height = opened.height;
@@ -122,6 +127,46 @@ function subscribe() {
   });
 }
 
+/** The cache browser: the folders and EXR files of `dir` under the server's root (ListCaches);
+ * a cache opens on a click, a file that is not one says why. */
+async function browse(dir) {
+  const list = await attempt(() => call("list_caches", { dir }));
+  if (!list) return;
+  $("browser").hidden = false;
+  $("browser-dir").textContent = `root/${list.dir}`;
+  const body = $("browser-list");
+  body.replaceChildren();
+  const row = (cells, cls, onclick, path) => {
+    const tr = document.createElement("tr");
+    tr.className = cls;
+    if (path !== undefined) tr.dataset.path = path;
+    for (const c of cells) {
+      const td = document.createElement("td");
+      td.textContent = c;
+      tr.append(td);
+    }
+    if (onclick) tr.onclick = onclick;
+    body.append(tr);
+    return tr;
+  };
+  const mb = (b) => (b >= 1 << 20 ? `${(b / (1 << 20)).toFixed(1)} MB` : `${Math.ceil(b / 1024)} KB`);
+  if (list.dir) row(["..", "up", ""], "entry", () => browse(list.dir.split("/").slice(0, -1).join("/")), "..");
+  for (const e of list.entries) {
+    const name = e.path.split("/").pop();
+    if (e.folder) row([`${name}/`, "folder", ""], "entry", () => browse(e.path), e.path);
+    else if (e.error) row([name, "not a cache", e.error], "bad", null, e.path).title = e.error;
+    else {
+      const size = `${e.width} × ${e.height}${Number(e.fragments) ? `, ${e.fragments} fragments` : ""}`;
+      row([name, size, mb(Number(e.bytes))], "entry", () => {
+        $("cache").value = e.path;
+        $("browser").hidden = true;
+        attempt(openCache);
+      }, e.path);
+    }
+  }
+  if (list.truncated) row(["…", `only the first ${list.entries.length} entries`, ""], "bad");
+}
+
 // -- frames -------------------------------------------------------------------------------
 
 function onPush(which, body) {
@@ -140,7 +185,10 @@ function fit() {
   c.style.width = `${Math.floor(c.width * scale)}px`;
   c.style.height = `${Math.floor(c.height * scale)}px`;
 }
-window.addEventListener("resize", fit);
+window.addEventListener("resize", () => {
+  fit();
+  draw();
+});
 
 function paint(f) {
   if (Number(f.session) !== state.session) return;
@@ -153,7 +201,8 @@ function paint(f) {
     canvas.height = f.height;
     fit();
   }
-  canvas.getContext("2d").putImageData(new ImageData(px, f.width, f.height), 0, 0);
+  state.lastFrame = { edit: Number(f.last_edit_id), settled: f.settled, pixels: px };
+  draw();
   const edit = Number(f.last_edit_id);
   const now = performance.now();
   for (const [id, t] of state.sent) {
@@ -164,12 +213,60 @@ function paint(f) {
     }
   }
   state.frames += 1;
-  state.lastFrame = { edit, settled: f.settled, pixels: px };
   for (const s of f.shadows || []) state.shadows[s.light] = ShadowState[s.state] || "SHADOW_OFF";
   canvas.dataset.frames = String(state.frames);
   canvas.dataset.lastEdit = String(edit);
   canvas.dataset.settled = String(!!f.settled);
   renderShadowStates();
+}
+
+/** Puts the last frame on the canvas: with the A/B wipe on, the snapshot (A) left of the
+ * divider and the live frame right of it. */
+function draw() {
+  const canvas = $("canvas");
+  const f = state.lastFrame;
+  if (!f) return;
+  const { width: w, height: h } = canvas;
+  const a = state.snapshot;
+  const wiping = $("wipe-on").checked && a && a.width === w && a.height === h;
+  let px = f.pixels;
+  if (wiping) {
+    const split = Math.round(state.wipe * w);
+    px = px.slice();
+    for (let y = 0; y < h; y++) px.set(a.pixels.subarray(y * w * 4, (y * w + split) * 4), y * w * 4);
+  }
+  canvas.getContext("2d").putImageData(new ImageData(px, w, h), 0, 0);
+  placeWipeLine(wiping);
+}
+
+/** The divider over the canvas, where the wipe splits it. */
+function placeWipeLine(show) {
+  const line = $("wipe-line");
+  line.hidden = !show;
+  if (!show) return;
+  const c = $("canvas");
+  const view = $("view").getBoundingClientRect();
+  const r = c.getBoundingClientRect();
+  line.style.left = `${r.left - view.left + state.wipe * r.width - 1}px`;
+  line.style.top = `${r.top - view.top}px`;
+  line.style.height = `${r.height}px`;
+}
+
+/** Keeps the frame on the canvas as A for the wipe. */
+function takeSnapshot() {
+  const f = state.lastFrame;
+  if (!f) return showError(new Error("no frame to keep yet: open a cache"));
+  const c = $("canvas");
+  state.snapshot = { pixels: f.pixels.slice(), width: c.width, height: c.height, label: new Date().toLocaleTimeString() };
+  $("snap-label").textContent = `A: ${state.snapshot.label}`;
+  $("wipe-on").checked = true;
+  draw();
+}
+
+function setWipe(x) {
+  state.wipe = Math.min(1, Math.max(0, x));
+  $("wipe").value = String(state.wipe);
+  draw();
 }
 
 // -- the rig model and edits ---------------------------------------------------------------
@@ -313,35 +410,51 @@ async function rename(name) {
   if (await replaceRig(rig)) select(to);
 }
 
+/** The control for field `f` of light `l` (its value, or the field's default). */
 function control(l, f) {
-  const label = document.createElement("label");
+  const current = l[f.name] !== undefined ? l[f.name] : f.def;
+  let dragging = false;
+  return fieldControl(f, current, {
+    // A slider's drag is one undo step: a snapshot at its first input event.
+    live: (v) => {
+      if (!dragging) snapshot();
+      dragging = true;
+      edit(l.name, { [f.name]: v });
+    },
+    done: () => (dragging = false),
+    commit: (v) => {
+      snapshot();
+      dragging = false;
+      edit(l.name, { [f.name]: v }).then(() => ["links", "blockers"].includes(f.kind) && renderInspector());
+    },
+    light: l,
+  });
+}
+
+/** A labelled control for a field of kind f.kind holding `current`; `on.live(v)` while a slider
+ * moves, `on.done()` when it is let go, `on.commit(v)` for a finished change. */
+function fieldControl(f, current, on) {
+  // Lists of buttons are not one control: a label would pass its clicks to the first button.
+  const label = document.createElement(["links", "blockers"].includes(f.kind) ? "div" : "label");
+  label.className = "field";
   const span = document.createElement("span");
   span.textContent = f.name;
   label.append(span);
-  const current = l[f.name] !== undefined ? l[f.name] : f.def;
-  const commit = (v) => {
-    snapshot();
-    edit(l.name, { [f.name]: v });
-  };
   if (f.kind === "number" || f.kind === "integer") {
     const slider = document.createElement("input");
     Object.assign(slider, { type: "range", min: f.min, max: f.max, step: f.step, value: Math.min(f.max, current) });
     slider.dataset.field = f.name;
     const num = document.createElement("input");
     Object.assign(num, { type: "number", step: f.step, value: current });
-    let dragging = false;
+    num.dataset.number = f.name;
     slider.oninput = () => {
-      if (!dragging) {
-        snapshot();
-        dragging = true;
-      }
       num.value = slider.value;
-      edit(l.name, { [f.name]: Number(slider.value) });
+      on.live(Number(slider.value));
     };
-    slider.onchange = () => (dragging = false);
+    slider.onchange = () => on.done();
     num.onchange = () => {
       slider.value = num.value;
-      commit(Number(num.value));
+      on.commit(Number(num.value));
     };
     label.append(slider, num);
   } else if (f.kind === "color") {
@@ -350,11 +463,8 @@ function control(l, f) {
     const hex = (c) => "#" + c.map((v) => Math.round(Math.min(1, Math.max(0, v)) ** (1 / 2.2) * 255).toString(16).padStart(2, "0")).join("");
     pick.value = hex(current);
     pick.dataset.field = f.name;
-    pick.oninput = () => {
-      const rgb = [1, 3, 5].map((i) => (parseInt(pick.value.slice(i, i + 2), 16) / 255) ** 2.2);
-      edit(l.name, { [f.name]: rgb });
-    };
-    pick.onchange = () => snapshot();
+    pick.oninput = () => on.live([1, 3, 5].map((i) => (parseInt(pick.value.slice(i, i + 2), 16) / 255) ** 2.2));
+    pick.onchange = () => on.done();
     label.append(pick);
   } else if (f.kind === "vec3" || f.kind === "vec2") {
     const wrap = document.createElement("span");
@@ -363,7 +473,7 @@ function control(l, f) {
     for (let i = 0; i < n; i++) {
       const num = document.createElement("input");
       Object.assign(num, { type: "number", step: f.step, value: current[i] });
-      num.onchange = () => commit(inputs.map((x) => Number(x.value)));
+      num.onchange = () => on.commit(inputs.map((x) => Number(x.value)));
       inputs.push(num);
       wrap.append(num);
     }
@@ -374,30 +484,127 @@ function control(l, f) {
     box.type = "checkbox";
     box.checked = !!current;
     box.dataset.field = f.name;
-    box.onchange = () => commit(box.checked);
+    box.onchange = () => on.commit(box.checked);
     label.append(box);
-  } else if (f.kind === "choice") {
+  } else if (f.kind === "choice" || f.kind === "light") {
+    // A choice, or another light of the rig (shadowfrom: none clears the field).
     const sel = document.createElement("select");
-    for (const c of f.choices) sel.append(new Option(c, c, false, c === current));
-    sel.onchange = () => commit(sel.value);
+    sel.dataset.field = f.name;
+    const choices = f.kind === "choice" ? f.choices : ["", ...state.rig.lights.map((x) => x.name).filter((n) => n !== on.light.name)];
+    for (const c of choices) sel.append(new Option(c || "(none)", c, false, c === current));
+    sel.onchange = () => on.commit(f.kind === "light" && !sel.value ? null : sel.value);
     label.append(sel);
+  } else if (f.kind === "links") {
+    label.append(linksControl(f, current, on));
+  } else if (f.kind === "blockers") {
+    label.append(blockersControl(current, on));
   } else {
     const text = document.createElement("input");
-    text.value = f.kind === "json" ? JSON.stringify(current) : current;
-    text.onchange = () => {
-      let v = text.value;
-      if (f.kind === "json") {
-        try {
-          v = JSON.parse(v);
-        } catch (e) {
-          return showError(new Error(`${f.name}: not JSON (${e.message})`));
-        }
-      }
-      commit(v);
-    };
+    text.value = current;
+    text.dataset.field = f.name;
+    text.onchange = () => on.commit(text.value === "" && f.name !== "name" ? null : text.value);
     label.append(text);
   }
   return label;
+}
+
+/** A linking list (include, exclude, shadownoncasters): object names, globs and ids as chips;
+ * type one to add it (a number is an id), or add the object last hovered in the image. */
+function linksControl(f, current, on) {
+  const wrap = document.createElement("span");
+  wrap.className = "links";
+  wrap.dataset.field = f.name;
+  current.forEach((item, i) => {
+    const chip = document.createElement("button");
+    chip.className = "chip";
+    chip.textContent = `${item} ×`;
+    chip.title = `remove ${item}`;
+    chip.onclick = (ev) => {
+      ev.preventDefault();
+      on.commit(current.filter((_, k) => k !== i));
+    };
+    wrap.append(chip);
+  });
+  const add = document.createElement("input");
+  add.placeholder = "name, glob or id";
+  add.size = 12;
+  add.onchange = () => {
+    const t = add.value.trim();
+    if (t) on.commit([...current, /^\d+$/.test(t) ? Number(t) : t]);
+  };
+  const picked = document.createElement("button");
+  picked.textContent = "+ picked";
+  picked.title = "add the object last hovered in the image";
+  picked.onclick = (ev) => {
+    ev.preventDefault();
+    const p = state.picked;
+    if (!p) return showError(new Error("hover over an object in the image first"));
+    on.commit([...current, p.name || p.id]);
+  };
+  wrap.append(add, picked);
+  return wrap;
+}
+
+/** The light's blockers: a fieldset of controls per blocker, add and remove. Every change sends
+ * the whole list (one field, as a rig file holds it). */
+function blockersControl(current, on) {
+  const wrap = document.createElement("div");
+  wrap.className = "blockers";
+  wrap.dataset.field = "blockers";
+  const list = current.map((b) => ({ ...b }));
+  const withChanged = (i, k, v) => list.map((b, j) => (j === i ? Object.fromEntries(Object.entries({ ...b, [k]: v }).filter(([, x]) => x !== null)) : b));
+  list.forEach((b, i) => {
+    const fs = document.createElement("fieldset");
+    fs.dataset.blocker = String(i);
+    const legend = document.createElement("legend");
+    legend.textContent = b.name || `blocker ${i + 1}`;
+    const remove = document.createElement("button");
+    remove.textContent = "remove";
+    remove.onclick = (ev) => {
+      ev.preventDefault();
+      on.commit(list.filter((_, j) => j !== i));
+    };
+    legend.append(" ", remove);
+    fs.append(legend);
+    for (const f of BLOCKER) {
+      const value = b[f.name] !== undefined ? b[f.name] : f.def;
+      fs.append(
+        fieldControl(f, value, {
+          live: (v) => {
+            list[i] = withChanged(i, f.name, v)[i];
+            on.live(list.map((x) => ({ ...x })));
+          },
+          done: on.done,
+          commit: (v) => on.commit(withChanged(i, f.name, v)),
+          light: on.light,
+        }),
+      );
+    }
+    wrap.append(fs);
+  });
+  const add = document.createElement("button");
+  add.textContent = "Add blocker";
+  add.dataset.action = "add-blocker";
+  add.onclick = (ev) => {
+    ev.preventDefault();
+    on.commit([...list, newBlocker(on.light, list.length)]);
+  };
+  wrap.append(add);
+  return wrap;
+}
+
+/** A blocker halfway between the light and where it aims, facing it. */
+function newBlocker(l, n) {
+  const from = l.position || [0, 3, 3];
+  const to = l.aim || [0, 0, 0];
+  const center = from.map((v, i) => (v + to[i]) / 2);
+  const d = to.map((v, i) => v - from[i]);
+  // x axis: horizontal, across the beam; y axis: completes the frame.
+  let x = [d[2], 0, -d[0]];
+  if (Math.hypot(...x) < 1e-6) x = [1, 0, 0];
+  const y = [d[1] * x[2] - d[2] * x[1], d[2] * x[0] - d[0] * x[2], d[0] * x[1] - d[1] * x[0]];
+  const unit = (v) => v.map((c) => +(c / Math.hypot(...v)).toFixed(4));
+  return { name: `blocker${n + 1}`, center: center.map((c) => +c.toFixed(3)), xaxis: unit(x), yaxis: unit(y), width: 0.25, height: 0.25 };
 }
 
 function renderInspector() {
@@ -416,7 +623,8 @@ function renderInspector() {
     if (!c.types.includes(l.type)) continue;
     const fs = document.createElement("fieldset");
     const fields = c.fields.filter((f) => !f.types || f.types.includes(l.type));
-    const on = fields.some((f) => l[f.name] !== undefined && !(f.name === "shadow" && l.shadow === false));
+    const given = (f) => l[f.name] !== undefined && !(f.name === "shadow" && l.shadow === false) && !(f.name === "blockers" && !l.blockers.length);
+    const on = fields.some(given);
     const legend = document.createElement("legend");
     const toggle = document.createElement("input");
     toggle.type = "checkbox";
@@ -426,7 +634,10 @@ function renderInspector() {
       snapshot();
       // A component is on exactly when one of its fields is given (docs/rig.md).
       const first = fields[0];
-      if (toggle.checked) edit(l.name, { [first.name]: first.kind === "flag" ? true : first.def });
+      // Linking switches on as an empty exclude list (everything still lit), blockers as one
+      // blocker in the beam.
+      const start = c.name === "linking" ? { exclude: [] } : c.name === "blockers" ? { blockers: [newBlocker(l, 0)] } : { [first.name]: first.kind === "flag" ? true : first.def };
+      if (toggle.checked) edit(l.name, start);
       else edit(l.name, Object.fromEntries(fields.map((f) => [f.name, null]))).then(renderInspector);
       if (toggle.checked) renderInspector();
     };
@@ -448,9 +659,27 @@ function pixelOf(ev) {
   };
 }
 
+/** Whether a press at `ev` grabs the wipe's divider (within 6 screen pixels of it). */
+function onWipeLine(ev) {
+  if ($("wipe-line").hidden) return false;
+  const r = $("canvas").getBoundingClientRect();
+  return Math.abs(ev.clientX - (r.left + state.wipe * r.width)) <= 6;
+}
+
 let pressed = null;
-$("canvas").addEventListener("mousedown", (ev) => (pressed = pixelOf(ev)));
+let wipeDrag = false;
+$("canvas").addEventListener("mousedown", (ev) => {
+  wipeDrag = onWipeLine(ev);
+  pressed = wipeDrag ? null : pixelOf(ev);
+});
+window.addEventListener("mousemove", (ev) => {
+  if (!wipeDrag) return;
+  const r = $("canvas").getBoundingClientRect();
+  setWipe((ev.clientX - r.left) / r.width);
+});
+window.addEventListener("mouseup", () => (wipeDrag = false));
 $("canvas").addEventListener("mouseup", async (ev) => {
+  if (wipeDrag) return;
   const to = pixelOf(ev);
   const from = pressed || to;
   pressed = null;
@@ -472,7 +701,9 @@ $("canvas").addEventListener("mousemove", (ev) => {
   hoverTimer = setTimeout(async () => {
     const p = pixelOf(ev);
     const r = await call("pick", { session: state.session, x: p.x, y: p.y }).catch(() => null);
-    if (r) $("pick").textContent = r.object_id ? `${r.object_name || "object " + r.object_id}: ${r.lights.slice(0, 3).join(", ")}` : "no surface";
+    if (!r) return;
+    state.picked = r.object_id ? { id: r.object_id, name: r.object_name } : null;
+    $("pick").textContent = r.object_id ? `${r.object_name || "object " + r.object_id}: ${r.lights.slice(0, 3).join(", ")}` : "no surface";
   }, 60);
 });
 
@@ -494,6 +725,11 @@ $("open").onclick = async () => {
   if (!state.conn) return connect();
   await attempt(openCache);
 };
+$("browse").onclick = () => (state.conn ? browse($("cache").value.split("/").slice(0, -1).join("/")) : showError(new Error("not connected")));
+$("browser-close").onclick = () => ($("browser").hidden = true);
+$("snap").onclick = takeSnapshot;
+$("wipe-on").onchange = draw;
+$("wipe").oninput = () => setWipe(Number($("wipe").value));
 $("exposure").oninput = () => {
   state.exposure = Number($("exposure").value);
   $("exposure-value").textContent = $("exposure").value;
@@ -559,7 +795,15 @@ document.addEventListener("keydown", (ev) => {
   }
   if ((ev.ctrlKey || ev.metaKey) && key === "y") return redo();
   if (ev.key === "?") return help($("help").hidden);
-  if (ev.key === "Escape") return help(false);
+  if (ev.key === "Escape") {
+    $("browser").hidden = true;
+    return help(false);
+  }
+  if (key === "a" && !ev.ctrlKey && !ev.metaKey) return takeSnapshot();
+  if (key === "w" && !ev.ctrlKey && !ev.metaKey) {
+    $("wipe-on").checked = !$("wipe-on").checked;
+    return draw();
+  }
   const l = state.selected && light(state.selected);
   if (l && (key === "m" || key === "s")) {
     const flag = key === "m" ? "mute" : "solo";

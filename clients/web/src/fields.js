@@ -12,6 +12,20 @@ export const GENERAL = [
   { name: "up", kind: "vec3", def: [0, 1, 0], min: -1, max: 1, step: 0.01 },
   { name: "size", kind: "vec2", def: [1, 1], min: 0.01, max: 10, step: 0.01, types: ["rect"] },
   { name: "environment_color", kind: "color", def: [1, 1, 1], types: ["dome"] },
+  { name: "environment", kind: "text", def: "", types: ["dome"] },
+];
+
+/** A blocker's fields (docs/rig.md, "Blockers"): each blocker in the list gets these controls. */
+export const BLOCKER = [
+  { name: "name", kind: "text", def: "" },
+  { name: "center", kind: "vec3", def: [0, 1, 0], step: 0.05 },
+  { name: "xaxis", kind: "vec3", def: [1, 0, 0], step: 0.05 },
+  { name: "yaxis", kind: "vec3", def: [0, 1, 0], step: 0.05 },
+  { name: "width", kind: "number", def: 0.25, min: 0.01, max: 5, step: 0.01 },
+  { name: "height", kind: "number", def: 0.25, min: 0.01, max: 5, step: 0.01 },
+  { name: "wedge", kind: "number", def: 0.05, min: 0, max: 1, step: 0.01 },
+  { name: "hedge", kind: "number", def: 0.05, min: 0, max: 1, step: 0.01 },
+  { name: "roundness", kind: "number", def: 1, min: 0, max: 1, step: 0.01 },
 ];
 
 const ALL = ["spot", "omni", "distant", "rect", "dome"];
@@ -50,7 +64,7 @@ export const COMPONENTS = [
     { name: "noisefreq", kind: "number", def: 4, min: 0, max: 32, step: 0.1 },
     { name: "noiseoffset", kind: "vec2", def: [0, 0], min: -10, max: 10, step: 0.05 },
   ] },
-  { name: "blockers", types: ["spot", "omni", "distant", "rect"], fields: [{ name: "blockers", kind: "json", def: [] }] },
+  { name: "blockers", types: ["spot", "omni", "distant", "rect"], fields: [{ name: "blockers", kind: "blockers", def: [] }] },
   { name: "shadow", types: ["spot", "omni", "distant", "rect"], fields: [
     { name: "shadow", kind: "flag", def: false },
     { name: "shadowcolor", kind: "color", def: [0, 0, 0] },
@@ -61,9 +75,13 @@ export const COMPONENTS = [
     { name: "shadowsamples", kind: "integer", def: 64, min: 1, max: 4096, step: 1 },
     { name: "shadowblur", kind: "number", def: 0.01, min: 0, max: 0.5, step: 0.005, types: ["spot", "omni", "distant"] },
     { name: "shadowbias", kind: "number", def: 0.01, min: 0, max: 1, step: 0.005, types: ["spot", "omni", "distant"] },
+    { name: "shadowmapres", kind: "integer", def: 1024, min: 64, max: 8192, step: 64, types: ["spot", "omni", "distant"] },
+    { name: "shadoworigin", kind: "vec3", def: [0, 0, 0], step: 0.05, types: ["spot", "omni", "rect"] },
+    { name: "shadownoncasters", kind: "links", def: [] },
+    { name: "shadowfrom", kind: "light", def: "" },
   ] },
   { name: "linking", types: ALL, fields: [
-    { name: "include", kind: "json", def: [] },
-    { name: "exclude", kind: "json", def: [] },
+    { name: "include", kind: "links", def: [] },
+    { name: "exclude", kind: "links", def: [] },
   ] },
 ];

@@ -88,12 +88,20 @@ export class Connection {
   }
 }
 
-/** A rig field value as the protocol's Value message (numbers, flags, text, vectors). */
+/** A rig field value as the protocol's Value message: numbers, flags, text, vectors (and
+ * `[]`), linking lists of object ids and names (ids), structured values such as blockers (json),
+ * null clears the field. */
 export function value(v) {
   if (typeof v === "number") return { number: v };
   if (typeof v === "boolean") return { flag: v };
   if (typeof v === "string") return { text: v };
-  if (Array.isArray(v)) return { vector: { v } };
+  if (Array.isArray(v)) {
+    if (v.every((x) => typeof x === "number")) return { vector: { v } };
+    if (v.every((x) => typeof x === "number" || typeof x === "string")) {
+      return { ids: { ids: v.filter((x) => typeof x === "number"), names: v.filter((x) => typeof x === "string") } };
+    }
+    return { json: JSON.stringify(v) };
+  }
   if (v === null) return { clear: {} };
   throw new Error(`cannot send ${JSON.stringify(v)} as a field value`);
 }

@@ -193,6 +193,8 @@ struct CacheProbe {
     uint64_t read_bytes = 0;
     bool deep = false;       // a deep image: a cache v2 (or another renderer's deep output)
     uint64_t fragments = 0;  // a deep file's samples in all (its sample-count table, read and checked)
+    int version = 0;         // its relit.cache attribute (1 flat, 2 fragments); 0: none (a rendered
+                             // frame, or another renderer's cache that needs a channel mapping)
 };
 
 // Refuses (Error Io / Format naming the file, the claim and the limit) what read_cache would

@@ -127,6 +127,7 @@ typedef struct RelitCacheProbe {
     uint64_t read_bytes; /* host memory relit_cache_read holds at its peak (an estimate) */
     char compression[16]; /* "zip", "piz", "none", ... NUL-terminated */
     uint64_t fragments;   /* a deep file's fragments in all (its sample-count table, read) */
+    uint32_t version;     /* the relit.cache attribute; 0: none (a rendered frame, a foreign cache) */
 } RelitCacheProbe;
 RELIT_API RelitStatus relit_cache_probe(const char* path, RelitCacheProbe* out);
 

@@ -95,6 +95,7 @@ pub struct RelitCacheProbe {
     pub read_bytes: u64,
     pub compression: [c_char; 16],
     pub fragments: u64,
+    pub version: u32,
 }
 
 #[repr(C)]

@@ -298,6 +298,9 @@ pub struct CacheProbe {
     pub deep: bool,
     /// Its fragments in all (0 for a flat cache).
     pub fragments: u64,
+    /// Its `relit.cache` attribute (1 flat, 2 fragments); 0: none, so not a relit cache (a
+    /// rendered frame, or another renderer's cache that needs a channel mapping).
+    pub version: u32,
 }
 
 /// A lighting cache in host memory: one f32 plane per channel plus object ids.
@@ -336,6 +339,7 @@ impl Cache {
             read_bytes: 0,
             compression: [0; 16],
             fragments: 0,
+            version: 0,
         };
         // SAFETY: valid C string and out pointer.
         check(unsafe { ffi::relit_cache_probe(p.as_ptr(), &mut raw) })?;
@@ -350,6 +354,7 @@ impl Cache {
             read_bytes: raw.read_bytes,
             deep: raw.deep != 0,
             fragments: raw.fragments,
+            version: raw.version,
         })
     }
 

@@ -41,9 +41,10 @@ pub fn apply(
             Some(Kind::Vector(v)) => DeltaValue::Vector(v.v.clone()),
             Some(Kind::Ids(ids)) => DeltaValue::Links(ids.ids.clone(), ids.names.clone()),
             Some(Kind::Clear(_)) => DeltaValue::Clear,
+            Some(Kind::Json(t)) => DeltaValue::Json(t.clone()),
             None => {
                 return Err(format!(
-                    "light \"{}\": field \"{name}\": the value is empty (set one of number, flag, text, vector, ids, clear)",
+                    "light \"{}\": field \"{name}\": the value is empty (set one of number, flag, text, vector, ids, clear, json)",
                     light.name
                 ))
             }

@@ -9,7 +9,7 @@
         frame.array        # (H, W, 4) uint8
         frame.save("key.png")
 """
-from .client import PROTOCOL_VERSION, Client, ServerInfo, connect
+from .client import PROTOCOL_VERSION, CacheEntry, Client, ServerInfo, connect
 from .errors import RelitError
 from .frame import FORMATS, Frame, PickResult, Placement, ShadowInfo
 from .jobs import Job, JobOutput, JobSpec, JobWatch
@@ -20,6 +20,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CLEAR",
+    "CacheEntry",
     "PROTOCOL_VERSION",
     "Client",
     "FORMATS",

@@ -50,6 +50,22 @@ def _remaining(deadline: float, cap: Timeout = None) -> float:
     return left if cap is None else min(left, cap)
 
 
+class CacheEntry(NamedTuple):
+    """A folder or an EXR file under the server's root (:meth:`Client.list_caches`)."""
+
+    path: str  #: relative to the root: what :meth:`Client.open` takes
+    folder: bool
+    width: int  #: 0 for a folder or a file that is not a cache
+    height: int
+    fragments: int  #: fragments beyond each pixel's first surface (0: a flat cache)
+    error: str  #: why an EXR file is not a cache ("" for a cache)
+    bytes: int
+
+    @property
+    def is_cache(self) -> bool:
+        return not self.folder and not self.error
+
+
 class ServerInfo(NamedTuple):
     """The server's HelloReply."""
 
@@ -199,6 +215,17 @@ class Client:
         msg = pb.OpenSession(cache=os.fspath(cache), mapping=mapping, shadow_geometry=shadow_geometry, no_shadows=no_shadows)
         opened = self.call("open_session", msg)
         return Session(self, opened)
+
+    def list_caches(self, dir: str = "") -> List[CacheEntry]:
+        """The folders and EXR files in folder ``dir`` under the server's root (``""``: the
+        root), folders first, each file probed: its size, or why it is not a cache. Links that
+        lead out of the root and hidden names are left out; the server lists at most 1000
+        entries (a warning is logged when it cut the list). Raises RelitError ``PATH`` for a
+        folder outside the root or one that does not exist."""
+        reply = self.call("list_caches", pb.ListCaches(dir=os.fspath(dir)))
+        if reply.truncated:
+            log.warning("list_caches(%r): the server listed only the first %d entries", dir, len(reply.entries))
+        return [CacheEntry(e.path, e.folder, e.width, e.height, e.fragments, e.error, e.bytes) for e in reply.entries]
 
     # -- render-farm jobs -------------------------------------------------------------------
 

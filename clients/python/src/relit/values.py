@@ -7,6 +7,7 @@ call, so that a refusal reads the same as it would for a rig file.
 ``CLEAR`` as a value clears the field: it goes back to what a rig file that leaves it out gives
 (docs/rig.md, "Deltas"). ``"blockers": []`` switches blockers off.
 """
+import json
 import numbers
 from typing import Any, Dict, Mapping
 
@@ -73,7 +74,8 @@ def to_value(field: str, x: Any) -> "pb.Value":
 
     bool -> flag, int/float -> number, str -> text, a sequence of 2 or 3 numbers -> vector,
     a sequence of ints and names for ``include`` / ``exclude`` / ``shadownoncasters`` -> ids, ``[]`` for
-    ``blockers`` -> an empty vector (blockers off), :data:`CLEAR` -> clear; a
+    ``blockers`` -> an empty vector (blockers off), a list of blocker dicts for ``blockers`` ->
+    json (as a rig file holds them; the server checks every field), :data:`CLEAR` -> clear; a
     ``relit_pb2.Value`` is passed through. Raises ValueError naming the field otherwise.
     """
     if isinstance(x, pb.Value):
@@ -102,6 +104,13 @@ def to_value(field: str, x: Any) -> "pb.Value":
         v = list(x)
         if field == "blockers" and not v:
             return pb.Value(vector=pb.Vector())
+        if field == "blockers":
+            if not all(isinstance(b, Mapping) for b in v):
+                raise ValueError(f"field 'blockers': a list of blocker dicts (docs/rig.md, \"Blockers\"), got {x!r}")
+            try:
+                return pb.Value(json=json.dumps([dict(b) for b in v], allow_nan=False))
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"field 'blockers': cannot be written as JSON: {e}") from None
         if len(v) not in (2, 3) or not all(_is_number(c) for c in v):
             raise ValueError(f"field {field!r}: a vector is 2 or 3 numbers, got {x!r}")
         return pb.Value(vector=pb.Vector(v=[float(c) for c in v]))

@@ -13,7 +13,7 @@ use std::path::Path;
 
 use super::error::{LightRef, RigError};
 use super::fields::{closest, record, Fields, Problems, Raw};
-use super::json::{Node, Number, Pos, Value};
+use super::json::{self, Node, Number, Pos, Value};
 use super::light::read_light;
 use super::schema::{self, Group, FIELDS, FIELD_NAMES};
 use super::shadow;
@@ -30,6 +30,8 @@ pub enum DeltaValue {
     Vector(Vec<f64>),
     /// A linking list: object ids and object names or globs.
     Links(Vec<u32>, Vec<String>),
+    /// A value as JSON text, for what the other kinds cannot carry (a list of blockers).
+    Json(String),
     /// Back to what a rig file that leaves the field out gives, the light's other fields as
     /// they are.
     Clear,
@@ -89,6 +91,13 @@ pub fn apply_delta(
         }
         match value {
             DeltaValue::Clear => cleared.push(name),
+            DeltaValue::Json(text) => match json::parse(text) {
+                Ok(node) => set.push((name, placed(node, at))),
+                Err(e) => {
+                    let reason = format!("not JSON: {} (line {}, column {} of the value)", e.message, e.pos.line, e.pos.column);
+                    record(&mut problems, Some(&label), Some(name.to_string()), at, reason);
+                }
+            },
             v => set.push((name, node_of(v, at))),
         }
     }
@@ -129,8 +138,30 @@ fn node_of(v: &DeltaValue, pos: Pos) -> Node {
             ids.iter().map(|&i| number(i as f64)).chain(names.iter().map(|n| Node { value: Value::String(n.clone()), pos })).collect(),
         ),
         DeltaValue::Clear => Value::Null,
+        DeltaValue::Json(_) => unreachable!("JSON values are parsed, not converted"),
     };
     Node { value, pos }
+}
+
+/// A node parsed from a delta's JSON text with every position set to the delta's own (none): a
+/// position inside the value's text would read as one in a rig file.
+fn placed(mut node: Node, pos: Pos) -> Node {
+    node.pos = pos;
+    node.value = match node.value {
+        Value::Array(items) => Value::Array(items.into_iter().map(|n| placed(n, pos)).collect()),
+        Value::Object(members) => Value::Object(
+            members
+                .into_iter()
+                .map(|mut m| {
+                    m.key_pos = pos;
+                    m.value = placed(m.value, pos);
+                    m
+                })
+                .collect(),
+        ),
+        other => other,
+    };
+    node
 }
 
 /// The shortest decimal that reads back as the same f64 (what the message quotes, and what the

@@ -8,6 +8,8 @@
 //! - `frame`: FrameRequest, Subscribe.
 //! - `manipulate`: PlaceHighlight, PlaceShadow, Pick.
 //! - `jobs`: SubmitJob, CancelJob, ListJobs, WatchJob.
+//! - `browse`: ListCaches.
+mod browse;
 mod frame;
 pub mod hello;
 mod jobs;
@@ -35,6 +37,7 @@ pub enum Request {
     PlaceShadow(pb::PlaceShadow),
     Pick(pb::Pick),
     GetRig(pb::GetRig),
+    ListCaches(pb::ListCaches),
     SubmitJob(pb::SubmitJob),
     CancelJob(pb::CancelJob),
     ListJobs,
@@ -67,6 +70,7 @@ impl Request {
             Body::PlaceShadow(m) => Request::PlaceShadow(m),
             Body::Pick(m) => Request::Pick(m),
             Body::GetRig(m) => Request::GetRig(m),
+            Body::ListCaches(m) => Request::ListCaches(m),
             Body::SubmitJob(m) => Request::SubmitJob(m),
             Body::CancelJob(m) => Request::CancelJob(m),
             Body::ListJobs(_) => Request::ListJobs,
@@ -81,6 +85,7 @@ impl Request {
             | Body::JobInfo(_)
             | Body::JobList(_)
             | Body::Rig(_)
+            | Body::CacheList(_)
             | Body::LightPlaced(_) => return Err(ServiceError::unexpected("not a request (a message only servers send)")),
         })
     }
@@ -117,6 +122,7 @@ impl Request {
             Request::PlaceShadow(m) => manipulate::place_shadow(h, m),
             Request::Pick(m) => manipulate::pick(h, m).await,
             Request::GetRig(m) => rig::get_rig(h, m),
+            Request::ListCaches(m) => browse::list_caches(h, m).await,
             Request::SubmitJob(m) => jobs::submit(h, m).await,
             Request::CancelJob(m) => jobs::cancel(h, m),
             Request::ListJobs => jobs::list(h),
