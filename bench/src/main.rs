@@ -5,7 +5,8 @@
 //! - one light edit to the RGBA8 frame in host memory: median and p95 over repeated edits;
 //! - applying a light delta: the old JSON round trip against `apply_delta` (CPU, `deltas.rs`);
 //! - fragment caches at 1, 4 and 16 spp: size, bake time and one edit with 100 lights
-//!   (`fragments.rs`).
+//!   (`fragments.rs`);
+//! - grabbing another light and settling with 10 and 1000 lights (`grab.rs`).
 //!
 //! Figures only: nothing here passes or fails on time.
 use std::time::Instant;
@@ -20,6 +21,7 @@ use relit_engine::{BakeOptions, Scene};
 
 mod deltas;
 mod fragments;
+mod grab;
 mod sequence;
 mod service;
 mod shadows;
@@ -143,6 +145,9 @@ fn main() {
     }
     if std::env::var("RELIT_BENCH_SEQUENCE").map_or(true, |v| v != "0") {
         sequence::run(&ctx, &scene);
+    }
+    if std::env::var("RELIT_BENCH_GRAB").map_or(true, |v| v != "0") {
+        grab::run(&ctx, &bake(&scene, 720, 301));
     }
     if std::env::var("RELIT_BENCH_FRAGMENTS").map_or(true, |v| v != "0") {
         fragments::run(&ctx, &scene, edits);

@@ -8,11 +8,20 @@ use ash::vk;
 use crate::context::Context;
 use crate::device::Device;
 use crate::error::{Error, Result};
-use crate::memory;
 use crate::pod::{cast_bytes, cast_bytes_mut, Pod};
 
-/// A `VkBuffer` usable as a storage buffer by any kernel, with its own memory, mapped for the
-/// buffer's whole life. Contents start zeroed.
+/// Buffers of at least this many bytes get a device allocation of their own; smaller ones are
+/// sub-allocated from the allocator's blocks. A block the allocator keeps after its last
+/// buffer went stays resident (its pages touched); large buffers in one would keep a closed
+/// session's memory from the system (service_limits.rs: memory_is_returned_when_sessions_close).
+/// A thousand lights at 720x301 then take a thousand allocations for their contributions and a
+/// few blocks for the rest, under the 4096 Vulkan guarantees; thousands of lights at small sizes
+/// take a few blocks.
+const DEDICATED_BYTES: u64 = 1 << 20;
+
+/// A `VkBuffer` usable as a storage buffer by any kernel, its memory a part of one of the
+/// device allocator's blocks (crate::device), mapped for the buffer's whole life. Contents
+/// start zeroed.
 ///
 /// The host reads and writes it through `&self` / `&mut self`; a dispatch uses it while holding a
 /// shared borrow and waits for the GPU before returning, so the host and the GPU never touch it at
@@ -20,7 +29,8 @@ use crate::pod::{cast_bytes, cast_bytes_mut, Pod};
 pub struct Buffer {
     device: Arc<Device>,
     pub(crate) raw: vk::Buffer,
-    memory: vk::DeviceMemory,
+    /// Given back to the allocator in Drop (always Some until then).
+    allocation: Option<gpu_allocator::vulkan::Allocation>,
     /// Start of the mapping; valid for `size` bytes until Drop unmaps it.
     mapped: NonNull<u8>,
     size: u64,
@@ -129,65 +139,65 @@ impl Buffer {
             .sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: valid device and create info.
         let raw = unsafe { vkd.create_buffer(&info, None) }.map_err(|result| Error::CreateBuffer { size, result })?;
-        match Self::allocate_and_map(device, raw, size) {
-            Ok((memory, mapped)) => {
-                let mut buffer = Self { device: device.clone(), raw, memory, mapped, size };
+        match Self::allocate_and_map(device, raw) {
+            Ok((allocation, mapped)) => {
+                let mut buffer = Self { device: device.clone(), raw, allocation: Some(allocation), mapped, size };
                 buffer.zero();
                 Ok(buffer)
             }
             Err(e) => {
-                // SAFETY: the buffer is unused and has no memory bound (allocate_and_map frees
-                // what it allocated before failing).
+                // SAFETY: the buffer is unused and has no memory bound (allocate_and_map gives
+                // back what it allocated before failing).
                 unsafe { vkd.destroy_buffer(raw, None) };
                 Err(e)
             }
         }
     }
 
-    /// Allocates, binds and maps memory for `raw`; on failure frees whatever it allocated.
-    fn allocate_and_map(device: &Device, raw: vk::Buffer, size: u64) -> Result<(vk::DeviceMemory, NonNull<u8>)> {
+    /// Sub-allocates host-visible, coherent memory for `raw` (gpu-allocator's CpuToGpu: device
+    /// local first, see crate::device), binds and finds its mapping; on failure gives back what it
+    /// allocated.
+    fn allocate_and_map(device: &Device, raw: vk::Buffer) -> Result<(gpu_allocator::vulkan::Allocation, NonNull<u8>)> {
+        use gpu_allocator::vulkan::{AllocationCreateDesc, AllocationScheme};
         let vkd = &device.raw;
         // SAFETY: raw is a valid buffer of this device.
-        let req = unsafe { vkd.get_buffer_memory_requirements(raw) };
-        let types = memory::candidates(&device.memory_properties, req.memory_type_bits);
-        if types.is_empty() {
-            return Err(Error::NoHostVisibleMemory { type_bits: req.memory_type_bits });
+        let requirements = unsafe { vkd.get_buffer_memory_requirements(raw) };
+        // Large buffers (a light's contribution at a production resolution, a cache plane) get
+        // memory of their own, given back to the system when they go; the many small ones (a
+        // light's parameters, blockers, links, masks at small sizes) share blocks.
+        let scheme = if requirements.size >= DEDICATED_BYTES {
+            AllocationScheme::DedicatedBuffer(raw)
+        } else {
+            AllocationScheme::GpuAllocatorManaged
+        };
+        let desc = AllocationCreateDesc {
+            name: "relit buffer",
+            requirements,
+            location: gpu_allocator::MemoryLocation::CpuToGpu,
+            linear: true,
+            allocation_scheme: scheme,
+        };
+        let allocation = device.allocator().allocate(&desc).map_err(|e| match e {
+            gpu_allocator::AllocationError::NoCompatibleMemoryTypeFound => {
+                Error::NoHostVisibleMemory { type_bits: requirements.memory_type_bits }
+            }
+            e => Error::AllocateMemory { size: requirements.size, reason: e.to_string() },
+        })?;
+        let give_back = |allocation| {
+            let _ = device.allocator().free(allocation);
+        };
+        // SAFETY: the allocation is this device's memory, unused by any other buffer at this
+        // offset, and large enough for the buffer's requirements.
+        if let Err(result) = unsafe { vkd.bind_buffer_memory(raw, allocation.memory(), allocation.offset()) } {
+            give_back(allocation);
+            return Err(Error::BindBufferMemory(result));
         }
-        let mut last_error = vk::Result::ERROR_OUT_OF_DEVICE_MEMORY;
-        for memory_type in types {
-            let info = vk::MemoryAllocateInfo::default().allocation_size(req.size).memory_type_index(memory_type);
-            // SAFETY: valid device; the type index comes from this device's properties.
-            let memory = match unsafe { vkd.allocate_memory(&info, None) } {
-                Ok(memory) => memory,
-                // A small BAR heap may be full: try the next-best memory type.
-                Err(result @ (vk::Result::ERROR_OUT_OF_DEVICE_MEMORY | vk::Result::ERROR_OUT_OF_HOST_MEMORY)) => {
-                    last_error = result;
-                    continue;
-                }
-                Err(result) => return Err(Error::AllocateMemory { size: req.size, result }),
-            };
-            // SAFETY: memory is fresh, unbound and unmapped; on error it is freed and never used.
-            let mapped = unsafe {
-                if let Err(result) = vkd.bind_buffer_memory(raw, memory, 0) {
-                    vkd.free_memory(memory, None);
-                    return Err(Error::BindBufferMemory(result));
-                }
-                match vkd.map_memory(memory, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty()) {
-                    Ok(ptr) => ptr,
-                    Err(result) => {
-                        vkd.free_memory(memory, None);
-                        return Err(Error::MapMemory { size, result });
-                    }
-                }
-            };
-            let Some(mapped) = NonNull::new(mapped.cast::<u8>()) else {
-                // SAFETY: as above; a null mapping is a driver bug, but must not leak.
-                unsafe { vkd.free_memory(memory, None) };
-                return Err(Error::MapMemory { size, result: vk::Result::ERROR_MEMORY_MAP_FAILED });
-            };
-            return Ok((memory, mapped));
-        }
-        Err(Error::AllocateMemory { size: req.size, result: last_error })
+        let Some(mapped) = allocation.mapped_ptr() else {
+            // The allocator maps every host-visible block: not reached.
+            give_back(allocation);
+            return Err(Error::NoHostVisibleMemory { type_bits: requirements.memory_type_bits });
+        };
+        Ok((allocation, mapped.cast::<u8>()))
     }
 
     /// Vulkan leaves new memory undefined; zeroing makes every read deterministic.
@@ -205,13 +215,13 @@ fn zeroed<T: Pod>() -> T {
 
 impl Drop for Buffer {
     fn drop(&mut self) {
-        // SAFETY: no dispatch uses the buffer (they complete before returning); the memory is
-        // unmapped before it is freed, and the device outlives us through the Arc.
-        unsafe {
-            let vkd = &self.device.raw;
-            vkd.unmap_memory(self.memory);
-            vkd.destroy_buffer(self.raw, None);
-            vkd.free_memory(self.memory, None);
+        // SAFETY: no dispatch uses the buffer (they complete before returning), and the device
+        // outlives us through the Arc. The buffer goes before its memory is given back.
+        unsafe { self.device.raw.destroy_buffer(self.raw, None) };
+        if let Some(allocation) = self.allocation.take() {
+            if let Err(e) = self.device.allocator().free(allocation) {
+                tracing::error!(error = %e, "giving a buffer's memory back to the allocator failed");
+            }
         }
     }
 }

@@ -3,7 +3,7 @@
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
-use crate::device::Device;
+use crate::device::{Device, MemoryReport};
 use crate::device_select::{DeviceKind, DeviceSelector, PhysicalDeviceInfo};
 use crate::dispatch::{Dispatch, Submitter};
 use crate::error::Result;
@@ -31,16 +31,37 @@ pub struct Context {
 impl Context {
     /// Opens the device `selector` picks. Tests pass an explicit selector; programs usually pass
     /// [`DeviceSelector::from_env`] (see [`Context::from_env`]).
+    /// Keeps no pipeline cache on disk (see [`Context::from_env`]).
     pub fn new(selector: DeviceSelector) -> Result<Self> {
+        Self::with_pipeline_cache(selector, None)
+    }
+
+    /// [`Context::new`], its pipeline cache kept in a file for this device and driver in folder
+    /// `dir` (None: none): read now if there is a usable one, written when the context ends and
+    /// every few seconds while new pipelines are compiled (compute/src/pipeline_disk.rs).
+    pub fn with_pipeline_cache(selector: DeviceSelector, dir: Option<std::path::PathBuf>) -> Result<Self> {
         let device = Arc::new(Device::new(&selector)?);
-        let pipelines = PipelineCache::new(&device)?;
+        let pipelines = PipelineCache::new(&device, dir)?;
         let submitter = Mutex::new(Submitter::new(&device)?);
         Ok(Self { submitter, foreground: AtomicUsize::new(0), pipelines, device })
     }
 
-    /// Opens the device `RELIT_DEVICE` names (an index or part of a name), else the best one.
+    /// Opens the device `RELIT_DEVICE` names (an index or part of a name), else the best one,
+    /// with the pipeline cache on disk where `RELIT_PIPELINE_CACHE_DIR` says, else in the XDG
+    /// cache folder (`$XDG_CACHE_HOME/relit`, `~/.cache/relit`; `RELIT_PIPELINE_CACHE_DIR=off`:
+    /// none).
     pub fn from_env() -> Result<Self> {
-        Self::new(DeviceSelector::from_env())
+        Self::with_pipeline_cache(DeviceSelector::from_env(), crate::pipeline_disk::location_from_env())
+    }
+
+    /// What became of the pipeline cache file when the context started.
+    pub fn pipeline_disk_cache(&self) -> &crate::pipeline_disk::DiskCache {
+        self.pipelines.disk()
+    }
+
+    /// Writes the pipeline cache to its file now; returns the file (None: the context keeps none).
+    pub fn save_pipeline_cache(&self) -> Result<Option<std::path::PathBuf>> {
+        self.pipelines.save()
     }
 
     /// The device's name as the driver reports it (`llvmpipe (LLVM 15.0.6, 256 bits)`).
@@ -77,6 +98,18 @@ impl Context {
             .map(|h| h.size)
             .max()
             .unwrap_or(0)
+    }
+
+    /// Device memory in use by every buffer of this device, and the device allocations
+    /// (blocks) holding it.
+    pub fn memory(&self) -> MemoryReport {
+        self.device.memory_report()
+    }
+
+    /// `maxMemoryAllocationCount`: device allocations the driver allows at once (4096 at
+    /// least); buffers are sub-allocated from blocks (`memory().blocks`), far fewer.
+    pub fn max_memory_allocations(&self) -> u32 {
+        self.device.properties.limits.max_memory_allocation_count
     }
 
     /// Largest storage buffer a kernel can bind, in bytes (`maxStorageBufferRange`).

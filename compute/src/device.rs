@@ -5,6 +5,8 @@
 //! may be dropped in any order, including after their `Context`.
 
 use std::ffi::CStr;
+use std::mem::ManuallyDrop;
+use std::sync::{Mutex, MutexGuard};
 
 use ash::vk;
 
@@ -24,9 +26,32 @@ pub(crate) struct Device {
     pub(crate) queue_family: u32,
     /// `timestampValidBits` of that family; 0 means no timestamps.
     pub(crate) timestamp_valid_bits: u32,
+    /// Every buffer's memory, sub-allocated from large blocks (gpu-allocator): a rig of
+    /// thousands of small buffers stays far under `maxMemoryAllocationCount` (4096 guaranteed).
+    /// Dropped before the device.
+    allocator: ManuallyDrop<Mutex<gpu_allocator::vulkan::Allocator>>,
+}
+
+/// Device memory in use, from the allocator: what buffers hold, what its blocks reserve, and
+/// how many device allocations (blocks) that takes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MemoryReport {
+    pub allocated_bytes: u64,
+    pub reserved_bytes: u64,
+    pub blocks: usize,
 }
 
 impl Device {
+    pub(crate) fn allocator(&self) -> MutexGuard<'_, gpu_allocator::vulkan::Allocator> {
+        // A panic while holding it leaves the allocator's books as they were: still usable.
+        self.allocator.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    pub(crate) fn memory_report(&self) -> MemoryReport {
+        let r = self.allocator().generate_report();
+        MemoryReport { allocated_bytes: r.total_allocated_bytes, reserved_bytes: r.total_capacity_bytes, blocks: r.blocks.len() }
+    }
+
     pub(crate) fn new(selector: &DeviceSelector) -> Result<Self> {
         // SAFETY: loading libvulkan runs its initialisers; the loader is designed for that.
         let entry = unsafe { ash::Entry::load() }.map_err(Error::LoadVulkan)?;
@@ -38,24 +63,54 @@ impl Device {
         // SAFETY: create_info and what it points to outlive the call.
         let instance = unsafe { entry.create_instance(&create_info, None) }.map_err(Error::CreateInstance)?;
 
-        match Self::open_device(&instance, selector) {
-            Ok(opened) => Ok(Self {
-                _entry: entry,
-                instance,
-                raw: opened.device,
-                info: opened.info,
-                properties: opened.properties,
-                memory_properties: opened.memory_properties,
-                queue_family: opened.queue_family,
-                timestamp_valid_bits: opened.timestamp_valid_bits,
-            }),
+        let opened = match Self::open_device(&instance, selector) {
+            Ok(opened) => opened,
             Err(e) => {
                 // SAFETY: nothing was created from the instance (open_device cleans up after
                 // itself), and it is not used again.
                 unsafe { instance.destroy_instance(None) };
-                Err(e)
+                return Err(e);
             }
-        }
+        };
+        // Blocks of 4 MiB (the allocator's smallest) for the buffers under 1 MiB (buffer.rs:
+        // larger ones have memory of their own): thousands of small buffers in tens of blocks,
+        // and the one block the allocator keeps when all are gone stays small. Buffers are persistently mapped and coherent,
+        // so the host reads and writes them directly with no flush or invalidate: the
+        // allocator's CpuToGpu memory, device-local + host-visible + coherent first (lavapipe's
+        // only type, integrated GPUs, discrete GPUs with resizable BAR: the GPU reads it at
+        // full speed), else host-visible + coherent system memory, which it also falls back
+        // to when a small (256 MiB) BAR heap is full. Caches far larger than that, read by every
+        // light, will want device-local memory filled through a staging copy: a later step.
+        let desc = gpu_allocator::vulkan::AllocatorCreateDesc {
+            instance: instance.clone(),
+            device: opened.device.clone(),
+            physical_device: opened.physical,
+            debug_settings: Default::default(),
+            buffer_device_address: false,
+            allocation_sizes: gpu_allocator::AllocationSizes::new(4 << 20, 4 << 20),
+        };
+        let allocator = match gpu_allocator::vulkan::Allocator::new(&desc) {
+            Ok(a) => a,
+            Err(e) => {
+                // SAFETY: nothing was created from the device or the instance yet.
+                unsafe {
+                    opened.device.destroy_device(None);
+                    instance.destroy_instance(None);
+                }
+                return Err(Error::AllocateMemory { size: 0, reason: format!("the memory allocator cannot start: {e}") });
+            }
+        };
+        Ok(Self {
+            _entry: entry,
+            instance,
+            raw: opened.device,
+            info: opened.info,
+            properties: opened.properties,
+            memory_properties: opened.memory_properties,
+            queue_family: opened.queue_family,
+            timestamp_valid_bits: opened.timestamp_valid_bits,
+            allocator: ManuallyDrop::new(Mutex::new(allocator)),
+        })
     }
 
     fn open_device(instance: &ash::Instance, selector: &DeviceSelector) -> Result<Opened> {
@@ -98,12 +153,13 @@ impl Device {
             choices = %infos.iter().map(|d| d.describe()).collect::<Vec<_>>().join("; "),
             "Vulkan device chosen (RELIT_DEVICE chooses among the others)"
         );
-        Ok(Opened { device, info, properties, memory_properties, queue_family, timestamp_valid_bits })
+        Ok(Opened { device, physical, info, properties, memory_properties, queue_family, timestamp_valid_bits })
     }
 }
 
 struct Opened {
     device: ash::Device,
+    physical: vk::PhysicalDevice,
     info: PhysicalDeviceInfo,
     properties: vk::PhysicalDeviceProperties,
     memory_properties: vk::PhysicalDeviceMemoryProperties,
@@ -130,6 +186,9 @@ impl Drop for Device {
         unsafe {
             // An error here (device lost) leaves nothing better to do than destroy anyway.
             let _ = self.raw.device_wait_idle();
+            // The allocator's blocks are freed while the device still exists (every Buffer
+            // holds the device, so none is left to give memory back to it).
+            ManuallyDrop::drop(&mut self.allocator);
             self.raw.destroy_device(None);
             self.instance.destroy_instance(None);
         }

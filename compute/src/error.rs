@@ -45,12 +45,10 @@ pub enum Error {
              (memoryTypeBits {type_bits:#x})"
     )]
     NoHostVisibleMemory { type_bits: u32 },
-    #[error("vkAllocateMemory ({size} bytes) failed: {result}")]
-    AllocateMemory { size: u64, result: vk::Result },
+    #[error("allocating {size} bytes of device memory failed: {reason}")]
+    AllocateMemory { size: u64, reason: String },
     #[error("vkBindBufferMemory failed: {0}")]
     BindBufferMemory(vk::Result),
-    #[error("vkMapMemory ({size} bytes) failed: {result}")]
-    MapMemory { size: u64, result: vk::Result },
     #[error("access of {len} bytes at offset {offset} is outside a buffer of {size} bytes")]
     OutOfBounds { offset: u64, len: u64, size: u64 },
     #[error("buffer of {size} bytes does not hold a whole number of {element}-byte elements")]
@@ -86,6 +84,10 @@ pub enum Error {
     CreatePipeline { kernel: &'static str, result: vk::Result },
     #[error("vkCreatePipelineCache failed: {0}")]
     CreatePipelineCache(vk::Result),
+    #[error("vkGetPipelineCacheData failed: {0}")]
+    PipelineCacheData(vk::Result),
+    #[error("writing the pipeline cache {path:?} failed: {reason}")]
+    PipelineCacheFile { path: std::path::PathBuf, reason: String },
 
     // --- dispatch ---
     #[error("{what} belongs to a different Context's device")]

@@ -30,9 +30,9 @@ pub mod frame;
 mod kernel;
 pub mod kernels;
 pub mod light;
-mod memory;
 mod pipeline;
 mod pipeline_cache;
+pub mod pipeline_disk;
 mod pod;
 pub mod scheduler;
 mod spec;
@@ -41,6 +41,7 @@ pub mod sum_tree;
 
 pub use buffer::Buffer;
 pub use context::Context;
+pub use device::MemoryReport;
 pub use device_select::{DeviceKind, DeviceSelector, PhysicalDeviceInfo};
 pub use dispatch::Dispatch;
 pub use error::{Error, Result};

@@ -100,7 +100,6 @@ pub struct Scheduler {
     nodes: Vec<NodeSlot>,
     /// Buffers of nodes that are gone, for new ones.
     spare: Vec<Buffer>,
-    node_bytes: u64,
     next_uid: u64,
     /// Indices of lights being edited, ascending.
     hot: Vec<usize>,
@@ -172,7 +171,6 @@ impl Scheduler {
             shape_stale: true,
             nodes: Vec::new(),
             spare: Vec::new(),
-            node_bytes: 0,
             next_uid: 0,
             hot: Vec::new(),
             cold: Buffer::zeroed::<f32>(ctx, 3 * n)?,
@@ -262,6 +260,15 @@ impl Scheduler {
             self.persistent_bytes += self.buffer_bytes();
         }
         Ok(())
+    }
+
+    /// Bytes of device memory this scheduler's buffers hold: the cache, every light's
+    /// parameters and contribution, the tree's nodes, the sums, scratch and display buffers.
+    pub fn device_bytes(&self) -> u64 {
+        let own = [&self.cold, &self.frame, &self.pixels_out, &self.dummy].iter().map(|b| b.size()).sum::<u64>();
+        let lights: u64 = self.slots.iter().map(|s| s.gpu.buffer_bytes() + s.out.as_ref().map_or(0, |b| b.size())).sum();
+        let nodes: u64 = self.nodes.iter().filter_map(|n| n.buf.as_ref()).chain(&self.spare).chain(&self.scratch).map(|b| b.size()).sum();
+        self.cache.buffer_bytes() + own + lights + nodes
     }
 
     /// How many lights have a buffer of their own (the rest are folded).
@@ -575,7 +582,6 @@ impl Scheduler {
     /// by a step is rendered into a scratch buffer right before it).
     fn run(&mut self, ctx: &Context, plan: Plan, display: Option<(u32, f32)>) -> Result<FrameReport> {
         // Buffers first: nodes summed for the first time, and enough scratch buffers.
-        let bytes = self.buffer_bytes();
         for step in &plan.steps {
             if let Target::Node(j) = step.target {
                 if self.nodes[j].buf.is_none() {
@@ -583,7 +589,6 @@ impl Scheduler {
                         Some(b) => b,
                         None => Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?,
                     });
-                    self.node_bytes += bytes;
                 }
             }
         }

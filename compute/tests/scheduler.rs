@@ -10,7 +10,11 @@ use relit_compute::sum_tree::{Item, Shape as TreeShape};
 
 /// A 40x30 cache: a tilted plane facing the camera, varied coefficients, a few empty pixels.
 fn cache() -> CacheData {
-    let (w, h) = (40u32, 30u32);
+    cache_of(40, 30)
+}
+
+/// [`cache`] at another size.
+fn cache_of(w: u32, h: u32) -> CacheData {
     let mut c = CacheData::blank(w, h);
     c.camera_position = [0.0, 0.0, 5.0];
     for y in 0..h {
@@ -31,7 +35,7 @@ fn cache() -> CacheData {
             c.kd[2][i] = 0.8 - 0.5 * (y as f32 / h as f32);
             for k in 0..3 {
                 c.ks[k][i] = 0.04 + 0.01 * k as f32;
-                c.ke[k][i] = if x > 35 { 0.25 } else { 0.0 };
+                c.ke[k][i] = if x + 5 > w { 0.25 } else { 0.0 };
             }
             c.rough[i] = 0.3 + 0.4 * (y as f32 / h as f32);
             c.a[i] = if x == w - 1 { 0.5 } else { 1.0 };
@@ -649,4 +653,37 @@ fn random_operation_sequences_match_a_fresh_render_after_every_step() {
             }
         }
     }
+}
+
+/// 5000 lights at 64x64: with a device allocation per buffer they would take over 35000 (each
+/// light's contribution and six parameter buffers), past the 4096 that Vulkan guarantees
+/// (`maxMemoryAllocationCount`); sub-allocated from 4 MiB blocks they take under a hundred, and the
+/// frame is the batch render's. Each frame's scheduler says the device memory it holds.
+#[test]
+fn five_thousand_lights_at_64x64_stay_far_under_the_allocation_count() {
+    let ctx = common::context();
+    let c = cache_of(64, 64);
+    let r = rig(5000);
+    let before = ctx.memory();
+    let mut s = Scheduler::new(&ctx, &c, &r).unwrap();
+    let used = ctx.memory();
+    let blocks = used.blocks - before.blocks;
+    // 5000 contributions of 48 KiB and their small parameter buffers: about 300 MB, some 75
+    // blocks of 4 MiB; a quarter more leaves room for the allocator's packing.
+    let full_blocks = (used.allocated_bytes - before.allocated_bytes).div_ceil(4 << 20) as usize;
+    assert!(blocks <= full_blocks * 5 / 4 + 4, "{blocks} device allocations for 5000 lights ({full_blocks} blocks' worth)");
+    assert!(used.blocks < ctx.max_memory_allocations().min(4096) as usize);
+    let bytes = s.device_bytes();
+    assert!(bytes >= 5000 * Scheduler::light_bytes(64, 64), "the scheduler says it holds {bytes} bytes");
+    assert!(used.allocated_bytes - before.allocated_bytes >= bytes, "the allocator has at least what the scheduler holds");
+    // An edit and a settle on the sub-allocated buffers give the batch render's bits.
+    let mut moved_rig = r.clone();
+    moved_rig.lights[2500] = moved(&r.lights[2500], 0.3);
+    s.set_light(&ctx, 2500, moved_rig.lights[2500].clone()).unwrap();
+    s.render(&ctx).unwrap();
+    s.settle(&ctx).unwrap();
+    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, &moved_rig).unwrap()));
+    drop(s);
+    // Given back: what the allocator holds is what it held before (blocks may stay reserved).
+    assert_eq!(ctx.memory().allocated_bytes, before.allocated_bytes);
 }

@@ -597,6 +597,8 @@ async fn blockers_are_set_by_a_json_delta_and_bad_json_is_refused_by_name() {
     let s = open(&mut c).await;
     c.rig(s, RIG).await;
     let before = c.frame(s).await;
+    // The session's device memory: at least the two lights' contributions and the frame.
+    assert!(before.device_bytes >= 3 * 64 * 27 * 12, "device_bytes {}", before.device_bytes);
     let json = |t: &str| pb::Value { kind: Some(pb::value::Kind::Json(t.into())) };
     let delta = |v: pb::Value, edit_id: u64| {
         Body::LightDelta(pb::LightDelta { session: s, light: "key".into(), fields: [("blockers".to_string(), v)].into(), edit_id })

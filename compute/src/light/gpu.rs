@@ -103,6 +103,14 @@ pub struct GpuCache {
 }
 
 impl GpuCache {
+    /// Bytes of device memory its buffers hold.
+    pub fn buffer_bytes(&self) -> u64 {
+        [&self.p, &self.n, &self.kd, &self.ks, &self.kr, &self.misc, &self.ids, &self.next, &self.ke, &self.coverage]
+            .iter()
+            .map(|b| b.size())
+            .sum()
+    }
+
     /// Uploads `cache`. Fails with [`Error::ImageSize`] naming the first channel whose length is
     /// not one per slot (or slot links that [`CacheData::check`] refuses), [`Error::EmptyBuffer`]
     /// for an empty image, and [`Error::BufferTooLarge`] before allocating anything when the
@@ -304,6 +312,12 @@ pub struct GpuLight {
 }
 
 impl GpuLight {
+    /// Bytes of device memory its buffers hold (parameters, blockers, links, shadow mask,
+    /// cookie and environment texels).
+    pub fn buffer_bytes(&self) -> u64 {
+        [&self.params, &self.blockers, &self.links, &self.shadow, &self.cookie, &self.environment].iter().map(|b| b.size()).sum()
+    }
+
     /// Uploads `light` as seen from `camera_position` (the cache's, world space): its parameters,
     /// blockers, link ids, cookie and environment (with the dome's SH9 irradiance computed on the
     /// host by [`sh::irradiance_coefficients`], as the reference does). No shadow mask yet.

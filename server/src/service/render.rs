@@ -417,6 +417,7 @@ impl State {
             // shadow is exact (a stale or refining mask is not the batch render's).
             settled: f.report.settled && f.shadows.iter().all(|s| matches!(s, ShadowState::Off | ShadowState::Exact { .. })),
             lights_dispatched: f.report.lights_dispatched as u32,
+            device_bytes: s.scheduler().device_bytes(),
         })
     }
 }

@@ -89,6 +89,8 @@ class Frame:
         self.shadows: List[ShadowInfo] = [ShadowInfo(s.light, _shadow_state(s.state), s.samples, s.target) for s in msg.shadows]
         self.settled: bool = msg.settled
         self.lights_dispatched: int = msg.lights_dispatched
+        #: Device memory the session's buffers hold (its cache, lights and sums), in bytes.
+        self.device_bytes: int = msg.device_bytes
 
     def __repr__(self) -> str:
         return (
