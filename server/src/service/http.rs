@@ -95,6 +95,13 @@ async fn accepted(socket: WebSocket, peer: SocketAddr, s: Shared) {
     info!(conn = id, "web socket closed");
 }
 
+/// Whether a WebSocket read failed because the message is over the size limit (tungstenite's
+/// capacity error, which axum wraps).
+fn too_large(e: axum::Error) -> bool {
+    use tungstenite::Error as WsError;
+    e.into_inner().downcast_ref::<WsError>().is_some_and(|e| matches!(e, WsError::Capacity(_)))
+}
+
 /// Moves frames between the WebSocket and the handler's end of the pipe until either closes.
 async fn bridge(socket: WebSocket, pipe: tokio::io::DuplexStream, max: usize) {
     let (mut ws_out, mut ws_in) = socket.split();
@@ -126,10 +133,10 @@ async fn bridge(socket: WebSocket, pipe: tokio::io::DuplexStream, max: usize) {
         }
         let _ = down_tx.send(Message::Close(None)).await;
     });
+    // One Envelope per binary message: no length prefix, as the browser sends them.
     let refuse = |code: ErrorCode, message: &str| {
         let env = ServiceError::new(code, message.to_string()).envelope(0);
-        let bytes = relit_proto::encode(&env);
-        Message::Binary(bytes[4..].to_vec().into())
+        Message::Binary(prost::Message::encode_to_vec(&env).into())
     };
     while let Some(m) = ws_in.next().await {
         match m {
@@ -152,8 +159,7 @@ async fn bridge(socket: WebSocket, pipe: tokio::io::DuplexStream, max: usize) {
             Ok(Message::Close(_)) => break,
             Ok(_) => {} // ping and pong: answered by the WebSocket layer
             Err(e) => {
-                let too_large = e.to_string().to_ascii_lowercase().contains("too long") || e.to_string().contains("capacity");
-                if too_large {
+                if too_large(e) {
                     let _ = tx.send(refuse(ErrorCode::TooLarge, &format!("a message over the maximum of {max} bytes"))).await;
                     let _ = tx.send(Message::Close(None)).await;
                 }
