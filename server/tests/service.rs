@@ -59,20 +59,25 @@ const RIG: &str = r#"{"relit_rig": 1, "lights": [
   {"name": "fill", "type": "omni", "position": [-2, 2, 2], "intensity": 4, "falloff": 2}
 ]}"#;
 
-/// The frame of `rig` rendered by `relit render` (PNG -> RGBA8), for comparisons.
-fn rendered(root: &Path, rig: &str) -> Vec<u8> {
+/// `relit render` of demo.exr with `rig` (no shadows) into `out` (its format by extension).
+fn render_to(root: &Path, rig: &str, out: &Path) {
     std::fs::write(root.join("cmp.json"), rig).unwrap();
-    let out = root.join("cmp.png");
     let o = relit()
         .args(["render", "--no-shadows", "--cache"])
         .arg(root.join("demo.exr"))
         .arg("--rig")
         .arg(root.join("cmp.json"))
         .arg("--out")
-        .arg(&out)
+        .arg(out)
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// The frame of `rig` rendered by `relit render` (PNG -> RGBA8), for comparisons.
+fn rendered(root: &Path, rig: &str) -> Vec<u8> {
+    let out = root.join("cmp.png");
+    render_to(root, rig, &out);
     let mut reader = png::Decoder::new(std::fs::File::open(&out).unwrap()).read_info().unwrap();
     let mut buf = vec![0; reader.output_buffer_size()];
     reader.next_frame(&mut buf).unwrap();
@@ -540,17 +545,7 @@ async fn list_caches_shows_folders_and_caches_under_the_root_and_nothing_outside
     std::fs::write(root.join("shots/broken.exr"), b"not an EXR at all").unwrap();
     std::fs::write(root.join("shots/notes.txt"), b"not listed").unwrap();
     // A rendered frame: an EXR, but no cache.
-    std::fs::write(root.join("cmp.json"), RIG).unwrap();
-    let o = relit()
-        .args(["render", "--no-shadows", "--cache"])
-        .arg(root.join("demo.exr"))
-        .arg("--rig")
-        .arg(root.join("cmp.json"))
-        .arg("--out")
-        .arg(root.join("shots/frame.exr"))
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    render_to(root, RIG, &root.join("shots/frame.exr"));
     std::fs::write(root.join("shots/.hidden.exr"), b"hidden").unwrap();
     // A link that leads out of the root is not listed (and cannot be listed into).
     let outside = TempDir::new("browse-outside");

@@ -83,6 +83,18 @@ async function openPage(url, hash = "cache=demo.exr") {
   return page;
 }
 
+/** Runs `body(page)` on the page of a fresh `relit serve --http`; closes both after. */
+async function withPage(body) {
+  const server = await serve();
+  const page = await openPage(server.url);
+  try {
+    await body(page);
+  } finally {
+    await page.close();
+    await stop(server);
+  }
+}
+
 const frames = (page) => page.$eval("#canvas", (c) => Number(c.dataset.frames));
 
 /** Waits for a settled frame that includes every edit sent so far; returns its pixels. */
@@ -116,10 +128,8 @@ function same(actual, expected, what) {
   assert.equal(bad, 0, `${what}: ${bad} bytes differ, the first at byte ${first} (${actual[first]} vs ${expected[first]})`);
 }
 
-test("open the demo cache, drag the intensity slider, the canvas changes; undo returns the frame bit for bit", async () => {
-  const server = await serve();
-  const page = await openPage(server.url);
-  try {
+test("open the demo cache, drag the intensity slider, the canvas changes; undo returns the frame bit for bit", () =>
+  withPage(async (page) => {
     const first = await opened(page);
     await shot(page, "opened");
     await selectLight(page, "key");
@@ -138,16 +148,10 @@ test("open the demo cache, drag the intensity slider, the canvas changes; undo r
     same(undone, first, "undo gives the frame before the drag, bit for bit");
     await page.click("#redo");
     same(await settled(page), dragged, "redo gives the dragged frame again");
-  } finally {
-    await page.close();
-    await stop(server);
-  }
-});
+  }));
 
-test("mute, solo and the shadow switch change the frame; switching back restores it", async () => {
-  const server = await serve();
-  const page = await openPage(server.url);
-  try {
+test("mute, solo and the shadow switch change the frame; switching back restores it", () =>
+  withPage(async (page) => {
     const first = await opened(page);
     for (const flag of ["mute", "solo"]) {
       await page.click(`#lights tr[data-light="key"] input[data-flag="${flag}"]`);
@@ -164,16 +168,10 @@ test("mute, solo and the shadow switch change the frame; switching back restores
     await shot(page, "shadow-off");
     await page.click("#undo");
     same(await settled(page), first, "undoing it brings the shadow back");
-  } finally {
-    await page.close();
-    await stop(server);
-  }
-});
+  }));
 
-test("a click places the highlight; GetRig has the new position; the saved rig renders the page's frame", async () => {
-  const server = await serve();
-  const page = await openPage(server.url);
-  try {
+test("a click places the highlight; GetRig has the new position; the saved rig renders the page's frame", () =>
+  withPage(async (page) => {
     await opened(page);
     await selectLight(page, "key");
     const before = JSON.parse(await page.evaluate(() => window.relitApi.getRig()));
@@ -201,11 +199,7 @@ test("a click places the highlight; GetRig has the new position; the saved rig r
       for (let c = 0; c < 3; c++) assert.equal(frame[i + c], png.data[i + c], `pixel ${i / 4} channel ${c}`);
     }
     assert.ok(full > (0.9 * frame.length) / 4, `${full} fully covered pixels compared`);
-  } finally {
-    await page.close();
-    await stop(server);
-  }
-});
+  }));
 
 test("a wrong token is shown as the server's refusal", async () => {
   const server = await serve(["--token", "sesame"]);
@@ -252,10 +246,8 @@ const canvasPixels = (page) =>
     return Array.from(c.getContext("2d").getImageData(0, 0, c.width, c.height).data);
   });
 
-test("the A/B wipe shows the snapshot left of the divider and the live frame right of it", async () => {
-  const server = await serve();
-  const page = await openPage(server.url);
-  try {
+test("the A/B wipe shows the snapshot left of the divider and the live frame right of it", () =>
+  withPage(async (page) => {
     const a = await opened(page);
     await page.click("#snap");
     await page.click(`#lights tr[data-light="key"] input[data-flag="mute"]`);
@@ -288,11 +280,7 @@ test("the A/B wipe shows the snapshot left of the divider and the live frame rig
     // Off: the live frame alone.
     await page.click("#wipe-on");
     same(await canvasPixels(page), live, "the wipe off shows the live frame");
-  } finally {
-    await page.close();
-    await stop(server);
-  }
-});
+  }));
 
 test("the cache browser lists folders and caches under the root; a click opens another cache", async () => {
   mkdirSync(join(root, "shots", "sq010"), { recursive: true });
@@ -330,10 +318,8 @@ test("the cache browser lists folders and caches under the root; a click opens a
   }
 });
 
-test("blockers and linking are edited with controls: a blocker darkens, a picked object is excluded", async () => {
-  const server = await serve();
-  const page = await openPage(server.url);
-  try {
+test("blockers and linking are edited with controls: a blocker darkens, a picked object is excluded", () =>
+  withPage(async (page) => {
     const first = await opened(page);
     await selectLight(page, "key");
     const rig = async () => JSON.parse(await page.evaluate(() => window.relitApi.getRig())).lights.find((l) => l.name === "key");
@@ -369,8 +355,4 @@ test("blockers and linking are edited with controls: a blocker darkens, a picked
     assert.ok(differ(first, excluded), "excluding the sphere from the key changed the frame");
     assert.deepEqual((await rig()).exclude, [picked.name || picked.id], "GetRig has the excluded object");
     await shot(page, "linking");
-  } finally {
-    await page.close();
-    await stop(server);
-  }
-});
+  }));
