@@ -17,7 +17,9 @@
 //! set of active lights changes (mute, solo, add, remove).
 //!
 //! Per-light buffers cost 12 bytes a pixel each (1000 lights at 1920x1080: 25 GB), so they are
-//! kept within a memory budget: lights past it are "folded" and have no buffer of their own;
+//! kept within a memory budget, spent on the lights that would cost most to render again
+//! (noise, cookies, blockers first: `render_cost`); the others are "folded" and have no buffer
+//! of their own;
 //! whenever a sum needs one it is re-rendered into a scratch buffer right before the reduction
 //! step that adds it (same kernel, same inputs: the same bits). Hot lights always get a buffer.
 use std::collections::HashMap;
@@ -187,9 +189,18 @@ impl Scheduler {
             abort: options.abort,
             cache: gpu_cache,
         };
-        for light in &rig.lights {
+        // The buffer budget goes to the lights that would cost most to render again whenever
+        // a sum needs them: most expensive first, rig order among equals.
+        let mut by_cost: Vec<usize> = (0..rig.lights.len()).collect();
+        by_cost.sort_by(|&a, &b| render_cost(&rig.lights[b]).total_cmp(&render_cost(&rig.lights[a])).then(a.cmp(&b)));
+        let fit = (s.budget / s.buffer_bytes().max(1)) as usize;
+        let mut keep = vec![false; rig.lights.len()];
+        for &i in by_cost.iter().take(fit) {
+            keep[i] = true;
+        }
+        for (light, keep) in rig.lights.iter().zip(keep) {
             s.check_abort()?;
-            s.push_slot(ctx, light.clone())?;
+            s.push_slot(ctx, light.clone(), keep)?;
         }
         gpu::warm(ctx, &rig.lights.iter().collect::<Vec<_>>())?;
         s.frame_pipelines.warm(ctx)?;
@@ -234,11 +245,12 @@ impl Scheduler {
         3 * 4 * self.cache.pixels() as u64
     }
 
-    fn push_slot(&mut self, ctx: &Context, mut light: Light) -> Result<()> {
+    /// Appends a light; `keep`: it gets a buffer of its own if the budget has room.
+    fn push_slot(&mut self, ctx: &Context, mut light: Light, keep: bool) -> Result<()> {
         let links = light.resolved_linking(&self.objects);
         let camera = self.camera_position;
         let gpu = with_links(&mut light, &links, |l| GpuLight::new(ctx, l, camera))?;
-        let out = if self.persistent_bytes + self.buffer_bytes() <= self.budget {
+        let out = if keep && self.persistent_bytes + self.buffer_bytes() <= self.budget {
             self.persistent_bytes += self.buffer_bytes();
             Some(Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?)
         } else {
@@ -269,6 +281,12 @@ impl Scheduler {
         let lights: u64 = self.slots.iter().map(|s| s.gpu.buffer_bytes() + s.out.as_ref().map_or(0, |b| b.size())).sum();
         let nodes: u64 = self.nodes.iter().filter_map(|n| n.buf.as_ref()).chain(&self.spare).chain(&self.scratch).map(|b| b.size()).sum();
         self.cache.buffer_bytes() + own + lights + nodes
+    }
+
+    /// Whether light `index` has a buffer of its own (else it is folded: rendered whenever a sum
+    /// needs it).
+    pub fn has_buffer(&self, index: usize) -> bool {
+        self.slots.get(index).is_some_and(|s| s.out.is_some())
     }
 
     /// How many lights have a buffer of their own (the rest are folded).
@@ -359,7 +377,7 @@ impl Scheduler {
     /// Appends a light (it joins the canonical order at the end).
     pub fn add_light(&mut self, ctx: &Context, light: Light) -> Result<usize> {
         gpu::warm(ctx, &[&light])?;
-        self.push_slot(ctx, light)?;
+        self.push_slot(ctx, light, true)?;
         self.cold_for = None;
         self.state = FrameState::Stale;
         Ok(self.slots.len() - 1)
@@ -795,6 +813,22 @@ impl Scheduler {
 pub fn render_batch(ctx: &Context, cache: &CacheData, rig: &Rig) -> Result<Vec<f32>> {
     let s = Scheduler::new(ctx, cache, rig)?;
     s.read_frame()
+}
+
+/// A light kernel's cost, relative to a light of colour and falloff only (1): what re-rendering
+/// a folded light costs, to spend the buffer budget on the lights that would cost most. From
+/// compute/tests/lights.rs kernel_time_report on lavapipe at 720x301 (simple 3.1 ms, shape + z
+/// range + falloff + barn doors 6.2, every component 12.7) and bench/ (noise and cookies the
+/// heaviest single parts); only the order matters.
+fn render_cost(light: &Light) -> f32 {
+    let mut cost = 1.0;
+    cost += 0.6 * [light.shape.is_some(), light.zrange.is_some(), light.barndoors.is_some()].iter().filter(|&&b| b).count() as f32;
+    cost += if light.cookie.is_some() { 1.5 } else { 0.0 };
+    cost += if light.noise.is_some() { 2.0 } else { 0.0 };
+    cost += 0.8 * light.blockers.len() as f32;
+    cost += if light.shadow.is_some() { 0.5 } else { 0.0 };
+    cost += if light.environment.is_some() { 1.0 } else { 0.0 };
+    cost
 }
 
 /// Runs `f` on `light` with `links` (its linking with names matched against the cache's

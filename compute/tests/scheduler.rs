@@ -343,7 +343,7 @@ fn folded_lights_over_the_buffer_budget_give_the_same_frames() {
     for &j in &over {
         items.extend(t.nodes[j].iter().copied());
     }
-    let folded_in_cover = items.iter().filter(|&&c| matches!(c, Item::Light(i) if i >= 5 && i != 20)).count();
+    let folded_in_cover = items.iter().filter(|&&c| matches!(c, Item::Light(i) if !s.has_buffer(i))).count();
     assert_eq!(first.lights_dispatched, 1 + folded_in_cover, "the hot light plus the folded lights beside its path");
     s.set_light(&ctx, 20, moved(&rig.lights[20], 0.2)).unwrap();
     let r = s.render(&ctx).unwrap();
@@ -356,6 +356,43 @@ fn folded_lights_over_the_buffer_budget_give_the_same_frames() {
     let folded = s.light_contribution(&ctx, 25).unwrap();
     let full = Scheduler::new(&ctx, &c, &moved_rig).unwrap().light_contribution(&ctx, 25).unwrap();
     assert_eq!(bits(&folded), bits(&full));
+}
+
+/// The buffer budget goes where re-rendering would cost most: with room for four buffers, the
+/// four heaviest lights (noise, a cookie, blockers) keep theirs wherever they stand in the rig,
+/// and the cheap ones are folded; the frames are the same bits either way.
+#[test]
+fn the_buffer_budget_goes_to_the_most_expensive_lights() {
+    use relit_compute::light::model::{Blocker, Noise};
+    let ctx = common::context();
+    let c = cache();
+    let mut r = rig(12);
+    for &i in &[2usize, 5, 8, 11] {
+        let l = &mut r.lights[i];
+        l.noise = Some(Noise { noiseamp: 0.5, ..Default::default() });
+        l.blockers = vec![Blocker {
+            name: String::new(),
+            center: [0.0, 0.0, 2.0],
+            xaxis: [1.0, 0.0, 0.0],
+            yaxis: [0.0, 1.0, 0.0],
+            width: 0.3,
+            height: 0.3,
+            wedge: 0.05,
+            hedge: 0.05,
+            roundness: 1.0,
+        }];
+    }
+    let budget = 4 * Scheduler::light_bytes(c.width, c.height);
+    let mut s = Scheduler::with_budget(&ctx, &c, &r, budget).unwrap();
+    let kept: Vec<usize> = (0..12).filter(|&i| s.has_buffer(i)).collect();
+    assert_eq!(kept, [2, 5, 8, 11], "the heavy lights keep their buffers");
+    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, &r).unwrap()));
+    // Grabbing a cheap light re-renders only cheap folded lights for the cold sum.
+    r.lights[0] = moved(&r.lights[0], 0.2);
+    s.set_light(&ctx, 0, r.lights[0].clone()).unwrap();
+    s.render(&ctx).unwrap();
+    s.settle(&ctx).unwrap();
+    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, &r).unwrap()));
 }
 
 #[test]
