@@ -47,6 +47,12 @@ struct Shared {
 pub async fn serve(listener: TcpListener, config: Arc<Config>, slots: Arc<Slots>, stop: watch::Receiver<bool>) {
     let mut until = stop.clone();
     let app = Router::new().route("/ws", get(web_socket)).fallback(get(page)).with_state(Shared { config, slots, stop });
+    // No Nagle delay: a frame's last partial segment would otherwise wait for the browser's
+    // delayed ACK of the one before (up to 40 ms on Linux), as the TCP listener also avoids.
+    use axum::serve::ListenerExt;
+    let listener = listener.tap_io(|tcp| {
+        let _ = tcp.set_nodelay(true);
+    });
     let served = axum::serve(listener, app.into_make_service_with_connect_info::<SocketAddr>())
         .with_graceful_shutdown(async move {
             let _ = until.wait_for(|s| *s).await;
