@@ -126,30 +126,34 @@ pub async fn handle<S>(
         let (mut rd, wr) = tokio::io::split(stream);
         let (out, writer) = spawn_writer(wr);
         info!(peer = %peer, "connected");
-        let end = match handshake(&mut rd, &config, &slots).await {
+        let (end, slot) = match handshake(&mut rd, &config, &slots).await {
             Err((reply, reason)) => {
                 let _ = out.send(reply.into()).await;
-                reason
+                (reason, None)
             }
             Ok((identity, reply, permit)) => {
                 drop(pending);
                 tracing::Span::current().record("identity", identity.name.as_str());
                 if out.send(reply.into()).await.is_err() {
-                    "the peer went away".to_string()
+                    ("the peer went away".to_string(), Some(permit))
                 } else {
                     let mut incoming = spawn_reader(rd, config.limits.max_frame, config.limits.idle, config.limits.read_timeout);
                     let mut h = Handler::new(config, id, identity, out.clone(), permit);
                     let end = serve(&mut h, &mut incoming, &mut stop).await;
                     // Sessions end with the connection: each render thread is told to stop the
                     // work in hand, and gives its memory back when it has.
+                    let slot = h.take_permit();
                     drop(h);
-                    end
+                    (end, slot)
                 }
             }
         };
         drop(out);
-        // The writer flushes what is queued (a last error).
+        // The writer flushes what is queued (a last error, the shutdown's message). Only then is
+        // the connection's slot given back: a server shutting down waits for every slot, and
+        // would otherwise exit with that last message unsent.
         let _ = tokio::time::timeout(Duration::from_secs(5), writer).await;
+        drop(slot);
         // The connection's buffers (frames in flight, replies) are free now.
         crate::heap::give_back();
         info!(reason = %end, "disconnected");

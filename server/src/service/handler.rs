@@ -87,12 +87,18 @@ pub struct Handler {
     pub watches: Watches,
     pub out: mpsc::Sender<Outgoing>,
     /// This connection's slot under the connection cap.
-    _permit: OwnedSemaphorePermit,
+    /// The connection's slot (taken by the connection when it ends: see connection.rs).
+    permit: Option<OwnedSemaphorePermit>,
 }
 
 impl Handler {
+    /// The connection's slot, for the connection to hold until its last message is flushed.
+    pub fn take_permit(&mut self) -> Option<OwnedSemaphorePermit> {
+        self.permit.take()
+    }
+
     pub fn new(config: Arc<Config>, conn: u64, identity: Identity, out: mpsc::Sender<Outgoing>, permit: OwnedSemaphorePermit) -> Handler {
-        Handler { config, conn, identity, sessions: HashMap::new(), watches: Watches::default(), out, _permit: permit }
+        Handler { config, conn, identity, sessions: HashMap::new(), watches: Watches::default(), out, permit: Some(permit) }
     }
 
     /// Queues a frame for the peer; `Err` when the peer has gone.
