@@ -49,23 +49,19 @@ pub(crate) struct PipelineCache {
 impl PipelineCache {
     /// The cache, started from the file for this device in `dir` when there is a usable one.
     pub(crate) fn new(device: &Arc<Device>, dir: Option<PathBuf>) -> Result<Self> {
-        let mut disk = match dir {
-            None => DiskCache::Off,
+        let (mut disk, data) = match dir {
+            None => (DiskCache::Off, Vec::new()),
             Some(dir) => {
                 let path = dir.join(pipeline_disk::file_name(&device.properties));
                 match pipeline_disk::read(&path, &device.properties) {
-                    Ok(Some(data)) => DiskCache::Loaded { bytes: data.len(), path: path.clone() },
-                    Ok(None) => DiskCache::Fresh { path },
+                    Ok(Some(data)) => (DiskCache::Loaded { bytes: data.len(), path }, data),
+                    Ok(None) => (DiskCache::Fresh { path }, Vec::new()),
                     Err(reason) => {
                         tracing::warn!(path = %path.display(), %reason, "pipeline cache file ignored (it is replaced at the next save)");
-                        DiskCache::Ignored { path, reason }
+                        (DiskCache::Ignored { path, reason }, Vec::new())
                     }
                 }
             }
-        };
-        let data = match &disk {
-            DiskCache::Loaded { path, .. } => pipeline_disk::read(path, &device.properties).ok().flatten().unwrap_or_default(),
-            _ => Vec::new(),
         };
         let info = vk::PipelineCacheCreateInfo::default().initial_data(&data);
         // SAFETY: valid device and create info; the data was checked to be this device's.
