@@ -1,6 +1,8 @@
 //! The dirty-light scheduler on lavapipe: it dispatches only what changed, an edit costs the
 //! same with 10 lights or 100, and a settled frame is bit-identical to a batch render.
 mod common;
+#[path = "common/light_scenes.rs"]
+mod light_scenes;
 
 use relit_compute::frame::PixelFormat;
 use relit_compute::light::model::{Falloff, Shape};
@@ -363,24 +365,13 @@ fn folded_lights_over_the_buffer_budget_give_the_same_frames() {
 /// and the cheap ones are folded; the frames are the same bits either way.
 #[test]
 fn the_buffer_budget_goes_to_the_most_expensive_lights() {
-    use relit_compute::light::model::{Blocker, Noise};
     let ctx = common::context();
     let c = cache();
     let mut r = rig(12);
     for &i in &[2usize, 5, 8, 11] {
         let l = &mut r.lights[i];
-        l.noise = Some(Noise { noiseamp: 0.5, ..Default::default() });
-        l.blockers = vec![Blocker {
-            name: String::new(),
-            center: [0.0, 0.0, 2.0],
-            xaxis: [1.0, 0.0, 0.0],
-            yaxis: [0.0, 1.0, 0.0],
-            width: 0.3,
-            height: 0.3,
-            wedge: 0.05,
-            hedge: 0.05,
-            roundness: 1.0,
-        }];
+        l.noise = Some(light_scenes::noise());
+        l.blockers = light_scenes::blockers(2.0);
     }
     let budget = 4 * Scheduler::light_bytes(c.width, c.height);
     let mut s = Scheduler::with_budget(&ctx, &c, &r, budget).unwrap();
