@@ -14,7 +14,8 @@ pub async fn list_caches(h: &mut Handler, m: pb::ListCaches) -> Result<Reply> {
     let root = h.config.root.clone();
     let list = blocking("listing caches", move || {
         let dir = m.dir.trim_end_matches('/').to_string();
-        let path = if dir.is_empty() || dir == "." { root.clone() } else { sandbox::resolve(&root, &dir).map_err(ServiceError::path)? };
+        let at_root = dir.is_empty() || dir == ".";
+        let path = if at_root { root.clone() } else { sandbox::resolve(&root, &dir).map_err(ServiceError::path)? };
         if !path.is_dir() {
             return Err(ServiceError::path(format!("{dir}: not a folder")));
         }
@@ -27,7 +28,7 @@ pub async fn list_caches(h: &mut Handler, m: pb::ListCaches) -> Result<Reply> {
             if name.starts_with('.') {
                 continue;
             }
-            let rel = if dir.is_empty() || dir == "." { name.clone() } else { format!("{dir}/{name}") };
+            let rel = if at_root { name.clone() } else { format!("{dir}/{name}") };
             // Followed and checked like any path a client names: a link out of the root is not listed.
             let Ok(full) = sandbox::resolve(&root, &rel) else { continue };
             let folder = full.is_dir();
