@@ -43,6 +43,15 @@ layout(constant_id = 1) const uint COMPONENTS = 2047u;
 // f32 addition and the same store_pixel as reduce.comp, so the bytes equal the unfused path's.
 // It saves the reduce dispatch on the edit path (one light being dragged).
 layout(constant_id = 2) const uint FUSE = 0u;
+// REDUCED = 1: the frame-budget preview of a moving light (docs/architecture.md, "Frame budget";
+// upsample.comp finishes it). The grid is the image at 1/f resolution (f = flags >> 16); each
+// invocation shades the cache pixel at the centre of its f x f block, with unit materials (Kd,
+// Ks and Kr read as 1) so what it writes is the light's reaching irradiance, split in diffuse
+// and specular and divided by the pixel's coverage, which is smooth across textures: seven
+// planes of (lw * lh) values (diffuse RGB, specular RGB, coverage). upsample.comp multiplies them
+// back by each full-resolution pixel's own materials. REDUCED = 0 compiles every part of this
+// away: the full-resolution kernel is unchanged by it.
+layout(constant_id = 3) const uint REDUCED = 0u;
 
 const uint T_SPOT = 0u;
 const uint T_OMNI = 1u;
@@ -150,6 +159,12 @@ const uint FLAG_FUSE_SRGB = 2u;  // FUSE: RGBA8 pixels sRGB-encoded
 const uint FLAG_FUSE_HALF = 4u;  // FUSE: RGBA16F pixels
 const uint FLAG_FRAGMENTS = 8u;  // binding 17 holds `slots` slot links
 const uint FLAG_FUSE_STRAIGHT = 16u;  // FUSE: RGBA8 colour divided by coverage (straight alpha)
+// REDUCED: flags >> 16 is the reduction factor f (>= 2).
+const uint REDUCED_SHIFT = 16u;
+const bool DEMOD = REDUCED != 0u;
+// REDUCED: the diffuse and specular parts of the last shade_slot (unit materials).
+vec3 g_diffuse = vec3(0.0);
+vec3 g_specular = vec3(0.0);
 
 #include "display_common.glsl"
 #include "display_store.glsl"
@@ -168,6 +183,14 @@ vec3 plane3(uint i, uint n, uint which) {
         return vec3(cache_ks[i], cache_ks[n + i], cache_ks[2u * n + i]);
     }
     return vec3(cache_kr[i], cache_kr[n + i], cache_kr[2u * n + i]);
+}
+
+// A material plane (2: Kd, 3: Ks, 4: Kr); 1 in the REDUCED preview (see REDUCED).
+vec3 material(uint i, uint n, uint which) {
+    if (DEMOD) {
+        return vec3(1.0);
+    }
+    return plane3(i, n, which);
 }
 
 // Light linking: whether object `id` receives this light.
@@ -354,16 +377,19 @@ vec3 shade_point(uint i, uint n) {
 
     vec3 rgb = vec3(0.0);
     if (HAS_DIFFUSE) {
-        vec3 diff = plane3(i, n, 2u) * max(0.0, dot(N, L)) * C;
+        vec3 diff = material(i, n, 2u) * max(0.0, dot(N, L)) * C;
         if (HAS_SHADOW) {
             diff *= shadow_tint(m);
         }
         rgb += diff * pc.diffuse;
+        g_diffuse = rgb;
     }
     if (HAS_SPECULAR) {
         vec3 V = unit(pc.camera - P);
         float s = ggx_specular(N, L, V, cache_misc[i]);
-        rgb += plane3(i, n, 3u) * s * C * m * pc.specular;
+        vec3 spec = material(i, n, 3u) * s * C * m * pc.specular;
+        rgb += spec;
+        g_specular = spec;
     }
     return rgb;
 }
@@ -447,11 +473,12 @@ vec3 shade_rect(uint i, uint n) {
             }
         }
         // Kd * C * (pi / (W H)) * sum / (2 pi) = Kd * C * sum / (2 W H); area.z = 1 / (2 W H).
-        vec3 diff = plane3(i, n, 2u) * (max(sum, 0.0) * area.z) * C;
+        vec3 diff = material(i, n, 2u) * (max(sum, 0.0) * area.z) * C;
         if (HAS_SHADOW) {
             diff *= shadow_tint(m);
         }
         rgb += diff * pc.diffuse;
+        g_diffuse = rgb;
     }
     if (HAS_SPECULAR) {
         // 8 x 8 stratified samples at the cell centres, each a point light of intensity
@@ -474,7 +501,9 @@ vec3 shade_rect(uint i, uint n) {
                 }
             }
         }
-        rgb += plane3(i, n, 3u) * (s / 64.0) * C * m * pc.specular;
+        vec3 spec = material(i, n, 3u) * (s / 64.0) * C * m * pc.specular;
+        rgb += spec;
+        g_specular = spec;
     }
     return rgb;
 }
@@ -487,19 +516,24 @@ vec3 shade_dome(uint i, uint n) {
     vec3 rgb = vec3(0.0);
     if (HAS_DIFFUSE) {
         vec3 e = sh9_irradiance_over_pi(LP.sh, N);
-        rgb += plane3(i, n, 2u) * ao * C * e * pc.diffuse;
+        rgb += material(i, n, 2u) * ao * C * e * pc.diffuse;
+        g_diffuse = rgb;
     }
     if (HAS_SPECULAR) {
         vec3 P = plane3(i, n, 0u);
         vec3 V = unit(pc.camera - P);
         vec3 R = 2.0 * dot(N, V) * N - V;  // reflect(-V, N)
-        rgb += plane3(i, n, 4u) * C * env_lookup(R) * ao * pc.specular;
+        vec3 spec = material(i, n, 4u) * C * env_lookup(R) * ao * pc.specular;
+        rgb += spec;
+        g_specular = spec;
     }
     return rgb;
 }
 
 // One slot's diffuse + specular (not yet weighted), 0 for an object unlinked from the light.
 vec3 shade_slot(uint s, uint stride) {
+    g_diffuse = vec3(0.0);
+    g_specular = vec3(0.0);
     if (HAS_LINKING && !linked(cache_ids[s])) {
         return vec3(0.0);
     }
@@ -511,7 +545,58 @@ vec3 shade_slot(uint s, uint stride) {
     return shade_point(s, stride);
 }
 
+// REDUCED: one sample of the preview grid (see REDUCED), the pixel's slots front to back.
+void main_reduced() {
+    uint f = pc.flags >> REDUCED_SHIFT;
+    uint lw = (pc.width + f - 1u) / f;
+    uint lh = (pc.height + f - 1u) / f;
+    uvec2 g = gl_GlobalInvocationID.xy;
+    if (g.x >= lw || g.y >= lh) {
+        return;
+    }
+    uint stride = pc.slots;
+    uint x = min(g.x * f + f / 2u, pc.width - 1u);
+    uint y = min(g.y * f + f / 2u, pc.height - 1u);
+    uint i = y * pc.width + x;
+    uint L = pc.pixels;  // lw * lh: the output's plane stride
+    uint o = g.y * lw + g.x;
+    float a = cache_misc[2u * stride + i];
+    vec3 d = vec3(0.0);
+    vec3 sp = vec3(0.0);
+    if (a != 0.0) {
+        shade_slot(i, stride);
+        d = a * g_diffuse;
+        sp = a * g_specular;
+    }
+    if ((pc.flags & FLAG_FRAGMENTS) != 0u) {
+        for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
+            float w = cache_misc[2u * stride + s];
+            a += w;
+            if (w != 0.0) {
+                shade_slot(s, stride);
+                d += w * g_diffuse;
+                sp += w * g_specular;
+            }
+        }
+    }
+    if (a > 0.0) {
+        d /= a;
+        sp /= a;
+    }
+    result[o] = d.r;
+    result[L + o] = d.g;
+    result[2u * L + o] = d.b;
+    result[3u * L + o] = sp.r;
+    result[4u * L + o] = sp.g;
+    result[5u * L + o] = sp.b;
+    result[6u * L + o] = a;
+}
+
 void main() {
+    if (DEMOD) {
+        main_reduced();
+        return;
+    }
     uvec2 g = gl_GlobalInvocationID.xy;
     // The grid is rounded up to whole workgroups: the extra invocations must not touch memory.
     if (g.x >= pc.width || g.y >= pc.height) {

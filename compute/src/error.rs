@@ -123,6 +123,8 @@ pub enum Error {
     // --- the caller's own decisions ---
     #[error("cancelled: {0}")]
     Cancelled(&'static str),
+    #[error("{0}")]
+    InvalidOption(String),
 
     // --- kernels' own inputs ---
     #[error("invalid light: {0}")]

@@ -34,6 +34,7 @@ mod pipeline;
 mod pipeline_cache;
 pub mod pipeline_disk;
 mod pod;
+pub mod preview;
 pub mod scheduler;
 mod spec;
 mod spirv;

@@ -35,6 +35,7 @@ use crate::light::gpu::{self, GpuCache, GpuLight};
 use crate::light::model::Linking;
 use crate::light::{CacheData, Light, Rig};
 use crate::pipeline::Pipeline;
+use crate::preview;
 use crate::sum_tree::{self, Item, Shape};
 
 /// What one frame did, for tests, logs and the protocol's timings.
@@ -60,6 +61,18 @@ pub struct FrameReport {
     pub gpu_ns_lights: Option<u64>,
     pub gpu_ns_reduce: Option<u64>,
     pub gpu_ns_display: Option<u64>,
+    /// Set when the frame budget made this frame render its moving light at reduced
+    /// resolution ([`crate::preview`]): which light, and by what factor.
+    pub reduced: Option<Reduction>,
+}
+
+/// A frame's reduced-resolution preview of one light.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Reduction {
+    /// Index of the light in the rig.
+    pub light: usize,
+    /// The light was shaded at 1/factor of the width and of the height.
+    pub factor: u32,
 }
 
 struct Slot {
@@ -78,6 +91,8 @@ struct Slot {
     version: u64,
     /// Version whose contribution `out` holds.
     rendered: Option<u64>,
+    /// Running mean of its full-resolution kernel's time, ms (the frame budget's estimate).
+    full_ms: Option<f64>,
 }
 
 /// What the current frame buffer holds.
@@ -125,6 +140,13 @@ pub struct Scheduler {
     /// Set by the owner to stop the work in hand (its client has gone): checked between
     /// lights while building and between sliced submissions.
     abort: Option<Arc<AtomicBool>>,
+    /// The frame budget in ms ([`crate::preview`]), what frames cost, and the preview's
+    /// buffer and upsample pipeline (made when a budget is set).
+    frame_budget_ms: Option<f64>,
+    costs: preview::Costs,
+    preview: Option<(Buffer, Arc<Pipeline>)>,
+    /// [`Scheduler::force_preview_factor`].
+    forced_factor: Option<u32>,
 }
 
 /// How a scheduler is built ([`Scheduler::build`]).
@@ -138,6 +160,19 @@ pub struct BuildOptions {
     pub build_slice: usize,
     /// Stops the build (and later sliced work) with [`Error::Cancelled`] once set.
     pub abort: Option<Arc<AtomicBool>>,
+    /// A frame budget in ms ([`Scheduler::set_frame_budget`]); None: every frame at full
+    /// resolution.
+    pub frame_budget_ms: Option<f64>,
+}
+
+/// The frame budget a session gets unless it asks otherwise: `RELIT_FRAME_BUDGET_MS` (a number
+/// of ms, or `off`), else 33 ms (30 frames a second) on a CPU device and none on a GPU.
+pub fn default_frame_budget(ctx: &Context) -> Option<f64> {
+    match std::env::var("RELIT_FRAME_BUDGET_MS") {
+        Ok(v) if v.trim() == "off" => None,
+        Ok(v) => v.trim().parse::<f64>().ok().filter(|ms| ms.is_finite() && *ms > 0.0),
+        Err(_) => (ctx.device_kind() == crate::DeviceKind::Cpu).then_some(33.0),
+    }
 }
 
 /// Default budget for per-light buffers: `RELIT_LIGHT_BUFFER_BUDGET_MB`, else 4 GiB.
@@ -187,6 +222,10 @@ impl Scheduler {
             persistent_bytes: 0,
             submit_slice: options.build_slice,
             abort: options.abort,
+            frame_budget_ms: None,
+            costs: preview::Costs::default(),
+            preview: None,
+            forced_factor: None,
             cache: gpu_cache,
         };
         // The buffer budget goes to the lights that would cost most to render again whenever
@@ -204,6 +243,7 @@ impl Scheduler {
         }
         gpu::warm(ctx, &rig.lights.iter().collect::<Vec<_>>())?;
         s.frame_pipelines.warm(ctx)?;
+        s.set_frame_budget(ctx, options.frame_budget_ms)?;
         tracing::debug!(lights = rig.lights.len(), slice = s.submit_slice, "scheduler: lights uploaded, first frame next");
         // One settled frame warms the reduce and display pipelines too.
         s.settle(ctx)?;
@@ -259,7 +299,7 @@ impl Scheduler {
         let version = self.bump();
         let (uid, rank) = (self.next_uid, sum_tree::rank(&light.name));
         self.next_uid += 1;
-        self.slots.push(Slot { light, links, gpu, out, uid, rank, version, rendered: None });
+        self.slots.push(Slot { light, links, gpu, out, uid, rank, version, rendered: None, full_ms: None });
         self.shape_stale = true;
         Ok(())
     }
@@ -292,6 +332,92 @@ impl Scheduler {
     /// How many lights have a buffer of their own (the rest are folded).
     pub fn persistent_lights(&self) -> usize {
         self.slots.iter().filter(|s| s.out.is_some()).count()
+    }
+
+    /// Sets the frame budget in ms (None or a non-positive value: off). With a budget, a frame
+    /// dragging one light that would take longer renders that light at reduced resolution
+    /// ([`crate::preview`]); the settle is always full quality. Setting one warms the preview's
+    /// pipelines for the rig's lights.
+    pub fn set_frame_budget(&mut self, ctx: &Context, budget_ms: Option<f64>) -> Result<()> {
+        let budget_ms = budget_ms.filter(|ms| ms.is_finite() && *ms > 0.0);
+        if budget_ms.is_some() && self.preview.is_none() {
+            gpu::warm_reduced(ctx, &self.slots.iter().map(|s| &s.light).collect::<Vec<_>>())?;
+            let low = preview::low_buffer(ctx, self.width(), self.height())?;
+            let pipeline = ctx.pipeline(&preview::UPSAMPLE, &())?;
+            self.preview = Some((low, pipeline));
+            self.measure_pass(ctx)?;
+        }
+        self.frame_budget_ms = budget_ms;
+        Ok(())
+    }
+
+    /// With a frame budget set, previews every drag frame at `factor` (one of
+    /// [`preview::FACTORS`]; 1: never) instead of choosing from measured costs: for tests and
+    /// benchmarks that need a known factor. None: choose again.
+    pub fn force_preview_factor(&mut self, factor: Option<u32>) -> Result<()> {
+        if let Some(f) = factor.filter(|f| *f != 1 && !preview::FACTORS.contains(f)) {
+            return Err(Error::InvalidOption(format!("preview factor {f}: expected 1 or one of {:?}", preview::FACTORS)));
+        }
+        self.forced_factor = factor;
+        Ok(())
+    }
+
+    /// The frame budget in ms, if any.
+    pub fn frame_budget(&self) -> Option<f64> {
+        self.frame_budget_ms
+    }
+
+    /// Runs the upsample pass once over this cache (into a scratch frame): pays lavapipe's JIT
+    /// and measures the pass for [`preview::choose_factor`].
+    fn measure_pass(&mut self, ctx: &Context) -> Result<()> {
+        let frame = Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?;
+        let (low, pipeline) = self.preview.as_ref().expect("preview made");
+        let push = self.upsample_push(preview::FACTORS[0], 0, 1.0, false);
+        let bindings = self.upsample_bindings(low, &frame);
+        let t = std::time::Instant::now();
+        let times = ctx.submit(&[Dispatch::new(pipeline, &bindings, self.width(), self.height()).push(&push)])?;
+        let ms = times.map_or(t.elapsed().as_secs_f64() * 1e3, |t| t[0] as f64 / 1e6);
+        self.costs.pass_ms = Some(ms);
+        Ok(())
+    }
+
+    fn upsample_push(&self, factor: u32, display_flags: u32, scale: f32, kr: bool) -> preview::UpsamplePush {
+        let mut flags = 0;
+        if self.cache.has_fragments() {
+            flags |= preview::FLAG_FRAGMENTS;
+        }
+        if display_flags & frame::FLAG_SRGB != 0 {
+            flags |= preview::FLAG_SRGB;
+        }
+        if display_flags & frame::FLAG_HALF != 0 {
+            flags |= preview::FLAG_HALF;
+        }
+        if display_flags & frame::FLAG_STRAIGHT != 0 {
+            flags |= preview::FLAG_STRAIGHT;
+        }
+        if kr {
+            flags |= preview::FLAG_SPECULAR_KR;
+        }
+        preview::UpsamplePush { width: self.width(), height: self.height(), slots: self.cache.slots() as u32, factor, flags, scale }
+    }
+
+    fn upsample_bindings<'a>(&'a self, low: &'a Buffer, frame: &'a Buffer) -> [&'a Buffer; 11] {
+        let c = &self.cache;
+        [low, c.n(), c.kd(), c.ks(), c.kr(), c.misc(), c.ids(), c.next(), &self.cold, frame, &self.pixels_out]
+    }
+
+    /// The frame budget's estimate of light `index`'s full-resolution kernel, ms: its own last
+    /// times, else the measured lights' mean per unit of [`render_cost`] times its cost.
+    fn full_ms(&self, index: usize) -> Option<f64> {
+        if let Some(ms) = self.slots[index].full_ms {
+            return Some(ms);
+        }
+        let (ms, cost) = self
+            .slots
+            .iter()
+            .filter_map(|s| s.full_ms.map(|m| (m, render_cost(&s.light) as f64)))
+            .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+        (cost > 0.0).then(|| ms / cost * render_cost(&self.slots[index].light) as f64)
     }
 
     pub fn width(&self) -> u32 {
@@ -334,6 +460,9 @@ impl Scheduler {
         self.check_index(index)?;
         let before = self.active_set();
         gpu::warm(ctx, &[&light])?;
+        if self.preview.is_some() {
+            gpu::warm_reduced(ctx, &[&light])?;
+        }
         let slot = &mut self.slots[index];
         let links = if (&light.linking, &light.link_names) == (&slot.light.linking, &slot.light.link_names) {
             slot.links.clone()
@@ -377,6 +506,9 @@ impl Scheduler {
     /// Appends a light (it joins the canonical order at the end).
     pub fn add_light(&mut self, ctx: &Context, light: Light) -> Result<usize> {
         gpu::warm(ctx, &[&light])?;
+        if self.preview.is_some() {
+            gpu::warm_reduced(ctx, &[&light])?;
+        }
         self.push_slot(ctx, light, true)?;
         self.cold_for = None;
         self.state = FrameState::Stale;
@@ -461,8 +593,17 @@ impl Scheduler {
     /// the frame's last reduction step (one submission, one fence wait). Returns
     /// width*height*4 bytes (RGBA8) or *8 (RGBA16F, little-endian halves).
     pub fn render_pixels(&mut self, ctx: &Context, exposure: f32, format: PixelFormat) -> Result<(Vec<u8>, FrameReport)> {
+        let t = std::time::Instant::now();
         let report = self.render_with(ctx, Some(frame::display_flags(exposure, format)))?;
-        self.pixels_after(ctx, report, exposure, format)
+        let out = self.pixels_after(ctx, report, exposure, format)?;
+        // A drag frame (one light kernel, whole or reduced): what it cost besides the GPU.
+        let r = &out.1;
+        if let (Some(_), false, 1, Some(gl)) = (self.frame_budget_ms, r.settled, r.lights_dispatched, r.gpu_ns_lights) {
+            let gpu = (gl + r.gpu_ns_reduce.unwrap_or(0)) as f64 / 1e6;
+            let rest = (t.elapsed().as_secs_f64() * 1e3 - gpu).max(0.0);
+            self.costs.overhead_ms = preview::mean(Some(self.costs.overhead_ms), rest);
+        }
+        Ok(out)
     }
 
     /// [`Scheduler::settle`] with the display pixels, as [`Scheduler::render_pixels`].
@@ -496,6 +637,48 @@ impl Scheduler {
         let hot: Vec<usize> = self.hot.iter().copied().filter(|&i| active[i]).collect();
         // The edit path of one light being dragged: its kernel adds the cold sum and writes the
         // display pixels itself (light.comp, FUSE), one dispatch for the whole frame.
+        if let (Some((flags, scale)), [h]) = (display, hot.as_slice()) {
+            let slot = &self.slots[*h];
+            let factor = match (self.frame_budget_ms, self.full_ms(*h)) {
+                (Some(_), _) if slot.out.is_some() && slot.rendered != Some(slot.version) && self.forced_factor.is_some() => {
+                    self.forced_factor.unwrap()
+                }
+                (Some(budget), Some(ms)) if slot.out.is_some() && slot.rendered != Some(slot.version) => {
+                    preview::choose_factor(budget, ms, &self.costs)
+                }
+                _ => 1,
+            };
+            if factor > 1 {
+                let h = *h;
+                let mut report = FrameReport::default();
+                if rebuild {
+                    // The cold sum first (an artist grabbed this light): then the preview.
+                    let mut plan = Planner::new(self, &eval);
+                    let mut cover = Vec::new();
+                    for &item in &self.shape.top {
+                        plan.cover(item, &mut cover);
+                    }
+                    plan.sum(Target::Cold, Start::Ke, &cover, false);
+                    let plan = plan.finish();
+                    report = self.run(ctx, plan, None)?;
+                    self.cold_for = Some(self.hot.clone());
+                    report.cold_rebuilt = true;
+                }
+                let r = self.run_reduced(ctx, h, factor, flags, scale)?;
+                self.state = FrameState::Interactive;
+                let ns = |a: Option<u64>, b: Option<u64>| if rebuild { a.zip(b).map(|(a, b)| a + b) } else { b };
+                return Ok(FrameReport {
+                    lights_dispatched: report.lights_dispatched + r.lights_dispatched,
+                    buffers_summed: report.buffers_summed + r.buffers_summed,
+                    reduce_dispatches: report.reduce_dispatches,
+                    nodes_summed: report.nodes_summed,
+                    cold_rebuilt: rebuild,
+                    gpu_ns_lights: ns(report.gpu_ns_lights, r.gpu_ns_lights),
+                    gpu_ns_reduce: ns(report.gpu_ns_reduce, r.gpu_ns_reduce),
+                    ..r
+                });
+            }
+        }
         if let (Some((flags, scale)), false, [h]) = (display, rebuild, hot.as_slice()) {
             let slot = &self.slots[*h];
             if slot.out.is_some() && slot.rendered != Some(slot.version) {
@@ -667,19 +850,20 @@ impl Scheduler {
         let light_push: Vec<_> = light_jobs.iter().map(|&(i, _)| slots[i].gpu.push(&self.cache)).collect();
 
         let mut dispatches: Vec<Dispatch> = Vec::with_capacity(light_jobs.len() + steps.len());
-        let mut is_light: Vec<bool> = Vec::new();
+        // Per dispatch: the light it renders (None: a reduce step).
+        let mut light_of: Vec<Option<usize>> = Vec::new();
         let light_dispatch = |k: usize| Dispatch::new(&pipelines[k], &light_bindings[k], w, h).push(&light_push[k]);
-        for k in 0..first_jobs {
+        for (k, job) in light_jobs.iter().enumerate().take(first_jobs) {
             dispatches.push(light_dispatch(k));
-            is_light.push(true);
+            light_of.push(Some(job.0));
         }
         for ((bindings, push, count), &(first, end)) in steps.iter().zip(&step_jobs) {
-            for k in first..end {
+            for (k, job) in light_jobs.iter().enumerate().take(end).skip(first) {
                 dispatches.push(light_dispatch(k));
-                is_light.push(true);
+                light_of.push(Some(job.0));
             }
             dispatches.push(Dispatch::new(self.frame_pipelines.reduce(*count), bindings, w, h).push(push));
-            is_light.push(false);
+            light_of.push(None);
         }
         let times = if self.submit_slice == 0 {
             ctx.submit(&dispatches)
@@ -725,8 +909,13 @@ impl Scheduler {
             }
         };
         if let Some(t) = times {
-            report.gpu_ns_lights = Some(t.iter().zip(&is_light).filter(|(_, &l)| l).map(|(t, _)| t).sum());
-            report.gpu_ns_reduce = Some(t.iter().zip(&is_light).filter(|(_, &l)| !l).map(|(t, _)| t).sum());
+            report.gpu_ns_lights = Some(t.iter().zip(&light_of).filter(|(_, l)| l.is_some()).map(|(t, _)| t).sum());
+            report.gpu_ns_reduce = Some(t.iter().zip(&light_of).filter(|(_, l)| l.is_none()).map(|(t, _)| t).sum());
+            for (t, l) in t.iter().zip(&light_of) {
+                if let Some(i) = *l {
+                    self.slots[i].full_ms = Some(preview::mean(self.slots[i].full_ms, *t as f64 / 1e6));
+                }
+            }
         }
         for &i in &plan.render {
             self.slots[i].rendered = Some(self.slots[i].version);
@@ -754,13 +943,59 @@ impl Scheduler {
             push.flags |= gpu::FLAG_FUSE_STRAIGHT;
         }
         push.display_scale = scale;
+        let t = std::time::Instant::now();
         let times = ctx.submit(&[Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)])?;
+        let ms = times.as_ref().map_or(t.elapsed().as_secs_f64() * 1e3, |t| t[0] as f64 / 1e6);
+        self.slots[index].full_ms = Some(preview::mean(self.slots[index].full_ms, ms));
         self.slots[index].rendered = Some(self.slots[index].version);
         Ok(FrameReport {
             lights_dispatched: 1,
             buffers_summed: 1,
             displayed: true,
             gpu_ns_lights: times.map(|t| t[0]),
+            ..Default::default()
+        })
+    }
+
+    /// Two dispatches: light `index` at 1/`factor` resolution into the preview's low planes,
+    /// then the upsample pass writing frame = cold + the upsampled light and the display pixels.
+    /// The light's own buffer is left as it was and the light stays dirty: the settle renders
+    /// it at full resolution.
+    fn run_reduced(&mut self, ctx: &Context, index: usize, factor: u32, display_flags: u32, scale: f32) -> Result<FrameReport> {
+        let slot = &self.slots[index];
+        let pipeline = slot.gpu.reduced_pipeline(ctx)?;
+        let (low, upsample) = self.preview.as_ref().expect("a frame budget makes the preview");
+        let bindings = slot.gpu.bindings(&self.cache, low);
+        let push = slot.gpu.reduced_push(&self.cache, factor);
+        let kr = slot.light.kind == crate::light::LightType::Dome;
+        let up_push = self.upsample_push(factor, display_flags, scale, kr);
+        let up_bindings = self.upsample_bindings(low, &self.frame);
+        let (w, h) = (self.width(), self.height());
+        let t = std::time::Instant::now();
+        let times = ctx.submit(&[
+            Dispatch::new(&pipeline, &bindings, w.div_ceil(factor), h.div_ceil(factor)).push(&push),
+            Dispatch::new(upsample, &up_bindings, w, h).push(&up_push),
+        ])?;
+        let wall = t.elapsed().as_secs_f64() * 1e3;
+        let ff = (factor * factor) as f64;
+        match &times {
+            Some(t) => {
+                let (light_ms, pass_ms) = (t[0] as f64 / 1e6, t[1] as f64 / 1e6);
+                self.slots[index].full_ms = Some(preview::mean(self.slots[index].full_ms, light_ms * ff));
+                self.costs.pass_ms = Some(preview::mean(self.costs.pass_ms, pass_ms));
+            }
+            None => {
+                let light_ms = self.slots[index].full_ms.unwrap_or(0.0) / ff;
+                self.costs.pass_ms = Some(preview::mean(self.costs.pass_ms, (wall - light_ms).max(0.0)));
+            }
+        }
+        Ok(FrameReport {
+            lights_dispatched: 1,
+            buffers_summed: 1,
+            displayed: true,
+            gpu_ns_lights: times.as_ref().map(|t| t[0]),
+            gpu_ns_reduce: times.as_ref().map(|t| t[1]),
+            reduced: Some(Reduction { light: index, factor }),
             ..Default::default()
         })
     }

@@ -442,7 +442,7 @@ fn a_scheduler_built_in_slices_within_a_budget_gives_the_batch_bits_and_stops_wh
     // Room for 5 of the 12 lights' buffers; the first frame in slices of 4 dispatches.
     let budget = 5 * Scheduler::light_bytes(c.width, c.height);
     let abort = Arc::new(AtomicBool::new(false));
-    let options = BuildOptions { budget: Some(budget), build_slice: 4, abort: Some(abort.clone()) };
+    let options = BuildOptions { budget: Some(budget), build_slice: 4, abort: Some(abort.clone()), ..Default::default() };
     let mut s = Scheduler::build(&ctx, &c, &r, options.clone()).unwrap();
     assert_eq!(s.persistent_lights(), 5);
     assert_eq!(bits(&s.read_frame().unwrap()), bits(&whole), "sliced and folded: the same bits");

@@ -60,6 +60,10 @@ crate::spec_constants! {
         /// 1: the dispatch also adds the cold sum and writes the frame and display pixels
         /// (a single hot light; see light.comp).
         pub fuse: u32,
+        #[id = 3]
+        /// 1: the frame-budget preview, a 1/f-resolution grid of unit-material irradiance
+        /// ([`crate::preview`], light.comp REDUCED).
+        pub reduced: u32,
     }
 }
 
@@ -67,7 +71,7 @@ impl LightSpec {
     /// The specialization a light runs with: its components that its type has (for a valid
     /// light, all of [`Light::components`]).
     pub fn of(light: &Light) -> Self {
-        LightSpec { light_type: light.kind.code(), components: light.components() & allowed_components(light.kind), fuse: 0 }
+        LightSpec { light_type: light.kind.code(), components: light.components() & allowed_components(light.kind), fuse: 0, reduced: 0 }
     }
 }
 
@@ -420,6 +424,19 @@ impl GpuLight {
         light_pipeline(ctx, LightSpec { fuse: 1, ..self.spec })
     }
 
+    /// This light's cached pipeline of the reduced-resolution preview ([`crate::preview`]).
+    pub fn reduced_pipeline(&self, ctx: &Context) -> Result<Arc<Pipeline>> {
+        light_pipeline(ctx, LightSpec { reduced: 1, ..self.spec })
+    }
+
+    /// The push constants of the reduced preview at factor `f` (>= 2): the grid is
+    /// ceil(width / f) x ceil(height / f), the output's planes that many values apart.
+    pub fn reduced_push(&self, cache: &GpuCache, f: u32) -> LightPush {
+        let p = self.push(cache);
+        let (lw, lh) = (cache.width.div_ceil(f), cache.height.div_ceil(f));
+        LightPush { pixels: lw * lh, flags: p.flags | (f << 16), ..p }
+    }
+
     /// Bindings of the fused variant: also reads `cold` (3 * pixels floats) and writes
     /// `frame` = cold + this light and the display `pixels`.
     pub fn fused_bindings<'a>(
@@ -614,7 +631,17 @@ pub fn render_light(ctx: &Context, cache: &GpuCache, light: &GpuLight, out: &Buf
 /// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline`]).
 pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
     // Both variants of each: the fused one serves the edit path of a single hot light.
-    let specs: BTreeSet<LightSpec> = lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect();
+    warm_specs(ctx, lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect())
+}
+
+/// [`warm`] for the reduced-resolution preview variant of each light ([`crate::preview`]): a
+/// scheduler with a frame budget warms these too, so that the first reduced frame of a drag
+/// does not pay lavapipe's JIT.
+pub fn warm_reduced(ctx: &Context, lights: &[&Light]) -> Result<usize> {
+    warm_specs(ctx, lights.iter().map(|l| LightSpec { reduced: 1, ..LightSpec::of(l) }).collect())
+}
+
+fn warm_specs(ctx: &Context, specs: BTreeSet<LightSpec>) -> Result<usize> {
     let mut new = Vec::new();
     for spec in specs {
         let before = ctx.cached_pipelines();

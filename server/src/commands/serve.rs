@@ -71,6 +71,12 @@ pub struct Args {
     /// a stopped or killed server resume when it starts again.
     #[arg(long)]
     pub jobs_dir: Option<PathBuf>,
+    /// While a light moves, a frame that would take longer than this many ms renders that light
+    /// at reduced resolution, refined to full quality when it rests (0: off; a session may ask
+    /// for its own). Default: 33 on a CPU Vulkan device, off on a GPU (RELIT_FRAME_BUDGET_MS
+    /// overrides the default).
+    #[arg(long, value_name = "MS")]
+    pub frame_budget_ms: Option<f64>,
 }
 
 /// A count flag that must be at least 1.
@@ -109,7 +115,14 @@ fn limits(args: &Args, ctx: &Context) -> Result<Limits, CliError> {
         None if cpu => physical_memory().map_or(8 << 30, |m| m / 2),
         None => ctx.device_local_bytes(),
     };
+    let frame_budget_ms = match args.frame_budget_ms {
+        None => relit_compute::scheduler::default_frame_budget(ctx),
+        Some(0.0) => None,
+        Some(ms) if ms.is_finite() && ms > 0.0 && ms <= 10_000.0 => Some(ms),
+        Some(ms) => return Err(CliError::usage(format!("--frame-budget-ms {ms}: expected 0 (off) or 1 to 10000 ms"))),
+    };
     Ok(Limits {
+        frame_budget_ms,
         max_connections: at_least_one("--max-connections", args.max_connections)?,
         max_pending: at_least_one("--max-pending", args.max_pending)?,
         handshake: seconds("--handshake-timeout", args.handshake_timeout)?,
@@ -200,6 +213,7 @@ pub fn run_cmd(args: Args) -> CliResult {
             max_lights = limits.max_lights,
             memory_budget = %relit_server::service::budget::bytes(limits.memory),
             max_sessions = limits.max_sessions,
+            frame_budget_ms = ?limits.frame_budget_ms,
             "serving"
         );
         let config = Arc::new(Config::new(root, tokens, limits, ctx, Some(Arc::new(jobs)), activity));

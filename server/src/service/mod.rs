@@ -60,6 +60,8 @@ pub struct Limits {
     pub max_delta_fields: usize,
     /// Bytes of memory all sessions together may reserve.
     pub memory: u64,
+    /// Sessions' frame budget in ms unless they ask otherwise (None: off).
+    pub frame_budget_ms: Option<f64>,
 }
 
 impl Default for Limits {
@@ -78,6 +80,7 @@ impl Default for Limits {
             max_rig_bytes: 16 << 20,
             max_delta_fields: 128,
             memory: 8 << 30,
+            frame_budget_ms: None,
         }
     }
 }

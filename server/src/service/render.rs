@@ -117,6 +117,8 @@ struct State {
     /// What the session's memory is reserved by: the cache (from OpenSession) and the rig's
     /// scheduler. Dropped with the thread's state, after the GPU state itself.
     rig_memory: Option<Reservation>,
+    /// The session's frame budget in ms (None: off).
+    frame_budget_ms: Option<f64>,
     _held: Vec<Held>,
 }
 
@@ -137,6 +139,7 @@ impl RenderThread {
         cache: Arc<Cache>,
         geometry: Option<Arc<ShadowGeometry>>,
         held: Vec<Held>,
+        frame_budget_ms: Option<f64>,
         span: tracing::Span,
     ) -> std::io::Result<RenderThread> {
         let (tx, rx) = mpsc::channel::<Command>();
@@ -156,6 +159,7 @@ impl RenderThread {
             last_push: None,
             abort: abort.clone(),
             rig_memory: None,
+            frame_budget_ms,
             _held: held,
         };
         let thread = std::thread::Builder::new().name("relit-session".into()).spawn(move || {
@@ -213,6 +217,7 @@ impl State {
                     budget: Some(memory.bytes().saturating_sub(fixed)),
                     build_slice: BUILD_SLICE,
                     abort: Some(self.abort.clone()),
+                    frame_budget_ms: self.frame_budget_ms,
                 };
                 let r =
                     Session::build(&self.ctx, &self.data, self.cache.clone(), &rig, self.geometry.clone(), StalePolicy::KeepLast, options);
@@ -418,6 +423,8 @@ impl State {
             settled: f.report.settled && f.shadows.iter().all(|s| matches!(s, ShadowState::Off | ShadowState::Exact { .. })),
             lights_dispatched: f.report.lights_dispatched as u32,
             device_bytes: s.scheduler().device_bytes(),
+            reduced_factor: f.report.reduced.map_or(0, |r| r.factor),
+            reduced_light: f.report.reduced.and_then(|r| s.scheduler().lights().nth(r.light)).map(|l| l.name.clone()).unwrap_or_default(),
         })
     }
 }

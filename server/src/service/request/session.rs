@@ -14,6 +14,9 @@ use crate::service::error::{Result, ServiceError};
 use crate::service::handler::{Handler, OpenSession};
 use crate::service::render::{Held, RenderThread};
 
+/// The largest frame budget a session may ask for: 10 s (more is no budget at all).
+const MAX_FRAME_BUDGET_MS: f64 = 10_000.0;
+
 static SESSIONS: AtomicU64 = AtomicU64::new(1);
 
 /// Host bytes a session on a cache of `pixels` pixels holds, `fragments` of them in all for a
@@ -47,6 +50,17 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
         "" => None,
         "demo" => Some("demo".to_string()),
         g => Some(sandbox::resolve(&root, g).map_err(ServiceError::path)?.display().to_string()),
+    };
+    let frame_budget_ms = match o.frame_budget_ms {
+        None => limits.frame_budget_ms,
+        Some(0.0) => None,
+        Some(ms) if ms.is_finite() && ms > 0.0 && ms <= MAX_FRAME_BUDGET_MS => Some(ms),
+        Some(ms) => {
+            return Err(ServiceError::bad_input(format!(
+                "frame_budget_ms {} is not 0 (off) or a number of ms in (0, {MAX_FRAME_BUDGET_MS}]",
+                crate::numbers::readable(ms)
+            )))
+        }
     };
     let (config, no_shadows, name) = (h.config.clone(), o.no_shadows, o.cache.clone());
     let (cache, data, geometry, memory) = blocking("opening the session", move || {
@@ -82,7 +96,7 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
         held.push(Held::Geometry(g));
         geometry
     });
-    let render = RenderThread::spawn(h.config.ctx.clone(), data.clone(), Arc::new(cache), traced, held, span)
+    let render = RenderThread::spawn(h.config.ctx.clone(), data.clone(), Arc::new(cache), traced, held, frame_budget_ms, span)
         .map_err(|e| ServiceError::internal(format!("starting the session's render thread: {e}")))?;
     h.sessions.insert(session, OpenSession { render, data, lights: Vec::new(), light_groups: Vec::new(), rigged: false, forwarder: None });
     info!(session, cache = %o.cache, size = %format!("{w}x{hgt}"), shadows, "session opened");

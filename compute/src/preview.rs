@@ -1,0 +1,133 @@
+//! The frame budget (issue 15, Lpics' "disable low-priority work to hold the frame rate"): while a
+//! single light is dragged, a frame that would take longer than the budget renders that light at
+//! 1/f resolution instead (light.comp, REDUCED) and brings it back to full resolution guided by
+//! the cache (upsample.comp: joint bilateral upsampling by object id, normal and depth, with the
+//! materials multiplied back per pixel so textures stay sharp). The frame says so
+//! ([`crate::scheduler::FrameReport::reduced`]); when the light rests the settle renders it at
+//! full quality (the reduced preview is never kept as the light's contribution).
+//!
+//! The factor is chosen per frame from measured costs: the light's last full-resolution kernel
+//! time (GPU timestamps, else the frame's wall time), the upsample pass's, and what the frame
+//! costs besides (submission, reading the pixels back), each a running mean.
+use crate::buffer::Buffer;
+use crate::kernel::Kernel;
+use crate::kernels;
+use crate::pod::Pod;
+
+/// light.comp's REDUCED planes: diffuse RGB, specular RGB, coverage.
+pub const LOW_PLANES: usize = 7;
+
+/// Reduction factors tried, in order: the first whose predicted frame fits the budget is used,
+/// else the last.
+pub const FACTORS: [u32; 5] = [2, 3, 4, 6, 8];
+
+/// The low planes, the cache's N, Kd, Ks, Kr, misc, ids and slot links, the cold sum, the frame
+/// and the display pixels.
+pub const UPSAMPLE: Kernel = Kernel::new(kernels::UPSAMPLE, 11, size_of::<UpsamplePush>() as u32);
+
+pub const FLAG_FRAGMENTS: u32 = 1;
+pub const FLAG_SRGB: u32 = 2;
+pub const FLAG_HALF: u32 = 4;
+pub const FLAG_STRAIGHT: u32 = 8;
+/// The light's specular term is a reflection weighted by Kr (a dome), not Ks.
+pub const FLAG_SPECULAR_KR: u32 = 16;
+
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default)]
+pub struct UpsamplePush {
+    pub width: u32,
+    pub height: u32,
+    pub slots: u32,
+    pub factor: u32,
+    pub flags: u32,
+    pub scale: f32,
+}
+// SAFETY: 5 x u32 + f32, no padding.
+unsafe impl Pod for UpsamplePush {}
+
+/// Values of the low grid at factor `f` over a `width` x `height` image, per plane.
+pub fn low_pixels(width: u32, height: u32, f: u32) -> usize {
+    width.div_ceil(f) as usize * height.div_ceil(f) as usize
+}
+
+/// A buffer big enough for the low planes at any factor in [`FACTORS`].
+pub fn low_buffer(ctx: &crate::Context, width: u32, height: u32) -> crate::Result<Buffer> {
+    Buffer::zeroed::<f32>(ctx, LOW_PLANES * low_pixels(width, height, FACTORS[0]))
+}
+
+/// Running means of what a dragged frame costs, in ms.
+#[derive(Clone, Debug)]
+pub struct Costs {
+    /// The full-resolution upsample pass (cold + upsampled light + display).
+    pub pass_ms: Option<f64>,
+    /// A frame's wall time besides its GPU work: submission, fence, reading the pixels.
+    pub overhead_ms: f64,
+}
+
+impl Default for Costs {
+    fn default() -> Self {
+        Costs { pass_ms: None, overhead_ms: 0.0 }
+    }
+}
+
+/// Half the old mean, half the new value: follows a cost that changes during a drag (a cone
+/// widening) within a few frames, and damps one slow frame on a shared machine.
+pub fn mean(old: Option<f64>, new: f64) -> f64 {
+    match old {
+        Some(o) => 0.5 * o + 0.5 * new,
+        None => new,
+    }
+}
+
+/// The reduction factor for a frame: 1 when the light at full resolution (`light_ms`, its
+/// kernel with the cold sum and the display fused) fits `budget_ms` with the overhead, else the
+/// first of [`FACTORS`] whose light kernel (about 1/f^2 of the full one) plus the upsample pass
+/// fits, else the largest. Without a measured pass the pass is taken to cost as much as the light
+/// at factor 2 (it reads about as much per pixel as a simple light).
+pub fn choose_factor(budget_ms: f64, light_ms: f64, costs: &Costs) -> u32 {
+    if light_ms + costs.overhead_ms <= budget_ms {
+        return 1;
+    }
+    let pass = costs.pass_ms.unwrap_or(light_ms / 4.0);
+    for f in FACTORS {
+        let ff = (f * f) as f64;
+        if light_ms / ff + pass + costs.overhead_ms <= budget_ms {
+            return f;
+        }
+    }
+    *FACTORS.last().unwrap()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_light_within_the_budget_is_not_reduced() {
+        let c = Costs { pass_ms: Some(5.0), overhead_ms: 3.0 };
+        assert_eq!(choose_factor(33.0, 30.0, &c), 1);
+        assert_eq!(choose_factor(33.0, 30.1, &c), 2);
+    }
+
+    #[test]
+    fn the_smallest_factor_that_fits_is_chosen() {
+        // 120 ms at full size, a 10 ms pass and 3 ms overhead: f = 2 predicts 43 ms, f = 3 26.3 ms.
+        let c = Costs { pass_ms: Some(10.0), overhead_ms: 3.0 };
+        assert_eq!(choose_factor(33.0, 120.0, &c), 3);
+        // Nothing fits: the largest factor.
+        assert_eq!(choose_factor(5.0, 120.0, &c), 8);
+    }
+
+    #[test]
+    fn low_grids_round_up() {
+        assert_eq!(low_pixels(720, 301, 2), 360 * 151);
+        assert_eq!(low_pixels(1, 1, 8), 1);
+        assert_eq!(low_pixels(1920, 1080, 3), 640 * 360);
+    }
+
+    #[test]
+    fn means_follow_new_values() {
+        assert_eq!(mean(None, 4.0), 4.0);
+        assert_eq!(mean(Some(4.0), 8.0), 6.0);
+    }
+}

@@ -1,0 +1,193 @@
+//! The frame budget's reduced-resolution preview (compute/src/preview.rs) on lavapipe: a dragged
+//! light over the budget is shaded at 1/f resolution and upsampled guided by the cache; the
+//! frame says so; textures and silhouettes survive the upsampling; the settle is full quality,
+//! bit-identical to a batch render.
+mod common;
+#[path = "common/light_scenes.rs"]
+mod light_scenes;
+
+use relit_compute::frame::PixelFormat;
+use relit_compute::light::model::{Falloff, Linking};
+use relit_compute::light::{CacheData, Light, Rig};
+use relit_compute::scheduler::{render_batch, Reduction, Scheduler};
+
+use light_scenes::{ID_LEFT, ID_RIGHT, ID_SPHERE};
+
+/// 160 x 120: samples 2 to 8 pixels apart still cover the sphere (radius 20 pixels) well.
+const W: u32 = 160;
+const H: u32 = 120;
+
+fn cache() -> CacheData {
+    light_scenes::scene(W, H, 5)
+}
+
+/// A broad omni light with a gentle falloff: its irradiance is smooth on each surface.
+fn soft_light() -> Light {
+    let mut l = light_scenes::omni();
+    l.name = "key".into();
+    l.position = [-1.0, 2.0, 5.0];
+    l.falloff = Some(Falloff { falloff: 1.0, ..Falloff::default() });
+    l
+}
+
+fn rig(key: Light) -> Rig {
+    let mut fill = light_scenes::spot();
+    fill.name = "fill".into();
+    Rig { light_groups: Vec::new(), lights: vec![fill, key] }
+}
+
+fn moved(l: &Light, dx: f32) -> Light {
+    let mut l = l.clone();
+    l.position[0] += dx;
+    l
+}
+
+fn bits(v: &[f32]) -> Vec<u32> {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// The HDR frame after dragging `key` by `dx` (light 1 of [`rig`]): previewed at `factor`
+/// (None: no budget, full resolution), with the frame's report.
+fn drag_frame(cache: &CacheData, key: &Light, dx: f32, factor: Option<u32>) -> (Vec<f32>, Option<Reduction>) {
+    let ctx = common::context();
+    let r = rig(key.clone());
+    let mut s = Scheduler::new(&ctx, cache, &r).unwrap();
+    if let Some(f) = factor {
+        s.set_frame_budget(&ctx, Some(1.0)).unwrap();
+        s.force_preview_factor(Some(f)).unwrap();
+    }
+    s.set_light(&ctx, 1, moved(key, dx)).unwrap();
+    let (_, report) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+    (s.read_frame().unwrap(), report.reduced)
+}
+
+/// Pixel i's value in plane k of a planar-RGB frame of `n` pixels.
+fn at(frame: &[f32], n: usize, k: usize, i: usize) -> f32 {
+    frame[k * n + i]
+}
+
+#[test]
+fn a_drag_over_the_budget_is_previewed_and_says_so_and_the_settle_is_exact() {
+    let ctx = common::context();
+    for cache in [cache(), common::with_fragments(&cache())] {
+        let r = rig(soft_light());
+        let mut s = Scheduler::new(&ctx, &cache, &r).unwrap();
+        // 0.001 ms: no frame fits, so every drag frame is previewed at the largest factor.
+        s.set_frame_budget(&ctx, Some(0.001)).unwrap();
+        let mut key = soft_light();
+        for step in 0..4 {
+            key = moved(&key, 0.1);
+            s.set_light(&ctx, 1, key.clone()).unwrap();
+            let (_, report) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+            let want = Reduction { light: 1, factor: *relit_compute::preview::FACTORS.last().unwrap() };
+            assert_eq!(report.reduced, Some(want), "drag frame {step}");
+            assert!(!report.settled);
+        }
+        let (_, report) = s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+        assert_eq!(report.reduced, None, "the settle is full quality");
+        assert!(report.settled);
+        let batch = render_batch(&ctx, &cache, &Rig { light_groups: Vec::new(), lights: vec![r.lights[0].clone(), key] }).unwrap();
+        assert_eq!(bits(&s.read_frame().unwrap()), bits(&batch), "settled frame after previews (fragments: {})", cache.has_fragments());
+    }
+}
+
+#[test]
+fn a_budget_every_frame_fits_changes_nothing() {
+    let ctx = common::context();
+    let cache = cache();
+    let r = rig(soft_light());
+    let mut plain = Scheduler::new(&ctx, &cache, &r).unwrap();
+    let mut budgeted = Scheduler::new(&ctx, &cache, &r).unwrap();
+    budgeted.set_frame_budget(&ctx, Some(1e6)).unwrap();
+    for step in 1..4 {
+        let l = moved(&soft_light(), 0.2 * step as f32);
+        plain.set_light(&ctx, 1, l.clone()).unwrap();
+        budgeted.set_light(&ctx, 1, l).unwrap();
+        let (a, _) = plain.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+        let (b, report) = budgeted.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+        assert_eq!(report.reduced, None);
+        assert_eq!(a, b, "step {step}");
+    }
+}
+
+/// Textures come back sharp: the preview multiplies each pixel's own Kd back in. The test cache's
+/// Kd is random per pixel in [0.2, 0.8], so upsampling the lit colour itself (what a plain
+/// resize would do) is off by up to 4x at single pixels.
+#[test]
+fn the_preview_keeps_per_pixel_textures() {
+    let cache = cache();
+    let n = cache.pixels();
+    let mut key = soft_light();
+    key.specular = 0.0; // roughness is random per pixel too: GGX would make its own texture
+    let (full, _) = drag_frame(&cache, &key, 0.3, None);
+    for f in [2u32, 4] {
+        let (preview, reduced) = drag_frame(&cache, &key, 0.3, Some(f));
+        assert_eq!(reduced, Some(Reduction { light: 1, factor: f }));
+        let peak = full.iter().fold(0.0f32, |m, v| m.max(*v));
+        let (mut worst, mut naive_worst) = (0.0f32, 0.0f32);
+        for y in 0..H {
+            for x in 4..W {
+                let i = (y * W + x) as usize;
+                // Where a sample f pixels away sits on another surface the guide says so; the
+                // irradiance within one surface changes little over f pixels.
+                for k in 0..3 {
+                    let (want, got) = (at(&full, n, k, i), at(&preview, n, k, i));
+                    worst = worst.max((got - want).abs() / peak);
+                    // A plain resize: the full frame at the nearest sample's pixel.
+                    let (sx, sy) = ((x / f) * f + f / 2, (y / f) * f + f / 2);
+                    let j = (sy.min(H - 1) * W + sx.min(W - 1)) as usize;
+                    naive_worst = naive_worst.max((at(&full, n, k, j) - want).abs() / peak);
+                }
+            }
+        }
+        eprintln!("factor {f}: preview off by at most {worst} of the peak, a plain resize {naive_worst}");
+        // 2% of the peak: the irradiance of a light 5 units away changes by about 1% over 4
+        // pixels (0.2 units) of the plane, and bilinear interpolation takes out most of that
+        // (measured 0.4% at factor 2, 0.7% at 4); Kd alone varies by 4x between neighbours.
+        assert!(worst <= 0.02, "factor {f}: preview off by {worst} of the peak");
+        assert!(naive_worst >= 4.0 * worst, "factor {f}: a plain resize ({naive_worst}) should be far worse than the preview ({worst})");
+    }
+}
+
+/// Silhouettes stay sharp: a light linked to the sphere alone leaves the planes exactly unlit in
+/// the preview too (the guide never takes a sphere sample for a plane pixel), and the sphere's
+/// pixels are close to the full frame up to its edge.
+#[test]
+fn the_preview_does_not_bleed_across_objects() {
+    let cache = cache();
+    let n = cache.pixels();
+    let mut key = soft_light();
+    key.specular = 0.0;
+    key.linking = Some(Linking::Include(vec![ID_SPHERE]));
+    let (full, _) = drag_frame(&cache, &key, 0.3, None);
+    let peak = full.iter().fold(0.0f32, |m, v| m.max(*v));
+    for f in [2u32, 4, 8] {
+        let (preview, _) = drag_frame(&cache, &key, 0.3, Some(f));
+        let mut worst_sphere = 0.0f32;
+        for i in 0..n {
+            if cache.a[i] == 0.0 {
+                continue;
+            }
+            for k in 0..3 {
+                let (want, got) = (at(&full, n, k, i), at(&preview, n, k, i));
+                match cache.ids[i] {
+                    ID_LEFT | ID_RIGHT => assert_eq!(got.to_bits(), want.to_bits(), "factor {f}: plane pixel {i} took light"),
+                    _ => worst_sphere = worst_sphere.max((got - want).abs() / peak),
+                }
+            }
+        }
+        eprintln!("factor {f}: sphere pixels off by at most {worst_sphere} of the peak");
+        // 4% of the peak: the sphere's irradiance follows its normal, which turns fastest near
+        // the rim, by up to ~20 degrees between samples 8 pixels apart (measured 0.4%, 0.7% and
+        // 1.3% at factors 2, 4 and 8).
+        assert!(worst_sphere <= 0.04, "factor {f}: sphere off by {worst_sphere} of the peak");
+    }
+}
+
+#[test]
+fn a_preview_factor_outside_the_list_is_refused() {
+    let ctx = common::context();
+    let mut s = Scheduler::new(&ctx, &cache(), &rig(soft_light())).unwrap();
+    let e = s.force_preview_factor(Some(5)).unwrap_err().to_string();
+    assert!(e.contains("preview factor 5"), "{e}");
+}
