@@ -6,7 +6,8 @@
 //! - applying a light delta: the old JSON round trip against `apply_delta` (CPU, `deltas.rs`);
 //! - fragment caches at 1, 4 and 16 spp: size, bake time and one edit with 100 lights
 //!   (`fragments.rs`);
-//! - grabbing another light and settling with 10 and 1000 lights (`grab.rs`).
+//! - grabbing another light and settling with 10 and 1000 lights (`grab.rs`);
+//! - a drag under a frame budget, and components switched on mid-drag (`budget.rs`).
 //!
 //! Figures only: nothing here passes or fails on time.
 use std::time::Instant;
@@ -19,6 +20,7 @@ use relit_compute::scheduler::Scheduler;
 use relit_compute::{Buffer, Context};
 use relit_engine::{BakeOptions, Scene};
 
+mod budget;
 mod deltas;
 mod fragments;
 mod grab;
@@ -148,6 +150,11 @@ fn main() {
     }
     if std::env::var("RELIT_BENCH_GRAB").map_or(true, |v| v != "0") {
         grab::run(&ctx, &bake(&scene, 720, 301));
+    }
+    if std::env::var("RELIT_BENCH_BUDGET").map_or(true, |v| v != "0") {
+        for &(w, h) in &sizes {
+            budget::run(&ctx, &bake(&scene, w, h));
+        }
     }
     if std::env::var("RELIT_BENCH_FRAGMENTS").map_or(true, |v| v != "0") {
         fragments::run(&ctx, &scene, edits);

@@ -7,7 +7,10 @@
 // One light per dispatch. LIGHT_TYPE and COMPONENTS are specialization constants: every
 // component is behind `if (HAS_X)` on a constant, so a pipeline compiled for a light carries only
 // the code of its components (the Lpics macro-preprocessor specialization, done by the driver).
-// Components a type does not allow (docs/lights.md, "Types") are compiled out as well.
+// Components a type does not allow (docs/lights.md, "Types") are compiled out as well. Three
+// more constants make variants of the same code: FUSE (the edit path's frame in one dispatch),
+// REDUCED (the frame budget's preview) and GENERAL (any light of the type, its components
+// read at run time: what renders a light while its own pipeline is not compiled yet).
 //
 // Spaces: P, N, the light frame and the camera are world space; Q is light space (origin at the
 // light, +z along the aim); p is the projection plane (spot: Q.xy / Q.z, distant: Q.xy, omni:
@@ -52,6 +55,12 @@ layout(constant_id = 2) const uint FUSE = 0u;
 // back by each full-resolution pixel's own materials. REDUCED = 0 compiles every part of this
 // away: the full-resolution kernel is unchanged by it.
 layout(constant_id = 3) const uint REDUCED = 0u;
+// GENERAL = 1: the type's general kernel, compiled with every component the type allows
+// (COMPONENTS) and taking the light's own components at run time from the flags' high half,
+// so one pipeline renders any light of the type: it stands in while a light's own
+// specialisation is not compiled yet (a component switched on during a drag), slower but with
+// the same arithmetic on every path it takes (compute/tests/general_kernel.rs).
+layout(constant_id = 4) const uint GENERAL = 0u;
 
 const uint T_SPOT = 0u;
 const uint T_OMNI = 1u;
@@ -89,17 +98,17 @@ const uint NON_DOME_TYPES = POINT_TYPES | (1u << T_RECT);
 const uint FALLOFF_TYPES = (1u << T_SPOT) | (1u << T_OMNI) | (1u << T_RECT);
 const uint ALL_TYPES = NON_DOME_TYPES | (1u << T_DOME);
 
-const bool HAS_SHAPE = (COMPONENTS & C_SHAPE) * (TYPE_BIT & PROJECTING_TYPES) != 0u;
-const bool HAS_ZRANGE = (COMPONENTS & C_ZRANGE) * (TYPE_BIT & NON_DOME_TYPES) != 0u;
-const bool HAS_FALLOFF = (COMPONENTS & C_FALLOFF) * (TYPE_BIT & FALLOFF_TYPES) != 0u;
-const bool HAS_BARNDOORS = (COMPONENTS & C_BARNDOORS) * (TYPE_BIT & PROJECTING_TYPES) != 0u;
-const bool HAS_COOKIE = (COMPONENTS & C_COOKIE) * (TYPE_BIT & PROJECTING_TYPES) != 0u;
-const bool HAS_NOISE = (COMPONENTS & C_NOISE) * (TYPE_BIT & POINT_TYPES) != 0u;
-const bool HAS_BLOCKERS = (COMPONENTS & C_BLOCKERS) * (TYPE_BIT & NON_DOME_TYPES) != 0u;
-const bool HAS_SHADOW = (COMPONENTS & C_SHADOW) * (TYPE_BIT & NON_DOME_TYPES) != 0u;
-const bool HAS_LINKING = (COMPONENTS & C_LINKING) * (TYPE_BIT & ALL_TYPES) != 0u;
-const bool HAS_SPECULAR = (COMPONENTS & C_SPECULAR) * (TYPE_BIT & ALL_TYPES) != 0u;
-const bool HAS_DIFFUSE = (COMPONENTS & C_DIFFUSE) * (TYPE_BIT & ALL_TYPES) != 0u;
+const bool SPEC_HAS_SHAPE = (COMPONENTS & C_SHAPE) * (TYPE_BIT & PROJECTING_TYPES) != 0u;
+const bool SPEC_HAS_ZRANGE = (COMPONENTS & C_ZRANGE) * (TYPE_BIT & NON_DOME_TYPES) != 0u;
+const bool SPEC_HAS_FALLOFF = (COMPONENTS & C_FALLOFF) * (TYPE_BIT & FALLOFF_TYPES) != 0u;
+const bool SPEC_HAS_BARNDOORS = (COMPONENTS & C_BARNDOORS) * (TYPE_BIT & PROJECTING_TYPES) != 0u;
+const bool SPEC_HAS_COOKIE = (COMPONENTS & C_COOKIE) * (TYPE_BIT & PROJECTING_TYPES) != 0u;
+const bool SPEC_HAS_NOISE = (COMPONENTS & C_NOISE) * (TYPE_BIT & POINT_TYPES) != 0u;
+const bool SPEC_HAS_BLOCKERS = (COMPONENTS & C_BLOCKERS) * (TYPE_BIT & NON_DOME_TYPES) != 0u;
+const bool SPEC_HAS_SHADOW = (COMPONENTS & C_SHADOW) * (TYPE_BIT & NON_DOME_TYPES) != 0u;
+const bool SPEC_HAS_LINKING = (COMPONENTS & C_LINKING) * (TYPE_BIT & ALL_TYPES) != 0u;
+const bool SPEC_HAS_SPECULAR = (COMPONENTS & C_SPECULAR) * (TYPE_BIT & ALL_TYPES) != 0u;
+const bool SPEC_HAS_DIFFUSE = (COMPONENTS & C_DIFFUSE) * (TYPE_BIT & ALL_TYPES) != 0u;
 
 layout(std430, set = 0, binding = 0) readonly buffer CacheP { float cache_p[]; };
 layout(std430, set = 0, binding = 1) readonly buffer CacheN { float cache_n[]; };
@@ -159,8 +168,27 @@ const uint FLAG_FUSE_SRGB = 2u;  // FUSE: RGBA8 pixels sRGB-encoded
 const uint FLAG_FUSE_HALF = 4u;  // FUSE: RGBA16F pixels
 const uint FLAG_FRAGMENTS = 8u;  // binding 17 holds `slots` slot links
 const uint FLAG_FUSE_STRAIGHT = 16u;  // FUSE: RGBA8 colour divided by coverage (straight alpha)
-// REDUCED: flags >> 16 is the reduction factor f (>= 2).
-const uint REDUCED_SHIFT = 16u;
+// REDUCED: bits 8-15 of the flags are the reduction factor f (>= 2).
+const uint REDUCED_SHIFT = 8u;
+// GENERAL: bits 16-26 of the flags are the light's components (the Components bits).
+const uint COMPONENTS_SHIFT = 16u;
+
+// Whether the light has component `c`: the specialisation's constant, and for the general kernel
+// also the light's own bit.
+bool on(uint c) {
+    return GENERAL == 0u || ((pc.flags >> COMPONENTS_SHIFT) & c) != 0u;
+}
+#define HAS_SHAPE (SPEC_HAS_SHAPE && on(C_SHAPE))
+#define HAS_ZRANGE (SPEC_HAS_ZRANGE && on(C_ZRANGE))
+#define HAS_FALLOFF (SPEC_HAS_FALLOFF && on(C_FALLOFF))
+#define HAS_BARNDOORS (SPEC_HAS_BARNDOORS && on(C_BARNDOORS))
+#define HAS_COOKIE (SPEC_HAS_COOKIE && on(C_COOKIE))
+#define HAS_NOISE (SPEC_HAS_NOISE && on(C_NOISE))
+#define HAS_BLOCKERS (SPEC_HAS_BLOCKERS && on(C_BLOCKERS))
+#define HAS_SHADOW (SPEC_HAS_SHADOW && on(C_SHADOW))
+#define HAS_LINKING (SPEC_HAS_LINKING && on(C_LINKING))
+#define HAS_SPECULAR (SPEC_HAS_SPECULAR && on(C_SPECULAR))
+#define HAS_DIFFUSE (SPEC_HAS_DIFFUSE && on(C_DIFFUSE))
 const bool DEMOD = REDUCED != 0u;
 // REDUCED: the diffuse and specular parts of the last shade_slot (unit materials).
 vec3 g_diffuse = vec3(0.0);
@@ -547,7 +575,7 @@ vec3 shade_slot(uint s, uint stride) {
 
 // REDUCED: one sample of the preview grid (see REDUCED), the pixel's slots front to back.
 void main_reduced() {
-    uint f = pc.flags >> REDUCED_SHIFT;
+    uint f = (pc.flags >> REDUCED_SHIFT) & 0xffu;
     uint lw = (pc.width + f - 1u) / f;
     uint lh = (pc.height + f - 1u) / f;
     uvec2 g = gl_GlobalInvocationID.xy;

@@ -128,6 +128,12 @@ impl Context {
         self.pipelines.get(kernel, constants)
     }
 
+    /// Whether [`Context::pipeline`] has created the pipeline for (`kernel`, `constants`) already
+    /// (it would not compile it again).
+    pub fn has_pipeline<S: SpecConstants>(&self, kernel: &Kernel, constants: &S) -> bool {
+        self.pipelines.contains(kernel, constants)
+    }
+
     /// Number of distinct pipelines in the cache.
     pub fn cached_pipelines(&self) -> usize {
         self.pipelines.len()

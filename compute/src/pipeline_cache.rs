@@ -117,16 +117,25 @@ impl PipelineCache {
         }
     }
 
-    /// The pipeline for (`kernel`, `constants`), created on first use.
-    pub(crate) fn get<S: SpecConstants>(&self, kernel: &Kernel, constants: &S) -> Result<Arc<Pipeline>> {
-        let entries = S::map_entries();
-        let key = Key {
+    fn key<S: SpecConstants>(kernel: &Kernel, constants: &S) -> Key {
+        Key {
             kernel: kernel.name(),
             storage_buffers: kernel.storage_buffers,
             push_constant_size: kernel.push_constant_size,
-            entries: entries.iter().map(|e| (e.constant_id, e.offset, e.size)).collect(),
+            entries: S::map_entries().iter().map(|e| (e.constant_id, e.offset, e.size)).collect(),
             spec_data: constants.bytes().to_vec(),
-        };
+        }
+    }
+
+    /// Whether the pipeline for (`kernel`, `constants`) was created already.
+    pub(crate) fn contains<S: SpecConstants>(&self, kernel: &Kernel, constants: &S) -> bool {
+        self.pipelines.lock().unwrap_or_else(PoisonError::into_inner).contains_key(&Self::key(kernel, constants))
+    }
+
+    /// The pipeline for (`kernel`, `constants`), created on first use.
+    pub(crate) fn get<S: SpecConstants>(&self, kernel: &Kernel, constants: &S) -> Result<Arc<Pipeline>> {
+        let entries = S::map_entries();
+        let key = Self::key(kernel, constants);
         // A panic while holding the lock cannot leave the map half-updated (insert is the
         // only mutation), so a poisoned lock is still usable.
         let mut pipelines = self.pipelines.lock().unwrap_or_else(PoisonError::into_inner);

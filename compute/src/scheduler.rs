@@ -31,9 +31,9 @@ use crate::context::Context;
 use crate::dispatch::Dispatch;
 use crate::error::{Error, Result};
 use crate::frame::{self, FrameDisplayPush, FramePipelines, PixelFormat, ReducePush};
-use crate::light::gpu::{self, GpuCache, GpuLight};
+use crate::light::gpu::{self, GpuCache, GpuLight, Variant};
 use crate::light::model::Linking;
-use crate::light::{CacheData, Light, Rig};
+use crate::light::{CacheData, Light, LightType, Rig};
 use crate::pipeline::Pipeline;
 use crate::preview;
 use crate::sum_tree::{self, Item, Shape};
@@ -64,6 +64,9 @@ pub struct FrameReport {
     /// Set when the frame budget made this frame render its moving light at reduced
     /// resolution ([`crate::preview`]): which light, and by what factor.
     pub reduced: Option<Reduction>,
+    /// Lights this frame rendered with their type's general kernel (live: their own pipeline
+    /// was not compiled yet; see [`BuildOptions::live`]).
+    pub general: usize,
 }
 
 /// A frame's reduced-resolution preview of one light.
@@ -93,6 +96,10 @@ struct Slot {
     rendered: Option<u64>,
     /// Running mean of its full-resolution kernel's time, ms (the frame budget's estimate).
     full_ms: Option<f64>,
+    /// Live: render with the type's general kernel until the settle (its own pipeline is not
+    /// compiled yet), and whether `out` holds a general kernel's result.
+    general: bool,
+    general_out: bool,
 }
 
 /// What the current frame buffer holds.
@@ -147,6 +154,8 @@ pub struct Scheduler {
     preview: Option<(Buffer, Arc<Pipeline>)>,
     /// [`Scheduler::force_preview_factor`].
     forced_factor: Option<u32>,
+    /// [`BuildOptions::live`].
+    live: bool,
 }
 
 /// How a scheduler is built ([`Scheduler::build`]).
@@ -163,6 +172,11 @@ pub struct BuildOptions {
     /// A frame budget in ms ([`Scheduler::set_frame_budget`]); None: every frame at full
     /// resolution.
     pub frame_budget_ms: Option<f64>,
+    /// A live session (an artist editing): a light switched to a component set whose pipeline
+    /// is not compiled yet renders at once with its type's general kernel (compiled with the
+    /// rig, for each light type in it), and its own pipeline is compiled at the settle, which
+    /// renders it with that. Without: an edit compiles what it needs first (lavapipe: 0.1-1 s).
+    pub live: bool,
 }
 
 /// The frame budget a session gets unless it asks otherwise: `RELIT_FRAME_BUDGET_MS` (a number
@@ -226,6 +240,7 @@ impl Scheduler {
             costs: preview::Costs::default(),
             preview: None,
             forced_factor: None,
+            live: options.live,
             cache: gpu_cache,
         };
         // The buffer budget goes to the lights that would cost most to render again whenever
@@ -244,6 +259,7 @@ impl Scheduler {
         gpu::warm(ctx, &rig.lights.iter().collect::<Vec<_>>())?;
         s.frame_pipelines.warm(ctx)?;
         s.set_frame_budget(ctx, options.frame_budget_ms)?;
+        s.warm_live(ctx)?;
         tracing::debug!(lights = rig.lights.len(), slice = s.submit_slice, "scheduler: lights uploaded, first frame next");
         // One settled frame warms the reduce and display pipelines too.
         s.settle(ctx)?;
@@ -299,7 +315,19 @@ impl Scheduler {
         let version = self.bump();
         let (uid, rank) = (self.next_uid, sum_tree::rank(&light.name));
         self.next_uid += 1;
-        self.slots.push(Slot { light, links, gpu, out, uid, rank, version, rendered: None, full_ms: None });
+        self.slots.push(Slot {
+            light,
+            links,
+            gpu,
+            out,
+            uid,
+            rank,
+            version,
+            rendered: None,
+            full_ms: None,
+            general: false,
+            general_out: false,
+        });
         self.shape_stale = true;
         Ok(())
     }
@@ -346,9 +374,37 @@ impl Scheduler {
             let pipeline = ctx.pipeline(&preview::UPSAMPLE, &())?;
             self.preview = Some((low, pipeline));
             self.measure_pass(ctx)?;
+            self.warm_live(ctx)?;
         }
         self.frame_budget_ms = budget_ms;
         Ok(())
+    }
+
+    /// Live: compiles the general kernels of the rig's light types (with the preview's variant
+    /// when there is a frame budget).
+    fn warm_live(&self, ctx: &Context) -> Result<()> {
+        if self.live {
+            let mut kinds: Vec<LightType> = self.slots.iter().map(|s| s.light.kind).collect();
+            kinds.sort_by_key(|k| k.code());
+            kinds.dedup();
+            gpu::warm_general(ctx, &kinds, self.preview.is_some())?;
+        }
+        Ok(())
+    }
+
+    /// Makes `light`'s pipelines ready for a frame now. Returns true when it is to render with
+    /// its type's general kernel instead (live, its own not compiled, the general one is);
+    /// otherwise its own are compiled now.
+    fn prepare(&self, ctx: &Context, light: &Light) -> Result<bool> {
+        let reduced = self.preview.is_some();
+        if self.live && !gpu::is_warm(ctx, light, reduced) && gpu::is_general_warm(ctx, light.kind, reduced) {
+            return Ok(true);
+        }
+        gpu::warm(ctx, &[light])?;
+        if reduced {
+            gpu::warm_reduced(ctx, &[light])?;
+        }
+        Ok(false)
     }
 
     /// With a frame budget set, previews every drag frame at `factor` (one of
@@ -459,10 +515,7 @@ impl Scheduler {
     pub fn set_light(&mut self, ctx: &Context, index: usize, mut light: Light) -> Result<()> {
         self.check_index(index)?;
         let before = self.active_set();
-        gpu::warm(ctx, &[&light])?;
-        if self.preview.is_some() {
-            gpu::warm_reduced(ctx, &[&light])?;
-        }
+        let general = self.prepare(ctx, &light)?;
         let slot = &mut self.slots[index];
         let links = if (&light.linking, &light.link_names) == (&slot.light.linking, &slot.light.link_names) {
             slot.links.clone()
@@ -476,6 +529,7 @@ impl Scheduler {
         }
         slot.light = light;
         slot.links = links;
+        slot.general = general;
         let v = self.bump();
         self.slots[index].version = v;
         if self.active_set() != before {
@@ -505,11 +559,9 @@ impl Scheduler {
 
     /// Appends a light (it joins the canonical order at the end).
     pub fn add_light(&mut self, ctx: &Context, light: Light) -> Result<usize> {
-        gpu::warm(ctx, &[&light])?;
-        if self.preview.is_some() {
-            gpu::warm_reduced(ctx, &[&light])?;
-        }
+        let general = self.prepare(ctx, &light)?;
         self.push_slot(ctx, light, true)?;
+        self.slots.last_mut().expect("just pushed").general = general;
         self.cold_for = None;
         self.state = FrameState::Stale;
         Ok(self.slots.len() - 1)
@@ -720,6 +772,22 @@ impl Scheduler {
         if self.state == FrameState::Settled {
             return Ok(FrameReport { settled: true, ..Default::default() });
         }
+        // Lights rendered with a general kernel get their own pipeline now, and render again
+        // with it: the settled frame is the batch render's, bit for bit.
+        for i in 0..self.slots.len() {
+            if self.slots[i].general {
+                let light = self.slots[i].light.clone();
+                gpu::warm(ctx, &[&light])?;
+                if self.preview.is_some() {
+                    gpu::warm_reduced(ctx, &[&light])?;
+                }
+                self.slots[i].general = false;
+            }
+            if self.slots[i].general_out {
+                self.slots[i].general_out = false;
+                self.slots[i].version = self.bump();
+            }
+        }
         self.reshape();
         let active = self.active_set();
         let eval = self.evaluate(&active);
@@ -845,7 +913,9 @@ impl Scheduler {
             let bindings = frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.coverage(), &bufs, &self.pixels_out, &self.dummy);
             steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, bufs.len()));
         }
-        let pipelines: Vec<Arc<Pipeline>> = light_jobs.iter().map(|&(i, _)| slots[i].gpu.pipeline(ctx)).collect::<Result<_>>()?;
+        let pipelines: Vec<Arc<Pipeline>> =
+            light_jobs.iter().map(|&(i, _)| slots[i].gpu.pipeline_of(ctx, Variant::Plain, slots[i].general)).collect::<Result<_>>()?;
+        let general = light_jobs.iter().filter(|&&(i, _)| slots[i].general).count();
         let light_bindings: Vec<_> = light_jobs.iter().map(|&(i, out)| slots[i].gpu.bindings(&self.cache, out)).collect();
         let light_push: Vec<_> = light_jobs.iter().map(|&(i, _)| slots[i].gpu.push(&self.cache)).collect();
 
@@ -890,6 +960,7 @@ impl Scheduler {
                 .sum(),
             reduce_dispatches: steps.len(),
             nodes_summed: plan.computed.len(),
+            general,
             displayed: display.is_some(),
             ..Default::default()
         };
@@ -919,6 +990,7 @@ impl Scheduler {
         }
         for &i in &plan.render {
             self.slots[i].rendered = Some(self.slots[i].version);
+            self.slots[i].general_out = self.slots[i].general;
         }
         for &(j, sig) in &plan.computed {
             self.nodes[j].sig = Some(sig);
@@ -928,7 +1000,8 @@ impl Scheduler {
     /// One dispatch: light `index`'s kernel, fused with frame = cold + it and the display.
     fn run_fused(&mut self, ctx: &Context, index: usize, display_flags: u32, scale: f32) -> Result<FrameReport> {
         let slot = &self.slots[index];
-        let pipeline = slot.gpu.fused_pipeline(ctx)?;
+        let pipeline = slot.gpu.pipeline_of(ctx, Variant::Fused, slot.general)?;
+        let general = slot.general;
         let out = slot.out.as_ref().expect("a hot light has a buffer of its own");
         let bindings = slot.gpu.fused_bindings(&self.cache, out, &self.cold, &self.frame, &self.pixels_out);
         let mut push = slot.gpu.push(&self.cache);
@@ -948,10 +1021,12 @@ impl Scheduler {
         let ms = times.as_ref().map_or(t.elapsed().as_secs_f64() * 1e3, |t| t[0] as f64 / 1e6);
         self.slots[index].full_ms = Some(preview::mean(self.slots[index].full_ms, ms));
         self.slots[index].rendered = Some(self.slots[index].version);
+        self.slots[index].general_out = general;
         Ok(FrameReport {
             lights_dispatched: 1,
             buffers_summed: 1,
             displayed: true,
+            general: usize::from(general),
             gpu_ns_lights: times.map(|t| t[0]),
             ..Default::default()
         })
@@ -963,7 +1038,8 @@ impl Scheduler {
     /// it at full resolution.
     fn run_reduced(&mut self, ctx: &Context, index: usize, factor: u32, display_flags: u32, scale: f32) -> Result<FrameReport> {
         let slot = &self.slots[index];
-        let pipeline = slot.gpu.reduced_pipeline(ctx)?;
+        let pipeline = slot.gpu.pipeline_of(ctx, Variant::Reduced, slot.general)?;
+        let general = usize::from(slot.general);
         let (low, upsample) = self.preview.as_ref().expect("a frame budget makes the preview");
         let bindings = slot.gpu.bindings(&self.cache, low);
         let push = slot.gpu.reduced_push(&self.cache, factor);
@@ -996,6 +1072,7 @@ impl Scheduler {
             gpu_ns_lights: times.as_ref().map(|t| t[0]),
             gpu_ns_reduce: times.as_ref().map(|t| t[1]),
             reduced: Some(Reduction { light: index, factor }),
+            general,
             ..Default::default()
         })
     }

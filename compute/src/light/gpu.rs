@@ -64,6 +64,10 @@ crate::spec_constants! {
         /// 1: the frame-budget preview, a 1/f-resolution grid of unit-material irradiance
         /// ([`crate::preview`], light.comp REDUCED).
         pub reduced: u32,
+        #[id = 4]
+        /// 1: the type's general kernel: `components` is every component the type allows and
+        /// the light's own set comes in the push constants (light.comp, GENERAL).
+        pub general: u32,
     }
 }
 
@@ -71,7 +75,23 @@ impl LightSpec {
     /// The specialization a light runs with: its components that its type has (for a valid
     /// light, all of [`Light::components`]).
     pub fn of(light: &Light) -> Self {
-        LightSpec { light_type: light.kind.code(), components: light.components() & allowed_components(light.kind), fuse: 0, reduced: 0 }
+        LightSpec {
+            light_type: light.kind.code(),
+            components: light.components() & allowed_components(light.kind),
+            fuse: 0,
+            reduced: 0,
+            general: 0,
+        }
+    }
+
+    /// The general kernel of `kind`: renders any light of that type.
+    pub fn general(kind: LightType) -> Self {
+        LightSpec { light_type: kind.code(), components: allowed_components(kind), fuse: 0, reduced: 0, general: 1 }
+    }
+
+    /// The three variants a live edit may need: plain, fused and reduced.
+    fn variants(self) -> [LightSpec; 3] {
+        [self, LightSpec { fuse: 1, ..self }, LightSpec { reduced: 1, ..self }]
     }
 }
 
@@ -429,12 +449,26 @@ impl GpuLight {
         light_pipeline(ctx, LightSpec { reduced: 1, ..self.spec })
     }
 
+    /// The pipeline of `variant`, this light's own or (`general`) its type's general kernel.
+    pub fn pipeline_of(&self, ctx: &Context, variant: Variant, general: bool) -> Result<Arc<Pipeline>> {
+        let base = if general { LightSpec::general(self.kind) } else { self.spec };
+        let [plain, fused, reduced] = base.variants();
+        light_pipeline(
+            ctx,
+            match variant {
+                Variant::Plain => plain,
+                Variant::Fused => fused,
+                Variant::Reduced => reduced,
+            },
+        )
+    }
+
     /// The push constants of the reduced preview at factor `f` (>= 2): the grid is
     /// ceil(width / f) x ceil(height / f), the output's planes that many values apart.
     pub fn reduced_push(&self, cache: &GpuCache, f: u32) -> LightPush {
         let p = self.push(cache);
         let (lw, lh) = (cache.width.div_ceil(f), cache.height.div_ceil(f));
-        LightPush { pixels: lw * lh, flags: p.flags | (f << 16), ..p }
+        LightPush { pixels: lw * lh, flags: p.flags | (f << 8), ..p }
     }
 
     /// Bindings of the fused variant: also reads `cold` (3 * pixels floats) and writes
@@ -484,7 +518,9 @@ impl GpuLight {
     /// mask set has exactly one value per slot of `cache`, so the kernel can never read past it.
     pub fn push(&self, cache: &GpuCache) -> LightPush {
         let mask_fits = self.shadow_len == Some(cache.slots());
-        let mut flags = if mask_fits { FLAG_SHADOW_MASK } else { 0 };
+        // The light's components ride in the flags' high half: the general kernel reads them
+        // there (a light's own pipeline has them as constants and ignores these bits).
+        let mut flags = (if mask_fits { FLAG_SHADOW_MASK } else { 0 }) | (self.spec.components << 16);
         if cache.has_fragments() {
             flags |= FLAG_FRAGMENTS;
         }
@@ -587,6 +623,19 @@ impl<'a> LightDispatch<'a> {
     /// Checks that `out` holds 3 * pixels floats and that a shadow mask, when the light has one
     /// and the shadow component, has one value per slot ([`Error::ImageSize`] otherwise).
     pub fn new(ctx: &Context, cache: &'a GpuCache, light: &'a GpuLight, out: &'a Buffer) -> Result<LightDispatch<'a>> {
+        Self::with_kernel(ctx, cache, light, out, false)
+    }
+
+    /// [`LightDispatch::new`] with the light type's general kernel instead of the light's own
+    /// pipeline when `general` (light.comp, GENERAL): the same contribution, within the bound
+    /// compute/tests/general_kernel.rs states.
+    pub fn with_kernel(
+        ctx: &Context,
+        cache: &'a GpuCache,
+        light: &'a GpuLight,
+        out: &'a Buffer,
+        general: bool,
+    ) -> Result<LightDispatch<'a>> {
         let pixels = cache.pixels();
         let size_error = |what, expected, got| Error::ImageSize { what, width: cache.width, height: cache.height, expected, got };
         if out.len::<f32>() < 3 * pixels {
@@ -598,7 +647,7 @@ impl<'a> LightDispatch<'a> {
             }
         }
         Ok(LightDispatch {
-            pipeline: light.pipeline(ctx)?,
+            pipeline: light.pipeline_of(ctx, Variant::Plain, general)?,
             buffers: light.bindings(cache, out),
             push: light.push(cache),
             width: cache.width,
@@ -632,6 +681,35 @@ pub fn render_light(ctx: &Context, cache: &GpuCache, light: &GpuLight, out: &Buf
 pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
     // Both variants of each: the fused one serves the edit path of a single hot light.
     warm_specs(ctx, lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect())
+}
+
+/// Which kernel renders a light ([`GpuLight::pipeline_of`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Variant {
+    /// Into its own buffer.
+    #[default]
+    Plain,
+    /// Fused with the cold sum and the display (light.comp FUSE).
+    Fused,
+    /// The frame budget's reduced preview (light.comp REDUCED).
+    Reduced,
+}
+
+/// Whether `light`'s own pipelines for the variants a live edit uses (plain and fused, and
+/// reduced with `reduced`) were created (and, by [`warm`], compiled) already.
+pub fn is_warm(ctx: &Context, light: &Light, reduced: bool) -> bool {
+    LightSpec::of(light).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(&KERNEL, s))
+}
+
+/// Whether the general kernel of `kind` is compiled for those variants ([`warm_general`]).
+pub fn is_general_warm(ctx: &Context, kind: LightType, reduced: bool) -> bool {
+    LightSpec::general(kind).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(&KERNEL, s))
+}
+
+/// Compiles the general kernels of `kinds` (plain and fused, and reduced with `reduced`) and
+/// pays lavapipe's JIT for them, as [`warm`] does. Returns how many pipelines were new.
+pub fn warm_general(ctx: &Context, kinds: &[LightType], reduced: bool) -> Result<usize> {
+    warm_specs(ctx, kinds.iter().flat_map(|&k| LightSpec::general(k).variants().into_iter().take(if reduced { 3 } else { 2 })).collect())
 }
 
 /// [`warm`] for the reduced-resolution preview variant of each light ([`crate::preview`]): a

@@ -218,6 +218,9 @@ impl State {
                     build_slice: BUILD_SLICE,
                     abort: Some(self.abort.clone()),
                     frame_budget_ms: self.frame_budget_ms,
+                    // An artist edits this session: a new component set renders at once with
+                    // the general kernel instead of waiting for its pipeline.
+                    live: true,
                 };
                 let r =
                     Session::build(&self.ctx, &self.data, self.cache.clone(), &rig, self.geometry.clone(), StalePolicy::KeepLast, options);
