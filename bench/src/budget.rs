@@ -15,7 +15,7 @@ use std::time::Instant;
 use relit_compute::frame::PixelFormat;
 use relit_compute::light::model::{BarnDoors, Image, Noise};
 use relit_compute::light::{CacheData, Light, Rig};
-use relit_compute::scheduler::Scheduler;
+use relit_compute::scheduler::{BuildOptions, Scheduler};
 use relit_compute::Context;
 
 use crate::{average, rig_of, simple, stats};
@@ -38,12 +38,23 @@ fn drag(ctx: &Context, s: &mut Scheduler, index: usize, light: &Light, edits: us
         let (_, r) = s.render_pixels(ctx, 0.0, PixelFormat::SRGB8).expect("frame");
         times.push(ms(t));
         *factors.entry(r.reduced.map_or(1, |r| r.factor)).or_insert(0) += 1;
+        // Frames rendered with the general kernel: key 0.
+        if r.general > 0 {
+            *factors.entry(0).or_insert(0) += 1;
+        }
     }
     (times, factors)
 }
 
 fn factors_text(f: &BTreeMap<u32, usize>) -> String {
-    f.iter().map(|(k, n)| if *k == 1 { format!("{n} full") } else { format!("{n} at 1/{k}") }).collect::<Vec<_>>().join(", ")
+    f.iter()
+        .map(|(k, n)| match k {
+            0 => format!("{n} with the general kernel"),
+            1 => format!("{n} full"),
+            k => format!("{n} at 1/{k}"),
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 pub fn run(ctx: &Context, cache: &CacheData) {
@@ -61,9 +72,12 @@ pub fn run(ctx: &Context, cache: &CacheData) {
     let rig = rig_of(10);
     // Light 1 is an average spot (shape, z range, falloff, barn doors).
     let key = average(1);
+    // Live, as the service's sessions are (a new component set renders with the general kernel).
+    let build = |budget: Option<f64>| {
+        Scheduler::build(ctx, cache, &rig, BuildOptions { frame_budget_ms: budget, live: true, ..Default::default() }).expect("scheduler")
+    };
     for budget in [None, Some(BUDGET_MS)] {
-        let mut s = Scheduler::new(ctx, cache, &rig).expect("scheduler");
-        s.set_frame_budget(ctx, budget).expect("budget");
+        let mut s = build(budget);
         let (times, factors) = drag(ctx, &mut s, 1, &key, edits);
         let t = Instant::now();
         s.settle_pixels(ctx, 0.0, fmt).expect("settle");
@@ -71,17 +85,17 @@ pub fn run(ctx: &Context, cache: &CacheData) {
         let (p50, p95, _, max) = stats(times);
         let label = budget.map_or("no budget (full resolution)".to_string(), |b| format!("--frame-budget-ms {b}"));
         println!(
-            "drag an average spot, {label}: median {p50:.1} ms ({:.2} units), p95 {p95:.1} ms, max {max:.1} ms; frames: {}; \
+            "drag an average spot, {label}: median {p50:.1} ms ({:.2} units), p95 {p95:.1} ms, max {max:.1} ms; frames: {}{}; \
              full quality after rest: settle {settle:.1} ms, pushed {:.1} ms after the last edit",
             p50 / unit,
             factors_text(&factors),
+            s.preview_pass_ms().map_or(String::new(), |p| format!(" (upsample pass {p:.1} ms)")),
             50.0 + settle
         );
     }
 
     // Components switched on mid-drag, with the budget.
-    let mut s = Scheduler::new(ctx, cache, &rig).expect("scheduler");
-    s.set_frame_budget(ctx, Some(BUDGET_MS)).expect("budget");
+    let mut s = build(Some(BUDGET_MS));
     let (warm, _) = drag(ctx, &mut s, 1, &key, 5);
     let mut noisy = key.clone();
     noisy.noise = Some(Noise { noiseamp: 0.5, ..Noise::default() });

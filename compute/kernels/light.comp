@@ -47,12 +47,13 @@ layout(constant_id = 1) const uint COMPONENTS = 2047u;
 // It saves the reduce dispatch on the edit path (one light being dragged).
 layout(constant_id = 2) const uint FUSE = 0u;
 // REDUCED = 1: the frame-budget preview of a moving light (docs/architecture.md, "Frame budget";
-// upsample.comp finishes it). The grid is the image at 1/f resolution (f = flags >> 16); each
-// invocation shades the cache pixel at the centre of its f x f block, with unit materials (Kd,
-// Ks and Kr read as 1) so what it writes is the light's reaching irradiance, split in diffuse
-// and specular and divided by the pixel's coverage, which is smooth across textures: seven
-// planes of (lw * lh) values (diffuse RGB, specular RGB, coverage). upsample.comp multiplies them
-// back by each full-resolution pixel's own materials. REDUCED = 0 compiles every part of this
+// upsample.comp finishes it). The grid is the image at 1/f resolution (f: bits 8-15 of the
+// flags); each invocation shades the cache pixel at the centre of its f x f block, with unit
+// materials (Kd, Ks and Kr read as 1) so what it writes is the light's reaching irradiance,
+// split in diffuse and specular and divided by the pixel's coverage, which is smooth across
+// textures: twelve planes of (lw * lh) values (diffuse RGB, specular RGB, coverage, then the
+// sample's normal, depth and object id as a float for upsample.comp's guide). upsample.comp
+// multiplies them back by each full-resolution pixel's own materials. REDUCED = 0 compiles every part of this
 // away: the full-resolution kernel is unchanged by it.
 layout(constant_id = 3) const uint REDUCED = 0u;
 // GENERAL = 1: the type's general kernel, compiled with every component the type allows
@@ -618,6 +619,13 @@ void main_reduced() {
     result[4u * L + o] = sp.g;
     result[5u * L + o] = sp.b;
     result[6u * L + o] = a;
+    // The sample's guide for upsample.comp: its front slot's normal, depth and object.
+    vec3 N = plane3(i, stride, 1u);
+    result[7u * L + o] = N.x;
+    result[8u * L + o] = N.y;
+    result[9u * L + o] = N.z;
+    result[10u * L + o] = cache_misc[3u * stride + i];
+    result[11u * L + o] = float(cache_ids[i]);  // exact below 2^24 ids
 }
 
 void main() {

@@ -11,8 +11,11 @@
 // upsampling (Kopf et al. 2007) guided by the cache: of the four nearest samples, each weighs
 // its bilinear weight times whether it lies on the same object (id), how close its normal is and
 // how close its depth is, so light does not bleed across silhouettes or creases. A pixel none of
-// whose four samples is on its surface looks further (the 4x4 samples around it), then takes
-// plain bilinear weights.
+// whose four samples is on its surface (an object thinner than f pixels) gets no light from this
+// light in the preview: a search further out cost 2.5x the whole pass on lavapipe, which runs
+// such a branch for every pixel of a SIMD group when one needs it. The samples' guides come
+// from light.comp too (planes 7-11: normal, depth, id), so the samples are read from one small
+// buffer.
 //
 // Same layout as light.comp: planar, row 0 at the top, the cache's planes with stride `slots`.
 
@@ -20,7 +23,8 @@
 
 layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
 
-// light.comp REDUCED output: diffuse RGB, specular RGB, coverage; lw * lh values a plane.
+// light.comp REDUCED output: diffuse RGB, specular RGB, coverage, the sample's normal, depth and
+// object id (as a float: exact below 2^24); lw * lh values a plane.
 layout(std430, set = 0, binding = 0) readonly buffer Low { float low[]; };
 layout(std430, set = 0, binding = 1) readonly buffer CacheN { float cache_n[]; };
 layout(std430, set = 0, binding = 2) readonly buffer CacheKd { float cache_kd[]; };
@@ -62,14 +66,15 @@ vec3 plane3(uint i, uint n, uint which) {
     return vec3(cache_kr[i], cache_kr[n + i], cache_kr[2u * n + i]);
 }
 
-// The guide of full-resolution pixel i (its front slot): normal, depth, object.
+// A pixel's or a sample's guide: normal, depth, object.
 struct Guide {
     vec3 n;
     float z;
     uint id;
 };
 
-Guide guide(uint i) {
+// Full-resolution pixel i's guide (its front slot).
+Guide pixel_guide(uint i) {
     Guide g;
     g.n = plane3(i, pc.slots, 1u);
     g.z = cache_misc[3u * pc.slots + i];
@@ -77,18 +82,40 @@ Guide guide(uint i) {
     return g;
 }
 
-// How much sample guide `q` stands for pixel guide `p`: 0 on another object; the normals'
-// cosine to the 8th power (a 30-degree crease weighs 0.3, 60 degrees 0.004); depth within 1% of
-// the pixel's distance weighs 0.5 or more, 10% about 0.01.
-float similarity(Guide p, Guide q) {
-    if (p.id != q.id) {
-        return 0.0;
-    }
+// How much sample guide `q` stands for pixel guide `p` (whose `inv_dz` is 1 / (1% of its
+// depth)): 0 on another object; the normals' cosine to the 8th power (a 30-degree crease weighs
+// 0.3, 60 degrees 0.004); depth within 1% of the pixel's weighs 0.5 or more, 10% about 0.01.
+// Branch-free: lavapipe runs both sides of a branch anyway.
+float similarity(Guide p, float inv_dz, Guide q) {
     float c = max(dot(p.n, q.n), 0.0);
     float c2 = c * c;
     float c4 = c2 * c2;
-    float dz = abs(p.z - q.z) / max(0.01 * abs(p.z), 1e-6);
-    return c4 * c4 / (1.0 + dz * dz);
+    float dz = abs(p.z - q.z) * inv_dz;
+    return (p.id == q.id ? 1.0 : 0.0) * c4 * c4 / (1.0 + dz * dz);
+}
+
+// The low grid: lw x lh samples, L = lw * lh values a plane.
+uint lw;
+uint lh;
+uint L;
+
+// Sample o's guide, from the planes light.comp wrote beside its irradiance.
+Guide sample_guide(uint o) {
+    Guide g;
+    g.n = vec3(low[7u * L + o], low[8u * L + o], low[9u * L + o]);
+    g.z = low[10u * L + o];
+    g.id = uint(low[11u * L + o]);
+    return g;
+}
+
+// Adds sample (qx, qy), weighed by `w` and its similarity to `p`, to the sums.
+void gather(int qx, int qy, float w, Guide p, float inv_dz, inout vec3 dsum, inout vec3 ssum, inout float wsum) {
+    uint o = uint(clamp(qy, 0, int(lh) - 1)) * lw + uint(clamp(qx, 0, int(lw) - 1));
+    // No surface there (coverage 0): no irradiance to take.
+    float ws = (low[6u * L + o] == 0.0 ? 0.0 : w) * similarity(p, inv_dz, sample_guide(o));
+    dsum += ws * vec3(low[o], low[L + o], low[2u * L + o]);
+    ssum += ws * vec3(low[3u * L + o], low[4u * L + o], low[5u * L + o]);
+    wsum += ws;
 }
 
 void main() {
@@ -102,9 +129,9 @@ void main() {
     uint stride = pc.slots;
     uint i = g.y * W + g.x;
     uint f = pc.factor;
-    uint lw = (W + f - 1u) / f;
-    uint lh = (H + f - 1u) / f;
-    uint L = lw * lh;
+    lw = (W + f - 1u) / f;
+    lh = (H + f - 1u) / f;
+    L = lw * lh;
 
     // The pixel's materials, weighted by its slots' coverage (as the light kernel adds them).
     float a = cache_misc[2u * stride + i];
@@ -122,62 +149,25 @@ void main() {
 
     vec3 c = vec3(0.0);
     if (a != 0.0) {
-        Guide p = guide(i);
+        Guide p = pixel_guide(i);
+        float inv_dz = 1.0 / max(0.01 * abs(p.z), 1e-6);
         // Sample (qx, qy) sits at full-resolution pixel (qx f + f/2, qy f + f/2), clamped.
         float u = (float(g.x) - float(f / 2u)) / float(f);
         float v = (float(g.y) - float(f / 2u)) / float(f);
-        int qx0 = int(floor(u));
-        int qy0 = int(floor(v));
-        float fx = u - float(qx0);
-        float fy = v - float(qy0);
+        int qx = int(floor(u));
+        int qy = int(floor(v));
+        float fx = u - float(qx);
+        float fy = v - float(qy);
         vec3 dsum = vec3(0.0);
         vec3 ssum = vec3(0.0);
         float wsum = 0.0;
-        vec3 dplain = vec3(0.0);
-        vec3 splain = vec3(0.0);
-        float wplain = 0.0;
-        // Pass 0: the 4 nearest samples, bilinear x similarity. Pass 1 (nothing matched): the
-        // 4 x 4 around them, similarity over distance squared.
-        for (uint pass = 0u; pass < 2u && wsum == 0.0; ++pass) {
-            int lo = (pass == 0u) ? 0 : -1;
-            int hi = (pass == 0u) ? 1 : 2;
-            for (int dy = lo; dy <= hi; ++dy) {
-                for (int dx = lo; dx <= hi; ++dx) {
-                    int qx = clamp(qx0 + dx, 0, int(lw) - 1);
-                    int qy = clamp(qy0 + dy, 0, int(lh) - 1);
-                    uint o = uint(qy) * lw + uint(qx);
-                    float qa = low[6u * L + o];
-                    if (qa == 0.0) {
-                        continue;  // no surface there: no irradiance to take
-                    }
-                    float w;
-                    if (pass == 0u) {
-                        w = ((dx == 0) ? 1.0 - fx : fx) * ((dy == 0) ? 1.0 - fy : fy);
-                    } else {
-                        float ex = float(qx0 + dx) - u;
-                        float ey = float(qy0 + dy) - v;
-                        w = 1.0 / (1.0 + ex * ex + ey * ey);
-                    }
-                    vec3 qd = vec3(low[o], low[L + o], low[2u * L + o]);
-                    vec3 qs = vec3(low[3u * L + o], low[4u * L + o], low[5u * L + o]);
-                    if (pass == 0u) {
-                        dplain += w * qd;
-                        splain += w * qs;
-                        wplain += w;
-                    }
-                    uint sx = min(uint(qx) * f + f / 2u, W - 1u);
-                    uint sy = min(uint(qy) * f + f / 2u, H - 1u);
-                    float ws = w * similarity(p, guide(sy * W + sx));
-                    dsum += ws * qd;
-                    ssum += ws * qs;
-                    wsum += ws;
-                }
-            }
-        }
+        // The 4 nearest samples: bilinear weight x similarity.
+        gather(qx, qy, (1.0 - fx) * (1.0 - fy), p, inv_dz, dsum, ssum, wsum);
+        gather(qx + 1, qy, fx * (1.0 - fy), p, inv_dz, dsum, ssum, wsum);
+        gather(qx, qy + 1, (1.0 - fx) * fy, p, inv_dz, dsum, ssum, wsum);
+        gather(qx + 1, qy + 1, fx * fy, p, inv_dz, dsum, ssum, wsum);
         if (wsum > 0.0) {
             c = md * (dsum / wsum) + ms * (ssum / wsum);
-        } else if (wplain > 0.0) {
-            c = md * (dplain / wplain) + ms * (splain / wplain);
         }
     }
     precise vec3 fr = vec3(cold[i], cold[n + i], cold[2u * n + i]);

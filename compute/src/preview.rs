@@ -14,8 +14,9 @@ use crate::kernel::Kernel;
 use crate::kernels;
 use crate::pod::Pod;
 
-/// light.comp's REDUCED planes: diffuse RGB, specular RGB, coverage.
-pub const LOW_PLANES: usize = 7;
+/// light.comp's REDUCED planes: diffuse RGB, specular RGB, coverage, and the sample's normal,
+/// depth and object id (the upsample's guide).
+pub const LOW_PLANES: usize = 12;
 
 /// Reduction factors tried, in order: the first whose predicted frame fits the budget is used,
 /// else the last.
@@ -82,20 +83,25 @@ pub fn mean(old: Option<f64>, new: f64) -> f64 {
 /// The reduction factor for a frame: 1 when the light at full resolution (`light_ms`, its
 /// kernel with the cold sum and the display fused) fits `budget_ms` with the overhead, else the
 /// first of [`FACTORS`] whose light kernel (about 1/f^2 of the full one) plus the upsample pass
-/// fits, else the largest. Without a measured pass the pass is taken to cost as much as the light
-/// at factor 2 (it reads about as much per pixel as a simple light).
+/// fits; when none fits, whichever of all (1 included) is predicted fastest: a preview whose
+/// upsample pass alone costs more than the whole light is no preview. Without a measured pass
+/// the pass is taken to cost a quarter of the light.
 pub fn choose_factor(budget_ms: f64, light_ms: f64, costs: &Costs) -> u32 {
-    if light_ms + costs.overhead_ms <= budget_ms {
+    let full = light_ms + costs.overhead_ms;
+    if full <= budget_ms {
         return 1;
     }
     let pass = costs.pass_ms.unwrap_or(light_ms / 4.0);
-    for f in FACTORS {
-        let ff = (f * f) as f64;
-        if light_ms / ff + pass + costs.overhead_ms <= budget_ms {
-            return f;
-        }
+    let predict = |f: u32| light_ms / (f * f) as f64 + pass + costs.overhead_ms;
+    if let Some(f) = FACTORS.into_iter().find(|&f| predict(f) <= budget_ms) {
+        return f;
     }
-    *FACTORS.last().unwrap()
+    let last = *FACTORS.last().unwrap();
+    if predict(last) < full {
+        last
+    } else {
+        1
+    }
 }
 
 #[cfg(test)]
@@ -114,8 +120,15 @@ mod tests {
         // 120 ms at full size, a 10 ms pass and 3 ms overhead: f = 2 predicts 43 ms, f = 3 26.3 ms.
         let c = Costs { pass_ms: Some(10.0), overhead_ms: 3.0 };
         assert_eq!(choose_factor(33.0, 120.0, &c), 3);
-        // Nothing fits: the largest factor.
+        // Nothing fits: the largest factor, the fastest.
         assert_eq!(choose_factor(5.0, 120.0, &c), 8);
+    }
+
+    #[test]
+    fn a_preview_slower_than_the_whole_light_is_not_taken() {
+        // The pass alone (40 ms) costs more than the light at full size (30 ms).
+        let c = Costs { pass_ms: Some(40.0), overhead_ms: 1.0 };
+        assert_eq!(choose_factor(10.0, 30.0, &c), 1);
     }
 
     #[test]

@@ -177,6 +177,8 @@ pub struct BuildOptions {
     /// rig, for each light type in it), and its own pipeline is compiled at the settle, which
     /// renders it with that. Without: an edit compiles what it needs first (lavapipe: 0.1-1 s).
     pub live: bool,
+    /// [`Scheduler::force_preview_factor`] from the start (tests and benchmarks).
+    pub preview_factor: Option<u32>,
 }
 
 /// The frame budget a session gets unless it asks otherwise: `RELIT_FRAME_BUDGET_MS` (a number
@@ -259,6 +261,7 @@ impl Scheduler {
         gpu::warm(ctx, &rig.lights.iter().collect::<Vec<_>>())?;
         s.frame_pipelines.warm(ctx)?;
         s.set_frame_budget(ctx, options.frame_budget_ms)?;
+        s.force_preview_factor(options.preview_factor)?;
         s.warm_live(ctx)?;
         tracing::debug!(lights = rig.lights.len(), slice = s.submit_slice, "scheduler: lights uploaded, first frame next");
         // One settled frame warms the reduce and display pipelines too.
@@ -418,6 +421,11 @@ impl Scheduler {
         Ok(())
     }
 
+    /// The frame budget's running mean of the upsample pass, ms (None before a budget is set).
+    pub fn preview_pass_ms(&self) -> Option<f64> {
+        self.costs.pass_ms
+    }
+
     /// The frame budget in ms, if any.
     pub fn frame_budget(&self) -> Option<f64> {
         self.frame_budget_ms
@@ -430,8 +438,11 @@ impl Scheduler {
         let (low, pipeline) = self.preview.as_ref().expect("preview made");
         let push = self.upsample_push(preview::FACTORS[0], 0, 1.0, false);
         let bindings = self.upsample_bindings(low, &frame);
+        // The first dispatch pays the JIT; the second is the measure.
+        let d = Dispatch::new(pipeline, &bindings, self.width(), self.height()).push(&push);
+        ctx.submit(std::slice::from_ref(&d))?;
         let t = std::time::Instant::now();
-        let times = ctx.submit(&[Dispatch::new(pipeline, &bindings, self.width(), self.height()).push(&push)])?;
+        let times = ctx.submit(&[d])?;
         let ms = times.map_or(t.elapsed().as_secs_f64() * 1e3, |t| t[0] as f64 / 1e6);
         self.costs.pass_ms = Some(ms);
         Ok(())

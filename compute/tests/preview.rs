@@ -72,14 +72,16 @@ fn a_drag_over_the_budget_is_previewed_and_says_so_and_the_settle_is_exact() {
     for cache in [cache(), common::with_fragments(&cache())] {
         let r = rig(soft_light());
         let mut s = Scheduler::new(&ctx, &cache, &r).unwrap();
-        // 0.001 ms: no frame fits, so every drag frame is previewed at the largest factor.
+        // 0.001 ms: no frame fits; the factor is forced (the fastest prediction could be the
+        // full frame on a tiny cache).
         s.set_frame_budget(&ctx, Some(0.001)).unwrap();
+        s.force_preview_factor(Some(8)).unwrap();
         let mut key = soft_light();
         for step in 0..4 {
             key = moved(&key, 0.1);
             s.set_light(&ctx, 1, key.clone()).unwrap();
             let (_, report) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
-            let want = Reduction { light: 1, factor: *relit_compute::preview::FACTORS.last().unwrap() };
+            let want = Reduction { light: 1, factor: 8 };
             assert_eq!(report.reduced, Some(want), "drag frame {step}");
             assert!(!report.settled);
         }
@@ -190,4 +192,30 @@ fn a_preview_factor_outside_the_list_is_refused() {
     let mut s = Scheduler::new(&ctx, &cache(), &rig(soft_light())).unwrap();
     let e = s.force_preview_factor(Some(5)).unwrap_err().to_string();
     assert!(e.contains("preview factor 5"), "{e}");
+}
+
+/// What the upsample pass costs beside one simple light's kernel at 720x301 (printed, for
+/// tuning; asserts only that both were measured).
+#[test]
+fn upsample_pass_cost_is_reported() {
+    let ctx = common::context();
+    let cache = light_scenes::scene(720, 301, 5);
+    let mut s = Scheduler::new(&ctx, &cache, &rig(soft_light())).unwrap();
+    s.set_frame_budget(&ctx, Some(33.0)).unwrap();
+    let pass = s.preview_pass_ms().expect("measured when the budget was set");
+    s.force_preview_factor(Some(1)).unwrap();
+    let mut light = Vec::new();
+    for k in 0..5 {
+        s.set_light(&ctx, 1, moved(&soft_light(), 0.01 * k as f32)).unwrap();
+        let (_, r) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+        if let Some(ns) = r.gpu_ns_lights {
+            light.push(ns as f64 / 1e6);
+        }
+    }
+    light.sort_by(f64::total_cmp);
+    eprintln!(
+        "720x301: upsample pass {pass:.2} ms, a simple light's fused kernel {:.2} ms (median)",
+        light.get(light.len() / 2).copied().unwrap_or(f64::NAN)
+    );
+    assert!(pass > 0.0);
 }

@@ -34,9 +34,12 @@ function relit(args) {
 }
 
 /** Starts `relit serve --http ADDR` on the root; resolves to { proc, url }. */
-function serve(extra = [], addr = "127.0.0.1:0") {
+function serve(extra = [], addr = "127.0.0.1:0", env = {}) {
   return new Promise((resolve, reject) => {
-    const proc = spawn(RELIT, ["serve", "--http", addr, "--root", root, ...extra], { stdio: ["ignore", "pipe", "pipe"] });
+    const proc = spawn(RELIT, ["serve", "--http", addr, "--root", root, ...extra], {
+      stdio: ["ignore", "pipe", "pipe"],
+      env: { ...process.env, ...env },
+    });
     let out = "";
     const timer = setTimeout(() => reject(new Error(`relit serve did not start:\n${out}`)), 60000);
     proc.stdout.on("data", (d) => {
@@ -84,8 +87,8 @@ async function openPage(url, hash = "cache=demo.exr") {
 }
 
 /** Runs `body(page)` on the page of a fresh `relit serve --http`; closes both after. */
-async function withPage(body) {
-  const server = await serve();
+async function withPage(body, serveArgs = [], env = {}) {
+  const server = await serve(serveArgs, "127.0.0.1:0", env);
   const page = await openPage(server.url);
   try {
     await body(page);
@@ -356,3 +359,30 @@ test("blockers and linking are edited with controls: a blocker darkens, a picked
     assert.deepEqual((await rig()).exclude, [picked.name || picked.id], "GetRig has the excluded object");
     await shot(page, "linking");
   }));
+
+test("under a frame budget a dragged light is previewed and the page says so; at rest the frame is full quality", () =>
+  withPage(
+    async (page) => {
+      const first = await opened(page);
+      assert.equal(await page.$eval("#quality", (q) => q.textContent), "full quality");
+      await selectLight(page, "key");
+      const slider = await page.$(`#inspector input[data-field="intensity"]`);
+      const box = await slider.boundingBox();
+      await page.mouse.move(box.x + 2, box.y + box.height / 2);
+      await page.mouse.down();
+      for (let i = 1; i <= 4; i++) await page.mouse.move(box.x + (box.width * i) / 10, box.y + box.height / 2);
+      // 0.001 ms: no frame fits; RELIT_PREVIEW_FACTOR (for tests) makes every frame of the drag
+      // a preview at 1/8, whichever factor this machine's timings would choose. (The page keeps
+      // the last preview it showed: the settle may replace it before a poll sees it.)
+      await page.waitForFunction(() => window.relit.lastPreview, { timeout: 30000 });
+      assert.deepEqual(await page.evaluate(() => window.relit.lastPreview), { light: "key", factor: 8, text: "preview: key at 1/8" });
+      await shot(page, "budget-preview");
+      await page.mouse.up();
+      const rested = await settled(page);
+      assert.equal(await page.$eval("#canvas", (c) => c.dataset.reduced), "0");
+      assert.equal(await page.$eval("#quality", (q) => q.textContent), "full quality");
+      assert.ok(differ(first, rested), "the drag changed the frame");
+    },
+    ["--frame-budget-ms", "0.001"],
+    { RELIT_PREVIEW_FACTOR: "8" },
+  ));

@@ -522,3 +522,43 @@ def test_a_subscription_at_10_fps_pushes_at_most_10_frames_a_second(session):
     assert len(frames) <= 10 * elapsed + 2, f"{len(frames)} frames in {elapsed:.2f} s at max_fps 10"
     with pytest.raises(ValueError, match="max_fps"):
         session.subscribe(max_fps=-1)
+
+
+def test_a_frame_budget_previews_a_moving_light_and_the_settle_is_full_quality(relit_bin, server_root, server, monkeypatch):
+    # 0.001 ms: no frame fits. Which factor is fastest depends on this machine's timings, so the
+    # server is told to preview at 1/8 (RELIT_PREVIEW_FACTOR, for tests): every frame of a drag
+    # renders the moving light reduced and says so.
+    monkeypatch.setenv("RELIT_PREVIEW_FACTOR", "8")
+    budgeted = start_server(relit_bin, server_root, [], "budget")
+    try:
+        with relit.connect(budgeted.address, client="pytest-budget") as c:
+            frame_budget_session(server, c)
+    finally:
+        budgeted.stop()
+
+
+def frame_budget_session(server, client):
+    with client.open("demo.exr", no_shadows=True, frame_budget_ms=0.001) as s:
+        s.set_rig(RIG)
+        s.frame()
+        for k in range(3):
+            s.edit("key", position=[2 + 0.1 * k, 3, 3])
+            f = s.frame()
+            assert f.reduced == ("key", 8), f"drag frame {k}: {f.reduced}"
+            assert not f.settled
+        settled = s.frame()  # no edit since: the settle, at full resolution
+        assert settled.reduced is None and settled.settled
+        assert settled.data == fresh_frame(server, with_light(RIG, "key", position=[2.2, 3, 3])).data
+    # 0 turns the budget off: full-resolution frames only.
+    with client.open("demo.exr", no_shadows=True, frame_budget_ms=0) as s:
+        s.set_rig(RIG)
+        s.frame()
+        s.edit("key", intensity=21)
+        assert s.frame().reduced is None
+
+
+def test_a_frame_budget_out_of_range_is_refused_by_name(client):
+    for bad in (-1.0, float("nan"), 1e9):
+        with pytest.raises(relit.RelitError) as e:
+            client.open("demo.exr", no_shadows=True, frame_budget_ms=bad)
+        assert e.value.code == "BAD_INPUT" and "frame_budget_ms" in e.value.message, e.value

@@ -20,6 +20,7 @@ const state = {
   latencies: [],
   frames: 0,
   lastFrame: null, // { edit, settled, pixels (Uint8ClampedArray) }
+  lastPreview: null, // the last frame-budget preview shown: { light, factor, text }
   shadows: {},
   undo: [],
   redo: [],
@@ -217,6 +218,12 @@ function paint(f) {
   canvas.dataset.frames = String(state.frames);
   canvas.dataset.lastEdit = String(edit);
   canvas.dataset.settled = String(!!f.settled);
+  // The frame budget's preview (docs/web.md): which light was reduced, by what factor.
+  const factor = Number(f.reduced_factor || 0);
+  canvas.dataset.reduced = String(factor);
+  const quality = factor > 1 ? `preview: ${f.reduced_light} at 1/${factor}` : f.settled ? "full quality" : "";
+  $("quality").textContent = quality;
+  if (factor > 1) state.lastPreview = { light: f.reduced_light, factor, text: quality };
   renderShadowStates();
 }
 

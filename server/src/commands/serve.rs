@@ -121,8 +121,21 @@ fn limits(args: &Args, ctx: &Context) -> Result<Limits, CliError> {
         Some(ms) if ms.is_finite() && ms > 0.0 && ms <= 10_000.0 => Some(ms),
         Some(ms) => return Err(CliError::usage(format!("--frame-budget-ms {ms}: expected 0 (off) or 1 to 10000 ms"))),
     };
+    let preview_factor = match std::env::var("RELIT_PREVIEW_FACTOR") {
+        Err(_) => None,
+        Ok(v) => match v.trim().parse::<u32>() {
+            Ok(f) if f == 1 || relit_compute::preview::FACTORS.contains(&f) => Some(f),
+            _ => {
+                return Err(CliError::usage(format!(
+                    "RELIT_PREVIEW_FACTOR={v}: expected 1 or one of {:?}",
+                    relit_compute::preview::FACTORS
+                )))
+            }
+        },
+    };
     Ok(Limits {
         frame_budget_ms,
+        preview_factor,
         max_connections: at_least_one("--max-connections", args.max_connections)?,
         max_pending: at_least_one("--max-pending", args.max_pending)?,
         handshake: seconds("--handshake-timeout", args.handshake_timeout)?,

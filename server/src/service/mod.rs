@@ -62,6 +62,9 @@ pub struct Limits {
     pub memory: u64,
     /// Sessions' frame budget in ms unless they ask otherwise (None: off).
     pub frame_budget_ms: Option<f64>,
+    /// RELIT_PREVIEW_FACTOR: every previewed frame at this factor instead of the one the
+    /// budget's measurements choose (tests and benchmarks need a known one).
+    pub preview_factor: Option<u32>,
 }
 
 impl Default for Limits {
@@ -81,6 +84,7 @@ impl Default for Limits {
             max_delta_fields: 128,
             memory: 8 << 30,
             frame_budget_ms: None,
+            preview_factor: None,
         }
     }
 }

@@ -99,6 +99,15 @@ const SHADOW_POLL: Duration = Duration::from_millis(10);
 /// meanwhile whatever this is.
 const SETTLE_REST: Duration = Duration::from_millis(50);
 
+/// A session's frame budget (docs/architecture.md, "Frame budget").
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FrameBudget {
+    /// ms; None: off.
+    pub ms: Option<f64>,
+    /// Limits::preview_factor.
+    pub forced_factor: Option<u32>,
+}
+
 struct State {
     ctx: Arc<Context>,
     data: Arc<CacheData>,
@@ -117,8 +126,8 @@ struct State {
     /// What the session's memory is reserved by: the cache (from OpenSession) and the rig's
     /// scheduler. Dropped with the thread's state, after the GPU state itself.
     rig_memory: Option<Reservation>,
-    /// The session's frame budget in ms (None: off).
-    frame_budget_ms: Option<f64>,
+    /// The session's frame budget.
+    frame_budget: FrameBudget,
     _held: Vec<Held>,
 }
 
@@ -139,7 +148,7 @@ impl RenderThread {
         cache: Arc<Cache>,
         geometry: Option<Arc<ShadowGeometry>>,
         held: Vec<Held>,
-        frame_budget_ms: Option<f64>,
+        frame_budget: FrameBudget,
         span: tracing::Span,
     ) -> std::io::Result<RenderThread> {
         let (tx, rx) = mpsc::channel::<Command>();
@@ -159,7 +168,7 @@ impl RenderThread {
             last_push: None,
             abort: abort.clone(),
             rig_memory: None,
-            frame_budget_ms,
+            frame_budget,
             _held: held,
         };
         let thread = std::thread::Builder::new().name("relit-session".into()).spawn(move || {
@@ -217,7 +226,8 @@ impl State {
                     budget: Some(memory.bytes().saturating_sub(fixed)),
                     build_slice: BUILD_SLICE,
                     abort: Some(self.abort.clone()),
-                    frame_budget_ms: self.frame_budget_ms,
+                    frame_budget_ms: self.frame_budget.ms,
+                    preview_factor: self.frame_budget.forced_factor,
                     // An artist edits this session: a new component set renders at once with
                     // the general kernel instead of waiting for its pipeline.
                     live: true,

@@ -204,15 +204,27 @@ class Client:
 
     # -- sessions ---------------------------------------------------------------------------
 
-    def open(self, cache: str, mapping: str = "", shadow_geometry: str = "", no_shadows: bool = False) -> Session:
+    def open(
+        self,
+        cache: str,
+        mapping: str = "",
+        shadow_geometry: str = "",
+        no_shadows: bool = False,
+        frame_budget_ms: Optional[float] = None,
+    ) -> Session:
         """Opens a session on ``cache`` (a path under the server's root).
 
         ``mapping`` names a channel mapping preset or .map file for foreign caches;
         ``shadow_geometry`` is ``""`` (the scene the cache records), ``"demo"`` or a glTF file
-        under the root; ``no_shadows`` skips loading shadow geometry. Raises RelitError
-        (``PATH``: outside the root or missing; ``BAD_INPUT``: not a usable cache).
+        under the root; ``no_shadows`` skips loading shadow geometry. ``frame_budget_ms``: while
+        a light moves, frames that would take longer render it at reduced resolution (the
+        frame's ``reduced`` says so); ``None`` takes the server's (``relit serve
+        --frame-budget-ms``), ``0`` turns it off. Raises RelitError (``PATH``: outside the root
+        or missing; ``BAD_INPUT``: not a usable cache, or a budget that is not 0 to 10000 ms).
         """
         msg = pb.OpenSession(cache=os.fspath(cache), mapping=mapping, shadow_geometry=shadow_geometry, no_shadows=no_shadows)
+        if frame_budget_ms is not None:
+            msg.frame_budget_ms = float(frame_budget_ms)
         opened = self.call("open_session", msg)
         return Session(self, opened)
 

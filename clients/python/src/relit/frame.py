@@ -91,6 +91,9 @@ class Frame:
         self.lights_dispatched: int = msg.lights_dispatched
         #: Device memory the session's buffers hold (its cache, lights and sums), in bytes.
         self.device_bytes: int = msg.device_bytes
+        #: What the frame budget reduced: ``(light name, factor)`` when that light was shaded at
+        #: 1/factor of the width and height and upsampled, else None (a settled frame never is).
+        self.reduced: Optional[Tuple[str, int]] = (msg.reduced_light, msg.reduced_factor) if msg.reduced_factor > 1 else None
 
     def __repr__(self) -> str:
         return (

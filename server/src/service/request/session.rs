@@ -12,7 +12,7 @@ use super::{blocking, Reply};
 use crate::sandbox;
 use crate::service::error::{Result, ServiceError};
 use crate::service::handler::{Handler, OpenSession};
-use crate::service::render::{Held, RenderThread};
+use crate::service::render::{FrameBudget, Held, RenderThread};
 
 /// The largest frame budget a session may ask for: 10 s (more is no budget at all).
 const MAX_FRAME_BUDGET_MS: f64 = 10_000.0;
@@ -96,7 +96,8 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
         held.push(Held::Geometry(g));
         geometry
     });
-    let render = RenderThread::spawn(h.config.ctx.clone(), data.clone(), Arc::new(cache), traced, held, frame_budget_ms, span)
+    let budget = FrameBudget { ms: frame_budget_ms, forced_factor: h.config.limits.preview_factor };
+    let render = RenderThread::spawn(h.config.ctx.clone(), data.clone(), Arc::new(cache), traced, held, budget, span)
         .map_err(|e| ServiceError::internal(format!("starting the session's render thread: {e}")))?;
     h.sessions.insert(session, OpenSession { render, data, lights: Vec::new(), light_groups: Vec::new(), rigged: false, forwarder: None });
     info!(session, cache = %o.cache, size = %format!("{w}x{hgt}"), shadows, "session opened");
