@@ -157,7 +157,9 @@ fn a_component_switched_on_during_a_live_drag_renders_at_once_and_settles_exactl
     let cache = ls::test_cache();
     let mut r = rig(5);
     for budget in [None, Some(1e-3)] {
-        let options = BuildOptions { live: true, frame_budget_ms: budget, ..Default::default() };
+        // With the budget, every drag frame a preview at 1/4 (the factor the budget would choose
+        // depends on this machine's timings).
+        let options = BuildOptions { live: true, frame_budget_ms: budget, preview_factor: budget.map(|_| 4), ..Default::default() };
         let mut s = Scheduler::build(&ctx, &cache, &r, options).unwrap();
         r.lights[2].position[0] += 0.1;
         s.set_light(&ctx, 2, r.lights[2].clone()).unwrap();
