@@ -46,6 +46,19 @@ pub struct UpsamplePush {
 // SAFETY: 5 x u32 + f32, no padding.
 unsafe impl Pod for UpsamplePush {}
 
+/// The largest frame budget accepted, ms (more is no budget at all).
+pub const MAX_BUDGET_MS: f64 = 10_000.0;
+
+/// A frame budget as asked for (a flag, a session option): Some(None) for 0 (off), Some(ms) for
+/// a finite number in (0, [`MAX_BUDGET_MS`]], None for anything else (to be refused).
+pub fn requested_budget(ms: f64) -> Option<Option<f64>> {
+    match ms {
+        0.0 => Some(None),
+        ms if ms.is_finite() && ms > 0.0 && ms <= MAX_BUDGET_MS => Some(Some(ms)),
+        _ => None,
+    }
+}
+
 /// Values of the low grid at factor `f` over a `width` x `height` image, per plane.
 pub fn low_pixels(width: u32, height: u32, f: u32) -> usize {
     width.div_ceil(f) as usize * height.div_ceil(f) as usize

@@ -403,11 +403,17 @@ impl Scheduler {
         if self.live && !gpu::is_warm(ctx, light, reduced) && gpu::is_general_warm(ctx, light.kind, reduced) {
             return Ok(true);
         }
+        self.warm_own(ctx, light)?;
+        Ok(false)
+    }
+
+    /// Compiles `light`'s own pipelines: plain and fused, and the preview's with a budget.
+    fn warm_own(&self, ctx: &Context, light: &Light) -> Result<()> {
         gpu::warm(ctx, &[light])?;
-        if reduced {
+        if self.preview.is_some() {
             gpu::warm_reduced(ctx, &[light])?;
         }
-        Ok(false)
+        Ok(())
     }
 
     /// With a frame budget set, previews every drag frame at `factor` (one of
@@ -424,11 +430,6 @@ impl Scheduler {
     /// The frame budget's running mean of the upsample pass, ms (None before a budget is set).
     pub fn preview_pass_ms(&self) -> Option<f64> {
         self.costs.pass_ms
-    }
-
-    /// The frame budget in ms, if any.
-    pub fn frame_budget(&self) -> Option<f64> {
-        self.frame_budget_ms
     }
 
     /// Runs the upsample pass once over this cache (into a scratch frame): pays lavapipe's JIT
@@ -702,13 +703,10 @@ impl Scheduler {
         // display pixels itself (light.comp, FUSE), one dispatch for the whole frame.
         if let (Some((flags, scale)), [h]) = (display, hot.as_slice()) {
             let slot = &self.slots[*h];
-            let factor = match (self.frame_budget_ms, self.full_ms(*h)) {
-                (Some(_), _) if slot.out.is_some() && slot.rendered != Some(slot.version) && self.forced_factor.is_some() => {
-                    self.forced_factor.unwrap()
-                }
-                (Some(budget), Some(ms)) if slot.out.is_some() && slot.rendered != Some(slot.version) => {
-                    preview::choose_factor(budget, ms, &self.costs)
-                }
+            let dirty = slot.out.is_some() && slot.rendered != Some(slot.version);
+            let factor = match (self.frame_budget_ms, self.forced_factor, self.full_ms(*h)) {
+                (Some(_), Some(f), _) if dirty => f,
+                (Some(budget), None, Some(ms)) if dirty => preview::choose_factor(budget, ms, &self.costs),
                 _ => 1,
             };
             if factor > 1 {
@@ -717,11 +715,7 @@ impl Scheduler {
                 if rebuild {
                     // The cold sum first (an artist grabbed this light): then the preview.
                     let mut plan = Planner::new(self, &eval);
-                    let mut cover = Vec::new();
-                    for &item in &self.shape.top {
-                        plan.cover(item, &mut cover);
-                    }
-                    plan.sum(Target::Cold, Start::Ke, &cover, false);
+                    plan.cold(&self.shape.top);
                     let plan = plan.finish();
                     report = self.run(ctx, plan, None)?;
                     self.cold_for = Some(self.hot.clone());
@@ -754,11 +748,7 @@ impl Scheduler {
         if rebuild {
             // The cold sum: the emission and every subtree without a hot light, largest first
             // (about FANOUT - 1 items a level for each hot light).
-            let mut cover = Vec::new();
-            for &item in &self.shape.top {
-                plan.cover(item, &mut cover);
-            }
-            plan.sum(Target::Cold, Start::Ke, &cover, false);
+            plan.cold(&self.shape.top);
         }
         let terms: Vec<Term> = hot.iter().map(|&i| plan.ensure(Item::Light(i))).collect();
         plan.sum(Target::Frame, Start::Base(Term::Cold), &terms, display.is_some());
@@ -787,11 +777,7 @@ impl Scheduler {
         // with it: the settled frame is the batch render's, bit for bit.
         for i in 0..self.slots.len() {
             if self.slots[i].general {
-                let light = self.slots[i].light.clone();
-                gpu::warm(ctx, &[&light])?;
-                if self.preview.is_some() {
-                    gpu::warm_reduced(ctx, &[&light])?;
-                }
+                self.warm_own(ctx, &self.slots[i].light)?;
                 self.slots[i].general = false;
             }
             if self.slots[i].general_out {
@@ -1325,6 +1311,16 @@ impl<'a> Planner<'a> {
             Term::Cold => {}
         }
         t
+    }
+
+    /// The cold sum's step: the emission and every subtree under `top` without a hot light,
+    /// largest first (about FANOUT - 1 items a level for each hot light).
+    fn cold(&mut self, top: &[Item]) {
+        let mut cover = Vec::new();
+        for &item in top {
+            self.cover(item, &mut cover);
+        }
+        self.sum(Target::Cold, Start::Ke, &cover, false);
     }
 
     /// Adds to `out` the sums under `item` that hold no hot light: the biggest such subtrees.

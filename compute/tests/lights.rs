@@ -632,7 +632,7 @@ fn specialization_makes_distinct_cached_pipelines() {
     let mask = ls::shadow_mask(ls::WIDTH, ls::HEIGHT);
     for (light, m) in [(&simple, None), (&heavy, Some(&mask[..]))] {
         let g = GpuLight::new(&ctx, light, ls::CAMERA).unwrap();
-        assert!(Arc::ptr_eq(&g.pipeline(&ctx).unwrap(), if light == &simple { &a } else { &b }));
+        assert!(Arc::ptr_eq(&g.pipeline_of(&ctx, gpu::Variant::Plain, false).unwrap(), if light == &simple { &a } else { &b }));
         let gpu = ls::gpu_shade(&ctx, &gcache, light, m);
         ls::assert_close("specialized", &gpu, &ls::cpu_shade(&cache, light, m), LOOKUP);
     }

@@ -434,22 +434,9 @@ impl GpuLight {
         self.shadow_len
     }
 
-    /// This light's cached pipeline.
-    pub fn pipeline(&self, ctx: &Context) -> Result<Arc<Pipeline>> {
-        light_pipeline(ctx, self.spec)
-    }
-
-    /// This light's cached pipeline of the fused variant (see [`GpuLight::fused_bindings`]).
-    pub fn fused_pipeline(&self, ctx: &Context) -> Result<Arc<Pipeline>> {
-        light_pipeline(ctx, LightSpec { fuse: 1, ..self.spec })
-    }
-
-    /// This light's cached pipeline of the reduced-resolution preview ([`crate::preview`]).
-    pub fn reduced_pipeline(&self, ctx: &Context) -> Result<Arc<Pipeline>> {
-        light_pipeline(ctx, LightSpec { reduced: 1, ..self.spec })
-    }
-
-    /// The pipeline of `variant`, this light's own or (`general`) its type's general kernel.
+    /// The cached pipeline of `variant` (the fused one: see [`GpuLight::fused_bindings`]; the
+    /// reduced one: [`crate::preview`]), this light's own or (`general`) its type's general
+    /// kernel.
     pub fn pipeline_of(&self, ctx: &Context, variant: Variant, general: bool) -> Result<Arc<Pipeline>> {
         let base = if general { LightSpec::general(self.kind) } else { self.spec };
         let [plain, fused, reduced] = base.variants();
@@ -677,7 +664,7 @@ pub fn render_light(ctx: &Context, cache: &GpuCache, light: &GpuLight, out: &Buf
 /// lavapipe's JIT compilation (at the first dispatch of a pipeline) is paid here rather than on
 /// the first edit. Returns how many pipelines were new. "Not cached yet" stands for "not
 /// compiled yet": a light pipeline is otherwise only created right before its first dispatch
-/// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline`]).
+/// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline_of`]).
 pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
     // Both variants of each: the fused one serves the edit path of a single hot light.
     warm_specs(ctx, lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect())

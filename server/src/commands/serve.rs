@@ -117,9 +117,12 @@ fn limits(args: &Args, ctx: &Context) -> Result<Limits, CliError> {
     };
     let frame_budget_ms = match args.frame_budget_ms {
         None => relit_compute::scheduler::default_frame_budget(ctx),
-        Some(0.0) => None,
-        Some(ms) if ms.is_finite() && ms > 0.0 && ms <= 10_000.0 => Some(ms),
-        Some(ms) => return Err(CliError::usage(format!("--frame-budget-ms {ms}: expected 0 (off) or 1 to 10000 ms"))),
+        Some(ms) => relit_compute::preview::requested_budget(ms).ok_or_else(|| {
+            CliError::usage(format!(
+                "--frame-budget-ms {ms}: expected 0 (off) or a number of ms in (0, {}]",
+                relit_compute::preview::MAX_BUDGET_MS
+            ))
+        })?,
     };
     let preview_factor = match std::env::var("RELIT_PREVIEW_FACTOR") {
         Err(_) => None,

@@ -5,6 +5,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use relit_compute::light::gpu::GpuCache;
+use relit_compute::preview;
 use relit_proto::pb::{self, envelope::Body};
 use tracing::info;
 
@@ -13,9 +14,6 @@ use crate::sandbox;
 use crate::service::error::{Result, ServiceError};
 use crate::service::handler::{Handler, OpenSession};
 use crate::service::render::{FrameBudget, Held, RenderThread};
-
-/// The largest frame budget a session may ask for: 10 s (more is no budget at all).
-const MAX_FRAME_BUDGET_MS: f64 = 10_000.0;
 
 static SESSIONS: AtomicU64 = AtomicU64::new(1);
 
@@ -53,14 +51,13 @@ pub async fn open(h: &mut Handler, o: pb::OpenSession) -> Result<Reply> {
     };
     let frame_budget_ms = match o.frame_budget_ms {
         None => limits.frame_budget_ms,
-        Some(0.0) => None,
-        Some(ms) if ms.is_finite() && ms > 0.0 && ms <= MAX_FRAME_BUDGET_MS => Some(ms),
-        Some(ms) => {
-            return Err(ServiceError::bad_input(format!(
-                "frame_budget_ms {} is not 0 (off) or a number of ms in (0, {MAX_FRAME_BUDGET_MS}]",
-                crate::numbers::readable(ms)
-            )))
-        }
+        Some(ms) => preview::requested_budget(ms).ok_or_else(|| {
+            ServiceError::bad_input(format!(
+                "frame_budget_ms {} is not 0 (off) or a number of ms in (0, {}]",
+                crate::numbers::readable(ms),
+                preview::MAX_BUDGET_MS
+            ))
+        })?,
     };
     let (config, no_shadows, name) = (h.config.clone(), o.no_shadows, o.cache.clone());
     let (cache, data, geometry, memory) = blocking("opening the session", move || {
