@@ -7,7 +7,9 @@
 //! To save baking time ONE cache is baked and copied to a per-frame name for every frame; each
 //! copy is still read from disk and uploaded as its own cache. Two runs: per-frame caches (each
 //! swapped into the scheduler, as a moving camera needs: every light renders again) and one
-//! static cache (only changed lights re-render; here every light changes every frame). RELIT_BENCH_SEQUENCE_FRAMES (default 100) shrinks the chunk;
+//! static cache (only changed lights re-render; here every light changes every frame). The
+//! per-frame run twice: every light alone (`RELIT_LIGHT_BATCH=1`, the single-light-dispatch
+//! path) and with multi-light kernels (the default). RELIT_BENCH_SEQUENCE_FRAMES (default 100) shrinks the chunk;
 //! RELIT_BENCH_SEQUENCE=0 skips it. Figures only.
 use std::path::Path;
 use std::sync::Arc;
@@ -91,12 +93,28 @@ pub fn run(ctx: &Context, scene: &Scene) {
     }
     println!("(one cache baked and copied to {frames} per-frame names in {:.1} s)", t.elapsed().as_secs_f64());
     let rig = AnimatedRig::parse(&animated_rig(frames)).expect("animated rig");
-    for (label, pattern) in [("per-frame caches", dir.join("shot.####.exr")), ("one static cache", base.clone())] {
+    let mut alone_fps = None;
+    for (label, pattern, batch) in [
+        ("per-frame caches, every light alone (RELIT_LIGHT_BATCH=1, the single-light-dispatch path)", dir.join("shot.####.exr"), "1"),
+        ("per-frame caches, multi-light kernels", dir.join("shot.####.exr"), "8"),
+        ("one static cache, multi-light kernels", base.clone(), "8"),
+    ] {
+        // The chunk's scheduler reads its batch size from the environment (nothing else runs
+        // at this point of the bench).
+        std::env::set_var("RELIT_LIGHT_BATCH", batch);
         let (t, secs) = chunk(ctx, &dir, &FramePath::new(&pattern), &rig, &list);
+        std::env::remove_var("RELIT_LIGHT_BATCH");
         let per = |x: f64| 1000.0 * x / frames as f64;
+        let fps = frames as f64 / secs;
+        let vs = match alone_fps {
+            None => {
+                alone_fps = Some(fps);
+                String::new()
+            }
+            Some(a) => format!(" ({:.2}x every light alone)", fps / a),
+        };
         println!(
-            "{label}: {:.2} frames/s ({secs:.2} s); per frame: cache wait {:.1} ms (read {:.1} ms on the prefetch thread), lighting {:.1} ms, output {:.1} ms; {} schedulers",
-            frames as f64 / secs,
+            "{label}: {fps:.2} frames/s{vs} ({secs:.2} s); per frame: cache wait {:.1} ms (read {:.1} ms on the prefetch thread), lighting {:.1} ms, output {:.1} ms; {} schedulers",
             per(t.cache_wait),
             per(t.cache_read),
             per(t.lighting),

@@ -1,10 +1,12 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
+#extension GL_EXT_control_flow_attributes : require
 // One light's contribution to every pixel of a lighting cache: A * (diffuse + specular) in
 // planar RGB (docs/lights.md is the normative description; compute/src/light/reference.rs is the
 // CPU reference the tests compare this with, step for step). Emission Ke is not added here.
 //
-// One light per dispatch. LIGHT_TYPE and COMPONENTS are specialization constants: every
+// One light per dispatch, or with MULTI several lights of one specialization, each into its own
+// output (see MULTI). LIGHT_TYPE and COMPONENTS are specialization constants: every
 // component is behind `if (HAS_X)` on a constant, so a pipeline compiled for a light carries only
 // the code of its components (the Lpics macro-preprocessor specialization, done by the driver).
 // Components a type does not allow (docs/lights.md, "Types") are compiled out as well. Three
@@ -62,6 +64,21 @@ layout(constant_id = 3) const uint REDUCED = 0u;
 // specialisation is not compiled yet (a component switched on during a drag), slower but with
 // the same arithmetic on every path it takes (compute/tests/general_kernel.rs).
 layout(constant_id = 4) const uint GENERAL = 0u;
+// MULTI = 1: one dispatch renders up to MULTI_CAPACITY lights of this specialization (pc.light
+// of them), each into its own output (bindings 13 and 18-24) with its own shadow mask (10 and
+// 25-31): the per-light push constants come from the Batch uniform buffer (binding 32; one scalar
+// load on lavapipe, as push constants are), their parameters, blockers and links from bindings
+// 7-9 shared by the batch (LightParams.bases: where each light's blockers and links start). The
+// front slot's surface is read from the cache once for all of them: what makes a batch cheaper
+// than its lights one by one. The loop over the batch is unrolled, so each light's output and
+// mask binding is a constant (lavapipe, 1000 lights at 720x301: 7.8 s of kernels unrolled, 10.2 s
+// as a loop, 13.9 s one light a dispatch; the unrolled pipeline takes ~0.6 s to compile, see
+// scheduler::BATCH_AFTER). Every light runs the same shading code on the same values as
+// alone, so each output is bit-identical to its single-light dispatch
+// (compute/tests/multi_light.rs). For caches without fragments and lights without cookie or
+// environment (the scheduler sends the others alone).
+layout(constant_id = 5) const uint MULTI = 0u;
+const uint MULTI_CAPACITY = 8u;
 
 const uint T_SPOT = 0u;
 const uint T_OMNI = 1u;
@@ -134,6 +151,21 @@ layout(std430, set = 0, binding = 15) writeonly buffer Frame { float frame[]; };
 layout(std430, set = 0, binding = 16) writeonly buffer Out { uint outp[]; };
 // FLAG_FRAGMENTS: per slot, the next slot of the same pixel (0: none).
 layout(std430, set = 0, binding = 17) readonly buffer SlotNext { uint slot_next[]; };
+// MULTI: lights 1-7's outputs and shadow masks (light 0's are bindings 13 and 10).
+layout(std430, set = 0, binding = 18) writeonly buffer Result1 { float result1[]; };
+layout(std430, set = 0, binding = 19) writeonly buffer Result2 { float result2[]; };
+layout(std430, set = 0, binding = 20) writeonly buffer Result3 { float result3[]; };
+layout(std430, set = 0, binding = 21) writeonly buffer Result4 { float result4[]; };
+layout(std430, set = 0, binding = 22) writeonly buffer Result5 { float result5[]; };
+layout(std430, set = 0, binding = 23) writeonly buffer Result6 { float result6[]; };
+layout(std430, set = 0, binding = 24) writeonly buffer Result7 { float result7[]; };
+layout(std430, set = 0, binding = 25) readonly buffer ShadowMask1 { float shadow_mask1[]; };
+layout(std430, set = 0, binding = 26) readonly buffer ShadowMask2 { float shadow_mask2[]; };
+layout(std430, set = 0, binding = 27) readonly buffer ShadowMask3 { float shadow_mask3[]; };
+layout(std430, set = 0, binding = 28) readonly buffer ShadowMask4 { float shadow_mask4[]; };
+layout(std430, set = 0, binding = 29) readonly buffer ShadowMask5 { float shadow_mask5[]; };
+layout(std430, set = 0, binding = 30) readonly buffer ShadowMask6 { float shadow_mask6[]; };
+layout(std430, set = 0, binding = 31) readonly buffer ShadowMask7 { float shadow_mask7[]; };
 
 // Push constants: the grid and everything every pixel of a light reads (its frame, colour,
 // contribution multipliers, falloff), 128 bytes, the most every Vulkan device offers. On
@@ -164,6 +196,38 @@ layout(push_constant) uniform Push {
     uint slots;          // the cache planes' stride: pixels + further fragments
 } pc;
 
+// What one light of a dispatch reads: the push constants' layout (std140 lays it out as std430
+// does: every vec3 is followed by a float), so the host writes the same LightPush values.
+struct LightFrame {
+    uint width;
+    uint height;
+    uint pixels;
+    uint light;
+    uint flags;
+    float diffuse;
+    float specular;
+    float falloff;
+    vec3 position;
+    float falloffdist;
+    vec3 axis_x;
+    float maxintensity;
+    vec3 axis_y;
+    float falloff_s;
+    vec3 axis_z;
+    float falloff_beta;
+    vec3 color;
+    float display_scale;
+    vec3 camera;
+    uint slots;
+};
+// MULTI: light k's push constants (its `light` is its index in bindings 7-9's buffers).
+layout(std140, set = 0, binding = 32) uniform Batch { LightFrame batch[MULTI_CAPACITY]; };
+
+// The light being shaded: pc's fields, or batch[k] for the k-th light of a MULTI dispatch.
+LightFrame cur;
+// MULTI: which light of the batch `cur` is.
+uint g_k = 0u;
+
 const uint FLAG_SHADOW_MASK = 1u;
 const uint FLAG_FUSE_SRGB = 2u;  // FUSE: RGBA8 pixels sRGB-encoded
 const uint FLAG_FUSE_HALF = 4u;  // FUSE: RGBA16F pixels
@@ -177,7 +241,7 @@ const uint COMPONENTS_SHIFT = 16u;
 // Whether the light has component `c`: the specialisation's constant, and for the general kernel
 // also the light's own bit.
 bool on(uint c) {
-    return GENERAL == 0u || ((pc.flags >> COMPONENTS_SHIFT) & c) != 0u;
+    return GENERAL == 0u || ((cur.flags >> COMPONENTS_SHIFT) & c) != 0u;
 }
 #define HAS_SHAPE (SPEC_HAS_SHAPE && on(C_SHAPE))
 #define HAS_ZRANGE (SPEC_HAS_ZRANGE && on(C_ZRANGE))
@@ -198,8 +262,37 @@ vec3 g_specular = vec3(0.0);
 #include "display_common.glsl"
 #include "display_store.glsl"
 
+// MULTI: the front slot's surface, read once for every light of the batch (surf_*; a single
+// light reads the cache where it needs a value, as a light that returns early reads less).
+vec3 g_P = vec3(0.0);
+vec3 g_N = vec3(0.0);
+vec3 g_Kd = vec3(0.0);
+vec3 g_Ks = vec3(0.0);
+float g_rough = 0.0;
+uint g_id = 0u;
+
+// The shadow mask of the light being shaded, at slot i.
+float mask_at(uint i) {
+    if (MULTI == 0u || g_k == 0u) {
+        return shadow_mask[i];
+    } else if (g_k == 1u) {
+        return shadow_mask1[i];
+    } else if (g_k == 2u) {
+        return shadow_mask2[i];
+    } else if (g_k == 3u) {
+        return shadow_mask3[i];
+    } else if (g_k == 4u) {
+        return shadow_mask4[i];
+    } else if (g_k == 5u) {
+        return shadow_mask5[i];
+    } else if (g_k == 6u) {
+        return shadow_mask6[i];
+    }
+    return shadow_mask7[i];
+}
+
 // This light's component parameters (binding 7).
-#define LP lights[pc.light]
+#define LP lights[cur.light]
 
 vec3 plane3(uint i, uint n, uint which) {
     if (which == 0u) {
@@ -219,7 +312,42 @@ vec3 material(uint i, uint n, uint which) {
     if (DEMOD) {
         return vec3(1.0);
     }
+    if (MULTI != 0u && which == 2u) {
+        return g_Kd;
+    }
+    if (MULTI != 0u && which == 3u) {
+        return g_Ks;
+    }
     return plane3(i, n, which);
+}
+
+// The slot's position, normal, roughness and object id (MULTI: the preloaded front slot).
+vec3 surf_P(uint i, uint n) {
+    if (MULTI != 0u) {
+        return g_P;
+    }
+    return plane3(i, n, 0u);
+}
+
+vec3 surf_N(uint i, uint n) {
+    if (MULTI != 0u) {
+        return g_N;
+    }
+    return plane3(i, n, 1u);
+}
+
+float surf_rough(uint i) {
+    if (MULTI != 0u) {
+        return g_rough;
+    }
+    return cache_misc[i];
+}
+
+uint surf_id(uint s) {
+    if (MULTI != 0u) {
+        return g_id;
+    }
+    return cache_ids[s];
 }
 
 // Light linking: whether object `id` receives this light.
@@ -227,7 +355,7 @@ bool linked(uint id) {
     uvec4 counts = LP.counts;
     bool found = false;
     for (uint k = 0u; k < counts.y && !found; ++k) {
-        found = links[k] == id;
+        found = links[LP.bases.y + k] == id;
     }
     return (counts.z == LINK_EXCLUDE) ? !found : found;
 }
@@ -238,10 +366,10 @@ float blocker_attenuation(vec3 P, vec3 dir, bool unbounded) {
     float atten = 1.0;
     uint count = LP.counts.x;
     for (uint k = 0u; k < count; ++k) {
-        vec4 c = blockers[k].center;
-        vec4 bx = blockers[k].xaxis;
-        vec4 by = blockers[k].yaxis;
-        vec4 f = blockers[k].form;
+        vec4 c = blockers[LP.bases.x + k].center;
+        vec4 bx = blockers[LP.bases.x + k].xaxis;
+        vec4 by = blockers[LP.bases.x + k].yaxis;
+        vec4 f = blockers[LP.bases.x + k].form;
         vec3 nb = unit(cross(bx.xyz, by.xyz));
         float denom = dot(dir, nb);
         if (denom == 0.0) {
@@ -319,7 +447,7 @@ vec3 env_lookup(vec3 d) {
 }
 
 float shadow_value(uint i) {
-    return ((pc.flags & FLAG_SHADOW_MASK) != 0u) ? shadow_mask[i] : 1.0;
+    return ((cur.flags & FLAG_SHADOW_MASK) != 0u) ? mask_at(i) : 1.0;
 }
 
 // mix(shadowcolor, 1, m), written out as in the reference.
@@ -332,9 +460,9 @@ vec3 shadow_tint(float m) {
 // A distant light reaches points on both sides of its position (only its z range limits it);
 // docs/lights.md cuts off Q.z <= 0 for spot and rect lights only.
 vec3 shade_point(uint i, uint n) {
-    vec3 P = plane3(i, n, 0u);
-    vec3 d = P - pc.position;
-    vec3 Q = vec3(dot(d, pc.axis_x), dot(d, pc.axis_y), dot(d, pc.axis_z));
+    vec3 P = surf_P(i, n);
+    vec3 d = P - cur.position;
+    vec3 Q = vec3(dot(d, cur.axis_x), dot(d, cur.axis_y), dot(d, cur.axis_z));
     if (IS_SPOT && Q.z <= 0.0) {
         return vec3(0.0);  // behind the spot
     }
@@ -342,7 +470,7 @@ vec3 shade_point(uint i, uint n) {
     if (!IS_DISTANT && dist == 0.0) {
         return vec3(0.0);  // at the light itself: no direction
     }
-    vec3 L = IS_DISTANT ? -pc.axis_z : -d / dist;
+    vec3 L = IS_DISTANT ? -cur.axis_z : -d / dist;
 
     vec2 p = vec2(0.0);
     if (IS_SPOT) {
@@ -376,8 +504,8 @@ vec3 shade_point(uint i, uint n) {
         atten *= soft_step(z.x - z.z, z.x, Q.z) * (1.0 - soft_step(z.y, z.y + z.w, Q.z));
     }
     if (HAS_FALLOFF) {
-        atten *= distance_falloff(dist, pc.falloff, pc.falloffdist, pc.maxintensity, pc.falloff_s,
-                                  pc.falloff_beta);
+        atten *= distance_falloff(dist, cur.falloff, cur.falloffdist, cur.maxintensity, cur.falloff_s,
+                                  cur.falloff_beta);
     }
     if (HAS_BARNDOORS) {
         vec4 b = LP.barndoors;
@@ -397,12 +525,12 @@ vec3 shade_point(uint i, uint n) {
     if (HAS_BLOCKERS) {
         atten *= blocker_attenuation(P, IS_DISTANT ? L : -d, IS_DISTANT);
     }
-    vec3 C = pc.color * atten;
+    vec3 C = cur.color * atten;
     if (HAS_COOKIE) {
         C *= cookie_lookup(p, outer_a, outer_b);
     }
     float m = HAS_SHADOW ? shadow_value(i) : 1.0;
-    vec3 N = plane3(i, n, 1u);
+    vec3 N = surf_N(i, n);
 
     vec3 rgb = vec3(0.0);
     if (HAS_DIFFUSE) {
@@ -410,13 +538,13 @@ vec3 shade_point(uint i, uint n) {
         if (HAS_SHADOW) {
             diff *= shadow_tint(m);
         }
-        rgb += diff * pc.diffuse;
+        rgb += diff * cur.diffuse;
         g_diffuse = rgb;
     }
     if (HAS_SPECULAR) {
-        vec3 V = unit(pc.camera - P);
-        float s = ggx_specular(N, L, V, cache_misc[i]);
-        vec3 spec = material(i, n, 3u) * s * C * m * pc.specular;
+        vec3 V = unit(cur.camera - P);
+        float s = ggx_specular(N, L, V, surf_rough(i));
+        vec3 spec = material(i, n, 3u) * s * C * m * cur.specular;
         rgb += spec;
         g_specular = spec;
     }
@@ -426,11 +554,11 @@ vec3 shade_point(uint i, uint n) {
 // Rect area light: one-sided, W x H centred at the light position in its x-y plane, emitting
 // towards +z, intensity spread evenly over the area, each element Lambertian (cos theta_e).
 vec3 shade_rect(uint i, uint n) {
-    vec3 P = plane3(i, n, 0u);
-    vec3 pos = pc.position;
-    vec3 ax = pc.axis_x;
-    vec3 ay = pc.axis_y;
-    vec3 az = pc.axis_z;
+    vec3 P = surf_P(i, n);
+    vec3 pos = cur.position;
+    vec3 ax = cur.axis_x;
+    vec3 ay = cur.axis_y;
+    vec3 az = cur.axis_z;
     vec3 d = P - pos;
     float qz = dot(d, az);
     if (qz <= 0.0) {
@@ -443,8 +571,8 @@ vec3 shade_rect(uint i, uint n) {
         atten *= soft_step(z.x - z.z, z.x, qz) * (1.0 - soft_step(z.y, z.y + z.w, qz));
     }
     if (HAS_FALLOFF) {
-        atten *= distance_falloff(dist, pc.falloff, pc.falloffdist, pc.maxintensity, pc.falloff_s,
-                                  pc.falloff_beta);  // from the centre
+        atten *= distance_falloff(dist, cur.falloff, cur.falloffdist, cur.maxintensity, cur.falloff_s,
+                                  cur.falloff_beta);  // from the centre
     }
     if (atten == 0.0) {
         return vec3(0.0);
@@ -452,9 +580,9 @@ vec3 shade_rect(uint i, uint n) {
     if (HAS_BLOCKERS) {
         atten *= blocker_attenuation(P, -d, false);  // through the centre
     }
-    vec3 C = pc.color * atten;
+    vec3 C = cur.color * atten;
     float m = HAS_SHADOW ? shadow_value(i) : 1.0;
-    vec3 N = plane3(i, n, 1u);
+    vec3 N = surf_N(i, n);
     vec4 area = LP.area;
     float hw = 0.5 * area.x;
     float hh = 0.5 * area.y;
@@ -506,15 +634,15 @@ vec3 shade_rect(uint i, uint n) {
         if (HAS_SHADOW) {
             diff *= shadow_tint(m);
         }
-        rgb += diff * pc.diffuse;
+        rgb += diff * cur.diffuse;
         g_diffuse = rgb;
     }
     if (HAS_SPECULAR) {
         // 8 x 8 stratified samples at the cell centres, each a point light of intensity
         // I cos(theta_e) / 64 with the inverse square of its distance (the area integral's
         // 1/r^2, as in the analytic diffuse), through the same GGX as the point lights.
-        vec3 V = unit(pc.camera - P);
-        float rough = cache_misc[i];
+        vec3 V = unit(cur.camera - P);
+        float rough = surf_rough(i);
         float s = 0.0;
         for (uint jy = 0u; jy < 8u; ++jy) {
             float oy = ((float(jy) + 0.5) / 8.0 - 0.5) * area.y;
@@ -530,7 +658,7 @@ vec3 shade_rect(uint i, uint n) {
                 }
             }
         }
-        vec3 spec = material(i, n, 3u) * (s / 64.0) * C * m * pc.specular;
+        vec3 spec = material(i, n, 3u) * (s / 64.0) * C * m * cur.specular;
         rgb += spec;
         g_specular = spec;
     }
@@ -539,20 +667,20 @@ vec3 shade_rect(uint i, uint n) {
 
 // Dome: SH9 irradiance diffuse and a mirror reflection of the environment, both scaled by ao.
 vec3 shade_dome(uint i, uint n) {
-    vec3 N = plane3(i, n, 1u);
+    vec3 N = surf_N(i, n);
     float ao = cache_misc[n + i];
-    vec3 C = pc.color;
+    vec3 C = cur.color;
     vec3 rgb = vec3(0.0);
     if (HAS_DIFFUSE) {
         vec3 e = sh9_irradiance_over_pi(LP.sh, N);
-        rgb += material(i, n, 2u) * ao * C * e * pc.diffuse;
+        rgb += material(i, n, 2u) * ao * C * e * cur.diffuse;
         g_diffuse = rgb;
     }
     if (HAS_SPECULAR) {
-        vec3 P = plane3(i, n, 0u);
-        vec3 V = unit(pc.camera - P);
+        vec3 P = surf_P(i, n);
+        vec3 V = unit(cur.camera - P);
         vec3 R = 2.0 * dot(N, V) * N - V;  // reflect(-V, N)
-        vec3 spec = material(i, n, 4u) * C * env_lookup(R) * ao * pc.specular;
+        vec3 spec = material(i, n, 4u) * C * env_lookup(R) * ao * cur.specular;
         rgb += spec;
         g_specular = spec;
     }
@@ -563,7 +691,7 @@ vec3 shade_dome(uint i, uint n) {
 vec3 shade_slot(uint s, uint stride) {
     g_diffuse = vec3(0.0);
     g_specular = vec3(0.0);
-    if (HAS_LINKING && !linked(cache_ids[s])) {
+    if (HAS_LINKING && !linked(surf_id(s))) {
         return vec3(0.0);
     }
     if (IS_DOME) {
@@ -628,7 +756,90 @@ void main_reduced() {
     result[11u * L + o] = float(cache_ids[i]);  // exact below 2^24 ids
 }
 
+// Light k's output at pixel i (MULTI: its own binding).
+void store_light(uint k, uint i, uint n, vec3 rgb) {
+    if (MULTI == 0u || k == 0u) {
+        result[i] = rgb.r;
+        result[n + i] = rgb.g;
+        result[2u * n + i] = rgb.b;
+    } else if (k == 1u) {
+        result1[i] = rgb.r;
+        result1[n + i] = rgb.g;
+        result1[2u * n + i] = rgb.b;
+    } else if (k == 2u) {
+        result2[i] = rgb.r;
+        result2[n + i] = rgb.g;
+        result2[2u * n + i] = rgb.b;
+    } else if (k == 3u) {
+        result3[i] = rgb.r;
+        result3[n + i] = rgb.g;
+        result3[2u * n + i] = rgb.b;
+    } else if (k == 4u) {
+        result4[i] = rgb.r;
+        result4[n + i] = rgb.g;
+        result4[2u * n + i] = rgb.b;
+    } else if (k == 5u) {
+        result5[i] = rgb.r;
+        result5[n + i] = rgb.g;
+        result5[2u * n + i] = rgb.b;
+    } else if (k == 6u) {
+        result6[i] = rgb.r;
+        result6[n + i] = rgb.g;
+        result6[2u * n + i] = rgb.b;
+    } else {
+        result7[i] = rgb.r;
+        result7[n + i] = rgb.g;
+        result7[2u * n + i] = rgb.b;
+    }
+}
+
+// MULTI: pc.light lights (see MULTI), front slots only.
+void main_multi() {
+    uvec2 g = gl_GlobalInvocationID.xy;
+    if (g.x >= pc.width || g.y >= pc.height) {
+        return;
+    }
+    uint n = pc.pixels;
+    uint stride = pc.slots;
+    uint i = g.y * pc.width + g.x;
+    float a = cache_misc[2u * stride + i];
+    if (a != 0.0) {
+        g_P = plane3(i, stride, 0u);
+        g_N = plane3(i, stride, 1u);
+        if (SPEC_HAS_DIFFUSE) {
+            g_Kd = plane3(i, stride, 2u);
+        }
+        if (SPEC_HAS_SPECULAR) {
+            g_Ks = plane3(i, stride, 3u);
+            g_rough = cache_misc[i];
+        }
+        if (SPEC_HAS_LINKING) {
+            g_id = cache_ids[i];
+        }
+    }
+    uint count = min(pc.light, MULTI_CAPACITY);
+    [[unroll]] for (uint k = 0u; k < MULTI_CAPACITY; ++k) {
+        if (k < count) {
+            g_k = k;
+            cur = batch[k];
+            // As main() does for one light (precise: no FMA, the same bits).
+            precise vec3 rgb = vec3(0.0);
+            if (a != 0.0) {
+                rgb = a * shade_slot(i, stride);
+            }
+            store_light(k, i, n, rgb);
+        }
+    }
+}
+
 void main() {
+    if (MULTI != 0u) {
+        main_multi();
+        return;
+    }
+    cur = LightFrame(pc.width, pc.height, pc.pixels, pc.light, pc.flags, pc.diffuse, pc.specular, pc.falloff,
+                     pc.position, pc.falloffdist, pc.axis_x, pc.maxintensity, pc.axis_y, pc.falloff_s, pc.axis_z,
+                     pc.falloff_beta, pc.color, pc.display_scale, pc.camera, pc.slots);
     if (DEMOD) {
         main_reduced();
         return;

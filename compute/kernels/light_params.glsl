@@ -28,6 +28,8 @@ struct LightParams {
     uvec4 counts;       // x: blockers, y: linked ids, z: LINK_INCLUDE / LINK_EXCLUDE, w unused
     uvec4 images;       // cookie width, cookie height, environment width, environment height
     vec4 sh[9];         // dome: rgb SH9 coefficients of E(N) / pi (R&H 2001 A_l folded in)
+    uvec4 bases;        // x: the light's first blocker, y: its first link id (in the dispatch's
+                        // buffers: 0 for one light, where a light.comp MULTI batch's start), zw unused
 };
 
 // counts.z

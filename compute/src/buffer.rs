@@ -132,11 +132,13 @@ impl Buffer {
             return Err(Error::BufferTooLarge { size, max });
         }
         let vkd = &device.raw;
-        // TRANSFER_* so the same buffers can later be filled or read through staging copies.
-        let info = vk::BufferCreateInfo::default()
-            .size(size)
-            .usage(vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_SRC | vk::BufferUsageFlags::TRANSFER_DST)
-            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        // TRANSFER_* so the same buffers can later be filled or read through staging copies;
+        // UNIFORM_BUFFER so a small one can carry what a whole dispatch reads (Kernel::uniform_buffers).
+        let usage = vk::BufferUsageFlags::STORAGE_BUFFER
+            | vk::BufferUsageFlags::UNIFORM_BUFFER
+            | vk::BufferUsageFlags::TRANSFER_SRC
+            | vk::BufferUsageFlags::TRANSFER_DST;
+        let info = vk::BufferCreateInfo::default().size(size).usage(usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: valid device and create info.
         let raw = unsafe { vkd.create_buffer(&info, None) }.map_err(|result| Error::CreateBuffer { size, result })?;
         match Self::allocate_and_map(device, raw) {

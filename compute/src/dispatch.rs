@@ -44,7 +44,8 @@ pub(crate) struct Submitter {
     fence: vk::Fence,
     descriptor_pool: vk::DescriptorPool,
     set_capacity: u32,
-    descriptor_capacity: u32,
+    /// Storage and uniform descriptors the pool holds.
+    descriptor_capacity: [u32; 2],
     /// Null when the queue has no timestamps.
     query_pool: vk::QueryPool,
     query_capacity: u32,
@@ -68,7 +69,7 @@ impl Submitter {
             fence: vk::Fence::null(),
             descriptor_pool: vk::DescriptorPool::null(),
             set_capacity: 0,
-            descriptor_capacity: 0,
+            descriptor_capacity: [0, 0],
             query_pool: vk::QueryPool::null(),
             query_capacity: 0,
             timestamps,
@@ -86,7 +87,7 @@ impl Submitter {
         s.command_buffer = unsafe { vkd.allocate_command_buffers(&alloc) }.map_err(Error::AllocateCommandBuffers)?[0];
         s.fence = unsafe { vkd.create_fence(&vk::FenceCreateInfo::default(), None) }.map_err(Error::CreateFence)?;
         // Room for a frame's worth of light dispatches; grows on demand.
-        s.reserve(16, 16 * 8)?;
+        s.reserve(16, [16 * 8, 16])?;
         Ok(s)
     }
 
@@ -105,7 +106,8 @@ impl Submitter {
             return Ok(self.timestamps.map(|_| Vec::new()));
         }
         let count = dispatches.len() as u32;
-        let descriptors: u32 = dispatches.iter().map(|d| d.buffers.len() as u32).sum();
+        let kernels = || dispatches.iter().map(|d| d.pipeline.kernel());
+        let descriptors = [kernels().map(|k| k.storage_buffers).sum(), kernels().map(|k| k.uniform_buffers).sum()];
         self.reserve(count, descriptors)?;
 
         let sets = self.write_descriptor_sets(dispatches)?;
@@ -115,13 +117,20 @@ impl Submitter {
     }
 
     /// Makes the descriptor pool and query pool big enough for `sets` dispatches binding
-    /// `descriptors` buffers in all.
-    fn reserve(&mut self, sets: u32, descriptors: u32) -> Result<()> {
+    /// `descriptors` buffers in all (storage, uniform).
+    fn reserve(&mut self, sets: u32, descriptors: [u32; 2]) -> Result<()> {
         let vkd = &self.device.raw;
-        if sets > self.set_capacity || descriptors > self.descriptor_capacity {
+        let [storage, uniform] = descriptors;
+        let [have_storage, have_uniform] = self.descriptor_capacity;
+        if sets > self.set_capacity || storage > have_storage || uniform > have_uniform {
             let sets = sets.max(self.set_capacity * 2);
-            let descriptors = descriptors.max(self.descriptor_capacity * 2).max(1);
-            let sizes = [vk::DescriptorPoolSize { ty: vk::DescriptorType::STORAGE_BUFFER, descriptor_count: descriptors }];
+            let storage = storage.max(have_storage * 2).max(1);
+            let uniform = uniform.max(have_uniform * 2).max(1);
+            let descriptors = storage + uniform;
+            let sizes = [
+                vk::DescriptorPoolSize { ty: vk::DescriptorType::STORAGE_BUFFER, descriptor_count: storage },
+                vk::DescriptorPoolSize { ty: vk::DescriptorType::UNIFORM_BUFFER, descriptor_count: uniform },
+            ];
             let info = vk::DescriptorPoolCreateInfo::default().max_sets(sets).pool_sizes(&sizes);
             // SAFETY: the old pool's sets belong to no pending command buffer (every submission
             // is waited for), so the pool may go.
@@ -133,7 +142,7 @@ impl Submitter {
             unsafe { vkd.destroy_descriptor_pool(self.descriptor_pool, None) };
             self.descriptor_pool = pool;
             self.set_capacity = sets;
-            self.descriptor_capacity = descriptors;
+            self.descriptor_capacity = [storage, uniform];
         }
         if self.timestamps.is_some() && sets > self.query_capacity {
             let capacity = sets.max(self.query_capacity * 2);
@@ -167,13 +176,14 @@ impl Submitter {
         let mut writes = Vec::with_capacity(infos.len());
         let mut next = infos.iter();
         for (d, &set) in dispatches.iter().zip(&sets) {
+            let kernel = d.pipeline.kernel();
             for binding in 0..d.buffers.len() as u32 {
                 let info = next.next().expect("one info per bound buffer");
                 writes.push(
                     vk::WriteDescriptorSet::default()
                         .dst_set(set)
                         .dst_binding(binding)
-                        .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                        .descriptor_type(kernel.descriptor_type(binding))
                         .buffer_info(info),
                 );
             }
@@ -323,8 +333,15 @@ fn validate(device: &Arc<Device>, d: &Dispatch) -> Result<[u32; 2]> {
     if d.buffers.iter().any(|b| !Arc::ptr_eq(b.device(), device)) {
         return Err(Error::ForeignResource { what: "buffer" });
     }
-    if d.buffers.len() != kernel.storage_buffers as usize {
-        return Err(Error::BufferCount { kernel: name, expected: kernel.storage_buffers, got: d.buffers.len() });
+    if d.buffers.len() != kernel.buffers() as usize {
+        return Err(Error::BufferCount { kernel: name, expected: kernel.buffers(), got: d.buffers.len() });
+    }
+    // A uniform buffer is bound whole, and a device reads at most maxUniformBufferRange of it.
+    let max = device.properties.limits.max_uniform_buffer_range;
+    for (binding, b) in d.buffers.iter().enumerate().skip(kernel.storage_buffers as usize) {
+        if b.size() > u64::from(max) {
+            return Err(Error::UniformBufferTooLarge { kernel: name, binding: binding as u32, size: b.size(), max });
+        }
     }
     if d.push_constants.len() != kernel.push_constant_size as usize {
         return Err(Error::PushConstantsSize { kernel: name, expected: kernel.push_constant_size, got: d.push_constants.len() });

@@ -69,6 +69,12 @@ pub enum Error {
              maxPerStageDescriptorStorageBuffers of {max}"
     )]
     TooManyBuffers { kernel: &'static str, count: u32, max: u32 },
+    #[error("kernel {kernel} binds {count} uniform buffers; the device allows {max} per stage")]
+    TooManyUniformBuffers { kernel: &'static str, count: u32, max: u32 },
+    #[error("light batch: {0}")]
+    InvalidBatch(String),
+    #[error("kernel {kernel}: binding {binding} is a uniform buffer of {size} bytes; the device reads at most {max}")]
+    UniformBufferTooLarge { kernel: &'static str, binding: u32, size: u64, max: u32 },
     #[error(
         "kernel {kernel}: specialization entry for constant {constant_id} (offset {offset}, \
              {size} bytes) lies outside the {len} bytes of data"

@@ -65,11 +65,11 @@ impl Pipeline {
         let mut partial = Partial { device: Some(&device.raw), ..Default::default() };
         let vkd = &device.raw;
 
-        let bindings: Vec<_> = (0..kernel.storage_buffers)
+        let bindings: Vec<_> = (0..kernel.buffers())
             .map(|binding| {
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(binding)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_type(kernel.descriptor_type(binding))
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::COMPUTE)
             })
@@ -130,6 +130,10 @@ fn check_interface(device: &Device, kernel: &Kernel) -> Result<()> {
     let max = device.properties.limits.max_per_stage_descriptor_storage_buffers;
     if kernel.storage_buffers > max {
         return Err(Error::TooManyBuffers { kernel: name, count: kernel.storage_buffers, max });
+    }
+    let max = device.properties.limits.max_per_stage_descriptor_uniform_buffers;
+    if kernel.uniform_buffers > max {
+        return Err(Error::TooManyUniformBuffers { kernel: name, count: kernel.uniform_buffers, max });
     }
     Ok(())
 }

@@ -28,6 +28,7 @@ const SAVE_EVERY: Duration = Duration::from_secs(2);
 struct Key {
     kernel: &'static str,
     storage_buffers: u32,
+    uniform_buffers: u32,
     push_constant_size: u32,
     /// (constant_id, offset, size) per entry.
     entries: Vec<(u32, u32, usize)>,
@@ -121,6 +122,7 @@ impl PipelineCache {
         Key {
             kernel: kernel.name(),
             storage_buffers: kernel.storage_buffers,
+            uniform_buffers: kernel.uniform_buffers,
             push_constant_size: kernel.push_constant_size,
             entries: S::map_entries().iter().map(|e| (e.constant_id, e.offset, e.size)).collect(),
             spec_data: constants.bytes().to_vec(),

@@ -41,8 +41,11 @@ use crate::sum_tree::{self, Item, Shape};
 /// What one frame did, for tests, logs and the protocol's timings.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FrameReport {
-    /// Light kernels dispatched for this frame.
+    /// Lights rendered for this frame.
     pub lights_dispatched: usize,
+    /// Light-kernel dispatches that rendered them: a batch of lights of one specialization
+    /// ([`gpu::LightBatch`], whole-rig frames) is one.
+    pub light_dispatches: usize,
     /// Buffers the reduction added: the items of the tree nodes summed again, the cold sum's
     /// and the frame's (on an interactive frame the hot lights, the cold sum not counted).
     pub buffers_summed: usize,
@@ -156,7 +159,19 @@ pub struct Scheduler {
     forced_factor: Option<u32>,
     /// [`BuildOptions::live`].
     live: bool,
+    /// Most lights of one specialization rendered by one dispatch ([`Scheduler::set_batch_size`]).
+    batch: usize,
+    /// Per specialization, how many of its lights frames rendered where a batch could have
+    /// (see [`BATCH_AFTER`]).
+    batch_seen: HashMap<gpu::LightSpec, usize>,
 }
+
+/// A specialization's lights are batched once its batch pipeline is compiled, or once this many
+/// of them have been rendered where a batch could have been (this frame's included): on lavapipe
+/// the batch pipeline (8 lights unrolled) takes about 0.6 s to compile and saves about half of
+/// a light kernel (7 ms at 720x301) per light, so a rig of 10 lights loaded once never pays for
+/// it, while a 1000-light load or a sequence of frames does within its first frame or two.
+pub const BATCH_AFTER: usize = 64;
 
 /// How a scheduler is built ([`Scheduler::build`]).
 #[derive(Clone, Default)]
@@ -179,6 +194,8 @@ pub struct BuildOptions {
     pub live: bool,
     /// [`Scheduler::force_preview_factor`] from the start (tests and benchmarks).
     pub preview_factor: Option<u32>,
+    /// [`Scheduler::set_batch_size`] from the start (None: [`default_batch_size`]).
+    pub batch_size: Option<usize>,
 }
 
 /// The frame budget a session gets unless it asks otherwise: `RELIT_FRAME_BUDGET_MS` (a number
@@ -189,6 +206,13 @@ pub fn default_frame_budget(ctx: &Context) -> Option<f64> {
         Ok(v) => v.trim().parse::<f64>().ok().filter(|ms| ms.is_finite() && *ms > 0.0),
         Err(_) => (ctx.device_kind() == crate::DeviceKind::Cpu).then_some(33.0),
     }
+}
+
+/// Most lights of one specialization a dispatch renders unless a scheduler is told otherwise:
+/// `RELIT_LIGHT_BATCH` (1 to [`gpu::BATCH_CAPACITY`]; 1 renders every light alone, the path
+/// before multi-light kernels), else [`gpu::BATCH_CAPACITY`].
+pub fn default_batch_size() -> usize {
+    std::env::var("RELIT_LIGHT_BATCH").ok().and_then(|v| v.trim().parse::<usize>().ok()).unwrap_or(gpu::BATCH_CAPACITY)
 }
 
 /// Default budget for per-light buffers: `RELIT_LIGHT_BUFFER_BUDGET_MB`, else 4 GiB.
@@ -243,6 +267,8 @@ impl Scheduler {
             preview: None,
             forced_factor: None,
             live: options.live,
+            batch: options.batch_size.unwrap_or_else(default_batch_size).clamp(1, gpu::BATCH_CAPACITY),
+            batch_seen: HashMap::new(),
             cache: gpu_cache,
         };
         // The buffer budget goes to the lights that would cost most to render again whenever
@@ -598,6 +624,13 @@ impl Scheduler {
         Ok(slot.light)
     }
 
+    /// Renders at most `n` lights of one specialization in one dispatch (clamped to 1 ..=
+    /// [`gpu::BATCH_CAPACITY`], the default): 1 renders every light alone, the path before
+    /// multi-light kernels (benchmarks compare the two; the frames are the same bits).
+    pub fn set_batch_size(&mut self, n: usize) {
+        self.batch = n.clamp(1, gpu::BATCH_CAPACITY);
+    }
+
     /// Makes this a background scheduler (a render-farm job) submitting a frame's dispatches
     /// `n` at a time ([`Context::submit_background`]; 0: a foreground scheduler, a frame in
     /// one submission). Between slices the queue goes to any foreground submission waiting
@@ -910,34 +943,71 @@ impl Scheduler {
             let bindings = frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.coverage(), &bufs, &self.pixels_out, &self.dummy);
             steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, bufs.len()));
         }
-        let pipelines: Vec<Arc<Pipeline>> =
-            light_jobs.iter().map(|&(i, _)| slots[i].gpu.pipeline_of(ctx, Variant::Plain, slots[i].general)).collect::<Result<_>>()?;
+        // The light jobs before the first step and before each step, as dispatches: lights of one
+        // specialization in batches where there are several, the others alone.
+        let ranges: Vec<std::ops::Range<usize>> =
+            std::iter::once(0..first_jobs).chain(step_jobs.iter().map(|&(first, end)| first..end)).collect();
+        let mut seen = self.batch_seen.clone();
+        let units: Vec<Vec<Unit>> = ranges.into_iter().map(|r| self.batch_units(ctx, &light_jobs, r, &mut seen)).collect();
+        let batches: Vec<gpu::LightBatch> = units
+            .iter()
+            .flatten()
+            .filter_map(|u| match u {
+                Unit::Batch(ks) => Some(ks),
+                Unit::One(_) => None,
+            })
+            .map(|ks| {
+                let lights: Vec<&GpuLight> = ks.iter().map(|&k| &slots[light_jobs[k].0].gpu).collect();
+                let outs: Vec<&Buffer> = ks.iter().map(|&k| light_jobs[k].1).collect();
+                gpu::LightBatch::new(ctx, &self.cache, &lights, &outs)
+            })
+            .collect::<Result<_>>()?;
+        let batch_bindings: Vec<_> = batches.iter().map(|b| b.bindings()).collect();
+        // Pipelines only for the lights rendered alone: a light pipeline in the context's cache
+        // stands for one that is compiled (gpu::warm), so none is made that is not dispatched.
+        let alone = |k: usize| units.iter().flatten().any(|u| matches!(u, Unit::One(j) if *j == k));
+        let mut pipelines: Vec<Option<Arc<Pipeline>>> = Vec::with_capacity(light_jobs.len());
+        for (k, &(i, _)) in light_jobs.iter().enumerate() {
+            pipelines.push(if alone(k) { Some(slots[i].gpu.pipeline_of(ctx, Variant::Plain, slots[i].general)?) } else { None });
+        }
         let general = light_jobs.iter().filter(|&&(i, _)| slots[i].general).count();
         let light_bindings: Vec<_> = light_jobs.iter().map(|&(i, out)| slots[i].gpu.bindings(&self.cache, out)).collect();
         let light_push: Vec<_> = light_jobs.iter().map(|&(i, _)| slots[i].gpu.push(&self.cache)).collect();
 
         let mut dispatches: Vec<Dispatch> = Vec::with_capacity(light_jobs.len() + steps.len());
-        // Per dispatch: the light it renders (None: a reduce step).
-        let mut light_of: Vec<Option<usize>> = Vec::new();
-        let light_dispatch = |k: usize| Dispatch::new(&pipelines[k], &light_bindings[k], w, h).push(&light_push[k]);
-        for (k, job) in light_jobs.iter().enumerate().take(first_jobs) {
-            dispatches.push(light_dispatch(k));
-            light_of.push(Some(job.0));
-        }
-        for ((bindings, push, count), &(first, end)) in steps.iter().zip(&step_jobs) {
-            for (k, job) in light_jobs.iter().enumerate().take(end).skip(first) {
-                dispatches.push(light_dispatch(k));
-                light_of.push(Some(job.0));
+        // Per dispatch: what it renders.
+        let mut light_of: Vec<Rendered> = Vec::new();
+        let mut next_batch = 0;
+        // units[0]: the lights before the steps; units[r]: those of step r - 1, then the step.
+        for (r, units) in units.iter().enumerate() {
+            for u in units {
+                match u {
+                    Unit::One(k) => {
+                        let pipeline = pipelines[*k].as_ref().expect("a light rendered alone has its pipeline");
+                        dispatches.push(Dispatch::new(pipeline, &light_bindings[*k], w, h).push(&light_push[*k]));
+                        light_of.push(Rendered::Light(light_jobs[*k].0));
+                    }
+                    Unit::Batch(ks) => {
+                        dispatches.push(batches[next_batch].dispatch(&batch_bindings[next_batch]));
+                        next_batch += 1;
+                        light_of.push(Rendered::Batch(ks.len()));
+                    }
+                }
             }
-            dispatches.push(Dispatch::new(self.frame_pipelines.reduce(*count), bindings, w, h).push(push));
-            light_of.push(None);
+            if let Some((bindings, push, count)) = r.checked_sub(1).map(|s| &steps[s]) {
+                dispatches.push(Dispatch::new(self.frame_pipelines.reduce(*count), bindings, w, h).push(push));
+                light_of.push(Rendered::Sum);
+            }
         }
+        let light_dispatches = light_of.iter().filter(|r| !matches!(r, Rendered::Sum)).count();
         let times = if self.submit_slice == 0 {
             ctx.submit(&dispatches)
         } else {
+            // Slices of about submit_slice lights: a batch weighs its lights.
+            let weights: Vec<usize> = light_of.iter().map(|r| if let Rendered::Batch(n) = r { *n } else { 1 }).collect();
             let mut all = Some(Vec::with_capacity(dispatches.len()));
             let mut r = Ok(());
-            for slice in dispatches.chunks(self.submit_slice) {
+            for slice in slices(&weights, self.submit_slice).into_iter().map(|s| &dispatches[s]) {
                 r = self.check_abort().and_then(|_| ctx.submit_background(slice)).map(|t| match (t, all.as_mut()) {
                     (Some(t), Some(a)) => a.extend(t),
                     _ => all = None,
@@ -950,6 +1020,7 @@ impl Scheduler {
         };
         let mut report = FrameReport {
             lights_dispatched: light_jobs.len(),
+            light_dispatches,
             buffers_summed: plan
                 .steps
                 .iter()
@@ -964,6 +1035,8 @@ impl Scheduler {
         drop(dispatches);
         drop(steps);
         drop(light_bindings);
+        drop(batch_bindings);
+        drop(batches);
         drop(light_jobs);
         let times = match times {
             Ok(t) => t,
@@ -977,10 +1050,13 @@ impl Scheduler {
             }
         };
         if let Some(t) = times {
-            report.gpu_ns_lights = Some(t.iter().zip(&light_of).filter(|(_, l)| l.is_some()).map(|(t, _)| t).sum());
-            report.gpu_ns_reduce = Some(t.iter().zip(&light_of).filter(|(_, l)| l.is_none()).map(|(t, _)| t).sum());
-            for (t, l) in t.iter().zip(&light_of) {
-                if let Some(i) = *l {
+            let sum = |f: fn(&Rendered) -> bool| t.iter().zip(&light_of).filter(|(_, r)| f(r)).map(|(t, _)| t).sum();
+            report.gpu_ns_lights = Some(sum(|r| !matches!(r, Rendered::Sum)));
+            report.gpu_ns_reduce = Some(sum(|r| matches!(r, Rendered::Sum)));
+            // A light's own kernel time, for the frame budget's predictions (a batch's share
+            // of its dispatch is not what the light costs alone).
+            for (t, r) in t.iter().zip(&light_of) {
+                if let Rendered::Light(i) = *r {
                     self.slots[i].full_ms = Some(preview::mean(self.slots[i].full_ms, *t as f64 / 1e6));
                 }
             }
@@ -992,8 +1068,46 @@ impl Scheduler {
         for &(j, sig) in &plan.computed {
             self.nodes[j].sig = Some(sig);
         }
+        self.batch_seen = seen;
         Ok(report)
     }
+    /// The light jobs `range` of `jobs` as dispatches: lights that can be batched
+    /// ([`gpu::batchable`], not on their general kernel) grouped by specialization in batches of
+    /// up to `self.batch` where the batch pipeline pays ([`BATCH_AFTER`], counted in `seen`),
+    /// the rest (and a group of one) alone.
+    fn batch_units(
+        &self,
+        ctx: &Context,
+        jobs: &[(usize, &Buffer)],
+        range: std::ops::Range<usize>,
+        seen: &mut HashMap<gpu::LightSpec, usize>,
+    ) -> Vec<Unit> {
+        let mut groups: std::collections::BTreeMap<gpu::LightSpec, Vec<usize>> = Default::default();
+        let mut units = Vec::new();
+        for k in range {
+            let slot = &self.slots[jobs[k].0];
+            if self.batch > 1 && !slot.general && gpu::batchable(&self.cache, &slot.gpu) {
+                groups.entry(slot.gpu.spec()).or_default().push(k);
+            } else {
+                units.push(Unit::One(k));
+            }
+        }
+        for (spec, ks) in groups {
+            let count = seen.entry(spec).or_default();
+            if ks.len() > 1 {
+                *count += ks.len();
+            }
+            if ks.len() == 1 || (*count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec)) {
+                units.extend(ks.into_iter().map(Unit::One));
+                continue;
+            }
+            for chunk in ks.chunks(self.batch) {
+                units.push(if chunk.len() == 1 { Unit::One(chunk[0]) } else { Unit::Batch(chunk.to_vec()) });
+            }
+        }
+        units
+    }
+
     /// One dispatch: light `index`'s kernel, fused with frame = cold + it and the display.
     fn run_fused(&mut self, ctx: &Context, index: usize, display_flags: u32, scale: f32) -> Result<FrameReport> {
         let slot = &self.slots[index];
@@ -1193,6 +1307,39 @@ fn mix(mut h: u64) -> u64 {
     h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     h ^ (h >> 31)
+}
+
+/// A light dispatch of a frame: light job k alone, or a batch of jobs.
+enum Unit {
+    One(usize),
+    Batch(Vec<usize>),
+}
+
+/// What a submitted dispatch did.
+enum Rendered {
+    /// Rendered this light (slot index) alone.
+    Light(usize),
+    /// Rendered a batch of this many lights.
+    Batch(usize),
+    /// A reduce step.
+    Sum,
+}
+
+/// Consecutive ranges of `weights` of about `limit` each (at least one item a range).
+fn slices(weights: &[usize], limit: usize) -> Vec<std::ops::Range<usize>> {
+    let (mut out, mut start, mut acc) = (Vec::new(), 0, 0);
+    for (k, &w) in weights.iter().enumerate() {
+        if acc > 0 && acc + w > limit {
+            out.push(start..k);
+            start = k;
+            acc = 0;
+        }
+        acc += w;
+    }
+    if start < weights.len() {
+        out.push(start..weights.len());
+    }
+    out
 }
 
 /// Where a value to sum lives.

@@ -10,6 +10,8 @@
 //! - [`LightDispatch`]: one light's dispatch into a caller-provided output buffer (binding 13),
 //!   checked; a scheduler builds many and submits them with one `ctx.submit(&[...])`.
 //!   [`render_light`] is the one-light convenience.
+//! - [`LightBatch`]: up to [`BATCH_CAPACITY`] lights of one specialization in one dispatch
+//!   (light.comp MULTI), each into its own output with the bits of its own dispatch.
 //! - [`warm`]: creates every pipeline a rig needs and pays lavapipe's lazy JIT (TOOLCHAIN.md:
 //!   shaders compile at their first dispatch, 25-45 ms cold) before any edit needs them.
 //!
@@ -34,17 +36,23 @@ use crate::kernel::Kernel;
 use crate::kernels;
 use crate::pipeline::Pipeline;
 
-/// Number of storage buffers the light kernel binds.
-pub const BINDINGS: usize = 18;
+/// Storage buffers the light kernel binds (light.comp bindings 0-31: lavapipe's limit is 32).
+pub const STORAGE_BINDINGS: usize = 32;
+/// Every buffer a light dispatch binds: the storage buffers and the Batch uniform buffer
+/// (binding 32, read only by a MULTI batch).
+pub const BINDINGS: usize = STORAGE_BINDINGS + 1;
+/// Most lights a [`LightBatch`] renders in one dispatch (light.comp MULTI_CAPACITY: bound by the
+/// 32 storage buffers, an output and a shadow mask each).
+pub const BATCH_CAPACITY: usize = 8;
 
 /// Push-constant flags of the fused variant (light.comp): sRGB RGBA8 or RGBA16F pixels.
 pub const FLAG_FUSE_SRGB: u32 = 2;
 pub const FLAG_FUSE_HALF: u32 = 4;
 pub const FLAG_FUSE_STRAIGHT: u32 = 16;
 
-/// `light.comp`: bindings 0-13 as [`GpuLight::bindings`] lists them, push constants
+/// `light.comp`: bindings as [`GpuLight::bindings`] lists them, push constants
 /// [`LightPush`], specialization [`LightSpec`].
-pub const KERNEL: Kernel = Kernel::new(kernels::LIGHT, BINDINGS as u32, size_of::<LightPush>() as u32);
+pub const KERNEL: Kernel = Kernel::new(kernels::LIGHT, STORAGE_BINDINGS as u32, size_of::<LightPush>() as u32).with_uniform_buffers(1);
 
 crate::spec_constants! {
     /// The light kernel's specialization constants: a pipeline per (type, components).
@@ -68,6 +76,10 @@ crate::spec_constants! {
         /// 1: the type's general kernel: `components` is every component the type allows and
         /// the light's own set comes in the push constants (light.comp, GENERAL).
         pub general: u32,
+        #[id = 5]
+        /// 1: a batch of lights of this specialization in one dispatch ([`LightBatch`],
+        /// light.comp MULTI).
+        pub multi: u32,
     }
 }
 
@@ -81,12 +93,13 @@ impl LightSpec {
             fuse: 0,
             reduced: 0,
             general: 0,
+            multi: 0,
         }
     }
 
     /// The general kernel of `kind`: renders any light of that type.
     pub fn general(kind: LightType) -> Self {
-        LightSpec { light_type: kind.code(), components: allowed_components(kind), fuse: 0, reduced: 0, general: 1 }
+        LightSpec { light_type: kind.code(), components: allowed_components(kind), fuse: 0, reduced: 0, general: 1, multi: 0 }
     }
 
     /// The three variants a live edit may need: plain, fused and reduced.
@@ -318,6 +331,8 @@ pub struct GpuLight {
     push: LightPush,
     /// One [`LightParams`] (the kernel indexes it with `LightPush::light` = 0).
     params: Buffer,
+    /// What `params`, `blockers` and `links` hold, for a [`LightBatch`] to gather.
+    host: HostParams,
     /// At least one [`BlockerParams`] (a zeroed dummy when there are none).
     blockers: Buffer,
     /// At least one u32.
@@ -349,15 +364,16 @@ impl GpuLight {
     pub fn new(ctx: &Context, light: &Light, camera_position: [f32; 3]) -> Result<GpuLight> {
         validate(light).map_err(Error::InvalidLight)?;
         let sh = dome_sh(light);
-        let params = LightParams::new(light, sh.as_ref());
+        let host = HostParams::new(light, sh.as_ref());
         Ok(GpuLight {
             spec: LightSpec::of(light),
             kind: light.kind,
             camera: camera_position,
             push: LightPush::for_light(light, camera_position),
-            params: Buffer::from_slice(ctx, &[params])?,
-            blockers: Buffer::from_slice(ctx, &blocker_params(light))?,
-            links: Buffer::from_slice(ctx, &link_values(light))?,
+            params: Buffer::from_slice(ctx, &[host.params])?,
+            blockers: Buffer::from_slice(ctx, &host.blockers)?,
+            links: Buffer::from_slice(ctx, &host.links)?,
+            host,
             shadow: Buffer::zeroed::<f32>(ctx, 1)?,
             shadow_len: None,
             cookie: image_buffer(ctx, light.cookie.as_ref())?,
@@ -379,11 +395,12 @@ impl GpuLight {
         if light.environment != self.environment_image || is_dome != self.sh.is_some() {
             self.sh = dome_sh(light);
         }
-        let params = LightParams::new(light, self.sh.as_ref());
-        self.params.write(&[params])?;
+        let host = HostParams::new(light, self.sh.as_ref());
+        self.params.write(&[host.params])?;
         self.push = LightPush::for_light(light, self.camera);
-        write_or_grow(ctx, &mut self.blockers, &blocker_params(light))?;
-        write_or_grow(ctx, &mut self.links, &link_values(light))?;
+        write_or_grow(ctx, &mut self.blockers, &host.blockers)?;
+        write_or_grow(ctx, &mut self.links, &host.links)?;
+        self.host = host;
         if light.cookie != self.cookie_image {
             if let Some(c) = &light.cookie {
                 write_or_grow(ctx, &mut self.cookie, &rgba(c))?;
@@ -498,6 +515,23 @@ impl GpuLight {
             out,
             out,
             &cache.next,
+            // Unused unless MULTI (a batch's other outputs, shadow masks and Batch uniform
+            // buffer; MULTI = 0 compiles the accesses away): bound to buffers that are there.
+            out,
+            out,
+            out,
+            out,
+            out,
+            out,
+            out,
+            &self.shadow,
+            &self.shadow,
+            &self.shadow,
+            &self.shadow,
+            &self.shadow,
+            &self.shadow,
+            &self.shadow,
+            &self.params,
         ]
     }
 
@@ -520,6 +554,19 @@ impl GpuLight {
             flags,
             ..self.push
         }
+    }
+}
+
+/// A light's parameters, blockers and link ids as uploaded.
+struct HostParams {
+    params: LightParams,
+    blockers: Vec<BlockerParams>,
+    links: Vec<u32>,
+}
+
+impl HostParams {
+    fn new(light: &Light, sh: Option<&Sh9>) -> Self {
+        HostParams { params: LightParams::new(light, sh), blockers: blocker_params(light), links: link_values(light) }
     }
 }
 
@@ -623,6 +670,19 @@ impl<'a> LightDispatch<'a> {
         out: &'a Buffer,
         general: bool,
     ) -> Result<LightDispatch<'a>> {
+        Self::check(cache, light, out)?;
+        Ok(LightDispatch {
+            pipeline: light.pipeline_of(ctx, Variant::Plain, general)?,
+            buffers: light.bindings(cache, out),
+            push: light.push(cache),
+            width: cache.width,
+            height: cache.height,
+        })
+    }
+
+    /// `out` holds 3 * pixels floats; a shadow mask, when the light has one and the shadow
+    /// component, one value per slot.
+    fn check(cache: &GpuCache, light: &GpuLight, out: &Buffer) -> Result<()> {
         let pixels = cache.pixels();
         let size_error = |what, expected, got| Error::ImageSize { what, width: cache.width, height: cache.height, expected, got };
         if out.len::<f32>() < 3 * pixels {
@@ -633,13 +693,7 @@ impl<'a> LightDispatch<'a> {
                 return Err(size_error("shadow mask (one value per cache slot)", cache.slots(), len));
             }
         }
-        Ok(LightDispatch {
-            pipeline: light.pipeline_of(ctx, Variant::Plain, general)?,
-            buffers: light.bindings(cache, out),
-            push: light.push(cache),
-            width: cache.width,
-            height: cache.height,
-        })
+        Ok(())
     }
 
     /// The dispatch, borrowing this value.
@@ -650,6 +704,116 @@ impl<'a> LightDispatch<'a> {
     /// Runs it alone; the GPU time in ns when the device has timestamps.
     pub fn run(&self, ctx: &Context) -> Result<Option<u64>> {
         ctx.dispatch(&self.dispatch())
+    }
+}
+
+/// Whether `light` can be rendered in a [`LightBatch`] over `cache`: light.comp MULTI shades
+/// front slots only (no fragment cache) and binds no cookie or environment per light (no cookie
+/// component, not a dome).
+pub fn batchable(cache: &GpuCache, light: &GpuLight) -> bool {
+    !cache.has_fragments() && light.kind != LightType::Dome && light.spec.components & Components::COOKIE == 0
+}
+
+/// Several lights of one specialization rendered by one dispatch (light.comp MULTI), each into
+/// its own output: the cache's front slot is read once for all of them, and each output has the
+/// bits its light's own [`LightDispatch`] would write (compute/tests/multi_light.rs). The batch
+/// gathers its lights' push constants into a uniform buffer and their parameters, blockers and
+/// link ids into buffers of its own; their shadow masks are bound as they are.
+pub struct LightBatch<'a> {
+    cache: &'a GpuCache,
+    lights: Vec<&'a GpuLight>,
+    outs: Vec<&'a Buffer>,
+    pipeline: Arc<Pipeline>,
+    frames: Buffer,
+    params: Buffer,
+    blockers: Buffer,
+    links: Buffer,
+    push: LightPush,
+}
+
+impl<'a> LightBatch<'a> {
+    /// `lights[k]` into `outs[k]`: 1 to [`BATCH_CAPACITY`] lights, every one [`batchable`] over
+    /// `cache` and of the same specialization ([`Error::InvalidBatch`] otherwise); each output
+    /// must hold 3 planes of pixels and each shadow mask, where the light has one and the shadow
+    /// component, one value per slot ([`Error::ImageSize`]), as [`LightDispatch::new`] checks.
+    pub fn new(ctx: &Context, cache: &'a GpuCache, lights: &[&'a GpuLight], outs: &[&'a Buffer]) -> Result<LightBatch<'a>> {
+        let invalid = |reason: String| Err(Error::InvalidBatch(reason));
+        if lights.is_empty() || lights.len() > BATCH_CAPACITY || outs.len() != lights.len() {
+            return invalid(format!(
+                "{} lights and {} outputs (1 to {BATCH_CAPACITY} of each, as many outputs as lights)",
+                lights.len(),
+                outs.len()
+            ));
+        }
+        let spec = lights[0].spec;
+        if let Some(k) = lights.iter().position(|l| l.spec != spec) {
+            return invalid(format!("light {k} of the batch has another specialization than light 0"));
+        }
+        if let Some(k) = lights.iter().position(|l| !batchable(cache, l)) {
+            return invalid(format!("light {k} of the batch cannot be batched (a cookie, a dome or a fragment cache)"));
+        }
+        let mut frames = Vec::with_capacity(BATCH_CAPACITY);
+        let (mut params, mut blockers, mut links) = (Vec::new(), Vec::new(), Vec::new());
+        for (k, (light, out)) in lights.iter().zip(outs).enumerate() {
+            // The same checks as one light's dispatch.
+            LightDispatch::check(cache, light, out)?;
+            let mut p = light.host.params;
+            p.bases = [blockers.len() as u32, links.len() as u32, 0, 0];
+            params.push(p);
+            blockers.extend_from_slice(&light.host.blockers);
+            links.extend_from_slice(&light.host.links);
+            frames.push(LightPush { light: k as u32, ..light.push(cache) });
+        }
+        // The uniform buffer is bound whole: the kernel's array of BATCH_CAPACITY, unused
+        // entries zero.
+        frames.resize(BATCH_CAPACITY, LightPush::default());
+        let push = LightPush { light: lights.len() as u32, ..lights[0].push(cache) };
+        Ok(LightBatch {
+            cache,
+            lights: lights.to_vec(),
+            outs: outs.to_vec(),
+            pipeline: light_pipeline(ctx, LightSpec { multi: 1, ..spec })?,
+            frames: Buffer::from_slice(ctx, &frames)?,
+            params: Buffer::from_slice(ctx, &params)?,
+            blockers: Buffer::from_slice(ctx, &blockers)?,
+            links: Buffer::from_slice(ctx, &links)?,
+            push,
+        })
+    }
+
+    /// How many lights the batch renders.
+    pub fn len(&self) -> usize {
+        self.lights.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.lights.is_empty()
+    }
+
+    /// The kernel's bindings (light.comp: light k's output at 13 or 17 + k, its mask at 10 or
+    /// 24 + k; slots past the batch bound to light 0's, never read).
+    pub fn bindings(&self) -> [&Buffer; BINDINGS] {
+        let mut b = self.lights[0].bindings(self.cache, self.outs[0]);
+        b[7] = &self.params;
+        b[8] = &self.blockers;
+        b[9] = &self.links;
+        for (k, (light, out)) in self.lights.iter().zip(&self.outs).enumerate().skip(1) {
+            b[17 + k] = out;
+            b[24 + k] = &light.shadow;
+        }
+        b[STORAGE_BINDINGS] = &self.frames;
+        b
+    }
+
+    /// The dispatch over `bindings` (this batch's [`LightBatch::bindings`]).
+    pub fn dispatch<'b>(&'b self, bindings: &'b [&'b Buffer; BINDINGS]) -> Dispatch<'b> {
+        Dispatch::new(&self.pipeline, bindings, self.cache.width, self.cache.height).push(&self.push)
+    }
+
+    /// Runs it alone; the GPU time in ns when the device has timestamps.
+    pub fn run(&self, ctx: &Context) -> Result<Option<u64>> {
+        let bindings = self.bindings();
+        ctx.dispatch(&self.dispatch(&bindings))
     }
 }
 
@@ -668,6 +832,19 @@ pub fn render_light(ctx: &Context, cache: &GpuCache, light: &GpuLight, out: &Buf
 pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
     // Both variants of each: the fused one serves the edit path of a single hot light.
     warm_specs(ctx, lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect())
+}
+
+/// Whether the batch pipeline of `spec` ([`LightBatch`]) is compiled.
+pub fn is_batch_warm(ctx: &Context, spec: LightSpec) -> bool {
+    ctx.has_pipeline(&KERNEL, &LightSpec { multi: 1, ..spec })
+}
+
+/// Compiles the batch pipeline ([`LightBatch`]) of every specialization of `lights` that can be
+/// batched; returns how many were new. A scheduler batches a specialization's lights at once
+/// when it is compiled (otherwise after [`crate::scheduler::BATCH_AFTER`] of them).
+pub fn warm_batches(ctx: &Context, lights: &[&Light]) -> Result<usize> {
+    let batchable = |l: &&&Light| l.kind != LightType::Dome && l.components() & Components::COOKIE == 0;
+    warm_specs(ctx, lights.iter().filter(batchable).map(|l| LightSpec { multi: 1, ..LightSpec::of(l) }).collect())
 }
 
 /// Which kernel renders a light ([`GpuLight::pipeline_of`]).
@@ -754,7 +931,8 @@ impl WarmBuffers {
 
     fn bindings(&self) -> [&Buffer; BINDINGS] {
         let p3 = &self.planes3;
-        [
+        let mut b = [&self.out; BINDINGS];
+        b[..13].copy_from_slice(&[
             p3,
             p3,
             p3,
@@ -768,11 +946,11 @@ impl WarmBuffers {
             &self.scalar,
             &self.scalar,
             &self.scalar,
-            &self.out,
-            &self.out,
-            &self.out,
-            &self.out,
-            &self.ids,
-        ]
+        ]);
+        b[17] = &self.ids;
+        // Shadow masks of a batch; the Batch uniform buffer (a batch of 0 lights reads none).
+        b[25..STORAGE_BINDINGS].fill(&self.scalar);
+        b[STORAGE_BINDINGS] = &self.params;
+        b
     }
 }

@@ -272,6 +272,9 @@ pub struct LightParams {
     pub counts: [u32; 4],
     pub images: [u32; 4],
     pub sh: [[f32; 4]; 9],
+    /// x: index of the light's first blocker, y: of its first link id, in the dispatch's
+    /// buffers (0 for a light alone; a light.comp MULTI batch concatenates its lights'); zw unused.
+    pub bases: [u32; 4],
 }
 
 // SAFETY: repr(C) of 4-byte scalars in 16-byte groups: no padding, every bit pattern valid.
@@ -468,12 +471,13 @@ mod tests {
             ("counts", offset_of!(LightParams, counts), 112),
             ("images", offset_of!(LightParams, images), 128),
             ("sh", offset_of!(LightParams, sh), 144),
+            ("bases", offset_of!(LightParams, bases), 288),
         ];
         for (name, got, want) in light {
             assert_eq!(got, want, "LightParams::{name}");
         }
         // std430 array stride of a struct is its size rounded up to its 16-byte alignment.
-        assert_eq!(size_of::<LightParams>(), 144 + 9 * 16);
+        assert_eq!(size_of::<LightParams>(), 144 + 9 * 16 + 16);
         assert_eq!(size_of::<LightParams>() % 16, 0);
 
         let blocker = [

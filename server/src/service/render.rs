@@ -231,6 +231,7 @@ impl State {
                     // An artist edits this session: a new component set renders at once with
                     // the general kernel instead of waiting for its pipeline.
                     live: true,
+                    batch_size: None,
                 };
                 let r =
                     Session::build(&self.ctx, &self.data, self.cache.clone(), &rig, self.geometry.clone(), StalePolicy::KeepLast, options);

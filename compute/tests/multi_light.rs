@@ -1,0 +1,259 @@
+//! Multi-light kernels (light.comp MULTI, `LightBatch`): several lights of one specialization in
+//! one dispatch, each into its own output. Each output must hold the bits its light's own
+//! dispatch writes, whatever its neighbours in the batch are, and a scheduler that batches its
+//! whole-rig frames must give the frames it gives without batching.
+mod common;
+#[path = "common/light_scenes.rs"]
+mod light_scenes;
+
+use light_scenes as ls;
+use relit_compute::frame::PixelFormat;
+use relit_compute::light::gpu::{self, GpuCache, GpuLight, LightBatch, LightDispatch, BATCH_CAPACITY};
+use relit_compute::light::model::{Components, Linking, Shape};
+use relit_compute::light::{Light, LightType, Rig};
+use relit_compute::scheduler::{self, render_batch, Scheduler};
+use relit_compute::{Buffer, Error};
+
+/// Light `k` of a batch of `kind` with `components` (a [`Components`] mask): the same
+/// specialization for every k, with parameters (position, colour, blockers, linked ids, shadow
+/// mask or none) that differ from light to light, so a batch that mixed up its lights' data
+/// would show.
+fn variant(kind: LightType, components: u32, k: usize) -> Light {
+    let base = match kind {
+        LightType::Spot => ls::spot(),
+        LightType::Omni => ls::omni(),
+        LightType::Distant => ls::distant(),
+        _ => ls::rect(),
+    };
+    let mut l = base.clone();
+    let f = k as f32;
+    l.name = format!("{kind:?}{k}");
+    l.position = [base.position[0] + 0.3 * f, base.position[1] - 0.1 * f, base.position[2] + 0.05 * f];
+    l.intensity = base.intensity * (1.0 + 0.25 * f);
+    l.color = [1.0, 1.0 - 0.05 * f, 0.6 + 0.05 * f];
+    let on = |c: u32| components & c != 0;
+    if on(Components::SHAPE) {
+        l.shape = Some(Shape { width: 0.4 + 0.05 * f, height: 0.35, ..ls::round_shape() });
+    }
+    if on(Components::ZRANGE) {
+        l.zrange = Some(ls::zrange(3.0 + 0.2 * f, 0.5, 6.5, 0.5));
+    }
+    if on(Components::FALLOFF) {
+        // Exponents 0-3 take exact products in the kernel, others pow(): both kinds here.
+        l.falloff = Some(ls::falloff([2.0, 1.5, 1.0, 3.0, 0.5][k % 5], 5.0, 1.0 + (k % 3) as f32));
+    }
+    if on(Components::BARNDOORS) {
+        l.barndoors = Some(ls::barn_doors());
+    }
+    if on(Components::NOISE) {
+        let mut n = ls::noise();
+        n.noiseoffset = [0.1 * f, -0.2 * f];
+        l.noise = Some(n);
+    }
+    if on(Components::BLOCKERS) {
+        // 1 to 3 blockers: the lights' blockers lie at different places in the batch's buffer.
+        l.blockers = ls::blockers(3.0 - 0.1 * f).into_iter().take(1 + k % 3).collect();
+    }
+    if on(Components::SHADOW) {
+        l.shadow = Some(ls::shadow());
+    }
+    if on(Components::LINKING) {
+        l.linking =
+            Some(if k.is_multiple_of(2) { Linking::Exclude(vec![ls::ID_RIGHT]) } else { Linking::Include(vec![ls::ID_RIGHT, 1, 7]) });
+    }
+    l.diffuse = if on(Components::DIFFUSE) { 1.0 - 0.1 * f } else { 0.0 };
+    l.specular = if on(Components::SPECULAR) { 1.0 } else { 0.0 };
+    l
+}
+
+/// The component sets tried for each type: none but diffuse, each alone with diffuse and
+/// specular, and every batchable one together.
+fn masks(kind: LightType) -> Vec<u32> {
+    let allowed = relit_compute::light::params::allowed_components(kind) & !Components::COOKIE;
+    let lit = Components::DIFFUSE | Components::SPECULAR;
+    let mut m = vec![Components::DIFFUSE, allowed];
+    m.extend((0..11).map(|b| 1u32 << b).filter(|b| allowed & b != 0).map(|b| b | lit));
+    m.sort();
+    m.dedup();
+    m
+}
+
+fn bits_equal(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+#[test]
+fn each_light_of_a_batch_gets_the_bits_of_its_own_dispatch() {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let shadow = ls::shadow_mask(cache.width, cache.height);
+    let other: Vec<f32> = shadow.iter().map(|v| 1.0 - 0.5 * v).collect();
+    let mut cases = 0;
+    for kind in [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect] {
+        for mask in masks(kind) {
+            let lights: Vec<GpuLight> = (0..BATCH_CAPACITY)
+                .map(|k| {
+                    let mut g = GpuLight::new(&ctx, &variant(kind, mask, k), gcache.camera_position()).unwrap();
+                    // Two masks and none: light k reads its own (or renders unoccluded).
+                    let m = [Some(shadow.as_slice()), Some(other.as_slice()), None][k % 3];
+                    g.set_shadow_mask(&ctx, m).unwrap();
+                    g
+                })
+                .collect();
+            let alone: Vec<Vec<f32>> = lights
+                .iter()
+                .map(|g| {
+                    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+                    LightDispatch::new(&ctx, &gcache, g, &out).unwrap().run(&ctx).unwrap();
+                    out.read::<f32>().unwrap()
+                })
+                .collect();
+            let peak = alone.iter().flatten().fold(0.0f32, |m, v| m.max(v.abs()));
+            assert!(peak > 0.0, "{kind:?} {mask:#x}: the lights light something");
+            // Every batch size, and the first light of a batch in different places.
+            for n in [1, 2, 3, 5, BATCH_CAPACITY] {
+                let first = (BATCH_CAPACITY - n) / 2;
+                let batch: Vec<&GpuLight> = lights[first..first + n].iter().collect();
+                let outs: Vec<Buffer> = (0..n).map(|_| gpu::output_buffer(&ctx, &gcache).unwrap()).collect();
+                let out_refs: Vec<&Buffer> = outs.iter().collect();
+                LightBatch::new(&ctx, &gcache, &batch, &out_refs).unwrap().run(&ctx).unwrap();
+                for (k, out) in outs.iter().enumerate() {
+                    let got = out.read::<f32>().unwrap();
+                    assert!(
+                        bits_equal(&got, &alone[first + k]),
+                        "{kind:?} components {mask:#x}: light {} as light {k} of a batch of {n} differs from its own dispatch",
+                        first + k
+                    );
+                }
+                cases += 1;
+            }
+        }
+    }
+    assert!(cases > 100, "{cases} batches compared");
+}
+
+#[test]
+fn a_batch_refuses_what_it_cannot_render() {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let spot = GpuLight::new(&ctx, &variant(LightType::Spot, Components::DIFFUSE, 0), gcache.camera_position()).unwrap();
+    let omni = GpuLight::new(&ctx, &variant(LightType::Omni, Components::DIFFUSE, 0), gcache.camera_position()).unwrap();
+    let mut with_cookie = ls::spot();
+    with_cookie.cookie = Some(ls::test_image("slide", 8, 8));
+    let cookie = GpuLight::new(&ctx, &with_cookie, gcache.camera_position()).unwrap();
+    let dome = GpuLight::new(&ctx, &ls::dome(), gcache.camera_position()).unwrap();
+    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+    let short = Buffer::zeroed::<f32>(&ctx, 3).unwrap();
+    let cases: [(&str, Vec<&GpuLight>, Vec<&Buffer>, &str); 6] = [
+        ("empty", vec![], vec![], "0 lights"),
+        ("too many", vec![&spot; BATCH_CAPACITY + 1], vec![&out; BATCH_CAPACITY + 1], "9 lights"),
+        ("mixed", vec![&spot, &omni], vec![&out, &out], "another specialization"),
+        ("cookie", vec![&cookie], vec![&out], "cannot be batched"),
+        ("dome", vec![&dome], vec![&out], "cannot be batched"),
+        ("short output", vec![&spot], vec![&short], "light output"),
+    ];
+    for (what, lights, outs, says) in cases {
+        match LightBatch::new(&ctx, &gcache, &lights, &outs) {
+            Err(e @ (Error::InvalidBatch(_) | Error::ImageSize { .. })) => {
+                assert!(e.to_string().contains(says), "{what}: {e}")
+            }
+            Err(e) => panic!("{what}: unexpected error {e}"),
+            Ok(_) => panic!("{what}: accepted"),
+        }
+    }
+    // A fragment cache: front slots only in a batch.
+    let deep = GpuCache::upload(&ctx, &common::with_fragments(&cache)).unwrap();
+    let light = GpuLight::new(&ctx, &ls::spot(), deep.camera_position()).unwrap();
+    let out = gpu::output_buffer(&ctx, &deep).unwrap();
+    assert!(!gpu::batchable(&deep, &light));
+    assert!(matches!(LightBatch::new(&ctx, &deep, &[&light], &[&out]), Err(Error::InvalidBatch(_))));
+}
+
+/// 40 lights in 4 specializations, a few with cookies or as a dome (rendered alone).
+fn mixed_rig() -> Rig {
+    let kinds = [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect];
+    let mut lights: Vec<Light> = (0..40)
+        .map(|i| {
+            let kind = kinds[i % 4];
+            let mask = Components::DIFFUSE | Components::SPECULAR | Components::FALLOFF | if i % 4 == 0 { Components::SHAPE } else { 0 };
+            let mut l = variant(kind, mask & relit_compute::light::params::allowed_components(kind), i / 4 % BATCH_CAPACITY);
+            l.name = format!("l{i}");
+            l.intensity *= 0.1;
+            l
+        })
+        .collect();
+    lights[4].cookie = Some(ls::test_image("slide", 8, 8));
+    lights.push(Light { name: "sky".into(), intensity: 0.2, ..ls::dome() });
+    Rig { light_groups: Vec::new(), lights }
+}
+
+#[test]
+fn a_scheduler_batches_its_whole_rig_frames_and_changes_no_bit() {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let rig = mixed_rig();
+    let lights: Vec<&Light> = rig.lights.iter().collect();
+    let mut alone = Scheduler::new(&ctx, &cache, &rig).unwrap();
+    alone.set_batch_size(1);
+    alone.invalidate();
+    let (_, ra) = alone.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+    assert_eq!((ra.lights_dispatched, ra.light_dispatches), (rig.lights.len(), rig.lights.len()), "unbatched: a dispatch a light");
+    // 10 lights a specialization are too few to pay for compiling a batch pipeline.
+    let mut batched = Scheduler::new(&ctx, &cache, &rig).unwrap();
+    batched.invalidate();
+    let (_, rb) = batched.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+    assert_eq!(rb.light_dispatches, rig.lights.len(), "no batch pipeline compiled for 10 lights of a kind");
+    // Compiled, they are batched: 10 omni, 10 distant, 10 rect and 9 spot lights (one has a
+    // cookie) in batches of up to 8, the cookie light and the dome alone.
+    assert_eq!(gpu::warm_batches(&ctx, &lights).unwrap(), 4);
+    batched.invalidate();
+    let (_, rb) = batched.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+    assert_eq!(rb.lights_dispatched, rig.lights.len());
+    assert_eq!(rb.light_dispatches, 4 * 2 + 2, "{} dispatches for {} lights", rb.light_dispatches, rig.lights.len());
+    let fb = batched.read_frame().unwrap();
+    assert!(bits_equal(&fb, &alone.read_frame().unwrap()), "batched and unbatched whole-rig frames are equal");
+    assert!(bits_equal(&fb, &render_batch(&ctx, &cache, &rig).unwrap()), "and equal the batch render");
+    // Edits after a batched frame read the lights' buffers the batch wrote.
+    for s in [&mut batched, &mut alone] {
+        let mut l = rig.lights[6].clone();
+        l.position[1] += 0.2;
+        s.set_light(&ctx, 6, l).unwrap();
+        s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+    }
+    assert!(bits_equal(&batched.read_frame().unwrap(), &alone.read_frame().unwrap()), "after an edit");
+}
+
+/// Without a compiled batch pipeline, a specialization is batched once BATCH_AFTER of its lights
+/// have been rendered where a batch could have been: at once for a big rig, after a few frames
+/// for a sequence that re-renders the same lights.
+#[test]
+fn lights_are_batched_once_the_batch_pipeline_pays() {
+    let ctx = common::context();
+    let cache = ls::scene(24, 16, 5);
+    let rig = |n: usize| Rig {
+        light_groups: Vec::new(),
+        lights: (0..n)
+            .map(|i| Light { name: format!("o{i}"), intensity: 0.05, ..variant(LightType::Omni, Components::DIFFUSE, i % 8) })
+            .collect(),
+    };
+    let big = rig(scheduler::BATCH_AFTER);
+    let s = Scheduler::new(&ctx, &cache, &big).unwrap();
+    drop(s);
+    assert!(gpu::is_batch_warm(&ctx, gpu::LightSpec::of(&big.lights[0])), "a rig of BATCH_AFTER lights of a kind loads batched");
+    let ctx = common::context();
+    let small = rig(20);
+    let mut s = Scheduler::new(&ctx, &cache, &small).unwrap();
+    let mut frames = 0;
+    let batched = loop {
+        s.invalidate();
+        let (_, r) = s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+        frames += 1;
+        if r.light_dispatches < small.lights.len() || frames > 5 {
+            break r.light_dispatches;
+        }
+    };
+    // 20 lights a frame: the first (at load) and the next two alone, the fourth passes 64.
+    assert_eq!((frames, batched), (3, 3), "batched after {frames} frames in {batched} dispatches");
+}
