@@ -33,6 +33,12 @@ struct Kernel {
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-env-changed=RELIT_SPIRV_DIR");
+    // The tests link the C++ engine (a dev-dependency: run-time compiled kernels); they find its
+    // shared library through its absolute path, as relit-engine's own tests do.
+    println!("cargo:rerun-if-env-changed=RELIT_ENGINE_LIB_DIR");
+    if let Some(dir) = env::var_os("RELIT_ENGINE_LIB_DIR").filter(|d| !d.is_empty()) {
+        println!("cargo:rustc-link-arg-tests=-Wl,-rpath,{}", PathBuf::from(dir).display());
+    }
 
     let spirv_dir = match env::var_os("RELIT_SPIRV_DIR") {
         Some(dir) if !dir.is_empty() => PathBuf::from(dir),

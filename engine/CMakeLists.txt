@@ -7,6 +7,10 @@ find_package(glm REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
+# Run-time GLSL -> SPIR-V for light shaders (src/glsl.cpp): glslang and SPIRV-Tools as libraries
+# (Debian's glslang-dev and spirv-tools, static).
+find_package(glslang 12 CONFIG REQUIRED)
+find_package(SPIRV-Tools CONFIG REQUIRED)
 # Texture images: libspng (PNG) and libjpeg-turbo's TurboJPEG API (JPEG), both with plain error
 # codes (no setjmp) and image-size limits; Debian's libspng-dev and libturbojpeg0-dev.
 find_package(PkgConfig REQUIRED)
@@ -22,7 +26,8 @@ target_include_directories(relit_engine_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/
 target_link_libraries(relit_engine_core
   PUBLIC glm::glm OpenEXR::OpenEXR Imath::Imath
   PRIVATE OpenEXR::OpenEXRCore embree TBB::tbb nlohmann_json::nlohmann_json Threads::Threads
-          PkgConfig::SPNG PkgConfig::TURBOJPEG)
+          PkgConfig::SPNG PkgConfig::TURBOJPEG
+          glslang::glslang glslang::SPIRV glslang::glslang-default-resource-limits SPIRV-Tools-static)
 target_compile_options(relit_engine_core PRIVATE -Wall -Wextra -Wno-unused-parameter)
 target_compile_definitions(relit_engine_core PUBLIC
   RELIT_MAPPINGS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/mappings")

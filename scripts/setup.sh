@@ -6,7 +6,7 @@ set -euo pipefail
 
 PACKAGES=(
   mesa-vulkan-drivers libvulkan1 libvulkan-dev vulkan-tools
-  glslang-tools spirv-tools
+  glslang-tools glslang-dev spirv-tools
   libembree-dev libtbb-dev libopenexr-dev libimath-dev libglm-dev nlohmann-json3-dev
   libspng-dev libturbojpeg0-dev
   protobuf-compiler libgtest-dev libgmock-dev cmake ninja-build pkg-config g++ make

@@ -124,6 +124,26 @@ fn kernel_ms(ctx: &Context, cache: &GpuCache, light: &Light, camera: [f32; 3], m
     Some((med, p95))
 }
 
+/// The uberlight compiled from its GLSL source with glslang linked in (the path light shaders
+/// take, issue 16): the first compile in the process (glslang's set-up included) and the median
+/// of the next ones. The SPIR-V is the build's word for word (compute/tests/runtime_kernels.rs),
+/// so its pipelines are the built-in ones (and so is what Mesa's shader cache holds for them).
+fn kernel_from_source() {
+    use relit_compute::kernels::source;
+    let mut times = Vec::new();
+    for _ in 0..6 {
+        let t = Instant::now();
+        relit_engine::compile_glsl("light.comp", source::LIGHT, source::LIBRARY).expect("light.comp compiles");
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    let first = times.remove(0);
+    println!(
+        "\n== the uberlight from source (glslang + SPIRV-Tools validation, {} lines) ==\nfirst compile {first:.1} ms, then median {:.1} ms",
+        source::LIGHT.lines().count() + source::LIBRARY.iter().map(|(_, t)| t.lines().count()).sum::<usize>(),
+        stats(times).0
+    );
+}
+
 fn main() {
     let ctx = Context::from_env().expect("Vulkan device");
     println!("relit-bench: device {}", ctx.describe());
@@ -141,6 +161,9 @@ fn main() {
         .unwrap_or_else(|| vec![10, 100, 1000]);
     if std::env::var("RELIT_BENCH_DELTAS").map_or(true, |v| v != "0") {
         deltas::run();
+    }
+    if std::env::var("RELIT_BENCH_SOURCE").map_or(true, |v| v != "0") {
+        kernel_from_source();
     }
     if std::env::var("RELIT_BENCH_SERVICE").map_or(true, |v| v != "0") {
         service::run_bench(std::sync::Arc::new(Context::from_env().expect("Vulkan device")), &scene);

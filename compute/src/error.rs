@@ -73,6 +73,8 @@ pub enum Error {
     TooManyUniformBuffers { kernel: &'static str, count: u32, max: u32 },
     #[error("light batch: {0}")]
     InvalidBatch(String),
+    #[error("the light kernel of this process is {kernel} already")]
+    KernelChosen { kernel: &'static str },
     #[error("kernel {kernel}: binding {binding} is a uniform buffer of {size} bytes; the device reads at most {max}")]
     UniformBufferTooLarge { kernel: &'static str, binding: u32, size: u64, max: u32 },
     #[error(

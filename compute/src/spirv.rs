@@ -22,6 +22,29 @@ pub struct Spirv {
 }
 
 impl Spirv {
+    /// A module made at run time (a light shader compiled by glslang), under `name`. The
+    /// kernel interface holds `'static` modules, so each distinct (name, words) is kept for the
+    /// rest of the process, once however often it is made again: as the pipelines made from it
+    /// are kept by the context's cache. Refused, naming `name`, when the words are not SPIR-V.
+    pub fn runtime(name: &str, words: &[u32]) -> Result<Spirv> {
+        use std::collections::HashMap;
+        use std::sync::{Mutex, OnceLock};
+        type Modules = Mutex<HashMap<(String, Vec<u32>), Spirv>>;
+        static MODULES: OnceLock<Modules> = OnceLock::new();
+        let modules = MODULES.get_or_init(Default::default);
+        let mut modules = modules.lock().unwrap_or_else(|e| e.into_inner());
+        let key = (name.to_string(), words.to_vec());
+        if let Some(s) = modules.get(&key) {
+            return Ok(*s);
+        }
+        let bytes: Vec<u8> = words.iter().flat_map(|w| w.to_le_bytes()).collect();
+        let spirv = Spirv { name: Box::leak(name.to_string().into_boxed_str()), bytes: Box::leak(bytes.into_boxed_slice()) };
+        spirv.words()?;
+        spirv.local_size()?;
+        modules.insert(key, spirv);
+        Ok(spirv)
+    }
+
     /// The module as 32-bit words, after checking its length and magic number (build.rs checked
     /// them too; this guards hand-made `Spirv` values). `include_bytes!` data is only byte
     /// aligned, so the words are copied rather than cast.
@@ -76,6 +99,17 @@ mod tests {
             assert_eq!(words[0], MAGIC, "{}", k.name);
             k.local_size().unwrap();
         }
+    }
+
+    #[test]
+    fn runtime_modules_are_kept_once_and_checked() {
+        let words = crate::kernels::DISPLAY.words().unwrap();
+        let a = Spirv::runtime("display (run time)", &words).unwrap();
+        let b = Spirv::runtime("display (run time)", &words).unwrap();
+        assert!(std::ptr::eq(a.bytes, b.bytes), "the same module is kept once");
+        assert_eq!(a.bytes, crate::kernels::DISPLAY.bytes);
+        assert_eq!(a.local_size().unwrap(), [8, 8, 1]);
+        assert!(matches!(Spirv::runtime("junk", &[1, 2, 3, 4, 5, 6]), Err(Error::InvalidSpirv { kernel: "junk", .. })));
     }
 
     #[test]

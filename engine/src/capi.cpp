@@ -13,6 +13,7 @@
 #include "relit/bake.hpp"
 #include "relit/cache.hpp"
 #include "relit/error.hpp"
+#include "relit/glsl.hpp"
 #include "relit/image_io.hpp"
 #include "relit/embree_scene.hpp"
 #include "relit/shadow_map.hpp"
@@ -58,6 +59,10 @@ struct RelitExrParts {
 
 struct RelitBytes {
     std::vector<char> bytes;
+};
+
+struct RelitSpirv {
+    std::vector<uint32_t> words;
 };
 
 struct RelitCache {
@@ -569,5 +574,27 @@ const float* relit_exr_part_channel_data(const RelitExrParts* parts, uint32_t pa
     return p && channel < p->names.size() ? p->planes.data() + size_t(channel) * size_t(p->width) * size_t(p->height)
                                           : nullptr;
 }
+
+RelitStatus relit_glsl_compile(const char* name, const char* text, size_t length, const RelitGlslFile* includes,
+                               size_t include_count, RelitSpirv** out) {
+    return guarded([&] {
+        require(name, "name");
+        require(text, "text");
+        require(out, "out");
+        if (include_count > 0) require(includes, "includes");
+        relit::GlslOptions options;
+        for (size_t i = 0; i < include_count; ++i) {
+            require(includes[i].name, "include name");
+            require(includes[i].text, "include text");
+            options.includes[includes[i].name] = std::string(includes[i].text, includes[i].length);
+        }
+        auto spirv = std::make_unique<RelitSpirv>();
+        spirv->words = relit::compile_glsl({name, std::string(text, length)}, options);
+        *out = spirv.release();
+    });
+}
+const uint32_t* relit_spirv_words(const RelitSpirv* spirv) { return spirv ? spirv->words.data() : nullptr; }
+size_t relit_spirv_word_count(const RelitSpirv* spirv) { return spirv ? spirv->words.size() : 0; }
+void relit_spirv_free(RelitSpirv* spirv) { delete spirv; }
 
 }  // extern "C"

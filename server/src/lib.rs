@@ -18,6 +18,7 @@ pub mod heap;
 pub mod images;
 pub mod in_use;
 pub mod jobs;
+pub mod light_kernel;
 pub mod manipulate;
 pub mod numbers;
 pub mod output;

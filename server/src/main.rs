@@ -48,6 +48,10 @@ fn main() -> ExitCode {
         eprintln!("relit: error: {e}");
         return ExitCode::from(2);
     }
+    if let Err(e) = relit_server::light_kernel::from_env() {
+        eprintln!("relit: error: {e}");
+        return ExitCode::from(2);
+    }
     let result = match cli.command {
         Command::Bake(a) => commands::bake::run(a),
         Command::Info(a) => commands::info::run(a),

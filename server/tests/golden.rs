@@ -610,3 +610,36 @@ fn golden_missing_reference_fails_and_is_not_written() {
     let _ = std::fs::remove_dir_all(&failed.kept);
     assert!(failed.message.contains("missing reference"), "{}", failed.message);
 }
+
+/// Every golden case rendered with the uberlight compiled from its GLSL source when `relit`
+/// starts (RELIT_LIGHT_KERNEL=source: glslang and SPIRV-Tools linked in, the path a studio's
+/// light shaders take) gives the float EXR the build's SPIR-V gives, bit for bit.
+#[test]
+fn golden_cases_render_the_same_bits_with_the_uberlight_compiled_at_run_time() {
+    let bakes = Bakes::shared();
+    let tmp = fresh_temp_dir("runtime-kernel");
+    for case in Case::all() {
+        let cache = bakes.cache(&case.bake);
+        let render = |kernel: &str| {
+            let out = tmp.join(format!("{}-{kernel}.exr", case.name));
+            let exposure = case.exposure.to_string();
+            let args =
+                ["render", "--cache", path_str(&cache), "--rig", path_str(&case.rig), "--out", path_str(&out), "--exposure", &exposure];
+            let o = Command::new(env!("CARGO_BIN_EXE_relit")).args(args).env("RELIT_LIGHT_KERNEL", kernel).output().expect("run relit");
+            let log = String::from_utf8_lossy(&o.stderr).into_owned();
+            assert!(o.status.success(), "{} with RELIT_LIGHT_KERNEL={kernel} failed:\n{log}", case.name);
+            // The log says which kernel rendered: the test cannot pass by ignoring the variable.
+            assert_eq!(log.contains("light kernel compiled from source"), kernel == "source", "{}: {log}", case.name);
+            out
+        };
+        let (built, runtime) = (render("built-in"), render("source"));
+        let (a, b) = (exr_bits(&built), exr_bits(&runtime));
+        assert!(!a.is_empty() && a.iter().any(|&v| v != 0), "{}: an empty frame", case.name);
+        let differing = a.iter().zip(&b).filter(|(x, y)| x != y).count();
+        assert_eq!((a.len(), differing), (b.len(), 0), "{}: {differing} samples differ", case.name);
+    }
+    let o = Command::new(env!("CARGO_BIN_EXE_relit")).args(["info", "demo"]).env("RELIT_LIGHT_KERNEL", "fast").output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("RELIT_LIGHT_KERNEL=\"fast\""), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(&tmp);
+}

@@ -108,10 +108,32 @@ impl LightSpec {
     }
 }
 
+/// The light kernel this process renders with: [`KERNEL`] (the build's SPIR-V) unless
+/// [`use_light_kernel`] chose another module.
+pub fn light_kernel() -> &'static Kernel {
+    LIGHT_KERNEL.get().unwrap_or(&KERNEL)
+}
+
+static LIGHT_KERNEL: std::sync::OnceLock<Kernel> = std::sync::OnceLock::new();
+
+/// Makes every light in this process render with `spirv` instead of the build's `light.comp`
+/// (the same interface: bindings, push constants, specialization): the uberlight compiled from
+/// its source at run time (`relit` with `RELIT_LIGHT_KERNEL=source`, the path light shaders
+/// take). Once per process, before the first light pipeline; [`Error::KernelChosen`] if another
+/// module was chosen already.
+pub fn use_light_kernel(spirv: crate::Spirv) -> Result<()> {
+    let kernel = Kernel { spirv, ..KERNEL };
+    let chosen = LIGHT_KERNEL.get_or_init(|| kernel);
+    if chosen.spirv != spirv {
+        return Err(Error::KernelChosen { kernel: chosen.spirv.name });
+    }
+    Ok(())
+}
+
 /// The cached pipeline of the light kernel for `spec` (created, not yet JIT-compiled by lavapipe,
 /// on first use: see [`warm`]).
 pub fn light_pipeline(ctx: &Context, spec: LightSpec) -> Result<Arc<Pipeline>> {
-    ctx.pipeline(&KERNEL, &spec)
+    ctx.pipeline(light_kernel(), &spec)
 }
 
 /// A lighting cache on the device, laid out for the light kernel: planar f32 with one value per
@@ -836,7 +858,7 @@ pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
 
 /// Whether the batch pipeline of `spec` ([`LightBatch`]) is compiled.
 pub fn is_batch_warm(ctx: &Context, spec: LightSpec) -> bool {
-    ctx.has_pipeline(&KERNEL, &LightSpec { multi: 1, ..spec })
+    ctx.has_pipeline(light_kernel(), &LightSpec { multi: 1, ..spec })
 }
 
 /// Compiles the batch pipeline ([`LightBatch`]) of every specialization of `lights` that can be
@@ -862,12 +884,12 @@ pub enum Variant {
 /// Whether `light`'s own pipelines for the variants a live edit uses (plain and fused, and
 /// reduced with `reduced`) were created (and, by [`warm`], compiled) already.
 pub fn is_warm(ctx: &Context, light: &Light, reduced: bool) -> bool {
-    LightSpec::of(light).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(&KERNEL, s))
+    LightSpec::of(light).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(light_kernel(), s))
 }
 
 /// Whether the general kernel of `kind` is compiled for those variants ([`warm_general`]).
 pub fn is_general_warm(ctx: &Context, kind: LightType, reduced: bool) -> bool {
-    LightSpec::general(kind).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(&KERNEL, s))
+    LightSpec::general(kind).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(light_kernel(), s))
 }
 
 /// Compiles the general kernels of `kinds` (plain and fused, and reduced with `reduced`) and

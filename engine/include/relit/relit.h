@@ -310,6 +310,25 @@ RELIT_API uint32_t relit_exr_part_channels(const RelitExrParts* parts, uint32_t 
 RELIT_API const char* relit_exr_part_channel_name(const RelitExrParts* parts, uint32_t part, uint32_t channel);
 RELIT_API const float* relit_exr_part_channel_data(const RelitExrParts* parts, uint32_t part, uint32_t channel);
 
+/* ---- GLSL compute shaders compiled at run time (engine/include/relit/glsl.hpp) ---- */
+
+typedef struct RelitSpirv RelitSpirv;
+/* An in-memory file `#include "name"` resolves to. */
+typedef struct RelitGlslFile {
+    const char* name;
+    const char* text;
+    size_t length;
+} RelitGlslFile;
+/* Compiles the compute shader `text` (`length` bytes; `name` names it in messages) to validated
+ * SPIR-V 1.5 for Vulkan 1.2, as the build compiles the built-in kernels. `includes`: the only
+ * files it may #include. A shader glslang or the validator refuses: RELIT_ERROR_FORMAT, and
+ * relit_last_error() gives one "NAME:LINE: message" line per problem. */
+RELIT_API RelitStatus relit_glsl_compile(const char* name, const char* text, size_t length, const RelitGlslFile* includes,
+                                         size_t include_count, RelitSpirv** out);
+RELIT_API const uint32_t* relit_spirv_words(const RelitSpirv* spirv);
+RELIT_API size_t relit_spirv_word_count(const RelitSpirv* spirv);
+RELIT_API void relit_spirv_free(RelitSpirv* spirv);
+
 #ifdef __cplusplus
 }
 #endif

@@ -120,6 +120,18 @@ pub struct RelitBytes {
 }
 
 #[repr(C)]
+pub struct RelitSpirv {
+    _private: [u8; 0],
+}
+
+#[repr(C)]
+pub struct RelitGlslFile {
+    pub name: *const c_char,
+    pub text: *const c_char,
+    pub length: usize,
+}
+
+#[repr(C)]
 pub struct RelitShadowTracer {
     _private: [u8; 0],
 }
@@ -201,6 +213,17 @@ extern "C" {
     pub fn relit_bytes_data(bytes: *const RelitBytes) -> *const u8;
     pub fn relit_bytes_size(bytes: *const RelitBytes) -> usize;
     pub fn relit_bytes_free(bytes: *mut RelitBytes);
+    pub fn relit_glsl_compile(
+        name: *const c_char,
+        text: *const c_char,
+        length: usize,
+        includes: *const RelitGlslFile,
+        include_count: usize,
+        out: *mut *mut RelitSpirv,
+    ) -> RelitStatus;
+    pub fn relit_spirv_words(spirv: *const RelitSpirv) -> *const u32;
+    pub fn relit_spirv_word_count(spirv: *const RelitSpirv) -> usize;
+    pub fn relit_spirv_free(spirv: *mut RelitSpirv);
     pub fn relit_image_read_exr_rgb(path: *const c_char, out: *mut *mut RelitImage) -> RelitStatus;
     pub fn relit_image_free(image: *mut RelitImage);
     pub fn relit_image_width(image: *const RelitImage) -> u32;

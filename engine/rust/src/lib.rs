@@ -816,3 +816,30 @@ pub fn read_exr_parts(path: &Path) -> Result<Vec<ExrPart>> {
 
 #[cfg(test)]
 mod tests;
+
+/// Compiles the GLSL compute shader `text` (named `name` in messages: the file as the user wrote
+/// it) to validated SPIR-V 1.5 for Vulkan 1.2 with glslang and SPIRV-Tools linked in, the
+/// options the build compiles the built-in kernels with. `includes` (name, text) are the only
+/// files it may `#include`. A refused shader is [`Error::Format`] with one `NAME:LINE: message`
+/// line per problem, NAME the file the problem is in.
+pub fn compile_glsl(name: &str, text: &str, includes: &[(&str, &str)]) -> Result<Vec<u32>> {
+    let c_name = c_string("shader name", name.as_bytes())?;
+    let names = includes.iter().map(|(n, _)| c_string("include name", n.as_bytes())).collect::<Result<Vec<_>>>()?;
+    let files: Vec<ffi::RelitGlslFile> = names
+        .iter()
+        .zip(includes)
+        .map(|(n, (_, t))| ffi::RelitGlslFile { name: n.as_ptr(), text: t.as_ptr().cast(), length: t.len() })
+        .collect();
+    let mut out = std::ptr::null_mut();
+    // SAFETY: every pointer is valid for the call; texts are passed with their lengths (no NUL
+    // needed); the engine copies what it keeps.
+    check(unsafe { ffi::relit_glsl_compile(c_name.as_ptr(), text.as_ptr().cast(), text.len(), files.as_ptr(), files.len(), &mut out) })?;
+    // SAFETY: on success `out` is a valid handle; its words live until it is freed below.
+    let words = unsafe {
+        let spirv = NonNull::new(out).ok_or_else(|| Error::Internal("relit_glsl_compile returned no module".into()))?;
+        let w = std::slice::from_raw_parts(ffi::relit_spirv_words(spirv.as_ptr()), ffi::relit_spirv_word_count(spirv.as_ptr())).to_vec();
+        ffi::relit_spirv_free(spirv.as_ptr());
+        w
+    };
+    Ok(words)
+}

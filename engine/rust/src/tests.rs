@@ -283,3 +283,26 @@ fn scene_files_stay_inside_the_allowed_folder() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn glsl_compiles_and_refusals_name_the_file_and_line() {
+    let lib = [("lib.glsl", "float twice(float x) { return 2.0 * x; }\n")];
+    let shader = "#version 450\n#extension GL_GOOGLE_include_directive : require\n#include \"lib.glsl\"\n\
+                  layout(local_size_x = 8) in;\nlayout(std430, binding = 0) writeonly buffer Out { float v[]; };\n\
+                  void main() { v[gl_GlobalInvocationID.x] = twice(1.0); }\n";
+    let words = compile_glsl("lights/t.comp", shader, &lib).unwrap();
+    assert_eq!(words[0], 0x0723_0203);
+    let bad = shader.replace("twice(1.0)", "twice(1.0, 2.0)");
+    match compile_glsl("lights/t.comp", &bad, &lib) {
+        Err(Error::Format(m)) => {
+            assert!(m.starts_with("lights/t.comp:6: "), "{m}");
+            assert!(m.contains("twice"), "{m}");
+        }
+        other => panic!("{other:?}"),
+    }
+    match compile_glsl("lights/t.comp", shader, &[]) {
+        Err(Error::Format(m)) => assert!(m.contains("lights/t.comp:3:") && m.contains("lib.glsl"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(compile_glsl("a\0b", shader, &lib), Err(Error::InvalidArgument(_))));
+}
