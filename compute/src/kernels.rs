@@ -18,6 +18,7 @@ pub mod source {
         ("display_store.glsl", include_str!("../kernels/display_store.glsl")),
         ("light_params.glsl", include_str!("../kernels/light_params.glsl")),
         ("noise.glsl", include_str!("../kernels/noise.glsl")),
+        ("relit_shader.glsl", include_str!("../kernels/relit_shader.glsl")),
         ("uberlight.glsl", include_str!("../kernels/uberlight.glsl")),
     ];
 }

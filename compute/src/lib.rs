@@ -36,6 +36,7 @@ pub mod pipeline_disk;
 mod pod;
 pub mod preview;
 pub mod scheduler;
+pub mod shader;
 mod spec;
 mod spirv;
 pub mod sum_tree;

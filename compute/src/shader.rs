@@ -1,0 +1,422 @@
+//! Light shaders written by a studio (issue 16, docs/light-shaders.md): a GLSL file that declares
+//! its parameters in `#pragma relit param` lines and defines `vec3 light(Surface s, LightFrame f)`,
+//! compiled at run time into a compute kernel over the lighting cache (the library around it:
+//! `compute/kernels/relit_shader.glsl`).
+//!
+//! - [`ShaderDecl::parse`] reads the declarations (refusals name the file and line);
+//! - [`ShaderDecl::source`] is the compute shader to compile (the library, the parameter block,
+//!   then the file itself under its own name, so glslang's messages point into it);
+//! - [`ShaderKernel`] is the compiled kernel and [`ShaderKernel::render`] one light's
+//!   contribution into a buffer, as a built-in light's kernel writes it;
+//! - [`ShaderDecl::values`] checks parameter values by name (type, range, NaN) and lays them out
+//!   for the kernel.
+
+use std::collections::BTreeMap;
+use std::fmt;
+
+use crate::buffer::Buffer;
+use crate::context::Context;
+use crate::dispatch::Dispatch;
+use crate::error::Result;
+use crate::kernel::Kernel;
+use crate::light::gpu::GpuCache;
+use crate::light::params::{LightPush, FLAG_FRAGMENTS, FLAG_SHADOW_MASK};
+use crate::light::Light;
+use crate::spirv::Spirv;
+
+/// Most parameters a shader declares (each takes one vec4 of the kernel's uniform block).
+pub const MAX_PARAMS: usize = 64;
+
+/// The storage buffers of a shader kernel (relit_shader.glsl): the cache (0-6), the output (7),
+/// the slot links (8), the shadow mask (9); then the parameter block (uniform, 10).
+const STORAGE_BUFFERS: u32 = 10;
+
+/// A parameter's type as a shader declares it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ParamType {
+    Float,
+    Vec3,
+    /// A vec3 a user interface shows as a colour.
+    Colour,
+    Int,
+    Bool,
+}
+
+impl ParamType {
+    fn parse(word: &str) -> Option<ParamType> {
+        Some(match word {
+            "float" => ParamType::Float,
+            "vec3" => ParamType::Vec3,
+            "colour" | "color" => ParamType::Colour,
+            "int" => ParamType::Int,
+            "bool" => ParamType::Bool,
+            _ => return None,
+        })
+    }
+
+    /// The name a declaration uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            ParamType::Float => "float",
+            ParamType::Vec3 => "vec3",
+            ParamType::Colour => "colour",
+            ParamType::Int => "int",
+            ParamType::Bool => "bool",
+        }
+    }
+
+    fn glsl(self) -> &'static str {
+        match self {
+            ParamType::Float => "float",
+            ParamType::Vec3 | ParamType::Colour => "vec3",
+            ParamType::Int => "int",
+            ParamType::Bool => "bool",
+        }
+    }
+}
+
+/// A parameter's value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ParamValue {
+    Float(f32),
+    Vec3([f32; 3]),
+    Int(i32),
+    Bool(bool),
+}
+
+impl ParamValue {
+    fn slot(self) -> [f32; 4] {
+        match self {
+            ParamValue::Float(v) => [v, 0.0, 0.0, 0.0],
+            ParamValue::Vec3([x, y, z]) => [x, y, z, 0.0],
+            ParamValue::Int(i) => [f32::from_bits(i as u32), 0.0, 0.0, 0.0],
+            ParamValue::Bool(b) => [f32::from_bits(u32::from(b)), 0.0, 0.0, 0.0],
+        }
+    }
+
+    fn numbers(self) -> Vec<f64> {
+        match self {
+            ParamValue::Float(v) => vec![f64::from(v)],
+            ParamValue::Vec3(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            ParamValue::Int(i) => vec![f64::from(i)],
+            ParamValue::Bool(_) => Vec::new(),
+        }
+    }
+}
+
+impl fmt::Display for ParamValue {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ParamValue::Float(v) => write!(f, "{v}"),
+            ParamValue::Vec3([x, y, z]) => write!(f, "({x}, {y}, {z})"),
+            ParamValue::Int(i) => write!(f, "{i}"),
+            ParamValue::Bool(b) => write!(f, "{b}"),
+        }
+    }
+}
+
+/// One declared parameter.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Param {
+    pub name: String,
+    pub kind: ParamType,
+    pub default: ParamValue,
+    /// Inclusive; for a vec3 or colour, of each component.
+    pub range: Option<(f64, f64)>,
+    /// Where a user interface files it.
+    pub group: Option<String>,
+    /// 1-based line of its declaration.
+    pub line: usize,
+}
+
+/// A refusal of a shader file: where and why.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ShaderError {
+    pub file: String,
+    pub line: usize,
+    pub message: String,
+}
+
+impl fmt::Display for ShaderError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}:{}: {}", self.file, self.line, self.message)
+    }
+}
+
+/// A light shader's declarations and text.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShaderDecl {
+    /// The file as the user named it (messages use it).
+    pub file: String,
+    pub params: Vec<Param>,
+    text: String,
+}
+
+/// Words GLSL or the library own, which a parameter may not be called.
+const RESERVED: &[&str] = &["params", "light", "main", "s", "f", "Surface", "LightFrame", "Params"];
+
+impl ShaderDecl {
+    /// Reads `text`'s `#pragma relit param TYPE NAME = DEFAULT [range(MIN, MAX)] [group("G")]`
+    /// lines. TYPE: float, vec3, colour, int or bool; a vec3 or colour default is `(x, y, z)`.
+    /// The file must not have a `#version` line (the library's comes first).
+    pub fn parse(file: &str, text: &str) -> std::result::Result<ShaderDecl, ShaderError> {
+        let err = |line: usize, message: String| ShaderError { file: file.to_string(), line, message };
+        let mut params: Vec<Param> = Vec::new();
+        for (k, raw) in text.lines().enumerate() {
+            let line = k + 1;
+            let t = raw.trim_start();
+            if t.starts_with("#version") {
+                return Err(err(line, "a light shader has no #version line: relit's library gives the kernel its own".into()));
+            }
+            let Some(rest) = t.strip_prefix("#pragma").map(str::trim_start) else { continue };
+            let Some(rest) = rest.strip_prefix("relit").filter(|r| r.is_empty() || r.starts_with(char::is_whitespace)) else {
+                continue;
+            };
+            let rest = rest.trim();
+            let Some(decl) = rest.strip_prefix("param").filter(|r| r.starts_with(char::is_whitespace)) else {
+                return Err(err(line, format!("unknown relit pragma {:?}: expected `#pragma relit param TYPE NAME = DEFAULT`", rest)));
+            };
+            let p = parse_param(decl.trim(), line).map_err(|m| err(line, m))?;
+            if let Some(first) = params.iter().find(|q| q.name == p.name) {
+                return Err(err(line, format!("parameter {} is declared twice (first on line {})", p.name, first.line)));
+            }
+            params.push(p);
+            if params.len() > MAX_PARAMS {
+                return Err(err(line, format!("more than {MAX_PARAMS} parameters")));
+            }
+        }
+        if !text.contains("light(") {
+            return Err(err(1, "no `vec3 light(Surface s, LightFrame f)` function".into()));
+        }
+        Ok(ShaderDecl { file: file.to_string(), params, text: text.to_string() })
+    }
+
+    /// The compute shader to compile: the library, the parameters as `params.NAME`, then the file
+    /// (its lines numbered as in the file, under its name).
+    pub fn source(&self) -> String {
+        let mut s = String::new();
+        s.push_str("#version 450\n#extension GL_GOOGLE_include_directive : require\n");
+        s.push_str("#extension GL_GOOGLE_cpp_style_line_directive : require\n");
+        s.push_str(&format!("#define RELIT_PARAM_SLOTS {}\n", self.params.len().max(1)));
+        s.push_str("#include \"relit_shader.glsl\"\n");
+        s.push_str("struct Params {\n");
+        if self.params.is_empty() {
+            s.push_str("    float unused_;\n");
+        }
+        for p in &self.params {
+            s.push_str(&format!("    {} {};\n", p.kind.glsl(), p.name));
+        }
+        s.push_str("};\nParams params;\nvoid relit_load_params() {\n    params = Params(");
+        let fields: Vec<String> = if self.params.is_empty() {
+            vec!["0.0".into()]
+        } else {
+            self.params
+                .iter()
+                .enumerate()
+                .map(|(k, p)| match p.kind {
+                    ParamType::Float => format!("relit_p[{k}].x"),
+                    ParamType::Vec3 | ParamType::Colour => format!("relit_p[{k}].xyz"),
+                    ParamType::Int => format!("floatBitsToInt(relit_p[{k}].x)"),
+                    ParamType::Bool => format!("floatBitsToUint(relit_p[{k}].x) != 0u"),
+                })
+                .collect()
+        };
+        s.push_str(&fields.join(", "));
+        s.push_str(");\n}\n");
+        s.push_str(&format!("#line 1 \"{}\"\n", self.file.replace(['"', '\\', '\n'], "_")));
+        s.push_str(&self.text);
+        s.push('\n');
+        s
+    }
+
+    /// The kernel's parameter block for `given` values by name (the others at their
+    /// defaults): every name must be declared, of the declared type (an int is taken where a
+    /// float is declared), finite and within the declared range; refusals name the parameter.
+    pub fn values(&self, given: &BTreeMap<String, ParamValue>) -> std::result::Result<Vec<[f32; 4]>, String> {
+        if let Some(name) = given.keys().find(|n| !self.params.iter().any(|p| &p.name == *n)) {
+            let known: Vec<&str> = self.params.iter().map(|p| p.name.as_str()).collect();
+            return Err(format!("{}: no parameter {name:?} (it has: {})", self.file, known.join(", ")));
+        }
+        let mut slots = Vec::with_capacity(self.params.len().max(1));
+        for p in &self.params {
+            let v = match given.get(&p.name) {
+                Some(&v) => self.check(p, v)?,
+                None => p.default,
+            };
+            slots.push(v.slot());
+        }
+        if slots.is_empty() {
+            slots.push([0.0; 4]);
+        }
+        Ok(slots)
+    }
+
+    fn check(&self, p: &Param, v: ParamValue) -> std::result::Result<ParamValue, String> {
+        let name = format!("{}: parameter {}", self.file, p.name);
+        let v = match (p.kind, v) {
+            (ParamType::Float, ParamValue::Float(_)) | (ParamType::Int, ParamValue::Int(_)) | (ParamType::Bool, ParamValue::Bool(_)) => v,
+            (ParamType::Vec3 | ParamType::Colour, ParamValue::Vec3(_)) => v,
+            (ParamType::Float, ParamValue::Int(i)) => ParamValue::Float(i as f32),
+            _ => return Err(format!("{name} is a {}, not {v}", p.kind.name())),
+        };
+        let numbers = v.numbers();
+        if numbers.iter().any(|x| !x.is_finite()) {
+            return Err(format!("{name} must be finite, got {v}"));
+        }
+        if let Some((lo, hi)) = p.range {
+            if numbers.iter().any(|&x| x < lo || x > hi) {
+                return Err(format!("{name} must lie in [{lo}, {hi}], got {v}"));
+            }
+        }
+        Ok(v)
+    }
+}
+
+/// One `TYPE NAME = DEFAULT [range(MIN, MAX)] [group("G")]`.
+fn parse_param(decl: &str, line: usize) -> std::result::Result<Param, String> {
+    let (kind_word, rest) = decl.split_once(char::is_whitespace).ok_or("expected `TYPE NAME = DEFAULT`")?;
+    let kind = ParamType::parse(kind_word).ok_or_else(|| {
+        if kind_word == "texture" {
+            "texture parameters are not supported yet".to_string()
+        } else {
+            format!("unknown parameter type {kind_word:?} (float, vec3, colour, int or bool)")
+        }
+    })?;
+    let (name, rest) = rest.trim_start().split_once('=').ok_or("expected `= DEFAULT` after the name")?;
+    let name = name.trim();
+    let ident = !name.is_empty()
+        && name.chars().next().is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+    if !ident || name.starts_with("gl_") || name.starts_with("relit") || name.contains("__") {
+        return Err(format!("{name:?} is not a parameter name (letters, digits and _, not gl_ or relit...)"));
+    }
+    if RESERVED.contains(&name) {
+        return Err(format!("{name:?} is a name the library uses"));
+    }
+    let mut rest = rest.trim();
+    let (default, after) = match kind {
+        ParamType::Vec3 | ParamType::Colour => {
+            let close = rest.find(')').filter(|_| rest.starts_with('(')).ok_or("a vec3 default is (x, y, z)")?;
+            let v = numbers(&rest[1..close], 3).ok_or("a vec3 default is (x, y, z)")?;
+            (ParamValue::Vec3([v[0] as f32, v[1] as f32, v[2] as f32]), &rest[close + 1..])
+        }
+        _ => {
+            let end = rest.find(char::is_whitespace).unwrap_or(rest.len());
+            let word = &rest[..end];
+            let v = match kind {
+                ParamType::Float => word.parse::<f32>().ok().filter(|v| v.is_finite()).map(ParamValue::Float),
+                ParamType::Int => word.parse::<i32>().ok().map(ParamValue::Int),
+                _ => match word {
+                    "true" => Some(ParamValue::Bool(true)),
+                    "false" => Some(ParamValue::Bool(false)),
+                    _ => None,
+                },
+            };
+            (v.ok_or_else(|| format!("{word:?} is not a {} default", kind.name()))?, &rest[end..])
+        }
+    };
+    rest = after.trim();
+    let (mut range, mut group) = (None, None);
+    while !rest.is_empty() {
+        if let Some(r) = rest.strip_prefix("range(") {
+            let close = r.find(')').ok_or("range(MIN, MAX) is not closed")?;
+            let v = numbers(&r[..close], 2).ok_or("range takes two numbers: range(MIN, MAX)")?;
+            if kind == ParamType::Bool {
+                return Err("a bool has no range".into());
+            }
+            if v[0] > v[1] {
+                return Err(format!("range({}, {}): the minimum is above the maximum", v[0], v[1]));
+            }
+            range = Some((v[0], v[1]));
+            rest = r[close + 1..].trim();
+        } else if let Some(g) = rest.strip_prefix("group(\"") {
+            let close = g.find("\")").ok_or("group(\"NAME\") is not closed")?;
+            group = Some(g[..close].to_string());
+            rest = g[close + 2..].trim();
+        } else if rest.starts_with("//") {
+            break; // a comment ends the declaration
+        } else {
+            return Err(format!("unexpected {rest:?} (range(MIN, MAX) or group(\"NAME\") may follow the default)"));
+        }
+    }
+    let p = Param { name: name.to_string(), kind, default, range, group, line };
+    if let Some((lo, hi)) = range {
+        if default.numbers().iter().any(|&x| x < lo || x > hi) {
+            return Err(format!("the default {default} lies outside range({lo}, {hi})"));
+        }
+    }
+    Ok(p)
+}
+
+/// `n` comma-separated finite numbers.
+fn numbers(s: &str, n: usize) -> Option<Vec<f64>> {
+    let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>().ok().filter(|v| v.is_finite())).collect::<Option<_>>()?;
+    (v.len() == n).then_some(v)
+}
+
+/// A light shader compiled: its declarations and its kernel.
+#[derive(Clone, Debug)]
+pub struct ShaderKernel {
+    pub decl: ShaderDecl,
+    kernel: Kernel,
+}
+
+impl ShaderKernel {
+    /// Compiles `decl` with `compile` (GLSL -> validated SPIR-V: `relit_engine::compile_glsl`,
+    /// given the file name, the source and the library's files). glslang's refusals come back
+    /// as its message (FILE:LINE lines into the shader file).
+    pub fn compile(
+        decl: ShaderDecl,
+        compile: impl FnOnce(&str, &str, &[(&str, &str)]) -> std::result::Result<Vec<u32>, String>,
+    ) -> std::result::Result<ShaderKernel, String> {
+        let words = compile(&decl.file, &decl.source(), crate::kernels::source::LIBRARY)?;
+        let spirv = Spirv::runtime(&decl.file, &words).map_err(|e| e.to_string())?;
+        let push = size_of::<LightPush>() as u32;
+        Ok(ShaderKernel { decl, kernel: Kernel::new(spirv, STORAGE_BUFFERS, push).with_uniform_buffers(1) })
+    }
+
+    /// Renders `light`'s frame and colour (its position, aim, up, colour, intensity and exposure:
+    /// what [`LightFrame`] holds) through this shader with parameter block `params`
+    /// ([`ShaderDecl::values`]) over `cache` into `out` (3 planes of pixels, the premultiplied
+    /// contribution as a built-in light's kernel writes it). `mask`: a shadow mask of one value
+    /// per slot (`shadow(s)` in the shader), or none (1 everywhere).
+    pub fn render(
+        &self,
+        ctx: &Context,
+        cache: &GpuCache,
+        light: &Light,
+        params: &[[f32; 4]],
+        mask: Option<&Buffer>,
+        out: &Buffer,
+    ) -> Result<Option<u64>> {
+        let pipeline = ctx.pipeline(&self.kernel, &())?;
+        let block = Buffer::from_slice(ctx, params)?;
+        let dummy = Buffer::zeroed::<f32>(ctx, 1)?;
+        let mut flags = if cache.has_fragments() { FLAG_FRAGMENTS } else { 0 };
+        if mask.is_some_and(|m| m.len::<f32>() >= cache.slots()) {
+            flags |= FLAG_SHADOW_MASK;
+        }
+        let push = LightPush {
+            width: cache.width(),
+            height: cache.height(),
+            pixels: cache.pixels() as u32,
+            slots: cache.slots() as u32,
+            flags,
+            ..LightPush::for_light(light, cache.camera_position())
+        };
+        let buffers = [
+            cache.p(),
+            cache.n(),
+            cache.kd(),
+            cache.ks(),
+            cache.kr(),
+            cache.misc(),
+            cache.ids(),
+            out,
+            cache.next(),
+            mask.unwrap_or(&dummy),
+            &block,
+        ];
+        ctx.dispatch(&Dispatch::new(&pipeline, &buffers, cache.width(), cache.height()).push(&push))
+    }
+}

@@ -1,0 +1,182 @@
+//! Light shaders (compute/src/shader.rs, docs/light-shaders.md): declarations read and refused
+//! by file and line, parameter values checked by name, and a shader compiled at run time with
+//! glslang rendering what a CPU evaluation of the same function gives.
+mod common;
+#[path = "common/light_scenes.rs"]
+mod light_scenes;
+
+use std::collections::BTreeMap;
+
+use light_scenes as ls;
+use relit_compute::light::gpu::{self, GpuCache};
+use relit_compute::light::params::light_color;
+use relit_compute::light::reference::ggx_specular;
+use relit_compute::light::vec3::Vec3;
+use relit_compute::shader::{ParamType, ParamValue, ShaderDecl, ShaderKernel};
+use relit_compute::Buffer;
+
+/// A point light with a tint, a distance exponent and a switch for its highlight.
+const TINTED: &str = r#"// A test light: colour * tint * d^-power * (Kd Lambert + Ks GGX).
+#pragma relit param colour tint = (1, 0.5, 0.25) group("Colour")
+#pragma relit param float power = 2 range(0, 4)  // falloff exponent
+#pragma relit param bool highlight = true
+#pragma relit param int unused = 3 range(0, 10)
+
+vec3 light(Surface s, LightFrame f) {
+    vec3 d = f.position - s.P;
+    float dist = sqrt(dot(d, d));
+    vec3 L = d / dist;
+    vec3 c = s.Kd * lambert(s, L);
+    if (params.highlight) {
+        c += s.Ks * specular(s, L);
+    }
+    return f.color * params.tint * pow(dist, -params.power) * c * shadow(s);
+}
+"#;
+
+fn compile(decl: ShaderDecl) -> Result<ShaderKernel, String> {
+    ShaderKernel::compile(decl, |name, source, lib| relit_engine::compile_glsl(name, source, lib).map_err(|e| e.to_string()))
+}
+
+/// TINTED evaluated on the CPU for every pixel of `cache` (front slots only: no fragments here).
+fn cpu_tinted(
+    cache: &relit_compute::light::CacheData,
+    light: &relit_compute::light::Light,
+    tint: [f32; 3],
+    power: f32,
+    highlight: bool,
+    mask: &[f32],
+) -> Vec<f32> {
+    let n = cache.pixels();
+    let color = light_color(light);
+    let pos = Vec3::from_array(light.position);
+    let cam = Vec3::from_array(cache.camera_position);
+    let mut out = vec![0.0f32; 3 * n];
+    for i in 0..n {
+        let a = cache.a[i];
+        if a == 0.0 {
+            continue;
+        }
+        let p = Vec3::new(cache.p[0][i], cache.p[1][i], cache.p[2][i]);
+        let nn = Vec3::new(cache.n[0][i], cache.n[1][i], cache.n[2][i]);
+        let d = pos - p;
+        let dist = d.dot(d).sqrt();
+        let l = d / dist;
+        let v = (cam - p) / (cam - p).dot(cam - p).sqrt();
+        let lam = nn.dot(l).max(0.0);
+        let spec = if highlight { ggx_specular(nn, l, v, cache.rough[i]) } else { 0.0 };
+        let fall = dist.powf(-power);
+        for c in 0..3 {
+            let term = cache.kd[c][i] * lam + cache.ks[c][i] * spec;
+            out[c * n + i] = a * (color.to_array()[c] * tint[c] * fall * term * mask[i]);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_shader_renders_what_its_function_computes() {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let decl = ShaderDecl::parse("lights/tinted.glsl", TINTED).unwrap();
+    assert_eq!(
+        decl.params.iter().map(|p| (p.name.as_str(), p.kind)).collect::<Vec<_>>(),
+        [("tint", ParamType::Colour), ("power", ParamType::Float), ("highlight", ParamType::Bool), ("unused", ParamType::Int)]
+    );
+    assert_eq!(decl.params[0].group.as_deref(), Some("Colour"));
+    assert_eq!(decl.params[1].range, Some((0.0, 4.0)));
+    let kernel = compile(decl.clone()).unwrap();
+    let mut light = ls::omni();
+    light.intensity = 3.0;
+    let mask = ls::shadow_mask(cache.width, cache.height);
+    let mask_buffer = Buffer::from_slice(&ctx, &mask).unwrap();
+    let ones = vec![1.0f32; cache.slots()];
+    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+    for (tint, power, highlight, with_mask) in [([1.0, 0.5, 0.25], 2.0, true, false), ([0.2, 0.9, 0.4], 1.3, false, true)] {
+        let mut given = BTreeMap::new();
+        given.insert("tint".to_string(), ParamValue::Vec3(tint));
+        given.insert("power".to_string(), ParamValue::Float(power));
+        given.insert("highlight".to_string(), ParamValue::Bool(highlight));
+        let block = decl.values(&given).unwrap();
+        kernel.render(&ctx, &gcache, &light, &block, with_mask.then_some(&mask_buffer), &out).unwrap();
+        let gpu = out.read::<f32>().unwrap();
+        let cpu = cpu_tinted(&cache, &light, tint, power, highlight, if with_mask { &mask } else { &ones });
+        let peak = cpu.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        assert!(peak > 0.0);
+        for (k, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
+            // 1e-4 relative + 1e-6 of the peak: lavapipe's pow() against Rust's powf (a few
+            // ULP of exp2/log2), GGX in another evaluation order (compute/tests/lights.rs).
+            assert!((g - c).abs() <= 1e-4 * c.abs() + 1e-6 * peak, "value {k}: shader {g}, CPU {c} (power {power})");
+        }
+    }
+}
+
+#[test]
+fn declarations_are_refused_by_file_and_line() {
+    let body = "vec3 light(Surface s, LightFrame f) { return vec3(0.0); }\n";
+    let cases = [
+        ("#pragma relit param float2 x = 1\n", 1, "unknown parameter type \"float2\""),
+        ("\n#pragma relit param float x = one\n", 2, "\"one\" is not a float default"),
+        ("#pragma relit param float x = 5 range(0, 4)\n", 1, "outside range(0, 4)"),
+        ("#pragma relit param float x = 1 range(3, 2)\n", 1, "minimum is above the maximum"),
+        ("#pragma relit param float x = 1\n#pragma relit param int x = 1\n", 2, "declared twice (first on line 1)"),
+        ("#pragma relit param vec3 v = (1, 2)\n", 1, "a vec3 default is (x, y, z)"),
+        ("#pragma relit param bool b = yes\n", 1, "\"yes\" is not a bool default"),
+        ("#pragma relit param bool b = true range(0, 1)\n", 1, "a bool has no range"),
+        ("#pragma relit param float gl_x = 1\n", 1, "not a parameter name"),
+        ("#pragma relit param float params = 1\n", 1, "a name the library uses"),
+        ("#pragma relit param texture gobo = none\n", 1, "texture parameters are not supported yet"),
+        ("#pragma relit knob float x = 1\n", 1, "unknown relit pragma"),
+        ("#pragma relit param float x = 1 ranged(0, 1)\n", 1, "unexpected \"ranged(0, 1)\""),
+        ("#version 450\n", 1, "no #version line"),
+    ];
+    for (head, line, says) in cases {
+        let e = ShaderDecl::parse("lights/x.glsl", &format!("{head}{body}")).unwrap_err();
+        assert_eq!((e.file.as_str(), e.line), ("lights/x.glsl", line), "{head:?}: {e}");
+        assert!(e.message.contains(says), "{head:?}: {e}");
+        assert!(e.to_string().starts_with(&format!("lights/x.glsl:{line}: ")), "{e}");
+    }
+    let e = ShaderDecl::parse("lights/x.glsl", "float f() { return 1.0; }\n").unwrap_err();
+    assert!(e.message.contains("no `vec3 light(Surface s, LightFrame f)`"), "{e}");
+    // Other pragmas are GLSL's business.
+    ShaderDecl::parse("lights/x.glsl", &format!("#pragma optimize(off)\n{body}")).unwrap();
+}
+
+#[test]
+fn parameter_values_are_checked_by_name() {
+    let decl = ShaderDecl::parse("lights/tinted.glsl", TINTED).unwrap();
+    let refused = |name: &str, v: ParamValue| {
+        let mut given = BTreeMap::new();
+        given.insert(name.to_string(), v);
+        decl.values(&given).unwrap_err()
+    };
+    assert!(refused("tone", ParamValue::Float(1.0)).contains("no parameter \"tone\" (it has: tint, power, highlight, unused)"));
+    assert!(refused("power", ParamValue::Bool(true)).contains("parameter power is a float, not true"));
+    assert!(refused("tint", ParamValue::Float(1.0)).contains("parameter tint is a colour"));
+    assert!(refused("power", ParamValue::Float(4.5)).contains("parameter power must lie in [0, 4], got 4.5"));
+    assert!(refused("power", ParamValue::Float(f32::NAN)).contains("parameter power must be finite"));
+    assert!(refused("tint", ParamValue::Vec3([1.0, f32::INFINITY, 0.0])).contains("parameter tint must be finite"));
+    assert!(refused("unused", ParamValue::Int(11)).contains("parameter unused must lie in [0, 10]"));
+    // An int where a float is declared is that float; defaults fill the rest.
+    let mut given = BTreeMap::new();
+    given.insert("power".to_string(), ParamValue::Int(3));
+    let block = decl.values(&given).unwrap();
+    assert_eq!(
+        block,
+        [[1.0, 0.5, 0.25, 0.0], [3.0, 0.0, 0.0, 0.0], [f32::from_bits(1), 0.0, 0.0, 0.0], [f32::from_bits(3), 0.0, 0.0, 0.0]]
+    );
+}
+
+#[test]
+fn a_compile_error_names_the_shader_file_and_its_line() {
+    let bad = TINTED.replace("float dist = sqrt(dot(d, d));", "float dist = sqrt(dot(d, e));");
+    let line = bad.lines().position(|l| l.contains("dot(d, e)")).unwrap() + 1;
+    let e = compile(ShaderDecl::parse("lights/tinted.glsl", &bad).unwrap()).unwrap_err();
+    assert!(e.contains(&format!("lights/tinted.glsl:{line}: ")), "{e}");
+    assert!(e.contains("'e'"), "{e}");
+    // A parameter read that was never declared is glslang's error, at its line.
+    let bad = TINTED.replace("params.power", "params.strength");
+    let e = compile(ShaderDecl::parse("lights/tinted.glsl", &bad).unwrap()).unwrap_err();
+    assert!(e.contains("lights/tinted.glsl:15: ") && e.contains("strength"), "{e}");
+}
