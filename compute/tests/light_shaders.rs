@@ -180,3 +180,217 @@ fn a_compile_error_names_the_shader_file_and_its_line() {
     let e = compile(ShaderDecl::parse("lights/tinted.glsl", &bad).unwrap()).unwrap_err();
     assert!(e.contains("lights/tinted.glsl:15: ") && e.contains("strength"), "{e}");
 }
+
+// ---- the example shaders (examples/shaders), each against a CPU evaluation of its function ----
+
+use relit_compute::light::params::LightFrame as Axes;
+use relit_compute::light::reference::{soft_step, superellipse_clip};
+
+/// What `light(Surface s, LightFrame f)` sees, on the CPU.
+struct Surf {
+    p: Vec3,
+    n: Vec3,
+    v: Vec3,
+    kd: Vec3,
+    ks: Vec3,
+    rough: f32,
+}
+
+struct Frame {
+    position: Vec3,
+    x: Vec3,
+    y: Vec3,
+    z: Vec3,
+    color: Vec3,
+}
+
+fn unit(v: Vec3) -> Vec3 {
+    v / v.dot(v).sqrt()
+}
+
+fn v3(planes: &[Vec<f32>; 3], i: usize) -> Vec3 {
+    Vec3::new(planes[0][i], planes[1][i], planes[2][i])
+}
+
+/// `shade` at every pixel's surface, weighted by its coverage (a cache without fragments); None
+/// from `shade` marks a pixel not to compare (returned as NaN).
+fn cpu_render(
+    cache: &relit_compute::light::CacheData,
+    light: &relit_compute::light::Light,
+    shade: impl Fn(&Surf, &Frame) -> Option<Vec3>,
+) -> Vec<f32> {
+    let n = cache.pixels();
+    let axes = Axes::of(light);
+    let frame = Frame { position: Vec3::from_array(light.position), x: axes.x, y: axes.y, z: axes.z, color: light_color(light) };
+    let cam = Vec3::from_array(cache.camera_position);
+    let mut out = vec![0.0f32; 3 * n];
+    for i in 0..n {
+        let a = cache.a[i];
+        if a == 0.0 {
+            continue;
+        }
+        let p = v3(&cache.p, i);
+        let s = Surf { p, n: v3(&cache.n, i), v: unit(cam - p), kd: v3(&cache.kd, i), ks: v3(&cache.ks, i), rough: cache.rough[i] };
+        let c = shade(&s, &frame).map_or([f32::NAN; 3], |c| (c * a).to_array());
+        for k in 0..3 {
+            out[k * n + i] = c[k];
+        }
+    }
+    out
+}
+
+fn example(name: &str) -> ShaderDecl {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/shaders").join(name);
+    ShaderDecl::parse(&format!("examples/shaders/{name}"), &std::fs::read_to_string(&path).unwrap()).unwrap()
+}
+
+/// Renders example `name` with `given` parameters and compares with `cpu` at `rel` of each value
+/// plus `of_peak` of the largest; returns how many pixels `cpu` left out, and the frame.
+fn check_example(
+    name: &str,
+    light: &relit_compute::light::Light,
+    given: &[(&str, ParamValue)],
+    rel: f32,
+    of_peak: f32,
+    cpu: impl Fn(&Surf, &Frame) -> Option<Vec3>,
+) -> (usize, Vec<f32>) {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let decl = example(name);
+    let block = decl.values(&given.iter().map(|(k, v)| (k.to_string(), *v)).collect()).unwrap();
+    let kernel = compile(decl).unwrap();
+    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+    kernel.render(&ctx, &gcache, light, &block, None, &out).unwrap();
+    let gpu = out.read::<f32>().unwrap();
+    let cpu = cpu_render(&cache, light, cpu);
+    let peak = cpu.iter().filter(|v| v.is_finite()).fold(0.0f32, |m, v| m.max(v.abs()));
+    assert!(peak > 0.0, "{name}: the example lights the test scene");
+    let mut skipped = 0;
+    for (k, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
+        if c.is_nan() {
+            skipped += 1;
+            continue;
+        }
+        assert!((g - c).abs() <= rel * c.abs() + of_peak * peak, "{name} value {k}: shader {g}, CPU {c}");
+    }
+    (skipped / 3, gpu)
+}
+
+fn aimed(position: [f32; 3], aim: [f32; 3]) -> relit_compute::light::Light {
+    ls::light(relit_compute::light::LightType::Spot, position, aim)
+}
+
+#[test]
+fn the_ring_light_example_sums_its_emitters() {
+    let light = aimed([0.3, 1.2, 4.5], [0.0, 0.2, 0.0]);
+    for (radius, samples) in [(0.5f32, 16i32), (1.5, 5)] {
+        let given = [("radius", ParamValue::Float(radius)), ("samples", ParamValue::Int(samples)), ("specular", ParamValue::Float(0.5))];
+        // 1e-4 relative + 1e-5 of the peak: lavapipe's sin and cos (about 1e-6 absolute) place
+        // the emitters, and GGX runs in another evaluation order.
+        let _ = check_example("ring_light.glsl", &light, &given, 1e-4, 1e-5, |s, f| {
+            let (mut ds, mut ss) = (0.0f32, 0.0f32);
+            for k in 0..samples {
+                let a = std::f32::consts::TAU * (k as f32 + 0.5) / samples as f32;
+                let e = f.position + radius * (a.cos() * f.x + a.sin() * f.y);
+                let d = e - s.p;
+                let d2 = d.dot(d);
+                let l = d / d2.sqrt();
+                let cos_e = -l.dot(f.z);
+                if cos_e > 0.0 {
+                    ds += s.n.dot(l).max(0.0) * cos_e / d2;
+                    ss += ggx_specular(s.n, l, s.v, s.rough) * cos_e / d2;
+                }
+            }
+            Some(f.color * (1.0 / samples as f32) * (ds * s.kd + 0.5 * ss * s.ks))
+        });
+    }
+}
+
+#[test]
+fn the_toon_ramp_example_cuts_lambert_into_bands() {
+    let light = ls::omni();
+    for bands in [3, 7] {
+        let shade = [0.2f32, 0.1, 0.3];
+        let given = [("bands", ParamValue::Int(bands)), ("shade", ParamValue::Vec3(shade))];
+        let (edges, _) = check_example("toon_ramp.glsl", &light, &given, 1e-5, 1e-6, |s, f| {
+            let l = unit(f.position - s.p);
+            let k = s.n.dot(l).max(0.0);
+            if k <= 0.0 {
+                return Some(Vec3::new(0.0, 0.0, 0.0));
+            }
+            let x = k * bands as f32;
+            // A pixel within 1e-4 of a band's edge may fall on either side on the GPU (its dot
+            // product rounded differently): not compared.
+            if (x - x.round()).abs() < 1e-4 {
+                return None;
+            }
+            let q = x.ceil() / bands as f32;
+            let sh = Vec3::from_array(shade);
+            let tone = sh + (Vec3::new(1.0, 1.0, 1.0) - sh) * q;
+            Some(f.color * s.kd * tone)
+        });
+        assert!(edges < 100, "{edges} pixels on band edges");
+    }
+}
+
+#[test]
+fn the_window_gobo_example_projects_panes_and_slides_with_its_offset() {
+    let light = aimed([0.5, 1.0, 6.0], [0.3, 0.0, 0.0]);
+    let mut frames = Vec::new();
+    for offset in [0.0f32, 0.37] {
+        let given = [("offset_x", ParamValue::Float(offset)), ("panes", ParamValue::Int(4)), ("size", ParamValue::Float(0.3))];
+        // 1e-4 relative + 1e-6 of the peak: floor() and the soft steps are exact; divisions and
+        // sqrt round once either side.
+        let (_, frame) = check_example("window_gobo.glsl", &light, &given, 1e-4, 1e-6, |s, f| {
+            let d = s.p - f.position;
+            let q = Vec3::new(d.dot(f.x), d.dot(f.y), d.dot(f.z));
+            if q.z <= 0.0 {
+                return Some(Vec3::new(0.0, 0.0, 0.0));
+            }
+            let (px, py) = (q.x / q.z, q.y / q.z);
+            let (a, softness, panes, mullion) = (0.3f32, 0.02f32, 4.0f32, 0.08f32);
+            let fx = 1.0 - soft_step(a, a + softness, px.abs());
+            let fy = 1.0 - soft_step(a, a + softness, py.abs());
+            let ux = (px / (2.0 * a) + 0.5) * panes + offset;
+            let uy = (py / (2.0 * a) + 0.5) * panes;
+            let (ex, ey) = ((ux - (ux + 0.5).floor()).abs(), (uy - (uy + 0.5).floor()).abs());
+            let (hb, soft) = (0.5 * mullion, softness * panes / (2.0 * a));
+            let bars = soft_step(hb, hb + soft, ex) * soft_step(hb, hb + soft, ey);
+            let dl = f.position - s.p;
+            let d2 = dl.dot(dl);
+            let l = dl / d2.sqrt();
+            Some(f.color * s.kd * (s.n.dot(l).max(0.0) * fx * fy * bars / d2))
+        });
+        frames.push(frame);
+    }
+    let moved = frames[0].iter().zip(&frames[1]).filter(|(a, b)| (*a - *b).abs() > 1e-3).count();
+    assert!(moved > frames[0].len() / 100, "the offset slides the mullions' shadows ({moved} values changed)");
+}
+
+#[test]
+fn the_softbox_example_is_a_superellipse_cut_by_barn_doors() {
+    let light = aimed([0.5, 1.0, 6.0], [0.3, 0.0, 0.0]);
+    let given = [("door_left", ParamValue::Float(0.15)), ("roundness", ParamValue::Float(0.7))];
+    // 1e-4 relative + 1e-5 of the peak: the superellipse's pow() on lavapipe against Rust's
+    // powf, GGX in another order.
+    let _ = check_example("softbox_barndoors.glsl", &light, &given, 1e-4, 1e-5, |s, f| {
+        let d = s.p - f.position;
+        let q = Vec3::new(d.dot(f.x), d.dot(f.y), d.dot(f.z));
+        if q.z <= 0.0 {
+            return Some(Vec3::new(0.0, 0.0, 0.0));
+        }
+        let (px, py) = (q.x / q.z, q.y / q.z);
+        let (w, h, e, r) = (0.6f32, 0.4f32, 0.2f32, 0.7f32);
+        let bx = 1.0 - superellipse_clip(px.abs(), py.abs(), w, h, w + e, h + e, r);
+        let ws = 0.05f32;
+        let doors = (1.0 - soft_step(0.15, 0.15 + ws, -px))
+            * (1.0 - soft_step(0.5, 0.5 + ws, px))
+            * (1.0 - soft_step(0.4, 0.4 + ws, py))
+            * (1.0 - soft_step(0.4, 0.4 + ws, -py));
+        let dl = f.position - s.p;
+        let d2 = dl.dot(dl);
+        let l = dl / d2.sqrt();
+        Some(f.color * (bx * doors / d2) * (s.kd * s.n.dot(l).max(0.0) + s.ks * ggx_specular(s.n, l, s.v, s.rough)))
+    });
+}
