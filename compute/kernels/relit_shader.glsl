@@ -33,8 +33,16 @@ layout(std430, set = 0, binding = 6) readonly buffer CacheIds { uint cache_ids[]
 layout(std430, set = 0, binding = 7) writeonly buffer Result { float result[]; };
 layout(std430, set = 0, binding = 8) readonly buffer SlotNext { uint slot_next[]; };
 layout(std430, set = 0, binding = 9) readonly buffer ShadowMask { float shadow_mask[]; };
+// Word 0, bit 0: some invocation's loops reached RELIT_LOOP_LIMIT iterations and were left.
+layout(std430, set = 0, binding = 10) buffer RelitStatus { uint relit_status[]; };
 // The shader's parameters, one vec4 each (compute/src/shader.rs ShaderDecl::values).
-layout(std140, set = 0, binding = 10) uniform RelitParamBlock { vec4 relit_p[RELIT_PARAM_SLOTS]; };
+layout(std140, set = 0, binding = 11) uniform RelitParamBlock { vec4 relit_p[RELIT_PARAM_SLOTS]; };
+
+// Every loop of the kernel (the shader's and this file's) counts its iterations here: relit
+// rewrites each loop's header so that it leaves once the count reaches RELIT_LOOP_LIMIT
+// (engine/src/glsl.cpp bound_loops), so a shader that loops forever still finishes, and main()
+// says so in relit_status.
+uint relit_iterations = 0u;
 
 // The push constants of a built-in light (light.comp Push, compute/src/light/params.rs LightPush).
 layout(push_constant) uniform Push {
@@ -154,6 +162,9 @@ void main() {
     result[i] = rgb.r;
     result[n + i] = rgb.g;
     result[2u * n + i] = rgb.b;
+    if (relit_iterations >= uint(RELIT_LOOP_LIMIT)) {
+        atomicOr(relit_status[0], 1u);
+    }
 }
 
 #endif

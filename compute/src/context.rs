@@ -130,6 +130,12 @@ impl Context {
 
     /// Whether [`Context::pipeline`] has created the pipeline for (`kernel`, `constants`) already
     /// (it would not compile it again).
+    /// Whether reads outside a bound buffer are confined to it (robustBufferAccess) and read 0
+    /// (VK_EXT_robustness2): both on lavapipe.
+    pub fn robust_buffer_access(&self) -> (bool, bool) {
+        (self.device.robust, self.device.robust_zero)
+    }
+
     pub fn has_pipeline<S: SpecConstants>(&self, kernel: &Kernel, constants: &S) -> bool {
         self.pipelines.contains(kernel, constants)
     }

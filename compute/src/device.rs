@@ -26,6 +26,10 @@ pub(crate) struct Device {
     pub(crate) queue_family: u32,
     /// `timestampValidBits` of that family; 0 means no timestamps.
     pub(crate) timestamp_valid_bits: u32,
+    /// Robust buffer access: a read outside a bound buffer cannot reach other memory, and with
+    /// `robust_zero` (VK_EXT_robustness2) it reads 0 (light shaders: docs/light-shaders.md).
+    pub(crate) robust: bool,
+    pub(crate) robust_zero: bool,
     /// Every buffer's memory, sub-allocated from large blocks (gpu-allocator): a rig of
     /// thousands of small buffers stays far under `maxMemoryAllocationCount` (4096 guaranteed).
     /// Dropped before the device.
@@ -109,6 +113,8 @@ impl Device {
             memory_properties: opened.memory_properties,
             queue_family: opened.queue_family,
             timestamp_valid_bits: opened.timestamp_valid_bits,
+            robust: opened.robust,
+            robust_zero: opened.robust_zero,
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
         })
     }
@@ -143,8 +149,25 @@ impl Device {
 
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
-        // No features or extensions: kernels use core Vulkan 1.2 storage buffers only.
-        let device_info = vk::DeviceCreateInfo::default().queue_create_infos(&queue_info);
+        // Core Vulkan 1.2 storage and uniform buffers, and robust buffer access where the device
+        // has it: a light shader written by a studio must not read outside its buffers
+        // (robustBufferAccess), and with VK_EXT_robustness2 such a read is 0. lavapipe has both.
+        let robust = unsafe { instance.get_physical_device_features(physical) }.robust_buffer_access == vk::TRUE;
+        let extensions = unsafe { instance.enumerate_device_extension_properties(physical) }.unwrap_or_default();
+        let has_robustness2 = extensions.iter().any(|e| e.extension_name_as_c_str() == Ok(ash::ext::robustness2::NAME));
+        let mut robustness2_features = vk::PhysicalDeviceRobustness2FeaturesEXT::default();
+        if robust && has_robustness2 {
+            let mut features2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut robustness2_features);
+            unsafe { instance.get_physical_device_features2(physical, &mut features2) };
+        }
+        let robust_zero = robust && has_robustness2 && robustness2_features.robust_buffer_access2 == vk::TRUE;
+        let features = vk::PhysicalDeviceFeatures::default().robust_buffer_access(robust);
+        let mut zero = vk::PhysicalDeviceRobustness2FeaturesEXT::default().robust_buffer_access2(true);
+        let extension_names = [ash::ext::robustness2::NAME.as_ptr()];
+        let mut device_info = vk::DeviceCreateInfo::default().queue_create_infos(&queue_info).enabled_features(&features);
+        if robust_zero {
+            device_info = device_info.enabled_extension_names(&extension_names).push_next(&mut zero);
+        }
         let device = unsafe { instance.create_device(physical, &device_info, None) }
             .map_err(|result| Error::CreateDevice { device: info.describe(), result })?;
 
@@ -153,7 +176,7 @@ impl Device {
             choices = %infos.iter().map(|d| d.describe()).collect::<Vec<_>>().join("; "),
             "Vulkan device chosen (RELIT_DEVICE chooses among the others)"
         );
-        Ok(Opened { device, physical, info, properties, memory_properties, queue_family, timestamp_valid_bits })
+        Ok(Opened { device, physical, info, properties, memory_properties, queue_family, timestamp_valid_bits, robust, robust_zero })
     }
 }
 
@@ -165,6 +188,8 @@ struct Opened {
     memory_properties: vk::PhysicalDeviceMemoryProperties,
     queue_family: u32,
     timestamp_valid_bits: u32,
+    robust: bool,
+    robust_zero: bool,
 }
 
 /// The queue family to use: the first that supports compute, preferring one with timestamps.

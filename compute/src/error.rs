@@ -73,6 +73,11 @@ pub enum Error {
     TooManyUniformBuffers { kernel: &'static str, count: u32, max: u32 },
     #[error("light batch: {0}")]
     InvalidBatch(String),
+    #[error(
+        "{shader}: the light shader's loops ran to {limit} iterations at some pixel and were stopped \
+         (docs/light-shaders.md, \"Limits\")"
+    )]
+    ShaderLoopLimit { shader: String, limit: u32 },
     #[error("the light kernel of this process is {kernel} already")]
     KernelChosen { kernel: &'static str },
     #[error("kernel {kernel}: binding {binding} is a uniform buffer of {size} bytes; the device reads at most {max}")]

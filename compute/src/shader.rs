@@ -17,7 +17,7 @@ use std::fmt;
 use crate::buffer::Buffer;
 use crate::context::Context;
 use crate::dispatch::Dispatch;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::kernel::Kernel;
 use crate::light::gpu::GpuCache;
 use crate::light::params::{LightPush, FLAG_FRAGMENTS, FLAG_SHADOW_MASK};
@@ -28,8 +28,18 @@ use crate::spirv::Spirv;
 pub const MAX_PARAMS: usize = 64;
 
 /// The storage buffers of a shader kernel (relit_shader.glsl): the cache (0-6), the output (7),
-/// the slot links (8), the shadow mask (9); then the parameter block (uniform, 10).
-const STORAGE_BUFFERS: u32 = 10;
+/// the slot links (8), the shadow mask (9), the status word (10); then the parameter block
+/// (uniform, 11).
+const STORAGE_BUFFERS: u32 = 11;
+
+/// Most loop iterations one invocation of a shader kernel runs, all its loops together
+/// (relit_shader.glsl `relit_iterations`): past it every loop is left and the render fails with
+/// [`Error::ShaderLoopLimit`]. 2^16: a ring light's 64 samples over a pixel's fragments use a
+/// few hundred.
+pub const LOOP_LIMIT: u32 = 1 << 16;
+
+/// The variable the loops count in (relit_shader.glsl).
+pub const LOOP_COUNTER: &str = "relit_iterations";
 
 /// A parameter's type as a shader declares it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -197,7 +207,7 @@ impl ShaderDecl {
         let mut s = String::new();
         s.push_str("#version 450\n#extension GL_GOOGLE_include_directive : require\n");
         s.push_str("#extension GL_GOOGLE_cpp_style_line_directive : require\n");
-        s.push_str(&format!("#define RELIT_PARAM_SLOTS {}\n", self.params.len().max(1)));
+        s.push_str(&format!("#define RELIT_PARAM_SLOTS {}\n#define RELIT_LOOP_LIMIT {LOOP_LIMIT}\n", self.params.len().max(1)));
         s.push_str("#include \"relit_shader.glsl\"\n");
         s.push_str("struct Params {\n");
         if self.params.is_empty() {
@@ -362,14 +372,15 @@ pub struct ShaderKernel {
 }
 
 impl ShaderKernel {
-    /// Compiles `decl` with `compile` (GLSL -> validated SPIR-V: `relit_engine::compile_glsl`,
-    /// given the file name, the source and the library's files). glslang's refusals come back
-    /// as its message (FILE:LINE lines into the shader file).
+    /// Compiles `decl` with `compile` (GLSL -> validated SPIR-V with its loops bounded:
+    /// `relit_engine::compile_glsl_bounded`, given the file name, the source, the library's files
+    /// and ([`LOOP_COUNTER`], [`LOOP_LIMIT`])). glslang's refusals come back as its message
+    /// (FILE:LINE lines into the shader file).
     pub fn compile(
         decl: ShaderDecl,
-        compile: impl FnOnce(&str, &str, &[(&str, &str)]) -> std::result::Result<Vec<u32>, String>,
+        compile: impl FnOnce(&str, &str, &[(&str, &str)], (&str, u32)) -> std::result::Result<Vec<u32>, String>,
     ) -> std::result::Result<ShaderKernel, String> {
-        let words = compile(&decl.file, &decl.source(), crate::kernels::source::LIBRARY)?;
+        let words = compile(&decl.file, &decl.source(), crate::kernels::source::LIBRARY, (LOOP_COUNTER, LOOP_LIMIT))?;
         let spirv = Spirv::runtime(&decl.file, &words).map_err(|e| e.to_string())?;
         let push = size_of::<LightPush>() as u32;
         Ok(ShaderKernel { decl, kernel: Kernel::new(spirv, STORAGE_BUFFERS, push).with_uniform_buffers(1) })
@@ -379,7 +390,8 @@ impl ShaderKernel {
     /// what [`LightFrame`] holds) through this shader with parameter block `params`
     /// ([`ShaderDecl::values`]) over `cache` into `out` (3 planes of pixels, the premultiplied
     /// contribution as a built-in light's kernel writes it). `mask`: a shadow mask of one value
-    /// per slot (`shadow(s)` in the shader), or none (1 everywhere).
+    /// per slot (`shadow(s)` in the shader), or none (1 everywhere). A shader whose loops ran to
+    /// [`LOOP_LIMIT`] at some pixel is [`Error::ShaderLoopLimit`] (its output is not to be used).
     pub fn render(
         &self,
         ctx: &Context,
@@ -392,6 +404,7 @@ impl ShaderKernel {
         let pipeline = ctx.pipeline(&self.kernel, &())?;
         let block = Buffer::from_slice(ctx, params)?;
         let dummy = Buffer::zeroed::<f32>(ctx, 1)?;
+        let status = Buffer::zeroed::<u32>(ctx, 1)?;
         let mut flags = if cache.has_fragments() { FLAG_FRAGMENTS } else { 0 };
         if mask.is_some_and(|m| m.len::<f32>() >= cache.slots()) {
             flags |= FLAG_SHADOW_MASK;
@@ -415,8 +428,13 @@ impl ShaderKernel {
             out,
             cache.next(),
             mask.unwrap_or(&dummy),
+            &status,
             &block,
         ];
-        ctx.dispatch(&Dispatch::new(&pipeline, &buffers, cache.width(), cache.height()).push(&push))
+        let time = ctx.dispatch(&Dispatch::new(&pipeline, &buffers, cache.width(), cache.height()).push(&push))?;
+        if status.read::<u32>()?[0] != 0 {
+            return Err(Error::ShaderLoopLimit { shader: self.decl.file.clone(), limit: LOOP_LIMIT });
+        }
+        Ok(time)
     }
 }

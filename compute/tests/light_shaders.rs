@@ -35,7 +35,9 @@ vec3 light(Surface s, LightFrame f) {
 "#;
 
 fn compile(decl: ShaderDecl) -> Result<ShaderKernel, String> {
-    ShaderKernel::compile(decl, |name, source, lib| relit_engine::compile_glsl(name, source, lib).map_err(|e| e.to_string()))
+    ShaderKernel::compile(decl, |name, source, lib, loops| {
+        relit_engine::compile_glsl_bounded(name, source, lib, Some(loops)).map_err(|e| e.to_string())
+    })
 }
 
 /// TINTED evaluated on the CPU for every pixel of `cache` (front slots only: no fragments here).
@@ -393,4 +395,74 @@ fn the_softbox_example_is_a_superellipse_cut_by_barn_doors() {
         let l = dl / d2.sqrt();
         Some(f.color * (bx * doors / d2) * (s.kd * s.n.dot(l).max(0.0) + s.ks * ggx_specular(s.n, l, s.v, s.rough)))
     });
+}
+
+// ---- safety: a shader cannot read outside its buffers, and its loops end ----
+
+fn render_once(source: &str, light: &relit_compute::light::Light) -> (relit_compute::Result<Option<u64>>, Vec<f32>) {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let decl = ShaderDecl::parse("lights/hostile.glsl", source).unwrap();
+    let block = decl.values(&BTreeMap::new()).unwrap();
+    let kernel = compile(decl).unwrap();
+    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+    let r = kernel.render(&ctx, &gcache, light, &block, None, &out);
+    (r, out.read::<f32>().unwrap())
+}
+
+#[test]
+fn a_read_outside_the_buffers_gives_zero() {
+    let ctx = common::context();
+    assert_eq!(ctx.robust_buffer_access(), (true, true), "lavapipe has robustBufferAccess and robustness2");
+    drop(ctx);
+    // Reads far past the cache's planes and the parameter block, and a write far past the output.
+    let hostile = "vec3 light(Surface s, LightFrame f) {\n\
+                   uint far = s.slot + 100000000u;\n\
+                   result[far] = 7.0;\n\
+                   return vec3(cache_p[far], cache_kd[3u * far], relit_p[s.slot + 1000u].x) + vec3(1.0, 2.0, 3.0);\n}\n";
+    let (r, out) = render_once(hostile, &ls::omni());
+    r.unwrap();
+    let cache = ls::test_cache();
+    let n = cache.pixels();
+    for i in 0..n {
+        let a = cache.a[i];
+        // A * (0 + 1, 0 + 2, 0 + 3): every far read was 0 (exact: one product each).
+        assert_eq!([out[i], out[n + i], out[2 * n + i]], [a * 1.0, a * 2.0, a * 3.0], "pixel {i}");
+    }
+}
+
+#[test]
+fn a_loop_that_never_ends_is_stopped_and_reported() {
+    let forever = "#pragma relit param float step = 0.5\n\
+                   vec3 light(Surface s, LightFrame f) {\n\
+                   float x = 0.0;\n\
+                   while (x >= 0.0) { x += params.step; }\n\
+                   return vec3(x);\n}\n";
+    let t = std::time::Instant::now();
+    let (r, _) = render_once(forever, &ls::omni());
+    match r {
+        Err(e @ relit_compute::Error::ShaderLoopLimit { .. }) => {
+            let m = e.to_string();
+            assert!(m.starts_with("lights/hostile.glsl: ") && m.contains("65536 iterations"), "{m}");
+        }
+        other => panic!("a loop without end: {other:?}"),
+    }
+    println!("stopped in {:.2} s", t.elapsed().as_secs_f64());
+    // Nested loops share one count: each alone would be bounded, together they would not.
+    let nested = "vec3 light(Surface s, LightFrame f) {\n\
+                  float x = 0.0;\n\
+                  for (int i = 0; i < 100000; ++i) { for (int j = 0; j < 100000; ++j) { x += 1.0; } }\n\
+                  return vec3(x);\n}\n";
+    assert!(matches!(render_once(nested, &ls::omni()).0, Err(relit_compute::Error::ShaderLoopLimit { .. })));
+    // A bounded loop well under the limit is not disturbed (the ring light's is, above).
+    let fine = "vec3 light(Surface s, LightFrame f) {\n\
+                float x = 0.0;\n\
+                for (int i = 0; i < 1000; ++i) { x += 1.0; }\n\
+                return vec3(x);\n}\n";
+    let (r, out) = render_once(fine, &ls::omni());
+    r.unwrap();
+    let cache = ls::test_cache();
+    let i = cache.a.iter().position(|&a| a == 1.0).unwrap();
+    assert_eq!(out[i], 1000.0);
 }

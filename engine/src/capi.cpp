@@ -576,7 +576,7 @@ const float* relit_exr_part_channel_data(const RelitExrParts* parts, uint32_t pa
 }
 
 RelitStatus relit_glsl_compile(const char* name, const char* text, size_t length, const RelitGlslFile* includes,
-                               size_t include_count, RelitSpirv** out) {
+                               size_t include_count, const char* loop_counter, uint32_t loop_limit, RelitSpirv** out) {
     return guarded([&] {
         require(name, "name");
         require(text, "text");
@@ -587,6 +587,10 @@ RelitStatus relit_glsl_compile(const char* name, const char* text, size_t length
             require(includes[i].name, "include name");
             require(includes[i].text, "include text");
             options.includes[includes[i].name] = std::string(includes[i].text, includes[i].length);
+        }
+        if (loop_counter) {
+            options.loop_counter = loop_counter;
+            options.loop_limit = loop_limit;
         }
         auto spirv = std::make_unique<RelitSpirv>();
         spirv->words = relit::compile_glsl({name, std::string(text, length)}, options);

@@ -75,3 +75,30 @@ TEST(Glsl, AShaderWithoutMainIsRefusedByName) {
     EXPECT_THAT(m, HasSubstr("lights/test.comp")) << m;
     EXPECT_THAT(m, HasSubstr("entry point")) << m;
 }
+
+TEST(Glsl, LoopsCountInTheNamedVariableOrTheCompileFails) {
+    const char* looping = R"(#version 450
+layout(local_size_x = 1) in;
+layout(std430, binding = 0) buffer Out { float v[]; };
+uint counted = 0u;
+void main() {
+    float x = 0.0;
+    while (x >= 0.0) { x += 1.0; }
+    v[0] = x + float(counted);
+}
+)";
+    GlslOptions o;
+    o.loop_counter = "counted";
+    o.loop_limit = 100;
+    const auto words = compile_glsl({"loop.comp", looping}, o);  // validated after the rewrite
+    const auto plain = compile_glsl({"loop.comp", looping}, {});
+    EXPECT_GT(words.size(), plain.size()) << "the loop header gained its count";
+    o.loop_counter = "missing";
+    try {
+        compile_glsl({"loop.comp", looping}, o);
+        ADD_FAILURE() << "accepted without the counter";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.kind(), ErrorKind::Internal);
+        EXPECT_THAT(std::string(e.what()), HasSubstr("missing")) << e.what();
+    }
+}

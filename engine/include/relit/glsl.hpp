@@ -22,7 +22,17 @@ struct GlslOptions {
     // library a light shader builds on. Nothing is read from disk: a shader can include only
     // these.
     std::map<std::string, std::string> includes;
+    // When set: every loop of the module counts its iterations in this Private uint variable
+    // (declared by the source, e.g. `uint relit_iterations = 0u;`) and leaves once it reaches
+    // loop_limit, so no invocation runs forever; the source can read the variable afterwards to
+    // say that it did (relit_shader.glsl). The rewrite is validated with the rest.
+    std::string loop_counter;
+    uint32_t loop_limit = 0;
 };
+
+// The loop rewrite of GlslOptions::loop_counter on a SPIR-V module (exposed for tests). Throws
+// Error(Internal) when the module has no such Private uint variable.
+std::vector<uint32_t> bound_loops(std::vector<uint32_t> words, const std::string& counter, uint32_t limit);
 
 // Compiles `source` (a compute shader; the entry point is main) to validated SPIR-V 1.5 for
 // Vulkan 1.2. Throws Error(Format) whose message is one line per problem, each

@@ -321,10 +321,12 @@ typedef struct RelitGlslFile {
 } RelitGlslFile;
 /* Compiles the compute shader `text` (`length` bytes; `name` names it in messages) to validated
  * SPIR-V 1.5 for Vulkan 1.2, as the build compiles the built-in kernels. `includes`: the only
- * files it may #include. A shader glslang or the validator refuses: RELIT_ERROR_FORMAT, and
+ * files it may #include. `loop_counter` (NULL: none): the name of a Private uint variable of the
+ * shader in which every loop counts its iterations, leaving once the count reaches `loop_limit`
+ * (glsl.hpp GlslOptions). A shader glslang or the validator refuses: RELIT_ERROR_FORMAT, and
  * relit_last_error() gives one "NAME:LINE: message" line per problem. */
 RELIT_API RelitStatus relit_glsl_compile(const char* name, const char* text, size_t length, const RelitGlslFile* includes,
-                                         size_t include_count, RelitSpirv** out);
+                                         size_t include_count, const char* loop_counter, uint32_t loop_limit, RelitSpirv** out);
 RELIT_API const uint32_t* relit_spirv_words(const RelitSpirv* spirv);
 RELIT_API size_t relit_spirv_word_count(const RelitSpirv* spirv);
 RELIT_API void relit_spirv_free(RelitSpirv* spirv);

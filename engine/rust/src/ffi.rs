@@ -219,6 +219,8 @@ extern "C" {
         length: usize,
         includes: *const RelitGlslFile,
         include_count: usize,
+        loop_counter: *const c_char,
+        loop_limit: u32,
         out: *mut *mut RelitSpirv,
     ) -> RelitStatus;
     pub fn relit_spirv_words(spirv: *const RelitSpirv) -> *const u32;

@@ -823,7 +823,16 @@ mod tests;
 /// files it may `#include`. A refused shader is [`Error::Format`] with one `NAME:LINE: message`
 /// line per problem, NAME the file the problem is in.
 pub fn compile_glsl(name: &str, text: &str, includes: &[(&str, &str)]) -> Result<Vec<u32>> {
+    compile_glsl_bounded(name, text, includes, None)
+}
+
+/// [`compile_glsl`], and with `loops` = (counter, limit) every loop of the module counts its
+/// iterations in the shader's Private uint variable `counter` and leaves once the count reaches
+/// `limit`, so no invocation can run forever (a light shader's loops: relit_shader.glsl).
+pub fn compile_glsl_bounded(name: &str, text: &str, includes: &[(&str, &str)], loops: Option<(&str, u32)>) -> Result<Vec<u32>> {
     let c_name = c_string("shader name", name.as_bytes())?;
+    let counter = loops.map(|(c, _)| c_string("loop counter", c.as_bytes())).transpose()?;
+    let limit = loops.map_or(0, |(_, l)| l);
     let names = includes.iter().map(|(n, _)| c_string("include name", n.as_bytes())).collect::<Result<Vec<_>>>()?;
     let files: Vec<ffi::RelitGlslFile> = names
         .iter()
@@ -833,7 +842,19 @@ pub fn compile_glsl(name: &str, text: &str, includes: &[(&str, &str)]) -> Result
     let mut out = std::ptr::null_mut();
     // SAFETY: every pointer is valid for the call; texts are passed with their lengths (no NUL
     // needed); the engine copies what it keeps.
-    check(unsafe { ffi::relit_glsl_compile(c_name.as_ptr(), text.as_ptr().cast(), text.len(), files.as_ptr(), files.len(), &mut out) })?;
+    let counter_ptr = counter.as_ref().map_or(std::ptr::null(), |c| c.as_ptr());
+    check(unsafe {
+        ffi::relit_glsl_compile(
+            c_name.as_ptr(),
+            text.as_ptr().cast(),
+            text.len(),
+            files.as_ptr(),
+            files.len(),
+            counter_ptr,
+            limit,
+            &mut out,
+        )
+    })?;
     // SAFETY: on success `out` is a valid handle; its words live until it is freed below.
     let words = unsafe {
         let spirv = NonNull::new(out).ok_or_else(|| Error::Internal("relit_glsl_compile returned no module".into()))?;
