@@ -124,6 +124,44 @@ fn kernel_ms(ctx: &Context, cache: &GpuCache, light: &Light, camera: [f32; 3], m
     Some((med, p95))
 }
 
+/// The bench's simple light (an omni with the default falloff: inverse square from 1 unit,
+/// clamped at 1 inside it; Lambert and GGX) written as a light shader, compiled at run time.
+const SIMPLE_SHADER: &str = "vec3 light(Surface s, LightFrame f) {
+    vec3 d = s.P - f.position;
+    float dist = sqrt(dot(d, d));
+    vec3 L = -d / dist;
+    vec3 C = f.color * distance_falloff(dist, 2.0, 1.0, 1.0, 0.0, 0.0);
+    return s.Kd * lambert(s, L) * C + s.Ks * specular(s, L) * C;
+}
+";
+
+/// The kernel time of SIMPLE_SHADER next to the built-in simple light's (printed just before,
+/// same run): a light shader costs what the built-in kernel with the same work costs.
+fn shader_kernel_ms(ctx: &Context, cache: &GpuCache) {
+    use relit_compute::shader::{ShaderDecl, ShaderKernel};
+    let decl = ShaderDecl::parse("bench/simple.glsl", SIMPLE_SHADER).expect("the bench shader parses");
+    let block = decl.values(&Default::default()).expect("defaults");
+    let kernel = ShaderKernel::compile(decl, |name, source, lib, loops| {
+        relit_engine::compile_glsl_bounded(name, source, lib, Some(loops)).map_err(|e| e.to_string())
+    })
+    .expect("the bench shader compiles");
+    let out = Buffer::zeroed::<f32>(ctx, 3 * cache.pixels()).expect("buffer");
+    let light = simple(0);
+    let mut times = Vec::new();
+    for k in 0..25 {
+        if let Some(t) = kernel.render(ctx, cache, &light, &block, None, &out).expect("render") {
+            if k >= 5 {
+                times.push(t as f64 / 1e6);
+            }
+        }
+    }
+    if times.is_empty() {
+        return println!("kernel simple as a light shader: the device has no timestamps");
+    }
+    let (med, p95, _, _) = stats(times);
+    println!("kernel simple as a light shader (compiled at run time): median {med:.2} ms, p95 {p95:.2} ms (GPU timestamps)");
+}
+
 /// The uberlight compiled from its GLSL source with glslang linked in (the path light shaders
 /// take, issue 16): the first compile in the process (glslang's set-up included) and the median
 /// of the next ones. The SPIR-V is the build's word for word (compute/tests/runtime_kernels.rs),
@@ -202,6 +240,7 @@ fn main() {
                 None => println!("kernel {label}: the device has no timestamps"),
             }
         }
+        shader_kernel_ms(&ctx, &gpu_cache);
         drop(gpu_cache);
         for &n in &counts {
             let rig = rig_of(n);
