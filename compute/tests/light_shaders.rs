@@ -279,6 +279,20 @@ fn check_example(
     (skipped / 3, gpu)
 }
 
+/// The surface on the light's projection plane (light-space x / z, y / z), None behind it.
+fn projected(s: &Surf, f: &Frame) -> Option<(f32, f32)> {
+    let d = s.p - f.position;
+    let q = Vec3::new(d.dot(f.x), d.dot(f.y), d.dot(f.z));
+    (q.z > 0.0).then(|| (q.x / q.z, q.y / q.z))
+}
+
+/// The unit direction from the surface to the light and the squared distance.
+fn toward(s: &Surf, f: &Frame) -> (Vec3, f32) {
+    let d = f.position - s.p;
+    let d2 = d.dot(d);
+    (d / d2.sqrt(), d2)
+}
+
 fn aimed(position: [f32; 3], aim: [f32; 3]) -> relit_compute::light::Light {
     ls::light(relit_compute::light::LightType::Spot, position, aim)
 }
@@ -345,12 +359,7 @@ fn the_window_gobo_example_projects_panes_and_slides_with_its_offset() {
         // 1e-4 relative + 1e-6 of the peak: floor() and the soft steps are exact; divisions and
         // sqrt round once either side.
         let (_, frame) = check_example("window_gobo.glsl", &light, &given, 1e-4, 1e-6, |s, f| {
-            let d = s.p - f.position;
-            let q = Vec3::new(d.dot(f.x), d.dot(f.y), d.dot(f.z));
-            if q.z <= 0.0 {
-                return Some(Vec3::new(0.0, 0.0, 0.0));
-            }
-            let (px, py) = (q.x / q.z, q.y / q.z);
+            let Some((px, py)) = projected(s, f) else { return Some(Vec3::new(0.0, 0.0, 0.0)) };
             let (a, softness, panes, mullion) = (0.3f32, 0.02f32, 4.0f32, 0.08f32);
             let fx = 1.0 - soft_step(a, a + softness, px.abs());
             let fy = 1.0 - soft_step(a, a + softness, py.abs());
@@ -359,9 +368,7 @@ fn the_window_gobo_example_projects_panes_and_slides_with_its_offset() {
             let (ex, ey) = ((ux - (ux + 0.5).floor()).abs(), (uy - (uy + 0.5).floor()).abs());
             let (hb, soft) = (0.5 * mullion, softness * panes / (2.0 * a));
             let bars = soft_step(hb, hb + soft, ex) * soft_step(hb, hb + soft, ey);
-            let dl = f.position - s.p;
-            let d2 = dl.dot(dl);
-            let l = dl / d2.sqrt();
+            let (l, d2) = toward(s, f);
             Some(f.color * s.kd * (s.n.dot(l).max(0.0) * fx * fy * bars / d2))
         });
         frames.push(frame);
@@ -377,12 +384,7 @@ fn the_softbox_example_is_a_superellipse_cut_by_barn_doors() {
     // 1e-4 relative + 1e-5 of the peak: the superellipse's pow() on lavapipe against Rust's
     // powf, GGX in another order.
     let _ = check_example("softbox_barndoors.glsl", &light, &given, 1e-4, 1e-5, |s, f| {
-        let d = s.p - f.position;
-        let q = Vec3::new(d.dot(f.x), d.dot(f.y), d.dot(f.z));
-        if q.z <= 0.0 {
-            return Some(Vec3::new(0.0, 0.0, 0.0));
-        }
-        let (px, py) = (q.x / q.z, q.y / q.z);
+        let Some((px, py)) = projected(s, f) else { return Some(Vec3::new(0.0, 0.0, 0.0)) };
         let (w, h, e, r) = (0.6f32, 0.4f32, 0.2f32, 0.7f32);
         let bx = 1.0 - superellipse_clip(px.abs(), py.abs(), w, h, w + e, h + e, r);
         let ws = 0.05f32;
@@ -390,9 +392,7 @@ fn the_softbox_example_is_a_superellipse_cut_by_barn_doors() {
             * (1.0 - soft_step(0.5, 0.5 + ws, px))
             * (1.0 - soft_step(0.4, 0.4 + ws, py))
             * (1.0 - soft_step(0.4, 0.4 + ws, -py));
-        let dl = f.position - s.p;
-        let d2 = dl.dot(dl);
-        let l = dl / d2.sqrt();
+        let (l, d2) = toward(s, f);
         Some(f.color * (bx * doors / d2) * (s.kd * s.n.dot(l).max(0.0) + s.ks * ggx_specular(s.n, l, s.v, s.rough)))
     });
 }
