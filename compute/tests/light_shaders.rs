@@ -49,31 +49,14 @@ fn cpu_tinted(
     highlight: bool,
     mask: &[f32],
 ) -> Vec<f32> {
-    let n = cache.pixels();
-    let color = light_color(light);
-    let pos = Vec3::from_array(light.position);
-    let cam = Vec3::from_array(cache.camera_position);
-    let mut out = vec![0.0f32; 3 * n];
-    for i in 0..n {
-        let a = cache.a[i];
-        if a == 0.0 {
-            continue;
-        }
-        let p = Vec3::new(cache.p[0][i], cache.p[1][i], cache.p[2][i]);
-        let nn = Vec3::new(cache.n[0][i], cache.n[1][i], cache.n[2][i]);
-        let d = pos - p;
+    cpu_render(cache, light, |s, f| {
+        let d = f.position - s.p;
         let dist = d.dot(d).sqrt();
         let l = d / dist;
-        let v = (cam - p) / (cam - p).dot(cam - p).sqrt();
-        let lam = nn.dot(l).max(0.0);
-        let spec = if highlight { ggx_specular(nn, l, v, cache.rough[i]) } else { 0.0 };
-        let fall = dist.powf(-power);
-        for c in 0..3 {
-            let term = cache.kd[c][i] * lam + cache.ks[c][i] * spec;
-            out[c * n + i] = a * (color.to_array()[c] * tint[c] * fall * term * mask[i]);
-        }
-    }
-    out
+        let spec = if highlight { ggx_specular(s.n, l, s.v, s.rough) } else { 0.0 };
+        let term = s.kd * s.n.dot(l).max(0.0) + s.ks * spec;
+        Some(f.color * Vec3::from_array(tint) * dist.powf(-power) * term * mask[s.slot])
+    })
 }
 
 #[test]
@@ -196,6 +179,7 @@ struct Surf {
     kd: Vec3,
     ks: Vec3,
     rough: f32,
+    slot: usize,
 }
 
 struct Frame {
@@ -232,7 +216,8 @@ fn cpu_render(
             continue;
         }
         let p = v3(&cache.p, i);
-        let s = Surf { p, n: v3(&cache.n, i), v: unit(cam - p), kd: v3(&cache.kd, i), ks: v3(&cache.ks, i), rough: cache.rough[i] };
+        let s =
+            Surf { p, n: v3(&cache.n, i), v: unit(cam - p), kd: v3(&cache.kd, i), ks: v3(&cache.ks, i), rough: cache.rough[i], slot: i };
         let c = shade(&s, &frame).map_or([f32::NAN; 3], |c| (c * a).to_array());
         for k in 0..3 {
             out[k * n + i] = c[k];
