@@ -963,28 +963,35 @@ impl Scheduler {
             })
             .collect::<Result<_>>()?;
         let batch_bindings: Vec<_> = batches.iter().map(|b| b.bindings()).collect();
-        // Pipelines only for the lights rendered alone: a light pipeline in the context's cache
-        // stands for one that is compiled (gpu::warm), so none is made that is not dispatched.
-        let alone = |k: usize| units.iter().flatten().any(|u| matches!(u, Unit::One(j) if *j == k));
-        let mut pipelines: Vec<Option<Arc<Pipeline>>> = Vec::with_capacity(light_jobs.len());
-        for (k, &(i, _)) in light_jobs.iter().enumerate() {
-            pipelines.push(if alone(k) { Some(slots[i].gpu.pipeline_of(ctx, Variant::Plain, slots[i].general)?) } else { None });
+        // The lights rendered alone, in the order of their units: pipeline, bindings, push. Only
+        // theirs: a light pipeline in the context's cache stands for one that is compiled
+        // (gpu::warm), so none is made that is not dispatched.
+        let mut singles = Vec::new();
+        for u in units.iter().flatten() {
+            if let Unit::One(k) = *u {
+                let (i, out) = light_jobs[k];
+                let gpu = &slots[i].gpu;
+                singles.push((
+                    gpu.pipeline_of(ctx, Variant::Plain, slots[i].general)?,
+                    gpu.bindings(&self.cache, out),
+                    gpu.push(&self.cache),
+                ));
+            }
         }
         let general = light_jobs.iter().filter(|&&(i, _)| slots[i].general).count();
-        let light_bindings: Vec<_> = light_jobs.iter().map(|&(i, out)| slots[i].gpu.bindings(&self.cache, out)).collect();
-        let light_push: Vec<_> = light_jobs.iter().map(|&(i, _)| slots[i].gpu.push(&self.cache)).collect();
 
         let mut dispatches: Vec<Dispatch> = Vec::with_capacity(light_jobs.len() + steps.len());
         // Per dispatch: what it renders.
         let mut light_of: Vec<Rendered> = Vec::new();
-        let mut next_batch = 0;
+        let (mut next_single, mut next_batch) = (0, 0);
         // units[0]: the lights before the steps; units[r]: those of step r - 1, then the step.
         for (r, units) in units.iter().enumerate() {
             for u in units {
                 match u {
                     Unit::One(k) => {
-                        let pipeline = pipelines[*k].as_ref().expect("a light rendered alone has its pipeline");
-                        dispatches.push(Dispatch::new(pipeline, &light_bindings[*k], w, h).push(&light_push[*k]));
+                        let (pipeline, bindings, push) = &singles[next_single];
+                        next_single += 1;
+                        dispatches.push(Dispatch::new(pipeline, bindings, w, h).push(push));
                         light_of.push(Rendered::Light(light_jobs[*k].0));
                     }
                     Unit::Batch(ks) => {
@@ -1034,7 +1041,7 @@ impl Scheduler {
         };
         drop(dispatches);
         drop(steps);
-        drop(light_bindings);
+        drop(singles);
         drop(batch_bindings);
         drop(batches);
         drop(light_jobs);

@@ -100,7 +100,7 @@ fn the_general_kernel_gives_what_the_light_s_own_pipeline_gives() {
             let worst = relative(&own, &general);
             assert!(worst <= BOUND, "{:?} mask {mask:#x}: the general kernel is {worst:e} of the peak from the light's own", base.kind);
             cases += 1;
-            exact += usize::from(own.iter().zip(&general).all(|(x, y)| x.to_bits() == y.to_bits()));
+            exact += usize::from(common::bits_equal(&own, &general));
         }
     }
     println!("{exact} of {cases} cases bit for bit");
@@ -181,10 +181,7 @@ fn a_component_switched_on_during_a_live_drag_renders_at_once_and_settles_exactl
         assert!(gpu::is_warm(&ctx, &r.lights[2], budget.is_some()));
         let batch = render_batch(&ctx, &cache, &r).unwrap();
         let frame = s.read_frame().unwrap();
-        assert!(
-            frame.iter().zip(&batch).all(|(a, b)| a.to_bits() == b.to_bits()),
-            "settled frame (budget {budget:?}) equals the batch render"
-        );
+        assert!(common::bits_equal(&frame, &batch), "settled frame (budget {budget:?}) equals the batch render");
         // The next edit of that light uses its own pipeline.
         r.lights[2].position[0] += 0.1;
         s.set_light(&ctx, 2, r.lights[2].clone()).unwrap();

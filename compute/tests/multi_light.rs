@@ -78,10 +78,6 @@ fn masks(kind: LightType) -> Vec<u32> {
     m
 }
 
-fn bits_equal(a: &[f32], b: &[f32]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
-}
-
 #[test]
 fn each_light_of_a_batch_gets_the_bits_of_its_own_dispatch() {
     let ctx = common::context();
@@ -121,7 +117,7 @@ fn each_light_of_a_batch_gets_the_bits_of_its_own_dispatch() {
                 for (k, out) in outs.iter().enumerate() {
                     let got = out.read::<f32>().unwrap();
                     assert!(
-                        bits_equal(&got, &alone[first + k]),
+                        common::bits_equal(&got, &alone[first + k]),
                         "{kind:?} components {mask:#x}: light {} as light {k} of a batch of {n} differs from its own dispatch",
                         first + k
                     );
@@ -213,8 +209,8 @@ fn a_scheduler_batches_its_whole_rig_frames_and_changes_no_bit() {
     assert_eq!(rb.lights_dispatched, rig.lights.len());
     assert_eq!(rb.light_dispatches, 4 * 2 + 2, "{} dispatches for {} lights", rb.light_dispatches, rig.lights.len());
     let fb = batched.read_frame().unwrap();
-    assert!(bits_equal(&fb, &alone.read_frame().unwrap()), "batched and unbatched whole-rig frames are equal");
-    assert!(bits_equal(&fb, &render_batch(&ctx, &cache, &rig).unwrap()), "and equal the batch render");
+    assert!(common::bits_equal(&fb, &alone.read_frame().unwrap()), "batched and unbatched whole-rig frames are equal");
+    assert!(common::bits_equal(&fb, &render_batch(&ctx, &cache, &rig).unwrap()), "and equal the batch render");
     // Edits after a batched frame read the lights' buffers the batch wrote.
     for s in [&mut batched, &mut alone] {
         let mut l = rig.lights[6].clone();
@@ -222,7 +218,7 @@ fn a_scheduler_batches_its_whole_rig_frames_and_changes_no_bit() {
         s.set_light(&ctx, 6, l).unwrap();
         s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     }
-    assert!(bits_equal(&batched.read_frame().unwrap(), &alone.read_frame().unwrap()), "after an edit");
+    assert!(common::bits_equal(&batched.read_frame().unwrap(), &alone.read_frame().unwrap()), "after an edit");
 }
 
 /// Without a compiled batch pipeline, a specialization is batched once BATCH_AFTER of its lights

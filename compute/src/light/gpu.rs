@@ -733,7 +733,13 @@ impl<'a> LightDispatch<'a> {
 /// front slots only (no fragment cache) and binds no cookie or environment per light (no cookie
 /// component, not a dome).
 pub fn batchable(cache: &GpuCache, light: &GpuLight) -> bool {
-    !cache.has_fragments() && light.kind != LightType::Dome && light.spec.components & Components::COOKIE == 0
+    !cache.has_fragments() && batchable_spec(light.spec)
+}
+
+/// Whether lights of `spec` bind nothing of their own a batch cannot hold (a cookie, a dome's
+/// environment).
+fn batchable_spec(spec: LightSpec) -> bool {
+    spec.light_type != LightType::Dome.code() && spec.components & Components::COOKIE == 0
 }
 
 /// Several lights of one specialization rendered by one dispatch (light.comp MULTI), each into
@@ -865,8 +871,8 @@ pub fn is_batch_warm(ctx: &Context, spec: LightSpec) -> bool {
 /// batched; returns how many were new. A scheduler batches a specialization's lights at once
 /// when it is compiled (otherwise after [`crate::scheduler::BATCH_AFTER`] of them).
 pub fn warm_batches(ctx: &Context, lights: &[&Light]) -> Result<usize> {
-    let batchable = |l: &&&Light| l.kind != LightType::Dome && l.components() & Components::COOKIE == 0;
-    warm_specs(ctx, lights.iter().filter(batchable).map(|l| LightSpec { multi: 1, ..LightSpec::of(l) }).collect())
+    let specs = lights.iter().map(|l| LightSpec::of(l)).filter(|&s| batchable_spec(s));
+    warm_specs(ctx, specs.map(|s| LightSpec { multi: 1, ..s }).collect())
 }
 
 /// Which kernel renders a light ([`GpuLight::pipeline_of`]).

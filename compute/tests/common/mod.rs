@@ -99,3 +99,8 @@ pub fn with_fragments(c: &relit_compute::light::CacheData) -> relit_compute::lig
     f.check().expect("a well-formed fragment cache");
     f
 }
+
+/// Whether two float slices hold the same bits, value for value (the same length too).
+pub fn bits_equal(a: &[f32], b: &[f32]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
