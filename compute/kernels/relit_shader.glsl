@@ -30,13 +30,32 @@ layout(std430, set = 0, binding = 4) readonly buffer CacheKr { float cache_kr[];
 // rough plane, ao plane, A plane, Z plane
 layout(std430, set = 0, binding = 5) readonly buffer CacheMisc { float cache_misc[]; };
 layout(std430, set = 0, binding = 6) readonly buffer CacheIds { uint cache_ids[]; };
-layout(std430, set = 0, binding = 7) writeonly buffer Result { float result[]; };
-layout(std430, set = 0, binding = 8) readonly buffer SlotNext { uint slot_next[]; };
-layout(std430, set = 0, binding = 9) readonly buffer ShadowMask { float shadow_mask[]; };
+// The bindings are the built-in light kernel's (light.comp), so that a shader light is bound,
+// scheduled and fused into the edit path as a built-in light is (compute/src/light/gpu.rs
+// GpuLight::bindings): the light's output at 13, the slot links at 17, its shadow mask at 10,
+// its status word where a built-in light has its cookie (11) and its parameter block where a
+// batch has its uniform buffer (32).
+layout(std430, set = 0, binding = 10) readonly buffer ShadowMask { float shadow_mask[]; };
 // Word 0, bit 0: some invocation's loops reached RELIT_LOOP_LIMIT iterations and were left.
-layout(std430, set = 0, binding = 10) buffer RelitStatus { uint relit_status[]; };
+layout(std430, set = 0, binding = 11) buffer RelitStatus { uint relit_status[]; };
+layout(std430, set = 0, binding = 13) writeonly buffer Result { float result[]; };
+// FUSE only: the scheduler's cold sum, the frame and the display pixels (light.comp FUSE).
+layout(std430, set = 0, binding = 14) readonly buffer Cold { float cold[]; };
+layout(std430, set = 0, binding = 15) writeonly buffer Frame { float frame[]; };
+layout(std430, set = 0, binding = 16) writeonly buffer Out { uint outp[]; };
+layout(std430, set = 0, binding = 17) readonly buffer SlotNext { uint slot_next[]; };
 // The shader's parameters, one vec4 each (compute/src/shader.rs ShaderDecl::values).
-layout(std140, set = 0, binding = 11) uniform RelitParamBlock { vec4 relit_p[RELIT_PARAM_SLOTS]; };
+layout(std140, set = 0, binding = 32) uniform RelitParamBlock { vec4 relit_p[RELIT_PARAM_SLOTS]; };
+
+// FUSE = 1 (light.comp's constant 2): the dispatch also writes frame = cold + this light and the
+// display pixels, the edit path of one light being dragged. The other constants of light.comp
+// are not declared here and are ignored.
+layout(constant_id = 2) const uint FUSE = 0u;
+const uint RELIT_FLAG_FUSE_SRGB = 2u;
+const uint RELIT_FLAG_FUSE_HALF = 4u;
+const uint RELIT_FLAG_FUSE_STRAIGHT = 16u;
+#include "display_common.glsl"
+#include "display_store.glsl"
 
 // Every loop of the kernel (the shader's and this file's) counts its iterations here: relit
 // rewrites each loop's header so that it leaves once the count reaches RELIT_LOOP_LIMIT
@@ -154,6 +173,7 @@ void main() {
     if ((pc.flags & RELIT_FLAG_FRAGMENTS) != 0u) {
         for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
             float w = cache_misc[2u * stride + s];
+            a += w;
             if (w != 0.0) {
                 rgb += w * light(relit_surface(s, stride), f);
             }
@@ -162,6 +182,15 @@ void main() {
     result[i] = rgb.r;
     result[n + i] = rgb.g;
     result[2u * n + i] = rgb.b;
+    if (FUSE != 0u) {
+        precise vec3 sum = vec3(cold[i], cold[n + i], cold[2u * n + i]);
+        sum += rgb;
+        frame[i] = sum.r;
+        frame[n + i] = sum.g;
+        frame[2u * n + i] = sum.b;
+        store_pixel(i, sum, a, pc.display_scale, (pc.flags & RELIT_FLAG_FUSE_SRGB) != 0u,
+                    (pc.flags & RELIT_FLAG_FUSE_HALF) != 0u, (pc.flags & RELIT_FLAG_FUSE_STRAIGHT) != 0u);
+    }
     if (relit_iterations >= uint(RELIT_LOOP_LIMIT)) {
         atomicOr(relit_status[0], 1u);
     }

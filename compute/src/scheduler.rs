@@ -413,7 +413,8 @@ impl Scheduler {
     /// when there is a frame budget).
     fn warm_live(&self, ctx: &Context) -> Result<()> {
         if self.live {
-            let mut kinds: Vec<LightType> = self.slots.iter().map(|s| s.light.kind).collect();
+            // A shader light has no general kernel: its own is compiled with the shader.
+            let mut kinds: Vec<LightType> = self.slots.iter().map(|s| s.light.kind).filter(|&k| k != LightType::Shader).collect();
             kinds.sort_by_key(|k| k.code());
             kinds.dedup();
             gpu::warm_general(ctx, &kinds, self.preview.is_some())?;
@@ -426,7 +427,8 @@ impl Scheduler {
     /// otherwise its own are compiled now.
     fn prepare(&self, ctx: &Context, light: &Light) -> Result<bool> {
         let reduced = self.preview.is_some();
-        if self.live && !gpu::is_warm(ctx, light, reduced) && gpu::is_general_warm(ctx, light.kind, reduced) {
+        let has_general = light.shader.is_none();
+        if self.live && has_general && !gpu::is_warm(ctx, light, reduced) && gpu::is_general_warm(ctx, light.kind, reduced) {
             return Ok(true);
         }
         self.warm_own(ctx, light)?;
@@ -737,7 +739,10 @@ impl Scheduler {
         if let (Some((flags, scale)), [h]) = (display, hot.as_slice()) {
             let slot = &self.slots[*h];
             let dirty = slot.out.is_some() && slot.rendered != Some(slot.version);
+            // A shader light has no reduced preview: it is always drawn at full resolution.
+            let reducible = slot.gpu.shader().is_none();
             let factor = match (self.frame_budget_ms, self.forced_factor, self.full_ms(*h)) {
+                _ if !reducible => 1,
                 (Some(_), Some(f), _) if dirty => f,
                 (Some(budget), None, Some(ms)) if dirty => preview::choose_factor(budget, ms, &self.costs),
                 _ => 1,
@@ -1045,14 +1050,18 @@ impl Scheduler {
         drop(batch_bindings);
         drop(batches);
         drop(light_jobs);
+        // A shader light whose loops ran to their limit wrote an output not to be used: the
+        // frame fails as a failed submission does, and the light renders again next time.
+        // (Every light's status is read, so that each is cleared for the next frame.)
+        let times = times.and_then(|t| {
+            let stopped: Vec<Error> = plan.render.iter().filter_map(|&i| self.slots[i].gpu.check_status().err()).collect();
+            stopped.into_iter().next().map_or(Ok(t), Err)
+        });
         let times = match times {
             Ok(t) => t,
             Err(e) => {
                 // A failed or stopped submission leaves sums half written: trust none of them.
-                for n in &mut self.nodes {
-                    n.sig = None;
-                }
-                self.cold_for = None;
+                self.distrust_sums();
                 return Err(e);
             }
         };
@@ -1115,6 +1124,14 @@ impl Scheduler {
         units
     }
 
+    /// After a failed frame: no partial sum, and not the cold sum, is trusted again.
+    fn distrust_sums(&mut self) {
+        for n in &mut self.nodes {
+            n.sig = None;
+        }
+        self.cold_for = None;
+    }
+
     /// One dispatch: light `index`'s kernel, fused with frame = cold + it and the display.
     fn run_fused(&mut self, ctx: &Context, index: usize, display_flags: u32, scale: f32) -> Result<FrameReport> {
         let slot = &self.slots[index];
@@ -1136,6 +1153,11 @@ impl Scheduler {
         push.display_scale = scale;
         let t = std::time::Instant::now();
         let times = ctx.submit(&[Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)])?;
+        if let Err(e) = self.slots[index].gpu.check_status() {
+            // The frame holds the stopped shader's output: sum it again next time.
+            self.distrust_sums();
+            return Err(e);
+        }
         let ms = times.as_ref().map_or(t.elapsed().as_secs_f64() * 1e3, |t| t[0] as f64 / 1e6);
         self.slots[index].full_ms = Some(preview::mean(self.slots[index].full_ms, ms));
         self.slots[index].rendered = Some(self.slots[index].version);

@@ -19,18 +19,20 @@ use crate::context::Context;
 use crate::dispatch::Dispatch;
 use crate::error::{Error, Result};
 use crate::kernel::Kernel;
-use crate::light::gpu::GpuCache;
+use crate::light::gpu::{self, GpuCache, LightSpec};
 use crate::light::params::{LightPush, FLAG_FRAGMENTS, FLAG_SHADOW_MASK};
 use crate::light::Light;
+use crate::pipeline::Pipeline;
 use crate::spirv::Spirv;
 
 /// Most parameters a shader declares (each takes one vec4 of the kernel's uniform block).
 pub const MAX_PARAMS: usize = 64;
 
-/// The storage buffers of a shader kernel (relit_shader.glsl): the cache (0-6), the output (7),
-/// the slot links (8), the shadow mask (9), the status word (10); then the parameter block
-/// (uniform, 11).
-const STORAGE_BUFFERS: u32 = 11;
+/// A shader kernel's bindings are the light kernel's (relit_shader.glsl): the cache (0-6), the
+/// shadow mask (10), the status word (11, a built-in light's cookie), the output (13), the fused
+/// edit path's cold sum, frame and pixels (14-16), the slot links (17); then the parameter block
+/// (uniform, 32, a batch's uniform buffer in light.comp).
+const STORAGE_BUFFERS: u32 = gpu::STORAGE_BINDINGS as u32;
 
 /// Most loop iterations one invocation of a shader kernel runs, all its loops together
 /// (relit_shader.glsl `relit_iterations`): past it every loop is left and the render fails with
@@ -240,17 +242,15 @@ impl ShaderDecl {
     }
 
     /// The kernel's parameter block for `given` values by name (the others at their
-    /// defaults): every name must be declared, of the declared type (an int is taken where a
-    /// float is declared), finite and within the declared range; refusals name the parameter.
+    /// defaults), each checked by [`ShaderDecl::check`].
     pub fn values(&self, given: &BTreeMap<String, ParamValue>) -> std::result::Result<Vec<[f32; 4]>, String> {
-        if let Some(name) = given.keys().find(|n| !self.params.iter().any(|p| &p.name == *n)) {
-            let known: Vec<&str> = self.params.iter().map(|p| p.name.as_str()).collect();
-            return Err(format!("{}: no parameter {name:?} (it has: {})", self.file, known.join(", ")));
+        for (name, &v) in given {
+            self.check(name, v)?;
         }
         let mut slots = Vec::with_capacity(self.params.len().max(1));
         for p in &self.params {
             let v = match given.get(&p.name) {
-                Some(&v) => self.check(p, v)?,
+                Some(&v) => self.check(&p.name, v)?,
                 None => p.default,
             };
             slots.push(v.slot());
@@ -261,7 +261,16 @@ impl ShaderDecl {
         Ok(slots)
     }
 
-    fn check(&self, p: &Param, v: ParamValue) -> std::result::Result<ParamValue, String> {
+    /// Parameter `name` set to `v`: the name must be declared, the value of the declared type
+    /// (an int is taken where a float is declared, and becomes a float), finite and within the
+    /// declared range. Refusals name the file and the parameter; an unknown name lists the
+    /// declared ones.
+    pub fn check(&self, name: &str, v: ParamValue) -> std::result::Result<ParamValue, String> {
+        let Some(p) = self.params.iter().find(|p| p.name == name) else {
+            let known: Vec<&str> = self.params.iter().map(|p| p.name.as_str()).collect();
+            let known = if known.is_empty() { "none".to_string() } else { known.join(", ") };
+            return Err(format!("{}: no parameter {name:?} (it has: {known})", self.file));
+        };
         let name = format!("{}: parameter {}", self.file, p.name);
         let v = match (p.kind, v) {
             (ParamType::Float, ParamValue::Float(_)) | (ParamType::Int, ParamValue::Int(_)) | (ParamType::Bool, ParamValue::Bool(_)) => v,
@@ -279,6 +288,11 @@ impl ShaderDecl {
             }
         }
         Ok(v)
+    }
+
+    /// The declared parameter called `name`.
+    pub fn param(&self, name: &str) -> Option<&Param> {
+        self.params.iter().find(|p| p.name == name)
     }
 }
 
@@ -401,10 +415,10 @@ impl ShaderKernel {
         mask: Option<&Buffer>,
         out: &Buffer,
     ) -> Result<Option<u64>> {
-        let pipeline = ctx.pipeline(&self.kernel, &())?;
+        let pipeline = self.pipeline(ctx, LightSpec::of(light))?;
         let block = Buffer::from_slice(ctx, params)?;
         let dummy = Buffer::zeroed::<f32>(ctx, 1)?;
-        let status = Buffer::zeroed::<u32>(ctx, 1)?;
+        let mut status = Buffer::zeroed::<u32>(ctx, 1)?;
         let mut flags = if cache.has_fragments() { FLAG_FRAGMENTS } else { 0 };
         if mask.is_some_and(|m| m.len::<f32>() >= cache.slots()) {
             flags |= FLAG_SHADOW_MASK;
@@ -417,24 +431,38 @@ impl ShaderKernel {
             flags,
             ..LightPush::for_light(light, cache.camera_position())
         };
-        let buffers = [
-            cache.p(),
-            cache.n(),
-            cache.kd(),
-            cache.ks(),
-            cache.kr(),
-            cache.misc(),
-            cache.ids(),
-            out,
-            cache.next(),
-            mask.unwrap_or(&dummy),
-            &status,
-            &block,
-        ];
+        let mut buffers = [&dummy; gpu::BINDINGS];
+        for (k, b) in [cache.p(), cache.n(), cache.kd(), cache.ks(), cache.kr(), cache.misc(), cache.ids()].into_iter().enumerate() {
+            buffers[k] = b;
+        }
+        buffers[10] = mask.unwrap_or(&dummy);
+        buffers[11] = &status;
+        buffers[13] = out;
+        buffers[17] = cache.next();
+        buffers[32] = &block;
         let time = ctx.dispatch(&Dispatch::new(&pipeline, &buffers, cache.width(), cache.height()).push(&push))?;
+        self.check_status(&mut status)?;
+        Ok(time)
+    }
+
+    /// The kernel (the light kernel's interface: [`gpu::STORAGE_BINDINGS`] storage buffers and
+    /// the parameter block, [`LightPush`]).
+    pub fn kernel(&self) -> &Kernel {
+        &self.kernel
+    }
+
+    /// The cached pipeline for `spec` (of the light's [`LightSpec`], the shader reads only `fuse`).
+    pub fn pipeline(&self, ctx: &Context, spec: LightSpec) -> Result<std::sync::Arc<Pipeline>> {
+        ctx.pipeline(&self.kernel, &spec)
+    }
+
+    /// [`Error::ShaderLoopLimit`] when the status word `status` says the loops ran to
+    /// [`LOOP_LIMIT`]; the word is cleared for the next render.
+    pub fn check_status(&self, status: &mut Buffer) -> Result<()> {
         if status.read::<u32>()?[0] != 0 {
+            status.write(&[0u32])?;
             return Err(Error::ShaderLoopLimit { shader: self.decl.file.clone(), limit: LOOP_LIMIT });
         }
-        Ok(time)
+        Ok(())
     }
 }

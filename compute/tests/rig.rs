@@ -456,13 +456,18 @@ refusal!(
     [
         "light \"key\"",
         "field \"shadowradius\"",
-        "\"shadowradius\" is for spot and omni lights only, not a rect light: a rect light's shadow is always soft, from its area (\"size\")"
+        "\"shadowradius\" is for spot, omni and shader lights only, not a rect light: a rect light's shadow is always soft, from its area (\"size\")"
     ]
 );
 refusal!(
     shadowradius_on_distant,
     light("distant", r#", "shadowradius": 0.1"#),
-    ["light \"key\"", "field \"shadowradius\"", "is for spot and omni lights only, not a distant light", "softened by \"shadowangle\""]
+    [
+        "light \"key\"",
+        "field \"shadowradius\"",
+        "is for spot, omni and shader lights only, not a distant light",
+        "softened by \"shadowangle\""
+    ]
 );
 refusal!(
     shadowangle_on_spot,
@@ -486,7 +491,7 @@ refusal!(
 refusal!(
     shadoworigin_on_distant,
     light("distant", r#", "shadoworigin": [0, 3, 0]"#),
-    ["light \"key\"", "field \"shadoworigin\"", "\"shadoworigin\" is for spot, omni and rect lights only, not a distant light"]
+    ["light \"key\"", "field \"shadoworigin\"", "\"shadoworigin\" is for spot, omni, rect and shader lights only, not a distant light"]
 );
 refusal!(
     shadow_fields_on_dome,
@@ -920,7 +925,7 @@ refusal!(
 refusal!(
     missing_type,
     r#"{"name": "key", "position": [0, 1, 0]}"#,
-    ["light \"key\"", "field \"type\"", "missing (one of spot, omni, distant, rect, dome)"]
+    ["light \"key\"", "field \"type\"", "missing (one of spot, omni, distant, rect, dome, shader)"]
 );
 refusal!(
     unknown_type_suggests,
@@ -1471,7 +1476,7 @@ fn docs_rig_md_field_tables_are_generated_from_the_field_table() {
 
 use DeltaValue::{Clear, Flag, Links, Number, Text, Vector};
 
-fn delta_with(light: &Light, fields: &[(&str, DeltaValue)], load: &dyn Fn(&Path) -> Result<Image, String>) -> Result<Light, RigError> {
+fn delta_with(light: &Light, fields: &[(&str, DeltaValue)], load: &dyn relit_compute::light::rig::Assets) -> Result<Light, RigError> {
     let fields: Vec<(String, DeltaValue)> = fields.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
     apply_delta(light, &fields, "delta", load)
 }
@@ -1660,7 +1665,7 @@ fn a_delta_may_change_the_type_when_the_light_fits_the_new_one() {
     assert_eq!(omni.shadow, light.shadow);
     // A spot becoming a rect: the rect's default size; radius is a spot's and omni's.
     let (m, _) = delta_refused(&omni, &[("type", Text("rect".into()))]);
-    assert_line(&m, &["field \"shadowradius\"", "is for spot and omni lights only, not a rect light"]);
+    assert_line(&m, &["field \"shadowradius\"", "is for spot, omni and shader lights only, not a rect light"]);
     let rect = delta_ok(&omni, &[("type", Text("rect".into())), ("shadowradius", Clear)]);
     assert_eq!(rect.area_size, [1.0, 1.0]);
     // A rect becoming a spot keeps no size.

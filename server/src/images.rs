@@ -1,9 +1,57 @@
-//! Cookie and environment images for rigs: PNG (sRGB-decoded to linear) or OpenEXR.
+//! What rigs point at: cookie and environment images (PNG, sRGB-decoded to linear, or OpenEXR)
+//! and light shaders (compiled by [`crate::light_shaders`]), found where the caller allows
+//! ([`Files`]).
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use relit_compute::display::srgb_decode;
 use relit_compute::light::model::Image;
+use relit_compute::light::rig::Assets;
+use relit_compute::shader::ShaderKernel;
+
+/// Where a rig's files are found: as given (the command line; `load_rig` takes relative paths
+/// from the rig file's folder), from a folder, or only under a root ([`crate::sandbox::resolve`]:
+/// the service and its jobs).
+#[derive(Clone, Debug, Default)]
+pub struct Files {
+    root: Option<PathBuf>,
+    folder: Option<PathBuf>,
+}
+
+impl Files {
+    /// Paths as given.
+    pub fn as_given() -> Files {
+        Files::default()
+    }
+
+    /// Relative paths from `folder`.
+    pub fn beside(folder: PathBuf) -> Files {
+        Files { root: None, folder: Some(folder) }
+    }
+
+    /// Paths under `root` only.
+    pub fn under(root: PathBuf) -> Files {
+        Files { root: Some(root), folder: None }
+    }
+
+    fn path(&self, p: &Path) -> Result<PathBuf, String> {
+        match (&self.root, &self.folder) {
+            (Some(root), _) => crate::sandbox::resolve(root, &p.to_string_lossy()),
+            (None, Some(folder)) => Ok(folder.join(p)),
+            (None, None) => Ok(p.to_path_buf()),
+        }
+    }
+}
+
+impl Assets for Files {
+    fn image(&self, p: &Path) -> Result<Image, String> {
+        load_image(&self.path(p)?)
+    }
+
+    fn shader(&self, p: &Path) -> Result<Arc<ShaderKernel>, String> {
+        crate::light_shaders::load(&self.path(p)?, &p.to_string_lossy())
+    }
+}
 
 /// Loads a cookie or environment image: PNG (8 or 16 bit, sRGB-decoded to linear) or EXR.
 pub fn load_image(path: &Path) -> Result<Image, String> {
@@ -18,13 +66,10 @@ pub fn load_image(path: &Path) -> Result<Image, String> {
     }
 }
 
-/// Loads rigs' images (cookies, environments) from paths under `root` only
-/// ([`crate::sandbox::resolve`]): what the service and its jobs read images with.
+/// Loads rigs' images and light shaders from paths under `root` only
+/// ([`crate::sandbox::resolve`]): what the service and its jobs read them with.
 pub fn loader_under(root: PathBuf) -> crate::sequence::chunk::ImageLoader {
-    Arc::new(move |p: &Path| {
-        let path = crate::sandbox::resolve(&root, &p.to_string_lossy())?;
-        load_image(&path)
-    })
+    Arc::new(Files::under(root))
 }
 
 fn load_png(path: &Path) -> Result<Image, String> {

@@ -19,6 +19,7 @@ pub mod images;
 pub mod in_use;
 pub mod jobs;
 pub mod light_kernel;
+pub mod light_shaders;
 pub mod manipulate;
 pub mod numbers;
 pub mod output;

@@ -79,7 +79,8 @@ pub fn shadow_request(light: &Light, objects: &[String]) -> Option<ShadowRequest
     let z = normalize(sub(light.aim, light.position));
     let soft_samples = shadow.samples.max(1);
     let (geometry, target) = match light.kind {
-        LightType::Spot | LightType::Omni => {
+        // A shader light's shadow is a point light's, from its position (docs/light-shaders.md).
+        LightType::Spot | LightType::Omni | LightType::Shader => {
             (ShadowLight::Point { position: origin, radius: shadow.radius }, if shadow.radius > 0.0 { soft_samples } else { 1 })
         }
         LightType::Distant => {

@@ -35,6 +35,7 @@ use crate::error::{Error, Result};
 use crate::kernel::Kernel;
 use crate::kernels;
 use crate::pipeline::Pipeline;
+use crate::shader::ShaderKernel;
 
 /// Storage buffers the light kernel binds (light.comp bindings 0-31: lavapipe's limit is 32).
 pub const STORAGE_BINDINGS: usize = 32;
@@ -370,6 +371,9 @@ pub struct GpuLight {
     environment_image: Option<Image>,
     /// The dome's SH9 irradiance of `environment_image`, kept across edits of other parameters.
     sh: Option<Sh9>,
+    /// A shader light's kernel. Its parameter block is `params`, its status word `cookie`
+    /// (relit_shader.glsl binds them where light.comp has its batch uniform buffer and cookie).
+    shader: Option<Arc<ShaderKernel>>,
 }
 
 impl GpuLight {
@@ -387,22 +391,32 @@ impl GpuLight {
         validate(light).map_err(Error::InvalidLight)?;
         let sh = dome_sh(light);
         let host = HostParams::new(light, sh.as_ref());
+        let shader = light.shader.as_ref().map(|s| s.kernel.clone());
+        let params = match &light.shader {
+            Some(s) => Buffer::from_slice(ctx, &s.block().map_err(Error::InvalidLight)?)?,
+            None => Buffer::from_slice(ctx, &[host.params])?,
+        };
+        let cookie = match &light.shader {
+            Some(_) => Buffer::zeroed::<u32>(ctx, 1)?,
+            None => image_buffer(ctx, light.cookie.as_ref())?,
+        };
         Ok(GpuLight {
             spec: LightSpec::of(light),
             kind: light.kind,
             camera: camera_position,
             push: LightPush::for_light(light, camera_position),
-            params: Buffer::from_slice(ctx, &[host.params])?,
+            params,
             blockers: Buffer::from_slice(ctx, &host.blockers)?,
             links: Buffer::from_slice(ctx, &host.links)?,
             host,
             shadow: Buffer::zeroed::<f32>(ctx, 1)?,
             shadow_len: None,
-            cookie: image_buffer(ctx, light.cookie.as_ref())?,
+            cookie,
             cookie_image: light.cookie.clone(),
             environment: image_buffer(ctx, light.environment.as_ref())?,
             environment_image: light.environment.clone(),
             sh,
+            shader,
         })
     }
 
@@ -418,12 +432,23 @@ impl GpuLight {
             self.sh = dome_sh(light);
         }
         let host = HostParams::new(light, self.sh.as_ref());
-        self.params.write(&[host.params])?;
+        if (light.shader.is_some()) != self.shader.is_some() {
+            // To or from a shader light: the buffers mean other things; start again.
+            *self = GpuLight { shadow_len: self.shadow_len, ..GpuLight::new(ctx, light, self.camera)? };
+            return Ok(());
+        }
+        match &light.shader {
+            Some(s) => {
+                write_or_grow(ctx, &mut self.params, &s.block().map_err(Error::InvalidLight)?)?;
+                self.shader = Some(s.kernel.clone());
+            }
+            None => self.params.write(&[host.params])?,
+        }
         self.push = LightPush::for_light(light, self.camera);
         write_or_grow(ctx, &mut self.blockers, &host.blockers)?;
         write_or_grow(ctx, &mut self.links, &host.links)?;
         self.host = host;
-        if light.cookie != self.cookie_image {
+        if light.cookie != self.cookie_image && light.shader.is_none() {
             if let Some(c) = &light.cookie {
                 write_or_grow(ctx, &mut self.cookie, &rgba(c))?;
             }
@@ -468,6 +493,21 @@ impl GpuLight {
         self.spec
     }
 
+    /// A shader light's shader.
+    pub fn shader(&self) -> Option<&ShaderKernel> {
+        self.shader.as_deref()
+    }
+
+    /// A shader light: [`Error::ShaderLoopLimit`] when its last render's loops ran to the limit
+    /// at some pixel (its output is not to be used); clears the status for the next render.
+    /// Other lights: Ok.
+    pub fn check_status(&mut self) -> Result<()> {
+        match &self.shader {
+            Some(shader) => shader.check_status(&mut self.cookie),
+            None => Ok(()),
+        }
+    }
+
     /// Length of the shadow mask set, if any.
     pub fn shadow_mask_len(&self) -> Option<usize> {
         self.shadow_len
@@ -477,6 +517,16 @@ impl GpuLight {
     /// reduced one: [`crate::preview`]), this light's own or (`general`) its type's general
     /// kernel.
     pub fn pipeline_of(&self, ctx: &Context, variant: Variant, general: bool) -> Result<Arc<Pipeline>> {
+        if let Some(shader) = &self.shader {
+            return match variant {
+                Variant::Plain => shader.pipeline(ctx, self.spec),
+                Variant::Fused => shader.pipeline(ctx, LightSpec { fuse: 1, ..self.spec }),
+                Variant::Reduced => Err(Error::InvalidOption(format!(
+                    "{}: a shader light has no reduced-resolution preview (it renders at full resolution)",
+                    shader.decl.file
+                ))),
+            };
+        }
         let base = if general { LightSpec::general(self.kind) } else { self.spec };
         let [plain, fused, reduced] = base.variants();
         light_pipeline(
@@ -739,6 +789,9 @@ pub fn batchable(cache: &GpuCache, light: &GpuLight) -> bool {
 /// Whether lights of `spec` bind nothing of their own a batch cannot hold (a cookie, a dome's
 /// environment).
 fn batchable_spec(spec: LightSpec) -> bool {
+    if spec.light_type == LightType::Shader.code() {
+        return false;
+    }
     spec.light_type != LightType::Dome.code() && spec.components & Components::COOKIE == 0
 }
 
@@ -859,7 +912,22 @@ pub fn render_light(ctx: &Context, cache: &GpuCache, light: &GpuLight, out: &Buf
 /// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline_of`]).
 pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
     // Both variants of each: the fused one serves the edit path of a single hot light.
-    warm_specs(ctx, lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect())
+    let (shaders, builtin): (Vec<&Light>, Vec<&Light>) = lights.iter().partition(|l| l.shader.is_some());
+    let mut new = warm_specs(ctx, builtin.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect())?;
+    for l in shaders {
+        let kernel = l.shader.as_ref().expect("a shader light").kernel.kernel();
+        let spec = LightSpec::of(l);
+        new += warm_pipelines(ctx, kernel, [spec, LightSpec { fuse: 1, ..spec }].into())?;
+    }
+    Ok(new)
+}
+
+/// The kernel `light` renders with: its shader's, or the light kernel.
+pub fn kernel_of(light: &Light) -> &Kernel {
+    match &light.shader {
+        Some(s) => s.kernel.kernel(),
+        None => light_kernel(),
+    }
 }
 
 /// Whether the batch pipeline of `spec` ([`LightBatch`]) is compiled.
@@ -890,7 +958,9 @@ pub enum Variant {
 /// Whether `light`'s own pipelines for the variants a live edit uses (plain and fused, and
 /// reduced with `reduced`) were created (and, by [`warm`], compiled) already.
 pub fn is_warm(ctx: &Context, light: &Light, reduced: bool) -> bool {
-    LightSpec::of(light).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(light_kernel(), s))
+    // A shader light has no reduced variant.
+    let n = if reduced && light.shader.is_none() { 3 } else { 2 };
+    LightSpec::of(light).variants().iter().take(n).all(|s| ctx.has_pipeline(kernel_of(light), s))
 }
 
 /// Whether the general kernel of `kind` is compiled for those variants ([`warm_general`]).
@@ -908,14 +978,18 @@ pub fn warm_general(ctx: &Context, kinds: &[LightType], reduced: bool) -> Result
 /// scheduler with a frame budget warms these too, so that the first reduced frame of a drag
 /// does not pay lavapipe's JIT.
 pub fn warm_reduced(ctx: &Context, lights: &[&Light]) -> Result<usize> {
-    warm_specs(ctx, lights.iter().map(|l| LightSpec { reduced: 1, ..LightSpec::of(l) }).collect())
+    warm_specs(ctx, lights.iter().filter(|l| l.shader.is_none()).map(|l| LightSpec { reduced: 1, ..LightSpec::of(l) }).collect())
 }
 
 fn warm_specs(ctx: &Context, specs: BTreeSet<LightSpec>) -> Result<usize> {
+    warm_pipelines(ctx, light_kernel(), specs)
+}
+
+fn warm_pipelines(ctx: &Context, kernel: &Kernel, specs: BTreeSet<LightSpec>) -> Result<usize> {
     let mut new = Vec::new();
     for spec in specs {
         let before = ctx.cached_pipelines();
-        let pipeline = light_pipeline(ctx, spec)?;
+        let pipeline = ctx.pipeline(kernel, &spec)?;
         // Another thread creating a pipeline at the same time can only make this over-count
         // (an extra tiny dispatch), never miss a new pipeline.
         if ctx.cached_pipelines() > before {

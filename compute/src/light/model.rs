@@ -4,6 +4,11 @@
 //! A component is present (`Some`, or a non-empty list) exactly when the rig switched it on;
 //! [`Light::components`] turns that into the specialization mask the kernel is compiled with.
 
+use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use crate::shader::{ParamValue, ShaderDecl, ShaderKernel};
+
 /// Light types (docs/lights.md, "Types").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum LightType {
@@ -12,6 +17,9 @@ pub enum LightType {
     Distant,
     Rect,
     Dome,
+    /// A light shader the studio wrote (docs/light-shaders.md): its contribution is the shader's
+    /// `light()` function; [`Light::shader`] holds it.
+    Shader,
 }
 
 impl LightType {
@@ -22,6 +30,7 @@ impl LightType {
             LightType::Distant => "distant",
             LightType::Rect => "rect",
             LightType::Dome => "dome",
+            LightType::Shader => "shader",
         }
     }
 
@@ -33,6 +42,8 @@ impl LightType {
             LightType::Distant => 2,
             LightType::Rect => 3,
             LightType::Dome => 4,
+            // The light kernel never sees it: a shader light has a kernel of its own.
+            LightType::Shader => 5,
         }
     }
 }
@@ -286,6 +297,37 @@ pub enum Linking {
     Exclude(Vec<u32>),
 }
 
+/// A shader light's shader (docs/light-shaders.md): the compiled file and the values the rig
+/// gives its parameters.
+#[derive(Debug, Clone)]
+pub struct LightShader {
+    /// The shader file as the rig file writes it (`"shader": "lights/ring.glsl"`).
+    pub source: String,
+    pub kernel: Arc<ShaderKernel>,
+    /// The parameters the rig sets, by name, each checked against the declaration
+    /// ([`ShaderDecl::check`]); the others are at their defaults.
+    pub values: BTreeMap<String, ParamValue>,
+}
+
+impl LightShader {
+    /// The shader's parameter block ([`ShaderDecl::values`]).
+    pub fn block(&self) -> Result<Vec<[f32; 4]>, String> {
+        self.kernel.decl.values(&self.values)
+    }
+
+    pub fn decl(&self) -> &ShaderDecl {
+        &self.kernel.decl
+    }
+}
+
+/// Two shader lights are the same when their files read the same, compiled from the same text, with
+/// the same values.
+impl PartialEq for LightShader {
+    fn eq(&self, other: &Self) -> bool {
+        self.source == other.source && self.kernel.decl == other.kernel.decl && self.values == other.values
+    }
+}
+
 /// One light of a rig.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Light {
@@ -320,6 +362,8 @@ pub struct Light {
     pub area_size: [f32; 2],
     /// Dome lights: the environment.
     pub environment: Option<Image>,
+    /// Shader lights: the shader and its parameters.
+    pub shader: Option<LightShader>,
 }
 
 impl Light {
@@ -350,6 +394,7 @@ impl Light {
             link_names: Vec::new(),
             area_size: [1.0, 1.0],
             environment: None,
+            shader: None,
         }
     }
 

@@ -25,6 +25,8 @@ pub fn allowed_components(kind: LightType) -> u32 {
             LightType::Distant => C::ALL & !C::FALLOFF,
             LightType::Rect => C::ZRANGE | C::FALLOFF | C::BLOCKERS | C::SHADOW,
             LightType::Dome => 0,
+            // Everything else is the shader's: it reads the mask with `shadow(s)`.
+            LightType::Shader => C::SHADOW,
         }
 }
 

@@ -161,6 +161,9 @@ fn shade_slot(s: &Setup, cache: &CacheData, i: usize, shadow_mask: Option<&[f32]
         LightType::Dome => shade_dome(s, &px),
         LightType::Rect => shade_rect(s, &px, m),
         LightType::Spot | LightType::Omni | LightType::Distant => shade_point(s, &px, m),
+        // The CPU reference has no GLSL interpreter: a shader light is rendered by its kernel only
+        // (compute/tests/light_shaders.rs checks the examples against CPU evaluations of their own).
+        LightType::Shader => Vec3::ZERO,
     };
     // The frame is premultiplied by coverage (the slot's weight).
     a * rgb

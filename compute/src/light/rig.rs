@@ -28,6 +28,7 @@ mod write;
 
 use std::collections::HashMap;
 use std::path::Path;
+use std::sync::Arc;
 
 pub use delta::{apply_delta, DeltaValue};
 pub use docs::{doc_tables, update_doc_tables};
@@ -40,6 +41,40 @@ use self::fields::{record, Fields, Problems};
 use self::json::{Pos, Value};
 use self::shadow::SharedShadow;
 use crate::light::model::{Image, Light, LightGroup, Rig};
+use crate::shader::ShaderKernel;
+
+/// What a rig's fields point at, loaded by the caller: images (`cookie`, `environment`) and
+/// light shaders (`shader`, compiled: compute stays free of the compiler). Any
+/// `Fn(&Path) -> Result<Image, String>` is an `Assets` that loads images and refuses shaders.
+pub trait Assets {
+    fn image(&self, path: &Path) -> Result<Image, String>;
+
+    fn shader(&self, path: &Path) -> Result<Arc<ShaderKernel>, String> {
+        Err(format!("light shaders are not loaded here ({})", path.display()))
+    }
+}
+
+impl<F: Fn(&Path) -> Result<Image, String>> Assets for F {
+    fn image(&self, path: &Path) -> Result<Image, String> {
+        self(path)
+    }
+}
+
+/// `inner` with relative paths taken from `folder` (a rig file's).
+struct Relative<'a> {
+    folder: &'a Path,
+    inner: &'a dyn Assets,
+}
+
+impl Assets for Relative<'_> {
+    fn image(&self, path: &Path) -> Result<Image, String> {
+        self.inner.image(&self.folder.join(path))
+    }
+
+    fn shader(&self, path: &Path) -> Result<Arc<ShaderKernel>, String> {
+        self.inner.shader(&self.folder.join(path))
+    }
+}
 
 /// The rig file format version this reader understands (`"relit_rig": 1`).
 pub const RIG_VERSION: u32 = 1;
@@ -50,7 +85,7 @@ pub const RIG_VERSION: u32 = 1;
 /// the file writes it (`cookie`, dome `environment`) and returns the image or a message; the
 /// loaded image's `source` is then set to that path (so [`rig_to_json`] writes it back).
 /// [`load_rig`] resolves the paths against the rig file's folder.
-pub fn parse_rig(text: &str, source: &str, load_image: &dyn Fn(&Path) -> Result<Image, String>) -> Result<Rig, RigError> {
+pub fn parse_rig(text: &str, source: &str, load_image: &dyn Assets) -> Result<Rig, RigError> {
     let root = json::parse(text).map_err(|e| RigError::Syntax {
         file: source.to_string(),
         line: e.pos.line,
@@ -67,30 +102,20 @@ pub fn parse_rig(text: &str, source: &str, load_image: &dyn Fn(&Path) -> Result<
 
 /// Reads and parses a rig file. Relative image paths in it are relative to the file's folder;
 /// messages name the file as `path` displays.
-pub fn load_rig(path: &Path, load_image: &dyn Fn(&Path) -> Result<Image, String>) -> Result<Rig, RigError> {
+pub fn load_rig(path: &Path, load_image: &dyn Assets) -> Result<Rig, RigError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| RigError::Read { file: file.clone(), message: e.to_string() })?;
     let text = String::from_utf8(bytes).map_err(|e| RigError::Read {
         file: file.clone(),
         message: format!("not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
     })?;
+    // Path::join keeps an absolute path as it is.
     let folder = path.parent().unwrap_or(Path::new(""));
-    let resolve = |image: &Path| {
-        if image.is_relative() {
-            load_image(&folder.join(image))
-        } else {
-            load_image(image)
-        }
-    };
-    parse_rig(&text, &file, &resolve)
+    parse_rig(&text, &file, &Relative { folder, inner: load_image })
 }
 
 /// The top level: `{"relit_rig": 1, "lights": [...], "light_groups": {...}}`.
-fn read_rig(
-    root: &json::Node,
-    load_image: &dyn Fn(&Path) -> Result<Image, String>,
-    problems: &mut Problems,
-) -> (Vec<Light>, Vec<LightGroup>) {
+fn read_rig(root: &json::Node, load_image: &dyn Assets, problems: &mut Problems) -> (Vec<Light>, Vec<LightGroup>) {
     let Value::Object(members) = &root.value else {
         let reason = format!("expected an object {{\"relit_rig\": 1, \"lights\": [...]}}, found {}", root.value.kind());
         record(problems, None, None, root.pos, reason);

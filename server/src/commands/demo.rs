@@ -50,7 +50,7 @@ pub fn run(args: Args) -> CliResult {
     }
 
     // Relight: the whole rig once, then a drag of the key light, one edit per frame.
-    let rig = relit_compute::light::rig::parse_rig(DEMO_RIG, "examples/rigs/demo.json", &crate::scene_data::load_image)
+    let rig = relit_compute::light::rig::parse_rig(DEMO_RIG, "examples/rigs/demo.json", &relit_server::images::Files::as_given())
         .map_err(|e| CliError::failure(format!("built-in demo rig: {e}")))?;
     let data = crate::scene_data::cache_data(&cache)?;
     let ctx = Context::from_env()?;

@@ -321,14 +321,7 @@ impl Jobs {
         let rig = AnimatedRig::parse(&text).map_err(|e| JobError::Rig(format!("rig {}: {e}", spec.rig)))?;
         // Every frame's rig must read: a job refused now beats one failing at frame 90. The
         // images it loads are inputs too.
-        let images = image_loader(root.clone());
-        let loaded = Mutex::new(BTreeSet::new());
-        let load = |p: &Path| {
-            if let Ok(c) = resolve(root, &p.to_string_lossy()) {
-                loaded.lock().unwrap_or_else(|e| e.into_inner()).insert(c);
-            }
-            images(p)
-        };
+        let load = Recorded { root, files: image_loader(root.clone()), loaded: Mutex::new(BTreeSet::new()) };
         for &f in &frames {
             let source = format!("rig {} at frame {f}", spec.rig);
             relit_compute::light::rig::parse_rig(&rig.json_at(f as f64), &source, &load).map_err(|e| JobError::Rig(e.to_string()))?;
@@ -337,8 +330,8 @@ impl Jobs {
             }
         }
         let mut reads = named_inputs(root, &spec, &frames);
-        for image in loaded.into_inner().unwrap_or_else(|e| e.into_inner()) {
-            reads.entry(image).or_insert("rig's image");
+        for (file, what) in load.loaded.into_inner().unwrap_or_else(|e| e.into_inner()) {
+            reads.entry(file).or_insert(what);
         }
         if let Some(m) = mapping.filter(|m| Path::new(m).is_absolute()) {
             reads.insert(PathBuf::from(m), "mapping");
@@ -461,5 +454,32 @@ mod tests {
         assert_eq!(a.idle_for(), Some(Duration::ZERO));
         drop(busy);
         assert!(a.idle_for().unwrap() < Duration::from_millis(5));
+    }
+}
+
+/// The rig's files under the root, each loaded file recorded (a job's inputs).
+struct Recorded<'a> {
+    root: &'a Path,
+    files: crate::sequence::chunk::ImageLoader,
+    loaded: Mutex<BTreeSet<(PathBuf, &'static str)>>,
+}
+
+impl Recorded<'_> {
+    fn record(&self, p: &Path, what: &'static str) {
+        if let Ok(c) = resolve(self.root, &p.to_string_lossy()) {
+            self.loaded.lock().unwrap_or_else(|e| e.into_inner()).insert((c, what));
+        }
+    }
+}
+
+impl relit_compute::light::rig::Assets for Recorded<'_> {
+    fn image(&self, p: &Path) -> std::result::Result<relit_compute::light::model::Image, String> {
+        self.record(p, "rig's image");
+        self.files.image(p)
+    }
+
+    fn shader(&self, p: &Path) -> std::result::Result<std::sync::Arc<relit_compute::shader::ShaderKernel>, String> {
+        self.record(p, "rig's light shader");
+        self.files.shader(p)
     }
 }

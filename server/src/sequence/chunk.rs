@@ -10,7 +10,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use relit_compute::light::model::Image;
 use relit_compute::light::Rig;
 use relit_compute::scheduler::Scheduler;
 use relit_compute::Context;
@@ -33,8 +32,9 @@ pub struct Split {
     pub output: f64,
 }
 
-/// Loads a rig's images (cookies, environments), resolving their paths as the caller allows.
-pub type ImageLoader = Arc<dyn Fn(&Path) -> std::result::Result<Image, String> + Send + Sync>;
+/// Loads a rig's images (cookies, environments) and light shaders, resolving their paths as the
+/// caller allows ([`crate::images::Files`]).
+pub type ImageLoader = Arc<dyn relit_compute::light::rig::Assets + Send + Sync>;
 
 /// What a chunk renders.
 pub struct ChunkSpec {
@@ -101,8 +101,7 @@ impl Chunk {
     pub fn rig_at(&self, f: i64) -> Result<Rig> {
         let source = if self.spec.rig.is_animated() { format!("{} at frame {f}", self.spec.rig_name) } else { self.spec.rig_name.clone() };
         let images = self.spec.images.clone();
-        relit_compute::light::rig::parse_rig(&self.spec.rig.json_at(f as f64), &source, &move |p: &Path| images(p))
-            .map_err(|e| Error::Rig(e.to_string()))
+        relit_compute::light::rig::parse_rig(&self.spec.rig.json_at(f as f64), &source, &*images).map_err(|e| Error::Rig(e.to_string()))
     }
 
     /// Renders the next frame of the spec, which must be `f`, and settles it.

@@ -3,10 +3,8 @@
 //! on the model and checks the result as a rig file's light is (light, field and reason in every
 //! refusal; docs/rig.md, "Deltas").
 use std::collections::HashMap;
-use std::path::Path;
 
-use relit_compute::light::model::Image;
-use relit_compute::light::rig::{apply_delta, check_shared_shadows_of, parse_rig, DeltaValue};
+use relit_compute::light::rig::{apply_delta, check_shared_shadows_of, parse_rig, Assets, DeltaValue};
 use relit_compute::light::Light;
 use relit_proto::pb::{value::Kind, Value};
 
@@ -27,7 +25,7 @@ pub fn apply(
     light: &Light,
     fields: &HashMap<String, Value>,
     rig: Option<(&[Light], usize)>,
-    load_image: &dyn Fn(&Path) -> Result<Image, String>,
+    load_image: &dyn Assets,
 ) -> Result<Light, String> {
     // Sorted, so that several problems come back in a stable order.
     let mut names: Vec<&String> = fields.keys().collect();
@@ -68,7 +66,7 @@ pub fn apply(
 
 /// One light object of the rig format (AddLight), validated as a rig file's light is.
 /// `shadowfrom` may name only lights of the same object, since it is read alone.
-pub fn parse_light(light_json: &str, load_image: &dyn Fn(&Path) -> Result<Image, String>) -> Result<Light, String> {
+pub fn parse_light(light_json: &str, load_image: &dyn Assets) -> Result<Light, String> {
     let light: serde_json::Value = serde_json::from_str(light_json).map_err(|e| format!("AddLight: not JSON: {e}"))?;
     if !light.is_object() {
         return Err("AddLight: expected one light object of the rig format (docs/rig.md)".into());
@@ -81,8 +79,10 @@ pub fn parse_light(light_json: &str, load_image: &dyn Fn(&Path) -> Result<Image,
 #[cfg(test)]
 mod tests {
     use super::*;
+    use relit_compute::light::model::Image;
     use relit_compute::light::LightType;
     use relit_proto::pb;
+    use std::path::Path;
 
     fn no_images(p: &Path) -> Result<Image, String> {
         Err(format!("no images here ({})", p.display()))

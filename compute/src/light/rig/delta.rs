@@ -9,15 +9,14 @@
 //! every field the light has. The light's images are passed on as they are (not loaded again);
 //! a new `cookie` or `environment` path loads through `load_image`.
 
-use std::path::Path;
-
 use super::error::{LightRef, RigError};
 use super::fields::{closest, record, Fields, Problems, Raw};
 use super::json::{self, Node, Number, Pos, Value};
 use super::light::read_light;
 use super::schema::{self, Group, FIELDS, FIELD_NAMES};
 use super::shadow;
-use crate::light::model::{Image, Light};
+use crate::light::model::Light;
+use crate::shader::ParamValue;
 
 /// A delta field's new value. The variants are what the service's protocol carries
 /// (proto/relit.proto, `Value`); each is checked as the same JSON value in a rig file would be.
@@ -54,7 +53,7 @@ pub fn apply_delta(
     light: &Light,
     fields: &[(String, DeltaValue)],
     source: &str,
-    load_image: &dyn Fn(&Path) -> Result<Image, String>,
+    load_image: &dyn super::Assets,
 ) -> Result<Light, RigError> {
     let label = LightRef { index: 0, name: (!light.name.is_empty()).then(|| light.name.clone()), show_index: false };
     // A delta has no text: its problems have no position.
@@ -63,7 +62,29 @@ pub fn apply_delta(
 
     let mut set: Vec<(&'static str, Node)> = Vec::new();
     let mut cleared: Vec<&'static str> = Vec::new();
+    // `params.NAME`: one parameter of a shader light (Clear: back to the shader's default).
+    let mut params: Vec<(&str, Option<Node>)> = Vec::new();
     for (key, value) in fields {
+        if let Some(name) = key.strip_prefix("params.") {
+            if params.iter().any(|(n, _)| *n == name) {
+                record(&mut problems, Some(&label), Some(quoted_name(key)), at, "given twice in the delta".to_string());
+                continue;
+            }
+            let node = match value {
+                DeltaValue::Clear => None,
+                DeltaValue::Json(text) => match json::parse(text) {
+                    Ok(node) => Some(placed(node, at)),
+                    Err(e) => {
+                        let reason = format!("not JSON: {} (line {}, column {} of the value)", e.message, e.pos.line, e.pos.column);
+                        record(&mut problems, Some(&label), Some(quoted_name(key)), at, reason);
+                        continue;
+                    }
+                },
+                v => Some(node_of(v, at)),
+            };
+            params.push((name, node));
+            continue;
+        }
         let Some(field) = schema::field_named(key) else {
             if problems.is_full() {
                 problems.count_dropped();
@@ -114,6 +135,29 @@ pub fn apply_delta(
         }
     }
 
+    // The parameters named one by one are laid over the whole `params` (the delta's, else the
+    // light's), and the result is read as a rig file's `params` is.
+    let params_node = (!params.is_empty()).then(|| {
+        let mut members: Vec<json::Member> = match values.iter().find(|(k, _)| *k == "params").map(|(_, r)| r) {
+            Some(Raw::Json(Node { value: Value::Object(m), .. })) => m.clone(),
+            Some(Raw::Model(schema::Val::Params(current))) => {
+                current.iter().map(|(k, v)| json::Member { key: k.clone(), key_pos: at, value: param_node(*v, at) }).collect()
+            }
+            _ => Vec::new(),
+        };
+        for (name, node) in &params {
+            members.retain(|m| m.key != *name);
+            if let Some(node) = node {
+                members.push(json::Member { key: name.to_string(), key_pos: at, value: node.clone() });
+            }
+        }
+        Node { value: Value::Object(members), pos: at }
+    });
+    if let Some(node) = &params_node {
+        values.retain(|(k, _)| *k != "params");
+        values.push(("params", Raw::Json(node)));
+    }
+
     let mut f = Fields::from_values(values, cleared, Some(label.clone()), at, &mut problems);
     let result = read_light(&mut f, load_image);
     if result.shadow.as_ref().is_some_and(|s| s.from.as_deref() == Some(result.name.as_str())) {
@@ -123,6 +167,19 @@ pub fn apply_delta(
     match problems.into_error(source) {
         None => Ok(result),
         Some(e) => Err(e),
+    }
+}
+
+/// A shader parameter's value as the JSON value a rig file would hold.
+fn param_node(v: ParamValue, pos: Pos) -> Node {
+    let number = |x: f64, text: String| Node { value: Value::Number(Number { text, value: x }), pos };
+    match v {
+        ParamValue::Float(x) => number(x as f64, format!("{:?}", x as f64)),
+        ParamValue::Int(i) => number(i as f64, i.to_string()),
+        ParamValue::Bool(b) => Node { value: Value::Bool(b), pos },
+        ParamValue::Vec3(xs) => {
+            Node { value: Value::Array(xs.iter().map(|&x| number(x as f64, format!("{:?}", x as f64))).collect()), pos }
+        }
     }
 }
 

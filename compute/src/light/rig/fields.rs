@@ -217,6 +217,16 @@ impl<'a, 'p> Fields<'a, 'p> {
         record(self.problems, self.light.as_ref(), field, pos, reason);
     }
 
+    /// Records a problem with a part of a field (`params.radius`) at `pos`.
+    pub fn problem_at(&mut self, field: &str, pos: Pos, reason: String) {
+        if self.problems.is_full() {
+            self.problems.count_dropped();
+            return;
+        }
+        let field = Some(format!("{}{field}", self.prefix));
+        record(self.problems, self.light.as_ref(), field, pos, reason);
+    }
+
     /// Records that a required field is missing, unless a misspelling of it was reported; a
     /// delta that cleared it is told it cannot.
     pub fn missing(&mut self, key: &str, why: &str) {
@@ -250,7 +260,7 @@ impl<'a, 'p> Fields<'a, 'p> {
                 self.links(key).good().map(|(ids, names)| Val::Links(std::borrow::Cow::Owned(ids), std::borrow::Cow::Owned(names)))
             }
             Kind::Degrees => self.angle(key, range).good().map(Val::Angle),
-            Kind::Image | Kind::Blockers => None,
+            Kind::Image | Kind::Blockers | Kind::Shader | Kind::Params => None,
         }
     }
 

@@ -2,18 +2,20 @@
 //! docs/lights.md (ranges, which components each type takes, a usable light space). The plain
 //! fields are read as the table says (`schema::FIELDS`); this file has the rules across fields.
 
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use super::error::LightRef;
 use super::fields::{record, Fields, Got, Problems, Raw};
-use super::json::{Node, Value};
+use super::json::{Node, Pos, Value};
 use super::schema::{
     self, article, takes, Range, Val, BLOCKER_DEFAULT, BLOCKER_FIELDS, BLOCKER_FIELD_NAMES, FIELDS, FIELD_NAMES, TYPE_NAMES,
 };
 use super::shadow;
-use crate::light::model::{Blocker, Image, Light, LightType, Linking};
+use crate::light::model::{Blocker, Image, Light, LightShader, LightType, Linking};
+use crate::shader::ParamValue;
 
-pub(super) type LoadImage<'l> = &'l dyn Fn(&Path) -> Result<Image, String>;
+pub(super) type LoadImage<'l> = &'l dyn super::Assets;
 
 /// Lengths below this (world units) count as zero: a direction from them would be noise.
 const EPS_LENGTH: f64 = 1e-6;
@@ -119,7 +121,97 @@ pub(super) fn read_light(f: &mut Fields<'_, '_>, load_image: LoadImage<'_>) -> L
     if kind == Some(LightType::Dome) || f.has("environment") || f.has("environment_color") {
         light.environment = read_environment(f, load_image);
     }
+    if kind == Some(LightType::Shader) {
+        light.shader = read_shader(f, load_image);
+    }
     light
+}
+
+/// A shader light's `shader` (loaded and compiled by the caller's loader; a delta's unchanged
+/// shader is the light's) and `params`, each value checked against the shader's declaration.
+fn read_shader(f: &mut Fields<'_, '_>, assets: LoadImage<'_>) -> Option<LightShader> {
+    let mut shader = match f.raw("shader") {
+        Some(Raw::Model(Val::Shader(s))) => s.clone().into_owned(),
+        None => {
+            f.missing("shader", "a shader light names its light shader file (docs/light-shaders.md)");
+            return None;
+        }
+        Some(_) => {
+            let path = f.string("shader").good()?;
+            if path.is_empty() {
+                f.problem("shader", "is empty (expected a light shader file path)".to_string());
+                return None;
+            }
+            match assets.shader(Path::new(path)) {
+                Ok(kernel) => LightShader { source: path.to_string(), kernel, values: BTreeMap::new() },
+                Err(message) => {
+                    f.problem("shader", format!("cannot load light shader \"{path}\": {message}"));
+                    return None;
+                }
+            }
+        }
+    };
+    let given: Vec<(String, Option<ParamValue>, Pos)> = match f.raw("params") {
+        None => Vec::new(),
+        Some(Raw::Model(Val::Params(values))) => values.iter().map(|(k, v)| (k.clone(), Some(*v), f.pos_of("params"))).collect(),
+        Some(Raw::Model(_)) => Vec::new(),
+        Some(Raw::Json(node)) => match &node.value {
+            Value::Object(members) => members.iter().map(|m| (m.key.clone(), param_value(&m.value), m.value.pos)).collect(),
+            other => {
+                let reason = format!("expected an object of parameter values by name, found {}", other.kind());
+                f.problem("params", reason);
+                return None;
+            }
+        },
+    };
+    shader.values.clear();
+    let mut ok = true;
+    for (name, value, pos) in given {
+        let field = format!("params.{name}");
+        let checked = match value {
+            None => Err(format!("{}: parameter {name}: expected a number, true / false or [x, y, z]", shader.decl().file)),
+            Some(_) if shader.values.contains_key(&name) => Err("given twice".to_string()),
+            Some(v) => shader.decl().check(&name, v),
+        };
+        match checked {
+            Ok(v) => {
+                shader.values.insert(name, v);
+            }
+            Err(reason) => {
+                f.problem_at(&field, pos, reason);
+                ok = false;
+            }
+        }
+    }
+    ok.then_some(shader)
+}
+
+/// A parameter value as JSON gives it: a whole number is an int (taken as a float where one is
+/// declared), other numbers floats, true / false, three numbers a vec3 (NaN and infinities
+/// stay, for the declaration's check to refuse by name).
+fn param_value(node: &Node) -> Option<ParamValue> {
+    let number = |n: &super::json::Number| -> ParamValue {
+        let v = n.value;
+        let whole = v.is_finite() && v.fract() == 0.0 && v.abs() <= i32::MAX as f64 && !n.text.contains(['.', 'e', 'E']);
+        if whole {
+            ParamValue::Int(v as i32)
+        } else {
+            ParamValue::Float(v as f32)
+        }
+    };
+    match &node.value {
+        Value::Number(n) => Some(number(n)),
+        Value::Bool(b) => Some(ParamValue::Bool(*b)),
+        Value::Array(items) if items.len() == 3 => {
+            let mut v = [0.0f32; 3];
+            for (x, item) in v.iter_mut().zip(items) {
+                let Value::Number(n) = &item.value else { return None };
+                *x = n.value as f32;
+            }
+            Some(ParamValue::Vec3(v))
+        }
+        _ => None,
+    }
 }
 
 /// Reports (and drops) every field the light's type does not take: a component's fields where
@@ -328,7 +420,7 @@ fn read_image(f: &mut Fields<'_, '_>, key: &str, load_image: LoadImage<'_>) -> O
         f.problem(key, "is empty (expected an image file path)".to_string());
         return None;
     }
-    match load_image(Path::new(path)) {
+    match load_image.image(Path::new(path)) {
         Ok(mut image) => {
             let pixels = image.width as usize * image.height as usize;
             if pixels == 0 || image.rgb.len() != pixels * 3 {

@@ -14,14 +14,20 @@
 use std::borrow::Cow;
 use std::sync::LazyLock;
 
+use std::collections::BTreeMap;
+
 use crate::light::model::{
-    BarnDoors, Blocker, Falloff, Image, Light, LightType, Linking, Noise, Shadow, ShadowMode, Shape, WhileMoving, ZRange,
+    BarnDoors, Blocker, Falloff, Image, Light, LightShader, LightType, Linking, Noise, Shadow, ShadowMode, Shape, WhileMoving, ZRange,
 };
+use crate::shader::ParamValue;
 
 use LightType::{Distant, Dome, Omni, Rect, Spot};
 
 /// Every light type, in the order docs/rig.md lists them.
-pub const TYPES: [LightType; 5] = [Spot, Omni, Distant, Rect, Dome];
+pub const TYPES: [LightType; 6] = [Spot, Omni, Distant, Rect, Dome, LightType::Shader];
+
+/// The types whose shading is relit's own (every type but `shader`).
+const BUILT_IN: &[LightType] = &[Spot, Omni, Distant, Rect, Dome];
 
 /// The groups a light's fields belong to: the base parameters (with the type-specific `size`
 /// of a rect and `environment` of a dome) and each component.
@@ -71,9 +77,12 @@ impl Group {
     /// docs/lights.md, "Types": the components each light type takes.
     pub fn allowed_on(self, kind: LightType) -> bool {
         match self {
-            Group::Base | Group::Linking => true,
+            Group::Base => true,
+            // A shader light's shading is its shader's; relit traces its shadow mask.
+            Group::Linking => kind != LightType::Shader,
             Group::Shape | Group::BarnDoors | Group::Cookie => matches!(kind, Spot | Distant),
-            Group::ZRange | Group::Blockers | Group::Shadow => kind != Dome,
+            Group::ZRange | Group::Blockers => !matches!(kind, Dome | LightType::Shader),
+            Group::Shadow => kind != Dome,
             Group::Falloff => matches!(kind, Spot | Omni | Rect),
             Group::Noise => matches!(kind, Spot | Omni | Distant),
         }
@@ -100,6 +109,7 @@ pub(super) fn takes(kind: LightType) -> &'static str {
         Distant => "every component but falloff",
         Rect => "colour, z range, falloff, blockers, shadow, contribution, linking, size",
         Dome => "colour, contribution, linking, environment",
+        LightType::Shader => "colour, shadow, its shader and the shader's parameters",
     }
 }
 
@@ -169,6 +179,10 @@ pub enum Kind {
     Degrees,
     /// An array of blocker objects ([`BLOCKER_FIELDS`]).
     Blockers,
+    /// A light shader file path, loaded and compiled by the caller's loader.
+    Shader,
+    /// An object of a light shader's parameter values by name.
+    Params,
 }
 
 impl Kind {
@@ -189,6 +203,8 @@ impl Kind {
             Kind::Image => "string (image file)".into(),
             Kind::Degrees => "degrees".into(),
             Kind::Blockers => "array of blocker objects".into(),
+            Kind::Shader => "string (light shader file)".into(),
+            Kind::Params => "object: parameter name -> value".into(),
         }
     }
 }
@@ -211,6 +227,10 @@ pub enum Val<'a> {
     /// Radians (a `Degrees` field).
     Angle(f32),
     Blockers(Cow<'a, [Blocker]>),
+    /// A shader light's shader with its values.
+    Shader(Cow<'a, LightShader>),
+    /// A shader light's parameter values by name.
+    Params(Cow<'a, BTreeMap<String, ParamValue>>),
 }
 
 // The accessors fall back to a neutral value on a mismatch instead of panicking: the reader
@@ -413,7 +433,7 @@ fn shadow(l: &mut Light) -> &mut Shadow {
 }
 
 /// The names of `light type`, for `type`.
-pub const TYPE_NAMES: &[&str] = &["spot", "omni", "distant", "rect", "dome"];
+pub const TYPE_NAMES: &[&str] = &["spot", "omni", "distant", "rect", "dome", "shader"];
 const MODE_NAMES: &[&str] = &["raytrace", "map"];
 const WHILE_MOVING_NAMES: &[&str] = &["last", "none"];
 
@@ -521,11 +541,13 @@ pub static FIELDS: &[Field] = &[
     field("exposure", G::Base, K::Number, 2, |l| Some(Val::Number(l.exposure)), Some(|l, v| l.exposure = v.num()))
         .shown_as("number (stops)")
         .doc("the colour is scaled by 2^exposure"),
-    field("diffuse", G::Base, K::Number, 3, |l| Some(Val::Number(l.diffuse)), Some(|l, v| l.diffuse = v.num()))
+    field("diffuse", G::Base, K::Number, 3, |l| (l.kind != LightType::Shader).then_some(Val::Number(l.diffuse)), Some(|l, v| l.diffuse = v.num()))
         .range(R::NonNegative)
+        .only(BUILT_IN, not_for_plain)
         .doc("0 makes a nondiffuse light"),
-    field("specular", G::Base, K::Number, 3, |l| Some(Val::Number(l.specular)), Some(|l, v| l.specular = v.num()))
+    field("specular", G::Base, K::Number, 3, |l| (l.kind != LightType::Shader).then_some(Val::Number(l.specular)), Some(|l, v| l.specular = v.num()))
         .range(R::NonNegative)
+        .only(BUILT_IN, not_for_plain)
         .doc("0 makes a nonspecular light"),
     field("mute", G::Base, K::Flag, 3, |l| Some(Val::Flag(l.mute)), Some(|l, v| l.mute = v.flag()))
         .doc("the light contributes nothing"),
@@ -546,6 +568,14 @@ pub static FIELDS: &[Field] = &[
         .only(&[Dome], not_for_plain)
         .default("none")
         .doc("instead of `environment`: a constant environment"),
+    field("shader", G::Base, K::Shader, 5, |l| l.shader.as_ref().map(|s| Val::Shader(Cow::Borrowed(s))), None)
+        .only(&[LightType::Shader], not_for_plain)
+        .default("required for `shader`")
+        .doc("the light shader file (docs/light-shaders.md); in the service, a path under its root"),
+    field("params", G::Base, K::Params, 5, |l| l.shader.as_ref().filter(|s| !s.values.is_empty()).map(|s| Val::Params(Cow::Borrowed(&s.values))), None)
+        .only(&[LightType::Shader], not_for_plain)
+        .default("the shader's defaults")
+        .doc("values of the shader's parameters by name, each checked against its declaration (type, range, finite)"),
     // shape (Barzel 1997's superellipse)
     field("width", G::Shape, K::Number, 6, |l| l.shape.as_ref().map(|s| Val::Number(s.width)), Some(|l, v| shape(l).width = v.num()))
         .range(R::Positive)
@@ -625,16 +655,17 @@ pub static FIELDS: &[Field] = &[
     field("shadowcolor", G::Shadow, K::Vector3, 13, |l| l.shadow.as_ref().map(|s| Val::Vec3(s.shadowcolor)), Some(|l, v| shadow(l).shadowcolor = v.vec3()))
         .range(R::NonNegative)
         .shown_as("[r, g, b]")
-        .doc("the colour of fully shadowed areas (`mix(shadowcolor, 1, m)`)"),
+        .only(&[Spot, Omni, Distant, Rect], not_for_plain)
+        .doc("the colour of fully shadowed areas (`mix(shadowcolor, 1, m)`; a shader light's shader uses the mask as it likes)"),
     field("shadowwhilemoving", G::Shadow, K::Choice { what: "what to show while the light moves", names: WHILE_MOVING_NAMES }, 13, |l| l.shadow.as_ref().map(|s| Val::Text(s.while_moving.name())), Some(|l, v| shadow(l).while_moving = pick(WHILE_MOVING_NAMES, &[WhileMoving::Last, WhileMoving::None], &v)))
         .unless_default()
         .doc("what a moving light shows until its new shadow arrives: its last shadow (reported stale) or none (docs/shadows.md)"),
     field("shadowmode", G::Shadow, K::Choice { what: "shadow mode", names: MODE_NAMES }, 14, |l| l.shadow.as_ref().map(|s| Val::Text(s.mode.name())), Some(|l, v| shadow(l).mode = pick(MODE_NAMES, &[ShadowMode::RayTraced, ShadowMode::Map], &v)))
         .unless_default()
-        .doc("a ray-traced mask (Embree, from each cached position towards the light) or a shadow map (depth from the light, filtered lookups); `\"map\"`: spot, distant, omni"),
+        .doc("a ray-traced mask (Embree, from each cached position towards the light) or a shadow map (depth from the light, filtered lookups); `\"map\"`: spot, distant, omni, shader (as an omni's)"),
     field("shadowradius", G::Shadow, K::Number, 14, |l| l.shadow.as_ref().map(|s| Val::Number(s.radius)), Some(|l, v| shadow(l).radius = v.num()))
         .range(R::NonNegative)
-        .only(&[Spot, Omni], not_for_radius)
+        .only(&[Spot, Omni, LightType::Shader], not_for_radius)
         .unless_default()
         .doc("world units: a soft shadow from a sphere light of this radius around the light's position (or `shadoworigin`); 0 is hard"),
     field("shadowangle", G::Shadow, K::Degrees, 14, |l| l.shadow.as_ref().map(|s| Val::Angle(s.angle)), Some(|l, v| shadow(l).angle = v.num()))
@@ -646,7 +677,7 @@ pub static FIELDS: &[Field] = &[
         .unless_default()
         .doc("ray-traced samples per pixel of the converged soft shadow (refined progressively); a hard shadow traces one ray whatever this says"),
     field("shadoworigin", G::Shadow, K::Vector3, 14, |l| l.shadow.as_ref().and_then(|s| s.origin).map(Val::Vec3), Some(|l, v| shadow(l).origin = Some(v.vec3())))
-        .only(&[Spot, Omni, Rect], not_for_origin)
+        .only(&[Spot, Omni, Rect, LightType::Shader], not_for_origin)
         .default("none")
         .doc("a cheated shadow: shadow rays go to this world point instead of the light's position (a rect's area, and `shadowradius`'s sphere, are centred there); the light itself does not move"),
     field("shadowblur", G::Shadow, K::Number, 15, |l| l.shadow.as_ref().map(|s| Val::Number(s.blur)), Some(|l, v| shadow(l).blur = v.num()))

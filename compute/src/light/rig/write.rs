@@ -15,6 +15,7 @@ use std::fmt::Write as _;
 use super::fields::{angle_from_degrees, number_text as number};
 use super::schema::{Val, BLOCKER_FIELDS, FIELDS};
 use crate::light::model::{Blocker, Light, Rig};
+use crate::shader::ParamValue;
 
 /// The rig as a rig file (version 1), one light per block, lights in rig order.
 pub fn rig_to_json(rig: &Rig) -> String {
@@ -76,6 +77,21 @@ pub(super) fn value_text(v: &Val<'_>) -> String {
             let items: Vec<String> = blockers.iter().map(|b| format!("        {}", blocker(b))).collect();
             format!("[\n{}\n      ]", items.join(",\n"))
         }
+        Val::Shader(shader) => string(&shader.source),
+        Val::Params(values) => {
+            let items: Vec<String> = values.iter().map(|(name, v)| format!("{}: {}", string(name), param_text(*v))).collect();
+            format!("{{{}}}", items.join(", "))
+        }
+    }
+}
+
+/// A shader parameter's value as rig-file text (read back to the same bits).
+fn param_text(v: ParamValue) -> String {
+    match v {
+        ParamValue::Float(x) => number(x),
+        ParamValue::Vec3(x) => vector(&x),
+        ParamValue::Int(i) => i.to_string(),
+        ParamValue::Bool(b) => b.to_string(),
     }
 }
 

@@ -7,7 +7,7 @@ use relit_server::output::{write_frame, OutputKind, OutputOptions};
 
 use super::args::{output_kind, Args};
 use crate::exit::{CliError, CliResult};
-use crate::scene_data::{cache_data, load_image};
+use crate::scene_data::cache_data;
 
 pub fn run(args: Args) -> CliResult {
     if args.skip_existing {
@@ -28,7 +28,8 @@ pub fn run(args: Args) -> CliResult {
     let t0 = Instant::now();
     let engine_cache = relit_engine::Cache::read(&args.cache, args.mapping.as_deref())?;
     let cache = cache_data(&engine_cache)?;
-    let rig = relit_compute::light::rig::load_rig(&args.rig, &load_image).map_err(|e| CliError::input(e.to_string()))?;
+    let rig = relit_compute::light::rig::load_rig(&args.rig, &relit_server::images::Files::as_given())
+        .map_err(|e| CliError::input(e.to_string()))?;
     let ctx = Context::from_env()?;
     let t_setup = Instant::now();
     let mut scheduler = Scheduler::new(&ctx, &cache, &rig)?;

@@ -20,7 +20,6 @@ use relit_server::sequence::padding::FramePath;
 
 use super::args::{output_kind, Args};
 use crate::exit::{CliError, CliResult};
-use crate::scene_data::load_image;
 
 pub fn run(args: &Args, spec: &str) -> CliResult {
     let frames = parse_frames(spec).map_err(|e| CliError::usage(format!("--frames {spec}: {e}")))?;
@@ -76,7 +75,7 @@ pub fn run(args: &Args, spec: &str) -> CliResult {
         mapping: args.mapping.clone(),
         rig_name: rig_file,
         rig: animated,
-        images: Arc::new(move |image: &Path| if image.is_relative() { load_image(&folder.join(image)) } else { load_image(image) }),
+        images: Arc::new(relit_server::images::Files::beside(folder)),
         shadows: !args.no_shadows,
         shadow_geometry: args.shadow_geometry.clone(),
         shadow_root: None,
