@@ -27,6 +27,9 @@ const SAVE_EVERY: Duration = Duration::from_secs(2);
 #[derive(Clone, PartialEq, Eq, Hash)]
 struct Key {
     kernel: &'static str,
+    /// The module itself, by the address of its (static or interned: `Spirv::runtime`) words:
+    /// a light shader loaded again under the same name is another module.
+    module: (usize, usize),
     storage_buffers: u32,
     uniform_buffers: u32,
     push_constant_size: u32,
@@ -121,6 +124,7 @@ impl PipelineCache {
     fn key<S: SpecConstants>(kernel: &Kernel, constants: &S) -> Key {
         Key {
             kernel: kernel.name(),
+            module: (kernel.spirv.bytes.as_ptr() as usize, kernel.spirv.bytes.len()),
             storage_buffers: kernel.storage_buffers,
             uniform_buffers: kernel.uniform_buffers,
             push_constant_size: kernel.push_constant_size,

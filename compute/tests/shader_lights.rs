@@ -263,10 +263,10 @@ fn the_scheduler_renders_a_shader_light_with_its_kernels_bits_on_every_path() {
 fn a_looping_shader_light_fails_the_frame_until_it_is_replaced() {
     let ctx = common::context();
     let cache = ls::test_cache();
-    let looping = RIG
-        .replace("lights/tinted.glsl", "lights/looping.glsl")
-        .replace(r#", "params": {"tint": [0.2, 1, 0.5], "power": 1.5, "bands": 3}"#, "");
-    let bad = rig_with(&looping).unwrap();
+    // The file edited in place: the same name, another module (the pipeline cache keys
+    // pipelines by module, not by name).
+    let looping = RIG.replace(r#", "params": {"tint": [0.2, 1, 0.5], "power": 1.5, "bands": 3}"#, "");
+    let bad = parse_rig(&looping, "rig.json", &Files::new(&[("lights/tinted.glsl", LOOPING)])).unwrap();
     let good = rig_with(RIG).unwrap();
     let mut s = Scheduler::new(&ctx, &cache, &rig_with(RIG).unwrap()).unwrap();
     s.settle(&ctx).unwrap();
@@ -274,7 +274,7 @@ fn a_looping_shader_light_fails_the_frame_until_it_is_replaced() {
     for _ in 0..2 {
         match s.settle(&ctx) {
             Err(Error::ShaderLoopLimit { shader, limit }) => {
-                assert_eq!(shader, "lights/looping.glsl");
+                assert_eq!(shader, "lights/tinted.glsl");
                 assert_eq!(limit, relit_compute::shader::LOOP_LIMIT);
             }
             other => panic!("expected the loop limit, got {other:?}"),

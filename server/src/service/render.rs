@@ -57,6 +57,8 @@ pub enum Command {
     /// Boxed: a light is hundreds of bytes, and every `Wake` would carry its size.
     AddLight(Box<Light>, u64, Reply<()>),
     RemoveLight(usize, u64, Reply<()>),
+    /// Lights given a new shader (LoadShader): kept only if the frame then renders.
+    Replace(Vec<(usize, Light)>, u64, Reply<()>),
     Pick(u32, u32, Reply<pb::PickResult>),
     /// Starts (Some) or ends (None) pushing frames.
     Subscribe(Option<Subscription>),
@@ -260,6 +262,10 @@ impl State {
                 let r = self.structural(edit_id, |_, s| s.remove_light(index).map(|_| ()));
                 let _ = reply.send(r);
             }
+            Command::Replace(lights, edit_id, reply) => {
+                let r = self.replace(lights, edit_id);
+                let _ = reply.send(r);
+            }
             Command::Pick(x, y, reply) => {
                 let _ = reply.send(self.pick(x, y));
             }
@@ -301,6 +307,31 @@ impl State {
         let ctx = self.ctx.clone();
         let s = self.session()?;
         f(&ctx, s).map_err(|e| ServiceError::bad_rig(e.to_string()))?;
+        self.edit_seen = self.edit_seen.max(edit_id);
+        self.pushed_settled = false;
+        self.edited_at = Some(Instant::now());
+        Ok(())
+    }
+
+    /// Sets `lights` (after the edits queued before) and renders the frame; if it fails (a
+    /// shader whose loops were stopped), the lights are set back as they were and the error
+    /// says so: the session keeps its last working shader.
+    fn replace(&mut self, lights: Vec<(usize, Light)>, edit_id: u64) -> Result<()> {
+        self.take_edits()?;
+        let ctx = self.ctx.clone();
+        let s = self.session()?;
+        let mut old = Vec::with_capacity(lights.len());
+        for (i, light) in lights {
+            let before = s.scheduler().lights().nth(i).cloned().ok_or_else(|| ServiceError::internal(format!("no light {i}")))?;
+            s.set_light(&ctx, i, light).map_err(|e| ServiceError::bad_rig(e.to_string()))?;
+            old.push((i, before));
+        }
+        if let Err(e) = s.frame_with(&ctx, 0.0, PixelFormat::SRGB8, true) {
+            for (i, light) in old {
+                s.set_light(&ctx, i, light).map_err(|e| ServiceError::internal(format!("restoring the last working shader: {e}")))?;
+            }
+            return Err(ServiceError::bad_rig(format!("LoadShader: {e}; the lights keep their last working shader")));
+        }
         self.edit_seen = self.edit_seen.max(edit_id);
         self.pushed_settled = false;
         self.edited_at = Some(Instant::now());

@@ -4,7 +4,7 @@
 //!
 //! - `hello`: the handshake (answered before a Handler exists).
 //! - `session`: OpenSession, CloseSession.
-//! - `rig`: SetRig, LightDelta, AddLight, RemoveLight, GetRig.
+//! - `rig`: SetRig, LightDelta, AddLight, RemoveLight, GetRig, LoadShader.
 //! - `frame`: FrameRequest, Subscribe.
 //! - `manipulate`: PlaceHighlight, PlaceShadow, Pick.
 //! - `jobs`: SubmitJob, CancelJob, ListJobs, WatchJob.
@@ -37,6 +37,7 @@ pub enum Request {
     PlaceShadow(pb::PlaceShadow),
     Pick(pb::Pick),
     GetRig(pb::GetRig),
+    LoadShader(pb::LoadShader),
     ListCaches(pb::ListCaches),
     SubmitJob(pb::SubmitJob),
     CancelJob(pb::CancelJob),
@@ -70,6 +71,7 @@ impl Request {
             Body::PlaceShadow(m) => Request::PlaceShadow(m),
             Body::Pick(m) => Request::Pick(m),
             Body::GetRig(m) => Request::GetRig(m),
+            Body::LoadShader(m) => Request::LoadShader(m),
             Body::ListCaches(m) => Request::ListCaches(m),
             Body::SubmitJob(m) => Request::SubmitJob(m),
             Body::CancelJob(m) => Request::CancelJob(m),
@@ -86,6 +88,7 @@ impl Request {
             | Body::JobList(_)
             | Body::Rig(_)
             | Body::CacheList(_)
+            | Body::ShaderLoaded(_)
             | Body::LightPlaced(_) => return Err(ServiceError::unexpected("not a request (a message only servers send)")),
         })
     }
@@ -102,6 +105,7 @@ impl Request {
                 | Request::PlaceHighlight(_)
                 | Request::PlaceShadow(_)
                 | Request::Pick(_)
+                | Request::LoadShader(_)
         )
     }
 
@@ -122,6 +126,7 @@ impl Request {
             Request::PlaceShadow(m) => manipulate::place_shadow(h, m),
             Request::Pick(m) => manipulate::pick(h, m).await,
             Request::GetRig(m) => rig::get_rig(h, m),
+            Request::LoadShader(m) => rig::load_shader(h, m).await,
             Request::ListCaches(m) => browse::list_caches(h, m).await,
             Request::SubmitJob(m) => jobs::submit(h, m).await,
             Request::CancelJob(m) => jobs::cancel(h, m),

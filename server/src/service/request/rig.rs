@@ -1,13 +1,17 @@
 //! The session's lights: SetRig (a whole rig), LightDelta (changed fields of one light),
-//! AddLight and RemoveLight. What the client sent is parsed and validated on blocking threads,
+//! AddLight, RemoveLight and LoadShader (a light shader file read and compiled again). What the client sent is parsed and validated on blocking threads,
 //! within size limits, so a huge or hostile rig costs its own client time, nobody else's.
-use relit_compute::light::rig::parse_rig;
+use std::path::Path;
+use std::time::Instant;
+
+use relit_compute::light::rig::{parse_rig, Assets};
+use relit_compute::light::Light;
 use relit_compute::scheduler::Scheduler;
 use relit_proto::pb;
 use tracing::info;
 
 use super::{blocking, Reply};
-use crate::images::loader_under;
+use crate::images::{loader_under, Files};
 use crate::service::delta;
 use crate::service::error::{Result, ServiceError};
 use crate::service::handler::Handler;
@@ -137,4 +141,87 @@ pub async fn remove_light(h: &mut Handler, r: pb::RemoveLight) -> Result<Reply> 
     s.lights.remove(i);
     info!(session = r.session, light = %r.light, "light removed");
     Ok(Reply::Ack)
+}
+
+/// LoadShader: the shader file compiled again (on a blocking thread), every light that uses it
+/// given the new kernel with its values checked against the new declarations, and the frame
+/// rendered by the session's thread before the lights are kept (Command::Replace): refused at any
+/// step, the session keeps its last working shader.
+pub async fn load_shader(h: &mut Handler, m: pb::LoadShader) -> Result<Reply> {
+    let s = h.rigged(m.session)?;
+    let using: Vec<(usize, Light)> = s
+        .lights
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.shader.as_ref().is_some_and(|sh| sh.source == m.shader))
+        .map(|(i, l)| (i, l.clone()))
+        .collect();
+    if using.is_empty() {
+        let used: std::collections::BTreeSet<&str> =
+            s.lights.iter().filter_map(|l| l.shader.as_ref()).map(|sh| sh.source.as_str()).collect();
+        let used = if used.is_empty() { "none".to_string() } else { used.into_iter().collect::<Vec<_>>().join(", ") };
+        return Err(ServiceError::bad_rig(format!("LoadShader: no light of the session uses \"{}\" (its lights use: {used})", m.shader)));
+    }
+    let files = Files::under(h.config.root.clone());
+    let name = m.shader.clone();
+    let t = Instant::now();
+    let kernel = blocking("compiling the light shader", move || {
+        files.shader(Path::new(&name)).map_err(|e| ServiceError::bad_rig(format!("LoadShader: {e}")))
+    })
+    .await?;
+    let compile_ms = t.elapsed().as_secs_f64() * 1e3;
+    let mut lights = Vec::with_capacity(using.len());
+    let mut problems = Vec::new();
+    for (i, mut light) in using {
+        let shader = light.shader.as_mut().expect("the lights that use the shader");
+        shader.kernel = kernel.clone();
+        for (param, v) in std::mem::take(&mut shader.values) {
+            match kernel.decl.check(&param, v) {
+                Ok(v) => {
+                    shader.values.insert(param, v);
+                }
+                Err(e) => problems.push(format!("light \"{}\": field \"params.{param}\": {e}", light.name)),
+            }
+        }
+        lights.push((i, light));
+    }
+    if !problems.is_empty() {
+        return Err(ServiceError::bad_rig(format!("LoadShader: {}; the lights keep their last working shader", problems.join("; "))));
+    }
+    let s = h.rigged(m.session)?;
+    let names: Vec<String> = lights.iter().map(|(_, l)| l.name.clone()).collect();
+    s.ask(|tx| Command::Replace(lights.clone(), m.edit_id, tx)).await?;
+    for (i, light) in lights {
+        s.lights[i] = light;
+    }
+    info!(session = m.session, shader = %m.shader, lights = names.len(), ms = compile_ms, "light shader loaded");
+    let params = kernel.decl.params.iter().map(shader_param).collect();
+    Ok(Reply::Body(pb::envelope::Body::ShaderLoaded(pb::ShaderLoaded {
+        session: m.session,
+        shader: m.shader,
+        lights: names,
+        params,
+        compile_ms,
+    })))
+}
+
+/// A declaration as the protocol gives it to a user interface.
+fn shader_param(p: &relit_compute::shader::Param) -> pb::ShaderParam {
+    use relit_compute::shader::ParamValue;
+    let default_value = match p.default {
+        ParamValue::Float(v) => vec![f64::from(v)],
+        ParamValue::Vec3(v) => v.iter().map(|&x| f64::from(x)).collect(),
+        ParamValue::Int(i) => vec![f64::from(i)],
+        ParamValue::Bool(b) => vec![if b { 1.0 } else { 0.0 }],
+    };
+    let (min, max) = p.range.unwrap_or((0.0, 0.0));
+    pb::ShaderParam {
+        name: p.name.clone(),
+        r#type: p.kind.name().to_string(),
+        default_value,
+        has_range: p.range.is_some(),
+        min,
+        max,
+        group: p.group.clone().unwrap_or_default(),
+    }
 }
