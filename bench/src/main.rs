@@ -7,7 +7,9 @@
 //! - fragment caches at 1, 4 and 16 spp: size, bake time and one edit with 100 lights
 //!   (`fragments.rs`);
 //! - grabbing another light and settling with 10 and 1000 lights (`grab.rs`);
-//! - a drag under a frame budget, and components switched on mid-drag (`budget.rs`).
+//! - a drag under a frame budget, and components switched on mid-drag (`budget.rs`);
+//! - light shaders: compile times cold and from the disk cache, and a drag next to the
+//!   built-in light with the same work (`shaders.rs`).
 //!
 //! Figures only: nothing here passes or fails on time.
 use std::time::Instant;
@@ -26,6 +28,7 @@ mod fragments;
 mod grab;
 mod sequence;
 mod service;
+mod shaders;
 mod shadows;
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -202,6 +205,9 @@ fn main() {
     }
     if std::env::var("RELIT_BENCH_SOURCE").map_or(true, |v| v != "0") {
         kernel_from_source();
+    }
+    if std::env::var("RELIT_BENCH_SHADERS").map_or(true, |v| v != "0") {
+        shaders::run(&ctx, &bake(&scene, 720, 301));
     }
     if std::env::var("RELIT_BENCH_SERVICE").map_or(true, |v| v != "0") {
         service::run_bench(std::sync::Arc::new(Context::from_env().expect("Vulkan device")), &scene);
