@@ -186,6 +186,9 @@ fn kernel_from_source() {
 }
 
 fn main() {
+    if std::env::var("RELIT_BENCH_CHILD").as_deref() == Ok("compile") {
+        return shaders::compile_child();
+    }
     let ctx = Context::from_env().expect("Vulkan device");
     println!("relit-bench: device {}", ctx.describe());
     println!("(figures only; the machine is shared, so medians and p95 are what to compare)");

@@ -1,5 +1,5 @@
-//! Light shaders (issue 16, docs/light-shaders.md): what compiling one costs, cold and with the
-//! pipeline cache on disk, and what dragging one costs next to the built-in light that does the
+//! Light shaders (issue 16, docs/light-shaders.md): what compiling one (and the uberlight from
+//! source) costs, cold and from the caches on disk, and what dragging one costs next to the built-in light that does the
 //! same work, measured in the same run, edit for edit (`RELIT_BENCH_SHADERS=0` skips).
 use std::sync::Arc;
 use std::time::Instant;
@@ -10,9 +10,11 @@ use relit_compute::light::model::LightShader;
 use relit_compute::light::{CacheData, Light, LightType, Rig};
 use relit_compute::scheduler::Scheduler;
 use relit_compute::shader::{ShaderDecl, ShaderKernel};
-use relit_compute::{Context, DeviceSelector};
+use relit_compute::Context;
 
-use crate::{simple, stats, SIMPLE_SHADER};
+use crate::{average, heavy, simple, stats, SIMPLE_SHADER};
+use relit_compute::kernels::source;
+use relit_compute::{Kernel, Spirv};
 
 /// The shaders whose compile times are printed: the bench's simple light and the examples.
 const SHADERS: &[(&str, &str)] = &[
@@ -46,41 +48,62 @@ pub fn run(ctx: &Context, cache: &CacheData) {
     drag(ctx, cache);
 }
 
-/// Per shader: glslang's compile (the first in the process pays glslang's set-up), then its two
-/// pipelines (plain and fused) created and run once (lavapipe compiles at the first dispatch),
-/// with an empty on-disk pipeline cache and then from the cache the first context saved.
+/// Compile times, each measured in a process of its own (the bench run again with
+/// `RELIT_BENCH_CHILD=compile`) so that what is cached is known: Mesa's shader cache
+/// (`MESA_SHADER_CACHE_DIR`) and relit's pipeline cache file (`RELIT_PIPELINE_CACHE_DIR`) each
+/// empty or left by the first process.
 fn compile_times() {
-    let dir = std::env::temp_dir().join(format!("relit-bench-pipelines-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let open = || Context::with_pipeline_cache(DeviceSelector::from_env(), Some(dir.clone())).expect("Vulkan device");
-    let kernels: Vec<(Arc<ShaderKernel>, f64)> = SHADERS
-        .iter()
-        .map(|(name, text)| {
-            let t = Instant::now();
-            let k = Arc::new(compile(name, text));
-            (k, t.elapsed().as_secs_f64() * 1e3)
-        })
-        .collect();
-    let pipelines = |ctx: &Context| -> Vec<f64> {
-        kernels
-            .iter()
-            .map(|(k, _)| {
-                let t = Instant::now();
-                gpu::warm(ctx, &[&shader_light(0, k)]).expect("the shader's pipelines");
-                t.elapsed().as_secs_f64() * 1e3
+    let base = std::env::temp_dir().join(format!("relit-bench-compile-{}", std::process::id()));
+    let (mesa, relit, mesa_empty) = (base.join("mesa"), base.join("relit"), base.join("mesa-empty"));
+    let run = |mesa: &std::path::Path, relit: &std::path::Path| -> Vec<(String, f64, f64)> {
+        let exe = std::env::current_exe().expect("the bench's own path");
+        let out = std::process::Command::new(exe)
+            .env("RELIT_BENCH_CHILD", "compile")
+            .env("MESA_SHADER_CACHE_DIR", mesa)
+            .env("RELIT_PIPELINE_CACHE_DIR", relit)
+            .output()
+            .expect("the bench runs itself");
+        assert!(out.status.success(), "compile bench: {}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout)
+            .lines()
+            .filter_map(|l| {
+                let mut f = l.split('\t');
+                Some((f.next()?.to_string(), f.next()?.parse().ok()?, f.next()?.parse().ok()?))
             })
             .collect()
     };
-    let cold_ctx = open();
-    let cold = pipelines(&cold_ctx);
-    let saved = cold_ctx.save_pipeline_cache().expect("the pipeline cache is written");
-    drop(cold_ctx);
-    let warm = pipelines(&open());
-    println!("(pipeline cache file: {})", saved.map_or("none".into(), |p| p.display().to_string()));
-    for (((name, _), (_, glsl)), (c, w)) in SHADERS.iter().zip(&kernels).zip(cold.iter().zip(&warm)) {
-        println!("{name}: glslang {glsl:.1} ms; pipelines + first dispatch {c:.1} ms cold, {w:.1} ms from the disk cache");
+    let _ = std::fs::remove_dir_all(&base);
+    let cold = run(&mesa, &relit);
+    let relit_only = run(&mesa_empty, &relit);
+    let both = run(&mesa, &relit);
+    let _ = std::fs::remove_dir_all(&base);
+    println!("compile, each in a fresh process: glslang, then the pipelines (plain + fused) created and dispatched once");
+    println!("  (lavapipe compiles at the first dispatch): no cache / relit's pipeline cache file only / it and Mesa's shader cache");
+    for (((name, glsl, c), (_, _, r)), (_, _, b)) in cold.iter().zip(&relit_only).zip(&both) {
+        println!("  {name}: glslang {glsl:.1} ms; pipelines {c:.1} / {r:.1} / {b:.1} ms");
     }
-    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The child of [`compile_times`]: one line per shader, `NAME\tGLSLANG_MS\tPIPELINES_MS`.
+pub fn compile_child() {
+    let ctx = Context::from_env().expect("Vulkan device");
+    let t = Instant::now();
+    let words = relit_engine::compile_glsl("light.comp", source::LIGHT, source::LIBRARY).expect("light.comp compiles");
+    let glsl = t.elapsed().as_secs_f64() * 1e3;
+    let uber = Kernel { spirv: Spirv::runtime("light.comp (from source)", &words).expect("SPIR-V"), ..*gpu::light_kernel() };
+    let lights = [simple(0), average(1), heavy(2)];
+    let t = Instant::now();
+    gpu::warm_with(&ctx, &uber, &lights.iter().collect::<Vec<_>>()).expect("the uberlight's pipelines");
+    println!("uberlight (light.comp; the simple, average and heavy lights)\t{glsl}\t{}", t.elapsed().as_secs_f64() * 1e3);
+    for (name, text) in SHADERS {
+        let t = Instant::now();
+        let k = Arc::new(compile(name, text));
+        let glsl = t.elapsed().as_secs_f64() * 1e3;
+        let t = Instant::now();
+        gpu::warm(&ctx, &[&shader_light(0, &k)]).expect("the shader's pipelines");
+        println!("{name}\t{glsl}\t{}", t.elapsed().as_secs_f64() * 1e3);
+    }
+    ctx.save_pipeline_cache().expect("the pipeline cache is written");
 }
 
 /// A drag of one light in a rig of 10: the built-in simple light and the same light written as

@@ -985,6 +985,12 @@ fn warm_specs(ctx: &Context, specs: BTreeSet<LightSpec>) -> Result<usize> {
     warm_pipelines(ctx, light_kernel(), specs)
 }
 
+/// [`warm`] for `lights` rendered with `kernel` (a module with the light kernel's interface: the
+/// uberlight compiled at run time, for a benchmark); returns how many pipelines were new.
+pub fn warm_with(ctx: &Context, kernel: &Kernel, lights: &[&Light]) -> Result<usize> {
+    warm_pipelines(ctx, kernel, lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect())
+}
+
 fn warm_pipelines(ctx: &Context, kernel: &Kernel, specs: BTreeSet<LightSpec>) -> Result<usize> {
     let mut new = Vec::new();
     for spec in specs {
