@@ -562,3 +562,51 @@ def test_a_frame_budget_out_of_range_is_refused_by_name(client):
         with pytest.raises(relit.RelitError) as e:
             client.open("demo.exr", no_shadows=True, frame_budget_ms=bad)
         assert e.value.code == "BAD_INPUT" and "frame_budget_ms" in e.value.message, e.value
+
+
+# -- light shaders ----------------------------------------------------------------------------
+
+TINT_SHADER = """#pragma relit param colour tint = (1, 0.6, 0.3)
+#pragma relit param float power = 2 range(0, 4)
+
+vec3 light(Surface s, LightFrame f) {
+    vec3 d = f.position - s.P;
+    float dist = sqrt(dot(d, d));
+    return f.color * params.tint * pow(dist, -params.power) * s.Kd * lambert(s, d / dist);
+}
+"""
+
+
+def test_a_shader_light_is_edited_by_parameter_and_reloaded(server, session):
+    (server.root / "lights").mkdir(exist_ok=True)
+    path = server.root / "lights" / "py_tint.glsl"
+    path.write_text(TINT_SHADER)
+    rig = copy.deepcopy(RIG)
+    rig["lights"].append({"name": "tinted", "type": "shader", "shader": "lights/py_tint.glsl",
+                          "position": [-1, 2, 2], "intensity": 6})
+    session.set_rig(rig)
+    first = session.frame()
+    session.set_params("tinted", power=1.0, tint=(0.2, 0.4, 1.0), ack=True)
+    edited = session.frame()
+    assert edited.data != first.data
+    edited_rig = copy.deepcopy(rig)
+    edited_rig["lights"][-1]["params"] = {"power": 1.0, "tint": [0.2, 0.4, 1.0]}
+    assert edited.data == fresh_frame(server, edited_rig).data
+    saved = next(l for l in session.get_rig()["lights"] if l["name"] == "tinted")
+    assert saved["params"] == {"power": 1, "tint": [0.2, 0.4, 1]}
+    with pytest.raises(relit.RelitError) as e:
+        session.set_params("tinted", power=7, ack=True)
+    assert e.value.code == "BAD_RIG" and "parameter power must lie in [0, 4], got 7" in str(e.value)
+    # Back to its default, then the file fixed and loaded again: the frame changes.
+    session.set_params("tinted", tint=None, ack=True)
+    assert "tint" not in next(l for l in session.get_rig()["lights"] if l["name"] == "tinted")["params"]
+    before = session.frame()
+    path.write_text(TINT_SHADER.replace("(1, 0.6, 0.3)", "(0.1, 1, 0.1)"))
+    loaded = session.load_shader("lights/py_tint.glsl")
+    assert list(loaded.lights) == ["tinted"]
+    assert [(p.name, p.type) for p in loaded.params] == [("tint", "colour"), ("power", "float")]
+    assert session.frame().data != before.data
+    path.write_text("vec3 light(Surface s, LightFrame f) {\n    return s.nope;\n}\n")
+    with pytest.raises(relit.RelitError) as e:
+        session.load_shader("lights/py_tint.glsl")
+    assert e.value.code == "BAD_RIG" and "lights/py_tint.glsl:2:" in str(e.value)

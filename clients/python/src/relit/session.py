@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any, Iterator, Mapping, Optional, Tuple, Union
 from . import relit_pb2 as pb
 from .errors import RelitError
 from .frame import Frame, PickResult, Placement, Region, frame_request
-from .values import to_fields
+from .values import CLEAR, to_fields
 
 if TYPE_CHECKING:
     from .client import Client
@@ -149,6 +149,25 @@ class Session:
         eid = self._edit_id(edit_id)
         self.client.call("remove_light", pb.RemoveLight(session=self.id, light=name, edit_id=eid))
         return eid
+
+    def set_params(self, light: str, edit_id: Optional[int] = None, ack: bool = False, **params: Any) -> int:
+        """Sets parameters of the shader light ``light`` by name (``set_params("gobo", offset=0.2,
+        tint=(1, 0.9, 0.8))``: the delta's ``params.NAME`` fields, docs/light-shaders.md); ``None``
+        puts one back to its default. Checked by the server against the shader's declarations
+        (``BAD_RIG`` naming the parameter). Returns the edit id."""
+        fields = {f"params.{k}": (CLEAR if v is None else v) for k, v in params.items()}
+        return self.edit_fields(light, fields, edit_id=edit_id, ack=ack)
+
+    def load_shader(self, shader: str, edit_id: Optional[int] = None) -> "pb.ShaderLoaded":
+        """Reads the light shader file ``shader`` (a path under the server's root, as the rig's
+        lights name it) again and compiles it; every light using it takes the new shader and the
+        frame is rendered (and pushed when subscribed). Returns the server's ``ShaderLoaded``
+        (``lights`` that took it, the declared ``params``, ``compile_ms``). Raises RelitError
+        ``BAD_RIG`` with the file and line of a compile error, a value the new declarations
+        refuse, or a shader whose loops were stopped; the lights then keep their last working
+        shader."""
+        msg = pb.LoadShader(session=self.id, shader=shader, edit_id=self._edit_id(edit_id))
+        return self.client.call("load_shader", msg)
 
     def mute(self, name: str, on: bool = True, ack: bool = True) -> int:
         """Mutes (``on=False``: unmutes) the named light. Returns the edit id."""
