@@ -38,7 +38,12 @@ fn shader_light(i: usize, kernel: &Arc<ShaderKernel>) -> Light {
     let base = simple(i);
     let mut l = Light::new(&format!("shader{i}"), LightType::Shader, base.position);
     l.intensity = base.intensity;
-    l.shader = Some(LightShader { source: kernel.decl.file.clone(), kernel: kernel.clone(), values: Default::default() });
+    l.shader = Some(LightShader {
+        source: kernel.decl.file.clone(),
+        kernel: kernel.clone(),
+        values: Default::default(),
+        textures: Default::default(),
+    });
     l
 }
 

@@ -38,6 +38,10 @@ layout(std430, set = 0, binding = 6) readonly buffer CacheIds { uint cache_ids[]
 layout(std430, set = 0, binding = 10) readonly buffer ShadowMask { float shadow_mask[]; };
 // Word 0, bit 0: some invocation's loops reached RELIT_LOOP_LIMIT iterations and were left.
 layout(std430, set = 0, binding = 11) buffer RelitStatus { uint relit_status[]; };
+// The light's textures (texture parameters): RGBA texels, each texture's rows top to bottom, one
+// texture after the other (compute/src/shader.rs ShaderDecl::texels; light.comp binds a dome's
+// environment here).
+layout(std430, set = 0, binding = 12) readonly buffer RelitTexels { vec4 relit_texels[]; };
 layout(std430, set = 0, binding = 13) writeonly buffer Result { float result[]; };
 // FUSE only: the scheduler's cold sum, the frame and the display pixels (light.comp FUSE).
 layout(std430, set = 0, binding = 14) readonly buffer Cold { float cold[]; };
@@ -113,6 +117,33 @@ struct LightFrame {
     vec3 z;
     vec3 color;
 };
+
+// A texture parameter: where its texels lie in relit_texels, and its size.
+struct RelitTexture {
+    uint offset;
+    uint width;
+    uint height;
+};
+
+// Texel (x, y) of t (x to the right, y down from the top row), clamped to the edges.
+vec3 texel(RelitTexture t, int x, int y) {
+    uint cx = uint(clamp(x, 0, int(t.width) - 1));
+    uint cy = uint(clamp(y, 0, int(t.height) - 1));
+    return relit_texels[t.offset + cy * t.width + cx].rgb;
+}
+
+// t at uv, bilinear between the four nearest texel centres: u from 0 (left edge) to 1 (right),
+// v from 0 (top) to 1 (bottom), as the image is viewed; outside [0, 1] the edge texels repeat.
+vec3 texture_rgb(RelitTexture t, vec2 uv) {
+    vec2 p = clamp(uv, 0.0, 1.0) * vec2(float(t.width), float(t.height)) - 0.5;
+    vec2 i = floor(p);
+    vec2 w = p - i;
+    int x = int(i.x);
+    int y = int(i.y);
+    vec3 top = mix(texel(t, x, y), texel(t, x + 1, y), w.x);
+    vec3 bottom = mix(texel(t, x, y + 1), texel(t, x + 1, y + 1), w.x);
+    return mix(top, bottom, w.y);
+}
 
 // Defined by the shader.
 vec3 light(Surface s, LightFrame f);

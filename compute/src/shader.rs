@@ -13,6 +13,7 @@
 
 use std::collections::BTreeMap;
 use std::fmt;
+use std::sync::Arc;
 
 use crate::buffer::Buffer;
 use crate::context::Context;
@@ -20,6 +21,7 @@ use crate::dispatch::Dispatch;
 use crate::error::{Error, Result};
 use crate::kernel::Kernel;
 use crate::light::gpu::{self, GpuCache, LightSpec};
+use crate::light::model::Image;
 use crate::light::params::{LightPush, FLAG_FRAGMENTS, FLAG_SHADOW_MASK};
 use crate::light::Light;
 use crate::pipeline::Pipeline;
@@ -52,6 +54,9 @@ pub enum ParamType {
     Colour,
     Int,
     Bool,
+    /// An RGB image the shader samples with `texture_rgb(params.NAME, uv)`; its default is a
+    /// constant colour, its value an image file.
+    Texture,
 }
 
 impl ParamType {
@@ -62,6 +67,7 @@ impl ParamType {
             "colour" | "color" => ParamType::Colour,
             "int" => ParamType::Int,
             "bool" => ParamType::Bool,
+            "texture" => ParamType::Texture,
             _ => return None,
         })
     }
@@ -74,6 +80,7 @@ impl ParamType {
             ParamType::Colour => "colour",
             ParamType::Int => "int",
             ParamType::Bool => "bool",
+            ParamType::Texture => "texture",
         }
     }
 
@@ -83,6 +90,7 @@ impl ParamType {
             ParamType::Vec3 | ParamType::Colour => "vec3",
             ParamType::Int => "int",
             ParamType::Bool => "bool",
+            ParamType::Texture => "RelitTexture",
         }
     }
 }
@@ -230,6 +238,9 @@ impl ShaderDecl {
                     ParamType::Vec3 | ParamType::Colour => format!("relit_p[{k}].xyz"),
                     ParamType::Int => format!("floatBitsToInt(relit_p[{k}].x)"),
                     ParamType::Bool => format!("floatBitsToUint(relit_p[{k}].x) != 0u"),
+                    ParamType::Texture => format!(
+                        "RelitTexture(floatBitsToUint(relit_p[{k}].x), floatBitsToUint(relit_p[{k}].y), floatBitsToUint(relit_p[{k}].z))"
+                    ),
                 })
                 .collect()
         };
@@ -242,13 +253,34 @@ impl ShaderDecl {
     }
 
     /// The kernel's parameter block for `given` values by name (the others at their
-    /// defaults), each checked by [`ShaderDecl::check`].
+    /// defaults, textures their default colour), each checked by [`ShaderDecl::check`].
     pub fn values(&self, given: &BTreeMap<String, ParamValue>) -> std::result::Result<Vec<[f32; 4]>, String> {
+        self.block(given, &BTreeMap::new())
+    }
+
+    /// The parameter block: `given` values as [`ShaderDecl::values`] takes them, and where each
+    /// texture lies in [`ShaderDecl::texels`] of `textures` (images by texture parameter, checked
+    /// by [`ShaderDecl::check_texture`]).
+    pub fn block(
+        &self,
+        given: &BTreeMap<String, ParamValue>,
+        textures: &BTreeMap<String, Arc<Image>>,
+    ) -> std::result::Result<Vec<[f32; 4]>, String> {
         for (name, &v) in given {
             self.check(name, v)?;
         }
+        for (name, image) in textures {
+            self.check_texture(name, image)?;
+        }
         let mut slots = Vec::with_capacity(self.params.len().max(1));
+        let mut offset = 0u32;
         for p in &self.params {
+            if p.kind == ParamType::Texture {
+                let (w, h) = textures.get(&p.name).map_or((1, 1), |image| (image.width, image.height));
+                slots.push([f32::from_bits(offset), f32::from_bits(w), f32::from_bits(h), 0.0]);
+                offset += w * h;
+                continue;
+            }
             let v = match given.get(&p.name) {
                 Some(&v) => self.check(&p.name, v)?,
                 None => p.default,
@@ -261,18 +293,65 @@ impl ShaderDecl {
         Ok(slots)
     }
 
+    /// The texels of the texture parameters (RGBA, each texture's rows top to bottom, one texture
+    /// after the other in declaration order; at least one texel): `textures`' images, and 1x1 of
+    /// its default colour for a texture not given.
+    pub fn texels(&self, textures: &BTreeMap<String, Arc<Image>>) -> Vec<[f32; 4]> {
+        let mut texels: Vec<[f32; 4]> = Vec::new();
+        for p in self.params.iter().filter(|p| p.kind == ParamType::Texture) {
+            match (textures.get(&p.name), p.default) {
+                (Some(image), _) => texels.extend(image.rgb.chunks_exact(3).map(|c| [c[0], c[1], c[2], 0.0])),
+                (None, ParamValue::Vec3([r, g, b])) => texels.push([r, g, b, 0.0]),
+                (None, _) => texels.push([1.0, 1.0, 1.0, 0.0]),
+            }
+        }
+        if texels.is_empty() {
+            texels.push([0.0; 4]);
+        }
+        texels
+    }
+
+    /// Texture parameter `name` given `image`: declared as a texture, and the image whole
+    /// (width * height RGB values, at least one pixel, all finite).
+    pub fn check_texture(&self, name: &str, image: &Image) -> std::result::Result<(), String> {
+        let p = self.named(name)?;
+        if p.kind != ParamType::Texture {
+            return Err(format!("{}: parameter {name} is a {}, not an image (\"{}\")", self.file, p.kind.name(), image.source));
+        }
+        let texels = image.width as usize * image.height as usize;
+        if texels == 0 || image.rgb.len() != 3 * texels {
+            return Err(format!(
+                "{}: parameter {name}: image \"{}\" is {}x{} with {} values (expected width * height * 3 > 0)",
+                self.file,
+                image.source,
+                image.width,
+                image.height,
+                image.rgb.len()
+            ));
+        }
+        if let Some(k) = image.rgb.iter().position(|v| !v.is_finite()) {
+            return Err(format!("{}: parameter {name}: image \"{}\": value {k} is not finite", self.file, image.source));
+        }
+        Ok(())
+    }
+
+    fn named(&self, name: &str) -> std::result::Result<&Param, String> {
+        self.params.iter().find(|p| p.name == name).ok_or_else(|| {
+            let known: Vec<&str> = self.params.iter().map(|p| p.name.as_str()).collect();
+            let known = if known.is_empty() { "none".to_string() } else { known.join(", ") };
+            format!("{}: no parameter {name:?} (it has: {known})", self.file)
+        })
+    }
+
     /// Parameter `name` set to `v`: the name must be declared, the value of the declared type
     /// (an int is taken where a float is declared, and becomes a float), finite and within the
     /// declared range. Refusals name the file and the parameter; an unknown name lists the
     /// declared ones.
     pub fn check(&self, name: &str, v: ParamValue) -> std::result::Result<ParamValue, String> {
-        let Some(p) = self.params.iter().find(|p| p.name == name) else {
-            let known: Vec<&str> = self.params.iter().map(|p| p.name.as_str()).collect();
-            let known = if known.is_empty() { "none".to_string() } else { known.join(", ") };
-            return Err(format!("{}: no parameter {name:?} (it has: {known})", self.file));
-        };
+        let p = self.named(name)?;
         let name = format!("{}: parameter {}", self.file, p.name);
         let v = match (p.kind, v) {
+            (ParamType::Texture, _) => return Err(format!("{name} is a texture: give it an image file (PNG or EXR), not {v}")),
             (ParamType::Float, ParamValue::Float(_)) | (ParamType::Int, ParamValue::Int(_)) | (ParamType::Bool, ParamValue::Bool(_)) => v,
             (ParamType::Vec3 | ParamType::Colour, ParamValue::Vec3(_)) => v,
             (ParamType::Float, ParamValue::Int(i)) => ParamValue::Float(i as f32),
@@ -299,13 +378,8 @@ impl ShaderDecl {
 /// One `TYPE NAME = DEFAULT [range(MIN, MAX)] [group("G")]`.
 fn parse_param(decl: &str, line: usize) -> std::result::Result<Param, String> {
     let (kind_word, rest) = decl.split_once(char::is_whitespace).ok_or("expected `TYPE NAME = DEFAULT`")?;
-    let kind = ParamType::parse(kind_word).ok_or_else(|| {
-        if kind_word == "texture" {
-            "texture parameters are not supported yet".to_string()
-        } else {
-            format!("unknown parameter type {kind_word:?} (float, vec3, colour, int or bool)")
-        }
-    })?;
+    let kind = ParamType::parse(kind_word)
+        .ok_or_else(|| format!("unknown parameter type {kind_word:?} (float, vec3, colour, int, bool or texture)"))?;
     let (name, rest) = rest.trim_start().split_once('=').ok_or("expected `= DEFAULT` after the name")?;
     let name = name.trim();
     let ident = !name.is_empty()
@@ -319,7 +393,14 @@ fn parse_param(decl: &str, line: usize) -> std::result::Result<Param, String> {
     }
     let mut rest = rest.trim();
     let (default, after) = match kind {
-        ParamType::Vec3 | ParamType::Colour => {
+        ParamType::Texture if rest.starts_with("white") || rest.starts_with("black") => {
+            let v = if rest.starts_with("white") { 1.0 } else { 0.0 };
+            (ParamValue::Vec3([v; 3]), &rest[5..])
+        }
+        ParamType::Texture if !rest.starts_with('(') => {
+            return Err("a texture's default is a colour: white, black or (r, g, b); a rig gives it an image".into())
+        }
+        ParamType::Vec3 | ParamType::Colour | ParamType::Texture => {
             let close = rest.find(')').filter(|_| rest.starts_with('(')).ok_or("a vec3 default is (x, y, z)")?;
             let v = numbers(&rest[1..close], 3).ok_or("a vec3 default is (x, y, z)")?;
             (ParamValue::Vec3([v[0] as f32, v[1] as f32, v[2] as f32]), &rest[close + 1..])
@@ -345,8 +426,8 @@ fn parse_param(decl: &str, line: usize) -> std::result::Result<Param, String> {
         if let Some(r) = rest.strip_prefix("range(") {
             let close = r.find(')').ok_or("range(MIN, MAX) is not closed")?;
             let v = numbers(&r[..close], 2).ok_or("range takes two numbers: range(MIN, MAX)")?;
-            if kind == ParamType::Bool {
-                return Err("a bool has no range".into());
+            if matches!(kind, ParamType::Bool | ParamType::Texture) {
+                return Err(format!("a {} has no range", kind.name()));
             }
             if v[0] > v[1] {
                 return Err(format!("range({}, {}): the minimum is above the maximum", v[0], v[1]));
@@ -417,6 +498,12 @@ impl ShaderKernel {
     ) -> Result<Option<u64>> {
         let pipeline = self.pipeline(ctx, LightSpec::of(light))?;
         let block = Buffer::from_slice(ctx, params)?;
+        // The light's textures (a shader light's), else each texture at its default colour.
+        let texels = match &light.shader {
+            Some(s) => s.texels(),
+            None => self.decl.texels(&BTreeMap::new()),
+        };
+        let textures = Buffer::from_slice(ctx, &texels)?;
         let dummy = Buffer::zeroed::<f32>(ctx, 1)?;
         let mut status = Buffer::zeroed::<u32>(ctx, 1)?;
         let mut flags = if cache.has_fragments() { FLAG_FRAGMENTS } else { 0 };
@@ -437,6 +524,7 @@ impl ShaderKernel {
         }
         buffers[10] = mask.unwrap_or(&dummy);
         buffers[11] = &status;
+        buffers[12] = &textures;
         buffers[13] = out;
         buffers[17] = cache.next();
         buffers[32] = &block;

@@ -111,7 +111,7 @@ fn declarations_are_refused_by_file_and_line() {
         ("#pragma relit param bool b = true range(0, 1)\n", 1, "a bool has no range"),
         ("#pragma relit param float gl_x = 1\n", 1, "not a parameter name"),
         ("#pragma relit param float params = 1\n", 1, "a name the library uses"),
-        ("#pragma relit param texture gobo = none\n", 1, "texture parameters are not supported yet"),
+        ("#pragma relit param texture gobo = none\n", 1, "a texture's default is a colour: white, black or (r, g, b)"),
         ("#pragma relit knob float x = 1\n", 1, "unknown relit pragma"),
         ("#pragma relit param float x = 1 ranged(0, 1)\n", 1, "unexpected \"ranged(0, 1)\""),
         ("#version 450\n", 1, "no #version line"),
@@ -450,4 +450,77 @@ fn a_loop_that_never_ends_is_stopped_and_reported() {
     let cache = ls::test_cache();
     let i = cache.a.iter().position(|&a| a == 1.0).unwrap();
     assert_eq!(out[i], 1000.0);
+}
+
+/// Two texture parameters: one given an image, one left at its default colour.
+const TEXTURED: &str = r#"#pragma relit param texture slide = white group("Slide")
+#pragma relit param texture tint = (0.5, 0.25, 1)
+
+vec3 light(Surface s, LightFrame f) {
+    vec2 uv = vec2(0.5 + 0.25 * s.P.x, 0.5 - 0.25 * s.P.y);
+    return f.color * s.Kd * texture_rgb(params.slide, uv) * texture_rgb(params.tint, vec2(0.3, 0.9));
+}
+"#;
+
+/// `image` at uv as relit_shader.glsl's texture_rgb samples it: bilinear between texel
+/// centres, clamped at the edges.
+fn bilinear(image: &relit_compute::light::model::Image, u: f32, v: f32) -> Vec3 {
+    let (w, h) = (image.width as i32, image.height as i32);
+    let px = u.clamp(0.0, 1.0) * w as f32 - 0.5;
+    let py = v.clamp(0.0, 1.0) * h as f32 - 0.5;
+    let (ix, iy) = (px.floor(), py.floor());
+    let (wx, wy) = (px - ix, py - iy);
+    let t = |x: i32, y: i32| {
+        let k = 3 * (y.clamp(0, h - 1) * w + x.clamp(0, w - 1)) as usize;
+        Vec3::new(image.rgb[k], image.rgb[k + 1], image.rgb[k + 2])
+    };
+    let mix = |a: Vec3, b: Vec3, s: f32| a * (1.0 - s) + b * s;
+    let (x, y) = (ix as i32, iy as i32);
+    mix(mix(t(x, y), t(x + 1, y), wx), mix(t(x, y + 1), t(x + 1, y + 1), wx), wy)
+}
+
+#[test]
+fn a_texture_parameter_is_sampled_bilinearly_and_defaults_to_its_colour() {
+    use relit_compute::light::model::{Image, LightShader};
+    use std::sync::Arc;
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let decl = ShaderDecl::parse("lights/textured.glsl", TEXTURED).unwrap();
+    assert_eq!(decl.params[0].kind, ParamType::Texture);
+    assert_eq!(decl.params[1].default, ParamValue::Vec3([0.5, 0.25, 1.0]));
+    let kernel = Arc::new(compile(decl).unwrap());
+    // 5 x 3 texels, each its own colour.
+    let rgb: Vec<f32> = (0..15).flat_map(|k| [k as f32 / 15.0, 1.0 - k as f32 / 15.0, (k % 4) as f32 / 3.0]).collect();
+    let slide = Arc::new(Image { source: "textures/slide.exr".into(), width: 5, height: 3, rgb });
+    let mut light = ls::omni();
+    light.intensity = 2.0;
+    light.shader = Some(LightShader {
+        source: "lights/textured.glsl".into(),
+        kernel: kernel.clone(),
+        values: BTreeMap::new(),
+        textures: [("slide".to_string(), slide.clone())].into(),
+    });
+    let shader = light.shader.as_ref().unwrap();
+    let block = shader.block().unwrap();
+    assert_eq!(block[0].map(f32::to_bits)[..3], [0, 5, 3], "slide: texels 0.., 5 x 3");
+    assert_eq!(block[1].map(f32::to_bits)[..3], [15, 1, 1], "tint: 1 x 1 after it");
+    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+    kernel.render(&ctx, &gcache, &light, &block, None, &out).unwrap();
+    let gpu = out.read::<f32>().unwrap();
+    let tint = Vec3::new(0.5, 0.25, 1.0);
+    let cpu = cpu_render(&cache, &light, |s, f| {
+        let t = bilinear(&slide, 0.5 + 0.25 * s.p.x, 0.5 - 0.25 * s.p.y);
+        Some(f.color * s.kd * t * tint)
+    });
+    let peak = cpu.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    assert!(peak > 0.0);
+    // Bilinear weights in f32 on both sides, mixed in the same order: a few ulps of each value.
+    for (k, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
+        assert!((g - c).abs() <= 1e-5 * c.abs() + 1e-6 * peak, "value {k}: shader {g}, CPU {c}");
+    }
+    // Refused: a number for a texture, an image for a float, an image that is not whole.
+    assert!(shader.decl().check("slide", ParamValue::Float(1.0)).unwrap_err().contains("parameter slide is a texture"));
+    let bad = Image { source: "x.png".into(), width: 2, height: 2, rgb: vec![0.0; 3] };
+    assert!(shader.decl().check_texture("slide", &bad).unwrap_err().contains("is 2x2 with 3 values"));
 }

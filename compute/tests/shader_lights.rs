@@ -62,8 +62,16 @@ impl Files {
 }
 
 impl Assets for Files {
+    /// `textures/*.png`: a 4 x 2 image whose values follow from the name's length (two names,
+    /// two images).
     fn image(&self, path: &Path) -> Result<Image, String> {
-        Err(format!("no images here ({})", path.display()))
+        let name = path.to_string_lossy();
+        if !name.starts_with("textures/") {
+            return Err(format!("{name}: no such image"));
+        }
+        let k = name.len() as f32;
+        let rgb = (0..8).flat_map(|i| [i as f32 / 8.0, k / 40.0, 1.0 - i as f32 / 8.0]).collect();
+        Ok(Image { source: name.to_string(), width: 4, height: 2, rgb })
     }
 
     fn shader(&self, path: &Path) -> Result<Arc<ShaderKernel>, String> {
@@ -80,8 +88,21 @@ fn compile(name: &str, text: &str) -> Result<ShaderKernel, String> {
     })
 }
 
+/// A slide projected along the light's aim, tinted by a second texture.
+const SLIDE: &str = r#"#pragma relit param texture slide = white
+#pragma relit param texture gel = (1, 0.8, 0.6)
+#pragma relit param float scale = 0.5 range(0.01, 10)
+
+vec3 light(Surface s, LightFrame f) {
+    vec3 q = to_light(f, s.P);
+    vec2 uv = 0.5 + params.scale * q.xy / max(q.z, 0.01);
+    vec3 L = unit(f.position - s.P);
+    return f.color * texture_rgb(params.slide, uv) * texture_rgb(params.gel, uv) * s.Kd * lambert(s, L);
+}
+"#;
+
 fn files() -> Files {
-    Files::new(&[("lights/tinted.glsl", TINTED), ("lights/looping.glsl", LOOPING)])
+    Files::new(&[("lights/tinted.glsl", TINTED), ("lights/looping.glsl", LOOPING), ("lights/slide.glsl", SLIDE)])
 }
 
 /// Three lights, the shader light between two built-in ones.
@@ -135,7 +156,7 @@ fn shader_lights_are_refused_by_light_field_and_parameter() {
         (r#", "shader": "lights/tinted.glsl", "params": {"bands": 1.5}"#, &["field \"params.bands\"", "is a int, not 1.5"]),
         (
             r#", "shader": "lights/tinted.glsl", "params": {"tint": [1, 2]}"#,
-            &["field \"params.tint\"", "expected a number, true / false or [x, y, z]"],
+            &["field \"params.tint\"", "expected a number, true / false, [x, y, z] or an image file"],
         ),
         (r#", "shader": "lights/tinted.glsl", "params": [1]"#, &["field \"params\"", "expected an object of parameter values by name"]),
         (r#", "shader": "lights/tinted.glsl", "width": 0.5"#, &["field \"width\"", "shader light"]),
@@ -156,7 +177,7 @@ fn shader_lights_are_refused_by_light_field_and_parameter() {
     assert!(e.contains("\"shader\" is for shader lights only, not an omni light"), "{e}");
 }
 
-fn delta(light: &relit_compute::light::Light, fields: &[(&str, DeltaValue)]) -> Result<relit_compute::light::Light, String> {
+fn delta_of(light: &relit_compute::light::Light, fields: &[(&str, DeltaValue)]) -> Result<relit_compute::light::Light, String> {
     let fields: Vec<(String, DeltaValue)> = fields.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
     apply_delta(light, &fields, "delta", &files()).map_err(|e| e.to_string())
 }
@@ -167,16 +188,16 @@ fn deltas_set_shader_parameters_by_name_with_the_declarations_checks() {
     let l = &rig.lights[1];
     let values = |l: &relit_compute::light::Light| l.shader.as_ref().unwrap().values.clone();
     // One parameter: the others stay as the light had them.
-    let d = delta(l, &[("params.power", DeltaValue::Number(3.0))]).unwrap();
+    let d = delta_of(l, &[("params.power", DeltaValue::Number(3.0))]).unwrap();
     assert_eq!(values(&d).get("power"), Some(&ParamValue::Float(3.0)));
     assert_eq!(values(&d).get("bands"), Some(&ParamValue::Int(3)));
     assert_eq!(values(&d).get("tint"), Some(&ParamValue::Vec3([0.2, 1.0, 0.5])));
     // Cleared: back to the default (left out of the values).
-    let d = delta(l, &[("params.tint", DeltaValue::Clear), ("params.highlight", DeltaValue::Flag(false))]).unwrap();
+    let d = delta_of(l, &[("params.tint", DeltaValue::Clear), ("params.highlight", DeltaValue::Flag(false))]).unwrap();
     assert_eq!(values(&d).get("tint"), None);
     assert_eq!(values(&d).get("highlight"), Some(&ParamValue::Bool(false)));
     // Base fields move the light as they move any other; its shader is the same kernel.
-    let d = delta(l, &[("position", DeltaValue::Vector(vec![1.0, 1.0, 1.0]))]).unwrap();
+    let d = delta_of(l, &[("position", DeltaValue::Vector(vec![1.0, 1.0, 1.0]))]).unwrap();
     assert_eq!(d.position, [1.0, 1.0, 1.0]);
     assert!(Arc::ptr_eq(&d.shader.as_ref().unwrap().kernel, &l.shader.as_ref().unwrap().kernel), "not compiled again");
     assert_eq!(values(&d), values(l));
@@ -188,14 +209,14 @@ fn deltas_set_shader_parameters_by_name_with_the_declarations_checks() {
         (vec![("params.highlight", DeltaValue::Number(1.0))], "parameter highlight is a bool, not 1"),
         (vec![("params.power", DeltaValue::Number(1.0)), ("params.power", DeltaValue::Number(2.0))], "given twice"),
     ] {
-        let e = delta(l, &fields).unwrap_err();
+        let e = delta_of(l, &fields).unwrap_err();
         assert!(e.contains(want), "{fields:?}: want {want:?} in\n{e}");
         assert!(e.contains("light \"tinted\""), "{e}");
     }
     // A new shader file: the light's values are checked against its declarations.
-    let e = delta(l, &[("shader", DeltaValue::Text("lights/looping.glsl".into()))]).unwrap_err();
+    let e = delta_of(l, &[("shader", DeltaValue::Text("lights/looping.glsl".into()))]).unwrap_err();
     assert!(e.contains("no parameter \"bands\" (it has: none)"), "{e}");
-    let d = delta(l, &[("shader", DeltaValue::Text("lights/looping.glsl".into())), ("params", DeltaValue::Clear)]).unwrap();
+    let d = delta_of(l, &[("shader", DeltaValue::Text("lights/looping.glsl".into())), ("params", DeltaValue::Clear)]).unwrap();
     assert_eq!(d.shader.as_ref().unwrap().source, "lights/looping.glsl");
 }
 
@@ -286,4 +307,65 @@ fn a_looping_shader_light_fails_the_frame_until_it_is_replaced() {
     assert!(bits_equal(&s.read_frame().unwrap(), &render_batch(&ctx, &cache, &good).unwrap()));
     // The batch render of the looping rig fails the same way.
     assert!(matches!(render_batch(&ctx, &cache, &bad), Err(Error::ShaderLoopLimit { .. })));
+}
+
+#[test]
+fn texture_parameters_load_from_the_rig_and_deltas_keep_or_replace_them() {
+    let text = r#"{"relit_rig": 1, "lights": [
+      {"name": "slide", "type": "shader", "shader": "lights/slide.glsl", "position": [0, 1, 4], "aim": [0, 0, 0],
+       "intensity": 3, "params": {"slide": "textures/a.png", "scale": 0.4}}
+    ]}"#;
+    let rig = rig_with(text).unwrap();
+    let s = rig.lights[0].shader.as_ref().unwrap();
+    assert_eq!(s.textures.keys().collect::<Vec<_>>(), ["slide"]);
+    assert_eq!(s.textures["slide"].source, "textures/a.png");
+    assert_eq!((s.textures["slide"].width, s.textures["slide"].height), (4, 2));
+    assert_eq!(s.texels().len(), 8 + 1, "the slide's 8 texels, then the gel's default");
+    let written = rig_to_json(&rig);
+    assert!(written.contains(r#""params": {"scale": 0.4, "slide": "textures/a.png"}"#), "{written}");
+    assert_eq!(rig_with(&written).unwrap(), rig);
+
+    // A delta of another parameter shares the loaded image; a new path loads the new image.
+    let l = &rig.lights[0];
+    let d = delta_of(l, &[("params.scale", DeltaValue::Number(0.8))]).unwrap();
+    assert!(Arc::ptr_eq(&d.shader.as_ref().unwrap().textures["slide"], &s.textures["slide"]));
+    let d = delta_of(l, &[("params.gel", DeltaValue::Text("textures/bb.png".into()))]).unwrap();
+    let t = &d.shader.as_ref().unwrap().textures;
+    assert_eq!((t["slide"].source.as_str(), t["gel"].source.as_str()), ("textures/a.png", "textures/bb.png"));
+    assert_ne!(t["gel"].rgb, t["slide"].rgb);
+    let d = delta_of(l, &[("params.slide", DeltaValue::Clear)]).unwrap();
+    assert!(d.shader.as_ref().unwrap().textures.is_empty(), "back to its default colour");
+    for (fields, want) in [
+        (vec![("params.slide", DeltaValue::Number(1.0))], "parameter slide is a texture: give it an image file"),
+        (
+            vec![("params.scale", DeltaValue::Text("textures/a.png".into()))],
+            "parameter scale is a float, not an image (\"textures/a.png\")",
+        ),
+        (
+            vec![("params.slide", DeltaValue::Text("nope.png".into()))],
+            "parameter slide: cannot load image \"nope.png\": nope.png: no such image",
+        ),
+    ] {
+        let e = delta_of(l, &fields).unwrap_err();
+        assert!(e.contains(want) && e.contains("field \"params."), "{fields:?}: want {want:?} in\n{e}");
+    }
+
+    // Rendered by the scheduler as its kernel renders it; another image is another frame.
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+    s.kernel.render(&ctx, &gcache, l, &s.block().unwrap(), None, &out).unwrap();
+    let n = 3 * cache.pixels();
+    let alone = out.read::<f32>().unwrap()[..n].to_vec();
+    assert!(alone.iter().any(|&v| v > 1e-3), "the slide lights the scene");
+    let mut sched = Scheduler::new(&ctx, &cache, &rig).unwrap();
+    sched.settle(&ctx).unwrap();
+    assert!(bits_equal(&sched.light_contribution(&ctx, 0).unwrap(), &alone));
+    let other = delta_of(l, &[("params.slide", DeltaValue::Text("textures/bb.png".into()))]).unwrap();
+    sched.set_light(&ctx, 0, other.clone()).unwrap();
+    sched.settle(&ctx).unwrap();
+    let changed = sched.light_contribution(&ctx, 0).unwrap();
+    assert!(!bits_equal(&changed, &alone), "the new image is in the frame");
+    assert!(bits_equal(&sched.read_frame().unwrap(), &render_batch(&ctx, &cache, &Rig::new(vec![other])).unwrap()));
 }

@@ -25,7 +25,7 @@ use std::collections::BTreeSet;
 use std::sync::Arc;
 
 use super::cache::CacheData;
-use super::model::{Components, Image, Light, LightType};
+use super::model::{Components, Image, Light, LightShader, LightType};
 use super::params::{allowed_components, link_ids, validate, BlockerParams, LightParams, LightPush, FLAG_FRAGMENTS, FLAG_SHADOW_MASK};
 use super::sh::{self, Sh9};
 use crate::buffer::Buffer;
@@ -374,6 +374,9 @@ pub struct GpuLight {
     /// A shader light's kernel. Its parameter block is `params`, its status word `cookie`
     /// (relit_shader.glsl binds them where light.comp has its batch uniform buffer and cookie).
     shader: Option<Arc<ShaderKernel>>,
+    /// A shader light's shader as its textures were last written into `environment` (the
+    /// light's texels, relit_shader.glsl binding 12).
+    shader_textures: Option<LightShader>,
 }
 
 impl GpuLight {
@@ -400,6 +403,10 @@ impl GpuLight {
             Some(_) => Buffer::zeroed::<u32>(ctx, 1)?,
             None => image_buffer(ctx, light.cookie.as_ref())?,
         };
+        let environment = match &light.shader {
+            Some(s) => Buffer::from_slice(ctx, &s.texels())?,
+            None => image_buffer(ctx, light.environment.as_ref())?,
+        };
         Ok(GpuLight {
             spec: LightSpec::of(light),
             kind: light.kind,
@@ -413,10 +420,11 @@ impl GpuLight {
             shadow_len: None,
             cookie,
             cookie_image: light.cookie.clone(),
-            environment: image_buffer(ctx, light.environment.as_ref())?,
+            environment,
             environment_image: light.environment.clone(),
             sh,
             shader,
+            shader_textures: light.shader.clone(),
         })
     }
 
@@ -440,6 +448,10 @@ impl GpuLight {
         match &light.shader {
             Some(s) => {
                 write_or_grow(ctx, &mut self.params, &s.block().map_err(Error::InvalidLight)?)?;
+                if !self.shader_textures.as_ref().is_some_and(|t| t.same_textures(s)) {
+                    write_or_grow(ctx, &mut self.environment, &s.texels())?;
+                    self.shader_textures = Some(s.clone());
+                }
                 self.shader = Some(s.kernel.clone());
             }
             None => self.params.write(&[host.params])?,

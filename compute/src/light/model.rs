@@ -307,12 +307,28 @@ pub struct LightShader {
     /// The parameters the rig sets, by name, each checked against the declaration
     /// ([`ShaderDecl::check`]); the others are at their defaults.
     pub values: BTreeMap<String, ParamValue>,
+    /// The texture parameters the rig sets (images, their `source` the path the rig gives);
+    /// the others are 1x1 of their default colour. Shared: a delta does not copy them.
+    pub textures: BTreeMap<String, Arc<Image>>,
 }
 
 impl LightShader {
-    /// The shader's parameter block ([`ShaderDecl::values`]).
+    /// The shader's parameter block ([`ShaderDecl::block`]).
     pub fn block(&self) -> Result<Vec<[f32; 4]>, String> {
-        self.kernel.decl.values(&self.values)
+        self.kernel.decl.block(&self.values, &self.textures)
+    }
+
+    /// Its textures' texels ([`ShaderDecl::texels`]).
+    pub fn texels(&self) -> Vec<[f32; 4]> {
+        self.kernel.decl.texels(&self.textures)
+    }
+
+    /// Whether `other` samples the same textures (the same kernel and the same images, by
+    /// identity: a delta shares them).
+    pub fn same_textures(&self, other: &LightShader) -> bool {
+        Arc::ptr_eq(&self.kernel, &other.kernel)
+            && self.textures.len() == other.textures.len()
+            && self.textures.iter().zip(&other.textures).all(|((a, x), (b, y))| a == b && Arc::ptr_eq(x, y))
     }
 
     pub fn decl(&self) -> &ShaderDecl {
@@ -324,7 +340,10 @@ impl LightShader {
 /// the same values.
 impl PartialEq for LightShader {
     fn eq(&self, other: &Self) -> bool {
-        self.source == other.source && self.kernel.decl == other.kernel.decl && self.values == other.values
+        self.source == other.source
+            && self.kernel.decl == other.kernel.decl
+            && self.values == other.values
+            && self.textures == other.textures
     }
 }
 

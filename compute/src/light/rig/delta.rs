@@ -141,7 +141,13 @@ pub fn apply_delta(
         let mut members: Vec<json::Member> = match values.iter().find(|(k, _)| *k == "params").map(|(_, r)| r) {
             Some(Raw::Json(Node { value: Value::Object(m), .. })) => m.clone(),
             Some(Raw::Model(schema::Val::Params(current))) => {
-                current.iter().map(|(k, v)| json::Member { key: k.clone(), key_pos: at, value: param_node(*v, at) }).collect()
+                let values = current.values.iter().map(|(k, v)| json::Member { key: k.clone(), key_pos: at, value: param_node(*v, at) });
+                let textures = current.textures.iter().map(|(k, t)| json::Member {
+                    key: k.clone(),
+                    key_pos: at,
+                    value: Node { value: Value::String(t.source.clone()), pos: at },
+                });
+                values.chain(textures).collect()
             }
             _ => Vec::new(),
         };

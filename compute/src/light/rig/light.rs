@@ -4,6 +4,7 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
+use std::sync::Arc;
 
 use super::error::LightRef;
 use super::fields::{record, Fields, Got, Problems, Raw};
@@ -143,7 +144,7 @@ fn read_shader(f: &mut Fields<'_, '_>, assets: LoadImage<'_>) -> Option<LightSha
                 return None;
             }
             match assets.shader(Path::new(path)) {
-                Ok(kernel) => LightShader { source: path.to_string(), kernel, values: BTreeMap::new() },
+                Ok(kernel) => LightShader { source: path.to_string(), kernel, values: BTreeMap::new(), textures: BTreeMap::new() },
                 Err(message) => {
                     f.problem("shader", format!("cannot load light shader \"{path}\": {message}"));
                     return None;
@@ -151,9 +152,13 @@ fn read_shader(f: &mut Fields<'_, '_>, assets: LoadImage<'_>) -> Option<LightSha
             }
         }
     };
-    let given: Vec<(String, Option<ParamValue>, Pos)> = match f.raw("params") {
+    let given: Vec<(String, Given, Pos)> = match f.raw("params") {
         None => Vec::new(),
-        Some(Raw::Model(Val::Params(values))) => values.iter().map(|(k, v)| (k.clone(), Some(*v), f.pos_of("params"))).collect(),
+        Some(Raw::Model(Val::Params(current))) => {
+            let at = f.pos_of("params");
+            let values = current.values.iter().map(|(k, v)| (k.clone(), Given::Value(*v), at));
+            values.chain(current.textures.iter().map(|(k, t)| (k.clone(), Given::Image(t.source.clone()), at))).collect()
+        }
         Some(Raw::Model(_)) => Vec::new(),
         Some(Raw::Json(node)) => match &node.value {
             Value::Object(members) => members.iter().map(|m| (m.key.clone(), param_value(&m.value), m.value.pos)).collect(),
@@ -164,32 +169,68 @@ fn read_shader(f: &mut Fields<'_, '_>, assets: LoadImage<'_>) -> Option<LightSha
             }
         },
     };
+    // A texture whose path is unchanged (a delta's) is the image already loaded.
+    let loaded = std::mem::take(&mut shader.textures);
     shader.values.clear();
     let mut ok = true;
     for (name, value, pos) in given {
         let field = format!("params.{name}");
+        let file = shader.decl().file.clone();
+        let twice = shader.values.contains_key(&name) || shader.textures.contains_key(&name);
         let checked = match value {
-            None => Err(format!("{}: parameter {name}: expected a number, true / false or [x, y, z]", shader.decl().file)),
-            Some(_) if shader.values.contains_key(&name) => Err("given twice".to_string()),
-            Some(v) => shader.decl().check(&name, v),
+            _ if twice => Err("given twice".to_string()),
+            Given::Bad => Err(format!("{file}: parameter {name}: expected a number, true / false, [x, y, z] or an image file")),
+            Given::Value(v) => shader.decl().check(&name, v).map(|v| {
+                shader.values.insert(name.clone(), v);
+            }),
+            Given::Image(path) => match loaded.get(&name).filter(|t| t.source == path) {
+                Some(t) => Ok(t.clone()),
+                None => load_texture(&file, &name, &path, assets),
+            }
+            .and_then(|image| shader.decl().check_texture(&name, &image).map(|_| image))
+            .map(|image| {
+                shader.textures.insert(name.clone(), image);
+            }),
         };
-        match checked {
-            Ok(v) => {
-                shader.values.insert(name, v);
-            }
-            Err(reason) => {
-                f.problem_at(&field, pos, reason);
-                ok = false;
-            }
+        if let Err(reason) = checked {
+            f.problem_at(&field, pos, reason);
+            ok = false;
         }
     }
     ok.then_some(shader)
 }
 
+/// A shader parameter's value in a rig.
+enum Given {
+    Value(ParamValue),
+    /// A texture's image file.
+    Image(String),
+    /// Nothing a parameter takes.
+    Bad,
+}
+
+/// A texture parameter's image, loaded by the caller's loader; its `source` is the path as the rig
+/// gives it.
+fn load_texture(file: &str, name: &str, path: &str, assets: LoadImage<'_>) -> Result<Arc<Image>, String> {
+    if path.is_empty() {
+        return Err(format!("{file}: parameter {name}: an empty image path"));
+    }
+    let mut image = assets.image(Path::new(path)).map_err(|m| format!("{file}: parameter {name}: cannot load image \"{path}\": {m}"))?;
+    image.source = path.to_string();
+    Ok(Arc::new(image))
+}
+
 /// A parameter value as JSON gives it: a whole number is an int (taken as a float where one is
 /// declared), other numbers floats, true / false, three numbers a vec3 (NaN and infinities
-/// stay, for the declaration's check to refuse by name).
-fn param_value(node: &Node) -> Option<ParamValue> {
+/// stay, for the declaration's check to refuse by name), a string a texture's image file.
+fn param_value(node: &Node) -> Given {
+    match &node.value {
+        Value::String(path) => Given::Image(path.clone()),
+        _ => param_number(node).map_or(Given::Bad, Given::Value),
+    }
+}
+
+fn param_number(node: &Node) -> Option<ParamValue> {
     let number = |n: &super::json::Number| -> ParamValue {
         let v = n.value;
         let whole = v.is_finite() && v.fract() == 0.0 && v.abs() <= i32::MAX as f64 && !n.text.contains(['.', 'e', 'E']);

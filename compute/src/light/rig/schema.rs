@@ -14,12 +14,9 @@
 use std::borrow::Cow;
 use std::sync::LazyLock;
 
-use std::collections::BTreeMap;
-
 use crate::light::model::{
     BarnDoors, Blocker, Falloff, Image, Light, LightShader, LightType, Linking, Noise, Shadow, ShadowMode, Shape, WhileMoving, ZRange,
 };
-use crate::shader::ParamValue;
 
 use LightType::{Distant, Dome, Omni, Rect, Spot};
 
@@ -229,8 +226,9 @@ pub enum Val<'a> {
     Blockers(Cow<'a, [Blocker]>),
     /// A shader light's shader with its values.
     Shader(Cow<'a, LightShader>),
-    /// A shader light's parameter values by name.
-    Params(Cow<'a, BTreeMap<String, ParamValue>>),
+    /// A shader light's parameter values and textures by name (its shader's `values` and
+    /// `textures`).
+    Params(Cow<'a, LightShader>),
 }
 
 // The accessors fall back to a neutral value on a mismatch instead of panicking: the reader
@@ -572,10 +570,10 @@ pub static FIELDS: &[Field] = &[
         .only(&[LightType::Shader], not_for_plain)
         .default("required for `shader`")
         .doc("the light shader file (docs/light-shaders.md); in the service, a path under its root"),
-    field("params", G::Base, K::Params, 5, |l| l.shader.as_ref().filter(|s| !s.values.is_empty()).map(|s| Val::Params(Cow::Borrowed(&s.values))), None)
+    field("params", G::Base, K::Params, 5, |l| l.shader.as_ref().filter(|s| !(s.values.is_empty() && s.textures.is_empty())).map(|s| Val::Params(Cow::Borrowed(s))), None)
         .only(&[LightType::Shader], not_for_plain)
         .default("the shader's defaults")
-        .doc("values of the shader's parameters by name, each checked against its declaration (type, range, finite)"),
+        .doc("values of the shader's parameters by name, each checked against its declaration (type, range, finite); a texture's is an image file (PNG or EXR)"),
     // shape (Barzel 1997's superellipse)
     field("width", G::Shape, K::Number, 6, |l| l.shape.as_ref().map(|s| Val::Number(s.width)), Some(|l, v| shape(l).width = v.num()))
         .range(R::Positive)

@@ -78,8 +78,11 @@ pub(super) fn value_text(v: &Val<'_>) -> String {
             format!("[\n{}\n      ]", items.join(",\n"))
         }
         Val::Shader(shader) => string(&shader.source),
-        Val::Params(values) => {
-            let items: Vec<String> = values.iter().map(|(name, v)| format!("{}: {}", string(name), param_text(*v))).collect();
+        Val::Params(shader) => {
+            let mut items: Vec<(&String, String)> = shader.values.iter().map(|(name, v)| (name, param_text(*v))).collect();
+            items.extend(shader.textures.iter().map(|(name, t)| (name, string(&t.source))));
+            items.sort();
+            let items: Vec<String> = items.into_iter().map(|(name, v)| format!("{}: {v}", string(name))).collect();
             format!("{{{}}}", items.join(", "))
         }
     }
