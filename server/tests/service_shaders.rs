@@ -154,6 +154,13 @@ async fn a_shader_light_is_edited_and_reloaded_in_a_live_session() {
     assert_eq!(settled(&mut a, sa).await.pixels, blue.pixels, "the last working shader");
     assert_eq!(settled(&mut b, sb).await.pixels, fb.pixels, "the other session is served as before");
 
+    // A delta naming another shader file is kept only once it renders: a looping one is not.
+    std::fs::write(dir.join("lights/loop.glsl"), LOOPING).unwrap();
+    let (code, m) = error_of(a.call(delta(sa, &[("shader", pb::value::Kind::Text("lights/loop.glsl".into()))], 4)).await);
+    assert_eq!(code, ErrorCode::BadRig);
+    assert!(m.contains("lights/loop.glsl") && m.contains("65536 iterations") && m.contains("last working shader"), "{m}");
+    assert_eq!(settled(&mut a, sa).await.pixels, blue.pixels);
+
     // A compile error: the shader file and line, and nothing changes.
     std::fs::write(&shader, BROKEN).unwrap();
     let (code, m) = error_of(a.call(load(sa, "lights/tinted.glsl", 4)).await);

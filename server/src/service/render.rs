@@ -330,7 +330,7 @@ impl State {
             for (i, light) in old {
                 s.set_light(&ctx, i, light).map_err(|e| ServiceError::internal(format!("restoring the last working shader: {e}")))?;
             }
-            return Err(ServiceError::bad_rig(format!("LoadShader: {e}; the lights keep their last working shader")));
+            return Err(ServiceError::bad_rig(format!("{e}; the lights keep their last working shader")));
         }
         self.edit_seen = self.edit_seen.max(edit_id);
         self.pushed_settled = false;
@@ -405,6 +405,13 @@ impl State {
                     let _ = sub.frames.try_send(frame);
                 }
             }
+            Err(e) if e.code == pb::ErrorCode::BadRig => {
+                // A light shader's loops were stopped: the rig's problem, not the subscription's.
+                // The next edit (or LoadShader) renders again.
+                error!(error = %e.message, "pushed frame failed");
+                self.pushed_settled = true;
+                self.last_push = Some(started);
+            }
             Err(e) => {
                 // The subscription was checked when it started; a failure now ends it.
                 error!(code = e.code.as_str_name(), error = %e.message, "pushed frame failed; subscription ended");
@@ -435,7 +442,7 @@ impl State {
             pb::PixelFormat::Png => PixelFormat::PNG8,
             _ => PixelFormat::SRGB8,
         };
-        let f = s.frame_with(&ctx, req.exposure as f32, display, may_settle).map_err(|e| ServiceError::internal(e.to_string()))?;
+        let f = s.frame_with(&ctx, req.exposure as f32, display, may_settle).map_err(frame_error)?;
         let (w, h) = (s.scheduler().width(), s.scheduler().height());
         let t_encode = Instant::now();
         let px = if half { Pixels::Half(f.pixels) } else { Pixels::Srgb8(f.pixels) };
@@ -471,6 +478,15 @@ impl State {
             reduced_factor: f.report.reduced.map_or(0, |r| r.factor),
             reduced_light: f.report.reduced.and_then(|r| s.scheduler().lights().nth(r.light)).map(|l| l.name.clone()).unwrap_or_default(),
         })
+    }
+}
+
+/// A frame that failed: a light shader whose loops were stopped is the rig's problem (BAD_RIG,
+/// naming the file); anything else is the server's.
+fn frame_error(e: crate::Error) -> ServiceError {
+    match e {
+        crate::Error::Gpu(e @ relit_compute::Error::ShaderLoopLimit { .. }) => ServiceError::bad_rig(e.to_string()),
+        e => ServiceError::internal(e.to_string()),
     }
 }
 

@@ -2,6 +2,7 @@
 //! AddLight, RemoveLight and LoadShader (a light shader file read and compiled again). What the client sent is parsed and validated on blocking threads,
 //! within size limits, so a huge or hostile rig costs its own client time, nobody else's.
 use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use relit_compute::light::rig::{parse_rig, Assets};
@@ -102,6 +103,16 @@ pub async fn delta(h: &mut Handler, d: pb::LightDelta, rid: u64) -> Result<Reply
     })
     .await?;
     let s = h.rigged(d.session)?;
+    // Another shader file: kept only once the session has rendered with it (as LoadShader).
+    let new_kernel = match (&light.shader, &s.lights[i].shader) {
+        (Some(a), Some(b)) => !Arc::ptr_eq(&a.kernel, &b.kernel),
+        (a, b) => a.is_some() != b.is_some(),
+    };
+    if new_kernel && light.shader.is_some() {
+        s.ask(|tx| Command::Replace(vec![(i, light.clone())], d.edit_id, tx)).await?;
+        s.lights[i] = light;
+        return Ok(if rid != 0 { Reply::Ack } else { Reply::Nothing });
+    }
     // The rig cannot have changed meanwhile: this connection serves one request at a time.
     s.queue_edit(i, light, d.edit_id);
     // Deltas stream: acknowledged only when the client asks (request id != 0).
