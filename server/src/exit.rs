@@ -44,7 +44,11 @@ impl From<relit_engine::Error> for CliError {
 
 impl From<relit_compute::Error> for CliError {
     fn from(e: relit_compute::Error) -> Self {
-        CliError::failure(format!("GPU: {e}"))
+        match e {
+            // The rig's light shader loops without end: the input is at fault, not the device.
+            relit_compute::Error::ShaderLoopLimit { .. } => CliError::input(e),
+            e => CliError::failure(format!("GPU: {e}")),
+        }
     }
 }
 

@@ -199,6 +199,28 @@ async fn a_shader_light_is_edited_and_reloaded_in_a_live_session() {
 }
 
 #[test]
+fn relit_render_reports_a_shader_that_does_not_compile_by_file_and_line() {
+    let dir = TempDir::new("render-broken");
+    bake_demo(&dir.join("demo.exr"), "32x14");
+    std::fs::create_dir_all(dir.join("lights")).unwrap();
+    std::fs::write(dir.join("lights/tinted.glsl"), BROKEN).unwrap();
+    std::fs::write(dir.join("rig.json"), RIG).unwrap();
+    let o = relit()
+        .args(["render", "--no-shadows", "--cache"])
+        .arg(dir.join("demo.exr"))
+        .arg("--rig")
+        .arg(dir.join("rig.json"))
+        .arg("--out")
+        .arg(dir.join("out.png"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "bad input: {err}");
+    assert!(err.contains("light \"tinted\"") && err.contains("field \"shader\""), "{err}");
+    assert!(err.contains("lights/tinted.glsl:3:") && err.contains("tnit"), "{err}");
+}
+
+#[test]
 fn relit_render_reports_a_looping_shader_by_file() {
     let dir = TempDir::new("render-looping");
     bake_demo(&dir.join("demo.exr"), "32x14");
@@ -215,7 +237,7 @@ fn relit_render_reports_a_looping_shader_by_file() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success(), "{err}");
+    assert_eq!(o.status.code(), Some(3), "bad input, as a rig that does not read: {err}");
     assert!(err.contains("lights/tinted.glsl") && err.contains("65536 iterations"), "{err}");
     assert!(!dir.join("out.png").exists(), "no frame written");
 }
