@@ -61,27 +61,13 @@ const RIG: &str = r#"{"relit_rig": 1, "lights": [
 
 /// `relit render` of demo.exr with `rig` (no shadows) into `out` (its format by extension).
 fn render_to(root: &Path, rig: &str, out: &Path) {
-    std::fs::write(root.join("cmp.json"), rig).unwrap();
-    let o = relit()
-        .args(["render", "--no-shadows", "--cache"])
-        .arg(root.join("demo.exr"))
-        .arg("--rig")
-        .arg(root.join("cmp.json"))
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap();
+    let o = common::render_demo(root, rig, out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
 /// The frame of `rig` rendered by `relit render` (PNG -> RGBA8), for comparisons.
 fn rendered(root: &Path, rig: &str) -> Vec<u8> {
-    let out = root.join("cmp.png");
-    render_to(root, rig, &out);
-    let mut reader = png::Decoder::new(std::fs::File::open(&out).unwrap()).read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    reader.next_frame(&mut buf).unwrap();
-    buf
+    common::rendered_demo(root, rig)
 }
 
 #[tokio::test]

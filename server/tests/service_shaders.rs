@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use common::client::{error_of, Client};
-use common::{bake_demo, relit_cmd as relit, TempDir};
+use common::{bake_demo, TempDir};
 use relit_proto::pb::{self, envelope::Body, ErrorCode};
 
 /// A tinted point light with a falloff exponent.
@@ -63,22 +63,17 @@ const RIG: &str = r#"{"relit_rig": 1, "lights": [
 
 /// The frame of `rig` rendered by `relit render` from `root` (PNG -> RGBA8).
 fn rendered(root: &Path, rig: &str) -> Vec<u8> {
-    std::fs::write(root.join("cmp.json"), rig).unwrap();
-    let out = root.join("cmp.png");
-    let o = relit()
-        .args(["render", "--no-shadows", "--cache"])
-        .arg(root.join("demo.exr"))
-        .arg("--rig")
-        .arg(root.join("cmp.json"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let mut reader = png::Decoder::new(std::fs::File::open(&out).unwrap()).read_info().unwrap();
-    let mut buf = vec![0; reader.output_buffer_size()];
-    reader.next_frame(&mut buf).unwrap();
-    buf
+    common::rendered_demo(root, rig)
+}
+
+/// `relit render` of RIG with `shader` as its light's file, in a folder of its own.
+fn render_with_shader(tag: &str, shader: &str) -> (std::process::Output, TempDir) {
+    let dir = TempDir::new(tag);
+    bake_demo(&dir.join("demo.exr"), "32x14");
+    std::fs::create_dir_all(dir.join("lights")).unwrap();
+    std::fs::write(dir.join("lights/tinted.glsl"), shader).unwrap();
+    let o = common::render_demo(&dir.0, RIG, &dir.join("out.png"));
+    (o, dir)
 }
 
 fn delta(session: u64, fields: &[(&str, pb::value::Kind)], edit_id: u64) -> Body {
@@ -200,20 +195,7 @@ async fn a_shader_light_is_edited_and_reloaded_in_a_live_session() {
 
 #[test]
 fn relit_render_reports_a_shader_that_does_not_compile_by_file_and_line() {
-    let dir = TempDir::new("render-broken");
-    bake_demo(&dir.join("demo.exr"), "32x14");
-    std::fs::create_dir_all(dir.join("lights")).unwrap();
-    std::fs::write(dir.join("lights/tinted.glsl"), BROKEN).unwrap();
-    std::fs::write(dir.join("rig.json"), RIG).unwrap();
-    let o = relit()
-        .args(["render", "--no-shadows", "--cache"])
-        .arg(dir.join("demo.exr"))
-        .arg("--rig")
-        .arg(dir.join("rig.json"))
-        .arg("--out")
-        .arg(dir.join("out.png"))
-        .output()
-        .unwrap();
+    let (o, _dir) = render_with_shader("render-broken", BROKEN);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(3), "bad input: {err}");
     assert!(err.contains("light \"tinted\"") && err.contains("field \"shader\""), "{err}");
@@ -222,20 +204,7 @@ fn relit_render_reports_a_shader_that_does_not_compile_by_file_and_line() {
 
 #[test]
 fn relit_render_reports_a_looping_shader_by_file() {
-    let dir = TempDir::new("render-looping");
-    bake_demo(&dir.join("demo.exr"), "32x14");
-    std::fs::create_dir_all(dir.join("lights")).unwrap();
-    std::fs::write(dir.join("lights/tinted.glsl"), LOOPING).unwrap();
-    std::fs::write(dir.join("rig.json"), RIG).unwrap();
-    let o = relit()
-        .args(["render", "--no-shadows", "--cache"])
-        .arg(dir.join("demo.exr"))
-        .arg("--rig")
-        .arg(dir.join("rig.json"))
-        .arg("--out")
-        .arg(dir.join("out.png"))
-        .output()
-        .unwrap();
+    let (o, dir) = render_with_shader("render-looping", LOOPING);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(3), "bad input, as a rig that does not read: {err}");
     assert!(err.contains("lights/tinted.glsl") && err.contains("65536 iterations"), "{err}");

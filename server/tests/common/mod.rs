@@ -8,6 +8,33 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 
+/// `relit render --no-shadows` of `root`/demo.exr with `rig` (written to `root`/cmp.json, so the
+/// rig's relative paths are under `root`) into `out` (its format by extension): the process's
+/// output, whatever it did.
+pub fn render_demo(root: &Path, rig: &str, out: &Path) -> Output {
+    std::fs::write(root.join("cmp.json"), rig).unwrap();
+    relit_cmd()
+        .args(["render", "--no-shadows", "--cache"])
+        .arg(root.join("demo.exr"))
+        .arg("--rig")
+        .arg(root.join("cmp.json"))
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// The frame of `rig` rendered by [`render_demo`] (PNG -> RGBA8), for comparisons.
+pub fn rendered_demo(root: &Path, rig: &str) -> Vec<u8> {
+    let out = root.join("cmp.png");
+    let o = render_demo(root, rig, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut reader = png::Decoder::new(std::fs::File::open(&out).unwrap()).read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size()];
+    reader.next_frame(&mut buf).unwrap();
+    buf
+}
+
 /// The binary under test.
 pub fn relit_cmd() -> Command {
     Command::new(env!("CARGO_BIN_EXE_relit"))
