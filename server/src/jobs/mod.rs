@@ -426,6 +426,33 @@ impl Drop for Jobs {
     }
 }
 
+/// The rig's files under the root, each loaded file recorded (a job's inputs).
+struct Recorded<'a> {
+    root: &'a Path,
+    files: crate::sequence::chunk::ImageLoader,
+    loaded: Mutex<BTreeSet<(PathBuf, &'static str)>>,
+}
+
+impl Recorded<'_> {
+    fn record(&self, p: &Path, what: &'static str) {
+        if let Ok(c) = resolve(self.root, &p.to_string_lossy()) {
+            self.loaded.lock().unwrap_or_else(|e| e.into_inner()).insert((c, what));
+        }
+    }
+}
+
+impl relit_compute::light::rig::Assets for Recorded<'_> {
+    fn image(&self, p: &Path) -> std::result::Result<relit_compute::light::model::Image, String> {
+        self.record(p, "rig's image");
+        self.files.image(p)
+    }
+
+    fn shader(&self, p: &Path) -> std::result::Result<std::sync::Arc<relit_compute::shader::ShaderKernel>, String> {
+        self.record(p, "rig's light shader");
+        self.files.shader(p)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -454,32 +481,5 @@ mod tests {
         assert_eq!(a.idle_for(), Some(Duration::ZERO));
         drop(busy);
         assert!(a.idle_for().unwrap() < Duration::from_millis(5));
-    }
-}
-
-/// The rig's files under the root, each loaded file recorded (a job's inputs).
-struct Recorded<'a> {
-    root: &'a Path,
-    files: crate::sequence::chunk::ImageLoader,
-    loaded: Mutex<BTreeSet<(PathBuf, &'static str)>>,
-}
-
-impl Recorded<'_> {
-    fn record(&self, p: &Path, what: &'static str) {
-        if let Ok(c) = resolve(self.root, &p.to_string_lossy()) {
-            self.loaded.lock().unwrap_or_else(|e| e.into_inner()).insert((c, what));
-        }
-    }
-}
-
-impl relit_compute::light::rig::Assets for Recorded<'_> {
-    fn image(&self, p: &Path) -> std::result::Result<relit_compute::light::model::Image, String> {
-        self.record(p, "rig's image");
-        self.files.image(p)
-    }
-
-    fn shader(&self, p: &Path) -> std::result::Result<std::sync::Arc<relit_compute::shader::ShaderKernel>, String> {
-        self.record(p, "rig's light shader");
-        self.files.shader(p)
     }
 }
