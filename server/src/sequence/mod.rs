@@ -1,11 +1,12 @@
 //! Render-farm sequences (docs/sequences.md): frame ranges (`frames`), per-frame paths
-//! (`padding`), animated rigs (`animate`), and what one process rendering a chunk of frames
-//! needs besides: caches read ahead on a background thread ([`Prefetch`]) and a scheduler fed
+//! (`padding`), animated rigs (`animate`), a farm job's tasks (`tasks`), and what one process
+//! rendering a chunk of frames needs besides: caches read ahead on a background thread ([`Prefetch`]) and a scheduler fed
 //! only the lights that changed since the previous frame ([`update_lights`]).
 pub mod animate;
 pub mod chunk;
 pub mod frames;
 pub mod padding;
+pub mod tasks;
 
 use std::path::PathBuf;
 use std::sync::mpsc::{sync_channel, Receiver};

@@ -41,6 +41,27 @@ impl FramePath {
     }
 }
 
+impl FramePath {
+    /// The path with each frame field replaced by `text` (`shot.####.exr` with `1-10` is
+    /// `shot.1-10.exr`): names for files about a chunk of frames, such as its summary.
+    pub fn with_field(&self, text: &str) -> PathBuf {
+        let mut out = String::with_capacity(self.pattern.len() + text.len());
+        let mut in_field = false;
+        for c in self.pattern.chars() {
+            if c == '#' || c == '@' {
+                if !in_field {
+                    out.push_str(text);
+                }
+                in_field = true;
+            } else {
+                in_field = false;
+                out.push(c);
+            }
+        }
+        PathBuf::from(out)
+    }
+}
+
 impl std::fmt::Display for FramePath {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.pattern)
@@ -53,6 +74,13 @@ mod tests {
 
     fn at(p: &str, f: i64) -> String {
         FramePath::new(Path::new(p)).frame(f).to_string_lossy().into_owned()
+    }
+
+    #[test]
+    fn fields_can_be_replaced_by_text() {
+        let p = FramePath::new(Path::new("v##/shot.####.exr"));
+        assert_eq!(p.with_field("1-10"), PathBuf::from("v1-10/shot.1-10.exr"));
+        assert_eq!(FramePath::new(Path::new("still.exr")).with_field("1-10"), PathBuf::from("still.exr"));
     }
 
     #[test]

@@ -44,8 +44,23 @@ pub struct Args {
     /// With --frames: skip frames whose output already exists (resume a killed chunk).
     #[arg(long)]
     pub skip_existing: bool,
+    /// Render one farm task's frames: this frame list (the --frames syntax) split into runs
+    /// of --chunk frames, of which --task picks one (from 0, as SLURM_ARRAY_TASK_ID counts).
+    #[arg(long, allow_hyphen_values = true)]
+    pub chunk_of: Option<String>,
+    /// With --chunk-of: frames per task.
+    #[arg(long)]
+    pub chunk: Option<usize>,
+    /// With --chunk-of: the task (0 for the first --chunk frames).
+    #[arg(long)]
+    pub task: Option<usize>,
+    /// Sequences: where to write the chunk's JSON summary (frames, seconds, device, cache
+    /// wait, lighting and output time), or `off`; default beside the outputs, named after
+    /// --out with the chunk's first and last frame (out/shot.1001-1010.relit.json).
+    #[arg(long)]
+    pub summary: Option<PathBuf>,
 }
 
-pub(crate) fn output_kind(path: &Path) -> CliResult<OutputKind> {
+pub fn output_kind(path: &Path) -> CliResult<OutputKind> {
     OutputKind::of(path).ok_or_else(|| CliError::usage(format!("--out {}: expected a .png or .exr file", path.display())))
 }

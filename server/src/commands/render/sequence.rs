@@ -7,22 +7,20 @@
 //! Outputs are written atomically. The chunk stops at the first failing frame: a farm retries
 //! the chunk, and `--skip-existing` resumes it.
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Instant, SystemTime, UNIX_EPOCH};
 
 use relit_compute::Context;
 use relit_server::output::{OutputKind, OutputOptions};
 use relit_server::sequence::animate::AnimatedRig;
 use relit_server::sequence::chunk::{Chunk, ChunkSpec, Split};
-use relit_server::sequence::frames::parse_frames;
 use relit_server::sequence::padding::FramePath;
 
 use super::args::{output_kind, Args};
 use crate::exit::{CliError, CliResult};
 
-pub fn run(args: &Args, spec: &str) -> CliResult {
-    let frames = parse_frames(spec).map_err(|e| CliError::usage(format!("--frames {spec}: {e}")))?;
+pub fn run(args: &Args, frames: Vec<i64>) -> CliResult {
     let out = FramePath::new(&args.out);
     let cache_path = FramePath::new(&args.cache);
     if frames.len() > 1 && !out.is_padded() {
@@ -43,18 +41,26 @@ pub fn run(args: &Args, spec: &str) -> CliResult {
             }
         }
     }
+    let summary_path = summary_path(args, &out, &frames);
+    if let Some(parent) = summary_path.as_deref().and_then(Path::parent).filter(|p| !p.as_os_str().is_empty()) {
+        if !parent.is_dir() {
+            return Err(CliError::usage(format!("--summary: directory {} does not exist", parent.display())));
+        }
+    }
     let rig_file = args.rig.display().to_string();
     let text = std::fs::read_to_string(&args.rig).map_err(|e| CliError::input(format!("--rig {rig_file}: {e}")))?;
     let animated = AnimatedRig::parse(&text).map_err(|e| CliError::input(format!("{rig_file}: {e}")))?;
 
     let total = frames.len();
     let t0 = Instant::now();
+    let mut summary = Summary { total, started: unix_now(), frames: frames.clone(), ..Default::default() };
     let mut todo = Vec::new();
     let mut skipped = 0;
     for (k, &f) in frames.iter().enumerate() {
         let path = out.frame(f);
         if args.skip_existing && path.is_file() {
             skipped += 1;
+            summary.skipped_frames.push(f);
             say(format!("relit: frame {f} ({}/{total}) skipped: {} exists", k + 1, path.display()));
             say(progress(skipped, total));
         } else {
@@ -62,12 +68,22 @@ pub fn run(args: &Args, spec: &str) -> CliResult {
         }
     }
 
-    let mut summary = Summary { total, skipped, ..Default::default() };
+    summary.skipped = skipped;
     if todo.is_empty() {
         summary.print(t0, None);
-        return Ok(());
+        return summary.write(summary_path.as_deref(), t0);
     }
-    let ctx = Context::from_env()?;
+    let ctx = match Context::from_env() {
+        Ok(ctx) => ctx,
+        Err(e) => {
+            let e = CliError::from(e);
+            say(format!("ERROR : {}", e.message));
+            summary.failure = Some((todo[0].1, e.message.clone(), e.code as i32));
+            summary.write_or_say(summary_path.as_deref(), t0);
+            return Err(e);
+        }
+    };
+    summary.device = ctx.device_name().to_string();
     // Images in the rig resolve beside the rig file, as for a single frame.
     let folder = args.rig.parent().unwrap_or(Path::new("")).to_path_buf();
     let mut chunk = Chunk::new(ChunkSpec {
@@ -91,6 +107,7 @@ pub fn run(args: &Args, spec: &str) -> CliResult {
         match result {
             Ok(split) => {
                 summary.rendered += 1;
+                summary.rendered_frames.push(f);
                 summary.add(split);
                 say(format!(
                     "relit: frame {f} ({}/{total}) done in {:.3} s (cache {:.3} s, lighting {:.3} s, output {:.3} s)",
@@ -108,6 +125,8 @@ pub fn run(args: &Args, spec: &str) -> CliResult {
                 summary.take(&chunk);
                 say(format!("ERROR : frame {f} ({}/{total}): {}", k + 1, e.message));
                 summary.print(t0, Some(&ctx));
+                summary.failure = Some((f, e.message.clone(), e.code as i32));
+                summary.write_or_say(summary_path.as_deref(), t0);
                 return Err(CliError {
                     code: e.code,
                     message: format!("frame {f} failed; the chunk stopped there (rerun with --skip-existing to resume)"),
@@ -117,7 +136,25 @@ pub fn run(args: &Args, spec: &str) -> CliResult {
     }
     summary.take(&chunk);
     summary.print(t0, Some(&ctx));
-    Ok(())
+    summary.write(summary_path.as_deref(), t0)
+}
+
+/// Where the chunk's summary goes: `--summary`, nowhere for `--summary off`, else beside the
+/// outputs with the chunk's first and last frame in place of the frame field
+/// (`out/shot.####.exr` rendering 1001..1010: `out/shot.1001-1010.relit.json`).
+fn summary_path(args: &Args, out: &FramePath, frames: &[i64]) -> Option<PathBuf> {
+    match &args.summary {
+        Some(p) if p.as_os_str() == "off" => None,
+        Some(p) => Some(p.clone()),
+        None => {
+            let (first, last) = (frames.first().copied().unwrap_or(0), frames.last().copied().unwrap_or(0));
+            let field = if first == last { first.to_string() } else { format!("{first}-{last}") };
+            let mut path = out.with_field(&field);
+            let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            path.set_file_name(format!("{stem}.relit.json"));
+            Some(path)
+        }
+    }
 }
 
 /// A line for the log, flushed at once (farm managers read it as it comes).
@@ -135,6 +172,15 @@ fn progress(done: usize, total: usize) -> String {
 
 #[derive(Default)]
 struct Summary {
+    /// The chunk's frames, in order, and which were rendered or skipped.
+    frames: Vec<i64>,
+    rendered_frames: Vec<i64>,
+    skipped_frames: Vec<i64>,
+    /// The frame that stopped the chunk, the message and the exit code.
+    failure: Option<(i64, String, i32)>,
+    /// Unix seconds.
+    started: f64,
+    device: String,
     total: usize,
     rendered: usize,
     skipped: usize,
@@ -162,6 +208,58 @@ impl Summary {
         self.split.output += s.output;
     }
 
+    /// The summary as JSON (docs/farm.md: the fields), written atomically to `path`: times in
+    /// seconds, per-frame figures the mean over rendered frames, `started`/`ended` Unix seconds
+    /// (so a farm job's span can be added up across tasks). The Slurm job and task, and the
+    /// host, name where the chunk ran.
+    fn write(&self, path: Option<&Path>, t0: Instant) -> CliResult {
+        let Some(path) = path else { return Ok(()) };
+        let secs = t0.elapsed().as_secs_f64();
+        let per = |x: f64| if self.rendered == 0 { 0.0 } else { x / self.rendered as f64 };
+        let env = |name: &str| std::env::var(name).ok();
+        let json = serde_json::json!({
+            "relit_summary": 1,
+            "frames": self.frames,
+            "rendered": self.rendered_frames,
+            "skipped": self.skipped_frames,
+            "failed": self.failure.as_ref().map(|(f, message, code)| serde_json::json!({"frame": f, "error": message, "exit_code": code})),
+            "seconds": secs,
+            "frames_per_second": if secs > 0.0 { self.rendered as f64 / secs } else { 0.0 },
+            "started": self.started,
+            "ended": self.started + secs,
+            "device": if self.device.is_empty() { None } else { Some(&self.device) },
+            "host": hostname(),
+            "slurm_job": env("SLURM_ARRAY_JOB_ID").or_else(|| env("SLURM_JOB_ID")),
+            "slurm_task": env("SLURM_ARRAY_TASK_ID"),
+            "totals": {
+                "cache_wait": self.split.cache,
+                "cache_read": self.cache_read,
+                "lighting": self.split.lighting,
+                "output": self.split.output,
+            },
+            "per_frame": {
+                "cache_wait": per(self.split.cache),
+                "cache_read": per(self.cache_read),
+                "lighting": per(self.split.lighting),
+                "output": per(self.split.output),
+            },
+            "schedulers": self.schedulers,
+            "light_updates": self.lights_updated,
+            "shadow_masks_traced": self.shadows_traced,
+        });
+        let text = serde_json::to_string_pretty(&json).map_err(CliError::failure)? + "\n";
+        relit_server::output::write_atomic(path, "the chunk summary", |mut f| Ok(f.write_all(text.as_bytes())?))
+            .map_err(|e| CliError::failure(format!("--summary: {}", CliError::from(e).message)))
+    }
+
+    /// [`Summary::write`] for a chunk that failed: the frame's error is the one to exit with,
+    /// so a summary that cannot be written is only reported.
+    fn write_or_say(&self, path: Option<&Path>, t0: Instant) {
+        if let Err(e) = self.write(path, t0) {
+            say(format!("ERROR : {}", e.message));
+        }
+    }
+
     fn print(&self, t0: Instant, ctx: Option<&Context>) {
         let secs = t0.elapsed().as_secs_f64();
         let per = |x: f64| if self.rendered == 0 { 0.0 } else { x / self.rendered as f64 };
@@ -185,4 +283,13 @@ impl Summary {
             self.shadows_traced
         ));
     }
+}
+
+/// This machine's name, for the summary (farm logs name the node that ran a chunk).
+fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname").map(|s| s.trim().to_string()).unwrap_or_default()
+}
+
+fn unix_now() -> f64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
 }
