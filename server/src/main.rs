@@ -39,6 +39,8 @@ enum Command {
     Diff(commands::diff::Args),
     /// Rig files from other sources: `relit rig from-gltf SCENE --out rig.json`.
     Rig(commands::rig::Args),
+    /// Sequences on a Slurm cluster: submit, status, resubmit, cancel, report (docs/farm.md).
+    Farm(commands::farm::Args),
 }
 
 fn main() -> ExitCode {
@@ -60,6 +62,7 @@ fn main() -> ExitCode {
         Command::Render(a) => commands::render::run(a),
         Command::Serve(a) => commands::serve::run_cmd(a),
         Command::Rig(a) => commands::rig::run(a),
+        Command::Farm(a) => commands::farm::run(a),
         // diff exits with idiff's codes, not the tool's (commands/diff.rs, docs/diff.md).
         Command::Diff(a) => return commands::diff::run(a),
     };

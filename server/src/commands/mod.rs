@@ -1,6 +1,7 @@
 pub mod bake;
 pub mod demo;
 pub mod diff;
+pub mod farm;
 pub mod info;
 pub mod preview;
 pub mod render;

@@ -1,0 +1,192 @@
+//! `relit farm status JOBID`: each task's state, frames done, the error and log of failed
+//! tasks, and the job's progress.
+//!
+//! A task's state is squeue's while Slurm remembers the job (`MinJobAge` after it ended; there
+//! is no accounting to ask later). Afterwards it is read from what the task left: every output
+//! there is COMPLETED; a chunk summary naming a failed frame, or an `ERROR : ` line in its log,
+//! is FAILED; Slurm's cancel notice in its log, or `relit farm cancel`'s note (a task cancelled
+//! while pending vanishes from Slurm without a word), is CANCELLED; anything else with frames missing
+//! is INCOMPLETE (it never ran, or ended without a word). Frames done are the outputs on disk.
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use relit_server::sequence::tasks::format_frames;
+use serde_json::{json, Value};
+
+use super::record::Record;
+use super::{say, slurm};
+use crate::exit::{CliError, CliResult};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The job id `relit farm submit` printed.
+    job: String,
+    /// Wait until no task is queued or running, then report.
+    #[arg(long)]
+    wait: bool,
+    /// One JSON object instead of lines (docs/farm.md: the fields).
+    #[arg(long)]
+    json: bool,
+}
+
+pub struct TaskStatus {
+    pub index: usize,
+    pub frames: Vec<i64>,
+    /// Frames whose output is not on disk.
+    pub missing: Vec<i64>,
+    pub state: String,
+    /// Why a pending task waits (squeue's reason).
+    pub reason: String,
+    /// A failed task's error: the frame and message from its summary or log.
+    pub error: Option<String>,
+    pub log: PathBuf,
+}
+
+impl TaskStatus {
+    pub fn active(&self) -> bool {
+        slurm::is_active(&self.state)
+    }
+
+    pub fn failed(&self) -> bool {
+        matches!(
+            self.state.as_str(),
+            "FAILED" | "TIMEOUT" | "NODE_FAIL" | "OUT_OF_MEMORY" | "BOOT_FAIL" | "DEADLINE" | "PREEMPTED" | "INCOMPLETE"
+        )
+    }
+
+    fn done(&self) -> usize {
+        self.frames.len() - self.missing.len()
+    }
+}
+
+pub fn run(dir: &Path, a: Args) -> CliResult {
+    let record = Record::read(dir, &a.job)?;
+    let mut tasks = collect(dir, &record)?;
+    while a.wait && tasks.iter().any(TaskStatus::active) {
+        // squeue asks the controller; once a second is what a wrangler's watch does.
+        std::thread::sleep(Duration::from_secs(1));
+        tasks = collect(dir, &record)?;
+    }
+    let total: usize = tasks.iter().map(|t| t.frames.len()).sum();
+    let done: usize = tasks.iter().map(TaskStatus::done).sum();
+    let failed: Vec<&TaskStatus> = tasks.iter().filter(|t| t.failed()).collect();
+    let resubmits = record.resubmits(dir);
+    if a.json {
+        say(serde_json::to_string(&as_json(&record, &tasks, &resubmits, total, done)).map_err(CliError::failure)?);
+    } else {
+        let mut counts: Vec<(String, usize)> = Vec::new();
+        for t in &tasks {
+            match counts.iter_mut().find(|(s, _)| *s == t.state) {
+                Some((_, n)) => *n += 1,
+                None => counts.push((t.state.clone(), 1)),
+            }
+        }
+        let counts = counts.iter().map(|(s, n)| format!("{n} {}", s.to_lowercase())).collect::<Vec<_>>().join(", ");
+        say(format!(
+            "relit: job {} \"{}\": {done} of {total} frames done ({}%) in {} tasks of {} ({counts})",
+            record.job,
+            record.name,
+            done * 100 / total.max(1),
+            tasks.len(),
+            record.chunk
+        ));
+        for t in &tasks {
+            let mut line = format!(
+                "relit: task {} (frames {}): {} {}/{} frames",
+                t.index,
+                format_frames(&t.frames),
+                t.state,
+                t.done(),
+                t.frames.len()
+            );
+            if t.state == "PENDING" && !t.reason.is_empty() && t.reason != "None" {
+                line.push_str(&format!(" ({})", t.reason));
+            }
+            if !t.missing.is_empty() && !t.active() {
+                line.push_str(&format!(", missing {}", format_frames(&t.missing)));
+            }
+            if t.log.is_file() {
+                line.push_str(&format!("; log {}", t.log.display()));
+            }
+            say(line);
+        }
+        for t in &failed {
+            say(format!(
+                "ERROR : task {} (frames {}) {}: {}; log {}",
+                t.index,
+                format_frames(&t.frames),
+                t.state,
+                t.error.as_deref().unwrap_or("no error recorded (see the log)"),
+                t.log.display()
+            ));
+        }
+        if !resubmits.is_empty() {
+            say(format!("relit: missing frames resubmitted as job {}", resubmits.join(", ")));
+        }
+        say(format!("TR_PROGRESS {:03}%", done * 100 / total.max(1)));
+    }
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(CliError::failure(format!(
+            "job {}: {} of {} tasks failed (relit farm resubmit {} renders their missing frames)",
+            record.job,
+            failed.len(),
+            tasks.len(),
+            record.job
+        )))
+    }
+}
+
+/// Every task of the job, as Slurm and the task's files tell.
+pub fn collect(dir: &Path, record: &Record) -> CliResult<Vec<TaskStatus>> {
+    let queue = slurm::squeue(&record.job)?;
+    let mut out = Vec::new();
+    for (index, frames) in record.tasks()?.into_iter().enumerate() {
+        let missing: Vec<i64> = frames.iter().copied().filter(|&f| !record.output(f).is_file()).collect();
+        let log = record.log(dir, index);
+        let log_text = std::fs::read_to_string(&log).unwrap_or_default();
+        let summary_error = summary_failure(&record.summary(index));
+        let log_error = log_text.lines().rev().find_map(|l| l.strip_prefix("ERROR : ")).map(str::to_string);
+        let error = summary_error.or(log_error);
+        let (state, reason) = match queue.get(&index) {
+            Some(q) => (q.state.clone(), q.reason.clone()),
+            None if missing.is_empty() => ("COMPLETED".to_string(), String::new()),
+            None if error.is_some() => ("FAILED".to_string(), String::new()),
+            None if log_text.contains("CANCELLED") || record.was_cancelled(dir, index) => ("CANCELLED".to_string(), String::new()),
+            None => ("INCOMPLETE".to_string(), String::new()),
+        };
+        out.push(TaskStatus { index, frames, missing, state, reason, error, log });
+    }
+    Ok(out)
+}
+
+/// "frame F: message" from a chunk summary that names a failed frame.
+fn summary_failure(path: &Path) -> Option<String> {
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+    let failed = v.get("failed")?;
+    Some(format!("frame {}: {}", failed.get("frame")?, failed.get("error")?.as_str()?))
+}
+
+fn as_json(record: &Record, tasks: &[TaskStatus], resubmits: &[String], total: usize, done: usize) -> Value {
+    json!({
+        "job": record.job,
+        "name": record.name,
+        "frames": record.frames,
+        "chunk": record.chunk,
+        "total_frames": total,
+        "done_frames": done,
+        "progress": done as f64 / total.max(1) as f64,
+        "resubmitted_as": resubmits,
+        "tasks": tasks.iter().map(|t| json!({
+            "task": t.index,
+            "state": t.state,
+            "reason": t.reason,
+            "frames": t.frames,
+            "missing": t.missing,
+            "failed": t.failed(),
+            "error": t.error,
+            "log": t.log,
+        })).collect::<Vec<_>>(),
+    })
+}
