@@ -113,7 +113,7 @@ fn farm_jobs_on_a_real_slurm_cluster() {
         job_id(&farm(&cluster, &records, &args))
     };
     let job = submit("a", &["--name", "forty"]);
-    let o = farm(&cluster, &records, &["farm", "status", &job, "--wait"]);
+    let o = farm(&cluster, &records, &["farm", "status", &job, "--wait", "--timeout", "300"]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(t.contains(&format!("relit: job {job} \"forty\": 40 of 40 frames done (100%) in 4 tasks of 10")), "{t}");
@@ -121,6 +121,8 @@ fn farm_jobs_on_a_real_slurm_cluster() {
         assert!(t.contains(&format!("relit: task {k} (frames {}-{}): COMPLETED 10/10 frames", k * 10 + 1, k * 10 + 10)), "{t}");
     }
     assert!(t.contains("TR_PROGRESS 100%"), "{t}");
+    let o = Command::new("scontrol").env("SLURM_CONF", &cluster.conf).args(["show", "job", &job]).output().unwrap();
+    assert!(text(&o).contains("JobName=forty"), "Slurm has the job's name: {}", text(&o));
     // Every frame exactly once: the tasks' summaries together render 1..40, none twice, none
     // skipped; and each equals the single process's frame, byte for byte (PNG encoding is
     // deterministic, and every frame is settled in the canonical order: docs/sequences.md).
@@ -151,7 +153,7 @@ fn farm_jobs_on_a_real_slurm_cluster() {
     assert!(o.status.success(), "{}", text(&o));
     let o = Command::new("scontrol").env("SLURM_CONF", &cluster.conf).args(["release", &job]).output().unwrap();
     assert!(o.status.success(), "scontrol release: {}", text(&o));
-    let o = farm(&cluster, &records, &["farm", "status", &job, "--wait"]);
+    let o = farm(&cluster, &records, &["farm", "status", &job, "--wait", "--timeout", "300"]);
     let t = text(&o);
     assert!(o.status.success(), "a cancelled task is not a failure: {t}");
     assert!(t.contains("30 of 40 frames done (75%)"), "{t}");
@@ -167,7 +169,7 @@ fn farm_jobs_on_a_real_slurm_cluster() {
     assert!(t.contains("resubmitting 10 missing frames: 31-40"), "{t}");
     let again = job_id(&o);
     assert_ne!(again, job);
-    let o = farm(&cluster, &records, &["farm", "status", &again, "--wait"]);
+    let o = farm(&cluster, &records, &["farm", "status", &again, "--wait", "--timeout", "300"]);
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(t.contains("10 of 10 frames done (100%) in 1 tasks of 10"), "{t}");
@@ -189,7 +191,7 @@ fn farm_jobs_on_a_real_slurm_cluster() {
     // A missing cache: task 2 renders 21..24 and fails at 25, naming the frame and the file.
     std::fs::remove_file(dir.join("shot.0025.exr")).unwrap();
     let job = submit("c", &[]);
-    let o = farm(&cluster, &records, &["farm", "status", &job, "--wait"]);
+    let o = farm(&cluster, &records, &["farm", "status", &job, "--wait", "--timeout", "300"]);
     let t = text(&o);
     assert_eq!(o.status.code(), Some(4), "a failed task exits 4: {t}");
     assert!(t.contains("relit: task 2 (frames 21-30): FAILED 4/10 frames, missing 25-30"), "{t}");

@@ -23,10 +23,10 @@ fn message(o: &Output) -> String {
     text.trim().lines().collect::<Vec<_>>().join("; ")
 }
 
-/// `sbatch --parsable SCRIPT`: the job id.
-pub fn sbatch(script: &Path) -> CliResult<String> {
+/// `sbatch --parsable OPTION SCRIPT`: the job id.
+pub fn sbatch(script: &Path, option: &str) -> CliResult<String> {
     let path = script.to_string_lossy();
-    let o = run("sbatch", &["--parsable", &path])?;
+    let o = run("sbatch", &["--parsable", option, &path])?;
     if !o.status.success() {
         return Err(CliError::failure(format!("sbatch {path}: {}", message(&o))));
     }

@@ -8,7 +8,7 @@
 //! while pending vanishes from Slurm without a word), is CANCELLED; anything else with frames missing
 //! is INCOMPLETE (it never ran, or ended without a word). Frames done are the outputs on disk.
 use std::path::{Path, PathBuf};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use relit_server::sequence::tasks::format_frames;
 use serde_json::{json, Value};
@@ -24,6 +24,9 @@ pub struct Args {
     /// Wait until no task is queued or running, then report.
     #[arg(long)]
     wait: bool,
+    /// With --wait: give up after this many seconds (exit 4, the job goes on).
+    #[arg(long)]
+    timeout: Option<f64>,
     /// One JSON object instead of lines (docs/farm.md: the fields).
     #[arg(long)]
     json: bool,
@@ -61,8 +64,13 @@ impl TaskStatus {
 
 pub fn run(dir: &Path, a: Args) -> CliResult {
     let record = Record::read(dir, &a.job)?;
+    let t0 = Instant::now();
     let mut tasks = collect(dir, &record)?;
     while a.wait && tasks.iter().any(TaskStatus::active) {
+        if let Some(limit) = a.timeout.filter(|&l| t0.elapsed().as_secs_f64() > l) {
+            let active = tasks.iter().filter(|t| t.active()).count();
+            return Err(CliError::failure(format!("job {}: {active} tasks still queued or running after {limit} s", record.job)));
+        }
         // squeue asks the controller; once a second is what a wrangler's watch does.
         std::thread::sleep(Duration::from_secs(1));
         tasks = collect(dir, &record)?;

@@ -37,7 +37,7 @@ pub struct Args {
     /// CPUs per task (sbatch --cpus-per-task).
     #[arg(long)]
     cpus_per_task: Option<u32>,
-    /// Job name (default: the output's file name).
+    /// Job name (default: the output's file name without its frame field and extension).
     #[arg(long)]
     name: Option<String>,
     /// At most this many tasks at once (the array's `%N` throttle).
@@ -149,7 +149,13 @@ pub fn run(dir: &Path, a: Args) -> CliResult {
         Some(r) => absolute(&r, "--relit")?,
         None => std::env::current_exe().map_err(|e| CliError::failure(format!("the path of this relit: {e}")))?,
     };
-    let name = a.name.unwrap_or_else(|| out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "relit".into()));
+    let name = match a.name {
+        Some(n) if n.trim().is_empty() || n.contains(['\n', '\r']) => {
+            return Err(CliError::usage(format!("--name {n:?}: give a job name on one line")))
+        }
+        Some(n) => n,
+        None => default_name(&out),
+    };
     let record = Record {
         job: String::new(),
         name,
@@ -177,7 +183,7 @@ fn submit(dir: &Path, mut record: Record, frame_count: usize, hold: bool) -> Cli
     let script = script(dir, &record, tasks, hold);
     let staged = dir.join(format!(".submit.{}.sbatch", std::process::id()));
     std::fs::write(&staged, &script).map_err(|e| CliError::input(format!("--farm-dir: cannot write {}: {e}", staged.display())))?;
-    let job = slurm::sbatch(&staged);
+    let job = slurm::sbatch(&staged, &format!("--job-name={}", record.name));
     let job = match job {
         Ok(j) => j,
         Err(e) => {
@@ -213,7 +219,8 @@ fn script(dir: &Path, r: &Record, tasks: usize, hold: bool) -> String {
     if let Some(m) = r.max_running {
         array.push_str(&format!("%{m}"));
     }
-    let mut lines = vec!["#!/bin/bash".to_string(), format!("#SBATCH --job-name={}", quote(&r.name))];
+    // The job name goes on sbatch's command line (any characters, no #SBATCH quoting rules).
+    let mut lines = vec!["#!/bin/bash".to_string()];
     lines.extend(r.sbatch_args.iter().map(|opt| format!("#SBATCH {opt}")));
     lines.push(format!("#SBATCH --array={array}"));
     lines.push("#SBATCH --ntasks=1".into());
@@ -247,6 +254,18 @@ fn script(dir: &Path, r: &Record, tasks: usize, hold: bool) -> String {
     cmd.extend(r.render_args.iter().map(|a| quote(a)));
     lines.push(format!("exec {}", cmd.join(" ")));
     lines.join("\n") + "\n"
+}
+
+/// `out/shot.####.exr` -> `shot`: the output's file name without its frame field and extension.
+fn default_name(out: &Path) -> String {
+    let named = FramePath::new(out).with_field("");
+    let stem = named.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = stem.trim_matches(['.', '_', '-']);
+    if stem.is_empty() {
+        "relit".into()
+    } else {
+        stem.to_string()
+    }
 }
 
 /// A shell word in single quotes.
