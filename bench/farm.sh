@@ -5,7 +5,7 @@
 #
 #   bash bench/farm.sh [BUILD_DIR]        # default build/; needs root and slurm-wlm + munge
 #
-# The sequence: the demo baked once at 720x301 (4 spp, AO off) and linked to 100 per-frame
+# The sequence: the demo baked once at 720x301 (1 spp, bake's default; AO off) and linked to 100 per-frame
 # names (each frame still reads and uploads its cache, as a moving camera needs), 50 omni lights
 # with keyed positions and intensities (as bench/src/sequence.rs), PNG outputs. Farm figures
 # are frames over the wall time from `relit farm submit` to the last task's end (`relit farm
@@ -20,6 +20,7 @@ relit="$build/bin/relit"
 frames="${RELIT_BENCH_FARM_FRAMES:-100}"
 last=$((1000 + frames))
 work="$(mktemp -d /tmp/relit-bench-farm.XXXXXX)"
+chmod 755 "$work"  # munged (the munge user) must reach its socket in there
 cluster="$work/slurm"
 cleanup() {
   bash "$root/scripts/slurm.sh" stop "$cluster" >/dev/null 2>&1 || true
@@ -51,11 +52,17 @@ now() { date +%s.%N; }
 fps() { python3 -c "import sys; print(f'{int(sys.argv[1]) / (float(sys.argv[3]) - float(sys.argv[2])):.2f}')" "$frames" "$1" "$2"; }
 args=(--cache "$work/shot.####.exr" --rig "$work/anim.json")
 
-mkdir -p "$work/single"
-t0="$(now)"
-"$relit" render --frames "1001-$last" "${args[@]}" --out "$work/single/shot.####.png" | tail -2
-t1="$(now)"
-echo "bench farm: single process: $frames frames, $(fps "$t0" "$t1") frames/s"
+# The single process runs before and after the farm runs: the machines are shared, and the two
+# figures bracket the load the farm runs saw.
+single() {
+  rm -rf "$work/single" && mkdir -p "$work/single"
+  local t0 t1
+  t0="$(now)"
+  "$relit" render --frames "1001-$last" "${args[@]}" --out "$work/single/shot.####.png" | tail -2
+  t1="$(now)"
+  echo "bench farm: single process ($1): $frames frames, $(fps "$t0" "$t1") frames/s"
+}
+single first
 
 for tasks in 1 2; do
   mkdir -p "$work/farm$tasks"
@@ -67,3 +74,4 @@ for tasks in 1 2; do
   echo "bench farm: Slurm, $tasks tasks of $chunk: $frames frames, $(fps "$t0" "$t1") frames/s (submit to last task's end)"
   "$relit" farm report "$job" | sed 's/^/  /'
 done
+single last

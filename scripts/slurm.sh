@@ -68,6 +68,10 @@ mkdir -p "$dir/run" "$dir/log" "$dir/state" "$dir/spool" "$dir/munge"
 # munged refuses a key, socket folder or log that others may write to or that it does not own.
 chmod 755 "$dir"
 chown munge:munge "$dir/munge"
+if ! su -s /bin/sh munge -c "test -x '$dir/munge'"; then
+  echo "slurm.sh: the munge user cannot reach $dir/munge: every folder above $dir must be searchable by others (chmod o+x)" >&2
+  exit 3
+fi
 chmod 755 "$dir/munge"
 if [ ! -f "$dir/munge/munge.key" ]; then
   mungekey --create --keyfile="$dir/munge/munge.key" >/dev/null
