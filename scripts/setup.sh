@@ -12,7 +12,7 @@ PACKAGES=(
   protobuf-compiler libgtest-dev libgmock-dev cmake ninja-build pkg-config g++ make
   python3 python3-venv python3-pip curl ca-certificates
   chromium
-  slurm-wlm munge
+  slurm-wlm munge   # the farm tests' single-node cluster (scripts/slurm.sh, docs/farm.md)
 )
 
 missing=()
