@@ -258,8 +258,8 @@ fn script(dir: &Path, r: &Record, tasks: usize, hold: bool) -> String {
 
 /// `out/shot.####.exr` -> `shot`: the output's file name without its frame field and extension.
 fn default_name(out: &Path) -> String {
-    let named = FramePath::new(out).with_field("");
-    let stem = named.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = out.file_stem().map(|s| FramePath::new(Path::new(s)).with_field("")).unwrap_or_default();
+    let stem = stem.to_string_lossy();
     let stem = stem.trim_matches(['.', '_', '-']);
     if stem.is_empty() {
         "relit".into()
@@ -310,4 +310,60 @@ pub fn resubmit(dir: &Path, a: ResubmitArgs) -> CliResult {
     say(format!("relit: job {}: resubmitting {} missing frames: {frames}", old.job, missing.len()));
     let record = Record { job: String::new(), frames, resubmit_of: Some(old.job.clone()), ..old };
     submit(dir, record, missing.len(), a.hold)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record() -> Record {
+        Record {
+            job: String::new(),
+            name: "shot".into(),
+            frames: "1001-1040".into(),
+            chunk: 10,
+            cache: "/show/it's here/shot.####.exr".into(),
+            rig: "/show/anim.json".into(),
+            out: "/show/out/shot.####.exr".into(),
+            render_args: vec!["--exposure".into(), "-1".into()],
+            sbatch_args: vec!["--partition=gpu".into()],
+            max_running: Some(2),
+            relit: "/opt/relit/bin/relit".into(),
+            resubmit_of: None,
+        }
+    }
+
+    #[test]
+    fn the_script_runs_each_tasks_chunk_and_keeps_what_a_retry_wrote() {
+        let s = script(Path::new("/farm"), &record(), 4, true);
+        let lines: Vec<&str> = s.lines().collect();
+        assert_eq!(lines[0], "#!/bin/bash");
+        for want in [
+            "#SBATCH --partition=gpu",
+            "#SBATCH --array=0-3%2",
+            "#SBATCH --ntasks=1",
+            "#SBATCH --output=/farm/logs/%A_%a.log",
+            "#SBATCH --hold",
+        ] {
+            assert!(lines.contains(&want), "no {want:?} in\n{s}");
+        }
+        let exec = lines.last().unwrap();
+        assert_eq!(
+            *exec,
+            "exec /opt/relit/bin/relit render --chunk-of 1001-1040 --chunk 10 --task \"$SLURM_ARRAY_TASK_ID\" \
+             --cache '/show/it'\\''s here/shot.####.exr' --rig /show/anim.json --out '/show/out/shot.####.exr' --skip-existing \
+             --summary \"/show/out/shot.job${SLURM_ARRAY_JOB_ID}.task${SLURM_ARRAY_TASK_ID}.relit.json\" --exposure -1"
+        );
+        assert!(!script(Path::new("/farm"), &record(), 4, false).contains("--hold"));
+    }
+
+    #[test]
+    fn default_names_drop_the_frame_field() {
+        assert_eq!(default_name(Path::new("out/shot.####.exr")), "shot");
+        assert_eq!(default_name(Path::new("out/####.png")), "relit");
+        assert_eq!(default_name(Path::new("out/sq010_sh020_v##.@@@@.png")), "sq010_sh020_v");
+        assert_eq!(quote("plain/path-1.exr"), "plain/path-1.exr");
+        assert_eq!(quote(""), "''");
+        assert_eq!(quote("a b"), "'a b'");
+    }
 }
