@@ -413,8 +413,7 @@ impl Scheduler {
     /// when there is a frame budget).
     fn warm_live(&self, ctx: &Context) -> Result<()> {
         if self.live {
-            // A shader light has no general kernel: its own is compiled with the shader.
-            let mut kinds: Vec<LightType> = self.slots.iter().map(|s| s.light.kind).filter(|&k| k != LightType::Shader).collect();
+            let mut kinds: Vec<LightType> = self.slots.iter().map(|s| s.light.kind).collect();
             kinds.sort_by_key(|k| k.code());
             kinds.dedup();
             gpu::warm_general(ctx, &kinds, self.preview.is_some())?;
@@ -427,8 +426,7 @@ impl Scheduler {
     /// otherwise its own are compiled now.
     fn prepare(&self, ctx: &Context, light: &Light) -> Result<bool> {
         let reduced = self.preview.is_some();
-        let has_general = light.shader.is_none();
-        if self.live && has_general && !gpu::is_warm(ctx, light, reduced) && gpu::is_general_warm(ctx, light.kind, reduced) {
+        if self.live && !gpu::is_warm(ctx, light, reduced) && gpu::is_general_warm(ctx, light.kind, reduced) {
             return Ok(true);
         }
         self.warm_own(ctx, light)?;

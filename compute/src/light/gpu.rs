@@ -371,12 +371,10 @@ pub struct GpuLight {
     environment_image: Option<Image>,
     /// The dome's SH9 irradiance of `environment_image`, kept across edits of other parameters.
     sh: Option<Sh9>,
-    /// A shader light's kernel. Its parameter block is `params`, its status word `cookie`
-    /// (relit_shader.glsl binds them where light.comp has its batch uniform buffer and cookie).
-    shader: Option<Arc<ShaderKernel>>,
-    /// A shader light's shader as its textures were last written into `environment` (the
-    /// light's texels, relit_shader.glsl binding 12).
-    shader_textures: Option<LightShader>,
+    /// A shader light's shader as last uploaded: its parameter block is `params`, its status
+    /// word `cookie` and its textures' texels `environment` (relit_shader.glsl binds them where
+    /// light.comp has its batch uniform buffer, cookie and environment).
+    shader: Option<LightShader>,
 }
 
 impl GpuLight {
@@ -394,7 +392,6 @@ impl GpuLight {
         validate(light).map_err(Error::InvalidLight)?;
         let sh = dome_sh(light);
         let host = HostParams::new(light, sh.as_ref());
-        let shader = light.shader.as_ref().map(|s| s.kernel.clone());
         let params = match &light.shader {
             Some(s) => Buffer::from_slice(ctx, &s.block().map_err(Error::InvalidLight)?)?,
             None => Buffer::from_slice(ctx, &[host.params])?,
@@ -423,8 +420,7 @@ impl GpuLight {
             environment,
             environment_image: light.environment.clone(),
             sh,
-            shader,
-            shader_textures: light.shader.clone(),
+            shader: light.shader.clone(),
         })
     }
 
@@ -448,11 +444,10 @@ impl GpuLight {
         match &light.shader {
             Some(s) => {
                 write_or_grow(ctx, &mut self.params, &s.block().map_err(Error::InvalidLight)?)?;
-                if !self.shader_textures.as_ref().is_some_and(|t| t.same_textures(s)) {
+                if !self.shader.as_ref().is_some_and(|t| t.same_textures(s)) {
                     write_or_grow(ctx, &mut self.environment, &s.texels())?;
-                    self.shader_textures = Some(s.clone());
                 }
-                self.shader = Some(s.kernel.clone());
+                self.shader = Some(s.clone());
             }
             None => self.params.write(&[host.params])?,
         }
@@ -460,7 +455,7 @@ impl GpuLight {
         write_or_grow(ctx, &mut self.blockers, &host.blockers)?;
         write_or_grow(ctx, &mut self.links, &host.links)?;
         self.host = host;
-        if light.cookie != self.cookie_image && light.shader.is_none() {
+        if light.cookie != self.cookie_image {
             if let Some(c) = &light.cookie {
                 write_or_grow(ctx, &mut self.cookie, &rgba(c))?;
             }
@@ -507,7 +502,7 @@ impl GpuLight {
 
     /// A shader light's shader.
     pub fn shader(&self) -> Option<&ShaderKernel> {
-        self.shader.as_deref()
+        self.shader.as_ref().map(|s| &*s.kernel)
     }
 
     /// A shader light: [`Error::ShaderLoopLimit`] when its last render's loops ran to the limit
@@ -515,7 +510,7 @@ impl GpuLight {
     /// Other lights: Ok.
     pub fn check_status(&mut self) -> Result<()> {
         match &self.shader {
-            Some(shader) => shader.check_status(&mut self.cookie),
+            Some(shader) => shader.kernel.check_status(&mut self.cookie),
             None => Ok(()),
         }
     }
@@ -529,7 +524,7 @@ impl GpuLight {
     /// reduced one: [`crate::preview`]), this light's own or (`general`) its type's general
     /// kernel.
     pub fn pipeline_of(&self, ctx: &Context, variant: Variant, general: bool) -> Result<Arc<Pipeline>> {
-        if let Some(shader) = &self.shader {
+        if let Some(shader) = self.shader() {
             return match variant {
                 Variant::Plain => shader.pipeline(ctx, self.spec),
                 Variant::Fused => shader.pipeline(ctx, LightSpec { fuse: 1, ..self.spec }),
@@ -801,10 +796,8 @@ pub fn batchable(cache: &GpuCache, light: &GpuLight) -> bool {
 /// Whether lights of `spec` bind nothing of their own a batch cannot hold (a cookie, a dome's
 /// environment).
 fn batchable_spec(spec: LightSpec) -> bool {
-    if spec.light_type == LightType::Shader.code() {
-        return false;
-    }
-    spec.light_type != LightType::Dome.code() && spec.components & Components::COOKIE == 0
+    let own_kernel = spec.light_type == LightType::Shader.code();
+    !own_kernel && spec.light_type != LightType::Dome.code() && spec.components & Components::COOKIE == 0
 }
 
 /// Several lights of one specialization rendered by one dispatch (light.comp MULTI), each into
@@ -925,11 +918,9 @@ pub fn render_light(ctx: &Context, cache: &GpuCache, light: &GpuLight, out: &Buf
 pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
     // Both variants of each: the fused one serves the edit path of a single hot light.
     let (shaders, builtin): (Vec<&Light>, Vec<&Light>) = lights.iter().partition(|l| l.shader.is_some());
-    let mut new = warm_specs(ctx, builtin.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect())?;
+    let mut new = warm_with(ctx, light_kernel(), &builtin)?;
     for l in shaders {
-        let kernel = l.shader.as_ref().expect("a shader light").kernel.kernel();
-        let spec = LightSpec::of(l);
-        new += warm_pipelines(ctx, kernel, [spec, LightSpec { fuse: 1, ..spec }].into())?;
+        new += warm_with(ctx, kernel_of(l), &[l])?;
     }
     Ok(new)
 }
@@ -976,14 +967,18 @@ pub fn is_warm(ctx: &Context, light: &Light, reduced: bool) -> bool {
 }
 
 /// Whether the general kernel of `kind` is compiled for those variants ([`warm_general`]).
+/// Never for a shader light: its own kernel is compiled with the shader, it has no general one.
 pub fn is_general_warm(ctx: &Context, kind: LightType, reduced: bool) -> bool {
-    LightSpec::general(kind).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(light_kernel(), s))
+    kind != LightType::Shader
+        && LightSpec::general(kind).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(light_kernel(), s))
 }
 
 /// Compiles the general kernels of `kinds` (plain and fused, and reduced with `reduced`) and
-/// pays lavapipe's JIT for them, as [`warm`] does. Returns how many pipelines were new.
+/// pays lavapipe's JIT for them, as [`warm`] does (none for shader lights: they have no general
+/// kernel). Returns how many pipelines were new.
 pub fn warm_general(ctx: &Context, kinds: &[LightType], reduced: bool) -> Result<usize> {
-    warm_specs(ctx, kinds.iter().flat_map(|&k| LightSpec::general(k).variants().into_iter().take(if reduced { 3 } else { 2 })).collect())
+    let kinds = kinds.iter().filter(|&&k| k != LightType::Shader);
+    warm_specs(ctx, kinds.flat_map(|&k| LightSpec::general(k).variants().into_iter().take(if reduced { 3 } else { 2 })).collect())
 }
 
 /// [`warm`] for the reduced-resolution preview variant of each light ([`crate::preview`]): a
