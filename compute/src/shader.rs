@@ -335,8 +335,9 @@ impl ShaderDecl {
         Ok(())
     }
 
+    /// [`ShaderDecl::param`], or a refusal that lists the declared names.
     fn named(&self, name: &str) -> std::result::Result<&Param, String> {
-        self.params.iter().find(|p| p.name == name).ok_or_else(|| {
+        self.param(name).ok_or_else(|| {
             let known: Vec<&str> = self.params.iter().map(|p| p.name.as_str()).collect();
             let known = if known.is_empty() { "none".to_string() } else { known.join(", ") };
             format!("{}: no parameter {name:?} (it has: {known})", self.file)

@@ -72,15 +72,13 @@ pub fn apply_delta(
             }
             let node = match value {
                 DeltaValue::Clear => None,
-                DeltaValue::Json(text) => match json::parse(text) {
-                    Ok(node) => Some(placed(node, at)),
-                    Err(e) => {
-                        let reason = format!("not JSON: {} (line {}, column {} of the value)", e.message, e.pos.line, e.pos.column);
+                v => match value_node(v, at) {
+                    Ok(node) => Some(node),
+                    Err(reason) => {
                         record(&mut problems, Some(&label), Some(quoted_name(key)), at, reason);
                         continue;
                     }
                 },
-                v => Some(node_of(v, at)),
             };
             params.push((name, node));
             continue;
@@ -112,14 +110,10 @@ pub fn apply_delta(
         }
         match value {
             DeltaValue::Clear => cleared.push(name),
-            DeltaValue::Json(text) => match json::parse(text) {
-                Ok(node) => set.push((name, placed(node, at))),
-                Err(e) => {
-                    let reason = format!("not JSON: {} (line {}, column {} of the value)", e.message, e.pos.line, e.pos.column);
-                    record(&mut problems, Some(&label), Some(name.to_string()), at, reason);
-                }
+            v => match value_node(v, at) {
+                Ok(node) => set.push((name, node)),
+                Err(reason) => record(&mut problems, Some(&label), Some(name.to_string()), at, reason),
             },
-            v => set.push((name, node_of(v, at))),
         }
     }
 
@@ -173,6 +167,17 @@ pub fn apply_delta(
     match problems.into_error(source) {
         None => Ok(result),
         Some(e) => Err(e),
+    }
+}
+
+/// A set value (not [`DeltaValue::Clear`]) as the JSON value a rig file would hold; JSON text is
+/// parsed, and refused with where in the value it is not JSON.
+fn value_node(v: &DeltaValue, at: Pos) -> Result<Node, String> {
+    match v {
+        DeltaValue::Json(text) => json::parse(text)
+            .map(|node| placed(node, at))
+            .map_err(|e| format!("not JSON: {} (line {}, column {} of the value)", e.message, e.pos.line, e.pos.column)),
+        v => Ok(node_of(v, at)),
     }
 }
 
