@@ -163,6 +163,14 @@ async fn a_shader_light_is_edited_and_reloaded_in_a_live_session() {
     assert!(m.contains("lights/tinted.glsl:3:") && m.contains("tnit"), "{m}");
     assert_eq!(settled(&mut a, sa).await.pixels, blue.pixels);
 
+    // A file whose declarations refuse the light's values (power 1.5 past a new range): refused by
+    // parameter, nothing changes.
+    std::fs::write(&shader, GREEN.replace("power = 2 range(0, 4)", "power = 1 range(0, 1)")).unwrap();
+    let (code, m) = error_of(a.call(load(sa, "lights/tinted.glsl", 5)).await);
+    assert_eq!(code, ErrorCode::BadRig);
+    assert!(m.contains("field \"params.power\"") && m.contains("must lie in [0, 1], got 1.5") && m.contains("last working shader"), "{m}");
+    assert_eq!(settled(&mut a, sa).await.pixels, blue.pixels);
+
     // Fixed: loaded, it replaces the light (its values kept) and the frame changes.
     std::fs::write(&shader, GREEN).unwrap();
     let loaded = match a.call(load(sa, "lights/tinted.glsl", 5)).await {

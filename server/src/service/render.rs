@@ -313,20 +313,30 @@ impl State {
         Ok(())
     }
 
-    /// Sets `lights` (after the edits queued before) and renders the frame; if it fails (a
-    /// shader whose loops were stopped), the lights are set back as they were and the error
-    /// says so: the session keeps its last working shader.
+    /// Sets `lights` (after the edits queued before) and renders the frame; if either fails (a
+    /// shader whose loops were stopped), the lights already set are set back as they were and
+    /// the error says so: the session keeps its last working shader.
     fn replace(&mut self, lights: Vec<(usize, Light)>, edit_id: u64) -> Result<()> {
         self.take_edits()?;
         let ctx = self.ctx.clone();
         let s = self.session()?;
         let mut old = Vec::with_capacity(lights.len());
+        let mut outcome = Ok(());
         for (i, light) in lights {
-            let before = s.scheduler().lights().nth(i).cloned().ok_or_else(|| ServiceError::internal(format!("no light {i}")))?;
-            s.set_light(&ctx, i, light).map_err(|e| ServiceError::bad_rig(e.to_string()))?;
+            let Some(before) = s.scheduler().lights().nth(i).cloned() else {
+                outcome = Err(crate::Error::Session(format!("no light {i}")));
+                break;
+            };
+            outcome = s.set_light(&ctx, i, light);
+            if outcome.is_err() {
+                break;
+            }
             old.push((i, before));
         }
-        if let Err(e) = s.frame_with(&ctx, 0.0, PixelFormat::SRGB8, true) {
+        if outcome.is_ok() {
+            outcome = s.frame_with(&ctx, 0.0, PixelFormat::SRGB8, true).map(|_| ());
+        }
+        if let Err(e) = outcome {
             for (i, light) in old {
                 s.set_light(&ctx, i, light).map_err(|e| ServiceError::internal(format!("restoring the last working shader: {e}")))?;
             }

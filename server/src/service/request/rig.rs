@@ -1,11 +1,10 @@
 //! The session's lights: SetRig (a whole rig), LightDelta (changed fields of one light),
 //! AddLight, RemoveLight and LoadShader (a light shader file read and compiled again). What the client sent is parsed and validated on blocking threads,
 //! within size limits, so a huge or hostile rig costs its own client time, nobody else's.
-use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-use relit_compute::light::rig::{parse_rig, Assets};
+use relit_compute::light::rig::{apply_delta, parse_rig, DeltaValue, RigError};
 use relit_compute::light::Light;
 use relit_compute::scheduler::Scheduler;
 use relit_proto::pb;
@@ -155,9 +154,9 @@ pub async fn remove_light(h: &mut Handler, r: pb::RemoveLight) -> Result<Reply> 
 }
 
 /// LoadShader: the shader file compiled again (on a blocking thread), every light that uses it
-/// given the new kernel with its values checked against the new declarations, and the frame
-/// rendered by the session's thread before the lights are kept (Command::Replace): refused at any
-/// step, the session keeps its last working shader.
+/// given the new kernel with its values and textures checked against the new declarations (the
+/// delta `"shader": FILE`), and the frame rendered by the session's thread before the lights are
+/// kept (Command::Replace): refused at any step, the session keeps its last working shader.
 pub async fn load_shader(h: &mut Handler, m: pb::LoadShader) -> Result<Reply> {
     let s = h.rigged(m.session)?;
     let using: Vec<(usize, Light)> = s
@@ -173,32 +172,23 @@ pub async fn load_shader(h: &mut Handler, m: pb::LoadShader) -> Result<Reply> {
         let used = if used.is_empty() { "none".to_string() } else { used.into_iter().collect::<Vec<_>>().join(", ") };
         return Err(ServiceError::bad_rig(format!("LoadShader: no light of the session uses \"{}\" (its lights use: {used})", m.shader)));
     }
+    // Each light takes the file as a delta naming it would: read and compiled again (once: the
+    // compiled kernel is kept by name and text), its values and textures checked against the
+    // new declarations.
     let files = Files::under(h.config.root.clone());
-    let name = m.shader.clone();
+    let shader = m.shader.clone();
     let t = Instant::now();
-    let kernel = blocking("compiling the light shader", move || {
-        files.shader(Path::new(&name)).map_err(|e| ServiceError::bad_rig(format!("LoadShader: {e}")))
+    let lights = blocking("compiling the light shader", move || {
+        let delta = [("shader".to_string(), DeltaValue::Text(shader))];
+        using
+            .into_iter()
+            .map(|(i, light)| Ok((i, apply_delta(&light, &delta, "LoadShader", &files)?)))
+            .collect::<std::result::Result<Vec<(usize, Light)>, RigError>>()
+            .map_err(|e| ServiceError::bad_rig(format!("{e}; the lights keep their last working shader")))
     })
     .await?;
     let compile_ms = t.elapsed().as_secs_f64() * 1e3;
-    let mut lights = Vec::with_capacity(using.len());
-    let mut problems = Vec::new();
-    for (i, mut light) in using {
-        let shader = light.shader.as_mut().expect("the lights that use the shader");
-        shader.kernel = kernel.clone();
-        for (param, v) in std::mem::take(&mut shader.values) {
-            match kernel.decl.check(&param, v) {
-                Ok(v) => {
-                    shader.values.insert(param, v);
-                }
-                Err(e) => problems.push(format!("light \"{}\": field \"params.{param}\": {e}", light.name)),
-            }
-        }
-        lights.push((i, light));
-    }
-    if !problems.is_empty() {
-        return Err(ServiceError::bad_rig(format!("LoadShader: {}; the lights keep their last working shader", problems.join("; "))));
-    }
+    let kernel = lights[0].1.shader.as_ref().expect("a light given a shader").kernel.clone();
     let s = h.rigged(m.session)?;
     let names: Vec<String> = lights.iter().map(|(_, l)| l.name.clone()).collect();
     s.ask(|tx| Command::Replace(lights.clone(), m.edit_id, tx)).await?;
