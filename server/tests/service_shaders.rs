@@ -218,3 +218,36 @@ fn relit_render_reports_a_looping_shader_by_file() {
     assert!(err.contains("lights/tinted.glsl") && err.contains("65536 iterations"), "{err}");
     assert!(!dir.join("out.png").exists(), "no frame written");
 }
+
+/// Loops as many times as its parameter says.
+const COUNTED: &str = "#pragma relit param int steps = 1 range(0, 100000000)
+
+vec3 light(Surface s, LightFrame f) {
+    float x = 0.0;
+    for (int i = 0; i < params.steps; i++) {
+        x += 1.0;
+    }
+    return f.color * s.Kd * lambert(s, unit(f.position - s.P)) * min(x, 1.0);
+}
+";
+
+#[tokio::test]
+async fn a_parameter_that_makes_a_shader_loop_too_long_fails_the_frame_as_bad_rig() {
+    let dir = TempDir::new("serve-counted");
+    bake_demo(&dir.join("demo.exr"), "32x14");
+    std::fs::create_dir_all(dir.join("lights")).unwrap();
+    std::fs::write(dir.join("lights/tinted.glsl"), COUNTED).unwrap();
+    let server = common::Server::start(&dir.0, &[]);
+    let mut a = Client::hello(&server.addr).await;
+    let s = a.open("demo.exr").await;
+    a.rig(s, &RIG.replace(r#""params": {"power": 1.5}"#, r#""params": {"steps": 3}"#)).await;
+    let first = settled(&mut a, s).await;
+    // Within its range, but 10^6 iterations a pixel: the frame is stopped, and it is the rig's fault.
+    assert!(matches!(a.call(delta(s, &[("params.steps", pb::value::Kind::Number(1e6))], 1)).await, Body::Ack(_)));
+    let (code, m) = error_of(a.call(Body::FrameRequest(pb::FrameRequest { session: s, ..Default::default() })).await);
+    assert_eq!(code, ErrorCode::BadRig, "{m}");
+    assert!(m.contains("lights/tinted.glsl") && m.contains("65536 iterations"), "{m}");
+    // Back within the limit: frames again.
+    assert!(matches!(a.call(delta(s, &[("params.steps", pb::value::Kind::Number(3.0))], 2)).await, Body::Ack(_)));
+    assert_eq!(settled(&mut a, s).await.pixels, first.pixels);
+}
