@@ -1,9 +1,17 @@
 #version 450
 #extension GL_GOOGLE_include_directive : require
 #extension GL_EXT_control_flow_attributes : require
-// One light's contribution to every pixel of a lighting cache: A * (diffuse + specular) in
-// planar RGB (docs/lights.md is the normative description; compute/src/light/reference.rs is the
-// CPU reference the tests compare this with, step for step). Emission Ke is not added here.
+// The built-in uberlight: one light's contribution to every pixel of a lighting cache,
+// A * (diffuse + specular) in planar RGB (docs/lights.md is the normative description;
+// compute/src/light/reference.rs is the CPU reference the tests compare this with, step for
+// step). Emission Ke is not added here.
+//
+// It is written against the light-shader interface (docs/light-shaders.md) as a studio's shader
+// is: `vec3 light(Surface s, LightFrame f)` below, inside light_main.glsl's kernel (the cache's
+// bindings, the Surface, the loop over a pixel's slots, the FUSE variant). What it has of its
+// own are its parameters, as a shader has its own: the push constants' multipliers and falloff,
+// and per light its components' values, blockers, links, cookie and environment (bindings 7-9,
+// 11, 12), and the variants below, which only its kernel compiles.
 //
 // One light per dispatch, or with MULTI several lights of one specialization, each into its own
 // output (see MULTI). LIGHT_TYPE and COMPONENTS are specialization constants: every
@@ -17,37 +25,16 @@
 // Spaces: P, N, the light frame and the camera are world space; Q is light space (origin at the
 // light, +z along the aim); p is the projection plane (spot: Q.xy / Q.z, distant: Q.xy, omni:
 // longitude / latitude of Q in radians).
-//
-// Pixel layout (DESIGN.md): row-major, row 0 at the top, pixel (x, y) at i = y * width + x; a
-// plane of N = width * height floats; an RGB or XYZ quantity is three consecutive planes.
-//
-// Fragments (docs/cache.md, "Version 2"): the cache's planes (bindings 0-6) hold one value per
-// *slot*, a surface to shade, with stride pc.slots: slot i < N is pixel i's front surface, a
-// fragment cache's further fragments follow, and binding 17 chains each pixel's slots front to
-// back. A slot's A is its weight (alpha times the transmittance in front). The light's output,
-// like everything after it, stays per pixel: sum over the pixel's slots of A * (diffuse +
-// specular), added front to back; a shadow mask holds one value per slot.
 
 #include "light_params.glsl"
+#include "light_main.glsl"
 #include "uberlight.glsl"
 #include "noise.glsl"
-#include "brdf.glsl"
-
-// 8x8: on lavapipe (Mesa 22.3, 2 cores) at 720x301, best-of-32 GPU times with the same code were
-// 8x8 3.14 / 6.15 / 12.7 ms (simple / average / heavy light, compute/tests/lights.rs
-// kernel_time_report), 64x1 3.17 / 6.48 / 13.3 ms, 16x16 3.00 / 6.12 / 12.7 ms: square tiles keep
-// the SIMD lanes of a cone or door edge coherent; 8x8 is as fast as 16x16 and wastes less at the
-// image border (301 rows).
-layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
 
 // model.rs LightType::code and Components bits.
 layout(constant_id = 0) const uint LIGHT_TYPE = 0u;
 layout(constant_id = 1) const uint COMPONENTS = 2047u;
-// FUSE = 1: this dispatch also finishes the frame for a single hot light (DESIGN.md, "The
-// scheduler"): frame = cold + this light (binding 14 -> 15) and the display pixels (16), the same
-// f32 addition and the same store_pixel as reduce.comp, so the bytes equal the unfused path's.
-// It saves the reduce dispatch on the edit path (one light being dragged).
-layout(constant_id = 2) const uint FUSE = 0u;
+// Constant 2 is FUSE (light_main.glsl).
 // REDUCED = 1: the frame-budget preview of a moving light (docs/architecture.md, "Frame budget";
 // upsample.comp finishes it). The grid is the image at 1/f resolution (f: bits 8-15 of the
 // flags); each invocation shades the cache pixel at the centre of its f x f block, with unit
@@ -128,29 +115,15 @@ const bool SPEC_HAS_LINKING = (COMPONENTS & C_LINKING) * (TYPE_BIT & ALL_TYPES) 
 const bool SPEC_HAS_SPECULAR = (COMPONENTS & C_SPECULAR) * (TYPE_BIT & ALL_TYPES) != 0u;
 const bool SPEC_HAS_DIFFUSE = (COMPONENTS & C_DIFFUSE) * (TYPE_BIT & ALL_TYPES) != 0u;
 
-layout(std430, set = 0, binding = 0) readonly buffer CacheP { float cache_p[]; };
-layout(std430, set = 0, binding = 1) readonly buffer CacheN { float cache_n[]; };
-layout(std430, set = 0, binding = 2) readonly buffer CacheKd { float cache_kd[]; };
-layout(std430, set = 0, binding = 3) readonly buffer CacheKs { float cache_ks[]; };
-layout(std430, set = 0, binding = 4) readonly buffer CacheKr { float cache_kr[]; };
-// rough plane, ao plane, A plane, Z plane
-layout(std430, set = 0, binding = 5) readonly buffer CacheMisc { float cache_misc[]; };
-layout(std430, set = 0, binding = 6) readonly buffer CacheIds { uint cache_ids[]; };
+// Bindings 0-6, 10 and 13-17 are light_main.glsl's (the cache, the shadow mask, the output, FUSE's
+// and the slot links).
 layout(std430, set = 0, binding = 7) readonly buffer Lights { LightParams lights[]; };
 layout(std430, set = 0, binding = 8) readonly buffer Blockers { BlockerParams blockers[]; };
 layout(std430, set = 0, binding = 9) readonly buffer Links { uint links[]; };
-layout(std430, set = 0, binding = 10) readonly buffer ShadowMask { float shadow_mask[]; };
 // Cookie and environment: width * height texels, row 0 at the top, each a vec4 (rgb, w unused)
 // so that a texel is one 16-byte load.
 layout(std430, set = 0, binding = 11) readonly buffer Cookie { vec4 cookie_texels[]; };
 layout(std430, set = 0, binding = 12) readonly buffer Environment { vec4 env_texels[]; };
-layout(std430, set = 0, binding = 13) writeonly buffer Result { float result[]; };
-// FUSE only: the scheduler's cold sum, the frame and the display pixels.
-layout(std430, set = 0, binding = 14) readonly buffer Cold { float cold[]; };
-layout(std430, set = 0, binding = 15) writeonly buffer Frame { float frame[]; };
-layout(std430, set = 0, binding = 16) writeonly buffer Out { uint outp[]; };
-// FLAG_FRAGMENTS: per slot, the next slot of the same pixel (0: none).
-layout(std430, set = 0, binding = 17) readonly buffer SlotNext { uint slot_next[]; };
 // MULTI: lights 1-7's outputs and shadow masks (light 0's are bindings 13 and 10).
 layout(std430, set = 0, binding = 18) writeonly buffer Result1 { float result1[]; };
 layout(std430, set = 0, binding = 19) writeonly buffer Result2 { float result2[]; };
@@ -167,38 +140,10 @@ layout(std430, set = 0, binding = 29) readonly buffer ShadowMask5 { float shadow
 layout(std430, set = 0, binding = 30) readonly buffer ShadowMask6 { float shadow_mask6[]; };
 layout(std430, set = 0, binding = 31) readonly buffer ShadowMask7 { float shadow_mask7[]; };
 
-// Push constants: the grid and everything every pixel of a light reads (its frame, colour,
-// contribution multipliers, falloff), 128 bytes, the most every Vulkan device offers. On
-// lavapipe (Mesa 22.3) a push constant is one scalar load broadcast to the SIMD lanes while a
-// storage-buffer value is loaded lane by lane: moving these here made a simple light about 2x
-// faster (~6 ms -> ~3 ms at 720x301). Twin of LightPush in compute/src/light/params.rs (std430: a float after a vec3 fills
-// its fourth slot).
-layout(push_constant) uniform Push {
-    uint width;          // pixels
-    uint height;         // pixels
-    uint pixels;         // width * height: the output's plane stride
-    uint light;          // index of this light in `lights`
-    uint flags;          // FLAG_SHADOW_MASK: binding 10 holds `slots` mask values
-    float diffuse;       // contribution multipliers
-    float specular;
-    float falloff;       // falloff exponent
-    vec3 position;       // world-space light position (rect: its centre)
-    float falloffdist;   // world units
-    vec3 axis_x;         // light-space x, y, z in world space (unit; z = aim direction)
-    float maxintensity;
-    vec3 axis_y;
-    float falloff_s;     // s = ln(1 / maxintensity), for maxintensity > 1
-    vec3 axis_z;
-    float falloff_beta;  // beta = -falloff / s
-    vec3 color;          // color * intensity * 2^exposure (linear RGB)
-    float display_scale;  // FUSE: 2^exposure for the display pixels
-    vec3 camera;         // world-space camera position (V points towards it)
-    uint slots;          // the cache planes' stride: pixels + further fragments
-} pc;
-
-// What one light of a dispatch reads: the push constants' layout (std140 lays it out as std430
-// does: every vec3 is followed by a float), so the host writes the same LightPush values.
-struct LightFrame {
+// What one light of a dispatch reads: the push constants' layout (light_main.glsl Push; std140
+// lays it out as std430 does: every vec3 is followed by a float), so the host writes the same
+// LightPush values.
+struct LightPush {
     uint width;
     uint height;
     uint pixels;
@@ -221,18 +166,14 @@ struct LightFrame {
     uint slots;
 };
 // MULTI: light k's push constants (its `light` is its index in bindings 7-9's buffers).
-layout(std140, set = 0, binding = 32) uniform Batch { LightFrame batch[MULTI_CAPACITY]; };
+layout(std140, set = 0, binding = 32) uniform Batch { LightPush batch[MULTI_CAPACITY]; };
 
 // The light being shaded: pc's fields, or batch[k] for the k-th light of a MULTI dispatch.
-LightFrame cur;
+LightPush cur;
 // MULTI: which light of the batch `cur` is.
 uint g_k = 0u;
 
-const uint FLAG_SHADOW_MASK = 1u;
-const uint FLAG_FUSE_SRGB = 2u;  // FUSE: RGBA8 pixels sRGB-encoded
-const uint FLAG_FUSE_HALF = 4u;  // FUSE: RGBA16F pixels
-const uint FLAG_FRAGMENTS = 8u;  // binding 17 holds `slots` slot links
-const uint FLAG_FUSE_STRAIGHT = 16u;  // FUSE: RGBA8 colour divided by coverage (straight alpha)
+// The flags' low bits are light_main.glsl's RELIT_FLAG_*.
 // REDUCED: bits 8-15 of the flags are the reduction factor f (>= 2).
 const uint REDUCED_SHIFT = 8u;
 // GENERAL: bits 16-26 of the flags are the light's components (the Components bits).
@@ -255,21 +196,9 @@ bool on(uint c) {
 #define HAS_SPECULAR (SPEC_HAS_SPECULAR && on(C_SPECULAR))
 #define HAS_DIFFUSE (SPEC_HAS_DIFFUSE && on(C_DIFFUSE))
 const bool DEMOD = REDUCED != 0u;
-// REDUCED: the diffuse and specular parts of the last shade_slot (unit materials).
+// REDUCED: the diffuse and specular parts of the last light() (unit materials).
 vec3 g_diffuse = vec3(0.0);
 vec3 g_specular = vec3(0.0);
-
-#include "display_common.glsl"
-#include "display_store.glsl"
-
-// MULTI: the front slot's surface, read once for every light of the batch (surf_*; a single
-// light reads the cache where it needs a value, as a light that returns early reads less).
-vec3 g_P = vec3(0.0);
-vec3 g_N = vec3(0.0);
-vec3 g_Kd = vec3(0.0);
-vec3 g_Ks = vec3(0.0);
-float g_rough = 0.0;
-uint g_id = 0u;
 
 // The shadow mask of the light being shaded, at slot i.
 float mask_at(uint i) {
@@ -293,62 +222,6 @@ float mask_at(uint i) {
 
 // This light's component parameters (binding 7).
 #define LP lights[cur.light]
-
-vec3 plane3(uint i, uint n, uint which) {
-    if (which == 0u) {
-        return vec3(cache_p[i], cache_p[n + i], cache_p[2u * n + i]);
-    } else if (which == 1u) {
-        return vec3(cache_n[i], cache_n[n + i], cache_n[2u * n + i]);
-    } else if (which == 2u) {
-        return vec3(cache_kd[i], cache_kd[n + i], cache_kd[2u * n + i]);
-    } else if (which == 3u) {
-        return vec3(cache_ks[i], cache_ks[n + i], cache_ks[2u * n + i]);
-    }
-    return vec3(cache_kr[i], cache_kr[n + i], cache_kr[2u * n + i]);
-}
-
-// A material plane (2: Kd, 3: Ks, 4: Kr); 1 in the REDUCED preview (see REDUCED).
-vec3 material(uint i, uint n, uint which) {
-    if (DEMOD) {
-        return vec3(1.0);
-    }
-    if (MULTI != 0u && which == 2u) {
-        return g_Kd;
-    }
-    if (MULTI != 0u && which == 3u) {
-        return g_Ks;
-    }
-    return plane3(i, n, which);
-}
-
-// The slot's position, normal, roughness and object id (MULTI: the preloaded front slot).
-vec3 surf_P(uint i, uint n) {
-    if (MULTI != 0u) {
-        return g_P;
-    }
-    return plane3(i, n, 0u);
-}
-
-vec3 surf_N(uint i, uint n) {
-    if (MULTI != 0u) {
-        return g_N;
-    }
-    return plane3(i, n, 1u);
-}
-
-float surf_rough(uint i) {
-    if (MULTI != 0u) {
-        return g_rough;
-    }
-    return cache_misc[i];
-}
-
-uint surf_id(uint s) {
-    if (MULTI != 0u) {
-        return g_id;
-    }
-    return cache_ids[s];
-}
 
 // Light linking: whether object `id` receives this light.
 bool linked(uint id) {
@@ -446,8 +319,10 @@ vec3 env_lookup(vec3 d) {
     return bilinear(1u, images.z, images.w, u, v, true);
 }
 
-float shadow_value(uint i) {
-    return ((cur.flags & FLAG_SHADOW_MASK) != 0u) ? mask_at(i) : 1.0;
+// The shadow mask at s (MULTI: the light's own mask binding; the library's shadow() reads the
+// dispatch's one).
+float shadow_value(Surface s) {
+    return ((cur.flags & RELIT_FLAG_SHADOW_MASK) != 0u) ? mask_at(s.slot) : 1.0;
 }
 
 // mix(shadowcolor, 1, m), written out as in the reference.
@@ -459,10 +334,10 @@ vec3 shadow_tint(float m) {
 // Spot, omni and distant: a point (or direction) source with the uberlight attenuations.
 // A distant light reaches points on both sides of its position (only its z range limits it);
 // docs/lights.md cuts off Q.z <= 0 for spot and rect lights only.
-vec3 shade_point(uint i, uint n) {
-    vec3 P = surf_P(i, n);
-    vec3 d = P - cur.position;
-    vec3 Q = vec3(dot(d, cur.axis_x), dot(d, cur.axis_y), dot(d, cur.axis_z));
+vec3 shade_point(Surface s, LightFrame f) {
+    vec3 P = s.P;
+    vec3 d = P - f.position;
+    vec3 Q = vec3(dot(d, f.x), dot(d, f.y), dot(d, f.z));
     if (IS_SPOT && Q.z <= 0.0) {
         return vec3(0.0);  // behind the spot
     }
@@ -470,7 +345,7 @@ vec3 shade_point(uint i, uint n) {
     if (!IS_DISTANT && dist == 0.0) {
         return vec3(0.0);  // at the light itself: no direction
     }
-    vec3 L = IS_DISTANT ? -cur.axis_z : -d / dist;
+    vec3 L = IS_DISTANT ? -f.z : -d / dist;
 
     vec2 p = vec2(0.0);
     if (IS_SPOT) {
@@ -489,14 +364,14 @@ vec3 shade_point(uint i, uint n) {
     float outer_a = 1.0;
     float outer_b = 1.0;
     if (HAS_SHAPE) {
-        vec4 s = LP.shape_size;
-        vec4 f = LP.shape_form;
-        p -= f.yz;
-        outer_a = s.x + s.z;
-        outer_b = s.y + s.w;
-        atten *= 1.0 - superellipse_clip(abs(p.x), abs(p.y), s.x, s.y, outer_a, outer_b, f.x);
-        if (IS_SPOT && f.w != 0.0) {
-            atten *= pow(Q.z / dist, f.w);  // beamdistribution
+        vec4 size = LP.shape_size;
+        vec4 form = LP.shape_form;
+        p -= form.yz;
+        outer_a = size.x + size.z;
+        outer_b = size.y + size.w;
+        atten *= 1.0 - superellipse_clip(abs(p.x), abs(p.y), size.x, size.y, outer_a, outer_b, form.x);
+        if (IS_SPOT && form.w != 0.0) {
+            atten *= pow(Q.z / dist, form.w);  // beamdistribution
         }
     }
     if (HAS_ZRANGE) {
@@ -509,9 +384,9 @@ vec3 shade_point(uint i, uint n) {
     }
     if (HAS_BARNDOORS) {
         vec4 b = LP.barndoors;
-        float s = LP.shadowcolor.w;
-        atten *= (1.0 - soft_step(b.x, b.x + s, -p.x)) * (1.0 - soft_step(b.y, b.y + s, p.x))
-               * (1.0 - soft_step(b.z, b.z + s, p.y)) * (1.0 - soft_step(b.w, b.w + s, -p.y));
+        float soft = LP.shadowcolor.w;
+        atten *= (1.0 - soft_step(b.x, b.x + soft, -p.x)) * (1.0 - soft_step(b.y, b.y + soft, p.x))
+               * (1.0 - soft_step(b.z, b.z + soft, p.y)) * (1.0 - soft_step(b.w, b.w + soft, -p.y));
     }
     if (atten == 0.0) {
         return vec3(0.0);  // outside the cone, range or doors: skip the rest
@@ -525,16 +400,15 @@ vec3 shade_point(uint i, uint n) {
     if (HAS_BLOCKERS) {
         atten *= blocker_attenuation(P, IS_DISTANT ? L : -d, IS_DISTANT);
     }
-    vec3 C = cur.color * atten;
+    vec3 C = f.color * atten;
     if (HAS_COOKIE) {
         C *= cookie_lookup(p, outer_a, outer_b);
     }
-    float m = HAS_SHADOW ? shadow_value(i) : 1.0;
-    vec3 N = surf_N(i, n);
+    float m = HAS_SHADOW ? shadow_value(s) : 1.0;
 
     vec3 rgb = vec3(0.0);
     if (HAS_DIFFUSE) {
-        vec3 diff = material(i, n, 2u) * max(0.0, dot(N, L)) * C;
+        vec3 diff = s.Kd * lambert(s, L) * C;
         if (HAS_SHADOW) {
             diff *= shadow_tint(m);
         }
@@ -542,9 +416,7 @@ vec3 shade_point(uint i, uint n) {
         g_diffuse = rgb;
     }
     if (HAS_SPECULAR) {
-        vec3 V = unit(cur.camera - P);
-        float s = ggx_specular(N, L, V, surf_rough(i));
-        vec3 spec = material(i, n, 3u) * s * C * m * cur.specular;
+        vec3 spec = s.Ks * specular(s, L) * C * m * cur.specular;
         rgb += spec;
         g_specular = spec;
     }
@@ -553,12 +425,12 @@ vec3 shade_point(uint i, uint n) {
 
 // Rect area light: one-sided, W x H centred at the light position in its x-y plane, emitting
 // towards +z, intensity spread evenly over the area, each element Lambertian (cos theta_e).
-vec3 shade_rect(uint i, uint n) {
-    vec3 P = surf_P(i, n);
-    vec3 pos = cur.position;
-    vec3 ax = cur.axis_x;
-    vec3 ay = cur.axis_y;
-    vec3 az = cur.axis_z;
+vec3 shade_rect(Surface s, LightFrame f) {
+    vec3 P = s.P;
+    vec3 pos = f.position;
+    vec3 ax = f.x;
+    vec3 ay = f.y;
+    vec3 az = f.z;
     vec3 d = P - pos;
     float qz = dot(d, az);
     if (qz <= 0.0) {
@@ -580,9 +452,9 @@ vec3 shade_rect(uint i, uint n) {
     if (HAS_BLOCKERS) {
         atten *= blocker_attenuation(P, -d, false);  // through the centre
     }
-    vec3 C = cur.color * atten;
-    float m = HAS_SHADOW ? shadow_value(i) : 1.0;
-    vec3 N = surf_N(i, n);
+    vec3 C = f.color * atten;
+    float m = HAS_SHADOW ? shadow_value(s) : 1.0;
+    vec3 N = s.N;
     vec4 area = LP.area;
     float hw = 0.5 * area.x;
     float hh = 0.5 * area.y;
@@ -630,7 +502,7 @@ vec3 shade_rect(uint i, uint n) {
             }
         }
         // Kd * C * (pi / (W H)) * sum / (2 pi) = Kd * C * sum / (2 W H); area.z = 1 / (2 W H).
-        vec3 diff = material(i, n, 2u) * (max(sum, 0.0) * area.z) * C;
+        vec3 diff = s.Kd * (max(sum, 0.0) * area.z) * C;
         if (HAS_SHADOW) {
             diff *= shadow_tint(m);
         }
@@ -641,9 +513,7 @@ vec3 shade_rect(uint i, uint n) {
         // 8 x 8 stratified samples at the cell centres, each a point light of intensity
         // I cos(theta_e) / 64 with the inverse square of its distance (the area integral's
         // 1/r^2, as in the analytic diffuse), through the same GGX as the point lights.
-        vec3 V = unit(cur.camera - P);
-        float rough = surf_rough(i);
-        float s = 0.0;
+        float sum = 0.0;
         for (uint jy = 0u; jy < 8u; ++jy) {
             float oy = ((float(jy) + 0.5) / 8.0 - 0.5) * area.y;
             for (uint jx = 0u; jx < 8u; ++jx) {
@@ -654,11 +524,11 @@ vec3 shade_rect(uint i, uint n) {
                 vec3 L = ls / dl;
                 float cos_e = -dot(L, az);
                 if (cos_e > 0.0) {
-                    s += ggx_specular(N, L, V, rough) * (cos_e / d2);
+                    sum += specular(s, L) * (cos_e / d2);
                 }
             }
         }
-        vec3 spec = material(i, n, 3u) * (s / 64.0) * C * m * cur.specular;
+        vec3 spec = s.Ks * (sum / 64.0) * C * m * cur.specular;
         rgb += spec;
         g_specular = spec;
     }
@@ -666,40 +536,45 @@ vec3 shade_rect(uint i, uint n) {
 }
 
 // Dome: SH9 irradiance diffuse and a mirror reflection of the environment, both scaled by ao.
-vec3 shade_dome(uint i, uint n) {
-    vec3 N = surf_N(i, n);
-    float ao = cache_misc[n + i];
-    vec3 C = cur.color;
+vec3 shade_dome(Surface s, LightFrame f) {
+    vec3 N = s.N;
+    float ao = s.ao;
+    vec3 C = f.color;
     vec3 rgb = vec3(0.0);
     if (HAS_DIFFUSE) {
         vec3 e = sh9_irradiance_over_pi(LP.sh, N);
-        rgb += material(i, n, 2u) * ao * C * e * cur.diffuse;
+        rgb += s.Kd * ao * C * e * cur.diffuse;
         g_diffuse = rgb;
     }
     if (HAS_SPECULAR) {
-        vec3 P = surf_P(i, n);
-        vec3 V = unit(cur.camera - P);
+        vec3 V = s.V;
         vec3 R = 2.0 * dot(N, V) * N - V;  // reflect(-V, N)
-        vec3 spec = material(i, n, 4u) * C * env_lookup(R) * ao * cur.specular;
+        vec3 spec = s.Kr * C * env_lookup(R) * ao * cur.specular;
         rgb += spec;
         g_specular = spec;
     }
     return rgb;
 }
 
-// One slot's diffuse + specular (not yet weighted), 0 for an object unlinked from the light.
-vec3 shade_slot(uint s, uint stride) {
+// The uberlight as a light function (light_main.glsl): one slot's diffuse + specular (not yet
+// weighted), 0 for an object unlinked from the light.
+vec3 light(Surface s, LightFrame f) {
     g_diffuse = vec3(0.0);
     g_specular = vec3(0.0);
-    if (HAS_LINKING && !linked(surf_id(s))) {
+    if (HAS_LINKING && !linked(s.id)) {
         return vec3(0.0);
     }
     if (IS_DOME) {
-        return shade_dome(s, stride);
+        return shade_dome(s, f);
     } else if (IS_RECT) {
-        return shade_rect(s, stride);
+        return shade_rect(s, f);
     }
-    return shade_point(s, stride);
+    return shade_point(s, f);
+}
+
+// The frame of `cur`, the light being shaded.
+LightFrame frame_of_cur() {
+    return LightFrame(cur.position, cur.axis_x, cur.axis_y, cur.axis_z, cur.color);
 }
 
 // REDUCED: one sample of the preview grid (see REDUCED), the pixel's slots front to back.
@@ -711,6 +586,7 @@ void main_reduced() {
     if (g.x >= lw || g.y >= lh) {
         return;
     }
+    LightFrame frame = frame_of_cur();
     uint stride = pc.slots;
     uint x = min(g.x * f + f / 2u, pc.width - 1u);
     uint y = min(g.y * f + f / 2u, pc.height - 1u);
@@ -720,17 +596,19 @@ void main_reduced() {
     float a = cache_misc[2u * stride + i];
     vec3 d = vec3(0.0);
     vec3 sp = vec3(0.0);
+    // Unit materials (see REDUCED).
+    Surface front = relit_surface(i, stride, pc.camera, true);
     if (a != 0.0) {
-        shade_slot(i, stride);
+        light(front, frame);
         d = a * g_diffuse;
         sp = a * g_specular;
     }
-    if ((pc.flags & FLAG_FRAGMENTS) != 0u) {
+    if ((pc.flags & RELIT_FLAG_FRAGMENTS) != 0u) {
         for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
             float w = cache_misc[2u * stride + s];
             a += w;
             if (w != 0.0) {
-                shade_slot(s, stride);
+                light(relit_surface(s, stride, pc.camera, true), frame);
                 d += w * g_diffuse;
                 sp += w * g_specular;
             }
@@ -748,12 +626,11 @@ void main_reduced() {
     result[5u * L + o] = sp.b;
     result[6u * L + o] = a;
     // The sample's guide for upsample.comp: its front slot's normal, depth and object.
-    vec3 N = plane3(i, stride, 1u);
-    result[7u * L + o] = N.x;
-    result[8u * L + o] = N.y;
-    result[9u * L + o] = N.z;
+    result[7u * L + o] = front.N.x;
+    result[8u * L + o] = front.N.y;
+    result[9u * L + o] = front.N.z;
     result[10u * L + o] = cache_misc[3u * stride + i];
-    result[11u * L + o] = float(cache_ids[i]);  // exact below 2^24 ids
+    result[11u * L + o] = float(front.id);  // exact below 2^24 ids
 }
 
 // Light k's output at pixel i (MULTI: its own binding).
@@ -793,7 +670,8 @@ void store_light(uint k, uint i, uint n, vec3 rgb) {
     }
 }
 
-// MULTI: pc.light lights (see MULTI), front slots only.
+// MULTI: pc.light lights (see MULTI), front slots only: the slot's Surface is read once for
+// all of them.
 void main_multi() {
     uvec2 g = gl_GlobalInvocationID.xy;
     if (g.x >= pc.width || g.y >= pc.height) {
@@ -803,29 +681,17 @@ void main_multi() {
     uint stride = pc.slots;
     uint i = g.y * pc.width + g.x;
     float a = cache_misc[2u * stride + i];
-    if (a != 0.0) {
-        g_P = plane3(i, stride, 0u);
-        g_N = plane3(i, stride, 1u);
-        if (SPEC_HAS_DIFFUSE) {
-            g_Kd = plane3(i, stride, 2u);
-        }
-        if (SPEC_HAS_SPECULAR) {
-            g_Ks = plane3(i, stride, 3u);
-            g_rough = cache_misc[i];
-        }
-        if (SPEC_HAS_LINKING) {
-            g_id = cache_ids[i];
-        }
-    }
+    // Every light of a batch sees the same camera (one cache).
+    Surface s = relit_surface(i, stride, batch[0].camera, false);
     uint count = min(pc.light, MULTI_CAPACITY);
     [[unroll]] for (uint k = 0u; k < MULTI_CAPACITY; ++k) {
         if (k < count) {
             g_k = k;
             cur = batch[k];
-            // As main() does for one light (precise: no FMA, the same bits).
+            // As relit_shade_pixel does for one light (precise: no FMA, the same bits).
             precise vec3 rgb = vec3(0.0);
             if (a != 0.0) {
-                rgb = a * shade_slot(i, stride);
+                rgb = a * light(s, frame_of_cur());
             }
             store_light(k, i, n, rgb);
         }
@@ -837,47 +703,12 @@ void main() {
         main_multi();
         return;
     }
-    cur = LightFrame(pc.width, pc.height, pc.pixels, pc.light, pc.flags, pc.diffuse, pc.specular, pc.falloff,
-                     pc.position, pc.falloffdist, pc.axis_x, pc.maxintensity, pc.axis_y, pc.falloff_s, pc.axis_z,
-                     pc.falloff_beta, pc.color, pc.display_scale, pc.camera, pc.slots);
+    cur = LightPush(pc.width, pc.height, pc.pixels, pc.light, pc.flags, pc.diffuse, pc.specular, pc.falloff,
+                    pc.position, pc.falloffdist, pc.axis_x, pc.maxintensity, pc.axis_y, pc.falloff_s, pc.axis_z,
+                    pc.falloff_beta, pc.color, pc.display_scale, pc.camera, pc.slots);
     if (DEMOD) {
         main_reduced();
         return;
     }
-    uvec2 g = gl_GlobalInvocationID.xy;
-    // The grid is rounded up to whole workgroups: the extra invocations must not touch memory.
-    if (g.x >= pc.width || g.y >= pc.height) {
-        return;
-    }
-    uint n = pc.pixels;
-    uint stride = pc.slots;
-    uint i = g.y * pc.width + g.x;
-    // The front slot, then the pixel's further fragments added front to back (precise: the
-    // reference adds the weighted terms one by one, no FMA), premultiplied by each weight.
-    float a = cache_misc[2u * stride + i];
-    precise vec3 rgb = vec3(0.0);
-    if (a != 0.0) {
-        rgb = a * shade_slot(i, stride);
-    }
-    if ((pc.flags & FLAG_FRAGMENTS) != 0u) {
-        for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
-            float w = cache_misc[2u * stride + s];
-            a += w;
-            if (w != 0.0) {
-                rgb += w * shade_slot(s, stride);
-            }
-        }
-    }
-    result[i] = rgb.r;
-    result[n + i] = rgb.g;
-    result[2u * n + i] = rgb.b;
-    if (FUSE != 0u) {
-        precise vec3 f = vec3(cold[i], cold[n + i], cold[2u * n + i]);
-        f += rgb;
-        frame[i] = f.r;
-        frame[n + i] = f.g;
-        frame[2u * n + i] = f.b;
-        store_pixel(i, f, a, pc.display_scale, (pc.flags & FLAG_FUSE_SRGB) != 0u, (pc.flags & FLAG_FUSE_HALF) != 0u,
-                    (pc.flags & FLAG_FUSE_STRAIGHT) != 0u);
-    }
+    relit_shade_pixel(frame_of_cur());
 }

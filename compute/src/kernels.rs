@@ -16,6 +16,7 @@ pub mod source {
         ("brdf.glsl", include_str!("../kernels/brdf.glsl")),
         ("display_common.glsl", include_str!("../kernels/display_common.glsl")),
         ("display_store.glsl", include_str!("../kernels/display_store.glsl")),
+        ("light_main.glsl", include_str!("../kernels/light_main.glsl")),
         ("light_params.glsl", include_str!("../kernels/light_params.glsl")),
         ("noise.glsl", include_str!("../kernels/noise.glsl")),
         ("relit_shader.glsl", include_str!("../kernels/relit_shader.glsl")),

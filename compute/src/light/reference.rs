@@ -145,6 +145,7 @@ impl Pixel {
     }
 }
 
+/// One slot weighted by its A: light.comp's `light()` (weighted in light_main.glsl).
 fn shade_slot(s: &Setup, cache: &CacheData, i: usize, shadow_mask: Option<&[f32]>) -> Vec3 {
     // docs/lights.md: "A surface with A = 0 gets 0", and so does an object unlinked from the light.
     let a = cache.a[i];
