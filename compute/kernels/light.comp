@@ -233,8 +233,8 @@ bool linked(uint id) {
     return (counts.z == LINK_EXCLUDE) ? !found : found;
 }
 
-// Blockers: the segment from P along `dir` (t in (0, 1), or (0, inf) when `unbounded`) crosses
-// each blocker's plane at most once; there the blocker's superellipse clip (0 inside) multiplies.
+// Blockers: each blocker of the light (uberlight.glsl blocker_clip) multiplies what reaches P
+// along `dir`.
 float blocker_attenuation(vec3 P, vec3 dir, bool unbounded) {
     float atten = 1.0;
     uint count = LP.counts.x;
@@ -243,18 +243,7 @@ float blocker_attenuation(vec3 P, vec3 dir, bool unbounded) {
         vec4 bx = blockers[LP.bases.x + k].xaxis;
         vec4 by = blockers[LP.bases.x + k].yaxis;
         vec4 f = blockers[LP.bases.x + k].form;
-        vec3 nb = unit(cross(bx.xyz, by.xyz));
-        float denom = dot(dir, nb);
-        if (denom == 0.0) {
-            continue;  // parallel to the plane: never crosses it
-        }
-        float t = dot(c.xyz - P, nb) / denom;
-        if (t > 0.0 && (unbounded || t < 1.0)) {
-            vec3 rel = P + t * dir - c.xyz;
-            float u = abs(dot(rel, bx.xyz));
-            float v = abs(dot(rel, by.xyz));
-            atten *= superellipse_clip(u, v, c.w, bx.w, c.w + by.w, bx.w + f.x, f.y);
-        }
+        atten *= blocker_clip(P, dir, unbounded, c.xyz, bx.xyz, by.xyz, c.w, bx.w, by.w, f.x, f.y);
     }
     return atten;
 }

@@ -5,6 +5,8 @@
 #ifndef RELIT_UBERLIGHT_GLSL
 #define RELIT_UBERLIGHT_GLSL
 
+#include "brdf.glsl"
+
 // smoothstep(e0, e1, x) = t^2 (3 - 2t), t = clamp((x - e0) / (e1 - e0), 0, 1), written out so the
 // reference can repeat it. GLSL leaves e0 >= e1 undefined; relit makes a zero-width (or inverted)
 // edge a hard step at e0: 0 below it, 1 from it on (wedge, hedge, nearedge, faredge or barn door
@@ -83,6 +85,28 @@ float distance_falloff(float d, float e, float fd, float m, float s, float beta)
         return m * exp(s * xb);
     }
     return min(m, r);
+}
+
+// One blocker (docs/lights.md, "blockers"): a superellipse card in the plane through `centre`
+// spanned by the unit axes bx, by. The segment from P along `dir` (t in (0, 1), or (0, inf) when
+// `unbounded`: towards a distant light) crosses the plane at most once; there the card's soft
+// clip (0 inside width x height, 1 outside the wedge and hedge) is what passes. 1 where the
+// segment does not cross it (parallel, or the plane is not between P and the light).
+float blocker_clip(vec3 P, vec3 dir, bool unbounded, vec3 centre, vec3 bx, vec3 by, float width, float height,
+                   float wedge, float hedge, float roundness) {
+    vec3 nb = unit(cross(bx, by));
+    float denom = dot(dir, nb);
+    if (denom == 0.0) {
+        return 1.0;  // parallel to the plane: never crosses it
+    }
+    float t = dot(centre - P, nb) / denom;
+    if (t > 0.0 && (unbounded || t < 1.0)) {
+        vec3 rel = P + t * dir - centre;
+        float u = abs(dot(rel, bx));
+        float v = abs(dot(rel, by));
+        return superellipse_clip(u, v, width, height, width + wedge, height + hedge, roundness);
+    }
+    return 1.0;
 }
 
 #endif

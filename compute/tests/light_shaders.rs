@@ -524,3 +524,76 @@ fn a_texture_parameter_is_sampled_bilinearly_and_defaults_to_its_colour() {
     let bad = Image { source: "x.png".into(), width: 2, height: 2, rgb: vec![0.0; 3] };
     assert!(shader.decl().check_texture("slide", &bad).unwrap_err().contains("is 2x2 with 3 values"));
 }
+
+// ---- the uberlight's components are the library's: a shader can build a built-in light ----
+
+/// An omni light behind one blocker, written as a shader from the library's functions (the
+/// blocker's axes come in unit length, as the host hands them to the built-in kernel).
+const BLOCKED_OMNI: &str = r#"#pragma relit param vec3 centre = (0, 0, 3)
+#pragma relit param vec3 xaxis = (1, 0, 0)
+#pragma relit param vec3 yaxis = (0, 1, 0)
+#pragma relit param float width = 0.5
+#pragma relit param float height = 0.5
+#pragma relit param float wedge = 0.1
+#pragma relit param float hedge = 0.1
+#pragma relit param float roundness = 1 range(0, 1)
+
+vec3 light(Surface s, LightFrame f) {
+    vec3 d = s.P - f.position;
+    float dist = sqrt(dot(d, d));
+    if (dist == 0.0) {
+        return vec3(0.0);
+    }
+    vec3 L = -d / dist;
+    float atten = blocker_clip(s.P, -d, false, params.centre, params.xaxis, params.yaxis, params.width,
+                               params.height, params.wedge, params.hedge, params.roundness);
+    return s.Kd * lambert(s, L) * (f.color * atten);
+}
+"#;
+
+/// Each of the test scene's two blockers (a round flag facing the light, a square card on tilted
+/// axes) in front of a diffuse omni light: the shader gives what the built-in light gives.
+#[test]
+fn a_shader_made_of_the_library_s_blocker_renders_the_built_in_blocker() {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let decl = ShaderDecl::parse("lights/blocked_omni.glsl", BLOCKED_OMNI).unwrap();
+    let kernel = compile(decl.clone()).unwrap();
+    let mut omni = ls::omni();
+    omni.position = [0.6, -0.1, 6.0]; // the blockers' shadows land in the middle of the scene
+    omni.specular = 0.0;
+    let open = ls::gpu_shade(&ctx, &gcache, &omni, None).concat();
+    for b in ls::blockers(3.0) {
+        let mut built_in = omni.clone();
+        built_in.blockers = vec![b.clone()];
+        let want = ls::gpu_shade(&ctx, &gcache, &built_in, None).concat();
+        let frame = relit_compute::light::params::BlockerFrame::of(&b);
+        let given: BTreeMap<String, ParamValue> = [
+            ("centre", ParamValue::Vec3(b.center)),
+            ("xaxis", ParamValue::Vec3(frame.xaxis.to_array())),
+            ("yaxis", ParamValue::Vec3(frame.yaxis.to_array())),
+            ("width", ParamValue::Float(b.width)),
+            ("height", ParamValue::Float(b.height)),
+            ("wedge", ParamValue::Float(b.wedge)),
+            ("hedge", ParamValue::Float(b.hedge)),
+            ("roundness", ParamValue::Float(b.roundness)),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+        kernel.render(&ctx, &gcache, &omni, &decl.values(&given).unwrap(), None, &out).unwrap();
+        let got = out.read::<f32>().unwrap();
+        // The blocker shows: a good share of the lit pixels changes with it.
+        let shaded = want.iter().zip(&open).filter(|(w, o)| (*w - *o).abs() > 1e-3 * o.abs().max(1e-3)).count();
+        assert!(shaded > want.len() / 50, "blocker {}: only {shaded} of {} values shaded", b.name, want.len());
+        // The same operations in the same order: only the driver's choice of where to fuse a
+        // multiply-add may differ between the two programs (one rounding, 2^-24 relative, in a
+        // few terms; compute/tests/general_kernel.rs states the same bound).
+        let peak = want.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert!((g - w).abs() <= 1e-6 * w.abs() + 1e-7 * peak, "blocker {} value {k}: shader {g}, built-in {w}", b.name);
+        }
+    }
+}
