@@ -21,17 +21,38 @@ add_custom_target(relit_cargo ALL
   COMMENT "cargo: building the Rust workspace")
 add_dependencies(relit_cargo relit_engine relit_spirv relit_web)
 
-# Without backtraces a failing test's message is the last thing it prints (CI keeps the tail
-# of a long log); RUST_BACKTRACE=1 on a rerun gives them.
-add_test(NAME cargo_test
-  COMMAND ${CMAKE_COMMAND} -E env ${RELIT_CARGO_ENV} ${RELIT_TEST_ENV} RELIT_BIN=${CMAKE_BINARY_DIR}/bin/relit
-          RUST_BACKTRACE=0 ${CARGO} test --release --workspace
-  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
-set_tests_properties(cargo_test PROPERTIES LABELS "rust" TIMEOUT 1500)
+# The Rust tests, one ctest entry per crate and, for the server (whose suites start real servers,
+# clusters and browsers, and take most of the time), one per test file: each has a timeout of its
+# own, `ctest -j` runs them side by side, and a failure names its suite (the single
+# `cargo test --workspace` entry this replaces took 1370 s of its 1500 s on a loaded machine).
+# Without backtraces a failing test's message is the last thing it prints (CI keeps the tail of a
+# long log); RUST_BACKTRACE=1 on a rerun gives them.
+function(relit_cargo_test name timeout)
+  add_test(NAME ${name}
+    COMMAND ${CMAKE_COMMAND} -E env ${RELIT_CARGO_ENV} ${RELIT_TEST_ENV} RELIT_BIN=${CMAKE_BINARY_DIR}/bin/relit
+            RUST_BACKTRACE=0 ${CARGO} test --release ${ARGN}
+    WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+  set_tests_properties(${name} PROPERTIES LABELS "rust" TIMEOUT ${timeout})
+endfunction()
+relit_cargo_test(cargo_compute 1500 -p relit-compute)
+relit_cargo_test(cargo_engine 600 -p relit-engine)
+relit_cargo_test(cargo_proto 300 -p relit-proto)
+relit_cargo_test(cargo_bench 600 -p relit-bench)
+relit_cargo_test(cargo_server_units 600 -p relit --lib --bins)
+relit_cargo_test(cargo_server_doc 300 -p relit --doc)
+# Every file of server/tests is a suite (CONFIGURE_DEPENDS: a new file is picked up by the next
+# build); golden.rs has `test = false` and its own entry below.
+file(GLOB RELIT_SERVER_SUITES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/server/tests/*.rs)
+foreach(suite ${RELIT_SERVER_SUITES})
+  get_filename_component(name ${suite} NAME_WE)
+  if(NOT name STREQUAL "golden")
+    relit_cargo_test(cargo_server_${name} 1200 -p relit --test ${name})
+  endif()
+endforeach()
 
 # The golden images (tests/golden, server/tests/golden.rs) on their own, so the nightly
 # lavapipe image diffs can run just them: ctest -L golden. Their cargo target has
-# `test = false` (server/Cargo.toml), so cargo_test above does not run them a second time.
+# `test = false` (server/Cargo.toml), so the cargo entries above do not run them a second time.
 add_test(NAME golden
   COMMAND ${CMAKE_COMMAND} -E env ${RELIT_CARGO_ENV} ${RELIT_TEST_ENV}
           ${CARGO} test --release -p relit --test golden
