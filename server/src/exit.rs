@@ -62,3 +62,14 @@ impl From<relit_server::Error> for CliError {
         }
     }
 }
+
+impl From<relit_server::farm::FarmError> for CliError {
+    fn from(e: relit_server::farm::FarmError) -> Self {
+        use relit_server::farm::FarmError as E;
+        match e {
+            E::Usage(m) => CliError::usage(m),
+            E::Input(m) => CliError::input(m),
+            E::Failure(m) => CliError::failure(m),
+        }
+    }
+}

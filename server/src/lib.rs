@@ -6,13 +6,15 @@
 //!   off the frame path, progressively, with superseded work dropped.
 //! - `service`: `relit serve`, the relighting service (listener, connections, requests, limits).
 //! - `sequence` and `output`: farm chunks of frames and the files they write; `jobs`: those
-//!   chunks as journaled jobs of the service.
+//!   chunks as journaled jobs of the service; `farm`: sequences as Slurm array jobs (the
+//!   `relit farm` commands', and the service's jobs with `--farm slurm`).
 //! - `manipulate`: direct manipulation and picking; `diff`: image comparison (idiff, FLIP).
 //! - `sandbox`, `in_use`, `images`, `heap`, `numbers`: what the others share (paths under the
 //!   root, files being read, rig images, returning memory, numbers in messages).
 
 mod cache_data;
 pub mod diff;
+pub mod farm;
 pub mod gltf_lights;
 pub mod heap;
 pub mod images;

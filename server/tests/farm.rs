@@ -12,6 +12,7 @@ use std::os::unix::fs::MetadataExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use common::slurm::Cluster;
 use common::{bake_demo, relit_cmd, text, TempDir};
 
 /// Two lights: the key moves and brightens over the 40 frames, the fill changes colour.
@@ -21,39 +22,6 @@ const ANIMATED: &str = r#"{"relit_rig": 1, "lights": [
   {"name": "fill", "type": "omni", "position": [-2, 2, 3], "intensity": 4,
    "color": {"keys": [[1, [1, 0.5, 0.25]], [40, [0.25, 0.5, 1]]], "interp": "smooth"}}
 ]}"#;
-
-/// A cluster of its own, stopped when dropped.
-struct Cluster {
-    dir: TempDir,
-    conf: PathBuf,
-}
-
-fn slurm_script() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/slurm.sh")
-}
-
-impl Cluster {
-    /// None (with the reason printed) where Slurm is not installed or cannot run as this user.
-    fn start() -> Option<Cluster> {
-        let dir = TempDir::new("slurm");
-        let o = Command::new("bash").arg(slurm_script()).arg("start").arg(&dir.0).output().expect("run bash");
-        match o.status.code() {
-            Some(0) => Some(Cluster { conf: dir.join("slurm.conf"), dir }),
-            Some(3) if std::env::var("RELIT_REQUIRE_SLURM").as_deref() != Ok("1") => {
-                println!("SKIPPED: no Slurm cluster can start here: {}", text(&o).trim());
-                eprintln!("SKIPPED farm cluster test: {}", text(&o).trim());
-                None
-            }
-            _ => panic!("scripts/slurm.sh start failed:\n{}", text(&o)),
-        }
-    }
-}
-
-impl Drop for Cluster {
-    fn drop(&mut self) {
-        let _ = Command::new("bash").arg(slurm_script()).arg("stop").arg(&self.dir.0).output();
-    }
-}
 
 /// `relit ARGS` against the cluster, with the job records in `farm`.
 fn farm(cluster: &Cluster, farm: &Path, args: &[&str]) -> Output {
@@ -83,7 +51,7 @@ fn out_file(dir: &TempDir, folder: &str, f: i64) -> PathBuf {
 
 #[test]
 fn farm_jobs_on_a_real_slurm_cluster() {
-    let Some(cluster) = Cluster::start() else { return };
+    let Some(cluster) = Cluster::start("slurm") else { return };
     let dir = TempDir::new("farm");
     let records = dir.join("records");
     let base = dir.join("base.exr");

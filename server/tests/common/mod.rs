@@ -3,6 +3,7 @@
 //! part of this, hence the allow.)
 #![allow(dead_code)]
 pub mod client;
+pub mod slurm;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};

@@ -3,8 +3,9 @@
 //! `relit farm resubmit` renders the rest.
 use std::path::Path;
 
-use super::record::Record;
-use super::{say, slurm};
+use relit_server::farm::{slurm, Record};
+
+use super::say;
 use crate::exit::{CliError, CliResult};
 
 #[derive(clap::Args)]
@@ -24,7 +25,10 @@ pub fn run(dir: &Path, a: Args) -> CliResult {
     }
     let targets: Vec<String> =
         if a.task.is_empty() { vec![record.job.clone()] } else { a.task.iter().map(|k| format!("{}_{k}", record.job)).collect() };
-    slurm::scancel(&targets)?;
+    let warning = slurm::scancel(&targets)?;
+    if !warning.is_empty() {
+        say(format!("relit: scancel: {warning}"));
+    }
     record.note_cancelled(dir, &a.task)?;
     say(format!("relit: cancelled {}", targets.join(" ")));
     Ok(())

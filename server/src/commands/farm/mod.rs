@@ -1,17 +1,10 @@
 //! `relit farm`: sequences on a Slurm cluster (docs/farm.md). `submit` writes an sbatch array
 //! script (one array task per chunk, each `relit render --chunk-of ... --task
 //! $SLURM_ARRAY_TASK_ID --skip-existing`) and submits it; `status`, `resubmit`, `cancel` and
-//! `report` work from the job id.
-//!
-//! Without Slurm's accounting `sacct` knows nothing, and `squeue` forgets a job `MinJobAge`
-//! seconds after it ends; so every submission leaves a record in the farm folder
-//! (`--farm-dir`, `RELIT_FARM_DIR`): the job's spec and task split (`record.rs`), its script and
-//! its tasks' logs. A task's state is squeue's while Slurm remembers it, and afterwards what
-//! the task left: its outputs, its chunk summary beside them and its log.
+//! `report` work from the job id. The records, the script, Slurm's clients and the tasks'
+//! states are relit_server::farm's, which `relit serve --farm slurm` shares.
 mod cancel;
-mod record;
 mod report;
-mod slurm;
 mod status;
 mod submit;
 
@@ -46,13 +39,8 @@ pub enum Command {
     Report(report::Args),
 }
 
-fn default_farm_dir() -> PathBuf {
-    let home = std::env::var_os("HOME").map_or_else(|| PathBuf::from("."), PathBuf::from);
-    home.join(".relit").join("farm")
-}
-
 pub fn run(args: Args) -> CliResult {
-    let dir = args.farm_dir.unwrap_or_else(default_farm_dir);
+    let dir = args.farm_dir.unwrap_or_else(relit_server::farm::default_dir);
     let result = match args.command {
         Command::Submit(a) => submit::run(&dir, *a),
         Command::Status(a) => status::run(&dir, a),

@@ -6,7 +6,8 @@ use std::path::Path;
 
 use serde_json::{json, Value};
 
-use super::record::Record;
+use relit_server::farm::Record;
+
 use super::say;
 use crate::exit::{CliError, CliResult};
 

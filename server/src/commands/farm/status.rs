@@ -1,20 +1,14 @@
 //! `relit farm status JOBID`: each task's state, frames done, the error and log of failed
-//! tasks, and the job's progress.
-//!
-//! A task's state is squeue's while Slurm remembers the job (`MinJobAge` after it ended; there
-//! is no accounting to ask later). Afterwards it is read from what the task left: every output
-//! there is COMPLETED; a chunk summary naming a failed frame, or an `ERROR : ` line in its log,
-//! is FAILED; Slurm's cancel notice in its log, or `relit farm cancel`'s note (a task cancelled
-//! while pending vanishes from Slurm without a word), is CANCELLED; anything else with frames missing
-//! is INCOMPLETE (it never ran, or ended without a word). Frames done are the outputs on disk.
-use std::path::{Path, PathBuf};
+//! tasks, and the job's progress (where each task's state comes from: relit_server::farm::tasks).
+use std::path::Path;
 use std::time::{Duration, Instant};
 
+use relit_server::farm::tasks::{collect, TaskStatus};
+use relit_server::farm::Record;
 use relit_server::sequence::tasks::format_frames;
 use serde_json::{json, Value};
 
-use super::record::Record;
-use super::{say, slurm};
+use super::say;
 use crate::exit::{CliError, CliResult};
 
 #[derive(clap::Args)]
@@ -30,36 +24,6 @@ pub struct Args {
     /// One JSON object instead of lines (docs/farm.md: the fields).
     #[arg(long)]
     json: bool,
-}
-
-pub struct TaskStatus {
-    pub index: usize,
-    pub frames: Vec<i64>,
-    /// Frames whose output is not on disk.
-    pub missing: Vec<i64>,
-    pub state: String,
-    /// Why a pending task waits (squeue's reason).
-    pub reason: String,
-    /// A failed task's error: the frame and message from its summary or log.
-    pub error: Option<String>,
-    pub log: PathBuf,
-}
-
-impl TaskStatus {
-    pub fn active(&self) -> bool {
-        slurm::is_active(&self.state)
-    }
-
-    pub fn failed(&self) -> bool {
-        matches!(
-            self.state.as_str(),
-            "FAILED" | "TIMEOUT" | "NODE_FAIL" | "OUT_OF_MEMORY" | "BOOT_FAIL" | "DEADLINE" | "PREEMPTED" | "INCOMPLETE"
-        )
-    }
-
-    fn done(&self) -> usize {
-        self.frames.len() - self.missing.len()
-    }
 }
 
 pub fn run(dir: &Path, a: Args) -> CliResult {
@@ -144,36 +108,6 @@ pub fn run(dir: &Path, a: Args) -> CliResult {
             record.job
         )))
     }
-}
-
-/// Every task of the job, as Slurm and the task's files tell.
-pub fn collect(dir: &Path, record: &Record) -> CliResult<Vec<TaskStatus>> {
-    let queue = slurm::squeue(&record.job)?;
-    let mut out = Vec::new();
-    for (index, frames) in record.tasks()?.into_iter().enumerate() {
-        let missing: Vec<i64> = frames.iter().copied().filter(|&f| !record.output(f).is_file()).collect();
-        let log = record.log(dir, index);
-        let log_text = std::fs::read_to_string(&log).unwrap_or_default();
-        let summary_error = summary_failure(&record.summary(index));
-        let log_error = log_text.lines().rev().find_map(|l| l.strip_prefix("ERROR : ")).map(str::to_string);
-        let error = summary_error.or(log_error);
-        let (state, reason) = match queue.get(&index) {
-            Some(q) => (q.state.clone(), q.reason.clone()),
-            None if missing.is_empty() => ("COMPLETED".to_string(), String::new()),
-            None if error.is_some() => ("FAILED".to_string(), String::new()),
-            None if log_text.contains("CANCELLED") || record.was_cancelled(dir, index) => ("CANCELLED".to_string(), String::new()),
-            None => ("INCOMPLETE".to_string(), String::new()),
-        };
-        out.push(TaskStatus { index, frames, missing, state, reason, error, log });
-    }
-    Ok(out)
-}
-
-/// "frame F: message" from a chunk summary that names a failed frame.
-fn summary_failure(path: &Path) -> Option<String> {
-    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
-    let failed = v.get("failed")?;
-    Some(format!("frame {}: {}", failed.get("frame")?, failed.get("error")?.as_str()?))
 }
 
 fn as_json(record: &Record, tasks: &[TaskStatus], resubmits: &[String], total: usize, done: usize) -> Value {

@@ -4,14 +4,14 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Output};
 
-use crate::exit::{CliError, CliResult};
+use super::{FarmError, Result};
 
-fn run(program: &str, args: &[&str]) -> CliResult<Output> {
+fn run(program: &str, args: &[&str]) -> Result<Output> {
     Command::new(program).args(args).output().map_err(|e| {
         if e.kind() == std::io::ErrorKind::NotFound {
-            CliError::failure(format!("{program} is not on PATH: relit farm needs Slurm's clients (Debian: slurm-client)"))
+            FarmError::Failure(format!("{program} is not on PATH: farming out to Slurm needs its clients (Debian: slurm-client)"))
         } else {
-            CliError::failure(format!("{program}: {e}"))
+            FarmError::Failure(format!("{program}: {e}"))
         }
     })
 }
@@ -24,17 +24,17 @@ fn message(o: &Output) -> String {
 }
 
 /// `sbatch --parsable OPTION SCRIPT`: the job id.
-pub fn sbatch(script: &Path, option: &str) -> CliResult<String> {
+pub fn sbatch(script: &Path, option: &str) -> Result<String> {
     let path = script.to_string_lossy();
     let o = run("sbatch", &["--parsable", option, &path])?;
     if !o.status.success() {
-        return Err(CliError::failure(format!("sbatch {path}: {}", message(&o))));
+        return Err(FarmError::Failure(format!("sbatch {path}: {}", message(&o))));
     }
     // "ID" or "ID;CLUSTER".
     let out = String::from_utf8_lossy(&o.stdout);
     let id = out.trim().split(';').next().unwrap_or("").to_string();
     if id.is_empty() || !id.bytes().all(|b| b.is_ascii_digit()) {
-        return Err(CliError::failure(format!("sbatch {path}: expected a job id, got {:?}", out.trim())));
+        return Err(FarmError::Failure(format!("sbatch {path}: expected a job id, got {:?}", out.trim())));
     }
     Ok(id)
 }
@@ -48,7 +48,7 @@ pub struct TaskState {
 
 /// The array tasks Slurm still knows (queued, running, or ended less than `MinJobAge` ago), by
 /// task index. A job Slurm has forgotten gives an empty map.
-pub fn squeue(job: &str) -> CliResult<BTreeMap<usize, TaskState>> {
+pub fn squeue(job: &str) -> Result<BTreeMap<usize, TaskState>> {
     let o = run("squeue", &["--noheader", "--array", "--states=all", "--jobs", job, "--format=%K|%T|%r"])?;
     let mut tasks = BTreeMap::new();
     if !o.status.success() {
@@ -56,7 +56,7 @@ pub fn squeue(job: &str) -> CliResult<BTreeMap<usize, TaskState>> {
         if m.contains("Invalid job id") {
             return Ok(tasks);
         }
-        return Err(CliError::failure(format!("squeue --jobs {job}: {m}")));
+        return Err(FarmError::Failure(format!("squeue --jobs {job}: {m}")));
     }
     for line in String::from_utf8_lossy(&o.stdout).lines() {
         let mut parts = line.trim().splitn(3, '|');
@@ -70,19 +70,40 @@ pub fn squeue(job: &str) -> CliResult<BTreeMap<usize, TaskState>> {
     Ok(tasks)
 }
 
-/// `scancel JOB` or `scancel JOB_K ...`.
-pub fn scancel(targets: &[String]) -> CliResult {
+/// `scancel JOB` or `scancel JOB_K ...`. Ok: scancel's warning for tasks that had already
+/// ended ("" when none).
+pub fn scancel(targets: &[String]) -> Result<String> {
     let args: Vec<&str> = targets.iter().map(String::as_str).collect();
     let o = run("scancel", &args)?;
     if !o.status.success() {
-        return Err(CliError::failure(format!("scancel {}: {}", targets.join(" "), message(&o))));
+        return Err(FarmError::Failure(format!("scancel {}: {}", targets.join(" "), message(&o))));
     }
     // scancel exits 0 but warns on stderr for tasks that already ended.
+    Ok(message(&o))
+}
+
+/// Whether Slurm's clients are here and its controller answers (`squeue` of no job), for a
+/// server to refuse to start rather than fail every job: Slurm's message when it does not.
+pub fn check() -> Result {
+    for program in ["sbatch", "scancel"] {
+        // `--version` answers without the controller; NotFound is the missing client.
+        run(program, &["--version"])?;
+    }
+    let o = run("squeue", &["--noheader", "--format=%i", "--jobs=1", "--states=all"])?;
     let m = message(&o);
-    if !m.is_empty() {
-        super::say(format!("relit: scancel: {m}"));
+    if !o.status.success() && !m.contains("Invalid job id") {
+        return Err(FarmError::Failure(format!("Slurm's controller does not answer (squeue: {m})")));
     }
     Ok(())
+}
+
+/// Whether `partition` exists (`sinfo`), so a typo is a startup error, not every job's.
+pub fn partition_exists(partition: &str) -> Result<bool> {
+    let o = run("sinfo", &["--noheader", "--format=%R", "--partition", partition])?;
+    if !o.status.success() {
+        return Err(FarmError::Failure(format!("sinfo --partition {partition}: {}", message(&o))));
+    }
+    Ok(String::from_utf8_lossy(&o.stdout).lines().any(|l| l.trim() == partition))
 }
 
 /// Whether squeue's state is one a task leaves by itself (it is waiting or working).

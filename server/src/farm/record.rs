@@ -4,12 +4,12 @@
 //! the job). Written once, atomically, when sbatch has answered.
 use std::path::{Path, PathBuf};
 
-use relit_server::sequence::frames::parse_frames;
-use relit_server::sequence::padding::FramePath;
-use relit_server::sequence::tasks::split;
 use serde_json::{json, Value};
 
-use crate::exit::{CliError, CliResult};
+use super::{FarmError, Result};
+use crate::sequence::frames::parse_frames;
+use crate::sequence::padding::FramePath;
+use crate::sequence::tasks::split;
 
 pub struct Record {
     pub job: String,
@@ -30,6 +30,12 @@ pub struct Record {
     pub relit: PathBuf,
     /// The job this one submitted again the missing frames of.
     pub resubmit_of: Option<String>,
+    /// Tasks keep outputs that exist (`--skip-existing`; `relit farm` always, so a retried task
+    /// keeps what it wrote). A service job without `skip_existing` renders over them instead.
+    pub skip_existing: bool,
+    /// Unix seconds of the submission when outputs that existed before it do not count as
+    /// this job's frames (they are rendered again: `skip_existing` off).
+    pub fresh_after: Option<f64>,
 }
 
 impl Record {
@@ -60,16 +66,29 @@ impl Record {
     }
 
     /// The frames of every task, in order.
-    pub fn tasks(&self) -> CliResult<Vec<Vec<i64>>> {
-        let frames = parse_frames(&self.frames).map_err(|e| CliError::input(format!("job {}: frames {}: {e}", self.job, self.frames)))?;
-        split(&frames, self.chunk).map_err(CliError::input)
+    pub fn tasks(&self) -> Result<Vec<Vec<i64>>> {
+        let frames = parse_frames(&self.frames).map_err(|e| FarmError::Input(format!("job {}: frames {}: {e}", self.job, self.frames)))?;
+        split(&frames, self.chunk).map_err(FarmError::Input)
     }
 
     pub fn output(&self, frame: i64) -> PathBuf {
         FramePath::new(&self.out).frame(frame)
     }
 
-    pub fn write(&self, dir: &Path) -> CliResult {
+    /// Whether `frame` is done: its output is on disk (and, with `fresh_after`, was written
+    /// since the submission).
+    pub fn has_output(&self, frame: i64) -> bool {
+        let Ok(meta) = std::fs::metadata(self.output(frame)) else { return false };
+        match self.fresh_after {
+            None => meta.is_file(),
+            Some(t) => {
+                let mtime = meta.modified().ok().and_then(|m| m.duration_since(std::time::UNIX_EPOCH).ok());
+                meta.is_file() && mtime.is_some_and(|m| m.as_secs_f64() >= t)
+            }
+        }
+    }
+
+    pub fn write(&self, dir: &Path) -> Result {
         let v = json!({
             "relit_farm_job": 1,
             "job": self.job,
@@ -84,28 +103,30 @@ impl Record {
             "max_running": self.max_running,
             "relit": self.relit,
             "resubmit_of": self.resubmit_of,
+            "skip_existing": self.skip_existing,
+            "fresh_after": self.fresh_after,
         });
-        let text = serde_json::to_string_pretty(&v).map_err(CliError::failure)? + "\n";
+        let text = serde_json::to_string_pretty(&v).map_err(|e| FarmError::Failure(e.to_string()))? + "\n";
         let path = Record::path(dir, &self.job);
-        relit_server::output::write_atomic(&path, "the job record", |mut f| Ok(std::io::Write::write_all(&mut f, text.as_bytes())?))
-            .map_err(|e| CliError::failure(format!("job {}: {}", self.job, CliError::from(e).message)))
+        crate::output::write_atomic(&path, "the job record", |mut f| Ok(std::io::Write::write_all(&mut f, text.as_bytes())?))
+            .map_err(|e| FarmError::Failure(format!("job {}: {e}", self.job)))
     }
 
-    pub fn read(dir: &Path, job: &str) -> CliResult<Record> {
+    pub fn read(dir: &Path, job: &str) -> Result<Record> {
         if job.is_empty() || !job.bytes().all(|b| b.is_ascii_digit()) {
-            return Err(CliError::usage(format!("{job:?} is not a Slurm job id (a number, as relit farm submit printed it)")));
+            return Err(FarmError::Usage(format!("{job:?} is not a Slurm job id (a number, as relit farm submit printed it)")));
         }
         let path = Record::path(dir, job);
         let text = std::fs::read_to_string(&path).map_err(|e| {
-            CliError::input(format!(
+            FarmError::Input(format!(
                 "job {job}: no record at {} ({e}): was it submitted with relit farm submit and this --farm-dir?",
                 path.display()
             ))
         })?;
-        let bad = |what: &str| CliError::input(format!("{}: {what} is missing or has the wrong type", path.display()));
-        let v: Value = serde_json::from_str(&text).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+        let bad = |what: &str| FarmError::Input(format!("{}: {what} is missing or has the wrong type", path.display()));
+        let v: Value = serde_json::from_str(&text).map_err(|e| FarmError::Input(format!("{}: {e}", path.display())))?;
         let s = |k: &str| v.get(k).and_then(Value::as_str).map(str::to_string).ok_or_else(|| bad(k));
-        let list = |k: &str| -> CliResult<Vec<String>> {
+        let list = |k: &str| -> Result<Vec<String>> {
             v.get(k)
                 .and_then(Value::as_array)
                 .ok_or_else(|| bad(k))?
@@ -126,6 +147,9 @@ impl Record {
             max_running: v.get("max_running").and_then(Value::as_u64).map(|m| m as u32),
             relit: s("relit")?.into(),
             resubmit_of: v.get("resubmit_of").and_then(Value::as_str).map(str::to_string),
+            // Records from before these fields: relit farm's, which always skipped.
+            skip_existing: v.get("skip_existing").and_then(Value::as_bool).unwrap_or(true),
+            fresh_after: v.get("fresh_after").and_then(Value::as_f64),
         })
     }
 
@@ -136,7 +160,7 @@ impl Record {
         dir.join(format!("{job}.cancelled"))
     }
 
-    pub fn note_cancelled(&self, dir: &Path, tasks: &[usize]) -> CliResult {
+    pub fn note_cancelled(&self, dir: &Path, tasks: &[usize]) -> Result {
         use std::io::Write;
         let lines: String = if tasks.is_empty() { "all\n".into() } else { tasks.iter().map(|k| format!("{k}\n")).collect() };
         let path = Record::cancel_path(dir, &self.job);
@@ -145,7 +169,7 @@ impl Record {
             .append(true)
             .open(&path)
             .and_then(|mut f| f.write_all(lines.as_bytes()))
-            .map_err(|e| CliError::failure(format!("{}: {e}", path.display())))
+            .map_err(|e| FarmError::Failure(format!("{}: {e}", path.display())))
     }
 
     /// Whether `relit farm cancel` cancelled task `k` (or the whole job).
