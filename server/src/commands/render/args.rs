@@ -59,6 +59,11 @@ pub struct Args {
     /// --out with the chunk's first and last frame (out/shot.1001-1010.relit.json).
     #[arg(long)]
     pub summary: Option<PathBuf>,
+    /// Sequences: the rig's images and light shaders resolve under this folder, as a
+    /// service's jobs resolve them under its root (nothing outside it), instead of beside the
+    /// rig file. `relit serve --farm slurm` gives its tasks the server's root.
+    #[arg(long, value_name = "DIR")]
+    pub assets_root: Option<PathBuf>,
 }
 
 pub fn output_kind(path: &Path) -> CliResult<OutputKind> {

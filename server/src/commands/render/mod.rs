@@ -29,8 +29,8 @@ pub fn run(args: Args) -> CliResult {
             sequence::run(&args, frames)
         }
         (None, None) => {
-            if args.chunk.is_some() || args.task.is_some() || args.summary.is_some() {
-                return Err(CliError::usage("--chunk, --task and --summary render sequences: give --chunk-of or --frames"));
+            if args.chunk.is_some() || args.task.is_some() || args.summary.is_some() || args.assets_root.is_some() {
+                return Err(CliError::usage("--chunk, --task, --summary and --assets-root render sequences: give --chunk-of or --frames"));
             }
             frame::run(args)
         }

@@ -84,14 +84,21 @@ pub fn run(args: &Args, frames: Vec<i64>) -> CliResult {
         }
     };
     summary.device = ctx.device_name().to_string();
-    // Images in the rig resolve beside the rig file, as for a single frame.
-    let folder = args.rig.parent().unwrap_or(Path::new("")).to_path_buf();
+    // Images in the rig resolve beside the rig file, as for a single frame, or under
+    // --assets-root as in a service's job.
+    let images: relit_server::sequence::chunk::ImageLoader = match &args.assets_root {
+        Some(root) => {
+            let root = root.canonicalize().map_err(|e| CliError::input(format!("--assets-root {}: {e}", root.display())))?;
+            relit_server::images::loader_under(root)
+        }
+        None => Arc::new(relit_server::images::Files::beside(args.rig.parent().unwrap_or(Path::new("")).to_path_buf())),
+    };
     let mut chunk = Chunk::new(ChunkSpec {
         cache: cache_path,
         mapping: args.mapping.clone(),
         rig_name: rig_file,
         rig: animated,
-        images: Arc::new(relit_server::images::Files::beside(folder)),
+        images,
         shadows: !args.no_shadows,
         shadow_geometry: args.shadow_geometry.clone(),
         shadow_root: None,
