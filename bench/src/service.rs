@@ -82,7 +82,7 @@ pub fn run_bench(ctx: Arc<Context>, scene: &relit_engine::Scene) {
     rt.block_on(async move {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
         let addr = listener.local_addr().unwrap();
-        let jobs = relit_server::jobs::Jobs::start(ctx.clone(), root.canonicalize().unwrap(), &root.join(".jobs"), activity.clone()).unwrap();
+        let jobs = relit_server::jobs::Jobs::start(ctx.clone(), root.canonicalize().unwrap(), &root.join(".jobs"), activity.clone(), None).unwrap();
         let limits = Limits { max_connections: 8, idle: Duration::from_secs(60), read_timeout: Duration::from_secs(10), grace: Duration::from_secs(5), ..Limits::default() };
         let config = Arc::new(Config::new(root.canonicalize().unwrap(), Tokens::none(), limits, ctx.clone(), Some(Arc::new(jobs)), activity));
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();

@@ -77,6 +77,87 @@ pub struct Args {
     /// overrides the default).
     #[arg(long, value_name = "MS")]
     pub frame_budget_ms: Option<f64>,
+    /// Where submitted jobs run: `local` (this server renders them, one at a time) or `slurm`
+    /// (each job becomes an sbatch array job, one task per --farm-chunk frames, as `relit farm
+    /// submit` sends it; ListJobs and WatchJob follow its tasks; docs/farm.md).
+    #[arg(long, value_enum, default_value_t = Farm::Local)]
+    pub farm: Farm,
+    /// --farm slurm: where job records, scripts and task logs are kept, on storage the farm's
+    /// nodes share (default JOBS_DIR/slurm). `relit farm status JOBID --farm-dir DIR` reads it.
+    #[arg(long, value_name = "DIR")]
+    pub farm_dir: Option<PathBuf>,
+    /// --farm slurm: the Slurm partition (default: the cluster's default).
+    #[arg(long, value_name = "P")]
+    pub farm_partition: Option<String>,
+    /// --farm slurm: frames per array task.
+    #[arg(long, value_name = "N")]
+    pub farm_chunk: Option<usize>,
+    /// --farm slurm: any other sbatch option, one argument each (--farm-arg=--time=1:00:00).
+    #[arg(long, value_name = "OPTION", allow_hyphen_values = true)]
+    pub farm_arg: Vec<String>,
+    /// --farm slurm: the relit the tasks run, as the nodes see it (default: this one).
+    #[arg(long, value_name = "PATH")]
+    pub farm_relit: Option<PathBuf>,
+}
+
+/// Where a server's jobs run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Farm {
+    /// In this server, one job at a time.
+    Local,
+    /// On a Slurm cluster, as array jobs.
+    Slurm,
+}
+
+/// Frames per array task when --farm-chunk is left out.
+const DEFAULT_CHUNK: usize = 10;
+
+/// The Slurm farm from the flags (None for --farm local), after checking that Slurm's clients
+/// are here and its controller answers: a server that cannot send its jobs says so at start.
+fn slurm_farm(args: &Args, jobs_dir: &std::path::Path) -> Result<Option<relit_server::jobs::SlurmFarm>, CliError> {
+    if args.farm == Farm::Local {
+        let given = [
+            ("--farm-dir", args.farm_dir.is_some()),
+            ("--farm-partition", args.farm_partition.is_some()),
+            ("--farm-chunk", args.farm_chunk.is_some()),
+            ("--farm-arg", !args.farm_arg.is_empty()),
+            ("--farm-relit", args.farm_relit.is_some()),
+        ];
+        if let Some((flag, _)) = given.iter().find(|(_, on)| *on) {
+            return Err(CliError::usage(format!("{flag} goes with --farm slurm")));
+        }
+        return Ok(None);
+    }
+    let chunk = args.farm_chunk.unwrap_or(DEFAULT_CHUNK);
+    if chunk == 0 {
+        return Err(CliError::usage("--farm-chunk 0: a task needs at least 1 frame"));
+    }
+    let mut sbatch_args = Vec::new();
+    if let Some(p) = &args.farm_partition {
+        if p.is_empty() || p.contains(char::is_whitespace) {
+            return Err(CliError::usage(format!("--farm-partition {p:?}: expected a partition name")));
+        }
+        sbatch_args.push(format!("--partition={p}"));
+    }
+    if let Some(bad) = args.farm_arg.iter().find(|a| !a.starts_with('-') || a.contains(['\n', '\r'])) {
+        return Err(CliError::usage(format!("--farm-arg {bad:?}: expected one sbatch option (--farm-arg=--time=1:00:00)")));
+    }
+    sbatch_args.extend(args.farm_arg.iter().cloned());
+    let relit = match &args.farm_relit {
+        Some(r) => std::path::absolute(r).map_err(|e| CliError::usage(format!("--farm-relit {}: {e}", r.display())))?,
+        None => std::env::current_exe().map_err(|e| CliError::failure(format!("the path of this relit: {e}")))?,
+    };
+    let dir = args.farm_dir.clone().unwrap_or_else(|| jobs_dir.join("slurm"));
+    let dir = std::path::absolute(&dir).map_err(|e| CliError::usage(format!("--farm-dir {}: {e}", dir.display())))?;
+    std::fs::create_dir_all(dir.join("logs")).map_err(|e| CliError::input(format!("--farm-dir {}: {e}", dir.display())))?;
+    let slurm = |e: relit_server::farm::FarmError| CliError::failure(format!("--farm slurm: {e}"));
+    relit_server::farm::slurm::check().map_err(slurm)?;
+    if let Some(p) = &args.farm_partition {
+        if !relit_server::farm::slurm::partition_exists(p).map_err(slurm)? {
+            return Err(CliError::usage(format!("--farm-partition {p}: Slurm has no such partition (sinfo lists them)")));
+        }
+    }
+    Ok(Some(relit_server::jobs::SlurmFarm { dir, chunk, sbatch_args, relit }))
 }
 
 /// A count flag that must be at least 1.
@@ -189,12 +270,14 @@ pub fn run_cmd(args: Args) -> CliResult {
     if !root.is_dir() {
         return Err(CliError::input(format!("--root {}: not a directory", root.display())));
     }
+    let jobs_dir = args.jobs_dir.clone().unwrap_or_else(|| root.join(".relit-jobs"));
+    let farm = slurm_farm(&args, &jobs_dir)?;
     relit_server::heap::for_a_server();
     let ctx = Arc::new(Context::from_env()?);
     let limits = limits(&args, &ctx)?;
     let activity = Arc::new(relit_server::jobs::Activity::default());
-    let jobs_dir = args.jobs_dir.clone().unwrap_or_else(|| root.join(".relit-jobs"));
-    let jobs = relit_server::jobs::Jobs::start(ctx.clone(), root.clone(), &jobs_dir, activity.clone())
+    let farm_note = farm.as_ref().map(|f| format!("Slurm (farm folder {}, {} frames a task)", f.dir.display(), f.chunk));
+    let jobs = relit_server::jobs::Jobs::start(ctx.clone(), root.clone(), &jobs_dir, activity.clone(), farm)
         .map_err(|e| CliError::input(format!("--jobs-dir {}: {e}", jobs_dir.display())))?;
     let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
@@ -230,6 +313,7 @@ pub fn run_cmd(args: Args) -> CliResult {
             memory_budget = %relit_server::service::budget::bytes(limits.memory),
             max_sessions = limits.max_sessions,
             frame_budget_ms = ?limits.frame_budget_ms,
+            jobs_run_on = farm_note.as_deref().unwrap_or("this server"),
             "serving"
         );
         let config = Arc::new(Config::new(root, tokens, limits, ctx, Some(Arc::new(jobs)), activity));

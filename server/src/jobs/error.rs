@@ -34,6 +34,9 @@ pub enum JobError {
     /// The journal holds something this server cannot read (a spec without its frames).
     #[error("{0}")]
     Journal(String),
+    /// Slurm refused or failed (`--farm slurm`): the command and Slurm's message.
+    #[error("{0}")]
+    Farm(String),
     /// A frame failed to render or to be written.
     #[error("frame {frame}: {source}")]
     Render {

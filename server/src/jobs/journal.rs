@@ -7,7 +7,9 @@
 //! ```
 //!
 //! Journal lines: `start`, `done FRAME OUTPUT`, `skipped FRAME OUTPUT`, `cancelled`,
-//! `failed MESSAGE` (JSON string), `finished SECONDS`. A line is only trusted whole: a crash
+//! `failed MESSAGE` (JSON string), `finished SECONDS`, and `slurm JOBID` (`--farm slurm`: the
+//! job was sent to Slurm as that array job; a restarted server follows it, never sends it
+//! again). A line is only trusted whole: a crash
 //! in the middle of an append leaves a last line without its newline, which is ignored.
 //!
 //! A frame is committed in three steps (see `runner.rs`): its image is written to a temporary
@@ -51,6 +53,8 @@ pub struct Record {
     pub end: Option<End>,
     /// Rendering time of the finished run, if it finished.
     pub seconds: f64,
+    /// The Slurm array job it was sent as (`--farm slurm`).
+    pub slurm: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -171,6 +175,11 @@ impl Journal {
         Ok(id)
     }
 
+    /// The file of job `id`'s rig snapshot (what its Slurm tasks read).
+    pub fn rig_path(&self, id: u64) -> PathBuf {
+        self.job_dir(id).join("rig.json")
+    }
+
     /// The rig job `id` renders (its snapshot).
     pub fn rig_text(&self, id: u64) -> Result<String> {
         let path = self.job_dir(id).join("rig.json");
@@ -224,6 +233,23 @@ impl Journal {
         self.append(id, &format!("{} {frame} {output}", if skipped { "skipped" } else { "done" }))
     }
 
+    /// Job `id` was sent to Slurm as `job`.
+    pub fn slurm(&self, id: u64, job: &str) -> Result<()> {
+        if job.is_empty() || job.contains(char::is_whitespace) {
+            return Err(JobError::Journal(format!("job {id}: Slurm job id {job:?}")));
+        }
+        self.append(id, &format!("slurm {job}"))
+    }
+
+    /// Removes job `id` whole: a submission refused after its directory was made (Slurm said
+    /// no), which no client was told of.
+    pub fn discard(&self, id: u64) -> Result<()> {
+        let dir = self.job_dir(id);
+        std::fs::remove_dir_all(&dir).map_err(|e| JobError::io(&dir, e))?;
+        sync_dir(&self.dir);
+        Ok(())
+    }
+
     pub fn failed(&self, id: u64, message: &str) -> Result<()> {
         self.append(id, &format!("failed {}", serde_json::Value::String(message.into())))
     }
@@ -235,7 +261,7 @@ impl Journal {
         let text = std::fs::read_to_string(&spec_path).map_err(|e| JobError::io(&spec_path, e))?;
         let (spec, owner, reads) = spec_of(&text, &spec_path.display().to_string())?;
         let journal = std::fs::read_to_string(dir.join("journal")).unwrap_or_default();
-        let mut r = Record { id, spec, owner, reads, done: BTreeMap::new(), end: None, seconds: 0.0 };
+        let mut r = Record { id, spec, owner, reads, done: BTreeMap::new(), end: None, seconds: 0.0, slurm: None };
         // Only whole lines: the last one without a newline was cut by a crash.
         let whole = journal.rfind('\n').map_or("", |i| &journal[..i]);
         for line in whole.lines() {
@@ -249,6 +275,7 @@ impl Journal {
                     }
                 }
                 "start" => r.end = None,
+                "slurm" if !rest.is_empty() => r.slurm = Some(rest.to_string()),
                 "cancelled" => r.end = Some(End::Cancelled),
                 "failed" => r.end = Some(End::Failed(serde_json::from_str(rest).unwrap_or_else(|_| rest.to_string()))),
                 "finished" => {
@@ -305,6 +332,7 @@ mod tests {
         j.done(a, 2, "out/shot.0002.png", true).unwrap();
         j.append(a, "finished 1.5").unwrap();
         j.failed(b, "frame 3: shot.0003.exr: no such file\nsecond line").unwrap();
+        j.slurm(b, "4711").unwrap();
         let ra = j.load(a).unwrap();
         assert_eq!(ra.spec, spec());
         assert_eq!((ra.owner.as_str(), ra.reads.as_slice()), ("alice", ["shot.0001.exr".to_string(), "rig.json".to_string()].as_slice()));
@@ -312,8 +340,13 @@ mod tests {
         assert_eq!(ra.done.get(&2), Some(&("out/shot.0002.png".to_string(), true)));
         assert_eq!((ra.end.clone(), ra.seconds), (Some(End::Finished), 1.5));
         assert_eq!(j.load(b).unwrap().end, Some(End::Failed("frame 3: shot.0003.exr: no such file\nsecond line".into())));
-        // A new journal over the same directory continues the numbering.
+        assert_eq!((ra.slurm, j.load(b).unwrap().slurm.as_deref()), (None, Some("4711")));
+        assert!(j.slurm(b, "47 11").is_err());
+        // A new journal over the same directory continues the numbering; a discarded job's
+        // directory is gone.
         assert_eq!(Journal::open(&dir).unwrap().create(&spec(), "alice", RIG, &[]).unwrap(), 3);
+        j.discard(3).unwrap();
+        assert_eq!(j.ids().unwrap(), vec![1, 2]);
         std::fs::remove_dir_all(dir).unwrap();
     }
 

@@ -14,7 +14,12 @@
 //! (`outputs`); its paths resolve under the root before anything is created (`crate::sandbox`).
 //! `jobs` knows nothing of the service: the service hands it who asks ([`Principal`]) and
 //! fills the registry of files in use ([`Jobs::files_in_use`]).
+//!
+//! With a [`SlurmFarm`] (`relit serve --farm slurm`) jobs are not rendered here: each is sent
+//! to Slurm as an array job once checked, and a follower thread reports its tasks' progress
+//! (`farm`).
 pub mod error;
+mod farm;
 pub mod journal;
 mod outputs;
 mod recover;
@@ -34,6 +39,7 @@ use tracing::{error, info};
 
 pub use self::error::JobError;
 use self::error::Result;
+pub use self::farm::SlurmFarm;
 use self::journal::{End, Journal, Record};
 use self::outputs::{Rules, Written};
 use crate::images::loader_under as image_loader;
@@ -136,6 +142,8 @@ struct Inner {
     /// One submission at a time from the check of its outputs to its inputs' registration,
     /// so two jobs submitted at once cannot each write what the other reads.
     submitting: Mutex<()>,
+    /// Jobs go to Slurm, not to the runner thread.
+    farm: Option<SlurmFarm>,
 }
 
 impl Inner {
@@ -201,8 +209,9 @@ fn journaled_inputs(root: &Path, r: &Record) -> HashMap<PathBuf, &'static str> {
 impl Jobs {
     /// Opens the journal in `dir`, finishes or removes the temporary files a killed server
     /// left beside outputs (`recover`), takes up every job that had not ended (a server killed
-    /// mid-job resumes it) and starts the runner.
-    pub fn start(ctx: Arc<Context>, root: PathBuf, dir: &Path, activity: Arc<Activity>) -> Result<Jobs> {
+    /// mid-job resumes it) and starts the runner; with `farm`, the follower of the jobs sent
+    /// to Slurm instead (a job sent before the restart is followed, not sent again).
+    pub fn start(ctx: Arc<Context>, root: PathBuf, dir: &Path, activity: Arc<Activity>, farm: Option<SlurmFarm>) -> Result<Jobs> {
         let journal = Journal::open(dir)?;
         let jobs_dir = dir.canonicalize().map_err(|e| JobError::io(dir, e))?;
         let mut records = Vec::new();
@@ -238,19 +247,28 @@ impl Jobs {
                 Some(End::Failed(_)) => pb::JobState::JobFailed,
             };
             let reading = r.end.is_none().then(|| hold_inputs(&in_use, r.id, &journaled_inputs(&root, &r)));
+            let slurm_job = r.slurm.clone().unwrap_or_default();
+            let error = match &r.end {
+                Some(End::Failed(m)) => m.clone(),
+                // Not run here, and not followed: say where it is.
+                None if farm.is_none() && !slurm_job.is_empty() => format!(
+                    "sent to Slurm as job {slurm_job}: a server started with --farm slurm follows it (relit farm status \
+                     {slurm_job} --farm-dir FARM_DIR tells its tasks)"
+                ),
+                _ => String::new(),
+            };
             let info = pb::JobInfo {
                 job: r.id,
                 state: state as i32,
                 frames_total: total,
                 frames_done: r.done.len() as u32,
                 outputs: runner::outputs(&r.done),
-                error: match &r.end {
-                    Some(End::Failed(m)) => m.clone(),
-                    _ => String::new(),
-                },
+                error,
                 seconds: r.seconds,
                 owner: r.owner,
                 spec: Some(r.spec),
+                slurm_job,
+                tasks: Vec::new(),
             };
             jobs.insert(r.id, Job { info, cancel: Arc::new(AtomicBool::new(false)), reading });
         }
@@ -260,12 +278,25 @@ impl Jobs {
         }
         let (updates, _) = broadcast::channel(256);
         let table = Mutex::new(Table { jobs, stop: false, written });
-        let inner =
-            Arc::new(Inner { root, journal, jobs_dir, table, wake: Condvar::new(), updates, activity, in_use, submitting: Mutex::new(()) });
+        let inner = Arc::new(Inner {
+            root,
+            journal,
+            jobs_dir,
+            table,
+            wake: Condvar::new(),
+            updates,
+            activity,
+            in_use,
+            submitting: Mutex::new(()),
+            farm,
+        });
         let i = inner.clone();
         let runner = std::thread::Builder::new()
             .name("relit-jobs".into())
-            .spawn(move || runner::run(&i, &ctx))
+            .spawn(move || match &i.farm {
+                Some(f) => farm::follow(&i, f),
+                None => runner::run(&i, &ctx),
+            })
             .map_err(|e| JobError::Io { what: "the job runner thread".into(), source: e })?;
         Ok(Jobs { inner, runner: Some(runner) })
     }
@@ -362,7 +393,7 @@ impl Jobs {
         journaled.sort_unstable();
         let id = self.inner.journal.create(&spec, by.name(), &text, &journaled)?;
         let reading = hold_inputs(&self.inner.in_use, id, &reads);
-        let info = pb::JobInfo {
+        let mut info = pb::JobInfo {
             job: id,
             spec: Some(spec),
             state: pb::JobState::JobQueued as i32,
@@ -370,6 +401,24 @@ impl Jobs {
             owner: by.name().to_string(),
             ..Default::default()
         };
+        if let Some(farm) = &self.inner.farm {
+            // Slurm refusing it (a bad partition, GPUs it has not) refuses the submission: the
+            // job's directory goes, no client knows of it.
+            let spec = info.spec.clone().unwrap_or_default();
+            match farm::send(&self.inner, farm, id, &spec) {
+                Ok(job) => info.slurm_job = job,
+                Err(e) => {
+                    drop(reading);
+                    if let Err(d) = self.inner.journal.discard(id) {
+                        error!(job = id, error = %d, "a job Slurm refused is left in the journal");
+                    }
+                    return Err(e);
+                }
+            }
+            let done = self.inner.journal.load(id)?.done;
+            info.outputs = runner::outputs(&done);
+            info.frames_done = done.len() as u32;
+        }
         let mut t = self.inner.table();
         t.jobs.insert(id, Job { info: info.clone(), cancel: Arc::new(AtomicBool::new(false)), reading: Some(reading) });
         self.inner.wake.notify_all();
@@ -380,7 +429,8 @@ impl Jobs {
     }
 
     /// Cancels a job, if `by` may (its owner or an admin): a queued one never starts, a running
-    /// one stops after the frame in hand. Its finished frames stay.
+    /// one stops after the frame in hand (a Slurm job's tasks are scancelled). Its finished
+    /// frames stay.
     pub fn cancel(&self, id: u64, by: &dyn Principal) -> Result<()> {
         let mut t = self.inner.table();
         let job = t.jobs.get_mut(&id).ok_or(JobError::NoJob(id))?;
@@ -390,8 +440,21 @@ impl Jobs {
         if ended(job.info.state) {
             return Err(JobError::Ended { job: id, state: state_name(job.info.state) });
         }
+        if self.inner.farm.is_none() && !job.info.slurm_job.is_empty() {
+            return Err(JobError::Farm(format!(
+                "job {id} was sent to Slurm as job {}: cancel it through a server started with --farm slurm, or with relit farm cancel {}",
+                job.info.slurm_job, job.info.slurm_job
+            )));
+        }
         job.cancel.store(true, Ordering::Relaxed);
-        if job.info.state == pb::JobState::JobQueued as i32 {
+        if let Some(farm) = self.inner.farm.as_ref().filter(|_| !job.info.slurm_job.is_empty()) {
+            // Slurm stops its tasks; finished frames stay (their outputs are atomic).
+            farm::cancel(farm, &job.info.slurm_job)?;
+            self.inner.journal.append(id, "cancelled")?;
+            job.info.state = pb::JobState::JobCancelled as i32;
+            job.reading = None;
+            let _ = self.inner.updates.send(job.info.clone());
+        } else if job.info.state == pb::JobState::JobQueued as i32 && job.info.slurm_job.is_empty() {
             self.inner.journal.append(id, "cancelled")?;
             job.info.state = pb::JobState::JobCancelled as i32;
             job.reading = None;

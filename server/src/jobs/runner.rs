@@ -34,7 +34,12 @@ pub fn run(inner: &Inner, ctx: &Context) {
                 if t.stop {
                     return;
                 }
-                let pick = t.jobs.iter().find(|(_, j)| !super::ended(j.info.state)).map(|(&id, j)| (id, j.cancel.clone()));
+                // A job sent to Slurm is Slurm's to run (a server with --farm slurm follows it).
+                let pick = t
+                    .jobs
+                    .iter()
+                    .find(|(_, j)| !super::ended(j.info.state) && j.info.slurm_job.is_empty())
+                    .map(|(&id, j)| (id, j.cancel.clone()));
                 if let Some(p) = pick {
                     break p;
                 }

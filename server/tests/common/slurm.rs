@@ -33,6 +33,18 @@ impl Cluster {
         }
     }
 
+    /// Stops the daemons and starts a fresh cluster in the same folder (same SLURM_CONF, new
+    /// ports): the controller forgets every job, as one restarted without its state does.
+    pub fn restart_forgetting(&self) {
+        let script = slurm_script();
+        let o = Command::new("bash").arg(&script).arg("stop").arg(&self.dir.0).output().expect("run bash");
+        assert!(o.status.success(), "scripts/slurm.sh stop: {}", text(&o));
+        // slurmctld recovers its jobs from StateSaveLocation: without it they are gone.
+        std::fs::remove_dir_all(self.dir.join("state")).unwrap();
+        let o = Command::new("bash").arg(&script).arg("start").arg(&self.dir.0).output().expect("run bash");
+        assert!(o.status.success(), "scripts/slurm.sh start again: {}", text(&o));
+    }
+
     /// A Slurm client (`squeue`, `scontrol`, ...) against this cluster.
     pub fn client(&self, program: &str, args: &[&str]) -> Output {
         Command::new(program).env("SLURM_CONF", &self.conf).args(args).output().unwrap_or_else(|e| panic!("{program}: {e}"))

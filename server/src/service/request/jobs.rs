@@ -29,7 +29,7 @@ impl From<JobError> for ServiceError {
             JobError::Path(_) => ErrorCode::Path,
             JobError::Rig(_) => ErrorCode::BadRig,
             JobError::NotOwner { .. } => ErrorCode::Auth,
-            JobError::Io { .. } | JobError::Journal(_) | JobError::Render { .. } => ErrorCode::Internal,
+            JobError::Io { .. } | JobError::Journal(_) | JobError::Render { .. } | JobError::Farm(_) => ErrorCode::Internal,
         };
         ServiceError::new(code, e.to_string())
     }
