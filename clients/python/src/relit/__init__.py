@@ -12,7 +12,7 @@
 from .client import PROTOCOL_VERSION, CacheEntry, Client, ServerInfo, connect
 from .errors import RelitError
 from .frame import FORMATS, Frame, PickResult, Placement, ShadowInfo
-from .jobs import Job, JobOutput, JobSpec, JobWatch
+from .jobs import FarmTask, Job, JobOutput, JobSpec, JobWatch
 from .session import Session
 from .values import CLEAR
 
@@ -24,6 +24,7 @@ __all__ = [
     "PROTOCOL_VERSION",
     "Client",
     "FORMATS",
+    "FarmTask",
     "Frame",
     "Job",
     "JobOutput",

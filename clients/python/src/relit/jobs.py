@@ -75,6 +75,26 @@ class JobOutput(NamedTuple):
 
 
 @dataclasses.dataclass(frozen=True)
+class FarmTask:
+    """One Slurm array task of a job sent to Slurm (a server started with ``--farm slurm``).
+
+    ``state`` is Slurm's (``"PENDING"``, ``"RUNNING"``, ``"COMPLETED"``, ``"FAILED"``,
+    ``"CANCELLED"``, ...) or ``"INCOMPLETE"`` (ended, or lost by Slurm, without all its frames);
+    ``reason`` says why a pending task waits; ``error`` names a failed task's frame and file;
+    ``log`` is its log file on the farm's shared storage.
+    """
+
+    task: int
+    frames: str
+    state: str
+    reason: str
+    frames_total: int
+    frames_done: int
+    error: str
+    log: str
+
+
+@dataclasses.dataclass(frozen=True)
 class Job:
     """A job's state as the server last reported it (a snapshot: it does not update itself;
     ``Client.job``, ``watch_job`` and ``wait_job`` give newer ones).
@@ -85,7 +105,9 @@ class Job:
     they finished; ``error`` says what failed (naming the frame and file) for a failed job;
     ``seconds`` is the rendering time so far; ``owner`` is the identity that submitted it (the
     name its token has in the server's token file; ``"local"`` on a server without tokens):
-    only it, or an admin, may cancel the job.
+    only it, or an admin, may cancel the job. On a server started with ``--farm slurm``,
+    ``slurm_job`` is the Slurm array job it was sent as and ``tasks`` its array tasks
+    (``FarmTask``); elsewhere they are ``""`` and ``()``.
     """
 
     id: int
@@ -98,6 +120,8 @@ class Job:
     seconds: float
     spec: JobSpec
     owner: str
+    slurm_job: str = ""
+    tasks: Tuple[FarmTask, ...] = ()
 
     @classmethod
     def from_pb(cls, info: "pb.JobInfo") -> "Job":
@@ -112,6 +136,11 @@ class Job:
             seconds=info.seconds,
             spec=JobSpec.from_pb(info.spec),
             owner=info.owner,
+            slurm_job=info.slurm_job,
+            tasks=tuple(
+                FarmTask(t.task, t.frames, t.state, t.reason, t.frames_total, t.frames_done, t.error, t.log)
+                for t in info.tasks
+            ),
         )
 
     @property
