@@ -202,6 +202,10 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     same_frames(&root, "a", 1..=FRAMES);
     let listed = c.list().await;
     assert_eq!((state(&listed[0]), listed[0].frames_done, listed[0].tasks.len()), (pb::JobState::JobDone, FRAMES as u32, 2));
+    // The service's farm folder is relit farm's: its commands read the service's jobs.
+    let o =
+        relit_cmd().env("SLURM_CONF", &cluster.conf).args(["farm", "status", &a.slurm_job, "--farm-dir"]).arg(&farm_dir).output().unwrap();
+    assert!(o.status.success() && text(&o).contains("12 of 12 frames done (100%) in 2 tasks of 6"), "{}", text(&o));
     let j = journal(a.job);
     for f in 1..=FRAMES {
         assert_eq!(j.lines().filter(|l| *l == format!("done {f} a/shot.{f:04}.png")).count(), 1, "frame {f} journaled once:\n{j}");
@@ -215,6 +219,21 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     drop(server);
     let before = slurm_jobs(&cluster);
     assert_eq!(before.iter().filter(|l| l.starts_with(&format!("{} ", b.slurm_job))).count(), 1, "{before:?}");
+    // A server that renders its jobs itself leaves a job sent to Slurm alone (it would render
+    // it a second time), says where it is, and will not cancel it.
+    let local = Server::start_logged(&root, &[], &root.join("local.log"));
+    let mut c = Client::connect(&local.addr).await;
+    let listed = c.list().await;
+    assert_eq!(state(&listed[1]), pb::JobState::JobQueued, "{:?}", listed[1]);
+    assert!(listed[1].error.contains(&format!("sent to Slurm as job {}", b.slurm_job)), "{:?}", listed[1]);
+    match c.call(Body::CancelJob(pb::CancelJob { job: b.job })).await {
+        Body::Error(e) => assert!(e.message.contains("relit farm cancel"), "{e:?}"),
+        other => panic!("a local server cancelled a Slurm job: {other:?}"),
+    }
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    assert_eq!(std::fs::read_dir(root.join("b")).unwrap().count(), 0, "the local server rendered the Slurm job");
+    drop(c);
+    drop(local);
     release(&cluster, &b.slurm_job);
     let server = serve(&cluster, &root, &log);
     let mut c = Client::connect(&server.addr).await;
