@@ -287,7 +287,37 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     assert_eq!(state(last), pb::JobState::JobFailed, "{last:?}");
     assert!(last.error.contains("tasks 0,1 ended without frames 1-12") && last.error.contains("lost"), "{}", last.error);
     assert!(last.tasks.iter().all(|t| t.state == "INCOMPLETE"), "{:?}", last.tasks);
+    drop(c);
     drop(server);
+
+    // Slurm refusing a job refuses the SubmitJob with Slurm's message, and leaves no job.
+    let mut cmd = relit_cmd();
+    cmd.env("SLURM_CONF", &cluster.conf);
+    let server = Server::start_cmd(cmd, &root, &["--farm", "slurm", "--farm-arg=--gpus-per-task=1"], Some(&log));
+    let mut c = Client::connect(&server.addr).await;
+    let spec = pb::JobSpec {
+        frames: "1-2".into(),
+        cache: "shot.####.exr".into(),
+        rig: "rig.json".into(),
+        output: "e/r.####.png".into(),
+        ..Default::default()
+    };
+    match c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(spec) })).await {
+        Body::Error(e) => assert!(e.message.starts_with("sbatch ") && e.message.to_lowercase().contains("gres"), "{e:?}"),
+        other => panic!("a job Slurm refuses was accepted: {other:?}"),
+    }
+    assert_eq!(c.list().await.len(), 5, "the refused job is not listed");
+    drop(server);
+    // A partition the cluster lacks is a startup error.
+    let o = relit_cmd()
+        .env("SLURM_CONF", &cluster.conf)
+        .args(["serve", "--root"])
+        .arg(&root)
+        .args(["--listen", "127.0.0.1:0", "--farm", "slurm", "--farm-partition", "nosuch"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("--farm-partition nosuch: Slurm has no such partition"), "{}", text(&o));
 }
 
 #[test]
