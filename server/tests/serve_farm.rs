@@ -75,6 +75,11 @@ impl Client {
     }
     /// Watches `job` until it ends; every state pushed on the way, the last one last.
     async fn watch_to_end(&mut self, job: u64) -> Vec<pb::JobInfo> {
+        self.watch_until(job, |i| matches!(state(i), pb::JobState::JobDone | pb::JobState::JobFailed | pb::JobState::JobCancelled)).await
+    }
+    /// Watches `job` until a pushed state satisfies `want` (or the job ends); every state
+    /// pushed on the way, the last one last.
+    async fn watch_until(&mut self, job: u64, want: impl Fn(&pb::JobInfo) -> bool) -> Vec<pb::JobInfo> {
         assert!(matches!(self.call(Body::WatchJob(pb::WatchJob { job, enabled: true })).await, Body::Ack(_)));
         let mut seen = Vec::new();
         loop {
@@ -86,7 +91,7 @@ impl Client {
                 .expect("an update, not a close");
             assert_eq!(env.request_id, 0);
             let Some(Body::JobInfo(i)) = env.body else { panic!("{:?}", env.body) };
-            let end = matches!(state(&i), pb::JobState::JobDone | pb::JobState::JobFailed | pb::JobState::JobCancelled);
+            let end = want(&i) || matches!(state(&i), pb::JobState::JobDone | pb::JobState::JobFailed | pb::JobState::JobCancelled);
             seen.push(i);
             if end {
                 return seen;
@@ -184,7 +189,18 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
         assert!(t.reason.contains("Held"), "a held task says why it waits: {t:?}");
     }
     assert_eq!(listed[0].tasks[1].frames, "7-12");
-    release(&cluster, &a.slurm_job);
+    // Task 0 alone runs: the job is RUNNING with its six frames done and task 1 still held.
+    release(&cluster, &format!("{}_0", a.slurm_job));
+    let seen = c.watch_until(a.job, |i| i.frames_done == 6 && i.tasks.first().is_some_and(|t| t.state == "COMPLETED")).await;
+    let half = seen.last().unwrap();
+    assert_eq!(state(half), pb::JobState::JobRunning, "{half:?}\n{}", server_log());
+    assert_eq!((half.tasks[0].frames_done, half.tasks[1].state.as_str(), half.tasks[1].frames_done), (6, "PENDING", 0), "{:?}", half.tasks);
+    let mut frames: Vec<i64> = half.outputs.iter().map(|o| o.frame).collect();
+    frames.sort_unstable();
+    assert_eq!(frames, (1..=6).collect::<Vec<_>>());
+    let listed = c.list().await;
+    assert_eq!((state(&listed[0]), listed[0].frames_done), (pb::JobState::JobRunning, 6), "ListJobs reports the progress too");
+    release(&cluster, &format!("{}_1", a.slurm_job));
     let seen = c.watch_to_end(a.job).await;
     let last = seen.last().unwrap();
     assert_eq!(state(last), pb::JobState::JobDone, "{last:?}\n{}", server_log());
@@ -193,12 +209,8 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     frames.sort_unstable();
     assert_eq!(frames, (1..=FRAMES).collect::<Vec<_>>(), "every frame once in the job's outputs");
     assert!(last.tasks.iter().all(|t| t.state == "COMPLETED" && t.frames_done == 6), "{:?}", last.tasks);
-    // Progress came from the tasks: some update before the end had part of the frames.
-    assert!(
-        seen.iter().any(|i| state(i) == pb::JobState::JobRunning),
-        "no update while the tasks ran: {:?}",
-        seen.iter().map(|i| (i.state, i.frames_done)).collect::<Vec<_>>()
-    );
+    // frames_done never went back.
+    assert!(seen.windows(2).all(|w| w[0].frames_done <= w[1].frames_done), "{:?}", seen.iter().map(|i| i.frames_done).collect::<Vec<_>>());
     same_frames(&root, "a", 1..=FRAMES);
     let listed = c.list().await;
     assert_eq!((state(&listed[0]), listed[0].frames_done, listed[0].tasks.len()), (pb::JobState::JobDone, FRAMES as u32, 2));

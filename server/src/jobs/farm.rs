@@ -187,7 +187,8 @@ fn follow_one(inner: &Inner, farm: &SlurmFarm, id: u64, job: &str, spec: &pb::Jo
             info.frames_done = info.outputs.len() as u32;
             info.tasks = pb_tasks;
             info.seconds = seconds;
-            let started = info.frames_done > 0 || tasks.iter().any(|t| t.active() && t.state != "PENDING");
+            // Running once a task has left the queue (frames skipped at submission do not count).
+            let started = tasks.iter().any(|t| t.state != "PENDING");
             info.state = if started { pb::JobState::JobRunning } else { pb::JobState::JobQueued } as i32;
             if *info != before {
                 let _ = inner.updates.send(info.clone());
