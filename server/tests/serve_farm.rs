@@ -147,7 +147,7 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
         std::fs::copy(&base, root.join(format!("shot.{f:04}.exr"))).unwrap();
     }
     std::fs::write(root.join("rig.json"), RIG).unwrap();
-    for folder in ["ref", "a", "b", "c", "d", "e"] {
+    for folder in ["ref", "a", "b", "c", "d", "e", "f"] {
         std::fs::create_dir_all(root.join(folder)).unwrap();
     }
     let o = relit_cmd()
@@ -299,6 +299,19 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     assert_eq!(state(last), pb::JobState::JobFailed, "{last:?}");
     assert!(last.error.contains("tasks 0,1 ended without frames 1-12") && last.error.contains("lost"), "{}", last.error);
     assert!(last.tasks.iter().all(|t| t.state == "INCOMPLETE"), "{:?}", last.tasks);
+    // The fresh controller numbers jobs from 1 again: a new job gets the first job's id, whose
+    // record and logs are set aside rather than written over.
+    let f = c.submit("f/shot.####.png").await;
+    assert_eq!(f.slurm_job, a.slurm_job, "a controller without state numbers jobs again from its first id");
+    let aside: Vec<_> = std::fs::read_dir(farm_dir.join("replaced")).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(aside.len(), 1, "{aside:?}");
+    let old = std::fs::read_to_string(aside[0].join(format!("{}.json", a.slurm_job))).unwrap();
+    assert!(old.contains("/a/shot.####.png"), "{old}");
+    assert!(aside[0].join(format!("logs/{}_0.log", a.slurm_job)).is_file());
+    let new = std::fs::read_to_string(farm_dir.join(format!("{}.json", f.slurm_job))).unwrap();
+    assert!(new.contains("/f/shot.####.png"), "{new}");
+    assert!(matches!(c.call(Body::CancelJob(pb::CancelJob { job: f.job })).await, Body::Ack(_)));
+    assert_eq!(state(&c.list().await[0]), pb::JobState::JobDone, "an ended job stays as it ended");
     drop(c);
     drop(server);
 
@@ -318,7 +331,7 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
         Body::Error(e) => assert!(e.message.starts_with("sbatch ") && e.message.to_lowercase().contains("gres"), "{e:?}"),
         other => panic!("a job Slurm refuses was accepted: {other:?}"),
     }
-    assert_eq!(c.list().await.len(), 5, "the refused job is not listed");
+    assert_eq!(c.list().await.len(), 6, "the refused job is not listed");
     drop(server);
     // A partition the cluster lacks is a startup error.
     let o = relit_cmd()

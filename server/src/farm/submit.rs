@@ -14,6 +14,9 @@ pub struct Submitted {
     pub tasks: usize,
     /// The script, kept as `FARM/JOBID.sbatch`.
     pub script: PathBuf,
+    /// Where an older job's record, script, note and logs under the same id went: Slurm
+    /// numbers jobs again from its first id when its controller loses its state.
+    pub set_aside: Option<PathBuf>,
 }
 
 /// Writes the script, submits it with `sbatch --parsable` and writes the record (with the job
@@ -35,13 +38,45 @@ pub fn submit(dir: &Path, record: &mut Record, frame_count: usize, hold: bool) -
         }
     };
     record.job = job.clone();
+    let set_aside = match Record::path(dir, &job).exists() {
+        true => match set_aside(dir, &job) {
+            Ok(to) => Some(to),
+            Err(e) => {
+                let _ = slurm::scancel(std::slice::from_ref(&job));
+                return Err(e);
+            }
+        },
+        false => None,
+    };
     let kept = dir.join(format!("{job}.sbatch"));
     let _ = std::fs::rename(&staged, &kept);
     if let Err(e) = record.write(dir) {
         let _ = slurm::scancel(std::slice::from_ref(&job));
         return Err(e);
     }
-    Ok(Submitted { job, tasks, script: kept })
+    Ok(Submitted { job, tasks, script: kept, set_aside })
+}
+
+/// Moves an older job `job`'s files (record, script, cancel note, task logs) into
+/// `FARM/replaced/JOBID.UNIXTIME/`, so a new job Slurm gave the same id writes over none.
+fn set_aside(dir: &Path, job: &str) -> Result<PathBuf> {
+    let stamp = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let to = dir.join("replaced").join(format!("{job}.{stamp}"));
+    let fail =
+        |e: std::io::Error| FarmError::Failure(format!("job {job}: setting the older job of this id aside in {}: {e}", to.display()));
+    std::fs::create_dir_all(to.join("logs")).map_err(fail)?;
+    for name in [format!("{job}.json"), format!("{job}.sbatch"), format!("{job}.cancelled")] {
+        if dir.join(&name).exists() {
+            std::fs::rename(dir.join(&name), to.join(&name)).map_err(fail)?;
+        }
+    }
+    let prefix = format!("{job}_");
+    for e in std::fs::read_dir(dir.join("logs")).into_iter().flatten().flatten() {
+        if e.file_name().to_string_lossy().starts_with(&prefix) {
+            std::fs::rename(e.path(), to.join("logs").join(e.file_name())).map_err(fail)?;
+        }
+    }
+    Ok(to)
 }
 
 /// Staged scripts of one process (a server submits from many threads) are told apart by this.

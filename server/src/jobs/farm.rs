@@ -99,6 +99,9 @@ pub(super) fn send(inner: &Inner, farm: &SlurmFarm, id: u64, spec: &pb::JobSpec)
         fresh_after: (!spec.skip_existing).then_some(now),
     };
     let sent = farm::submit::submit(&farm.dir, &mut record, frames.len(), false).map_err(|e| JobError::Farm(e.to_string()))?;
+    if let Some(old) = &sent.set_aside {
+        warn!(job = id, slurm_job = %sent.job, set_aside = %old.display(), "Slurm gave a job id again (its controller lost its state?); the older job's record is set aside");
+    }
     if let Err(e) = inner.journal.slurm(id, &sent.job) {
         // A job the journal does not tie to Slurm would be sent again at the next start.
         let _ = slurm::scancel(std::slice::from_ref(&sent.job));
@@ -147,6 +150,19 @@ fn follow_one(inner: &Inner, farm: &SlurmFarm, id: u64, job: &str, spec: &pb::Jo
         Ok(r) => r,
         Err(e) => return end(inner, id, End::Failed(format!("Slurm job {job}: {e}")), 0.0),
     };
+    if record.out != inner.root.join(&spec.output) || record.frames != spec.frames.trim() {
+        // Slurm numbered a later job with this id (its controller lost its state): ours is gone.
+        return end(
+            inner,
+            id,
+            End::Failed(format!(
+                "Slurm job {job} is now another job (frames {}, output {}): Slurm lost this one (a controller restarted without its state)",
+                record.frames,
+                record.out.display()
+            )),
+            0.0,
+        );
+    }
     let tasks = match collect(&farm.dir, &record) {
         Ok(t) => t,
         Err(e) => {

@@ -183,6 +183,12 @@ pub fn run(dir: &Path, a: Args) -> CliResult {
 fn submit(dir: &Path, mut record: Record, frame_count: usize, hold: bool) -> CliResult {
     let done = relit_server::farm::submit::submit(dir, &mut record, frame_count, hold)?;
     let job = done.job;
+    if let Some(old) = &done.set_aside {
+        say(format!(
+            "relit: warning: Slurm gave job id {job} again (its controller lost its state?); the older job's record and logs are in {}",
+            old.display()
+        ));
+    }
     say(format!(
         "relit: submitted job {job} \"{}\": {frame_count} frames in {} tasks of {} (script {}, logs {})",
         record.name,
