@@ -253,7 +253,8 @@ impl Jobs {
                 // Not run here, and not followed: say where it is.
                 None if farm.is_none() && !slurm_job.is_empty() => format!(
                     "sent to Slurm as job {slurm_job}: a server started with --farm slurm follows it (relit farm status \
-                     {slurm_job} --farm-dir FARM_DIR tells its tasks)"
+                     {slurm_job} --farm-dir DIR tells its tasks; DIR is by default {})",
+                    dir.join("slurm").display()
                 ),
                 _ => String::new(),
             };
