@@ -21,32 +21,35 @@ add_custom_target(relit_cargo ALL
   COMMENT "cargo: building the Rust workspace")
 add_dependencies(relit_cargo relit_engine relit_spirv relit_web)
 
-# The Rust tests, one ctest entry per crate and, for the server (whose suites start real servers,
-# clusters and browsers, and take most of the time), one per test file: each has a timeout of its
-# own, `ctest -j` runs them side by side, and a failure names its suite (the single
-# `cargo test --workspace` entry this replaces took 1370 s of its 1500 s on a loaded machine).
+# The Rust tests as ctest entries: the crates' unit tests, their doc tests, and one entry per
+# integration test file (CRATE/tests/*.rs; the server's start real
+# servers, clusters and browsers). Each has a timeout of its own, `ctest -j` runs them side by
+# side, and a failure names its suite (the single `cargo test --workspace` entry this replaces
+# took 1370 s of its 1500 s on a loaded machine). Every entry selects `--workspace`, so cargo
+# resolves features as the build above did and compiles nothing at test time (`-p CRATE` would
+# resolve them for that crate alone and rebuild its dependencies).
 # Without backtraces a failing test's message is the last thing it prints (CI keeps the tail of a
 # long log); RUST_BACKTRACE=1 on a rerun gives them.
 function(relit_cargo_test name timeout)
   add_test(NAME ${name}
     COMMAND ${CMAKE_COMMAND} -E env ${RELIT_CARGO_ENV} ${RELIT_TEST_ENV} RELIT_BIN=${CMAKE_BINARY_DIR}/bin/relit
-            RUST_BACKTRACE=0 ${CARGO} test --release ${ARGN}
+            RUST_BACKTRACE=0 ${CARGO} test --release --workspace ${ARGN}
     WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   set_tests_properties(${name} PROPERTIES LABELS "rust" TIMEOUT ${timeout})
 endfunction()
-relit_cargo_test(cargo_compute 1500 -p relit-compute)
-relit_cargo_test(cargo_engine 600 -p relit-engine)
-relit_cargo_test(cargo_proto 300 -p relit-proto)
-relit_cargo_test(cargo_bench 600 -p relit-bench)
-relit_cargo_test(cargo_server_units 600 -p relit --lib --bins)
-relit_cargo_test(cargo_server_doc 300 -p relit --doc)
-# Every file of server/tests is a suite (CONFIGURE_DEPENDS: a new file is picked up by the next
-# build); golden.rs has `test = false` and its own entry below.
-file(GLOB RELIT_SERVER_SUITES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/server/tests/*.rs)
-foreach(suite ${RELIT_SERVER_SUITES})
+relit_cargo_test(cargo_units 600 --lib --bins)
+relit_cargo_test(cargo_doc 600 --doc)
+# Every integration test file is a suite (CONFIGURE_DEPENDS: a new file is picked up by the next
+# build); server/tests/golden.rs has `test = false` and its own entry below.
+file(GLOB RELIT_CARGO_SUITES CONFIGURE_DEPENDS
+  ${CMAKE_SOURCE_DIR}/*/tests/*.rs ${CMAKE_SOURCE_DIR}/engine/rust/tests/*.rs)
+foreach(suite ${RELIT_CARGO_SUITES})
   get_filename_component(name ${suite} NAME_WE)
+  get_filename_component(dir ${suite} DIRECTORY)
+  get_filename_component(dir ${dir} DIRECTORY)
+  get_filename_component(crate ${dir} NAME)
   if(NOT name STREQUAL "golden")
-    relit_cargo_test(cargo_server_${name} 1200 -p relit --test ${name})
+    relit_cargo_test(cargo_${crate}_${name} 1200 --test ${name})
   endif()
 endforeach()
 
