@@ -8,10 +8,9 @@ use std::collections::HashMap;
 use std::os::unix::fs::MetadataExt;
 use std::time::{Duration, Instant};
 
+use common::client::Client;
 use common::{bake_demo, relit_cmd as relit, Server, TempDir};
-use relit_proto::pb::{self, envelope::Body, Envelope, ErrorCode};
-use relit_proto::{read_frame, write_frame, DEFAULT_MAX_FRAME};
-use tokio::net::TcpStream;
+use relit_proto::pb::{self, envelope::Body, ErrorCode};
 
 /// A root with caches shot.0001..N.exr (one bake, copied: bake has no per-frame camera) and
 /// an animated rig.
@@ -33,75 +32,8 @@ const RIG: &str = r#"{"relit_rig": 1, "lights": [
   {"name": "fill", "type": "omni", "position": [-2, 2, 3], "intensity": 4}
 ]}"#;
 
-struct Client {
-    s: TcpStream,
-    next: u64,
-}
-
-impl Client {
-    async fn connect(addr: &str) -> Client {
-        Client::connect_as(addr, "").await
-    }
-    /// A client that gives `token` in Hello (the server's token file names its identity).
-    async fn connect_as(addr: &str, token: &str) -> Client {
-        let s = TcpStream::connect(addr).await.unwrap();
-        s.set_nodelay(true).unwrap();
-        let mut c = Client { s, next: 1 };
-        let hello = c.call(Body::Hello(pb::Hello { protocol_version: 1, client: "jobs".into(), token: token.into() })).await;
-        assert!(matches!(hello, Body::HelloReply(_)), "{hello:?}");
-        c
-    }
-    async fn submit(&mut self, spec: pb::JobSpec) -> Body {
-        self.call(Body::SubmitJob(pb::SubmitJob { spec: Some(spec) })).await
-    }
-    /// Submits a job that must be accepted.
-    async fn accepted(&mut self, spec: pb::JobSpec) -> pb::JobInfo {
-        match self.submit(spec.clone()).await {
-            Body::JobInfo(i) => i,
-            other => panic!("{spec:?} refused: {other:?}"),
-        }
-    }
-    /// Watches job `job` until it has ended; its last state.
-    async fn ended(&mut self, job: u64) -> pb::JobInfo {
-        assert!(matches!(self.call(Body::WatchJob(pb::WatchJob { job, enabled: true })).await, Body::Ack(_)));
-        loop {
-            let i = self.pushed().await;
-            if i.job == job && matches!(state(&i), pb::JobState::JobDone | pb::JobState::JobFailed | pb::JobState::JobCancelled) {
-                return i;
-            }
-        }
-    }
-    async fn call(&mut self, body: Body) -> Body {
-        let rid = self.next;
-        self.next += 1;
-        write_frame(&mut self.s, &Envelope { request_id: rid, body: Some(body) }).await.unwrap();
-        loop {
-            let env = read_frame(&mut self.s, DEFAULT_MAX_FRAME).await.unwrap().expect("a reply");
-            if env.request_id == rid {
-                return env.body.unwrap();
-            }
-        }
-    }
-    /// The next pushed JobInfo (request id 0).
-    async fn pushed(&mut self) -> pb::JobInfo {
-        let env = tokio::time::timeout(Duration::from_secs(60), read_frame(&mut self.s, DEFAULT_MAX_FRAME))
-            .await
-            .expect("a job update within 60 s")
-            .unwrap()
-            .expect("an update, not a close");
-        assert_eq!(env.request_id, 0);
-        match env.body.unwrap() {
-            Body::JobInfo(i) => i,
-            other => panic!("{other:?}"),
-        }
-    }
-    async fn list(&mut self) -> Vec<pb::JobInfo> {
-        match self.call(Body::ListJobs(pb::ListJobs {})).await {
-            Body::JobList(l) => l.jobs,
-            other => panic!("{other:?}"),
-        }
-    }
-}
+/// How long a job update may take: a few 64x27 frames render in well under a second each.
+const JOB_WAIT: Duration = Duration::from_secs(60);
 
 fn spec(frames: &str) -> pb::JobSpec {
     pb::JobSpec {
@@ -131,18 +63,18 @@ async fn a_killed_server_resumes_its_job_and_every_frame_is_written_exactly_once
     let frames = 40;
     let root = root("resume", frames);
     let server = Server::start(&root.0, &[]);
-    let mut c = Client::connect(&server.addr).await;
-    let job = match c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(spec(&format!("1-{frames}"))) })).await {
+    let mut c = Client::hello(&server.addr).await;
+    let job = match c.reply(Body::SubmitJob(pb::SubmitJob { spec: Some(spec(&format!("1-{frames}"))) })).await {
         Body::JobInfo(i) => {
             assert_eq!((i.frames_total, state(&i)), (frames, pb::JobState::JobQueued));
             i.job
         }
         other => panic!("{other:?}"),
     };
-    assert!(matches!(c.call(Body::WatchJob(pb::WatchJob { job, enabled: true })).await, Body::Ack(_)));
+    assert!(matches!(c.reply(Body::WatchJob(pb::WatchJob { job, enabled: true })).await, Body::Ack(_)));
     // Kill the server (SIGKILL: no chance to tidy up) once a few frames are done.
     let before = loop {
-        let i = c.pushed().await;
+        let i = c.pushed_job(JOB_WAIT).await;
         assert_ne!(state(&i), pb::JobState::JobDone, "the job finished before the kill: make it longer");
         if i.frames_done >= 5 {
             break i;
@@ -160,16 +92,16 @@ async fn a_killed_server_resumes_its_job_and_every_frame_is_written_exactly_once
 
     // Restarted on the same root: the job resumes by itself.
     let server = Server::start(&root.0, &[]);
-    let mut c = Client::connect(&server.addr).await;
-    let listed = c.list().await;
+    let mut c = Client::hello(&server.addr).await;
+    let listed = c.list_jobs().await;
     assert_eq!(listed.len(), 1);
     assert_eq!(listed[0].job, job);
     assert!(listed[0].frames_done < frames, "the job had finished before the kill: make it longer");
     assert!(listed[0].frames_done >= 5, "frames reported done before the kill are still done: {:?}", listed[0]);
-    assert!(matches!(c.call(Body::WatchJob(pb::WatchJob { job, enabled: true })).await, Body::Ack(_)));
+    assert!(matches!(c.reply(Body::WatchJob(pb::WatchJob { job, enabled: true })).await, Body::Ack(_)));
     let t0 = Instant::now();
     let last = loop {
-        let i = c.pushed().await;
+        let i = c.pushed_job(JOB_WAIT).await;
         if state(&i) == pb::JobState::JobDone {
             break i;
         }
@@ -220,7 +152,7 @@ async fn a_killed_server_resumes_its_job_and_every_frame_is_written_exactly_once
 async fn jobs_are_checked_cancelled_and_listed() {
     let root = root("cancel", 3);
     let server = Server::start(&root.0, &[]);
-    let mut c = Client::connect(&server.addr).await;
+    let mut c = Client::hello(&server.addr).await;
     // Refusals name what is wrong.
     let cases: [(pb::JobSpec, ErrorCode, &str); 6] = [
         (spec("3-1"), ErrorCode::BadInput, "frames"),
@@ -231,7 +163,7 @@ async fn jobs_are_checked_cancelled_and_listed() {
         (pb::JobSpec { rig: "nope.json".into(), ..spec("1-3") }, ErrorCode::Path, "nope.json"),
     ];
     for (s, code, words) in cases {
-        let (got, m) = error_of(c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(s.clone()) })).await);
+        let (got, m) = error_of(c.reply(Body::SubmitJob(pb::SubmitJob { spec: Some(s.clone()) })).await);
         assert_eq!(got, code as i32, "{s:?}: {m}");
         assert!(m.contains(words), "{s:?}: {m}");
     }
@@ -241,19 +173,21 @@ async fn jobs_are_checked_cancelled_and_listed() {
     )
     .unwrap();
     let (got, m) =
-        error_of(c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(pb::JobSpec { rig: "bad_rig.json".into(), ..spec("1-3") }) })).await);
+        error_of(c.reply(Body::SubmitJob(pb::SubmitJob { spec: Some(pb::JobSpec { rig: "bad_rig.json".into(), ..spec("1-3") }) })).await);
     assert_eq!(got, ErrorCode::BadRig as i32);
     assert!(m.contains("intensity"), "{m}");
     // Jobs run one at a time: a job queued behind another can be cancelled before it starts.
-    let first = match c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(spec("1-3")) })).await {
+    let first = match c.reply(Body::SubmitJob(pb::SubmitJob { spec: Some(spec("1-3")) })).await {
         Body::JobInfo(i) => i.job,
         other => panic!("{other:?}"),
     };
-    let second =
-        match c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(pb::JobSpec { output: "out/b.####.png".into(), ..spec("1-3") }) })).await {
-            Body::JobInfo(i) => i.job,
-            other => panic!("{other:?}"),
-        };
+    let second = match c
+        .reply(Body::SubmitJob(pb::SubmitJob { spec: Some(pb::JobSpec { output: "out/b.####.png".into(), ..spec("1-3") }) }))
+        .await
+    {
+        Body::JobInfo(i) => i.job,
+        other => panic!("{other:?}"),
+    };
     assert!(second > first);
     // A third job, whose second cache is gone by the time it runs: it fails naming the frame
     // and the file, and keeps the frame it finished.
@@ -261,24 +195,24 @@ async fn jobs_are_checked_cancelled_and_listed() {
         std::fs::copy(root.join("shot.0001.exr"), root.join(&format!("lone.{f:04}.exr"))).unwrap();
     }
     let lone = pb::JobSpec { cache: "lone.####.exr".into(), output: "out/c.####.png".into(), ..spec("1-2") };
-    let third = match c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(lone) })).await {
+    let third = match c.reply(Body::SubmitJob(pb::SubmitJob { spec: Some(lone) })).await {
         Body::JobInfo(i) => i.job,
         other => panic!("{other:?}"),
     };
     std::fs::remove_file(root.join("lone.0002.exr")).unwrap();
-    let cancelled = c.call(Body::CancelJob(pb::CancelJob { job: second })).await;
+    let cancelled = c.reply(Body::CancelJob(pb::CancelJob { job: second })).await;
     assert!(matches!(cancelled, Body::Ack(_)), "{cancelled:?}");
-    assert!(matches!(c.call(Body::WatchJob(pb::WatchJob { job: first, enabled: true })).await, Body::Ack(_)));
+    assert!(matches!(c.reply(Body::WatchJob(pb::WatchJob { job: first, enabled: true })).await, Body::Ack(_)));
     loop {
-        let i = c.pushed().await;
+        let i = c.pushed_job(JOB_WAIT).await;
         if state(&i) == pb::JobState::JobDone {
             assert_eq!(i.outputs.len(), 3);
             break;
         }
     }
-    assert!(matches!(c.call(Body::WatchJob(pb::WatchJob { job: third, enabled: true })).await, Body::Ack(_)));
+    assert!(matches!(c.reply(Body::WatchJob(pb::WatchJob { job: third, enabled: true })).await, Body::Ack(_)));
     let failed = loop {
-        let i = c.pushed().await;
+        let i = c.pushed_job(JOB_WAIT).await;
         if i.job == third && state(&i) == pb::JobState::JobFailed {
             break i;
         }
@@ -287,14 +221,14 @@ async fn jobs_are_checked_cancelled_and_listed() {
     assert!(failed.error.contains("frame 2") && failed.error.contains("lone.0002.exr"), "{}", failed.error);
     assert_eq!(failed.outputs.iter().map(|o| o.frame).collect::<Vec<_>>(), vec![1]);
     assert!(root.join("out/c.0001.png").is_file() && !root.join("out/c.0002.png").exists());
-    let jobs = c.list().await;
+    let jobs = c.list_jobs().await;
     assert_eq!(jobs.iter().map(|j| j.job).collect::<Vec<_>>(), vec![first, second, third]);
     assert!(jobs.iter().all(|j| j.owner == "local"), "without tokens every client is local: {jobs:?}");
     assert_eq!(state(&jobs[1]), pb::JobState::JobCancelled);
-    let (code, m) = error_of(c.call(Body::CancelJob(pb::CancelJob { job: second })).await);
+    let (code, m) = error_of(c.reply(Body::CancelJob(pb::CancelJob { job: second })).await);
     assert_eq!(code, ErrorCode::BadInput as i32);
     assert!(m.contains("already ended"), "{m}");
-    let (code, _) = error_of(c.call(Body::CancelJob(pb::CancelJob { job: 999 })).await);
+    let (code, _) = error_of(c.reply(Body::CancelJob(pb::CancelJob { job: 999 })).await);
     assert_eq!(code, ErrorCode::BadInput as i32);
     drop(server);
 }
@@ -308,7 +242,7 @@ fn blocker() -> pb::JobSpec {
 
 /// Cancels the blocker, which must still be running (else the test did not test the case).
 async fn unblock(c: &mut Client, job: u64) {
-    let r = c.call(Body::CancelJob(pb::CancelJob { job })).await;
+    let r = c.reply(Body::CancelJob(pb::CancelJob { job })).await;
     assert!(matches!(r, Body::Ack(_)), "the blocker had ended before the files changed: make it longer ({r:?})");
 }
 
@@ -333,24 +267,24 @@ async fn outputs_never_overwrite_what_sessions_and_jobs_read_nor_files_no_job_wr
     .unwrap();
     let cache_before = std::fs::read(root.join("shot.0002.exr")).unwrap();
     let server = Server::start(&root.0, &[]);
-    let mut c = Client::connect(&server.addr).await;
+    let mut c = Client::hello(&server.addr).await;
 
     // The job's own inputs, even with overwrite: its caches, the images its rig loads.
     let own_cache = pb::JobSpec { output: "shot.####.exr".into(), overwrite: true, ..spec("1-3") };
-    refused(c.submit(own_cache).await, ErrorCode::BadInput, &["shot.0001.exr", "cache"]);
+    refused(c.submit_job(own_cache).await, ErrorCode::BadInput, &["shot.0001.exr", "cache"]);
     let own_cookie = pb::JobSpec { rig: "cookie_rig.json".into(), output: "cookie.png".into(), overwrite: true, ..spec("1") };
-    refused(c.submit(own_cookie).await, ErrorCode::BadInput, &["cookie.png", "image"]);
+    refused(c.submit_job(own_cookie).await, ErrorCode::BadInput, &["cookie.png", "image"]);
 
     // A cache an open session reads, until the session has gone.
-    let opened = c.call(Body::OpenSession(pb::OpenSession { cache: "base.exr".into(), no_shadows: true, ..Default::default() })).await;
+    let opened = c.reply(Body::OpenSession(pb::OpenSession { cache: "base.exr".into(), no_shadows: true, ..Default::default() })).await;
     let Body::SessionOpened(session) = opened else { panic!("{opened:?}") };
     let over_session = pb::JobSpec { cache: "shot.0001.exr".into(), output: "base.exr".into(), overwrite: true, ..spec("1") };
-    refused(c.submit(over_session.clone()).await, ErrorCode::BadInput, &["base.exr", &format!("session {}", session.session)]);
-    assert!(matches!(c.call(Body::CloseSession(pb::CloseSession { session: session.session })).await, Body::Ack(_)));
+    refused(c.submit_job(over_session.clone()).await, ErrorCode::BadInput, &["base.exr", &format!("session {}", session.session)]);
+    assert!(matches!(c.reply(Body::CloseSession(pb::CloseSession { session: session.session })).await, Body::Ack(_)));
     // The session's render thread lets go of the cache as it winds down (not within the Ack).
     let t0 = Instant::now();
     let replaced = loop {
-        match c.submit(over_session.clone()).await {
+        match c.submit_job(over_session.clone()).await {
             Body::JobInfo(i) => break i,
             Body::Error(e) if e.message.contains("session") && t0.elapsed() < Duration::from_secs(30) => {
                 tokio::time::sleep(Duration::from_millis(50)).await
@@ -358,31 +292,31 @@ async fn outputs_never_overwrite_what_sessions_and_jobs_read_nor_files_no_job_wr
             other => panic!("a closed session's cache still refused: {other:?}"),
         }
     };
-    assert_eq!(state(&c.ended(replaced.job).await), pb::JobState::JobDone);
+    assert_eq!(state(&c.ended_job(replaced.job, JOB_WAIT).await), pb::JobState::JobDone);
 
     // Another job's inputs: the blocker reads shot.0001..40.exr while it has not ended.
-    let blocker = c.accepted(blocker()).await.job;
+    let blocker = c.accepted_job(blocker()).await.job;
     let over_job = pb::JobSpec { cache: "base.exr".into(), output: "shot.####.exr".into(), overwrite: true, ..spec("2-3") };
-    refused(c.submit(over_job).await, ErrorCode::BadInput, &["shot.0002.exr", &format!("job {blocker}")]);
+    refused(c.submit_job(over_job).await, ErrorCode::BadInput, &["shot.0002.exr", &format!("job {blocker}")]);
 
     // An existing file no job wrote: refused, naming it, unless the spec says overwrite.
     std::fs::write(root.join("out/keep.0002.png"), b"not a job's").unwrap();
     let keep = pb::JobSpec { output: "out/keep.####.png".into(), ..spec("1-3") };
-    refused(c.submit(keep.clone()).await, ErrorCode::BadInput, &["out/keep.0002.png", "frame 2", "no relit job wrote it"]);
+    refused(c.submit_job(keep.clone()).await, ErrorCode::BadInput, &["out/keep.0002.png", "frame 2", "no relit job wrote it"]);
     // The same file appearing while the job waits in the queue: refused before the write.
-    let late = c.accepted(pb::JobSpec { output: "out/late.####.png".into(), ..spec("1-2") }).await.job;
+    let late = c.accepted_job(pb::JobSpec { output: "out/late.####.png".into(), ..spec("1-2") }).await.job;
     std::fs::write(root.join("out/late.0002.png"), b"a TD's file").unwrap();
-    let kept = c.accepted(pb::JobSpec { overwrite: true, ..keep.clone() }).await.job;
+    let kept = c.accepted_job(pb::JobSpec { overwrite: true, ..keep.clone() }).await.job;
     unblock(&mut c, blocker).await;
-    let failed = c.ended(late).await;
+    let failed = c.ended_job(late, JOB_WAIT).await;
     assert_eq!(state(&failed), pb::JobState::JobFailed, "{failed:?}");
     assert!(failed.error.contains("out/late.0002.png") && failed.error.contains("no relit job wrote it"), "{}", failed.error);
     assert_eq!(std::fs::read(root.join("out/late.0002.png")).unwrap(), b"a TD's file");
-    assert_eq!(state(&c.ended(kept).await), pb::JobState::JobDone);
+    assert_eq!(state(&c.ended_job(kept, JOB_WAIT).await), pb::JobState::JobDone);
     assert_ne!(std::fs::read(root.join("out/keep.0002.png")).unwrap(), b"not a job's", "overwrite replaced it");
     // Files a job wrote may be written again without overwrite.
-    let again = c.accepted(keep).await.job;
-    assert_eq!(state(&c.ended(again).await), pb::JobState::JobDone);
+    let again = c.accepted_job(keep).await.job;
+    assert_eq!(state(&c.ended_job(again, JOB_WAIT).await), pb::JobState::JobDone);
     assert!(std::fs::read(root.join("shot.0002.exr")).unwrap() == cache_before, "a cache was written over");
     drop(server);
 }
@@ -399,7 +333,7 @@ async fn concurrent_submissions_are_all_accepted_each_with_its_own_journal() {
     }
     let mut connected = Vec::new();
     for _ in 0..clients {
-        connected.push(Client::connect(&server.addr).await);
+        connected.push(Client::hello(&server.addr).await);
     }
     let start = std::sync::Arc::new(tokio::sync::Barrier::new(clients));
     let tasks: Vec<_> = connected
@@ -415,7 +349,7 @@ async fn concurrent_submissions_are_all_accepted_each_with_its_own_journal() {
                     ..spec("1-2")
                 };
                 start.wait().await;
-                (i, c.submit(s).await)
+                (i, c.submit_job(s).await)
             })
         })
         .collect();
@@ -444,11 +378,11 @@ async fn concurrent_submissions_are_all_accepted_each_with_its_own_journal() {
 async fn recovery_finishes_or_removes_every_temporary_file_a_kill_left() {
     let root = root("recover", 3);
     let server = Server::start(&root.0, &[]);
-    let mut c = Client::connect(&server.addr).await;
-    let a = c.accepted(pb::JobSpec { output: "out/a.####.png".into(), ..spec("1-3") }).await.job;
-    let d = c.accepted(pb::JobSpec { output: "out/d.####.png".into(), ..spec("1") }).await.job;
-    assert_eq!(state(&c.ended(a).await), pb::JobState::JobDone);
-    assert_eq!(state(&c.ended(d).await), pb::JobState::JobDone);
+    let mut c = Client::hello(&server.addr).await;
+    let a = c.accepted_job(pb::JobSpec { output: "out/a.####.png".into(), ..spec("1-3") }).await.job;
+    let d = c.accepted_job(pb::JobSpec { output: "out/d.####.png".into(), ..spec("1") }).await.job;
+    assert_eq!(state(&c.ended_job(a, JOB_WAIT).await), pb::JobState::JobDone);
+    assert_eq!(state(&c.ended_job(d, JOB_WAIT).await), pb::JobState::JobDone);
     drop(server);
 
     // What a SIGKILL leaves, made by hand (a kill cannot be aimed between two syscalls): job a
@@ -475,8 +409,8 @@ async fn recovery_finishes_or_removes_every_temporary_file_a_kill_left() {
     std::fs::write(out(".~cli.0001.png.4242.tmp"), b"relit render's").unwrap();
 
     let server = Server::start(&root.0, &[]);
-    let mut c = Client::connect(&server.addr).await;
-    let last = c.ended(a).await;
+    let mut c = Client::hello(&server.addr).await;
+    let last = c.ended_job(a, JOB_WAIT).await;
     assert_eq!((state(&last), last.frames_done), (pb::JobState::JobDone, 3), "{last:?}");
     assert!(std::fs::read(out("a.0003.png")).unwrap() == fresh, "frame 3 kept the stale image");
     assert!(out("a.0002.png").is_file(), "frame 2 rendered again");
@@ -496,15 +430,15 @@ async fn a_symlinked_output_folder_is_refused_before_anything_is_created() {
     let outside = TempDir::new("jobs-symlink-outside");
     std::os::unix::fs::symlink(&outside.0, root.join("link")).unwrap();
     let server = Server::start(&root.0, &[]);
-    let mut c = Client::connect(&server.addr).await;
+    let mut c = Client::hello(&server.addr).await;
     let out_link = pb::JobSpec { output: "link/new/f.####.png".into(), ..spec("1-2") };
-    refused(c.submit(out_link).await, ErrorCode::Path, &["link", "outside the server's root"]);
+    refused(c.submit_job(out_link).await, ErrorCode::Path, &["link", "outside the server's root"]);
     // A folder that becomes a symlink out while its job waits: checked again before the write.
-    let blocker = c.accepted(blocker()).await.job;
-    let later = c.accepted(pb::JobSpec { output: "later/deep/f.####.png".into(), ..spec("1-2") }).await.job;
+    let blocker = c.accepted_job(blocker()).await.job;
+    let later = c.accepted_job(pb::JobSpec { output: "later/deep/f.####.png".into(), ..spec("1-2") }).await.job;
     std::os::unix::fs::symlink(&outside.0, root.join("later")).unwrap();
     unblock(&mut c, blocker).await;
-    let failed = c.ended(later).await;
+    let failed = c.ended_job(later, JOB_WAIT).await;
     assert_eq!(state(&failed), pb::JobState::JobFailed, "{failed:?}");
     assert!(failed.error.contains("later") && failed.error.contains("outside the server's root"), "{}", failed.error);
     let made: Vec<_> = std::fs::read_dir(&outside.0).unwrap().map(|e| e.unwrap().file_name()).collect();
@@ -518,25 +452,25 @@ async fn only_a_jobs_owner_or_an_admin_cancels_it() {
     let tokens = root.join("tokens");
     std::fs::write(&tokens, "alice tok-alice\nbob tok-bob\nfarm tok-farm admin\n").unwrap();
     let server = Server::start(&root.0, &["--token-file", tokens.to_str().unwrap()]);
-    let mut alice = Client::connect_as(&server.addr, "tok-alice").await;
-    let mut bob = Client::connect_as(&server.addr, "tok-bob").await;
-    let mut farm = Client::connect_as(&server.addr, "tok-farm").await;
-    let first = alice.accepted(blocker()).await;
-    let second = alice.accepted(pb::JobSpec { output: "out/second.####.png".into(), ..spec("1-2") }).await;
+    let mut alice = Client::hello_with(&server.addr, "tok-alice").await;
+    let mut bob = Client::hello_with(&server.addr, "tok-bob").await;
+    let mut farm = Client::hello_with(&server.addr, "tok-farm").await;
+    let first = alice.accepted_job(blocker()).await;
+    let second = alice.accepted_job(pb::JobSpec { output: "out/second.####.png".into(), ..spec("1-2") }).await;
     assert_eq!((first.owner.as_str(), second.owner.as_str()), ("alice", "alice"));
     let spec_file = std::fs::read_to_string(root.join(&format!(".relit-jobs/{:06}/spec.json", first.job))).unwrap();
     assert_eq!(serde_json::from_str::<serde_json::Value>(&spec_file).unwrap()["owner"], "alice", "the journal records the owner");
-    assert!(bob.list().await.iter().all(|j| j.owner == "alice"), "everyone sees who owns what");
+    assert!(bob.list_jobs().await.iter().all(|j| j.owner == "alice"), "everyone sees who owns what");
     for job in [first.job, second.job] {
-        refused(bob.call(Body::CancelJob(pb::CancelJob { job })).await, ErrorCode::Auth, &[&format!("job {job}"), "alice", "bob"]);
+        refused(bob.reply(Body::CancelJob(pb::CancelJob { job })).await, ErrorCode::Auth, &[&format!("job {job}"), "alice", "bob"]);
     }
-    assert!(matches!(farm.call(Body::CancelJob(pb::CancelJob { job: second.job })).await, Body::Ack(_)), "an admin cancels anyone's job");
+    assert!(matches!(farm.reply(Body::CancelJob(pb::CancelJob { job: second.job })).await, Body::Ack(_)), "an admin cancels anyone's job");
     unblock(&mut alice, first.job).await;
     drop(server);
     // The owner survives a restart (it is in the journal).
     let server = Server::start(&root.0, &["--token-file", tokens.to_str().unwrap()]);
-    let mut bob = Client::connect_as(&server.addr, "tok-bob").await;
-    assert_eq!(bob.list().await.iter().map(|j| j.owner.as_str()).collect::<Vec<_>>(), vec!["alice", "alice"]);
+    let mut bob = Client::hello_with(&server.addr, "tok-bob").await;
+    assert_eq!(bob.list_jobs().await.iter().map(|j| j.owner.as_str()).collect::<Vec<_>>(), vec!["alice", "alice"]);
     drop(server);
 }
 
@@ -547,14 +481,14 @@ async fn a_jobs_mapping_resolves_under_the_root_and_refusals_print_readable_numb
     std::fs::write(outside.join("secret.map"), "Kd albedo\n").unwrap();
     std::os::unix::fs::symlink(&outside.0, root.join("link")).unwrap();
     let server = Server::start(&root.0, &[]);
-    let mut c = Client::connect(&server.addr).await;
+    let mut c = Client::hello(&server.addr).await;
     for m in ["/etc/passwd", "../secret.map", "link/secret.map", "missing.map"] {
-        refused(c.submit(pb::JobSpec { mapping: m.into(), ..spec("1") }).await, ErrorCode::Path, &["mapping", m]);
+        refused(c.submit_job(pb::JobSpec { mapping: m.into(), ..spec("1") }).await, ErrorCode::Path, &["mapping", m]);
     }
-    let m = refused(c.submit(pb::JobSpec { exposure: 1e308, ..spec("1") }).await, ErrorCode::BadInput, &["exposure 1e308"]);
+    let m = refused(c.submit_job(pb::JobSpec { exposure: 1e308, ..spec("1") }).await, ErrorCode::BadInput, &["exposure 1e308"]);
     assert!(!m.contains("0000000000"), "{m}");
     // A preset is a name, not a file: accepted as before.
-    let preset = c.accepted(pb::JobSpec { mapping: "generic".into(), ..spec("1") }).await;
+    let preset = c.accepted_job(pb::JobSpec { mapping: "generic".into(), ..spec("1") }).await;
     assert_eq!(preset.spec.unwrap().mapping, "generic");
     drop(server);
 }

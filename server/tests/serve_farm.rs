@@ -11,11 +11,10 @@ mod common;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use common::client::Client;
 use common::slurm::Cluster;
 use common::{bake_demo, relit_cmd, text, Server, TempDir};
-use relit_proto::pb::{self, envelope::Body, Envelope};
-use relit_proto::{read_frame, write_frame, DEFAULT_MAX_FRAME};
-use tokio::net::TcpStream;
+use relit_proto::pb::{self, envelope::Body};
 
 const RIG: &str = r#"{"relit_rig": 1, "lights": [
   {"name": "key", "type": "omni", "position": {"keys": [[1, [1, 3, 2]], [12, [3, 3, 4]]]},
@@ -27,76 +26,20 @@ const RIG: &str = r#"{"relit_rig": 1, "lights": [
 const FRAMES: i64 = 12;
 const CHUNK: &str = "6";
 
-struct Client {
-    s: TcpStream,
-    next: u64,
-}
+/// How long a job update may take: two tasks of six 64x27 frames take a few seconds; 120 s is a
+/// stuck job.
+const UPDATE_WAIT: Duration = Duration::from_secs(120);
 
-impl Client {
-    async fn connect(addr: &str) -> Client {
-        let s = TcpStream::connect(addr).await.unwrap();
-        s.set_nodelay(true).unwrap();
-        let mut c = Client { s, next: 1 };
-        let hello = c.call(Body::Hello(pb::Hello { protocol_version: 1, client: "serve_farm".into(), token: String::new() })).await;
-        assert!(matches!(hello, Body::HelloReply(_)), "{hello:?}");
-        c
-    }
-    async fn call(&mut self, body: Body) -> Body {
-        let rid = self.next;
-        self.next += 1;
-        write_frame(&mut self.s, &Envelope { request_id: rid, body: Some(body) }).await.unwrap();
-        loop {
-            let env = read_frame(&mut self.s, DEFAULT_MAX_FRAME).await.unwrap().expect("a reply");
-            if env.request_id == rid {
-                return env.body.unwrap();
-            }
-        }
-    }
-    async fn submit(&mut self, output: &str) -> pb::JobInfo {
-        let spec = pb::JobSpec {
-            frames: format!("1-{FRAMES}"),
-            cache: "shot.####.exr".into(),
-            rig: "rig.json".into(),
-            output: output.into(),
-            no_shadows: true,
-            name: "preview".into(),
-            ..Default::default()
-        };
-        match self.call(Body::SubmitJob(pb::SubmitJob { spec: Some(spec) })).await {
-            Body::JobInfo(i) => i,
-            other => panic!("{output}: refused: {other:?}"),
-        }
-    }
-    async fn list(&mut self) -> Vec<pb::JobInfo> {
-        match self.call(Body::ListJobs(pb::ListJobs {})).await {
-            Body::JobList(l) => l.jobs,
-            other => panic!("{other:?}"),
-        }
-    }
-    /// Watches `job` until it ends; every state pushed on the way, the last one last.
-    async fn watch_to_end(&mut self, job: u64) -> Vec<pb::JobInfo> {
-        self.watch_until(job, |i| matches!(state(i), pb::JobState::JobDone | pb::JobState::JobFailed | pb::JobState::JobCancelled)).await
-    }
-    /// Watches `job` until a pushed state satisfies `want` (or the job ends); every state
-    /// pushed on the way, the last one last.
-    async fn watch_until(&mut self, job: u64, want: impl Fn(&pb::JobInfo) -> bool) -> Vec<pb::JobInfo> {
-        assert!(matches!(self.call(Body::WatchJob(pb::WatchJob { job, enabled: true })).await, Body::Ack(_)));
-        let mut seen = Vec::new();
-        loop {
-            // Two tasks of six 64x27 frames take a few seconds; 120 s is a stuck job.
-            let env = tokio::time::timeout(Duration::from_secs(120), read_frame(&mut self.s, DEFAULT_MAX_FRAME))
-                .await
-                .unwrap_or_else(|_| panic!("job {job}: no update for 120 s; last {:?}", seen.last()))
-                .unwrap()
-                .expect("an update, not a close");
-            assert_eq!(env.request_id, 0);
-            let Some(Body::JobInfo(i)) = env.body else { panic!("{:?}", env.body) };
-            let end = want(&i) || matches!(state(&i), pb::JobState::JobDone | pb::JobState::JobFailed | pb::JobState::JobCancelled);
-            seen.push(i);
-            if end {
-                return seen;
-            }
-        }
+/// A held job's spec: FRAMES frames of the root's caches into `output`.
+fn farm_spec(output: &str) -> pb::JobSpec {
+    pb::JobSpec {
+        frames: format!("1-{FRAMES}"),
+        cache: "shot.####.exr".into(),
+        rig: "rig.json".into(),
+        output: output.into(),
+        no_shadows: true,
+        name: "preview".into(),
+        ..Default::default()
     }
 }
 
@@ -165,8 +108,8 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
 
     // A job over the protocol becomes a Slurm array job of two tasks.
     let server = serve(&cluster, &root, &log);
-    let mut c = Client::connect(&server.addr).await;
-    let a = c.submit("a/shot.####.png").await;
+    let mut c = Client::hello(&server.addr).await;
+    let a = c.accepted_job(farm_spec("a/shot.####.png")).await;
     assert!(!a.slurm_job.is_empty() && a.slurm_job.bytes().all(|b| b.is_ascii_digit()), "no Slurm job id: {a:?}");
     assert_eq!((state(&a), a.frames_total), (pb::JobState::JobQueued, FRAMES as u32));
     let journal = |job: u64| std::fs::read_to_string(root.join(format!(".relit-jobs/{job:06}/journal"))).unwrap();
@@ -177,7 +120,7 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     // Held: ListJobs shows both tasks pending, with Slurm's reason.
     let t0 = Instant::now();
     let listed = loop {
-        let l = c.list().await;
+        let l = c.list_jobs().await;
         if l[0].tasks.len() == 2 {
             break l;
         }
@@ -191,17 +134,18 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     assert_eq!(listed[0].tasks[1].frames, "7-12");
     // Task 0 alone runs: the job is RUNNING with its six frames done and task 1 still held.
     release(&cluster, &format!("{}_0", a.slurm_job));
-    let seen = c.watch_until(a.job, |i| i.frames_done == 6 && i.tasks.first().is_some_and(|t| t.state == "COMPLETED")).await;
+    let seen =
+        c.watch_job_until(a.job, UPDATE_WAIT, |i| i.frames_done == 6 && i.tasks.first().is_some_and(|t| t.state == "COMPLETED")).await;
     let half = seen.last().unwrap();
     assert_eq!(state(half), pb::JobState::JobRunning, "{half:?}\n{}", server_log());
     assert_eq!((half.tasks[0].frames_done, half.tasks[1].state.as_str(), half.tasks[1].frames_done), (6, "PENDING", 0), "{:?}", half.tasks);
     let mut frames: Vec<i64> = half.outputs.iter().map(|o| o.frame).collect();
     frames.sort_unstable();
     assert_eq!(frames, (1..=6).collect::<Vec<_>>());
-    let listed = c.list().await;
+    let listed = c.list_jobs().await;
     assert_eq!((state(&listed[0]), listed[0].frames_done), (pb::JobState::JobRunning, 6), "ListJobs reports the progress too");
     release(&cluster, &format!("{}_1", a.slurm_job));
-    let seen = c.watch_to_end(a.job).await;
+    let seen = c.watch_job_until(a.job, UPDATE_WAIT, |_| false).await;
     let last = seen.last().unwrap();
     assert_eq!(state(last), pb::JobState::JobDone, "{last:?}\n{}", server_log());
     assert_eq!(last.frames_done, FRAMES as u32);
@@ -212,7 +156,7 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     // frames_done never went back.
     assert!(seen.windows(2).all(|w| w[0].frames_done <= w[1].frames_done), "{:?}", seen.iter().map(|i| i.frames_done).collect::<Vec<_>>());
     same_frames(&root, "a", 1..=FRAMES);
-    let listed = c.list().await;
+    let listed = c.list_jobs().await;
     assert_eq!((state(&listed[0]), listed[0].frames_done, listed[0].tasks.len()), (pb::JobState::JobDone, FRAMES as u32, 2));
     // The service's farm folder is relit farm's: its commands read the service's jobs.
     let o =
@@ -226,7 +170,7 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
 
     // A second job, sent held; the server is killed (SIGKILL) and Slurm runs the job while it
     // is down. The restarted server follows the same Slurm job and sends nothing again.
-    let b = c.submit("b/shot.####.png").await;
+    let b = c.accepted_job(farm_spec("b/shot.####.png")).await;
     drop(c);
     drop(server);
     let before = slurm_jobs(&cluster);
@@ -234,11 +178,11 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     // A server that renders its jobs itself leaves a job sent to Slurm alone (it would render
     // it a second time), says where it is, and will not cancel it.
     let local = Server::start_logged(&root, &[], &root.join("local.log"));
-    let mut c = Client::connect(&local.addr).await;
-    let listed = c.list().await;
+    let mut c = Client::hello(&local.addr).await;
+    let listed = c.list_jobs().await;
     assert_eq!(state(&listed[1]), pb::JobState::JobQueued, "{:?}", listed[1]);
     assert!(listed[1].error.contains(&format!("sent to Slurm as job {}", b.slurm_job)), "{:?}", listed[1]);
-    match c.call(Body::CancelJob(pb::CancelJob { job: b.job })).await {
+    match c.reply(Body::CancelJob(pb::CancelJob { job: b.job })).await {
         Body::Error(e) => assert!(e.message.contains("relit farm cancel"), "{e:?}"),
         other => panic!("a local server cancelled a Slurm job: {other:?}"),
     }
@@ -248,14 +192,14 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     drop(local);
     release(&cluster, &b.slurm_job);
     let server = serve(&cluster, &root, &log);
-    let mut c = Client::connect(&server.addr).await;
-    let listed = c.list().await;
+    let mut c = Client::hello(&server.addr).await;
+    let listed = c.list_jobs().await;
     assert_eq!(
         listed.iter().map(|i| (i.job, i.slurm_job.as_str())).collect::<Vec<_>>(),
         vec![(a.job, a.slurm_job.as_str()), (b.job, b.slurm_job.as_str())]
     );
     assert_eq!(state(&listed[0]), pb::JobState::JobDone);
-    let seen = c.watch_to_end(b.job).await;
+    let seen = c.watch_job_until(b.job, UPDATE_WAIT, |_| false).await;
     let last = seen.last().unwrap();
     assert_eq!((state(last), last.frames_done), (pb::JobState::JobDone, FRAMES as u32), "{last:?}\n{}", server_log());
     same_frames(&root, "b", 1..=FRAMES);
@@ -268,10 +212,10 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
 
     // A task whose cache went missing after submission fails, naming the frame and the file;
     // the other task's frames are done.
-    let cjob = c.submit("c/shot.####.png").await;
+    let cjob = c.accepted_job(farm_spec("c/shot.####.png")).await;
     std::fs::rename(root.join("shot.0009.exr"), root.join("shot.0009.away")).unwrap();
     release(&cluster, &cjob.slurm_job);
-    let seen = c.watch_to_end(cjob.job).await;
+    let seen = c.watch_job_until(cjob.job, UPDATE_WAIT, |_| false).await;
     let last = seen.last().unwrap();
     std::fs::rename(root.join("shot.0009.away"), root.join("shot.0009.exr")).unwrap();
     assert_eq!(state(last), pb::JobState::JobFailed, "{last:?}");
@@ -281,9 +225,9 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     assert!(journal(cjob.job).lines().last().unwrap().starts_with("failed "), "{}", journal(cjob.job));
 
     // CancelJob scancels the Slurm job: its tasks never run.
-    let d = c.submit("d/shot.####.png").await;
-    assert!(matches!(c.call(Body::CancelJob(pb::CancelJob { job: d.job })).await, Body::Ack(_)));
-    let listed = c.list().await;
+    let d = c.accepted_job(farm_spec("d/shot.####.png")).await;
+    assert!(matches!(c.reply(Body::CancelJob(pb::CancelJob { job: d.job })).await, Body::Ack(_)));
+    let listed = c.list_jobs().await;
     assert_eq!(state(&listed[3]), pb::JobState::JobCancelled, "{:?}", listed[3]);
     let o = cluster.client("squeue", &["--noheader", "--jobs", &d.slurm_job, "--format=%T"]);
     let states = String::from_utf8_lossy(&o.stdout).to_string();
@@ -292,16 +236,16 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
 
     // A job Slurm loses: the controller restarts without its state while the job is queued.
     // Its tasks left no log, no output and no error; the job fails saying so, naming the frames.
-    let e = c.submit("e/shot.####.png").await;
+    let e = c.accepted_job(farm_spec("e/shot.####.png")).await;
     cluster.restart_forgetting();
-    let seen = c.watch_to_end(e.job).await;
+    let seen = c.watch_job_until(e.job, UPDATE_WAIT, |_| false).await;
     let last = seen.last().unwrap();
     assert_eq!(state(last), pb::JobState::JobFailed, "{last:?}");
     assert!(last.error.contains("tasks 0,1 ended without frames 1-12") && last.error.contains("lost"), "{}", last.error);
     assert!(last.tasks.iter().all(|t| t.state == "INCOMPLETE"), "{:?}", last.tasks);
     // The fresh controller numbers jobs from 1 again: a new job gets the first job's id, whose
     // record and logs are set aside rather than written over.
-    let f = c.submit("f/shot.####.png").await;
+    let f = c.accepted_job(farm_spec("f/shot.####.png")).await;
     assert_eq!(f.slurm_job, a.slurm_job, "a controller without state numbers jobs again from its first id");
     let aside: Vec<_> = std::fs::read_dir(farm_dir.join("replaced")).unwrap().map(|e| e.unwrap().path()).collect();
     assert_eq!(aside.len(), 1, "{aside:?}");
@@ -310,8 +254,8 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     assert!(aside[0].join(format!("logs/{}_0.log", a.slurm_job)).is_file());
     let new = std::fs::read_to_string(farm_dir.join(format!("{}.json", f.slurm_job))).unwrap();
     assert!(new.contains("/f/shot.####.png"), "{new}");
-    assert!(matches!(c.call(Body::CancelJob(pb::CancelJob { job: f.job })).await, Body::Ack(_)));
-    assert_eq!(state(&c.list().await[0]), pb::JobState::JobDone, "an ended job stays as it ended");
+    assert!(matches!(c.reply(Body::CancelJob(pb::CancelJob { job: f.job })).await, Body::Ack(_)));
+    assert_eq!(state(&c.list_jobs().await[0]), pb::JobState::JobDone, "an ended job stays as it ended");
     drop(c);
     drop(server);
 
@@ -319,7 +263,7 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
     let mut cmd = relit_cmd();
     cmd.env("SLURM_CONF", &cluster.conf);
     let server = Server::start_cmd(cmd, &root, &["--farm", "slurm", "--farm-arg=--gpus-per-task=1"], Some(&log));
-    let mut c = Client::connect(&server.addr).await;
+    let mut c = Client::hello(&server.addr).await;
     let spec = pb::JobSpec {
         frames: "1-2".into(),
         cache: "shot.####.exr".into(),
@@ -327,11 +271,11 @@ async fn jobs_go_to_slurm_and_a_restarted_server_follows_them() {
         output: "e/r.####.png".into(),
         ..Default::default()
     };
-    match c.call(Body::SubmitJob(pb::SubmitJob { spec: Some(spec) })).await {
+    match c.reply(Body::SubmitJob(pb::SubmitJob { spec: Some(spec) })).await {
         Body::Error(e) => assert!(e.message.starts_with("sbatch ") && e.message.to_lowercase().contains("gres"), "{e:?}"),
         other => panic!("a job Slurm refuses was accepted: {other:?}"),
     }
-    assert_eq!(c.list().await.len(), 6, "the refused job is not listed");
+    assert_eq!(c.list_jobs().await.len(), 6, "the refused job is not listed");
     drop(server);
     // A partition the cluster lacks is a startup error.
     let o = relit_cmd()

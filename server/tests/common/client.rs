@@ -109,6 +109,71 @@ impl Client {
         self.frame(session).await;
         t.elapsed()
     }
+
+    // ---- render-farm jobs (server/tests/jobs.rs, serve_farm.rs): a watched job's updates are
+    // pushed (request id 0) among the replies, so these calls skip them ----
+
+    /// The reply to `body`, pushed frames before it skipped.
+    pub async fn reply(&mut self, body: Body) -> Body {
+        self.call_among_pushed(body).await.0
+    }
+
+    pub async fn submit_job(&mut self, spec: pb::JobSpec) -> Body {
+        self.reply(Body::SubmitJob(pb::SubmitJob { spec: Some(spec) })).await
+    }
+
+    /// Submits a job that must be accepted.
+    pub async fn accepted_job(&mut self, spec: pb::JobSpec) -> pb::JobInfo {
+        match self.submit_job(spec.clone()).await {
+            Body::JobInfo(i) => i,
+            other => panic!("{spec:?} refused: {other:?}"),
+        }
+    }
+
+    pub async fn list_jobs(&mut self) -> Vec<pb::JobInfo> {
+        match self.reply(Body::ListJobs(pb::ListJobs {})).await {
+            Body::JobList(l) => l.jobs,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// The next pushed JobInfo, which must come `within` (a job stuck longer fails the test).
+    pub async fn pushed_job(&mut self, within: Duration) -> pb::JobInfo {
+        let env = tokio::time::timeout(within, self.read())
+            .await
+            .unwrap_or_else(|_| panic!("no job update within {within:?}"))
+            .expect("an update, not a close");
+        assert_eq!(env.request_id, 0, "a reply where a pushed update was expected");
+        match env.body.unwrap() {
+            Body::JobInfo(i) => i,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    /// Watches `job` until a pushed state of it satisfies `want` or it has ended, each update
+    /// coming `within`: every state pushed on the way, the last one last.
+    pub async fn watch_job_until(&mut self, job: u64, within: Duration, want: impl Fn(&pb::JobInfo) -> bool) -> Vec<pb::JobInfo> {
+        assert!(matches!(self.reply(Body::WatchJob(pb::WatchJob { job, enabled: true })).await, Body::Ack(_)));
+        let mut seen = Vec::new();
+        loop {
+            let i = self.pushed_job(within).await;
+            let end = i.job == job && (want(&i) || job_ended(&i));
+            seen.push(i);
+            if end {
+                return seen;
+            }
+        }
+    }
+
+    /// Watches `job` until it has ended; its last state.
+    pub async fn ended_job(&mut self, job: u64, within: Duration) -> pb::JobInfo {
+        self.watch_job_until(job, within, |_| false).await.pop().unwrap()
+    }
+}
+
+/// Whether a job is DONE, FAILED or CANCELLED.
+pub fn job_ended(i: &pb::JobInfo) -> bool {
+    matches!(pb::JobState::try_from(i.state), Ok(pb::JobState::JobDone | pb::JobState::JobFailed | pb::JobState::JobCancelled))
 }
 
 /// The code and message of an error reply.
