@@ -61,6 +61,16 @@ pub fn display_flags(exposure: f32, format: PixelFormat) -> (u32, f32) {
     (f, exposure_scale(exposure))
 }
 
+/// The display part of reduce flags `display` (sRGB, half, straight) in another kernel's
+/// encoding, given that kernel's bits for the three (`[srgb, half, straight]`): the fused light
+/// kernel and the preview's upsample write the same display pixels as the reduce step.
+pub fn display_bits(display: u32, [srgb, half, straight]: [u32; 3]) -> u32 {
+    [(FLAG_SRGB, srgb), (FLAG_HALF, half), (FLAG_STRAIGHT, straight)]
+        .into_iter()
+        .filter(|(reduce, _)| display & reduce != 0)
+        .fold(0, |bits, (_, theirs)| bits | theirs)
+}
+
 /// Splits `n` light buffers into reduce steps of the built sizes, largest first.
 pub fn reduce_chunks(n: usize) -> Vec<usize> {
     let mut left = n;
@@ -183,4 +193,23 @@ impl FramePipelines {
 /// Planar-RGB `frame` + coverage (GpuCache::coverage) -> packed pixels in `out` (a dispatch to submit).
 pub fn display_dispatch<'a>(pipelines: &'a FramePipelines, bindings: &'a [&'a Buffer; 3], push: &'a FrameDisplayPush) -> Dispatch<'a> {
     Dispatch::new(&pipelines.display, bindings, push.width, push.height).push(push)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each display flag maps to the other kernel's bit for it, and nothing else does.
+    #[test]
+    fn display_bits_translate_each_display_flag() {
+        let theirs = [0x10, 0x20, 0x40];
+        let (srgb8, _) = display_flags(0.0, PixelFormat::Rgba8 { srgb: true, straight: false });
+        let (straight8, _) = display_flags(0.0, PixelFormat::Rgba8 { srgb: false, straight: true });
+        let (half, _) = display_flags(0.0, PixelFormat::Rgba16f);
+        assert_eq!(display_bits(srgb8, theirs), 0x10);
+        assert_eq!(display_bits(half, theirs), 0x20);
+        assert_eq!(display_bits(straight8, theirs), 0x40);
+        assert_eq!(display_bits(srgb8 | straight8, theirs), 0x50);
+        assert_eq!(display_bits(FLAG_DISPLAY | FLAG_INIT_KE | FLAG_COPY, theirs), 0);
+    }
 }

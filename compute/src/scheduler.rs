@@ -480,15 +480,7 @@ impl Scheduler {
         if self.cache.has_fragments() {
             flags |= preview::FLAG_FRAGMENTS;
         }
-        if display_flags & frame::FLAG_SRGB != 0 {
-            flags |= preview::FLAG_SRGB;
-        }
-        if display_flags & frame::FLAG_HALF != 0 {
-            flags |= preview::FLAG_HALF;
-        }
-        if display_flags & frame::FLAG_STRAIGHT != 0 {
-            flags |= preview::FLAG_STRAIGHT;
-        }
+        flags |= frame::display_bits(display_flags, [preview::FLAG_SRGB, preview::FLAG_HALF, preview::FLAG_STRAIGHT]);
         if kr {
             flags |= preview::FLAG_SPECULAR_KR;
         }
@@ -1138,16 +1130,8 @@ impl Scheduler {
         let out = slot.out.as_ref().expect("a hot light has a buffer of its own");
         let bindings = slot.gpu.fused_bindings(&self.cache, out, &self.cold, &self.frame, &self.pixels_out);
         let mut push = slot.gpu.push(&self.cache);
-        // The reduce kernel's display flags, in the light kernel's encoding (light.comp).
-        if display_flags & frame::FLAG_SRGB != 0 {
-            push.flags |= gpu::FLAG_FUSE_SRGB;
-        }
-        if display_flags & frame::FLAG_HALF != 0 {
-            push.flags |= gpu::FLAG_FUSE_HALF;
-        }
-        if display_flags & frame::FLAG_STRAIGHT != 0 {
-            push.flags |= gpu::FLAG_FUSE_STRAIGHT;
-        }
+        // The reduce kernel's display flags, in the light kernel's encoding (light_main.glsl).
+        push.flags |= frame::display_bits(display_flags, [gpu::FLAG_FUSE_SRGB, gpu::FLAG_FUSE_HALF, gpu::FLAG_FUSE_STRAIGHT]);
         push.display_scale = scale;
         let t = std::time::Instant::now();
         let times = ctx.submit(&[Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)])?;

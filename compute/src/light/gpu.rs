@@ -46,7 +46,8 @@ pub const BINDINGS: usize = STORAGE_BINDINGS + 1;
 /// 32 storage buffers, an output and a shadow mask each).
 pub const BATCH_CAPACITY: usize = 8;
 
-/// Push-constant flags of the fused variant (light.comp): sRGB RGBA8 or RGBA16F pixels.
+/// Push-constant flags of the fused variant (light_main.glsl RELIT_FLAG_FUSE_*): sRGB RGBA8,
+/// RGBA16F or straight-alpha RGBA8 pixels.
 pub const FLAG_FUSE_SRGB: u32 = 2;
 pub const FLAG_FUSE_HALF: u32 = 4;
 pub const FLAG_FUSE_STRAIGHT: u32 = 16;
