@@ -13,6 +13,7 @@ use serde_json::Value;
 
 use super::record::Record;
 use super::{slurm, Result};
+use crate::sequence::tasks::format_frames;
 
 pub struct TaskStatus {
     pub index: usize,
@@ -41,6 +42,19 @@ impl TaskStatus {
 
     pub fn done(&self) -> usize {
         self.frames.len() - self.missing.len()
+    }
+
+    /// `task 2 (frames 21-30) FAILED: frame 25: ...; log PATH`: a failed task as `relit farm
+    /// status` and the service report it.
+    pub fn error_line(&self) -> String {
+        format!(
+            "task {} (frames {}) {}: {}; log {}",
+            self.index,
+            format_frames(&self.frames),
+            self.state,
+            self.error.as_deref().unwrap_or("no error recorded (see the log)"),
+            self.log.display()
+        )
     }
 }
 

@@ -128,7 +128,7 @@ pub(super) fn follow(inner: &Inner, farm: &SlurmFarm) {
         for (id, job, spec) in work {
             if job.is_empty() {
                 match send(inner, farm, id, &spec) {
-                    Ok(job) => update(inner, id, |i| i.slurm_job = job),
+                    Ok(job) => inner.update(id, |i| i.slurm_job = job),
                     Err(e) => end(inner, id, End::Failed(format!("sending the job to Slurm: {e}")), 0.0),
                 }
                 continue;
@@ -214,7 +214,7 @@ fn follow_one(inner: &Inner, farm: &SlurmFarm, id: u64, job: &str, spec: &pb::Jo
     if tasks.iter().any(TaskStatus::active) {
         return;
     }
-    let failed: Vec<String> = tasks.iter().filter(|t| t.failed() && t.state != "INCOMPLETE").map(task_error).collect();
+    let failed: Vec<String> = tasks.iter().filter(|t| t.failed() && t.state != "INCOMPLETE").map(TaskStatus::error_line).collect();
     let lost: Vec<&TaskStatus> = tasks.iter().filter(|t| t.state == "INCOMPLETE").collect();
     let outcome = if !failed.is_empty() {
         End::Failed(format!("Slurm job {job}: {}", failed.join("; ")))
@@ -244,26 +244,6 @@ fn farm_task(t: &TaskStatus) -> pb::FarmTask {
         frames_done: t.done() as u32,
         error: t.error.clone().unwrap_or_default(),
         log: t.log.to_string_lossy().into_owned(),
-    }
-}
-
-/// `task 2 (frames 21-30) FAILED: frame 25: ...; log PATH`, as `relit farm status` says it.
-fn task_error(t: &TaskStatus) -> String {
-    format!(
-        "task {} (frames {}) {}: {}; log {}",
-        t.index,
-        format_frames(&t.frames),
-        t.state,
-        t.error.as_deref().unwrap_or("no error recorded (see the log)"),
-        t.log.display()
-    )
-}
-
-fn update(inner: &Inner, id: u64, f: impl FnOnce(&mut pb::JobInfo)) {
-    let mut t = inner.table();
-    if let Some(j) = t.jobs.get_mut(&id) {
-        f(&mut j.info);
-        let _ = inner.updates.send(j.info.clone());
     }
 }
 

@@ -150,6 +150,15 @@ impl Inner {
     fn table(&self) -> std::sync::MutexGuard<'_, Table> {
         self.table.lock().unwrap_or_else(|e| e.into_inner())
     }
+
+    /// Updates job `id`'s info and tells the watchers (the runner's and the Slurm follower's).
+    fn update(&self, id: u64, f: impl FnOnce(&mut pb::JobInfo)) {
+        let mut t = self.table();
+        if let Some(j) = t.jobs.get_mut(&id) {
+            f(&mut j.info);
+            let _ = self.updates.send(j.info.clone());
+        }
+    }
 }
 
 /// The job queue and its runner thread. Dropping it stops the runner after the frame in hand.

@@ -95,15 +95,6 @@ pub fn outputs(done: &BTreeMap<i64, (String, bool)>) -> Vec<pb::JobFrame> {
     done.iter().map(|(&frame, (output, skipped))| pb::JobFrame { frame, output: output.clone(), skipped: *skipped }).collect()
 }
 
-/// Updates job `id`'s info and tells the watchers.
-fn update(inner: &Inner, id: u64, f: impl FnOnce(&mut pb::JobInfo)) {
-    let mut t = inner.table();
-    if let Some(j) = t.jobs.get_mut(&id) {
-        f(&mut j.info);
-        let _ = inner.updates.send(j.info.clone());
-    }
-}
-
 fn stopping(inner: &Inner) -> bool {
     inner.table().stop
 }
@@ -135,7 +126,7 @@ fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result
             done.remove(&f);
         }
     }
-    update(inner, id, |info| {
+    inner.update(id, |info| {
         info.state = pb::JobState::JobRunning as i32;
         info.frames_done = done.len() as u32;
         info.outputs = outputs(&done);
@@ -145,7 +136,7 @@ fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result
         let rel = out_rel.frame(f).to_string_lossy().into_owned();
         if spec.skip_existing && out.frame(f).is_file() {
             j.done(id, f, &rel, true)?;
-            update(inner, id, |info| {
+            inner.update(id, |info| {
                 info.frames_done += 1;
                 info.outputs.push(pb::JobFrame { frame: f, output: rel, skipped: true });
             });
@@ -237,6 +228,6 @@ fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result
 
 fn finish(inner: &Inner, id: u64, seconds: f64) -> Result<Outcome> {
     inner.journal.append(id, &format!("finished {seconds:.3}"))?;
-    update(inner, id, |info| info.seconds = seconds);
+    inner.update(id, |info| info.seconds = seconds);
     Ok(Outcome::Ended(End::Finished))
 }

@@ -83,14 +83,7 @@ pub fn run(dir: &Path, a: Args) -> CliResult {
             say(line);
         }
         for t in &failed {
-            say(format!(
-                "ERROR : task {} (frames {}) {}: {}; log {}",
-                t.index,
-                format_frames(&t.frames),
-                t.state,
-                t.error.as_deref().unwrap_or("no error recorded (see the log)"),
-                t.log.display()
-            ));
+            say(format!("ERROR : {}", t.error_line()));
         }
         if !resubmits.is_empty() {
             say(format!("relit: missing frames resubmitted as job {}", resubmits.join(", ")));
