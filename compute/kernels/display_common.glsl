@@ -20,3 +20,11 @@ uint to_unorm8(float v) {
     return uint(floor(scaled));
 }
 
+
+// Two values as half floats in one word, for the frame-budget preview's planes (light.comp's
+// REDUCED output, upsample.comp's materials): NaN becomes 0 and magnitudes clamp to the largest
+// half (65504), so no word holds a NaN or an infinity.
+uint pack_half2_finite(vec2 v) {
+    vec2 finite = mix(v, vec2(0.0), isnan(v));
+    return packHalf2x16(clamp(finite, vec2(-65504.0), vec2(65504.0)));
+}

@@ -40,8 +40,8 @@ layout(constant_id = 1) const uint COMPONENTS = 2047u;
 // flags); each invocation shades the cache pixel at the centre of its f x f block, with unit
 // materials (Kd, Ks and Kr read as 1) so what it writes is the light's reaching irradiance,
 // split in diffuse and specular and divided by the pixel's coverage, which is smooth across
-// textures: twelve planes of (lw * lh) values (diffuse RGB, specular RGB, coverage, then the
-// sample's normal, depth and object id as a float for upsample.comp's guide). upsample.comp
+// textures: three planes of (lw * lh) words (diffuse RGB and specular RGB as half floats).
+// upsample.comp
 // multiplies them back by each full-resolution pixel's own materials. REDUCED = 0 compiles every part of this
 // away: the full-resolution kernel is unchanged by it.
 layout(constant_id = 3) const uint REDUCED = 0u;
@@ -124,6 +124,8 @@ layout(std430, set = 0, binding = 9) readonly buffer Links { uint links[]; };
 // so that a texel is one 16-byte load.
 layout(std430, set = 0, binding = 11) readonly buffer Cookie { vec4 cookie_texels[]; };
 layout(std430, set = 0, binding = 12) readonly buffer Environment { vec4 env_texels[]; };
+// REDUCED: the output's packed planes, as words (light_main.glsl's Result, the same binding).
+layout(std430, set = 0, binding = 13) writeonly buffer ResultWords { uint result_words[]; };
 // MULTI: lights 1-7's outputs and shadow masks (light 0's are bindings 13 and 10).
 layout(std430, set = 0, binding = 18) writeonly buffer Result1 { float result1[]; };
 layout(std430, set = 0, binding = 19) writeonly buffer Result2 { float result2[]; };
@@ -607,19 +609,11 @@ void main_reduced() {
         d /= a;
         sp /= a;
     }
-    result[o] = d.r;
-    result[L + o] = d.g;
-    result[2u * L + o] = d.b;
-    result[3u * L + o] = sp.r;
-    result[4u * L + o] = sp.g;
-    result[5u * L + o] = sp.b;
-    result[6u * L + o] = a;
-    // The sample's guide for upsample.comp: its front slot's normal, depth and object.
-    result[7u * L + o] = front.N.x;
-    result[8u * L + o] = front.N.y;
-    result[9u * L + o] = front.N.z;
-    result[10u * L + o] = cache_misc[3u * stride + i];
-    result[11u * L + o] = float(front.id);  // exact below 2^24 ids
+    // The irradiance as half floats, three words: (diffuse r, g), (diffuse b, specular r),
+    // (specular g, b). Each full-resolution pixel reads four samples: half the loads of floats.
+    result_words[o] = pack_half2_finite(d.rg);
+    result_words[L + o] = pack_half2_finite(vec2(d.b, sp.r));
+    result_words[2u * L + o] = pack_half2_finite(sp.gb);
 }
 
 // Light k's output at pixel i (MULTI: its own binding).

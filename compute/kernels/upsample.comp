@@ -13,9 +13,19 @@
 // how close its depth is, so light does not bleed across silhouettes or creases. A pixel none of
 // whose four samples is on its surface (an object thinner than f pixels) gets no light from this
 // light in the preview: a search further out cost 2.5x the whole pass on lavapipe, which runs
-// such a branch for every pixel of a SIMD group when one needs it. The samples' guides come
-// from light.comp too (planes 7-11: normal, depth, id), so the samples are read from one small
-// buffer.
+// such a branch for every pixel of a SIMD group when one needs it. A sample's guide is the
+// cache pixel light.comp shaded for it.
+//
+// What a pass reads is its cost on lavapipe (each value loaded costs about as much whatever its
+// size, ~3 ms a value at 1920x1080 on 2 cores), so what does not change during a drag is read
+// once and kept packed. The four weights depend on the cache and f only, never on the light:
+// the first pass at a factor computes them (binding 11, one word a pixel: the four normalised
+// weights as unorm8), and with them the pixel's coverage-weighted materials (binding 12, four
+// words a pixel: Kd and Ks as half floats, then the coverage); every later pass at that factor
+// reads those words instead of the guides, the materials and the slot links (KEPT), and
+// the samples' irradiance comes as half floats (three words a sample). That is 20 values a
+// pixel instead of 63, and no similarity arithmetic. The first pass uses the packed weights and
+// materials too, so every frame at a factor is computed alike.
 //
 // Same layout as light.comp: planar, row 0 at the top, the cache's planes with stride `slots`.
 
@@ -23,9 +33,9 @@
 
 layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
 
-// light.comp REDUCED output: diffuse RGB, specular RGB, coverage, the sample's normal, depth and
-// object id (as a float: exact below 2^24); lw * lh values a plane.
-layout(std430, set = 0, binding = 0) readonly buffer Low { float low[]; };
+// light.comp REDUCED output, lw * lh words a plane: three planes of half floats (diffuse r g,
+// diffuse b specular r, specular g b).
+layout(std430, set = 0, binding = 0) readonly buffer Low { uint low_words[]; };
 layout(std430, set = 0, binding = 1) readonly buffer CacheN { float cache_n[]; };
 layout(std430, set = 0, binding = 2) readonly buffer CacheKd { float cache_kd[]; };
 layout(std430, set = 0, binding = 3) readonly buffer CacheKs { float cache_ks[]; };
@@ -37,6 +47,13 @@ layout(std430, set = 0, binding = 7) readonly buffer SlotNext { uint slot_next[]
 layout(std430, set = 0, binding = 8) readonly buffer Cold { float cold[]; };
 layout(std430, set = 0, binding = 9) writeonly buffer Frame { float frame[]; };
 layout(std430, set = 0, binding = 10) writeonly buffer Out { uint outp[]; };
+// The pixel's four sample weights at this factor, normalised, as unorm8 (x: sample (qx, qy),
+// y: (qx + 1, qy), z: (qx, qy + 1), w: (qx + 1, qy + 1)); 0: no sample stands for it.
+layout(std430, set = 0, binding = 11) buffer Weights { uint weights[]; };
+// The pixel's materials weighted by its slots' coverage, as the light kernel adds them, four
+// planes of width * height words: half floats (Kd r, g), (Kd b, Ks r), (Ks g, b), then the
+// coverage as a float's bits. Written with any factor's weights (they depend on the cache only).
+layout(std430, set = 0, binding = 12) buffer Materials { uint materials[]; };
 
 layout(push_constant) uniform Push {
     uint width;    // full resolution
@@ -51,7 +68,13 @@ const uint FLAG_FRAGMENTS = 1u;  // binding 7 holds `slots` slot links
 const uint FLAG_SRGB = 2u;
 const uint FLAG_HALF = 4u;
 const uint FLAG_STRAIGHT = 8u;
-const uint FLAG_SPECULAR_KR = 16u;  // the light's specular is a reflection (dome): weighs Kr
+
+// KEPT = 1: bindings 11 and 12 hold this factor's weights and the materials: read, not
+// computed. SPECULAR_KR = 1: the light's specular is a reflection (a dome): it weighs Kr, read
+// from the cache. Specialization constants, not flags: lavapipe runs both sides of a branch even
+// on a uniform condition, and the computing side costs as much as the whole reading pass.
+layout(constant_id = 0) const uint KEPT = 0u;
+layout(constant_id = 1) const uint SPECULAR_KR = 0u;
 
 #include "display_store.glsl"
 
@@ -99,23 +122,68 @@ uint lw;
 uint lh;
 uint L;
 
-// Sample o's guide, from the planes light.comp wrote beside its irradiance.
-Guide sample_guide(uint o) {
-    Guide g;
-    g.n = vec3(low[7u * L + o], low[8u * L + o], low[9u * L + o]);
-    g.z = low[10u * L + o];
-    g.id = uint(low[11u * L + o]);
-    return g;
+// Sample (qx, qy)'s index in the low planes (clamped to the grid).
+uint sample_index(int qx, int qy) {
+    return uint(clamp(qy, 0, int(lh) - 1)) * lw + uint(clamp(qx, 0, int(lw) - 1));
 }
 
-// Adds sample (qx, qy), weighed by `w` and its similarity to `p`, to the sums.
-void gather(int qx, int qy, float w, Guide p, float inv_dz, inout vec3 dsum, inout vec3 ssum, inout float wsum) {
-    uint o = uint(clamp(qy, 0, int(lh) - 1)) * lw + uint(clamp(qx, 0, int(lw) - 1));
-    // No surface there (coverage 0): no irradiance to take.
-    float ws = (low[6u * L + o] == 0.0 ? 0.0 : w) * similarity(p, inv_dz, sample_guide(o));
-    dsum += ws * vec3(low[o], low[L + o], low[2u * L + o]);
-    ssum += ws * vec3(low[3u * L + o], low[4u * L + o], low[5u * L + o]);
-    wsum += ws;
+// Pixel i's coverage: its slots' together.
+float coverage(uint i) {
+    float a = cache_misc[2u * pc.slots + i];
+    if ((pc.flags & FLAG_FRAGMENTS) != 0u) {
+        for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
+            a += cache_misc[2u * pc.slots + s];
+        }
+    }
+    return a;
+}
+
+// Bilinear weight `w` times how much sample (qx, qy) stands for pixel guide `p`. The sample's
+// guide is the cache pixel light.comp shaded for it (the centre of its f x f block, clamped);
+// a sample with no surface (coverage 0) has no irradiance to give.
+float weight(int qx, int qy, float w, Guide p, float inv_dz) {
+    uint f = pc.factor;
+    uint sx = min(uint(clamp(qx, 0, int(lw) - 1)) * f + f / 2u, pc.width - 1u);
+    uint sy = min(uint(clamp(qy, 0, int(lh) - 1)) * f + f / 2u, pc.height - 1u);
+    uint j = sy * pc.width + sx;
+    return (coverage(j) == 0.0 ? 0.0 : w) * similarity(p, inv_dz, pixel_guide(j));
+}
+
+// The four weights of full-resolution pixel i at (x, y), normalised and packed (see binding 11).
+uint pixel_weights(uint i, int qx, int qy, float fx, float fy) {
+    Guide p = pixel_guide(i);
+    float inv_dz = 1.0 / max(0.01 * abs(p.z), 1e-6);
+    vec4 w = vec4(weight(qx, qy, (1.0 - fx) * (1.0 - fy), p, inv_dz),
+                  weight(qx + 1, qy, fx * (1.0 - fy), p, inv_dz),
+                  weight(qx, qy + 1, (1.0 - fx) * fy, p, inv_dz),
+                  weight(qx + 1, qy + 1, fx * fy, p, inv_dz));
+    float wsum = w.x + w.y + w.z + w.w;
+    return wsum > 0.0 ? packUnorm4x8(w / wsum) : 0u;
+}
+
+// Adds sample o's irradiance, weighed by w.
+void gather(uint o, float w, inout vec3 dsum, inout vec3 ssum) {
+    vec2 drg = unpackHalf2x16(low_words[o]);
+    vec2 dbsr = unpackHalf2x16(low_words[L + o]);
+    vec2 sgb = unpackHalf2x16(low_words[2u * L + o]);
+    dsum += w * vec3(drg, dbsr.x);
+    ssum += w * vec3(dbsr.y, sgb);
+}
+
+// Pixel i's materials weighted by its slots' coverage (Kd, and Ks or Kr), and the coverage.
+void slot_materials(uint i, bool kr, out vec3 md, out vec3 ms, out float a) {
+    uint stride = pc.slots;
+    a = cache_misc[2u * stride + i];
+    md = a * plane3(i, stride, 2u);
+    ms = a * plane3(i, stride, kr ? 4u : 3u);
+    if ((pc.flags & FLAG_FRAGMENTS) != 0u) {
+        for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
+            float w = cache_misc[2u * stride + s];
+            a += w;
+            md += w * plane3(s, stride, 2u);
+            ms += w * plane3(s, stride, kr ? 4u : 3u);
+        }
+    }
 }
 
 void main() {
@@ -126,48 +194,64 @@ void main() {
     uint W = pc.width;
     uint H = pc.height;
     uint n = W * H;
-    uint stride = pc.slots;
     uint i = g.y * W + g.x;
     uint f = pc.factor;
     lw = (W + f - 1u) / f;
     lh = (H + f - 1u) / f;
     L = lw * lh;
+    bool ready = KEPT != 0u;
+    bool kr = SPECULAR_KR != 0u;
 
-    // The pixel's materials, weighted by its slots' coverage (as the light kernel adds them).
-    float a = cache_misc[2u * stride + i];
-    bool kr = (pc.flags & FLAG_SPECULAR_KR) != 0u;
-    vec3 md = a * plane3(i, stride, 2u);
-    vec3 ms = a * plane3(i, stride, kr ? 4u : 3u);
-    if ((pc.flags & FLAG_FRAGMENTS) != 0u) {
-        for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
-            float w = cache_misc[2u * stride + s];
-            a += w;
-            md += w * plane3(s, stride, 2u);
-            ms += w * plane3(s, stride, kr ? 4u : 3u);
-        }
+    // The pixel's materials, weighted by its slots' coverage (as the light kernel adds them),
+    // as kept in binding 12 (a dome's Kr is not kept: read from the cache).
+    float a;
+    vec3 md;
+    vec3 ms;
+    if (ready) {
+        a = uintBitsToFloat(materials[3u * n + i]);
+    } else {
+        slot_materials(i, false, md, ms, a);
+        materials[i] = pack_half2_finite(md.rg);
+        materials[n + i] = pack_half2_finite(vec2(md.b, ms.r));
+        materials[2u * n + i] = pack_half2_finite(ms.gb);
+        materials[3u * n + i] = floatBitsToUint(a);
     }
 
     vec3 c = vec3(0.0);
     if (a != 0.0) {
-        Guide p = pixel_guide(i);
-        float inv_dz = 1.0 / max(0.01 * abs(p.z), 1e-6);
         // Sample (qx, qy) sits at full-resolution pixel (qx f + f/2, qy f + f/2), clamped.
         float u = (float(g.x) - float(f / 2u)) / float(f);
         float v = (float(g.y) - float(f / 2u)) / float(f);
         int qx = int(floor(u));
         int qy = int(floor(v));
-        float fx = u - float(qx);
-        float fy = v - float(qy);
-        vec3 dsum = vec3(0.0);
-        vec3 ssum = vec3(0.0);
-        float wsum = 0.0;
-        // The 4 nearest samples: bilinear weight x similarity.
-        gather(qx, qy, (1.0 - fx) * (1.0 - fy), p, inv_dz, dsum, ssum, wsum);
-        gather(qx + 1, qy, fx * (1.0 - fy), p, inv_dz, dsum, ssum, wsum);
-        gather(qx, qy + 1, (1.0 - fx) * fy, p, inv_dz, dsum, ssum, wsum);
-        gather(qx + 1, qy + 1, fx * fy, p, inv_dz, dsum, ssum, wsum);
-        if (wsum > 0.0) {
-            c = md * (dsum / wsum) + ms * (ssum / wsum);
+        uint packed;
+        if (ready) {
+            packed = weights[i];
+        } else {
+            packed = pixel_weights(i, qx, qy, u - float(qx), v - float(qy));
+            weights[i] = packed;
+        }
+        if (packed != 0u) {
+            vec2 kd_rg = unpackHalf2x16(materials[i]);
+            vec2 kd_b_ks_r = unpackHalf2x16(materials[n + i]);
+            md = vec3(kd_rg, kd_b_ks_r.x);
+            if (kr) {
+                float unused;
+                vec3 ignored;
+                slot_materials(i, true, ignored, ms, unused);
+            } else {
+                ms = vec3(kd_b_ks_r.y, unpackHalf2x16(materials[2u * n + i]));
+            }
+            // Normalised again: each weight was rounded to 1/255.
+            vec4 w = unpackUnorm4x8(packed);
+            w /= w.x + w.y + w.z + w.w;
+            vec3 dsum = vec3(0.0);
+            vec3 ssum = vec3(0.0);
+            gather(sample_index(qx, qy), w.x, dsum, ssum);
+            gather(sample_index(qx + 1, qy), w.y, dsum, ssum);
+            gather(sample_index(qx, qy + 1), w.z, dsum, ssum);
+            gather(sample_index(qx + 1, qy + 1), w.w, dsum, ssum);
+            c = md * dsum + ms * ssum;
         }
     }
     precise vec3 fr = vec3(cold[i], cold[n + i], cold[2u * n + i]);

@@ -9,29 +9,45 @@
 //! The factor is chosen per frame from measured costs: the light's last full-resolution kernel
 //! time (GPU timestamps, else the frame's wall time), the upsample pass's, and what the frame
 //! costs besides (submission, reading the pixels back), each a running mean.
+use std::sync::Arc;
+
 use crate::buffer::Buffer;
 use crate::kernel::Kernel;
 use crate::kernels;
+use crate::pipeline::Pipeline;
 use crate::pod::Pod;
 
-/// light.comp's REDUCED planes: diffuse RGB, specular RGB, coverage, and the sample's normal,
-/// depth and object id (the upsample's guide).
-pub const LOW_PLANES: usize = 12;
+/// light.comp's REDUCED planes: diffuse RGB and specular RGB as half floats in three words.
+pub const LOW_PLANES: usize = 3;
 
 /// Reduction factors tried, in order: the first whose predicted frame fits the budget is used,
 /// else the last.
 pub const FACTORS: [u32; 5] = [2, 3, 4, 6, 8];
 
-/// The low planes, the cache's N, Kd, Ks, Kr, misc, ids and slot links, the cold sum, the frame
-/// and the display pixels.
-pub const UPSAMPLE: Kernel = Kernel::new(kernels::UPSAMPLE, 11, size_of::<UpsamplePush>() as u32);
+/// The low planes, the cache's N, Kd, Ks, Kr, misc, ids and slot links, the cold sum, the frame,
+/// the display pixels, the factor's sample weights and the packed materials.
+pub const UPSAMPLE: Kernel = Kernel::new(kernels::UPSAMPLE, 13, size_of::<UpsamplePush>() as u32);
+
+/// upsample.comp's packed materials: four words a pixel.
+const MATERIAL_WORDS: usize = 4;
 
 pub const FLAG_FRAGMENTS: u32 = 1;
 pub const FLAG_SRGB: u32 = 2;
 pub const FLAG_HALF: u32 = 4;
 pub const FLAG_STRAIGHT: u32 = 8;
-/// The light's specular term is a reflection weighted by Kr (a dome), not Ks.
-pub const FLAG_SPECULAR_KR: u32 = 16;
+
+crate::spec_constants! {
+    /// upsample.comp's specialization. `kept` = 1: the weights and materials bindings hold
+    /// this factor's (kept by an earlier pass): read, not computed. `specular_kr` = 1: the
+    /// light's specular term is a reflection weighted by Kr (a dome), not Ks.
+    #[derive(Debug, PartialEq, Eq)]
+    pub struct UpsampleSpec {
+        #[id = 0]
+        pub kept: u32,
+        #[id = 1]
+        pub specular_kr: u32,
+    }
+}
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default)]
@@ -67,6 +83,70 @@ pub fn low_pixels(width: u32, height: u32, f: u32) -> usize {
 /// A buffer big enough for the low planes at any factor in [`FACTORS`].
 pub fn low_buffer(ctx: &crate::Context, width: u32, height: u32) -> crate::Result<Buffer> {
     Buffer::zeroed::<f32>(ctx, LOW_PLANES * low_pixels(width, height, FACTORS[0]))
+}
+
+/// What the preview keeps: the low planes, the upsample pipeline, per factor the upsample's
+/// sample weights, and the pixels' packed materials. The weights depend on the cache and the
+/// factor only (the guides' normals, depths and ids) and the materials on the cache only, so the
+/// first pass at a factor computes both and later passes read them (upsample.comp: 20 values a
+/// pixel instead of 63).
+pub struct Preview {
+    pub low: Buffer,
+    /// By [`UpsampleSpec`]: `[kept * 2 + specular_kr]`, all compiled with the budget.
+    pipelines: [Arc<Pipeline>; 4],
+    pub materials: Buffer,
+    /// Per factor of [`FACTORS`]: its weights buffer (made at its first pass) and whether it
+    /// holds the current cache's weights.
+    weights: [Option<(Buffer, bool)>; FACTORS.len()],
+}
+
+impl Preview {
+    pub fn new(ctx: &crate::Context, width: u32, height: u32) -> crate::Result<Self> {
+        let materials = Buffer::zeroed::<u32>(ctx, MATERIAL_WORDS * width as usize * height as usize)?;
+        let pipeline = |kept, specular_kr| ctx.pipeline(&UPSAMPLE, &UpsampleSpec { kept, specular_kr });
+        let pipelines = [pipeline(0, 0)?, pipeline(0, 1)?, pipeline(1, 0)?, pipeline(1, 1)?];
+        Ok(Preview { low: low_buffer(ctx, width, height)?, pipelines, materials, weights: Default::default() })
+    }
+
+    /// The upsample pipeline that reads the factor's kept weights (`kept`) or computes them, for
+    /// a light whose specular weighs Kr (`specular_kr`: a dome) or Ks.
+    pub fn pipeline(&self, kept: bool, specular_kr: bool) -> &Pipeline {
+        &self.pipelines[usize::from(kept) * 2 + usize::from(specular_kr)]
+    }
+
+    fn slot(factor: u32) -> usize {
+        FACTORS.iter().position(|&f| f == factor).expect("a preview factor is one of FACTORS")
+    }
+
+    /// Makes factor `factor`'s weights buffer the first time (one word for each of `pixels`) and
+    /// says whether it already holds the weights; until [`Preview::computed`] says so the pass
+    /// computes and writes them.
+    pub fn prepare(&mut self, ctx: &crate::Context, pixels: usize, factor: u32) -> crate::Result<bool> {
+        let w = &mut self.weights[Self::slot(factor)];
+        if w.is_none() {
+            *w = Some((Buffer::zeroed::<u32>(ctx, pixels)?, false));
+        }
+        Ok(w.as_ref().is_some_and(|(_, ready)| *ready))
+    }
+
+    /// Factor `factor`'s weights buffer, made by [`Preview::prepare`].
+    pub fn weights(&self, factor: u32) -> &Buffer {
+        &self.weights[Self::slot(factor)].as_ref().expect("prepare makes the weights buffer").0
+    }
+
+    /// A pass at `factor` without [`FLAG_WEIGHTS`] ran to the end: its weights are there.
+    pub fn computed(&mut self, factor: u32) {
+        if let Some((_, ready)) = &mut self.weights[Self::slot(factor)] {
+            *ready = true;
+        }
+    }
+
+    /// Another cache: every factor's weights are to be computed again.
+    pub fn forget_weights(&mut self) {
+        for (_, ready) in self.weights.iter_mut().flatten() {
+            *ready = false;
+        }
+    }
 }
 
 /// Running means of what a dragged frame costs, in ms.

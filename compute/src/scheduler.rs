@@ -34,7 +34,6 @@ use crate::frame::{self, FrameDisplayPush, FramePipelines, PixelFormat, ReducePu
 use crate::light::gpu::{self, GpuCache, GpuLight, Variant};
 use crate::light::model::Linking;
 use crate::light::{CacheData, Light, LightType, Rig};
-use crate::pipeline::Pipeline;
 use crate::preview;
 use crate::sum_tree::{self, Item, Shape};
 
@@ -151,10 +150,10 @@ pub struct Scheduler {
     /// lights while building and between sliced submissions.
     abort: Option<Arc<AtomicBool>>,
     /// The frame budget in ms ([`crate::preview`]), what frames cost, and the preview's
-    /// buffer and upsample pipeline (made when a budget is set).
+    /// buffers and upsample pipeline (made when a budget is set).
     frame_budget_ms: Option<f64>,
     costs: preview::Costs,
-    preview: Option<(Buffer, Arc<Pipeline>)>,
+    preview: Option<preview::Preview>,
     /// [`Scheduler::force_preview_factor`].
     forced_factor: Option<u32>,
     /// [`BuildOptions::live`].
@@ -399,9 +398,7 @@ impl Scheduler {
         let budget_ms = budget_ms.filter(|ms| ms.is_finite() && *ms > 0.0);
         if budget_ms.is_some() && self.preview.is_none() {
             gpu::warm_reduced(ctx, &self.slots.iter().map(|s| &s.light).collect::<Vec<_>>())?;
-            let low = preview::low_buffer(ctx, self.width(), self.height())?;
-            let pipeline = ctx.pipeline(&preview::UPSAMPLE, &())?;
-            self.preview = Some((low, pipeline));
+            self.preview = Some(preview::Preview::new(ctx, self.width(), self.height())?);
             self.measure_pass(ctx)?;
             self.warm_live(ctx)?;
         }
@@ -458,38 +455,60 @@ impl Scheduler {
         self.costs.pass_ms
     }
 
-    /// Runs the upsample pass once over this cache (into a scratch frame): pays lavapipe's JIT
-    /// and measures the pass for [`preview::choose_factor`].
+    /// Pays lavapipe's JIT for the upsample pipelines (a one-workgroup dispatch each), then runs
+    /// the pass over this cache (into a scratch frame) twice: the first computes the weights of
+    /// the first factor, the second reads them and is the measure for [`preview::choose_factor`].
     fn measure_pass(&mut self, ctx: &Context) -> Result<()> {
+        let f = preview::FACTORS[0];
         let frame = Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?;
-        let (low, pipeline) = self.preview.as_ref().expect("preview made");
-        let push = self.upsample_push(preview::FACTORS[0], 0, 1.0, false);
-        let bindings = self.upsample_bindings(low, &frame);
-        // The first dispatch pays the JIT; the second is the measure.
-        let d = Dispatch::new(pipeline, &bindings, self.width(), self.height()).push(&push);
-        ctx.submit(std::slice::from_ref(&d))?;
+        let pixels = self.cache.pixels();
+        self.preview.as_mut().expect("preview made").prepare(ctx, pixels, f)?;
+        let push = self.upsample_push(f, 0, 1.0);
+        let bindings = self.upsample_bindings(f, &frame);
+        let p = self.preview.as_ref().expect("preview made");
+        let (w, h) = (self.width(), self.height());
+        for (kept, kr) in [(false, false), (false, true), (true, false), (true, true)] {
+            // The computing variants write the same words the full pass below does.
+            ctx.submit(&[Dispatch::new(p.pipeline(kept, kr), &bindings, 1, 1).push(&push)])?;
+        }
+        ctx.submit(&[Dispatch::new(p.pipeline(false, false), &bindings, w, h).push(&push)])?;
         let t = std::time::Instant::now();
-        let times = ctx.submit(&[d])?;
+        let times = ctx.submit(&[Dispatch::new(p.pipeline(true, false), &bindings, w, h).push(&push)])?;
         let ms = times.map_or(t.elapsed().as_secs_f64() * 1e3, |t| t[0] as f64 / 1e6);
+        self.preview.as_mut().expect("preview made").computed(f);
         self.costs.pass_ms = Some(ms);
         Ok(())
     }
 
-    fn upsample_push(&self, factor: u32, display_flags: u32, scale: f32, kr: bool) -> preview::UpsamplePush {
+    fn upsample_push(&self, factor: u32, display_flags: u32, scale: f32) -> preview::UpsamplePush {
         let mut flags = 0;
         if self.cache.has_fragments() {
             flags |= preview::FLAG_FRAGMENTS;
         }
         flags |= frame::display_bits(display_flags, [preview::FLAG_SRGB, preview::FLAG_HALF, preview::FLAG_STRAIGHT]);
-        if kr {
-            flags |= preview::FLAG_SPECULAR_KR;
-        }
         preview::UpsamplePush { width: self.width(), height: self.height(), slots: self.cache.slots() as u32, factor, flags, scale }
     }
 
-    fn upsample_bindings<'a>(&'a self, low: &'a Buffer, frame: &'a Buffer) -> [&'a Buffer; 11] {
+    /// The upsample pass's bindings at `factor` (its weights buffer made by
+    /// [`preview::Preview::prepare`]), writing the float frame into `frame`.
+    fn upsample_bindings<'a>(&'a self, factor: u32, frame: &'a Buffer) -> [&'a Buffer; 13] {
         let c = &self.cache;
-        [low, c.n(), c.kd(), c.ks(), c.kr(), c.misc(), c.ids(), c.next(), &self.cold, frame, &self.pixels_out]
+        let p = self.preview.as_ref().expect("a frame budget makes the preview");
+        [
+            &p.low,
+            c.n(),
+            c.kd(),
+            c.ks(),
+            c.kr(),
+            c.misc(),
+            c.ids(),
+            c.next(),
+            &self.cold,
+            frame,
+            &self.pixels_out,
+            p.weights(factor),
+            &p.materials,
+        ]
     }
 
     /// The frame budget's estimate of light `index`'s full-resolution kernel, ms: its own last
@@ -646,6 +665,9 @@ impl Scheduler {
             )));
         }
         self.cache = GpuCache::upload(ctx, cache)?;
+        if let Some(p) = &mut self.preview {
+            p.forget_weights();
+        }
         self.camera_position = cache.camera_position;
         self.objects = cache.object_names.clone();
         let camera = self.camera_position;
@@ -1159,33 +1181,40 @@ impl Scheduler {
     /// The light's own buffer is left as it was and the light stays dirty: the settle renders
     /// it at full resolution.
     fn run_reduced(&mut self, ctx: &Context, index: usize, factor: u32, display_flags: u32, scale: f32) -> Result<FrameReport> {
+        let pixels = self.cache.pixels();
+        let ready = self.preview.as_mut().expect("a frame budget makes the preview").prepare(ctx, pixels, factor)?;
         let slot = &self.slots[index];
         let pipeline = slot.gpu.pipeline_of(ctx, Variant::Reduced, slot.general)?;
         let general = usize::from(slot.general);
-        let (low, upsample) = self.preview.as_ref().expect("a frame budget makes the preview");
-        let bindings = slot.gpu.bindings(&self.cache, low);
+        let preview = self.preview.as_ref().expect("a frame budget makes the preview");
+        let bindings = slot.gpu.bindings(&self.cache, &preview.low);
         let push = slot.gpu.reduced_push(&self.cache, factor);
         let kr = slot.light.kind == crate::light::LightType::Dome;
-        let up_push = self.upsample_push(factor, display_flags, scale, kr);
-        let up_bindings = self.upsample_bindings(low, &self.frame);
+        let up_push = self.upsample_push(factor, display_flags, scale);
+        let up_bindings = self.upsample_bindings(factor, &self.frame);
         let (w, h) = (self.width(), self.height());
         let t = std::time::Instant::now();
         let times = ctx.submit(&[
             Dispatch::new(&pipeline, &bindings, w.div_ceil(factor), h.div_ceil(factor)).push(&push),
-            Dispatch::new(upsample, &up_bindings, w, h).push(&up_push),
+            Dispatch::new(preview.pipeline(ready, kr), &up_bindings, w, h).push(&up_push),
         ])?;
         let wall = t.elapsed().as_secs_f64() * 1e3;
         let ff = (factor * factor) as f64;
-        match &times {
-            Some(t) => {
-                let (light_ms, pass_ms) = (t[0] as f64 / 1e6, t[1] as f64 / 1e6);
-                self.slots[index].full_ms = Some(preview::mean(self.slots[index].full_ms, light_ms * ff));
-                self.costs.pass_ms = Some(preview::mean(self.costs.pass_ms, pass_ms));
-            }
+        let (light_ms, pass_ms) = match &times {
+            Some(t) => (t[0] as f64 / 1e6, t[1] as f64 / 1e6),
             None => {
                 let light_ms = self.slots[index].full_ms.unwrap_or(0.0) / ff;
-                self.costs.pass_ms = Some(preview::mean(self.costs.pass_ms, (wall - light_ms).max(0.0)));
+                (light_ms, (wall - light_ms).max(0.0))
             }
+        };
+        if times.is_some() {
+            self.slots[index].full_ms = Some(preview::mean(self.slots[index].full_ms, light_ms * ff));
+        }
+        if ready {
+            // The pass that computed the weights is a one-off: the mean is of passes reading them.
+            self.costs.pass_ms = Some(preview::mean(self.costs.pass_ms, pass_ms));
+        } else {
+            self.preview.as_mut().expect("a frame budget makes the preview").computed(factor);
         }
         Ok(FrameReport {
             lights_dispatched: 1,

@@ -219,3 +219,34 @@ fn upsample_pass_cost_is_reported() {
     );
     assert!(pass > 0.0);
 }
+
+/// The upsample keeps each factor's weights and the pixels' materials from its first pass and
+/// reads them in later ones: a frame read that way has the bits of a fresh scheduler's first
+/// preview (which computes them), and a new cache (`set_cache`, as a sequence's next frame) is
+/// weighed afresh. Its Kd differs per pixel, so materials kept from the old cache would show.
+#[test]
+fn kept_weights_and_materials_are_the_caches_own() {
+    let ctx = common::context();
+    let (a, b) = (light_scenes::scene(W, H, 5), light_scenes::scene(W, H, 6));
+    let preview = |s: &mut Scheduler, l: &Light| {
+        s.set_light(&ctx, 1, l.clone()).unwrap();
+        let (pixels, report) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+        assert_eq!(report.reduced, Some(Reduction { light: 1, factor: 4 }));
+        (pixels, bits(&s.read_frame().unwrap()))
+    };
+    let budgeted = |cache: &CacheData| {
+        let mut s = Scheduler::new(&ctx, cache, &rig(soft_light())).unwrap();
+        s.set_frame_budget(&ctx, Some(0.001)).unwrap();
+        s.force_preview_factor(Some(4)).unwrap();
+        s
+    };
+    let (l1, l2) = (moved(&soft_light(), 0.1), moved(&soft_light(), 0.2));
+    let mut s = budgeted(&a);
+    // The first frame at 1/4 computes the weights, the second reads them.
+    preview(&mut s, &l1);
+    assert_eq!(preview(&mut s, &l2), preview(&mut budgeted(&a), &l2), "a frame reading the kept weights");
+    s.set_cache(&ctx, &b).unwrap();
+    s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+    assert_eq!(preview(&mut s, &l1), preview(&mut budgeted(&b), &l1), "the first preview on a new cache");
+    assert_eq!(preview(&mut s, &l2), preview(&mut budgeted(&b), &l2), "a later one");
+}
