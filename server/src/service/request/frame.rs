@@ -24,7 +24,11 @@ pub async fn subscribe(h: &mut Handler, sub: pb::Subscribe, rid: u64) -> Result<
     let out = h.out.clone();
     let s = h.rigged(sub.session)?;
     if let Some(f) = s.forwarder.take() {
+        // Waited for, not only aborted: a forwarder running on another worker thread could
+        // otherwise still queue a frame after this request's reply, and a client is promised
+        // that no pushed frame follows the reply to its unsubscribe.
         f.abort();
+        let _ = f.await;
     }
     if !sub.enabled {
         let _ = s.render.tx.send(Command::Subscribe(None));
