@@ -85,7 +85,7 @@ pub fn low_buffer(ctx: &crate::Context, width: u32, height: u32) -> crate::Resul
     Buffer::zeroed::<f32>(ctx, LOW_PLANES * low_pixels(width, height, FACTORS[0]))
 }
 
-/// What the preview keeps: the low planes, the upsample pipeline, per factor the upsample's
+/// What the preview keeps: the low planes, the upsample pipelines, per factor the upsample's
 /// sample weights, and the pixels' packed materials. The weights depend on the cache and the
 /// factor only (the guides' normals, depths and ids) and the materials on the cache only, so the
 /// first pass at a factor computes both and later passes read them (upsample.comp: 20 values a
@@ -98,14 +98,17 @@ pub struct Preview {
     /// Per factor of [`FACTORS`]: its weights buffer (made at its first pass) and whether it
     /// holds the current cache's weights.
     weights: [Option<(Buffer, bool)>; FACTORS.len()],
+    /// The image's pixels: a weights buffer's words.
+    pixels: usize,
 }
 
 impl Preview {
     pub fn new(ctx: &crate::Context, width: u32, height: u32) -> crate::Result<Self> {
-        let materials = Buffer::zeroed::<u32>(ctx, MATERIAL_WORDS * width as usize * height as usize)?;
+        let pixels = width as usize * height as usize;
+        let materials = Buffer::zeroed::<u32>(ctx, MATERIAL_WORDS * pixels)?;
         let pipeline = |kept, specular_kr| ctx.pipeline(&UPSAMPLE, &UpsampleSpec { kept, specular_kr });
         let pipelines = [pipeline(0, 0)?, pipeline(0, 1)?, pipeline(1, 0)?, pipeline(1, 1)?];
-        Ok(Preview { low: low_buffer(ctx, width, height)?, pipelines, materials, weights: Default::default() })
+        Ok(Preview { low: low_buffer(ctx, width, height)?, pipelines, materials, weights: Default::default(), pixels })
     }
 
     /// The upsample pipeline that reads the factor's kept weights (`kept`) or computes them, for
@@ -118,13 +121,13 @@ impl Preview {
         FACTORS.iter().position(|&f| f == factor).expect("a preview factor is one of FACTORS")
     }
 
-    /// Makes factor `factor`'s weights buffer the first time (one word for each of `pixels`) and
-    /// says whether it already holds the weights; until [`Preview::computed`] says so the pass
-    /// computes and writes them.
-    pub fn prepare(&mut self, ctx: &crate::Context, pixels: usize, factor: u32) -> crate::Result<bool> {
+    /// Makes factor `factor`'s weights buffer the first time (one word a pixel) and says whether
+    /// it already holds the weights; until [`Preview::computed`] says so the pass computes and
+    /// writes them.
+    pub fn prepare(&mut self, ctx: &crate::Context, factor: u32) -> crate::Result<bool> {
         let w = &mut self.weights[Self::slot(factor)];
         if w.is_none() {
-            *w = Some((Buffer::zeroed::<u32>(ctx, pixels)?, false));
+            *w = Some((Buffer::zeroed::<u32>(ctx, self.pixels)?, false));
         }
         Ok(w.as_ref().is_some_and(|(_, ready)| *ready))
     }
@@ -134,7 +137,8 @@ impl Preview {
         &self.weights[Self::slot(factor)].as_ref().expect("prepare makes the weights buffer").0
     }
 
-    /// A pass at `factor` without [`FLAG_WEIGHTS`] ran to the end: its weights are there.
+    /// A pass at `factor` that computed its weights (not [`UpsampleSpec::kept`]) ran to the end:
+    /// its weights are there.
     pub fn computed(&mut self, factor: u32) {
         if let Some((_, ready)) = &mut self.weights[Self::slot(factor)] {
             *ready = true;

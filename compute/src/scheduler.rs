@@ -150,7 +150,7 @@ pub struct Scheduler {
     /// lights while building and between sliced submissions.
     abort: Option<Arc<AtomicBool>>,
     /// The frame budget in ms ([`crate::preview`]), what frames cost, and the preview's
-    /// buffers and upsample pipeline (made when a budget is set).
+    /// buffers and upsample pipelines (made when a budget is set).
     frame_budget_ms: Option<f64>,
     costs: preview::Costs,
     preview: Option<preview::Preview>,
@@ -461,8 +461,7 @@ impl Scheduler {
     fn measure_pass(&mut self, ctx: &Context) -> Result<()> {
         let f = preview::FACTORS[0];
         let frame = Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?;
-        let pixels = self.cache.pixels();
-        self.preview.as_mut().expect("preview made").prepare(ctx, pixels, f)?;
+        self.preview.as_mut().expect("preview made").prepare(ctx, f)?;
         let push = self.upsample_push(f, 0, 1.0);
         let bindings = self.upsample_bindings(f, &frame);
         let p = self.preview.as_ref().expect("preview made");
@@ -1181,8 +1180,7 @@ impl Scheduler {
     /// The light's own buffer is left as it was and the light stays dirty: the settle renders
     /// it at full resolution.
     fn run_reduced(&mut self, ctx: &Context, index: usize, factor: u32, display_flags: u32, scale: f32) -> Result<FrameReport> {
-        let pixels = self.cache.pixels();
-        let ready = self.preview.as_mut().expect("a frame budget makes the preview").prepare(ctx, pixels, factor)?;
+        let ready = self.preview.as_mut().expect("a frame budget makes the preview").prepare(ctx, factor)?;
         let slot = &self.slots[index];
         let pipeline = slot.gpu.pipeline_of(ctx, Variant::Reduced, slot.general)?;
         let general = usize::from(slot.general);
