@@ -16,22 +16,29 @@
 // such a branch for every pixel of a SIMD group when one needs it. A sample's guide is the
 // cache pixel light.comp shaded for it.
 //
-// What a pass reads is its cost on lavapipe (each value loaded costs about as much whatever its
-// size, ~3 ms a value at 1920x1080 on 2 cores), so what does not change during a drag is read
-// once and kept packed. The four weights depend on the cache and f only, never on the light:
-// the first pass at a factor computes them (binding 11, one word a pixel: the four normalised
-// weights as unorm8), and with them the pixel's coverage-weighted materials (binding 12, four
-// words a pixel: Kd and Ks as half floats, then the coverage); every later pass at that factor
-// reads those words instead of the guides, the materials and the slot links (KEPT), and
-// the samples' irradiance comes as half floats (three words a sample). That is 20 values a
-// pixel instead of 63, and no similarity arithmetic. The first pass uses the packed weights and
-// materials too, so every frame at a factor is computed alike.
+// What a pass reads is its cost on lavapipe, so what does not change during a drag is read
+// once and kept packed. The four weights depend on the cache and f only, never on the light: a
+// computing pass (the scheduler runs one per factor when the budget is set, and again after a
+// new cache) writes them (binding 11, one word a pixel: the four normalised weights as unorm8),
+// and with them the pixel's coverage-weighted materials (binding 12, four words a pixel: Kd and
+// Ks as half floats, then the coverage); drag frames read those words instead of the guides,
+// the materials and the slot links (KEPT), and the samples' irradiance comes as half floats
+// (three words a sample). The computing pass uses the packed weights and materials too, so
+// every frame at a factor is computed alike.
+//
+// One invocation serves a column of pixels: the rows of one band, those whose samples lie in
+// the same two rows of the low grid (up to f rows). It loads its four samples once (and,
+// computing, their guides) and reuses them for every row. Loads whose addresses differ from
+// lane to lane (a sample for each pixel) cost lavapipe about three times a load of consecutive
+// words, and a pass that gathered the four samples for each pixel spent half its time there;
+// neighbouring lanes are neighbouring columns, so every other load and store stays consecutive.
+// Dispatch width x bands(height, f) (compute/src/preview.rs).
 //
 // Same layout as light.comp: planar, row 0 at the top, the cache's planes with stride `slots`.
 
 #include "display_common.glsl"
 
-layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
+layout(local_size_x = 64, local_size_y = 1, local_size_z = 1) in;
 
 // light.comp REDUCED output, lw * lh words a plane: three planes of half floats (diffuse r g,
 // diffuse b specular r, specular g b).
@@ -71,10 +78,17 @@ const uint FLAG_STRAIGHT = 8u;
 
 // KEPT = 1: bindings 11 and 12 hold this factor's weights and the materials: read, not
 // computed. SPECULAR_KR = 1: the light's specular is a reflection (a dome): it weighs Kr, read
-// from the cache. Specialization constants, not flags: lavapipe runs both sides of a branch even
-// on a uniform condition, and the computing side costs as much as the whole reading pass.
+// from the cache. DISPLAY: 0, the display encoding is pc.flags' (FLAG_SRGB, FLAG_HALF,
+// FLAG_STRAIGHT); else it is DISPLAY - 1 in the same bits, and pc.flags' are ignored. FRAME = 0:
+// the float frame (binding 9) is not written (a drag frame: the scheduler writes it again, with
+// FRAME = 1, only when it is asked for).
+// Specialization constants, not flags: lavapipe runs both sides of a branch even on a uniform
+// condition. The computing side costs as much as the whole reading pass, and the three display
+// encodings about a fifth of it.
 layout(constant_id = 0) const uint KEPT = 0u;
 layout(constant_id = 1) const uint SPECULAR_KR = 0u;
+layout(constant_id = 2) const uint DISPLAY = 0u;
+layout(constant_id = 3) const uint FRAME = 1u;
 
 #include "display_store.glsl"
 
@@ -138,36 +152,42 @@ float coverage(uint i) {
     return a;
 }
 
-// Bilinear weight `w` times how much sample (qx, qy) stands for pixel guide `p`. The sample's
-// guide is the cache pixel light.comp shaded for it (the centre of its f x f block, clamped);
-// a sample with no surface (coverage 0) has no irradiance to give.
-float weight(int qx, int qy, float w, Guide p, float inv_dz) {
+// A sample's guide, and whether it has a surface: `live` is 0 for a sample whose pixel has no
+// coverage (no irradiance to give), else 1.
+struct Sample {
+    Guide g;
+    float live;
+};
+
+// Sample (qx, qy)'s guide: the cache pixel light.comp shaded for it (the centre of its f x f
+// block, clamped).
+Sample sample_guide(int qx, int qy) {
     uint f = pc.factor;
     uint sx = min(uint(clamp(qx, 0, int(lw) - 1)) * f + f / 2u, pc.width - 1u);
     uint sy = min(uint(clamp(qy, 0, int(lh) - 1)) * f + f / 2u, pc.height - 1u);
     uint j = sy * pc.width + sx;
-    return (coverage(j) == 0.0 ? 0.0 : w) * similarity(p, inv_dz, pixel_guide(j));
+    Sample q;
+    q.g = pixel_guide(j);
+    q.live = coverage(j) == 0.0 ? 0.0 : 1.0;
+    return q;
 }
 
-// The four weights of full-resolution pixel i at (x, y), normalised and packed (see binding 11).
-uint pixel_weights(uint i, int qx, int qy, float fx, float fy) {
+// Bilinear weight `w` times how much sample `q` stands for pixel guide `p`.
+float weight(Sample q, float w, Guide p, float inv_dz) {
+    return (q.live * w) * similarity(p, inv_dz, q.g);
+}
+
+// The four weights of full-resolution pixel i, at (fx, fy) between its samples, normalised and
+// packed (see binding 11).
+uint pixel_weights(uint i, float fx, float fy, Sample q00, Sample q10, Sample q01, Sample q11) {
     Guide p = pixel_guide(i);
     float inv_dz = 1.0 / max(0.01 * abs(p.z), 1e-6);
-    vec4 w = vec4(weight(qx, qy, (1.0 - fx) * (1.0 - fy), p, inv_dz),
-                  weight(qx + 1, qy, fx * (1.0 - fy), p, inv_dz),
-                  weight(qx, qy + 1, (1.0 - fx) * fy, p, inv_dz),
-                  weight(qx + 1, qy + 1, fx * fy, p, inv_dz));
+    vec4 w = vec4(weight(q00, (1.0 - fx) * (1.0 - fy), p, inv_dz),
+                  weight(q10, fx * (1.0 - fy), p, inv_dz),
+                  weight(q01, (1.0 - fx) * fy, p, inv_dz),
+                  weight(q11, fx * fy, p, inv_dz));
     float wsum = w.x + w.y + w.z + w.w;
     return wsum > 0.0 ? packUnorm4x8(w / wsum) : 0u;
-}
-
-// Adds sample o's irradiance, weighed by w.
-void gather(uint o, float w, inout vec3 dsum, inout vec3 ssum) {
-    vec2 drg = unpackHalf2x16(low_words[o]);
-    vec2 dbsr = unpackHalf2x16(low_words[L + o]);
-    vec2 sgb = unpackHalf2x16(low_words[2u * L + o]);
-    dsum += w * vec3(drg, dbsr.x);
-    ssum += w * vec3(dbsr.y, sgb);
 }
 
 // Pixel i's materials weighted by its slots' coverage (Kd, and Ks or Kr), and the coverage.
@@ -186,78 +206,107 @@ void slot_materials(uint i, bool kr, out vec3 md, out vec3 ms, out float a) {
     }
 }
 
+// Sample o's irradiance: diffuse d and specular s.
+void sample_at(uint o, out vec3 d, out vec3 s) {
+    vec2 drg = unpackHalf2x16(low_words[o]);
+    vec2 dbsr = unpackHalf2x16(low_words[L + o]);
+    vec2 sgb = unpackHalf2x16(low_words[2u * L + o]);
+    d = vec3(drg, dbsr.x);
+    s = vec3(dbsr.y, sgb);
+}
+
 void main() {
-    uvec2 g = gl_GlobalInvocationID.xy;
-    if (g.x >= pc.width || g.y >= pc.height) {
-        return;
-    }
+    uint x = gl_GlobalInvocationID.x;
+    uint band = gl_GlobalInvocationID.y;
     uint W = pc.width;
     uint H = pc.height;
+    if (x >= W) {
+        return;
+    }
     uint n = W * H;
-    uint i = g.y * W + g.x;
     uint f = pc.factor;
+    uint hf = f / 2u;
     lw = (W + f - 1u) / f;
     lh = (H + f - 1u) / f;
     L = lw * lh;
     bool ready = KEPT != 0u;
     bool kr = SPECULAR_KR != 0u;
+    uint display = DISPLAY == 0u ? pc.flags : DISPLAY - 1u;
 
-    // The pixel's materials, weighted by its slots' coverage (as the light kernel adds them),
-    // as kept in binding 12 (a dome's Kr is not kept: read from the cache).
-    float a;
-    vec3 md;
-    vec3 ms;
-    if (ready) {
-        a = uintBitsToFloat(materials[3u * n + i]);
-    } else {
-        slot_materials(i, false, md, ms, a);
-        materials[i] = pack_half2_finite(md.rg);
-        materials[n + i] = pack_half2_finite(vec2(md.b, ms.r));
-        materials[2u * n + i] = pack_half2_finite(ms.gb);
-        materials[3u * n + i] = floatBitsToUint(a);
+    // Sample (qx, qy) sits at full-resolution pixel (qx f + f/2, qy f + f/2), clamped. Band b
+    // holds the rows whose samples are rows qy = b - 1 and b: y in [(b - 1) f + f/2, b f + f/2).
+    int qy = int(band) - 1;
+    int y0 = max(qy * int(f) + int(hf), 0);
+    int y1 = min(qy * int(f) + int(hf) + int(f), int(H));
+    float u = (float(x) - float(hf)) / float(f);
+    int qx = int(floor(u));
+    vec3 d00, s00, d10, s10, d01, s01, d11, s11;
+    sample_at(sample_index(qx, qy), d00, s00);
+    sample_at(sample_index(qx + 1, qy), d10, s10);
+    sample_at(sample_index(qx, qy + 1), d01, s01);
+    sample_at(sample_index(qx + 1, qy + 1), d11, s11);
+    // The computing pass weighs the samples by their guides, also loaded once.
+    Sample q00, q10, q01, q11;
+    if (!ready) {
+        q00 = sample_guide(qx, qy);
+        q10 = sample_guide(qx + 1, qy);
+        q01 = sample_guide(qx, qy + 1);
+        q11 = sample_guide(qx + 1, qy + 1);
     }
 
-    vec3 c = vec3(0.0);
-    if (a != 0.0) {
-        // Sample (qx, qy) sits at full-resolution pixel (qx f + f/2, qy f + f/2), clamped.
-        float u = (float(g.x) - float(f / 2u)) / float(f);
-        float v = (float(g.y) - float(f / 2u)) / float(f);
-        int qx = int(floor(u));
-        int qy = int(floor(v));
-        uint packed;
+    for (int y = y0; y < y1; ++y) {
+        uint i = uint(y) * W + x;
+        // The pixel's materials, weighted by its slots' coverage (as the light kernel adds
+        // them), as kept in binding 12 (a dome's Kr is not kept: read from the cache).
+        float a;
+        vec3 md;
+        vec3 ms;
         if (ready) {
-            packed = weights[i];
+            a = uintBitsToFloat(materials[3u * n + i]);
         } else {
-            packed = pixel_weights(i, qx, qy, u - float(qx), v - float(qy));
-            weights[i] = packed;
+            slot_materials(i, false, md, ms, a);
+            materials[i] = pack_half2_finite(md.rg);
+            materials[n + i] = pack_half2_finite(vec2(md.b, ms.r));
+            materials[2u * n + i] = pack_half2_finite(ms.gb);
+            materials[3u * n + i] = floatBitsToUint(a);
         }
-        if (packed != 0u) {
-            vec2 kd_rg = unpackHalf2x16(materials[i]);
-            vec2 kd_b_ks_r = unpackHalf2x16(materials[n + i]);
-            md = vec3(kd_rg, kd_b_ks_r.x);
-            if (kr) {
-                float unused;
-                vec3 ignored;
-                slot_materials(i, true, ignored, ms, unused);
+
+        vec3 c = vec3(0.0);
+        if (a != 0.0) {
+            uint packed;
+            if (ready) {
+                packed = weights[i];
             } else {
-                ms = vec3(kd_b_ks_r.y, unpackHalf2x16(materials[2u * n + i]));
+                float v = (float(y) - float(hf)) / float(f);
+                packed = pixel_weights(i, u - float(qx), v - float(qy), q00, q10, q01, q11);
+                weights[i] = packed;
             }
-            // Normalised again: each weight was rounded to 1/255.
-            vec4 w = unpackUnorm4x8(packed);
-            w /= w.x + w.y + w.z + w.w;
-            vec3 dsum = vec3(0.0);
-            vec3 ssum = vec3(0.0);
-            gather(sample_index(qx, qy), w.x, dsum, ssum);
-            gather(sample_index(qx + 1, qy), w.y, dsum, ssum);
-            gather(sample_index(qx, qy + 1), w.z, dsum, ssum);
-            gather(sample_index(qx + 1, qy + 1), w.w, dsum, ssum);
-            c = md * dsum + ms * ssum;
+            if (packed != 0u) {
+                vec2 kd_rg = unpackHalf2x16(materials[i]);
+                vec2 kd_b_ks_r = unpackHalf2x16(materials[n + i]);
+                md = vec3(kd_rg, kd_b_ks_r.x);
+                if (kr) {
+                    float unused;
+                    vec3 ignored;
+                    slot_materials(i, true, ignored, ms, unused);
+                } else {
+                    ms = vec3(kd_b_ks_r.y, unpackHalf2x16(materials[2u * n + i]));
+                }
+                // Normalised again: each weight was rounded to 1/255.
+                vec4 w = unpackUnorm4x8(packed);
+                w /= w.x + w.y + w.z + w.w;
+                vec3 dsum = w.x * d00 + w.y * d10 + w.z * d01 + w.w * d11;
+                vec3 ssum = w.x * s00 + w.y * s10 + w.z * s01 + w.w * s11;
+                c = md * dsum + ms * ssum;
+            }
         }
+        precise vec3 fr = vec3(cold[i], cold[n + i], cold[2u * n + i]);
+        fr += c;
+        if (FRAME != 0u) {
+            frame[i] = fr.r;
+            frame[n + i] = fr.g;
+            frame[2u * n + i] = fr.b;
+        }
+        store_pixel(i, fr, a, pc.scale, (display & FLAG_SRGB) != 0u, (display & FLAG_HALF) != 0u, (display & FLAG_STRAIGHT) != 0u);
     }
-    precise vec3 fr = vec3(cold[i], cold[n + i], cold[2u * n + i]);
-    fr += c;
-    frame[i] = fr.r;
-    frame[n + i] = fr.g;
-    frame[2u * n + i] = fr.b;
-    store_pixel(i, fr, a, pc.scale, (pc.flags & FLAG_SRGB) != 0u, (pc.flags & FLAG_HALF) != 0u, (pc.flags & FLAG_STRAIGHT) != 0u);
 }

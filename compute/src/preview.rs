@@ -39,15 +39,32 @@ pub const FLAG_STRAIGHT: u32 = 8;
 crate::spec_constants! {
     /// upsample.comp's specialization. `kept` = 1: the weights and materials bindings hold
     /// this factor's (kept by an earlier pass): read, not computed. `specular_kr` = 1: the
-    /// light's specular term is a reflection weighted by Kr (a dome), not Ks.
+    /// light's specular term is a reflection weighted by Kr (a dome), not Ks. `display`: 0, the
+    /// display encoding is the push constants' flags; else 1 + its `FLAG_SRGB`, `FLAG_HALF`
+    /// and `FLAG_STRAIGHT` bits, compiled in. `frame` = 0: the float frame is not written.
     #[derive(Debug, PartialEq, Eq)]
     pub struct UpsampleSpec {
         #[id = 0]
         pub kept: u32,
         #[id = 1]
         pub specular_kr: u32,
+        #[id = 2]
+        pub display: u32,
+        #[id = 3]
+        pub frame: u32,
     }
 }
+
+/// The display encoding the preview compiles in ([`UpsampleSpec::display`]): sRGB RGBA8,
+/// premultiplied ([`crate::frame::PixelFormat::SRGB8`]), what clients draw. A pass in another
+/// encoding reads it from the push constants, which costs lavapipe all three encodings (about a
+/// fifth of a reading pass at 1920x1080). The passes compiled for it do not write the float
+/// frame either (about an eighth): only its display pixels are wanted during a drag, and the
+/// scheduler writes the frame when it is read ([`Preview::frame_pipeline`]).
+pub const COMPILED_DISPLAY: u32 = FLAG_SRGB;
+
+/// The bits of `flags` that choose the display encoding.
+const DISPLAY_BITS: u32 = FLAG_SRGB | FLAG_HALF | FLAG_STRAIGHT;
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default)]
@@ -75,6 +92,17 @@ pub fn requested_budget(ms: f64) -> Option<Option<f64>> {
     }
 }
 
+/// The upsample pass's invocation rows at factor `f` over `height` rows: one a band of up to
+/// `f` rows whose samples lie in the same two rows of the low grid (upsample.comp). The pass is
+/// dispatched width x bands.
+pub fn bands(height: u32, f: u32) -> u32 {
+    if height > f / 2 {
+        (height - 1 - f / 2) / f + 2
+    } else {
+        1
+    }
+}
+
 /// Values of the low grid at factor `f` over a `width` x `height` image, per plane.
 pub fn low_pixels(width: u32, height: u32, f: u32) -> usize {
     width.div_ceil(f) as usize * height.div_ceil(f) as usize
@@ -92,8 +120,12 @@ pub fn low_buffer(ctx: &crate::Context, width: u32, height: u32) -> crate::Resul
 /// pixel instead of 63).
 pub struct Preview {
     pub low: Buffer,
-    /// By [`UpsampleSpec`]: `[kept * 2 + specular_kr]`, all compiled with the budget.
+    /// By [`UpsampleSpec`] with the display from the push constants, writing the frame:
+    /// `[kept * 2 + specular_kr]`, all compiled with the budget.
     pipelines: [Arc<Pipeline>; 4],
+    /// The reading pipelines with [`COMPILED_DISPLAY`] compiled in, not writing the frame, by
+    /// `specular_kr`.
+    compiled: [Arc<Pipeline>; 2],
     pub materials: Buffer,
     /// Per factor of [`FACTORS`]: its weights buffer (made at its first pass) and whether it
     /// holds the current cache's weights.
@@ -106,15 +138,33 @@ impl Preview {
     pub fn new(ctx: &crate::Context, width: u32, height: u32) -> crate::Result<Self> {
         let pixels = width as usize * height as usize;
         let materials = Buffer::zeroed::<u32>(ctx, MATERIAL_WORDS * pixels)?;
-        let pipeline = |kept, specular_kr| ctx.pipeline(&UPSAMPLE, &UpsampleSpec { kept, specular_kr });
-        let pipelines = [pipeline(0, 0)?, pipeline(0, 1)?, pipeline(1, 0)?, pipeline(1, 1)?];
-        Ok(Preview { low: low_buffer(ctx, width, height)?, pipelines, materials, weights: Default::default(), pixels })
+        let pipeline = |kept, specular_kr, display, frame| ctx.pipeline(&UPSAMPLE, &UpsampleSpec { kept, specular_kr, display, frame });
+        let pipelines = [pipeline(0, 0, 0, 1)?, pipeline(0, 1, 0, 1)?, pipeline(1, 0, 0, 1)?, pipeline(1, 1, 0, 1)?];
+        let compiled = [pipeline(1, 0, 1 + COMPILED_DISPLAY, 0)?, pipeline(1, 1, 1 + COMPILED_DISPLAY, 0)?];
+        Ok(Preview { low: low_buffer(ctx, width, height)?, pipelines, compiled, materials, weights: Default::default(), pixels })
     }
 
-    /// The upsample pipeline that reads the factor's kept weights (`kept`) or computes them, for
-    /// a light whose specular weighs Kr (`specular_kr`: a dome) or Ks.
-    pub fn pipeline(&self, kept: bool, specular_kr: bool) -> &Pipeline {
-        &self.pipelines[usize::from(kept) * 2 + usize::from(specular_kr)]
+    /// The upsample pipeline for a drag frame that reads the factor's kept weights (`kept`) or
+    /// computes them, for a light whose specular weighs Kr (`specular_kr`: a dome) or Ks,
+    /// displaying as `flags` says (push constants' `FLAG_*`): compiled in for
+    /// [`COMPILED_DISPLAY`] when reading. With it, whether it writes the float frame (not when
+    /// compiled in).
+    pub fn pipeline(&self, kept: bool, specular_kr: bool, flags: u32) -> (&Pipeline, bool) {
+        if kept && flags & DISPLAY_BITS == COMPILED_DISPLAY {
+            return (&self.compiled[usize::from(specular_kr)], false);
+        }
+        (&self.pipelines[usize::from(kept) * 2 + usize::from(specular_kr)], true)
+    }
+
+    /// The reading pipeline that writes the float frame: what a drag frame's pass without it
+    /// would have written, when the frame is read.
+    pub fn frame_pipeline(&self, specular_kr: bool) -> &Pipeline {
+        &self.pipelines[2 + usize::from(specular_kr)]
+    }
+
+    /// Every pipeline, for paying lavapipe's JIT when the budget is set.
+    pub fn all_pipelines(&self) -> impl Iterator<Item = &Pipeline> {
+        self.pipelines.iter().chain(&self.compiled).map(|p| p.as_ref())
     }
 
     fn slot(factor: u32) -> usize {
@@ -130,6 +180,11 @@ impl Preview {
             *w = Some((Buffer::zeroed::<u32>(ctx, self.pixels)?, false));
         }
         Ok(w.as_ref().is_some_and(|(_, ready)| *ready))
+    }
+
+    /// Whether factor `factor` (one of [`FACTORS`]) holds the current cache's weights.
+    pub fn ready(&self, factor: u32) -> bool {
+        FACTORS.contains(&factor) && self.weights[Self::slot(factor)].as_ref().is_some_and(|(_, ready)| *ready)
     }
 
     /// Factor `factor`'s weights buffer, made by [`Preview::prepare`].
@@ -226,6 +281,23 @@ mod tests {
         // The pass alone (40 ms) costs more than the light at full size (30 ms).
         let c = Costs { pass_ms: Some(40.0), overhead_ms: 1.0 };
         assert_eq!(choose_factor(10.0, 30.0, &c), 1);
+    }
+
+    #[test]
+    fn bands_cover_every_row_once() {
+        for f in FACTORS {
+            for h in 1..40 {
+                // Band b: rows [(b - 1) f + f/2, b f + f/2) within the image, as upsample.comp.
+                let rows = |b: u32| {
+                    let lo = (b * f + f / 2).saturating_sub(f);
+                    lo.min(h)..(b * f + f / 2).min(h)
+                };
+                let covered: Vec<u32> = (0..bands(h, f)).flat_map(rows).collect();
+                assert_eq!(covered, (0..h).collect::<Vec<_>>(), "f {f}, height {h}");
+                assert!(!rows(bands(h, f) - 1).is_empty(), "f {f}, height {h}: no empty last band");
+            }
+        }
+        assert_eq!(bands(1080, 8), 136);
     }
 
     #[test]

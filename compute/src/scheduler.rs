@@ -134,6 +134,9 @@ pub struct Scheduler {
     cold: Buffer,
     cold_for: Option<Vec<usize>>,
     frame: Buffer,
+    /// Set by a drag frame whose upsample pass did not write `frame` (only its display pixels):
+    /// [`Scheduler::write_pending_frame`] writes it when it is read.
+    frame_pending: Option<PendingFrame>,
     state: FrameState,
     /// Display output (RGBA8 or RGBA16F words), sized for the larger format.
     pixels_out: Buffer,
@@ -163,6 +166,15 @@ pub struct Scheduler {
     /// Per specialization, how many of its lights frames rendered where a batch could have
     /// (see [`BATCH_AFTER`]).
     batch_seen: HashMap<gpu::LightSpec, usize>,
+}
+
+/// What a drag frame's upsample pass that skipped the float frame used, to write the frame as it
+/// would have: the factor (its kept weights) and whether the light weighs Kr. The low planes and
+/// the cold sum it read stay as they were until the next frame, which writes the frame itself.
+#[derive(Clone, Copy, Debug)]
+struct PendingFrame {
+    factor: u32,
+    specular_kr: bool,
 }
 
 /// A specialization's lights are batched once its batch pipeline is compiled, or once this many
@@ -252,6 +264,7 @@ impl Scheduler {
             cold: Buffer::zeroed::<f32>(ctx, 3 * n)?,
             cold_for: None,
             frame: Buffer::zeroed::<f32>(ctx, 3 * n)?,
+            frame_pending: None,
             state: FrameState::Stale,
             pixels_out: Buffer::zeroed::<u32>(ctx, 2 * n)?,
             dummy: Buffer::zeroed::<f32>(ctx, 4)?,
@@ -450,31 +463,52 @@ impl Scheduler {
         Ok(())
     }
 
+    /// Whether the preview keeps factor `factor`'s weights for this cache (a frame at that factor
+    /// reads them rather than computing them); false without a budget.
+    pub fn preview_weights_ready(&self, factor: u32) -> bool {
+        self.preview.as_ref().is_some_and(|p| p.ready(factor))
+    }
+
     /// The frame budget's running mean of the upsample pass, ms (None before a budget is set).
     pub fn preview_pass_ms(&self) -> Option<f64> {
         self.costs.pass_ms
     }
 
-    /// Pays lavapipe's JIT for the upsample pipelines (a one-workgroup dispatch each), then runs
-    /// the pass over this cache (into a scratch frame) twice: the first computes the weights of
-    /// the first factor, the second reads them and is the measure for [`preview::choose_factor`].
+    /// Pays lavapipe's JIT for the upsample pipelines (a one-workgroup dispatch each), computes
+    /// every factor's weights (and the materials) over this cache, so that no drag frame pays
+    /// the computing pass when the factor changes, then times a pass reading them at the first
+    /// factor, displaying as a drag does ([`preview::COMPILED_DISPLAY`]): the measure for
+    /// [`preview::choose_factor`]. The passes write a scratch frame.
     fn measure_pass(&mut self, ctx: &Context) -> Result<()> {
-        let f = preview::FACTORS[0];
         let frame = Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?;
-        self.preview.as_mut().expect("preview made").prepare(ctx, f)?;
-        let push = self.upsample_push(f, 0, 1.0);
-        let bindings = self.upsample_bindings(f, &frame);
-        let p = self.preview.as_ref().expect("preview made");
-        let (w, h) = (self.width(), self.height());
-        for (kept, kr) in [(false, false), (false, true), (true, false), (true, true)] {
-            // The computing variants write the same words the full pass below does.
-            ctx.submit(&[Dispatch::new(p.pipeline(kept, kr), &bindings, 1, 1).push(&push)])?;
+        for f in preview::FACTORS {
+            self.preview.as_mut().expect("preview made").prepare(ctx, f)?;
         }
-        ctx.submit(&[Dispatch::new(p.pipeline(false, false), &bindings, w, h).push(&push)])?;
+        let pushes = preview::FACTORS.map(|f| {
+            let mut push = self.upsample_push(f, 0, 1.0);
+            push.flags |= preview::COMPILED_DISPLAY;
+            push
+        });
+        let bindings = preview::FACTORS.map(|f| self.upsample_bindings(f, &frame));
+        let p = self.preview.as_ref().expect("preview made");
+        // The computing variants write the same words the passes below do.
+        let warm: Vec<Dispatch> = p.all_pipelines().map(|p| Dispatch::new(p, &bindings[0], 1, 1).push(&pushes[0])).collect();
+        ctx.submit(&warm)?;
+        let w = self.width();
+        let compute: Vec<Dispatch> = (0..preview::FACTORS.len())
+            .map(|k| {
+                let (f, push) = (preview::FACTORS[k], &pushes[k]);
+                Dispatch::new(p.pipeline(false, false, push.flags).0, &bindings[k], w, preview::bands(self.height(), f)).push(push)
+            })
+            .collect();
+        ctx.submit(&compute)?;
+        let h = preview::bands(self.height(), preview::FACTORS[0]);
         let t = std::time::Instant::now();
-        let times = ctx.submit(&[Dispatch::new(p.pipeline(true, false), &bindings, w, h).push(&push)])?;
+        let times = ctx.submit(&[Dispatch::new(p.pipeline(true, false, pushes[0].flags).0, &bindings[0], w, h).push(&pushes[0])])?;
         let ms = times.map_or(t.elapsed().as_secs_f64() * 1e3, |t| t[0] as f64 / 1e6);
-        self.preview.as_mut().expect("preview made").computed(f);
+        for f in preview::FACTORS {
+            self.preview.as_mut().expect("preview made").computed(f);
+        }
         self.costs.pass_ms = Some(ms);
         Ok(())
     }
@@ -663,6 +697,8 @@ impl Scheduler {
                 self.height()
             )));
         }
+        // The frame a drag left unwritten is of the old cache.
+        self.write_pending_frame(ctx)?;
         self.cache = GpuCache::upload(ctx, cache)?;
         if let Some(p) = &mut self.preview {
             p.forget_weights();
@@ -740,6 +776,8 @@ impl Scheduler {
         if self.state == FrameState::Interactive {
             return Ok(FrameReport { settled: false, ..Default::default() });
         }
+        // This frame writes the frame (or fails, and the frame is not trusted).
+        self.frame_pending = None;
         self.reshape();
         let active = self.active_set();
         let eval = self.evaluate(&active);
@@ -822,6 +860,7 @@ impl Scheduler {
         if self.state == FrameState::Settled {
             return Ok(FrameReport { settled: true, ..Default::default() });
         }
+        self.frame_pending = None;
         // Lights rendered with a general kernel get their own pipeline now, and render again
         // with it: the settled frame is the batch render's, bit for bit.
         for i in 0..self.slots.len() {
@@ -1191,11 +1230,13 @@ impl Scheduler {
         let up_push = self.upsample_push(factor, display_flags, scale);
         let up_bindings = self.upsample_bindings(factor, &self.frame);
         let (w, h) = (self.width(), self.height());
+        let (upsample, writes_frame) = preview.pipeline(ready, kr, up_push.flags);
         let t = std::time::Instant::now();
         let times = ctx.submit(&[
             Dispatch::new(&pipeline, &bindings, w.div_ceil(factor), h.div_ceil(factor)).push(&push),
-            Dispatch::new(preview.pipeline(ready, kr), &up_bindings, w, h).push(&up_push),
+            Dispatch::new(upsample, &up_bindings, w, preview::bands(h, factor)).push(&up_push),
         ])?;
+        self.frame_pending = (!writes_frame).then_some(PendingFrame { factor, specular_kr: kr });
         let wall = t.elapsed().as_secs_f64() * 1e3;
         let ff = (factor * factor) as f64;
         let (light_ms, pass_ms) = match &times {
@@ -1227,8 +1268,24 @@ impl Scheduler {
     }
 
     /// The HDR frame: planar RGB (premultiplied by coverage), width*height floats per plane.
-    pub fn frame_buffer(&self) -> &Buffer {
-        &self.frame
+    pub fn frame_buffer(&mut self, ctx: &Context) -> Result<&Buffer> {
+        self.write_pending_frame(ctx)?;
+        Ok(&self.frame)
+    }
+
+    /// Writes the float frame a drag frame left unwritten ([`PendingFrame`]): the same pass, from
+    /// the same low planes and cold sum, with the pipeline that writes it (and display pixels,
+    /// which whoever reads them writes again).
+    fn write_pending_frame(&mut self, ctx: &Context) -> Result<()> {
+        let Some(p) = self.frame_pending else {
+            return Ok(());
+        };
+        let push = self.upsample_push(p.factor, 0, 1.0);
+        let bindings = self.upsample_bindings(p.factor, &self.frame);
+        let pipeline = self.preview.as_ref().expect("a frame budget makes the preview").frame_pipeline(p.specular_kr);
+        ctx.submit(&[Dispatch::new(pipeline, &bindings, self.width(), preview::bands(self.height(), p.factor)).push(&push)])?;
+        self.frame_pending = None;
+        Ok(())
     }
 
     /// Light `index`'s contribution (planar RGB floats, premultiplied), e.g. for light-group
@@ -1248,6 +1305,7 @@ impl Scheduler {
     /// Runs the display transform on the current frame and reads the pixels back:
     /// width*height*4 bytes (RGBA8) or *8 (RGBA16F, little-endian halves).
     pub fn read_pixels(&mut self, ctx: &Context, exposure: f32, format: PixelFormat) -> Result<(Vec<u8>, Option<u64>)> {
+        self.write_pending_frame(ctx)?;
         let push = FrameDisplayPush::new(self.width(), self.height(), exposure, format);
         let bindings = [&self.frame, self.cache.coverage(), &self.pixels_out];
         let t = ctx.dispatch(&frame::display_dispatch(&self.frame_pipelines, &bindings, &push))?;
@@ -1264,7 +1322,8 @@ impl Scheduler {
     }
 
     /// The HDR frame read back: planar RGB floats.
-    pub fn read_frame(&self) -> Result<Vec<f32>> {
+    pub fn read_frame(&mut self, ctx: &Context) -> Result<Vec<f32>> {
+        self.write_pending_frame(ctx)?;
         self.frame.read::<f32>()
     }
 }
@@ -1272,8 +1331,8 @@ impl Scheduler {
 /// Renders a rig from scratch in the canonical order: the reference a settled interactive
 /// frame must equal bit for bit. Returns planar RGB floats.
 pub fn render_batch(ctx: &Context, cache: &CacheData, rig: &Rig) -> Result<Vec<f32>> {
-    let s = Scheduler::new(ctx, cache, rig)?;
-    s.read_frame()
+    let mut s = Scheduler::new(ctx, cache, rig)?;
+    s.read_frame(ctx)
 }
 
 /// A light kernel's cost, relative to a light of colour and falloff only (1): what re-rendering

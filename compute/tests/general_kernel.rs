@@ -180,7 +180,7 @@ fn a_component_switched_on_during_a_live_drag_renders_at_once_and_settles_exactl
         assert_eq!(report.general, 0);
         assert!(gpu::is_warm(&ctx, &r.lights[2], budget.is_some()));
         let batch = render_batch(&ctx, &cache, &r).unwrap();
-        let frame = s.read_frame().unwrap();
+        let frame = s.read_frame(&ctx).unwrap();
         assert!(common::bits_equal(&frame, &batch), "settled frame (budget {budget:?}) equals the batch render");
         // The next edit of that light uses its own pipeline.
         r.lights[2].position[0] += 0.1;

@@ -208,8 +208,8 @@ fn a_scheduler_batches_its_whole_rig_frames_and_changes_no_bit() {
     let (_, rb) = batched.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     assert_eq!(rb.lights_dispatched, rig.lights.len());
     assert_eq!(rb.light_dispatches, 4 * 2 + 2, "{} dispatches for {} lights", rb.light_dispatches, rig.lights.len());
-    let fb = batched.read_frame().unwrap();
-    assert!(common::bits_equal(&fb, &alone.read_frame().unwrap()), "batched and unbatched whole-rig frames are equal");
+    let fb = batched.read_frame(&ctx).unwrap();
+    assert!(common::bits_equal(&fb, &alone.read_frame(&ctx).unwrap()), "batched and unbatched whole-rig frames are equal");
     assert!(common::bits_equal(&fb, &render_batch(&ctx, &cache, &rig).unwrap()), "and equal the batch render");
     // Edits after a batched frame read the lights' buffers the batch wrote.
     for s in [&mut batched, &mut alone] {
@@ -218,7 +218,7 @@ fn a_scheduler_batches_its_whole_rig_frames_and_changes_no_bit() {
         s.set_light(&ctx, 6, l).unwrap();
         s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     }
-    assert!(common::bits_equal(&batched.read_frame().unwrap(), &alone.read_frame().unwrap()), "after an edit");
+    assert!(common::bits_equal(&batched.read_frame(&ctx).unwrap(), &alone.read_frame(&ctx).unwrap()), "after an edit");
 }
 
 /// Without a compiled batch pipeline, a specialization is batched once BATCH_AFTER of its lights

@@ -58,7 +58,7 @@ fn drag_frame(cache: &CacheData, key: &Light, dx: f32, factor: Option<u32>) -> (
     }
     s.set_light(&ctx, 1, moved(key, dx)).unwrap();
     let (_, report) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
-    (s.read_frame().unwrap(), report.reduced)
+    (s.read_frame(&ctx).unwrap(), report.reduced)
 }
 
 /// Pixel i's value in plane k of a planar-RGB frame of `n` pixels.
@@ -89,7 +89,7 @@ fn a_drag_over_the_budget_is_previewed_and_says_so_and_the_settle_is_exact() {
         assert_eq!(report.reduced, None, "the settle is full quality");
         assert!(report.settled);
         let batch = render_batch(&ctx, &cache, &Rig { light_groups: Vec::new(), lights: vec![r.lights[0].clone(), key] }).unwrap();
-        assert_eq!(bits(&s.read_frame().unwrap()), bits(&batch), "settled frame after previews (fragments: {})", cache.has_fragments());
+        assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&batch), "settled frame after previews (fragments: {})", cache.has_fragments());
     }
 }
 
@@ -220,10 +220,10 @@ fn upsample_pass_cost_is_reported() {
     assert!(pass > 0.0);
 }
 
-/// The upsample keeps each factor's weights and the pixels' materials from its first pass and
-/// reads them in later ones: a frame read that way has the bits of a fresh scheduler's first
-/// preview (which computes them), and a new cache (`set_cache`, as a sequence's next frame) is
-/// weighed afresh. Its Kd differs per pixel, so materials kept from the old cache would show.
+/// Setting the budget computes every factor's weights and the pixels' materials over the cache,
+/// and a new cache (`set_cache`, as a sequence's next frame) drops them: its first preview at a
+/// factor computes them again. Frames after a new cache have the bits of a fresh scheduler's
+/// on that cache. Its Kd differs per pixel, so materials kept from the old cache would show.
 #[test]
 fn kept_weights_and_materials_are_the_caches_own() {
     let ctx = common::context();
@@ -232,7 +232,7 @@ fn kept_weights_and_materials_are_the_caches_own() {
         s.set_light(&ctx, 1, l.clone()).unwrap();
         let (pixels, report) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
         assert_eq!(report.reduced, Some(Reduction { light: 1, factor: 4 }));
-        (pixels, bits(&s.read_frame().unwrap()))
+        (pixels, bits(&s.read_frame(&ctx).unwrap()))
     };
     let budgeted = |cache: &CacheData| {
         let mut s = Scheduler::new(&ctx, cache, &rig(soft_light())).unwrap();
@@ -242,11 +242,84 @@ fn kept_weights_and_materials_are_the_caches_own() {
     };
     let (l1, l2) = (moved(&soft_light(), 0.1), moved(&soft_light(), 0.2));
     let mut s = budgeted(&a);
-    // The first frame at 1/4 computes the weights, the second reads them.
+    // Both read the weights the budget computed.
     preview(&mut s, &l1);
-    assert_eq!(preview(&mut s, &l2), preview(&mut budgeted(&a), &l2), "a frame reading the kept weights");
+    let last = preview(&mut s, &l2);
+    assert_eq!(last, preview(&mut budgeted(&a), &l2), "a frame reading the kept weights");
+    s.set_light(&ctx, 1, l1.clone()).unwrap();
+    s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     s.set_cache(&ctx, &b).unwrap();
+    // Until a frame is rendered on the new cache, the frame is the last one (a drag frame's,
+    // which its pass did not write: written from the old cache's weights and materials).
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), preview(&mut budgeted(&a), &l1).1, "the frame before one on the new cache");
     s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     assert_eq!(preview(&mut s, &l1), preview(&mut budgeted(&b), &l1), "the first preview on a new cache");
     assert_eq!(preview(&mut s, &l2), preview(&mut budgeted(&b), &l2), "a later one");
+}
+
+/// A preview's display pixels, in every format and with an exposure, are the display transform
+/// of its HDR frame (frame_display.comp, what `read_pixels` runs): the upsample pass compiles
+/// one encoding in (sRGB premultiplied) and reads the others from its push constants, and the
+/// pass that computes a factor's weights differs from those that read them.
+#[test]
+fn preview_pixels_are_the_display_of_its_frame_in_every_format() {
+    let ctx = common::context();
+    let cache = cache();
+    let formats = [
+        PixelFormat::SRGB8,
+        PixelFormat::PNG8,
+        PixelFormat::Rgba8 { srgb: false, straight: false },
+        PixelFormat::Rgba8 { srgb: false, straight: true },
+        PixelFormat::Rgba16f,
+    ];
+    for format in formats {
+        let mut s = Scheduler::new(&ctx, &cache, &rig(soft_light())).unwrap();
+        s.set_frame_budget(&ctx, Some(0.001)).unwrap();
+        s.force_preview_factor(Some(4)).unwrap();
+        // The first reads the weights the budget computed; a new cache (the same one again)
+        // drops them, so the second computes them and the third reads them.
+        for (k, dx) in [0.1, 0.2, 0.3].into_iter().enumerate() {
+            if k == 1 {
+                s.set_cache(&ctx, &cache).unwrap();
+                s.settle_pixels(&ctx, 0.7, format).unwrap();
+            }
+            s.set_light(&ctx, 1, moved(&soft_light(), dx)).unwrap();
+            let (pixels, report) = s.render_pixels(&ctx, 0.7, format).unwrap();
+            assert_eq!(report.reduced, Some(Reduction { light: 1, factor: 4 }));
+            let (displayed, _) = s.read_pixels(&ctx, 0.7, format).unwrap();
+            assert!(pixels == displayed, "{format:?}, preview {k}: pixels differ from the display of the frame");
+        }
+    }
+}
+
+/// Every factor's weights are ready once the budget is set (no drag frame pays the computing
+/// pass), and they are what a pass computing them anew gives: a preview at each factor before
+/// and after `set_cache` to the same cache has the same bits.
+#[test]
+fn every_factors_weights_are_computed_with_the_budget() {
+    let ctx = common::context();
+    let cache = cache();
+    let mut s = Scheduler::new(&ctx, &cache, &rig(soft_light())).unwrap();
+    s.set_frame_budget(&ctx, Some(0.001)).unwrap();
+    let factors = relit_compute::preview::FACTORS;
+    assert!(factors.iter().all(|&f| s.preview_weights_ready(f)), "weights ready at every factor");
+    for (k, f) in factors.into_iter().enumerate() {
+        s.force_preview_factor(Some(f)).unwrap();
+        let preview = |s: &mut Scheduler| {
+            s.set_light(&ctx, 1, moved(&soft_light(), 0.1 * (k + 1) as f32)).unwrap();
+            let (pixels, report) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+            assert_eq!(report.reduced, Some(Reduction { light: 1, factor: f }));
+            s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+            s.set_light(&ctx, 1, soft_light()).unwrap();
+            s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+            pixels
+        };
+        let kept = preview(&mut s);
+        s.set_cache(&ctx, &cache).unwrap();
+        s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
+        assert!(!s.preview_weights_ready(f), "a new cache drops factor {f}'s weights");
+        let computed = preview(&mut s);
+        assert!(s.preview_weights_ready(f));
+        assert!(kept == computed, "factor {f}: a preview reading the budget's weights differs from one computing them");
+    }
 }

@@ -162,10 +162,10 @@ fn settled_frame_after_any_edits_equals_a_fresh_batch_render_bit_for_bit() {
     current.lights.remove(0);
     let interactive = {
         s.render(&ctx).unwrap();
-        s.read_frame().unwrap()
+        s.read_frame(&ctx).unwrap()
     };
     s.settle(&ctx).unwrap();
-    let settled = s.read_frame().unwrap();
+    let settled = s.read_frame(&ctx).unwrap();
     let batch = render_batch(&ctx, &c, &current).unwrap();
     assert_eq!(bits(&settled), bits(&batch), "settled frame differs from the batch render");
     // The interactive frame sums in another order: equal up to float reassociation
@@ -210,7 +210,7 @@ fn pixels_come_back_in_both_formats() {
     assert_eq!(rgba8.len(), c.pixels() * 4);
     let (half, _) = s.read_pixels(&ctx, 1.0, PixelFormat::Rgba16f).unwrap();
     assert_eq!(half.len(), c.pixels() * 8);
-    let frame = s.read_frame().unwrap();
+    let frame = s.read_frame(&ctx).unwrap();
     // Pixel 5: R as a half at exposure +1 is 2 * frame within half precision (2^-11 relative).
     let r = half_to_f32(u16::from_le_bytes([half[5 * 8], half[5 * 8 + 1]]));
     assert!((r - 2.0 * frame[5]).abs() <= 2.0 * frame[5].abs() * 1.0 / 1024.0 + 1e-6, "{r} vs {}", 2.0 * frame[5]);
@@ -277,7 +277,7 @@ fn fused_edit_frame_equals_the_reduce_path_bit_for_bit() {
             assert_eq!(report.gpu_ns_reduce, None);
         }
         let (px_plain, _) = plain.read_pixels(&ctx, 0.0, fmt).unwrap();
-        assert_eq!(bits(&fused.read_frame().unwrap()), bits(&plain.read_frame().unwrap()), "edit {k}");
+        assert_eq!(bits(&fused.read_frame(&ctx).unwrap()), bits(&plain.read_frame(&ctx).unwrap()), "edit {k}");
         assert_eq!(px_fused, px_plain, "edit {k}");
     }
 }
@@ -303,12 +303,12 @@ fn a_fragment_cache_gives_the_same_bits_on_every_path() {
         let (px_fused, _) = fused.render_pixels(&ctx, 0.0, fmt).unwrap();
         plain.render(&ctx).unwrap();
         let (px_plain, _) = plain.read_pixels(&ctx, 0.0, fmt).unwrap();
-        assert_eq!(bits(&fused.read_frame().unwrap()), bits(&plain.read_frame().unwrap()), "edit {k}");
+        assert_eq!(bits(&fused.read_frame(&ctx).unwrap()), bits(&plain.read_frame(&ctx).unwrap()), "edit {k}");
         assert_eq!(px_fused, px_plain, "edit {k}: fused and reduced display bytes");
     }
     fused.set_light(&ctx, 1, rig.lights[1].clone()).unwrap();
     let (settled, _) = fused.settle_pixels(&ctx, 0.0, fmt).unwrap();
-    assert_eq!(bits(&fused.read_frame().unwrap()), bits(&batch), "settled vs batch");
+    assert_eq!(bits(&fused.read_frame(&ctx).unwrap()), bits(&batch), "settled vs batch");
     let coverage = c.coverage();
     for (i, px) in settled.chunks_exact(4).enumerate() {
         let want = (coverage[i].clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u8;
@@ -331,7 +331,7 @@ fn folded_lights_over_the_buffer_budget_give_the_same_frames() {
     let mut s = Scheduler::with_budget(&ctx, &c, &rig, 5 * per_light).unwrap();
     assert_eq!(s.persistent_lights(), 5);
     let batch = render_batch(&ctx, &c, &rig).unwrap();
-    assert_eq!(bits(&s.read_frame().unwrap()), bits(&batch));
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&batch));
     // Dragging a folded light gives it a buffer; each edit then dispatches just that light.
     s.set_light(&ctx, 20, moved(&rig.lights[20], 0.1)).unwrap();
     assert_eq!(s.persistent_lights(), 6);
@@ -353,7 +353,7 @@ fn folded_lights_over_the_buffer_budget_give_the_same_frames() {
     let mut moved_rig = rig.clone();
     moved_rig.lights[20] = moved(&rig.lights[20], 0.2);
     s.settle(&ctx).unwrap();
-    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, &moved_rig).unwrap()));
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&render_batch(&ctx, &c, &moved_rig).unwrap()));
     // A folded light's contribution is rendered on demand and equals the persistent one.
     let folded = s.light_contribution(&ctx, 25).unwrap();
     let full = Scheduler::new(&ctx, &c, &moved_rig).unwrap().light_contribution(&ctx, 25).unwrap();
@@ -377,13 +377,13 @@ fn the_buffer_budget_goes_to_the_most_expensive_lights() {
     let mut s = Scheduler::with_budget(&ctx, &c, &r, budget).unwrap();
     let kept: Vec<usize> = (0..12).filter(|&i| s.has_buffer(i)).collect();
     assert_eq!(kept, [2, 5, 8, 11], "the heavy lights keep their buffers");
-    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, &r).unwrap()));
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&render_batch(&ctx, &c, &r).unwrap()));
     // Grabbing a cheap light re-renders only cheap folded lights for the cold sum.
     r.lights[0] = moved(&r.lights[0], 0.2);
     s.set_light(&ctx, 0, r.lights[0].clone()).unwrap();
     s.render(&ctx).unwrap();
     s.settle(&ctx).unwrap();
-    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, &r).unwrap()));
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&render_batch(&ctx, &c, &r).unwrap()));
 }
 
 #[test]
@@ -400,7 +400,7 @@ fn a_swapped_cache_renders_as_a_fresh_scheduler_on_it_bit_for_bit() {
     let mut s = Scheduler::new(&ctx, &a, &r).unwrap();
     s.set_cache(&ctx, &b).unwrap();
     s.settle(&ctx).unwrap();
-    let swapped = s.read_frame().unwrap();
+    let swapped = s.read_frame(&ctx).unwrap();
     let fresh = render_batch(&ctx, &b, &r).unwrap();
     assert_eq!(bits(&swapped), bits(&fresh), "the swapped cache's frame differs from a fresh scheduler's");
     assert_ne!(bits(&swapped), bits(&render_batch(&ctx, &a, &r).unwrap()), "the caches differ, so must the frames");
@@ -408,7 +408,7 @@ fn a_swapped_cache_renders_as_a_fresh_scheduler_on_it_bit_for_bit() {
     let e = s.set_cache(&ctx, &CacheData::blank(8, 8)).unwrap_err().to_string();
     assert!(e.contains("8x8") && e.contains("40x30"), "{e}");
     s.settle(&ctx).unwrap();
-    assert_eq!(bits(&s.read_frame().unwrap()), bits(&fresh));
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&fresh));
 }
 
 #[test]
@@ -426,7 +426,7 @@ fn a_frame_submitted_in_slices_has_the_same_bits() {
     }
     let report = s.settle(&ctx).unwrap();
     assert_eq!(report.lights_dispatched, 12, "every light rendered again, in slices of 3");
-    assert_eq!(bits(&s.read_frame().unwrap()), bits(&whole));
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&whole));
     assert_ne!(bits(&whole), bits(&render_batch(&ctx, &c, &r).unwrap()), "the move changes the frame");
 }
 
@@ -445,7 +445,7 @@ fn a_scheduler_built_in_slices_within_a_budget_gives_the_batch_bits_and_stops_wh
     let options = BuildOptions { budget: Some(budget), build_slice: 4, abort: Some(abort.clone()), ..Default::default() };
     let mut s = Scheduler::build(&ctx, &c, &r, options.clone()).unwrap();
     assert_eq!(s.persistent_lights(), 5);
-    assert_eq!(bits(&s.read_frame().unwrap()), bits(&whole), "sliced and folded: the same bits");
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&whole), "sliced and folded: the same bits");
     // Later frames are the foreground's again, and still exact.
     s.set_light(&ctx, 3, moved(&r.lights[3], 0.2)).unwrap();
     s.settle(&ctx).unwrap();
@@ -507,7 +507,7 @@ fn settles_sum_again_only_the_nodes_over_the_changed_lights() {
     let mut now = r.clone();
     now.lights[3] = moved(&r.lights[3], 0.2);
     now.lights[31] = moved(&r.lights[31], 0.2);
-    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &cache(), &now).unwrap()));
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&render_batch(&ctx, &cache(), &now).unwrap()));
 }
 
 /// A rig of 1000 lights at 8x8 (the kernels are cheap; the counts are what is measured): every
@@ -535,7 +535,7 @@ fn grab_mute_solo_add_and_remove_on_1000_lights_sum_log_n_buffers() {
             "{what}: interactive {} buffers in {} reduces, settle {} in {} ({} nodes)",
             grab.buffers_summed, grab.reduce_dispatches, settle.buffers_summed, settle.reduce_dispatches, settle.nodes_summed
         );
-        assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, r).unwrap()), "{what}: settled vs batch");
+        assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&render_batch(&ctx, &c, r).unwrap()), "{what}: settled vs batch");
     };
     for (i, what) in [(17usize, "grab"), (640, "grab another"), (999, "grab the last")] {
         r.lights[i] = moved(&r.lights[i], 0.1);
@@ -665,10 +665,10 @@ fn random_operation_sequences_match_a_fresh_render_after_every_step() {
                     }
                 }
                 f.settle(&ctx).unwrap();
-                f.read_frame().unwrap()
+                f.read_frame(&ctx).unwrap()
             };
             s.render(&ctx).unwrap();
-            let interactive = s.read_frame().unwrap();
+            let interactive = s.read_frame(&ctx).unwrap();
             // Sums of up to ~24 terms of magnitude <= ~10 in another order: 1e-5 relative is
             // about 100 ulp of headroom over the reassociation error.
             for (p, (a, b)) in interactive.iter().zip(&fresh).enumerate() {
@@ -677,7 +677,7 @@ fn random_operation_sequences_match_a_fresh_render_after_every_step() {
             if k % 3 == 2 {
                 s.settle(&ctx).unwrap();
                 hot = None;
-                assert_eq!(bits(&s.read_frame().unwrap()), bits(&fresh), "seed {seed} step {k} ({what}): settled vs fresh");
+                assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&fresh), "seed {seed} step {k} ({what}): settled vs fresh");
             }
         }
     }
@@ -710,7 +710,7 @@ fn five_thousand_lights_at_64x64_stay_far_under_the_allocation_count() {
     s.set_light(&ctx, 2500, moved_rig.lights[2500].clone()).unwrap();
     s.render(&ctx).unwrap();
     s.settle(&ctx).unwrap();
-    assert_eq!(bits(&s.read_frame().unwrap()), bits(&render_batch(&ctx, &c, &moved_rig).unwrap()));
+    assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&render_batch(&ctx, &c, &moved_rig).unwrap()));
     drop(s);
     // Given back: what the allocator holds is what it held before (blocks may stay reserved).
     assert_eq!(ctx.memory().allocated_bytes, before.allocated_bytes);

@@ -236,7 +236,7 @@ fn the_scheduler_renders_a_shader_light_with_its_kernels_bits_on_every_path() {
 
     let mut s = Scheduler::new(&ctx, &cache, &rig).unwrap();
     s.settle(&ctx).unwrap();
-    assert!(bits_equal(&s.read_frame().unwrap(), &render_batch(&ctx, &cache, &rig).unwrap()), "settled = batch");
+    assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &rig).unwrap()), "settled = batch");
     assert!(bits_equal(&s.light_contribution(&ctx, 1).unwrap(), &alone[..3 * cache.width as usize * cache.height as usize]));
 
     // A drag of the shader light: the fused edit path (after the first edit built the cold sum)
@@ -257,14 +257,14 @@ fn the_scheduler_renders_a_shader_light_with_its_kernels_bits_on_every_path() {
         }
         plain.render(&ctx).unwrap();
         let (px_plain, _) = plain.read_pixels(&ctx, 0.0, fmt).unwrap();
-        assert!(bits_equal(&s.read_frame().unwrap(), &plain.read_frame().unwrap()), "edit {k}");
+        assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &plain.read_frame(&ctx).unwrap()), "edit {k}");
         assert_eq!(px_fused, px_plain, "edit {k}");
         edited.lights[1] = l;
     }
-    let before = s.read_frame().unwrap();
+    let before = s.read_frame(&ctx).unwrap();
     s.settle(&ctx).unwrap();
     let batch = render_batch(&ctx, &cache, &edited).unwrap();
-    assert!(bits_equal(&s.read_frame().unwrap(), &batch), "settled after the drag = batch");
+    assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &batch), "settled after the drag = batch");
     assert!(!bits_equal(&before, &render_batch(&ctx, &cache, &rig).unwrap()), "the drag changed the frame");
 
     // A frame budget never previews a shader light at reduced resolution.
@@ -304,7 +304,7 @@ fn a_looping_shader_light_fails_the_frame_until_it_is_replaced() {
     // Replaced by a working shader (a reload): the frame is the batch render's again.
     s.set_light(&ctx, 1, good.lights[1].clone()).unwrap();
     s.settle(&ctx).unwrap();
-    assert!(bits_equal(&s.read_frame().unwrap(), &render_batch(&ctx, &cache, &good).unwrap()));
+    assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &good).unwrap()));
     // The batch render of the looping rig fails the same way.
     assert!(matches!(render_batch(&ctx, &cache, &bad), Err(Error::ShaderLoopLimit { .. })));
 }
@@ -367,5 +367,5 @@ fn texture_parameters_load_from_the_rig_and_deltas_keep_or_replace_them() {
     sched.settle(&ctx).unwrap();
     let changed = sched.light_contribution(&ctx, 0).unwrap();
     assert!(!bits_equal(&changed, &alone), "the new image is in the frame");
-    assert!(bits_equal(&sched.read_frame().unwrap(), &render_batch(&ctx, &cache, &Rig::new(vec![other])).unwrap()));
+    assert!(bits_equal(&sched.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &Rig::new(vec![other])).unwrap()));
 }

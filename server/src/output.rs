@@ -163,7 +163,7 @@ pub fn write_frame(
             let scale = relit_compute::display::exposure_scale(opts.exposure);
             let n = (w * h) as usize;
             let expose = |v: Vec<f32>| v.into_iter().map(|x| x * scale).collect::<Vec<f32>>();
-            let frame = expose(scheduler.read_frame()?);
+            let frame = expose(scheduler.read_frame(ctx)?);
             let mut layers: Vec<(String, Vec<f32>)> = vec![
                 ("R".into(), frame[..n].to_vec()),
                 ("G".into(), frame[n..2 * n].to_vec()),
