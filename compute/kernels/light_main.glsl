@@ -54,7 +54,10 @@ layout(std430, set = 0, binding = 17) readonly buffer SlotNext { uint slot_next[
 // FUSE = 1: this dispatch also finishes the frame for a single hot light (DESIGN.md, "The
 // scheduler"): frame = cold + this light (binding 14 -> 15) and the display pixels (16), the same
 // f32 addition and the same store_pixel as reduce.comp, so the bytes equal the unfused path's.
-// It saves the reduce dispatch on the edit path (one light being dragged).
+// It saves the reduce dispatch on the edit path (one light being dragged). The display is
+// compiled in: sRGB RGBA8, premultiplied (PixelFormat::SRGB8, what clients draw), because
+// lavapipe runs every encoding a run-time flag could choose, and the two not wanted cost about a
+// tenth of an edit at 720x301; a frame in another format takes the unfused path (reduce.comp).
 layout(constant_id = 2) const uint FUSE = 0u;
 
 // Push constants: the grid and everything every pixel of a light reads (its frame, colour,
@@ -88,10 +91,7 @@ layout(push_constant) uniform Push {
 } pc;
 
 const uint RELIT_FLAG_SHADOW_MASK = 1u;    // binding 10 holds `slots` mask values
-const uint RELIT_FLAG_FUSE_SRGB = 2u;      // FUSE: RGBA8 pixels sRGB-encoded
-const uint RELIT_FLAG_FUSE_HALF = 4u;      // FUSE: RGBA16F pixels
 const uint RELIT_FLAG_FRAGMENTS = 8u;      // binding 17 holds `slots` slot links
-const uint RELIT_FLAG_FUSE_STRAIGHT = 16u;  // FUSE: RGBA8 colour divided by coverage (straight alpha)
 
 #include "display_common.glsl"
 #include "display_store.glsl"
@@ -203,8 +203,7 @@ void relit_shade_pixel(LightFrame f) {
         frame[i] = sum.r;
         frame[n + i] = sum.g;
         frame[2u * n + i] = sum.b;
-        store_pixel(i, sum, a, pc.display_scale, (pc.flags & RELIT_FLAG_FUSE_SRGB) != 0u,
-                    (pc.flags & RELIT_FLAG_FUSE_HALF) != 0u, (pc.flags & RELIT_FLAG_FUSE_STRAIGHT) != 0u);
+        store_pixel(i, sum, a, pc.display_scale, true, false, false);
     }
 }
 

@@ -823,10 +823,13 @@ impl Scheduler {
                 });
             }
         }
+        // The fused kernel displays in sRGB RGBA8 only (compiled in); another format takes the
+        // plan below (the light into its buffer, then the reduce step with the display).
+        let srgb8 = frame::display_flags(0.0, PixelFormat::SRGB8).0;
         if let (Some((flags, scale)), false, [h]) = (display, rebuild, hot.as_slice()) {
             let slot = &self.slots[*h];
-            if slot.out.is_some() && slot.rendered != Some(slot.version) {
-                let report = self.run_fused(ctx, *h, flags, scale)?;
+            if flags == srgb8 && slot.out.is_some() && slot.rendered != Some(slot.version) {
+                let report = self.run_fused(ctx, *h, scale)?;
                 self.state = FrameState::Interactive;
                 return Ok(report);
             }
@@ -1182,16 +1185,15 @@ impl Scheduler {
         self.cold_for = None;
     }
 
-    /// One dispatch: light `index`'s kernel, fused with frame = cold + it and the display.
-    fn run_fused(&mut self, ctx: &Context, index: usize, display_flags: u32, scale: f32) -> Result<FrameReport> {
+    /// One dispatch: light `index`'s kernel, fused with frame = cold + it and the display in
+    /// [`PixelFormat::SRGB8`] (compiled in: light_main.glsl FUSE).
+    fn run_fused(&mut self, ctx: &Context, index: usize, scale: f32) -> Result<FrameReport> {
         let slot = &self.slots[index];
         let pipeline = slot.gpu.pipeline_of(ctx, Variant::Fused, slot.general)?;
         let general = slot.general;
         let out = slot.out.as_ref().expect("a hot light has a buffer of its own");
         let bindings = slot.gpu.fused_bindings(&self.cache, out, &self.cold, &self.frame, &self.pixels_out);
         let mut push = slot.gpu.push(&self.cache);
-        // The reduce kernel's display flags, in the light kernel's encoding (light_main.glsl).
-        push.flags |= frame::display_bits(display_flags, [gpu::FLAG_FUSE_SRGB, gpu::FLAG_FUSE_HALF, gpu::FLAG_FUSE_STRAIGHT]);
         push.display_scale = scale;
         let t = std::time::Instant::now();
         let times = ctx.submit(&[Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)])?;

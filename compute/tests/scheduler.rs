@@ -241,6 +241,11 @@ fn fused_display_gives_the_same_bytes_as_the_separate_display_kernel() {
             s.set_light(&ctx, 5, moved(&rig.lights[5], 0.1 * k as f32)).unwrap();
             let (fused, report) = s.render_pixels(&ctx, 0.5, format).unwrap();
             assert!(report.displayed && !report.settled);
+            if k == 2 {
+                // The cold sum is built: sRGB RGBA8 is displayed by the light kernel itself (its
+                // encoding compiled in), another format by a reduce step after it.
+                assert_eq!(report.reduce_dispatches == 0, format == PixelFormat::SRGB8, "{format:?}: fused only in sRGB RGBA8");
+            }
             let (separate, _) = s.read_pixels(&ctx, 0.5, format).unwrap();
             assert_eq!(fused, separate, "{format:?}");
         }

@@ -46,12 +46,6 @@ pub const BINDINGS: usize = STORAGE_BINDINGS + 1;
 /// 32 storage buffers, an output and a shadow mask each).
 pub const BATCH_CAPACITY: usize = 8;
 
-/// Push-constant flags of the fused variant (light_main.glsl RELIT_FLAG_FUSE_*): sRGB RGBA8,
-/// RGBA16F or straight-alpha RGBA8 pixels.
-pub const FLAG_FUSE_SRGB: u32 = 2;
-pub const FLAG_FUSE_HALF: u32 = 4;
-pub const FLAG_FUSE_STRAIGHT: u32 = 16;
-
 /// `light.comp`: bindings as [`GpuLight::bindings`] lists them, push constants
 /// [`LightPush`], specialization [`LightSpec`].
 pub const KERNEL: Kernel = Kernel::new(kernels::LIGHT, STORAGE_BINDINGS as u32, size_of::<LightPush>() as u32).with_uniform_buffers(1);
