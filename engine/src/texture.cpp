@@ -290,8 +290,14 @@ glm::vec4 Texture::sample(glm::vec2 uv, glm::vec2 dx, glm::vec2 dy) const {
     if (!(longer > 0.0f) || !std::isfinite(longer)) return lookup_lod(-1.0f, uv);
     // Lookups along the major axis, each over a footprint as long as the shorter axis (or as
     // long as 1/8 of the longer one when the footprint is thinner than that).
+    // A ratio within 0.1% above a whole number takes that number: the differentials come from
+    // ray hits, and a square quad facing the camera measured ratios up to 1 + 2e-5 on one
+    // machine and exactly 1 on another (the same commit; Embree picks its code by CPU), so a
+    // square footprint must not become two taps by a rounding (GltfTexture.MipmappedMinification
+    // saw 12 aliased pixels turn grey).
     constexpr int kMostTaps = 8;
-    const int taps = std::clamp(int(std::ceil(longer / std::max(shorter, 1e-12f))), 1, kMostTaps);
+    constexpr float kTapSlack = 1e-3f;
+    const int taps = std::clamp(int(std::ceil(longer / std::max(shorter, 1e-12f) - kTapSlack)), 1, kMostTaps);
     const float lod = std::log2(std::max(longer / float(taps), shorter));
     if (taps == 1) return lookup_lod(lod, uv);
     const glm::vec2 axis = lx >= ly ? dx : dy;
