@@ -4,71 +4,72 @@
 // last step of a frame optionally encodes the display pixels in the same pass.
 //
 // Every buffer is planar RGB: R plane, G plane, B plane, N = width * height floats each, row 0 at
-// the top. One dispatch adds COUNT light buffers, in binding order, to a starting value:
-//   FLAG_INIT_KE: the cache's emission (per pixel the sum of Ke * A over its slots, computed on
-//   the host: CacheData::emission; added once per frame, premultiplied like the lights)
-//   FLAG_COPY:    the base buffer (the scheduler's sum of the lights not being edited)
-//   neither:      the accumulator's current content
+// the top. One dispatch adds COUNT light buffers, in binding order, to the start (binding 1),
+// which the scheduler binds to what the sum starts from: the cache's emission (per pixel the sum
+// of Ke * A over its slots, computed on the host: CacheData::emission; added once per frame,
+// premultiplied like the lights), another sum (a node's first item, the sum of the lights not
+// being edited) or the accumulator itself (a chain's later step: each invocation reads its own
+// pixel before it writes it, so the alias is safe; neither binding is `restrict`).
 // The sum is one f32 addition per light in a fixed order, marked `precise` so no driver may
 // reassociate it: summing lights 0..n-1 in chunks of any sizes gives bit-for-bit the same frame,
 // which is what makes a settled frame equal to a batch render.
 //
-// COUNT is a specialization constant, not a push constant: lavapipe flattens the small branches,
-// so a run-time count would read all 24 bindings whatever it is (measured: 7.9 ms instead of
-// ~1.5 ms for one light at 720x301). The scheduler uses COUNT in {1, 2, 4, 8, 16, 24} and warms
-// all six pipelines up front.
+// COUNT and DISPLAY are specialization constants, not push constants: lavapipe runs both sides
+// of a branch even when its condition is uniform, so a run-time count would read all 24
+// bindings whatever it is (measured: 7.9 ms instead of ~1.5 ms for one light at 720x301), and a
+// run-time display would encode every step's pixels in every format. The scheduler uses COUNT
+// in {1, ..., 8, 16, 24} (frame::REDUCE_SIZES) and warms them without a display and with the
+// sRGB RGBA8 one (what clients draw); another format's pipelines compile at their first use.
 //
-// 24 light bindings + 5 others = 29 storage buffers, under lavapipe's 32 per stage (TOOLCHAIN.md).
+// 24 light bindings + 4 others = 28 storage buffers, under lavapipe's 32 per stage (TOOLCHAIN.md).
 
-layout(local_size_x = 8, local_size_y = 8, local_size_z = 1) in;
+layout(local_size_x = 64, local_size_y = 1, local_size_z = 1) in;
 
 layout(constant_id = 0) const uint COUNT = 24u;
+// 0: no display pixels; else the last step of a frame also writes them, in the encoding
+// 1 + (DISPLAY_SRGB | DISPLAY_HALF | DISPLAY_STRAIGHT bits) (frame::ReduceSpec::display).
+layout(constant_id = 1) const uint DISPLAY = 0u;
+const uint DISPLAY_SRGB = 1u;
+const uint DISPLAY_HALF = 2u;
+const uint DISPLAY_STRAIGHT = 4u;  // RGBA8: colour divided by coverage (PNG's straight alpha)
 
 layout(std430, set = 0, binding = 0) buffer Acc { float acc[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Base { float base[]; };
-layout(std430, set = 0, binding = 2) readonly buffer Ke { float ke[]; };
+layout(std430, set = 0, binding = 1) readonly buffer Start { float start[]; };
 // Per pixel, the cache's coverage (the display's alpha): CacheData::coverage.
-layout(std430, set = 0, binding = 3) readonly buffer Coverage { float coverage[]; };
-layout(std430, set = 0, binding = 4) readonly buffer Light0 { float l0[]; };
-layout(std430, set = 0, binding = 5) readonly buffer Light1 { float l1[]; };
-layout(std430, set = 0, binding = 6) readonly buffer Light2 { float l2[]; };
-layout(std430, set = 0, binding = 7) readonly buffer Light3 { float l3[]; };
-layout(std430, set = 0, binding = 8) readonly buffer Light4 { float l4[]; };
-layout(std430, set = 0, binding = 9) readonly buffer Light5 { float l5[]; };
-layout(std430, set = 0, binding = 10) readonly buffer Light6 { float l6[]; };
-layout(std430, set = 0, binding = 11) readonly buffer Light7 { float l7[]; };
-layout(std430, set = 0, binding = 12) readonly buffer Light8 { float l8[]; };
-layout(std430, set = 0, binding = 13) readonly buffer Light9 { float l9[]; };
-layout(std430, set = 0, binding = 14) readonly buffer Light10 { float l10[]; };
-layout(std430, set = 0, binding = 15) readonly buffer Light11 { float l11[]; };
-layout(std430, set = 0, binding = 16) readonly buffer Light12 { float l12[]; };
-layout(std430, set = 0, binding = 17) readonly buffer Light13 { float l13[]; };
-layout(std430, set = 0, binding = 18) readonly buffer Light14 { float l14[]; };
-layout(std430, set = 0, binding = 19) readonly buffer Light15 { float l15[]; };
-layout(std430, set = 0, binding = 20) readonly buffer Light16 { float l16[]; };
-layout(std430, set = 0, binding = 21) readonly buffer Light17 { float l17[]; };
-layout(std430, set = 0, binding = 22) readonly buffer Light18 { float l18[]; };
-layout(std430, set = 0, binding = 23) readonly buffer Light19 { float l19[]; };
-layout(std430, set = 0, binding = 24) readonly buffer Light20 { float l20[]; };
-layout(std430, set = 0, binding = 25) readonly buffer Light21 { float l21[]; };
-layout(std430, set = 0, binding = 26) readonly buffer Light22 { float l22[]; };
-layout(std430, set = 0, binding = 27) readonly buffer Light23 { float l23[]; };
-// Display pixels (FLAG_DISPLAY): see display_store.glsl.
-layout(std430, set = 0, binding = 28) writeonly buffer Out { uint outp[]; };
+layout(std430, set = 0, binding = 2) readonly buffer Coverage { float coverage[]; };
+layout(std430, set = 0, binding = 3) readonly buffer Light0 { float l0[]; };
+layout(std430, set = 0, binding = 4) readonly buffer Light1 { float l1[]; };
+layout(std430, set = 0, binding = 5) readonly buffer Light2 { float l2[]; };
+layout(std430, set = 0, binding = 6) readonly buffer Light3 { float l3[]; };
+layout(std430, set = 0, binding = 7) readonly buffer Light4 { float l4[]; };
+layout(std430, set = 0, binding = 8) readonly buffer Light5 { float l5[]; };
+layout(std430, set = 0, binding = 9) readonly buffer Light6 { float l6[]; };
+layout(std430, set = 0, binding = 10) readonly buffer Light7 { float l7[]; };
+layout(std430, set = 0, binding = 11) readonly buffer Light8 { float l8[]; };
+layout(std430, set = 0, binding = 12) readonly buffer Light9 { float l9[]; };
+layout(std430, set = 0, binding = 13) readonly buffer Light10 { float l10[]; };
+layout(std430, set = 0, binding = 14) readonly buffer Light11 { float l11[]; };
+layout(std430, set = 0, binding = 15) readonly buffer Light12 { float l12[]; };
+layout(std430, set = 0, binding = 16) readonly buffer Light13 { float l13[]; };
+layout(std430, set = 0, binding = 17) readonly buffer Light14 { float l14[]; };
+layout(std430, set = 0, binding = 18) readonly buffer Light15 { float l15[]; };
+layout(std430, set = 0, binding = 19) readonly buffer Light16 { float l16[]; };
+layout(std430, set = 0, binding = 20) readonly buffer Light17 { float l17[]; };
+layout(std430, set = 0, binding = 21) readonly buffer Light18 { float l18[]; };
+layout(std430, set = 0, binding = 22) readonly buffer Light19 { float l19[]; };
+layout(std430, set = 0, binding = 23) readonly buffer Light20 { float l20[]; };
+layout(std430, set = 0, binding = 24) readonly buffer Light21 { float l21[]; };
+layout(std430, set = 0, binding = 25) readonly buffer Light22 { float l22[]; };
+layout(std430, set = 0, binding = 26) readonly buffer Light23 { float l23[]; };
+// Display pixels (DISPLAY != 0): see display_store.glsl.
+layout(std430, set = 0, binding = 27) writeonly buffer Out { uint outp[]; };
 
 layout(push_constant) uniform Push {
     uint width;
     uint height;
-    uint flags;
     float scale;  // display: 2^exposure, computed on the host
+    uint unused;
 } pc;
-
-const uint FLAG_INIT_KE = 1u;
-const uint FLAG_COPY = 2u;
-const uint FLAG_DISPLAY = 4u;
-const uint FLAG_SRGB = 8u;
-const uint FLAG_HALF = 16u;
-const uint FLAG_STRAIGHT = 32u;  // RGBA8: colour divided by coverage (PNG's straight alpha)
 
 #include "display_common.glsl"
 #include "display_store.glsl"
@@ -80,14 +81,7 @@ void main() {
     }
     uint n = pc.width * pc.height;
     uint i = p.y * pc.width + p.x;
-    precise vec3 s;
-    if ((pc.flags & FLAG_INIT_KE) != 0u) {
-        s = vec3(ke[i], ke[n + i], ke[2u * n + i]);
-    } else if ((pc.flags & FLAG_COPY) != 0u) {
-        s = vec3(base[i], base[n + i], base[2u * n + i]);
-    } else {
-        s = vec3(acc[i], acc[n + i], acc[2u * n + i]);
-    }
+    precise vec3 s = vec3(start[i], start[n + i], start[2u * n + i]);
     if (COUNT > 0u) s += vec3(l0[i], l0[n + i], l0[2u * n + i]);
     if (COUNT > 1u) s += vec3(l1[i], l1[n + i], l1[2u * n + i]);
     if (COUNT > 2u) s += vec3(l2[i], l2[n + i], l2[2u * n + i]);
@@ -115,7 +109,9 @@ void main() {
     acc[i] = s.r;
     acc[n + i] = s.g;
     acc[2u * n + i] = s.b;
-    if ((pc.flags & FLAG_DISPLAY) != 0u) {
-        store_pixel(i, s, coverage[i], pc.scale, (pc.flags & FLAG_SRGB) != 0u, (pc.flags & FLAG_HALF) != 0u, (pc.flags & FLAG_STRAIGHT) != 0u);
+    if (DISPLAY != 0u) {
+        uint bits = DISPLAY - 1u;
+        store_pixel(i, s, coverage[i], pc.scale, (bits & DISPLAY_SRGB) != 0u, (bits & DISPLAY_HALF) != 0u,
+                    (bits & DISPLAY_STRAIGHT) != 0u);
     }
 }

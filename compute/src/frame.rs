@@ -18,13 +18,12 @@ pub const LIGHTS_PER_REDUCE: usize = 24;
 /// a constant count keeps lavapipe from reading all 24 bindings (see reduce.comp).
 pub const REDUCE_SIZES: [u32; 10] = [24, 16, 8, 7, 6, 5, 4, 3, 2, 1];
 
-/// 24 light bindings + acc, base, ke, coverage and the display output.
-pub const REDUCE: Kernel = Kernel::new(kernels::REDUCE, 5 + LIGHTS_PER_REDUCE as u32, 16);
+/// 24 light bindings + acc, start, coverage and the display output.
+pub const REDUCE: Kernel = Kernel::new(kernels::REDUCE, 4 + LIGHTS_PER_REDUCE as u32, 16);
 pub const FRAME_DISPLAY: Kernel = Kernel::new(kernels::FRAME_DISPLAY, 3, 16);
 
-pub const FLAG_INIT_KE: u32 = 1;
-pub const FLAG_COPY: u32 = 2;
-/// Also encode the display pixels (the last step of a frame).
+/// Display flags ([`display_flags`]): the frame's display pixels are written, in the format the
+/// other bits say.
 pub const FLAG_DISPLAY: u32 = 4;
 pub const FLAG_SRGB: u32 = 8;
 pub const FLAG_HALF: u32 = 16;
@@ -32,11 +31,25 @@ pub const FLAG_HALF: u32 = 16;
 pub const FLAG_STRAIGHT: u32 = 32;
 
 crate::spec_constants! {
-    /// The reduce kernel's specialization: how many light buffers it adds.
+    /// The reduce kernel's specialization: how many light buffers it adds, and the display
+    /// pixels it writes ([`ReduceSpec::display_of`]).
     #[derive(Debug, PartialEq, Eq)]
     pub struct ReduceSpec {
         #[id = 0]
         pub count: u32,
+        #[id = 1]
+        pub display: u32,
+    }
+}
+
+impl ReduceSpec {
+    /// reduce.comp's DISPLAY for display flags ([`display_flags`]; None or no FLAG_DISPLAY: 0,
+    /// no display pixels).
+    pub fn display_of(flags: Option<u32>) -> u32 {
+        match flags {
+            Some(f) if f & FLAG_DISPLAY != 0 => 1 + display_bits(f, [1, 2, 4]),
+            _ => 0,
+        }
     }
 }
 
@@ -45,11 +58,11 @@ crate::spec_constants! {
 pub struct ReducePush {
     pub width: u32,
     pub height: u32,
-    pub flags: u32,
-    /// Display exposure factor (2^exposure), used with FLAG_DISPLAY.
+    /// Display exposure factor (2^exposure), used by a step that writes the display pixels.
     pub scale: f32,
+    pub unused: u32,
 }
-// SAFETY: 3 x u32 + f32, no padding.
+// SAFETY: 2 x u32 + f32 + u32, no padding.
 unsafe impl Pod for ReducePush {}
 
 /// Reduce flags that make the step also write display pixels in `format` at `exposure`.
@@ -129,58 +142,68 @@ impl FrameDisplayPush {
     }
 }
 
-/// One reduce step's bindings: acc, base, the emission and the coverage (per pixel: GpuCache::ke,
-/// GpuCache::coverage), the lights padded with `dummy` (never read:
-/// the pipeline's COUNT is `lights.len()`), and the display output. The caller keeps the vector
-/// alive while the dispatch exists.
+/// One reduce step's bindings: acc, what the sum starts from (the emission, GpuCache::ke; another
+/// sum; or `acc` itself to go on from its content), the coverage (GpuCache::coverage), the
+/// lights padded with `dummy` (never read: the pipeline's COUNT is `lights.len()`), and the
+/// display output. The caller keeps the vector alive while the dispatch exists.
 pub fn reduce_bindings<'a>(
     acc: &'a Buffer,
-    base: Option<&'a Buffer>,
-    ke: &'a Buffer,
+    start: &'a Buffer,
     coverage: &'a Buffer,
     lights: &[&'a Buffer],
     out: &'a Buffer,
     dummy: &'a Buffer,
 ) -> Vec<&'a Buffer> {
     assert!(lights.len() <= LIGHTS_PER_REDUCE, "at most {LIGHTS_PER_REDUCE} lights per reduce dispatch");
-    let mut b = Vec::with_capacity(5 + LIGHTS_PER_REDUCE);
+    let mut b = Vec::with_capacity(4 + LIGHTS_PER_REDUCE);
     b.push(acc);
-    b.push(base.unwrap_or(dummy));
-    b.push(ke);
+    b.push(start);
     b.push(coverage);
     b.extend_from_slice(lights);
-    b.resize(4 + LIGHTS_PER_REDUCE, dummy);
+    b.resize(3 + LIGHTS_PER_REDUCE, dummy);
     b.push(out);
     b
 }
 
 /// The pipelines a frame needs: a reduce pipeline per size in [`REDUCE_SIZES`] (plus 0, for a
-/// frame of emission only) and the display transform.
+/// frame of emission only), each without display pixels and with the sRGB RGBA8 ones (what
+/// clients draw), and the display transform. Reduce steps that display another format get their
+/// pipelines from the context's cache, compiled at their first use.
 pub struct FramePipelines {
-    reduce: Vec<(u32, std::sync::Arc<Pipeline>)>,
+    reduce: Vec<(ReduceSpec, std::sync::Arc<Pipeline>)>,
     pub display: std::sync::Arc<Pipeline>,
 }
 
 impl FramePipelines {
     pub fn new(ctx: &Context) -> Result<Self> {
         let mut reduce = Vec::new();
-        for count in REDUCE_SIZES.iter().copied().chain([0]) {
-            reduce.push((count, ctx.pipeline(&REDUCE, &ReduceSpec { count })?));
+        let srgb8 = ReduceSpec::display_of(Some(display_flags(0.0, PixelFormat::SRGB8).0));
+        for display in [0, srgb8] {
+            for count in REDUCE_SIZES.iter().copied().chain([0]) {
+                let spec = ReduceSpec { count, display };
+                let pipeline = ctx.pipeline(&REDUCE, &spec)?;
+                reduce.push((spec, pipeline));
+            }
         }
         Ok(FramePipelines { reduce, display: ctx.pipeline(&FRAME_DISPLAY, &())? })
     }
 
-    /// The reduce pipeline adding `count` lights (a size from [`REDUCE_SIZES`], or 0).
-    pub fn reduce(&self, count: usize) -> &Pipeline {
-        &self.reduce.iter().find(|(c, _)| *c as usize == count).expect("reduce pipeline size").1
+    /// The reduce pipeline adding `count` lights (a size from [`REDUCE_SIZES`], or 0) and
+    /// writing the display pixels of `display` ([`ReduceSpec::display_of`]).
+    pub fn reduce(&self, ctx: &Context, count: usize, display: u32) -> Result<std::sync::Arc<Pipeline>> {
+        let spec = ReduceSpec { count: count as u32, display };
+        match self.reduce.iter().find(|(s, _)| *s == spec) {
+            Some((_, p)) => Ok(p.clone()),
+            None => ctx.pipeline(&REDUCE, &spec),
+        }
     }
 
     /// Runs every pipeline once on a 1x1 grid over tiny buffers: lavapipe compiles a shader at
     /// its first dispatch, and no frame should pay that.
     pub fn warm(&self, ctx: &Context) -> Result<()> {
         let tiny = Buffer::zeroed::<f32>(ctx, 4)?;
-        let bindings_reduce: Vec<&Buffer> = vec![&tiny; 5 + LIGHTS_PER_REDUCE];
-        let push = ReducePush { width: 1, height: 1, flags: FLAG_INIT_KE | FLAG_DISPLAY, scale: 1.0 };
+        let bindings_reduce: Vec<&Buffer> = vec![&tiny; 4 + LIGHTS_PER_REDUCE];
+        let push = ReducePush { width: 1, height: 1, scale: 1.0, unused: 0 };
         let display_bindings = [&tiny, &tiny, &tiny];
         let display_push = FrameDisplayPush { width: 1, height: 1, scale: 1.0, flags: 0 };
         let mut d: Vec<Dispatch> = self.reduce.iter().map(|(_, p)| Dispatch::new(p, &bindings_reduce, 1, 1).push(&push)).collect();
@@ -210,6 +233,25 @@ mod tests {
         assert_eq!(display_bits(half, theirs), 0x20);
         assert_eq!(display_bits(straight8, theirs), 0x40);
         assert_eq!(display_bits(srgb8 | straight8, theirs), 0x50);
-        assert_eq!(display_bits(FLAG_DISPLAY | FLAG_INIT_KE | FLAG_COPY, theirs), 0);
+        assert_eq!(display_bits(FLAG_DISPLAY, theirs), 0);
+    }
+
+    /// A reduce step displays only with FLAG_DISPLAY, and each format gets its own DISPLAY.
+    #[test]
+    fn reduce_display_is_one_constant_per_format() {
+        assert_eq!(ReduceSpec::display_of(None), 0);
+        assert_eq!(ReduceSpec::display_of(Some(FLAG_SRGB)), 0);
+        let formats = [
+            PixelFormat::SRGB8,
+            PixelFormat::PNG8,
+            PixelFormat::Rgba8 { srgb: false, straight: false },
+            PixelFormat::Rgba8 { srgb: false, straight: true },
+            PixelFormat::Rgba16f,
+        ];
+        let mut seen: Vec<u32> = formats.iter().map(|&f| ReduceSpec::display_of(Some(display_flags(0.0, f).0))).collect();
+        assert!(seen.iter().all(|&d| d != 0));
+        seen.sort();
+        seen.dedup();
+        assert_eq!(seen.len(), formats.len());
     }
 }

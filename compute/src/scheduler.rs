@@ -34,6 +34,7 @@ use crate::frame::{self, FrameDisplayPush, FramePipelines, PixelFormat, ReducePu
 use crate::light::gpu::{self, GpuCache, GpuLight, Variant};
 use crate::light::model::Linking;
 use crate::light::{CacheData, Light, LightType, Rig};
+use crate::pipeline::Pipeline;
 use crate::preview;
 use crate::sum_tree::{self, Item, Shape};
 
@@ -962,7 +963,7 @@ impl Scheduler {
         let mut light_jobs: Vec<(usize, &Buffer)> = plan.render.iter().map(|&i| (i, slots[i].out.as_ref().unwrap())).collect();
         let first_jobs = light_jobs.len();
         let mut step_jobs: Vec<(usize, usize)> = Vec::new(); // light jobs (first, end) before each step
-        let mut steps: Vec<(Vec<&Buffer>, ReducePush, usize)> = Vec::new();
+        let mut steps: Vec<(Vec<&Buffer>, ReducePush, Arc<Pipeline>)> = Vec::new();
         for step in &plan.steps {
             let first = light_jobs.len();
             let mut scratch = self.scratch.iter();
@@ -983,23 +984,23 @@ impl Scheduler {
             let base = step.base().map(&mut buffer);
             let bufs: Vec<&Buffer> = step.terms.iter().map(&mut buffer).collect();
             step_jobs.push((first, light_jobs.len()));
-            let mut flags = match step.start {
-                Start::Ke => frame::FLAG_INIT_KE,
-                Start::Base(_) => frame::FLAG_COPY,
-                Start::Acc => 0,
-            };
             let acc = match step.target {
                 Target::Cold => &self.cold,
                 Target::Frame => &self.frame,
                 Target::Node(j) => nodes[j].buf.as_ref().unwrap(),
             };
-            let mut scale = 1.0;
-            if let (true, Some((f, s))) = (step.show, display) {
-                flags |= f;
-                scale = s;
-            }
-            let bindings = frame::reduce_bindings(acc, base, self.cache.ke(), self.cache.coverage(), &bufs, &self.pixels_out, &self.dummy);
-            steps.push((bindings, ReducePush { width: w, height: h, flags, scale }, bufs.len()));
+            let start = match step.start {
+                Start::Ke => self.cache.ke(),
+                Start::Base(_) => base.expect("a step from a base has its buffer"),
+                Start::Acc => acc,
+            };
+            let (shown, scale) = match (step.show, display) {
+                (true, Some((f, s))) => (Some(f), s),
+                _ => (None, 1.0),
+            };
+            let pipeline = self.frame_pipelines.reduce(ctx, bufs.len(), frame::ReduceSpec::display_of(shown))?;
+            let bindings = frame::reduce_bindings(acc, start, self.cache.coverage(), &bufs, &self.pixels_out, &self.dummy);
+            steps.push((bindings, ReducePush { width: w, height: h, scale, unused: 0 }, pipeline));
         }
         // The light jobs before the first step and before each step, as dispatches: lights of one
         // specialization in batches where there are several, the others alone.
@@ -1059,8 +1060,8 @@ impl Scheduler {
                     }
                 }
             }
-            if let Some((bindings, push, count)) = r.checked_sub(1).map(|s| &steps[s]) {
-                dispatches.push(Dispatch::new(self.frame_pipelines.reduce(*count), bindings, w, h).push(push));
+            if let Some((bindings, push, pipeline)) = r.checked_sub(1).map(|s| &steps[s]) {
+                dispatches.push(Dispatch::new(pipeline, bindings, w, h).push(push));
                 light_of.push(Rendered::Sum);
             }
         }
