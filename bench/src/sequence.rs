@@ -63,6 +63,7 @@ fn chunk(ctx: &Context, dir: &Path, cache: &FramePath, rig: &AnimatedRig, frames
         shadow_root: None,
         frames: frames.to_vec(),
         background: false,
+        light_aovs: false,
     });
     let opts = OutputOptions { kind: OutputKind::Exr, exposure: 0.0, light_aovs: false, half: true };
     let mut t = Times::default();

@@ -64,6 +64,14 @@ layout(constant_id = 4) const uint GENERAL = 0u;
 // alone, so each output is bit-identical to its single-light dispatch
 // (compute/tests/multi_light.rs). For caches without fragments and lights without cookie or
 // environment (the scheduler sends the others alone).
+// MULTI = 2, a summing batch: the batch's lights are runs of consecutive lights (the scheduler's
+// partial-sum nodes whose items are all lights), flagged in their batch entry's flags
+// (RELIT_FLAG_RUN_START on a run's first light, RELIT_FLAG_RUN_END on its last), and the light
+// ending a run writes the run's sum, not itself, to its output: the sum starts from the run's
+// first light and adds the others in order with the same f32 additions (precise) as reduce.comp
+// does from their buffers, so a node summed here has the bits of one summed from its lights'
+// own buffers. No other light writes anything: for lights without a buffer of their own (over
+// the scheduler's buffer budget) it saves each light's store and the reduce step's loads.
 layout(constant_id = 5) const uint MULTI = 0u;
 const uint MULTI_CAPACITY = 8u;
 
@@ -175,7 +183,9 @@ LightPush cur;
 // MULTI: which light of the batch `cur` is.
 uint g_k = 0u;
 
-// The flags' low bits are light_main.glsl's RELIT_FLAG_*.
+// The flags' low bits are light_main.glsl's RELIT_FLAG_*, and MULTI = 2's run bits:
+const uint RELIT_FLAG_RUN_START = 2u;
+const uint RELIT_FLAG_RUN_END = 4u;
 // REDUCED: bits 8-15 of the flags are the reduction factor f (>= 2).
 const uint REDUCED_SHIFT = 8u;
 // GENERAL: bits 16-26 of the flags are the light's components (the Components bits).
@@ -667,6 +677,8 @@ void main_multi() {
     // Every light of a batch sees the same camera (one cache).
     Surface s = relit_surface(i, stride, batch[0].camera, false);
     uint count = min(pc.light, MULTI_CAPACITY);
+    // MULTI = 2: the current run's sum.
+    precise vec3 run = vec3(0.0);
     [[unroll]] for (uint k = 0u; k < MULTI_CAPACITY; ++k) {
         if (k < count) {
             g_k = k;
@@ -676,7 +688,14 @@ void main_multi() {
             if (a != 0.0) {
                 rgb = a * light(s, frame_of_cur());
             }
-            store_light(k, i, n, rgb);
+            if (MULTI == 2u) {
+                run = ((cur.flags & RELIT_FLAG_RUN_START) != 0u) ? rgb : run + rgb;
+                if ((cur.flags & RELIT_FLAG_RUN_END) != 0u) {
+                    store_light(k, i, n, run);
+                }
+            } else {
+                store_light(k, i, n, rgb);
+            }
         }
     }
 }

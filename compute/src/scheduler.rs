@@ -53,6 +53,9 @@ pub struct FrameReport {
     pub reduce_dispatches: usize,
     /// Partial-sum tree nodes summed again.
     pub nodes_summed: usize,
+    /// Of those, the nodes a summing batch wrote while rendering their lights (lights without
+    /// buffers of their own; [`gpu::LightBatch::summing`]) instead of a reduce step.
+    pub nodes_summed_by_batches: usize,
     /// Whether the cold sum was rebuilt for this frame.
     pub cold_rebuilt: bool,
     /// Whether this frame used the canonical order (bit-identical to a batch render).
@@ -950,8 +953,19 @@ impl Scheduler {
                 }
             }
         }
+        // Nodes over lights without buffers of their own, summed by the batch that renders them.
+        let mut seen = self.batch_seen.clone();
+        let summed = self.summing_batches(ctx, &plan, &mut seen);
+        let by_batch: Vec<bool> = (0..plan.steps.len()).map(|k| summed.iter().any(|g| g.contains(&k))).collect();
         let folded = |t: &Term| matches!(t, Term::Light(i) if self.slots[*i].out.is_none());
-        let need = plan.steps.iter().map(|s| s.terms.iter().chain(s.base()).filter(|t| folded(t)).count()).max().unwrap_or(0);
+        let need = plan
+            .steps
+            .iter()
+            .zip(&by_batch)
+            .filter(|(_, &b)| !b)
+            .map(|(s, _)| s.terms.iter().chain(s.base()).filter(|t| folded(t)).count())
+            .max()
+            .unwrap_or(0);
         while self.scratch.len() < need {
             self.scratch.push(Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?);
         }
@@ -964,7 +978,7 @@ impl Scheduler {
         let first_jobs = light_jobs.len();
         let mut step_jobs: Vec<(usize, usize)> = Vec::new(); // light jobs (first, end) before each step
         let mut steps: Vec<(Vec<&Buffer>, ReducePush, Arc<Pipeline>)> = Vec::new();
-        for step in &plan.steps {
+        for (step, _) in plan.steps.iter().zip(&by_batch).filter(|(_, &b)| !b) {
             let first = light_jobs.len();
             let mut scratch = self.scratch.iter();
             let mut buffer = |t: &Term| -> &Buffer {
@@ -1006,19 +1020,40 @@ impl Scheduler {
         // specialization in batches where there are several, the others alone.
         let ranges: Vec<std::ops::Range<usize>> =
             std::iter::once(0..first_jobs).chain(step_jobs.iter().map(|&(first, end)| first..end)).collect();
-        let mut seen = self.batch_seen.clone();
-        let units: Vec<Vec<Unit>> = ranges.into_iter().map(|r| self.batch_units(ctx, &light_jobs, r, &mut seen)).collect();
+        let mut units: Vec<Vec<Unit>> = ranges.into_iter().map(|r| self.batch_units(ctx, &light_jobs, r, &mut seen)).collect();
+        // The summing batches go first: their nodes' steps read no other sum.
+        units[0].splice(0..0, summed.iter().map(|g| Unit::Sums(g.clone())));
+        let lights_of_step = |k: usize| -> Vec<usize> {
+            plan.steps[k]
+                .base()
+                .into_iter()
+                .chain(&plan.steps[k].terms)
+                .map(|t| if let Term::Light(i) = *t { i } else { unreachable!() })
+                .collect()
+        };
         let batches: Vec<gpu::LightBatch> = units
             .iter()
             .flatten()
             .filter_map(|u| match u {
-                Unit::Batch(ks) => Some(ks),
+                Unit::Batch(ks) => {
+                    let lights: Vec<&GpuLight> = ks.iter().map(|&k| &slots[light_jobs[k].0].gpu).collect();
+                    let outs: Vec<&Buffer> = ks.iter().map(|&k| light_jobs[k].1).collect();
+                    Some(gpu::LightBatch::new(ctx, &self.cache, &lights, &outs))
+                }
+                Unit::Sums(group) => {
+                    let runs: Vec<Vec<usize>> = group.iter().map(|&k| lights_of_step(k)).collect();
+                    let lights: Vec<&GpuLight> = runs.iter().flatten().map(|&i| &slots[i].gpu).collect();
+                    let lens: Vec<usize> = runs.iter().map(Vec::len).collect();
+                    let outs: Vec<&Buffer> = group
+                        .iter()
+                        .map(|&k| match plan.steps[k].target {
+                            Target::Node(j) => nodes[j].buf.as_ref().expect("summed nodes have buffers"),
+                            _ => unreachable!("only nodes are summed by batches"),
+                        })
+                        .collect();
+                    Some(gpu::LightBatch::summing(ctx, &self.cache, &lights, &lens, &outs))
+                }
                 Unit::One(_) => None,
-            })
-            .map(|ks| {
-                let lights: Vec<&GpuLight> = ks.iter().map(|&k| &slots[light_jobs[k].0].gpu).collect();
-                let outs: Vec<&Buffer> = ks.iter().map(|&k| light_jobs[k].1).collect();
-                gpu::LightBatch::new(ctx, &self.cache, &lights, &outs)
             })
             .collect::<Result<_>>()?;
         let batch_bindings: Vec<_> = batches.iter().map(|b| b.bindings()).collect();
@@ -1053,10 +1088,11 @@ impl Scheduler {
                         dispatches.push(Dispatch::new(pipeline, bindings, w, h).push(push));
                         light_of.push(Rendered::Light(light_jobs[*k].0));
                     }
-                    Unit::Batch(ks) => {
-                        dispatches.push(batches[next_batch].dispatch(&batch_bindings[next_batch]));
+                    Unit::Batch(_) | Unit::Sums(_) => {
+                        let batch = &batches[next_batch];
+                        dispatches.push(batch.dispatch(&batch_bindings[next_batch]));
                         next_batch += 1;
-                        light_of.push(Rendered::Batch(ks.len()));
+                        light_of.push(Rendered::Batch(batch.len()));
                     }
                 }
             }
@@ -1084,8 +1120,9 @@ impl Scheduler {
             }
             r.map(|_| all)
         };
+        let lights_summed: usize = summed.iter().flatten().map(|&k| lights_of_step(k).len()).sum();
         let mut report = FrameReport {
-            lights_dispatched: light_jobs.len(),
+            lights_dispatched: light_jobs.len() + lights_summed,
             light_dispatches,
             buffers_summed: plan
                 .steps
@@ -1094,6 +1131,7 @@ impl Scheduler {
                 .sum(),
             reduce_dispatches: steps.len(),
             nodes_summed: plan.computed.len(),
+            nodes_summed_by_batches: summed.iter().map(Vec::len).sum(),
             general,
             displayed: display.is_some(),
             ..Default::default()
@@ -1141,6 +1179,53 @@ impl Scheduler {
         self.batch_seen = seen;
         Ok(report)
     }
+    /// The plan's steps that summing batches do ([`gpu::LightBatch::summing`]), grouped into
+    /// batches: a node's step whose items are all lights without a buffer of their own (over
+    /// the buffer budget, which the step would otherwise render into scratch buffers and sum),
+    /// batchable, not on their general kernel and of one specialization, at most a batch's
+    /// worth; steps of one specialization share a batch while their lights fit. The same pays
+    /// rule as [`Scheduler::batch_units`], on the summing pipeline.
+    fn summing_batches(&self, ctx: &Context, plan: &Plan, seen: &mut HashMap<gpu::LightSpec, usize>) -> Vec<Vec<usize>> {
+        if self.batch < 2 {
+            return Vec::new();
+        }
+        let mut groups: std::collections::BTreeMap<gpu::LightSpec, Vec<(usize, usize)>> = Default::default();
+        for (k, step) in plan.steps.iter().enumerate() {
+            let (Target::Node(_), Start::Base(first)) = (step.target, step.start) else { continue };
+            let lights: Option<Vec<usize>> =
+                std::iter::once(&first).chain(&step.terms).map(|t| if let Term::Light(i) = *t { Some(i) } else { None }).collect();
+            let Some(lights) = lights else { continue };
+            let spec = self.slots[lights[0]].gpu.spec();
+            let fits = lights.len() <= self.batch
+                && lights.iter().all(|&i| {
+                    let slot = &self.slots[i];
+                    slot.out.is_none() && !slot.general && slot.gpu.spec() == spec && gpu::batchable(&self.cache, &slot.gpu)
+                });
+            if fits {
+                groups.entry(spec).or_default().push((k, lights.len()));
+            }
+        }
+        let mut out = Vec::new();
+        for (spec, steps) in groups {
+            let count = seen.entry(spec).or_default();
+            *count += steps.iter().map(|&(_, n)| n).sum::<usize>();
+            if *count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, true) {
+                continue;
+            }
+            let (mut group, mut lights) = (Vec::new(), 0);
+            for (k, n) in steps {
+                if lights + n > self.batch {
+                    out.push(std::mem::take(&mut group));
+                    lights = 0;
+                }
+                group.push(k);
+                lights += n;
+            }
+            out.push(group);
+        }
+        out
+    }
+
     /// The light jobs `range` of `jobs` as dispatches: lights that can be batched
     /// ([`gpu::batchable`], not on their general kernel) grouped by specialization in batches of
     /// up to `self.batch` where the batch pipeline pays ([`BATCH_AFTER`], counted in `seen`),
@@ -1167,7 +1252,7 @@ impl Scheduler {
             if ks.len() > 1 {
                 *count += ks.len();
             }
-            if ks.len() == 1 || (*count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec)) {
+            if ks.len() == 1 || (*count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, false)) {
                 units.extend(ks.into_iter().map(Unit::One));
                 continue;
             }
@@ -1413,6 +1498,9 @@ fn mix(mut h: u64) -> u64 {
 enum Unit {
     One(usize),
     Batch(Vec<usize>),
+    /// A summing batch: the lights of these plan steps (nodes over lights without buffers of
+    /// their own), each step's sum into its node.
+    Sums(Vec<usize>),
 }
 
 /// What a submitted dispatch did.

@@ -129,6 +129,115 @@ fn each_light_of_a_batch_gets_the_bits_of_its_own_dispatch() {
     assert!(cases > 100, "{cases} batches compared");
 }
 
+/// A summing batch (light.comp MULTI = 2) writes each run's sum, and nothing of a light that
+/// does not end a run: the sum of the run's lights' own dispatches, added in order from the
+/// first (the f32 additions a reduce step makes; the host's IEEE adds give the same bits), for
+/// every type, component set and several ways of cutting a batch into runs.
+#[test]
+fn a_summing_batch_writes_each_runs_sum_in_the_reduce_steps_order() {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let shadow = ls::shadow_mask(cache.width, cache.height);
+    let mut cases = 0;
+    for kind in [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect] {
+        for mask in [Components::DIFFUSE, *masks(kind).last().unwrap()] {
+            let lights: Vec<GpuLight> = (0..BATCH_CAPACITY)
+                .map(|k| {
+                    let mut g = GpuLight::new(&ctx, &variant(kind, mask, k), gcache.camera_position()).unwrap();
+                    g.set_shadow_mask(&ctx, (k % 2 == 0).then_some(shadow.as_slice())).unwrap();
+                    g
+                })
+                .collect();
+            let alone: Vec<Vec<f32>> = lights
+                .iter()
+                .map(|g| {
+                    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+                    LightDispatch::new(&ctx, &gcache, g, &out).unwrap().run(&ctx).unwrap();
+                    out.read::<f32>().unwrap()
+                })
+                .collect();
+            for runs in [vec![BATCH_CAPACITY], vec![3, 1, 4], vec![2, 2, 2, 2], vec![1, 6]] {
+                let n: usize = runs.iter().sum();
+                let batch: Vec<&GpuLight> = lights[..n].iter().collect();
+                // Outputs start as NaN: a run's output holds its sum and nothing else wrote it.
+                let outs: Vec<Buffer> = runs.iter().map(|_| Buffer::from_slice(&ctx, &vec![f32::NAN; alone[0].len()]).unwrap()).collect();
+                let out_refs: Vec<&Buffer> = outs.iter().collect();
+                LightBatch::summing(&ctx, &gcache, &batch, &runs, &out_refs).unwrap().run(&ctx).unwrap();
+                let mut first = 0;
+                for (r, &len) in runs.iter().enumerate() {
+                    let mut want = alone[first].clone();
+                    for other in &alone[first + 1..first + len] {
+                        for (w, v) in want.iter_mut().zip(other) {
+                            *w += *v;
+                        }
+                    }
+                    let got = outs[r].read::<f32>().unwrap();
+                    assert!(common::bits_equal(&got, &want), "{kind:?} {mask:#x}: run {r} of {runs:?} is not the sum of its lights");
+                    first += len;
+                    cases += 1;
+                }
+            }
+        }
+    }
+    assert!(cases > 50, "{cases} runs compared");
+    // Runs must cover the lights, one output each.
+    let l = GpuLight::new(&ctx, &variant(LightType::Omni, Components::DIFFUSE, 0), gcache.camera_position()).unwrap();
+    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+    for (runs, outs) in [(vec![2], vec![&out]), (vec![1, 0], vec![&out, &out]), (vec![1], vec![])] {
+        let r = LightBatch::summing(&ctx, &gcache, &[&l], &runs, &outs);
+        assert!(matches!(r, Err(Error::InvalidBatch(_))), "runs {runs:?} with {} outputs over 1 light", outs.len());
+    }
+}
+
+/// A scheduler whose lights have no buffers of their own (a budget of 0, as a sequence with a
+/// cache per frame uses) sums the nodes over them in the batches that render them, and its
+/// frames keep the batch render's bits: the whole rig, after an edit, after a mute.
+#[test]
+fn lights_without_buffers_are_summed_by_their_batches_and_change_no_bit() {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    // More than BATCH_AFTER omni lights (their summing pipeline pays at once) and a spot near
+    // the end: nodes of omni lights only, several to a batch, and one that mixes the two
+    // (summed by a reduce step).
+    let lights: Vec<Light> = (0..scheduler::BATCH_AFTER + 6)
+        .map(|i| {
+            let kind = if i == scheduler::BATCH_AFTER + 2 { LightType::Spot } else { LightType::Omni };
+            let l = variant(kind, Components::DIFFUSE | Components::SPECULAR, i % BATCH_CAPACITY);
+            Light { name: format!("l{i}"), intensity: l.intensity * 0.05, ..l }
+        })
+        .collect();
+    let rig = Rig { light_groups: Vec::new(), lights };
+    let mut s = Scheduler::with_budget(&ctx, &cache, &rig, 0).unwrap();
+    assert_eq!(s.persistent_lights(), 0);
+    assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &rig).unwrap()), "the first frame");
+    let mut summed_by_batches = 0;
+    let mut rig = rig;
+    for k in 0..3 {
+        match k {
+            0 => s.invalidate(),
+            1 => {
+                let mut l = rig.lights[9].clone();
+                l.position[0] += 0.3;
+                s.set_light(&ctx, 9, l.clone()).unwrap();
+                rig.lights[9] = l;
+            }
+            _ => {
+                let mut l = rig.lights[13].clone();
+                l.mute = true;
+                s.set_light(&ctx, 13, l.clone()).unwrap();
+                rig.lights[13] = l;
+            }
+        }
+        let r = s.settle(&ctx).unwrap();
+        // A node is summed by a batch or by a reduce step (the frame's step is the other one).
+        assert_eq!(r.nodes_summed_by_batches + r.reduce_dispatches, r.nodes_summed + 1, "frame {k}");
+        summed_by_batches += r.nodes_summed_by_batches;
+        assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &rig).unwrap()), "frame {k}");
+    }
+    assert!(summed_by_batches > 0, "no node was summed by a batch");
+}
+
 #[test]
 fn a_batch_refuses_what_it_cannot_render() {
     let ctx = common::context();
@@ -237,7 +346,7 @@ fn lights_are_batched_once_the_batch_pipeline_pays() {
     let big = rig(scheduler::BATCH_AFTER);
     let s = Scheduler::new(&ctx, &cache, &big).unwrap();
     drop(s);
-    assert!(gpu::is_batch_warm(&ctx, gpu::LightSpec::of(&big.lights[0])), "a rig of BATCH_AFTER lights of a kind loads batched");
+    assert!(gpu::is_batch_warm(&ctx, gpu::LightSpec::of(&big.lights[0]), false), "a rig of BATCH_AFTER lights of a kind loads batched");
     let ctx = common::context();
     let small = rig(20);
     let mut s = Scheduler::new(&ctx, &cache, &small).unwrap();

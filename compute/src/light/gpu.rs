@@ -26,7 +26,10 @@ use std::sync::Arc;
 
 use super::cache::CacheData;
 use super::model::{Components, Image, Light, LightShader, LightType};
-use super::params::{allowed_components, link_ids, validate, BlockerParams, LightParams, LightPush, FLAG_FRAGMENTS, FLAG_SHADOW_MASK};
+use super::params::{
+    allowed_components, link_ids, validate, BlockerParams, LightParams, LightPush, FLAG_FRAGMENTS, FLAG_RUN_END, FLAG_RUN_START,
+    FLAG_SHADOW_MASK,
+};
 use super::sh::{self, Sh9};
 use crate::buffer::Buffer;
 use crate::context::Context;
@@ -818,13 +821,52 @@ impl<'a> LightBatch<'a> {
     /// must hold 3 planes of pixels and each shadow mask, where the light has one and the shadow
     /// component, one value per slot ([`Error::ImageSize`]), as [`LightDispatch::new`] checks.
     pub fn new(ctx: &Context, cache: &'a GpuCache, lights: &[&'a GpuLight], outs: &[&'a Buffer]) -> Result<LightBatch<'a>> {
+        if outs.len() != lights.len() {
+            return Err(Error::InvalidBatch(format!("{} lights and {} outputs (as many outputs as lights)", lights.len(), outs.len())));
+        }
+        Self::build(ctx, cache, lights, outs, None)
+    }
+
+    /// A summing batch (light.comp MULTI = 2): `lights` in consecutive runs of the given
+    /// lengths (together all of them), run r's sum (its first light plus the others in order,
+    /// the bits a reduce step adding their buffers gives) into `outs[r]`; no light's own
+    /// contribution is written anywhere.
+    pub fn summing(
+        ctx: &Context,
+        cache: &'a GpuCache,
+        lights: &[&'a GpuLight],
+        runs: &[usize],
+        outs: &[&'a Buffer],
+    ) -> Result<LightBatch<'a>> {
+        if runs.len() != outs.len() || runs.contains(&0) || runs.iter().sum::<usize>() != lights.len() {
+            return Err(Error::InvalidBatch(format!(
+                "runs {runs:?} with {} outputs over {} lights (a non-empty run per output, covering the lights)",
+                outs.len(),
+                lights.len()
+            )));
+        }
+        // Each light binds its run's output; only the run's last writes it.
+        let mut per_light = Vec::with_capacity(lights.len());
+        let mut bits = Vec::with_capacity(lights.len());
+        for (&len, &out) in runs.iter().zip(outs) {
+            for k in 0..len {
+                per_light.push(out);
+                bits.push(if k == 0 { FLAG_RUN_START } else { 0 } | if k + 1 == len { FLAG_RUN_END } else { 0 });
+            }
+        }
+        Self::build(ctx, cache, lights, &per_light, Some(&bits))
+    }
+
+    fn build(
+        ctx: &Context,
+        cache: &'a GpuCache,
+        lights: &[&'a GpuLight],
+        outs: &[&'a Buffer],
+        runs: Option<&[u32]>,
+    ) -> Result<LightBatch<'a>> {
         let invalid = |reason: String| Err(Error::InvalidBatch(reason));
-        if lights.is_empty() || lights.len() > BATCH_CAPACITY || outs.len() != lights.len() {
-            return invalid(format!(
-                "{} lights and {} outputs (1 to {BATCH_CAPACITY} of each, as many outputs as lights)",
-                lights.len(),
-                outs.len()
-            ));
+        if lights.is_empty() || lights.len() > BATCH_CAPACITY {
+            return invalid(format!("{} lights (1 to {BATCH_CAPACITY})", lights.len()));
         }
         let spec = lights[0].spec;
         if let Some(k) = lights.iter().position(|l| l.spec != spec) {
@@ -843,7 +885,9 @@ impl<'a> LightBatch<'a> {
             params.push(p);
             blockers.extend_from_slice(&light.host.blockers);
             links.extend_from_slice(&light.host.links);
-            frames.push(LightPush { light: k as u32, ..light.push(cache) });
+            let own = light.push(cache);
+            let flags = own.flags | runs.map_or(0, |bits| bits[k]);
+            frames.push(LightPush { light: k as u32, flags, ..own });
         }
         // The uniform buffer is bound whole: the kernel's array of BATCH_CAPACITY, unused
         // entries zero.
@@ -853,7 +897,7 @@ impl<'a> LightBatch<'a> {
             cache,
             lights: lights.to_vec(),
             outs: outs.to_vec(),
-            pipeline: light_pipeline(ctx, LightSpec { multi: 1, ..spec })?,
+            pipeline: light_pipeline(ctx, LightSpec { multi: if runs.is_some() { 2 } else { 1 }, ..spec })?,
             frames: Buffer::from_slice(ctx, &frames)?,
             params: Buffer::from_slice(ctx, &params)?,
             blockers: Buffer::from_slice(ctx, &blockers)?,
@@ -928,9 +972,10 @@ pub fn kernel_of(light: &Light) -> &Kernel {
     }
 }
 
-/// Whether the batch pipeline of `spec` ([`LightBatch`]) is compiled.
-pub fn is_batch_warm(ctx: &Context, spec: LightSpec) -> bool {
-    ctx.has_pipeline(light_kernel(), &LightSpec { multi: 1, ..spec })
+/// Whether the batch pipeline of `spec` ([`LightBatch`]) is compiled: with `summing`, the one
+/// of [`LightBatch::summing`].
+pub fn is_batch_warm(ctx: &Context, spec: LightSpec, summing: bool) -> bool {
+    ctx.has_pipeline(light_kernel(), &LightSpec { multi: if summing { 2 } else { 1 }, ..spec })
 }
 
 /// Compiles the batch pipeline ([`LightBatch`]) of every specialization of `lights` that can be

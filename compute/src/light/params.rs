@@ -450,6 +450,11 @@ pub const FLAG_SHADOW_MASK: u32 = 1;
 /// kernel shades each pixel's front slot only and never reads the (dummy) buffer.
 pub const FLAG_FRAGMENTS: u32 = 8;
 
+/// [`LightPush::flags`] of a summing batch's lights ([`super::gpu::LightBatch::summing`]): the
+/// first and the last light of a run (light.comp RELIT_FLAG_RUN_START / RUN_END).
+pub const FLAG_RUN_START: u32 = 2;
+pub const FLAG_RUN_END: u32 = 4;
+
 #[cfg(test)]
 mod tests {
     use super::*;

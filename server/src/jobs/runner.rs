@@ -165,6 +165,7 @@ fn run_job(inner: &Inner, ctx: &Context, id: u64, cancel: &AtomicBool) -> Result
         shadow_root: Some(root.clone()),
         frames: todo.clone(),
         background: true,
+        light_aovs: false,
     });
     let no_own = Default::default();
     let mut seconds = record.seconds;

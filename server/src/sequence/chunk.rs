@@ -55,6 +55,8 @@ pub struct ChunkSpec {
     /// Rendering in the background of interactive sessions (a service's job): each frame's
     /// dispatches go to the device a few at a time, so an edit waits for a slice, not a frame.
     pub background: bool,
+    /// The frames' light AOVs will be read (each light's own contribution).
+    pub light_aovs: bool,
 }
 
 /// Dispatches per submission for background frames: a few light kernels, a few milliseconds
@@ -144,7 +146,16 @@ impl Chunk {
             (loaded, _) => {
                 let (cache, alpha, scheduler) = match loaded {
                     Some(l) => {
-                        let scheduler = Scheduler::new(ctx, &l.data, &rig)?;
+                        // With a cache per frame every light renders again every frame, so a
+                        // buffer of its own would never be read again (unless for its AOV):
+                        // without them, the nodes over the lights are summed by the batches
+                        // that render them (scheduler::Scheduler::summing_batches), which
+                        // saves each light's store and the sums' loads.
+                        let scheduler = if self.spec.cache.is_padded() && !self.spec.light_aovs {
+                            Scheduler::with_budget(ctx, &l.data, &rig, 0)?
+                        } else {
+                            Scheduler::new(ctx, &l.data, &rig)?
+                        };
                         (l.engine, l.data.coverage(), scheduler)
                     }
                     None => {

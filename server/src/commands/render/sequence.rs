@@ -104,6 +104,7 @@ pub fn run(args: &Args, frames: Vec<i64>) -> CliResult {
         shadow_root: None,
         frames: todo.iter().map(|&(_, f)| f).collect(),
         background: false,
+        light_aovs: args.light_aovs,
     });
     for &(k, f) in &todo {
         let t_frame = Instant::now();
