@@ -112,6 +112,14 @@ impl PixelFormat {
     pub const SRGB8: PixelFormat = PixelFormat::Rgba8 { srgb: true, straight: false };
     /// sRGB RGBA8 with straight alpha: what PNG files hold.
     pub const PNG8: PixelFormat = PixelFormat::Rgba8 { srgb: true, straight: true };
+    /// Every format.
+    pub const ALL: [PixelFormat; 5] = [
+        PixelFormat::SRGB8,
+        PixelFormat::PNG8,
+        PixelFormat::Rgba8 { srgb: false, straight: false },
+        PixelFormat::Rgba8 { srgb: false, straight: true },
+        PixelFormat::Rgba16f,
+    ];
 
     pub fn bytes_per_pixel(self) -> usize {
         match self {
@@ -241,13 +249,7 @@ mod tests {
     fn reduce_display_is_one_constant_per_format() {
         assert_eq!(ReduceSpec::display_of(None), 0);
         assert_eq!(ReduceSpec::display_of(Some(FLAG_SRGB)), 0);
-        let formats = [
-            PixelFormat::SRGB8,
-            PixelFormat::PNG8,
-            PixelFormat::Rgba8 { srgb: false, straight: false },
-            PixelFormat::Rgba8 { srgb: false, straight: true },
-            PixelFormat::Rgba16f,
-        ];
+        let formats = PixelFormat::ALL;
         let mut seen: Vec<u32> = formats.iter().map(|&f| ReduceSpec::display_of(Some(display_flags(0.0, f).0))).collect();
         assert!(seen.iter().all(|&d| d != 0));
         seen.sort();

@@ -78,6 +78,18 @@ fn masks(kind: LightType) -> Vec<u32> {
     m
 }
 
+/// Each light's output from its own dispatch.
+fn each_alone(ctx: &relit_compute::Context, cache: &GpuCache, lights: &[GpuLight]) -> Vec<Vec<f32>> {
+    lights
+        .iter()
+        .map(|g| {
+            let out = gpu::output_buffer(ctx, cache).unwrap();
+            LightDispatch::new(ctx, cache, g, &out).unwrap().run(ctx).unwrap();
+            out.read::<f32>().unwrap()
+        })
+        .collect()
+}
+
 #[test]
 fn each_light_of_a_batch_gets_the_bits_of_its_own_dispatch() {
     let ctx = common::context();
@@ -97,14 +109,7 @@ fn each_light_of_a_batch_gets_the_bits_of_its_own_dispatch() {
                     g
                 })
                 .collect();
-            let alone: Vec<Vec<f32>> = lights
-                .iter()
-                .map(|g| {
-                    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
-                    LightDispatch::new(&ctx, &gcache, g, &out).unwrap().run(&ctx).unwrap();
-                    out.read::<f32>().unwrap()
-                })
-                .collect();
+            let alone = each_alone(&ctx, &gcache, &lights);
             let peak = alone.iter().flatten().fold(0.0f32, |m, v| m.max(v.abs()));
             assert!(peak > 0.0, "{kind:?} {mask:#x}: the lights light something");
             // Every batch size, and the first light of a batch in different places.
@@ -149,14 +154,7 @@ fn a_summing_batch_writes_each_runs_sum_in_the_reduce_steps_order() {
                     g
                 })
                 .collect();
-            let alone: Vec<Vec<f32>> = lights
-                .iter()
-                .map(|g| {
-                    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
-                    LightDispatch::new(&ctx, &gcache, g, &out).unwrap().run(&ctx).unwrap();
-                    out.read::<f32>().unwrap()
-                })
-                .collect();
+            let alone = each_alone(&ctx, &gcache, &lights);
             for runs in [vec![BATCH_CAPACITY], vec![3, 1, 4], vec![2, 2, 2, 2], vec![1, 6]] {
                 let n: usize = runs.iter().sum();
                 let batch: Vec<&GpuLight> = lights[..n].iter().collect();

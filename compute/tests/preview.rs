@@ -265,14 +265,7 @@ fn kept_weights_and_materials_are_the_caches_own() {
 fn preview_pixels_are_the_display_of_its_frame_in_every_format() {
     let ctx = common::context();
     let cache = cache();
-    let formats = [
-        PixelFormat::SRGB8,
-        PixelFormat::PNG8,
-        PixelFormat::Rgba8 { srgb: false, straight: false },
-        PixelFormat::Rgba8 { srgb: false, straight: true },
-        PixelFormat::Rgba16f,
-    ];
-    for format in formats {
+    for format in PixelFormat::ALL {
         let mut s = Scheduler::new(&ctx, &cache, &rig(soft_light())).unwrap();
         s.set_frame_budget(&ctx, Some(0.001)).unwrap();
         s.force_preview_factor(Some(4)).unwrap();
