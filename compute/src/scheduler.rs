@@ -956,7 +956,10 @@ impl Scheduler {
         // Nodes over lights without buffers of their own, summed by the batch that renders them.
         let mut seen = self.batch_seen.clone();
         let summed = self.summing_batches(ctx, &plan, &mut seen);
-        let by_batch: Vec<bool> = (0..plan.steps.len()).map(|k| summed.iter().any(|g| g.contains(&k))).collect();
+        let mut by_batch = vec![false; plan.steps.len()];
+        for &(k, _) in summed.iter().flatten() {
+            by_batch[k] = true;
+        }
         let folded = |t: &Term| matches!(t, Term::Light(i) if self.slots[*i].out.is_none());
         let need = plan
             .steps
@@ -1022,15 +1025,9 @@ impl Scheduler {
             std::iter::once(0..first_jobs).chain(step_jobs.iter().map(|&(first, end)| first..end)).collect();
         let mut units: Vec<Vec<Unit>> = ranges.into_iter().map(|r| self.batch_units(ctx, &light_jobs, r, &mut seen)).collect();
         // The summing batches go first: their nodes' steps read no other sum.
-        units[0].splice(0..0, summed.iter().map(|g| Unit::Sums(g.clone())));
-        let lights_of_step = |k: usize| -> Vec<usize> {
-            plan.steps[k]
-                .base()
-                .into_iter()
-                .chain(&plan.steps[k].terms)
-                .map(|t| if let Term::Light(i) = *t { i } else { unreachable!() })
-                .collect()
-        };
+        let lights_summed: usize = summed.iter().flatten().map(|(_, run)| run.len()).sum();
+        let nodes_summed_by_batches: usize = summed.iter().map(Vec::len).sum();
+        units[0].splice(0..0, summed.into_iter().map(Unit::Sums));
         let batches: Vec<gpu::LightBatch> = units
             .iter()
             .flatten()
@@ -1041,12 +1038,11 @@ impl Scheduler {
                     Some(gpu::LightBatch::new(ctx, &self.cache, &lights, &outs))
                 }
                 Unit::Sums(group) => {
-                    let runs: Vec<Vec<usize>> = group.iter().map(|&k| lights_of_step(k)).collect();
-                    let lights: Vec<&GpuLight> = runs.iter().flatten().map(|&i| &slots[i].gpu).collect();
-                    let lens: Vec<usize> = runs.iter().map(Vec::len).collect();
+                    let lights: Vec<&GpuLight> = group.iter().flat_map(|(_, run)| run).map(|&i| &slots[i].gpu).collect();
+                    let lens: Vec<usize> = group.iter().map(|(_, run)| run.len()).collect();
                     let outs: Vec<&Buffer> = group
                         .iter()
-                        .map(|&k| match plan.steps[k].target {
+                        .map(|&(k, _)| match plan.steps[k].target {
                             Target::Node(j) => nodes[j].buf.as_ref().expect("summed nodes have buffers"),
                             _ => unreachable!("only nodes are summed by batches"),
                         })
@@ -1120,7 +1116,6 @@ impl Scheduler {
             }
             r.map(|_| all)
         };
-        let lights_summed: usize = summed.iter().flatten().map(|&k| lights_of_step(k).len()).sum();
         let mut report = FrameReport {
             lights_dispatched: light_jobs.len() + lights_summed,
             light_dispatches,
@@ -1131,7 +1126,7 @@ impl Scheduler {
                 .sum(),
             reduce_dispatches: steps.len(),
             nodes_summed: plan.computed.len(),
-            nodes_summed_by_batches: summed.iter().map(Vec::len).sum(),
+            nodes_summed_by_batches,
             general,
             displayed: display.is_some(),
             ..Default::default()
@@ -1179,17 +1174,19 @@ impl Scheduler {
         self.batch_seen = seen;
         Ok(report)
     }
+
     /// The plan's steps that summing batches do ([`gpu::LightBatch::summing`]), grouped into
     /// batches: a node's step whose items are all lights without a buffer of their own (over
     /// the buffer budget, which the step would otherwise render into scratch buffers and sum),
     /// batchable, not on their general kernel and of one specialization, at most a batch's
     /// worth; steps of one specialization share a batch while their lights fit. The same pays
-    /// rule as [`Scheduler::batch_units`], on the summing pipeline.
-    fn summing_batches(&self, ctx: &Context, plan: &Plan, seen: &mut HashMap<gpu::LightSpec, usize>) -> Vec<Vec<usize>> {
+    /// rule as [`Scheduler::batch_units`], on the summing pipeline. Each batch lists its steps
+    /// with their lights (the step's start, then its terms).
+    fn summing_batches(&self, ctx: &Context, plan: &Plan, seen: &mut HashMap<gpu::LightSpec, usize>) -> Vec<Vec<(usize, Vec<usize>)>> {
         if self.batch < 2 {
             return Vec::new();
         }
-        let mut groups: std::collections::BTreeMap<gpu::LightSpec, Vec<(usize, usize)>> = Default::default();
+        let mut groups: std::collections::BTreeMap<gpu::LightSpec, Vec<(usize, Vec<usize>)>> = Default::default();
         for (k, step) in plan.steps.iter().enumerate() {
             let (Target::Node(_), Start::Base(first)) = (step.target, step.start) else { continue };
             let lights: Option<Vec<usize>> =
@@ -1202,24 +1199,24 @@ impl Scheduler {
                     slot.out.is_none() && !slot.general && slot.gpu.spec() == spec && gpu::batchable(&self.cache, &slot.gpu)
                 });
             if fits {
-                groups.entry(spec).or_default().push((k, lights.len()));
+                groups.entry(spec).or_default().push((k, lights));
             }
         }
         let mut out = Vec::new();
         for (spec, steps) in groups {
             let count = seen.entry(spec).or_default();
-            *count += steps.iter().map(|&(_, n)| n).sum::<usize>();
+            *count += steps.iter().map(|(_, run)| run.len()).sum::<usize>();
             if *count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, true) {
                 continue;
             }
             let (mut group, mut lights) = (Vec::new(), 0);
-            for (k, n) in steps {
-                if lights + n > self.batch {
+            for (k, run) in steps {
+                if lights + run.len() > self.batch {
                     out.push(std::mem::take(&mut group));
                     lights = 0;
                 }
-                group.push(k);
-                lights += n;
+                lights += run.len();
+                group.push((k, run));
             }
             out.push(group);
         }
@@ -1498,9 +1495,9 @@ fn mix(mut h: u64) -> u64 {
 enum Unit {
     One(usize),
     Batch(Vec<usize>),
-    /// A summing batch: the lights of these plan steps (nodes over lights without buffers of
-    /// their own), each step's sum into its node.
-    Sums(Vec<usize>),
+    /// A summing batch: these plan steps (nodes over lights without buffers of their own) with
+    /// their lights, each step's sum into its node.
+    Sums(Vec<(usize, Vec<usize>)>),
 }
 
 /// What a submitted dispatch did.
