@@ -72,8 +72,26 @@ layout(constant_id = 4) const uint GENERAL = 0u;
 // does from their buffers, so a node summed here has the bits of one summed from its lights'
 // own buffers. No other light writes anything: for lights without a buffer of their own (over
 // the scheduler's buffer budget) it saves each light's store and the reduce step's loads.
+// MULTI = 3, a tree batch: up to TREE_CAPACITY lights (pc.light of them), read one at a time
+// from the Batch uniform buffer in a loop (not unrolled), sum into ONE output (binding 13) the
+// way a subtree of the scheduler's partial-sum tree sums them: a stack machine whose program is
+// the subtree's post-order. Each light's value is pushed; then its entry's adds (flags bits
+// 8-15) pop the top two values and push their sum (the lower first: f32 additions in the order
+// reduce.comp adds a node's items), so the stack ends with one value, the subtree's root, which
+// is what a reduce step over buffers of its children would hold, bit for bit. With
+// RELIT_FLAG_TREE_START in the dispatch's flags the stack starts with binding 14 (the cache's
+// emission: the frame's or the cold sum's start). Neither a light nor an inner node is stored:
+// for a frame where every light renders again and nothing is kept (a sequence with a cache per
+// frame) the whole frame is one dispatch that reads the cache once. Lavapipe runs both sides of
+// every branch, so the unrolled batches pay for all 8 lights whatever their count, while this
+// loop runs its count exactly (lavapipe at 720x301: ~17 ms + ~1.65 ms a light, against ~24 ms
+// for an unrolled batch of any size; the uniform buffer's entries are loaded lane by lane with a
+// dynamic index). The stack is TREE_STACK registers shifted on every push and pop (an indexed
+// array would be loaded lane by lane too); the host checks a program's depth.
 layout(constant_id = 5) const uint MULTI = 0u;
 const uint MULTI_CAPACITY = 8u;
+const uint TREE_CAPACITY = 128u;
+const uint TREE_STACK = 8u;
 
 const uint T_SPOT = 0u;
 const uint T_OMNI = 1u;
@@ -176,16 +194,22 @@ struct LightPush {
     uint slots;
 };
 // MULTI: light k's push constants (its `light` is its index in bindings 7-9's buffers).
-layout(std140, set = 0, binding = 32) uniform Batch { LightPush batch[MULTI_CAPACITY]; };
+// TREE_CAPACITY entries of 128 bytes: 16 KiB, the uniform buffer range every Vulkan device
+// offers; the unrolled batches use the first MULTI_CAPACITY.
+layout(std140, set = 0, binding = 32) uniform Batch { LightPush batch[TREE_CAPACITY]; };
 
 // The light being shaded: pc's fields, or batch[k] for the k-th light of a MULTI dispatch.
 LightPush cur;
 // MULTI: which light of the batch `cur` is.
 uint g_k = 0u;
 
-// The flags' low bits are light_main.glsl's RELIT_FLAG_*, and MULTI = 2's run bits:
+// The flags' low bits are light_main.glsl's RELIT_FLAG_*, MULTI = 2's run bits and MULTI = 3's
+// start bit (the dispatch's flags):
 const uint RELIT_FLAG_RUN_START = 2u;
 const uint RELIT_FLAG_RUN_END = 4u;
+const uint RELIT_FLAG_TREE_START = 16u;
+// MULTI = 3: bits 8-15 of a light's entry's flags are the additions after its push.
+const uint TREE_ADDS_SHIFT = 8u;
 // REDUCED: bits 8-15 of the flags are the reduction factor f (>= 2).
 const uint REDUCED_SHIFT = 8u;
 // GENERAL: bits 16-26 of the flags are the light's components (the Components bits).
@@ -700,7 +724,67 @@ void main_multi() {
     }
 }
 
+// MULTI = 3: the tree batch's stack machine (see MULTI), front slots only.
+void main_tree() {
+    uvec2 g = gl_GlobalInvocationID.xy;
+    if (g.x >= pc.width || g.y >= pc.height) {
+        return;
+    }
+    uint n = pc.pixels;
+    uint stride = pc.slots;
+    uint i = g.y * pc.width + g.x;
+    float a = cache_misc[2u * stride + i];
+    Surface s = relit_surface(i, stride, batch[0].camera, false);
+    // The stack: `top` over s0 (next), s1, ..., s6 (deepest). Values under the bottom are never
+    // read (the host checks every program).
+    precise vec3 top = vec3(0.0);
+    precise vec3 s0 = vec3(0.0);
+    precise vec3 s1 = vec3(0.0);
+    precise vec3 s2 = vec3(0.0);
+    precise vec3 s3 = vec3(0.0);
+    precise vec3 s4 = vec3(0.0);
+    precise vec3 s5 = vec3(0.0);
+    precise vec3 s6 = vec3(0.0);
+    if ((pc.flags & RELIT_FLAG_TREE_START) != 0u) {
+        top = vec3(cold[i], cold[n + i], cold[2u * n + i]);
+    }
+    uint count = min(pc.light, TREE_CAPACITY);
+    for (uint k = 0u; k < count; ++k) {
+        cur = batch[k];
+        // As relit_shade_pixel does for one light (precise: no FMA, the same bits).
+        precise vec3 rgb = vec3(0.0);
+        if (a != 0.0) {
+            rgb = a * light(s, frame_of_cur());
+        }
+        s6 = s5;
+        s5 = s4;
+        s4 = s3;
+        s3 = s2;
+        s2 = s1;
+        s1 = s0;
+        s0 = top;
+        top = rgb;
+        uint adds = (cur.flags >> TREE_ADDS_SHIFT) & 0xffu;
+        for (uint j = 0u; j < adds; ++j) {
+            top = s0 + top;
+            s0 = s1;
+            s1 = s2;
+            s2 = s3;
+            s3 = s4;
+            s4 = s5;
+            s5 = s6;
+        }
+    }
+    result[i] = top.r;
+    result[n + i] = top.g;
+    result[2u * n + i] = top.b;
+}
+
 void main() {
+    if (MULTI == 3u) {
+        main_tree();
+        return;
+    }
     if (MULTI != 0u) {
         main_multi();
         return;

@@ -1206,7 +1206,7 @@ impl Scheduler {
         for (spec, steps) in groups {
             let count = seen.entry(spec).or_default();
             *count += steps.iter().map(|(_, run)| run.len()).sum::<usize>();
-            if *count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, true) {
+            if *count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, gpu::BatchKind::Runs) {
                 continue;
             }
             let (mut group, mut lights) = (Vec::new(), 0);
@@ -1249,7 +1249,7 @@ impl Scheduler {
             if ks.len() > 1 {
                 *count += ks.len();
             }
-            if ks.len() == 1 || (*count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, false)) {
+            if ks.len() == 1 || (*count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, gpu::BatchKind::Outputs)) {
                 units.extend(ks.into_iter().map(Unit::One));
                 continue;
             }

@@ -188,6 +188,126 @@ fn a_summing_batch_writes_each_runs_sum_in_the_reduce_steps_order() {
     }
 }
 
+/// A random tree batch program over `n` lights (light.comp MULTI = 3): after each push, a
+/// random number of additions that keeps the stack within TREE_STACK values, the last light
+/// adding down to one value. `start`: the stack begins with one value.
+fn random_program(rng: &mut common::Rng, n: usize, start: bool) -> Vec<u32> {
+    let mut depth = usize::from(start);
+    (0..n)
+        .map(|k| {
+            depth += 1;
+            let adds = if k + 1 == n {
+                depth - 1
+            } else {
+                // Most of the time nothing or one addition (deep stacks), sometimes all of them.
+                let most = depth - 1;
+                let pick = (rng.next_u64() % 4) as usize;
+                let adds = match pick {
+                    0 | 1 => 0,
+                    2 => most.min(1),
+                    _ => most,
+                };
+                if depth - adds >= gpu::TREE_STACK {
+                    depth - gpu::TREE_STACK + 1
+                } else {
+                    adds
+                }
+            };
+            depth -= adds;
+            adds as u32
+        })
+        .collect()
+}
+
+/// The host's run of a tree program over the lights' own outputs: the same stack machine with
+/// IEEE f32 additions (what a reduce step over the children's buffers gives, bit for bit).
+fn run_program(values: &[&[f32]], adds: &[u32], start: Option<&[f32]>) -> (Vec<f32>, usize) {
+    let mut stack: Vec<Vec<f32>> = start.map(|s| vec![s.to_vec()]).unwrap_or_default();
+    let mut deepest = stack.len();
+    for (v, &a) in values.iter().zip(adds) {
+        stack.push(v.to_vec());
+        deepest = deepest.max(stack.len());
+        for _ in 0..a {
+            let top = stack.pop().unwrap();
+            let below = stack.last_mut().unwrap();
+            for (b, t) in below.iter_mut().zip(&top) {
+                *b += *t;
+            }
+        }
+    }
+    assert_eq!(stack.len(), 1, "a valid program leaves one value");
+    (stack.pop().unwrap(), deepest)
+}
+
+/// A tree batch (light.comp MULTI = 3) writes the sum of a subtree, each node's items added in
+/// order, for every type, a plain and a full component set, flat and nested programs up to
+/// the stack's depth and past a batch's worth of lights, with and without a start; and refuses
+/// a program that is not one.
+#[test]
+fn a_tree_batch_sums_its_subtree_in_the_reduce_steps_order() {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let ke = gcache.ke().read::<f32>().unwrap();
+    let mut rng = common::Rng::new(15);
+    let (mut cases, mut deepest) = (0, 0);
+    for kind in [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect] {
+        for mask in [Components::DIFFUSE, *masks(kind).last().unwrap()] {
+            let lights: Vec<GpuLight> = (0..40)
+                .map(|k| {
+                    let l = variant(kind, mask, k % BATCH_CAPACITY);
+                    let l = Light { intensity: l.intensity * (1.0 + 0.01 * k as f32), ..l };
+                    GpuLight::new(&ctx, &l, gcache.camera_position()).unwrap()
+                })
+                .collect();
+            let alone = each_alone(&ctx, &gcache, &lights);
+            let flat: Vec<u32> = (0..BATCH_CAPACITY).map(|k| u32::from(k > 0)).collect();
+            let programs = [
+                (flat, false),
+                (vec![1; BATCH_CAPACITY], true),
+                (random_program(&mut rng, 12, false), false),
+                (random_program(&mut rng, 40, true), true),
+                (random_program(&mut rng, 1, false), false),
+            ];
+            for (adds, with_start) in programs {
+                let n = adds.len();
+                let batch: Vec<&GpuLight> = lights[..n].iter().collect();
+                let values: Vec<&[f32]> = alone[..n].iter().map(Vec::as_slice).collect();
+                let (want, depth) = run_program(&values, &adds, with_start.then_some(ke.as_slice()));
+                deepest = deepest.max(depth);
+                let out = Buffer::from_slice(&ctx, &vec![f32::NAN; alone[0].len()]).unwrap();
+                LightBatch::tree(&ctx, &gcache, &batch, &adds, with_start.then(|| gcache.ke()), &out).unwrap().run(&ctx).unwrap();
+                let got = out.read::<f32>().unwrap();
+                assert!(common::bits_equal(&got, &want), "{kind:?} {mask:#x}: program {adds:?} (start: {with_start})");
+                cases += 1;
+            }
+        }
+    }
+    assert!(cases >= 40 && deepest >= gpu::TREE_STACK - 1, "{cases} programs, the deepest {deepest} values");
+
+    let l = GpuLight::new(&ctx, &variant(LightType::Omni, Components::DIFFUSE, 0), gcache.camera_position()).unwrap();
+    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+    let short = Buffer::zeroed::<f32>(&ctx, 3).unwrap();
+    let many = vec![&l; gpu::TREE_CAPACITY + 1];
+    // (what, lights, additions, start, what the error says)
+    type Case<'a> = (&'a str, Vec<&'a GpuLight>, Vec<u32>, Option<&'a Buffer>, &'a str);
+    let cases: [Case; 6] = [
+        ("too many lights", many.clone(), (0..many.len()).map(|k| u32::from(k > 0)).collect(), None, "129 lights"),
+        ("a full stack", vec![&l; gpu::TREE_STACK + 1], vec![0; gpu::TREE_STACK + 1], None, "full stack"),
+        ("an addition without two values", vec![&l], vec![1], None, "adds 1 times with 1 values"),
+        ("two values left", vec![&l, &l], vec![0, 0], None, "leaves 2 values"),
+        ("counts for another program", vec![&l, &l], vec![0], None, "2 lights and 1 addition counts"),
+        ("a short start", vec![&l], vec![1], Some(&short), "tree batch start"),
+    ];
+    for (what, lights, adds, start, says) in cases {
+        match LightBatch::tree(&ctx, &gcache, &lights, &adds, start, &out) {
+            Err(e @ (Error::InvalidBatch(_) | Error::ImageSize { .. })) => assert!(e.to_string().contains(says), "{what}: {e}"),
+            Err(e) => panic!("{what}: unexpected error {e}"),
+            Ok(_) => panic!("{what}: accepted"),
+        }
+    }
+}
+
 /// A scheduler whose lights have no buffers of their own (a budget of 0, as a sequence with a
 /// cache per frame uses) sums the nodes over them in the batches that render them, and its
 /// frames keep the batch render's bits: the whole rig, after an edit, after a mute.
@@ -344,7 +464,10 @@ fn lights_are_batched_once_the_batch_pipeline_pays() {
     let big = rig(scheduler::BATCH_AFTER);
     let s = Scheduler::new(&ctx, &cache, &big).unwrap();
     drop(s);
-    assert!(gpu::is_batch_warm(&ctx, gpu::LightSpec::of(&big.lights[0]), false), "a rig of BATCH_AFTER lights of a kind loads batched");
+    assert!(
+        gpu::is_batch_warm(&ctx, gpu::LightSpec::of(&big.lights[0]), gpu::BatchKind::Outputs),
+        "a rig of BATCH_AFTER lights of a kind loads batched"
+    );
     let ctx = common::context();
     let small = rig(20);
     let mut s = Scheduler::new(&ctx, &cache, &small).unwrap();

@@ -28,7 +28,7 @@ use super::cache::CacheData;
 use super::model::{Components, Image, Light, LightShader, LightType};
 use super::params::{
     allowed_components, link_ids, validate, BlockerParams, LightParams, LightPush, FLAG_FRAGMENTS, FLAG_RUN_END, FLAG_RUN_START,
-    FLAG_SHADOW_MASK,
+    FLAG_SHADOW_MASK, FLAG_TREE_START, TREE_ADDS_SHIFT,
 };
 use super::sh::{self, Sh9};
 use crate::buffer::Buffer;
@@ -48,6 +48,11 @@ pub const BINDINGS: usize = STORAGE_BINDINGS + 1;
 /// Most lights a [`LightBatch`] renders in one dispatch (light.comp MULTI_CAPACITY: bound by the
 /// 32 storage buffers, an output and a shadow mask each).
 pub const BATCH_CAPACITY: usize = 8;
+/// Most lights a tree batch ([`LightBatch::tree`]) sums in one dispatch (light.comp
+/// TREE_CAPACITY: the Batch uniform buffer's entries, 16 KiB, the range every device offers).
+pub const TREE_CAPACITY: usize = 128;
+/// Most values a tree batch's stack holds (light.comp TREE_STACK).
+pub const TREE_STACK: usize = 8;
 
 /// `light.comp`: bindings as [`GpuLight::bindings`] lists them, push constants
 /// [`LightPush`], specialization [`LightSpec`].
@@ -76,8 +81,8 @@ crate::spec_constants! {
         /// the light's own set comes in the push constants (light.comp, GENERAL).
         pub general: u32,
         #[id = 5]
-        /// 1: a batch of lights of this specialization in one dispatch ([`LightBatch`],
-        /// light.comp MULTI).
+        /// A batch of lights of this specialization in one dispatch ([`LightBatch`],
+        /// light.comp MULTI): a [`BatchKind`] code, 0 for one light.
         pub multi: u32,
     }
 }
@@ -798,6 +803,27 @@ fn batchable_spec(spec: LightSpec) -> bool {
     !own_kernel && spec.light_type != LightType::Dome.code() && spec.components & Components::COOKIE == 0
 }
 
+/// What a [`LightBatch`] writes (light.comp MULTI).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BatchKind {
+    /// Each light into its own output ([`LightBatch::new`]).
+    Outputs = 1,
+    /// Runs of lights, each run's sum into an output ([`LightBatch::summing`]).
+    Runs = 2,
+    /// A subtree of sums, its root into one output ([`LightBatch::tree`]).
+    Tree = 3,
+}
+
+impl BatchKind {
+    /// Most lights a batch of this kind renders.
+    pub fn capacity(self) -> usize {
+        match self {
+            BatchKind::Outputs | BatchKind::Runs => BATCH_CAPACITY,
+            BatchKind::Tree => TREE_CAPACITY,
+        }
+    }
+}
+
 /// Several lights of one specialization rendered by one dispatch (light.comp MULTI), each into
 /// its own output: the cache's front slot is read once for all of them, and each output has the
 /// bits its light's own [`LightDispatch`] would write (compute/tests/multi_light.rs). The batch
@@ -813,6 +839,9 @@ pub struct LightBatch<'a> {
     blockers: Buffer,
     links: Buffer,
     push: LightPush,
+    kind: BatchKind,
+    /// A tree batch's start (binding 14), if it has one.
+    start: Option<&'a Buffer>,
 }
 
 impl<'a> LightBatch<'a> {
@@ -824,7 +853,7 @@ impl<'a> LightBatch<'a> {
         if outs.len() != lights.len() {
             return Err(Error::InvalidBatch(format!("{} lights and {} outputs (as many outputs as lights)", lights.len(), outs.len())));
         }
-        Self::build(ctx, cache, lights, outs, None)
+        Self::build(ctx, cache, lights, outs, BatchKind::Outputs, None)
     }
 
     /// A summing batch (light.comp MULTI = 2): `lights` in consecutive runs of the given
@@ -854,7 +883,60 @@ impl<'a> LightBatch<'a> {
                 bits.push(if k == 0 { FLAG_RUN_START } else { 0 } | if k + 1 == len { FLAG_RUN_END } else { 0 });
             }
         }
-        Self::build(ctx, cache, lights, &per_light, Some(&bits))
+        Self::build(ctx, cache, lights, &per_light, BatchKind::Runs, Some(&bits))
+    }
+
+    /// A tree batch (light.comp MULTI = 3): the sum of a subtree of sums into `out`, as the
+    /// program `lights` in post-order with `adds[k]` additions after light k's value is pushed
+    /// (each pops the top two values and pushes their sum, the lower one first), on a stack that
+    /// starts empty, or with `start` (3 planes of pixels: the emission). The program must leave
+    /// exactly one value and never hold more than [`TREE_STACK`] ([`Error::InvalidBatch`]
+    /// otherwise). Nothing else is written.
+    pub fn tree(
+        ctx: &Context,
+        cache: &'a GpuCache,
+        lights: &[&'a GpuLight],
+        adds: &[u32],
+        start: Option<&'a Buffer>,
+        out: &'a Buffer,
+    ) -> Result<LightBatch<'a>> {
+        let invalid = |reason: String| Err(Error::InvalidBatch(reason));
+        if adds.len() != lights.len() {
+            return invalid(format!("{} lights and {} addition counts (one per light)", lights.len(), adds.len()));
+        }
+        let mut depth = usize::from(start.is_some());
+        for (k, &a) in adds.iter().enumerate() {
+            depth += 1;
+            if depth > TREE_STACK {
+                return invalid(format!("light {k} pushes a value onto a full stack ({TREE_STACK} values at most)"));
+            }
+            if a as usize >= depth {
+                return invalid(format!("light {k} adds {a} times with {depth} values on the stack (at most {})", depth - 1));
+            }
+            depth -= a as usize;
+        }
+        if !lights.is_empty() && depth != 1 {
+            return invalid(format!("the program leaves {depth} values on the stack (one: the sum)"));
+        }
+        if let Some(s) = start {
+            if s.len::<f32>() < 3 * cache.pixels() {
+                return Err(Error::ImageSize {
+                    what: "tree batch start (3 planes)",
+                    width: cache.width,
+                    height: cache.height,
+                    expected: 3 * cache.pixels(),
+                    got: s.len::<f32>(),
+                });
+            }
+        }
+        let bits: Vec<u32> = adds.iter().map(|&a| a << TREE_ADDS_SHIFT).collect();
+        let outs = vec![out; lights.len()];
+        let mut batch = Self::build(ctx, cache, lights, &outs, BatchKind::Tree, Some(&bits))?;
+        if start.is_some() {
+            batch.push.flags |= FLAG_TREE_START;
+        }
+        batch.start = start;
+        Ok(batch)
     }
 
     fn build(
@@ -862,11 +944,13 @@ impl<'a> LightBatch<'a> {
         cache: &'a GpuCache,
         lights: &[&'a GpuLight],
         outs: &[&'a Buffer],
-        runs: Option<&[u32]>,
+        kind: BatchKind,
+        bits: Option<&[u32]>,
     ) -> Result<LightBatch<'a>> {
         let invalid = |reason: String| Err(Error::InvalidBatch(reason));
-        if lights.is_empty() || lights.len() > BATCH_CAPACITY {
-            return invalid(format!("{} lights (1 to {BATCH_CAPACITY})", lights.len()));
+        let capacity = kind.capacity();
+        if lights.is_empty() || lights.len() > capacity {
+            return invalid(format!("{} lights (1 to {capacity})", lights.len()));
         }
         let spec = lights[0].spec;
         if let Some(k) = lights.iter().position(|l| l.spec != spec) {
@@ -875,7 +959,7 @@ impl<'a> LightBatch<'a> {
         if let Some(k) = lights.iter().position(|l| !batchable(cache, l)) {
             return invalid(format!("light {k} of the batch cannot be batched (a cookie, a dome or a fragment cache)"));
         }
-        let mut frames = Vec::with_capacity(BATCH_CAPACITY);
+        let mut frames = Vec::with_capacity(TREE_CAPACITY);
         let (mut params, mut blockers, mut links) = (Vec::new(), Vec::new(), Vec::new());
         for (k, (light, out)) in lights.iter().zip(outs).enumerate() {
             // The same checks as one light's dispatch.
@@ -886,23 +970,25 @@ impl<'a> LightBatch<'a> {
             blockers.extend_from_slice(&light.host.blockers);
             links.extend_from_slice(&light.host.links);
             let own = light.push(cache);
-            let flags = own.flags | runs.map_or(0, |bits| bits[k]);
+            let flags = own.flags | bits.map_or(0, |bits| bits[k]);
             frames.push(LightPush { light: k as u32, flags, ..own });
         }
-        // The uniform buffer is bound whole: the kernel's array of BATCH_CAPACITY, unused
+        // The uniform buffer is bound whole: the kernel's array of TREE_CAPACITY, unused
         // entries zero.
-        frames.resize(BATCH_CAPACITY, LightPush::default());
+        frames.resize(TREE_CAPACITY, LightPush::default());
         let push = LightPush { light: lights.len() as u32, ..lights[0].push(cache) };
         Ok(LightBatch {
             cache,
             lights: lights.to_vec(),
             outs: outs.to_vec(),
-            pipeline: light_pipeline(ctx, LightSpec { multi: if runs.is_some() { 2 } else { 1 }, ..spec })?,
+            pipeline: light_pipeline(ctx, LightSpec { multi: kind as u32, ..spec })?,
             frames: Buffer::from_slice(ctx, &frames)?,
             params: Buffer::from_slice(ctx, &params)?,
             blockers: Buffer::from_slice(ctx, &blockers)?,
             links: Buffer::from_slice(ctx, &links)?,
             push,
+            kind,
+            start: None,
         })
     }
 
@@ -922,9 +1008,14 @@ impl<'a> LightBatch<'a> {
         b[7] = &self.params;
         b[8] = &self.blockers;
         b[9] = &self.links;
-        for (k, (light, out)) in self.lights.iter().zip(&self.outs).enumerate().skip(1) {
-            b[17 + k] = out;
-            b[24 + k] = &light.shadow;
+        if self.kind == BatchKind::Tree {
+            // One output; the start (unread without RELIT_FLAG_TREE_START) at binding 14.
+            b[14] = self.start.unwrap_or(&self.cache.ke);
+        } else {
+            for (k, (light, out)) in self.lights.iter().zip(&self.outs).enumerate().skip(1) {
+                b[17 + k] = out;
+                b[24 + k] = &light.shadow;
+            }
         }
         b[STORAGE_BINDINGS] = &self.frames;
         b
@@ -972,10 +1063,9 @@ pub fn kernel_of(light: &Light) -> &Kernel {
     }
 }
 
-/// Whether the batch pipeline of `spec` ([`LightBatch`]) is compiled: with `summing`, the one
-/// of [`LightBatch::summing`].
-pub fn is_batch_warm(ctx: &Context, spec: LightSpec, summing: bool) -> bool {
-    ctx.has_pipeline(light_kernel(), &LightSpec { multi: if summing { 2 } else { 1 }, ..spec })
+/// Whether the batch pipeline of `spec` ([`LightBatch`]) of this kind is compiled.
+pub fn is_batch_warm(ctx: &Context, spec: LightSpec, kind: BatchKind) -> bool {
+    ctx.has_pipeline(light_kernel(), &LightSpec { multi: kind as u32, ..spec })
 }
 
 /// Compiles the batch pipeline ([`LightBatch`]) of every specialization of `lights` that can be

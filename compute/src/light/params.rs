@@ -455,6 +455,13 @@ pub const FLAG_FRAGMENTS: u32 = 8;
 pub const FLAG_RUN_START: u32 = 2;
 pub const FLAG_RUN_END: u32 = 4;
 
+/// [`LightPush::flags`] of a tree batch's dispatch ([`super::gpu::LightBatch::tree`]): its stack
+/// starts with binding 14 (light.comp RELIT_FLAG_TREE_START).
+pub const FLAG_TREE_START: u32 = 16;
+/// A tree batch's light: the additions after its push, in these bits of its flags (light.comp
+/// TREE_ADDS_SHIFT; 8 bits).
+pub const TREE_ADDS_SHIFT: u32 = 8;
+
 #[cfg(test)]
 mod tests {
     use super::*;
