@@ -54,8 +54,13 @@ pub struct FrameReport {
     /// Partial-sum tree nodes summed again.
     pub nodes_summed: usize,
     /// Of those, the nodes a summing batch wrote while rendering their lights (lights without
-    /// buffers of their own; [`gpu::LightBatch::summing`]) instead of a reduce step.
+    /// buffers of their own; [`gpu::LightBatch::summing`]) or a tree batch summed
+    /// ([`gpu::LightBatch::tree`]; its inner nodes only in registers) instead of a reduce step.
     pub nodes_summed_by_batches: usize,
+    /// Tree batches dispatched, and whether one of them summed the frame (or the cold sum)
+    /// itself, from the emission.
+    pub tree_batches: usize,
+    pub frame_summed_by_batch: bool,
     /// Whether the cold sum was rebuilt for this frame.
     pub cold_rebuilt: bool,
     /// Whether this frame used the canonical order (bit-identical to a batch render).
@@ -377,7 +382,9 @@ impl Scheduler {
         Ok(())
     }
 
-    /// Gives a folded light a buffer of its own (a hot light: it is summed every frame).
+    /// Gives a folded light a buffer of its own (a light being dragged: it is summed every
+    /// frame). Only a drag frame does ([`Scheduler::render`]): an edit that is settled at once
+    /// (a sequence's next frame) keeps the light folded.
     fn make_persistent(&mut self, ctx: &Context, index: usize) -> Result<()> {
         if self.slots[index].out.is_none() {
             self.slots[index].out = Some(Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?);
@@ -624,7 +631,6 @@ impl Scheduler {
         if let Err(pos) = self.hot.binary_search(&index) {
             self.hot.insert(pos, index);
         }
-        self.make_persistent(ctx, index)?;
         self.state = FrameState::Stale;
         Ok(())
     }
@@ -638,7 +644,6 @@ impl Scheduler {
         if let Err(pos) = self.hot.binary_search(&index) {
             self.hot.insert(pos, index);
         }
-        self.make_persistent(ctx, index)?;
         self.state = FrameState::Stale;
         Ok(())
     }
@@ -782,6 +787,9 @@ impl Scheduler {
         }
         // This frame writes the frame (or fails, and the frame is not trusted).
         self.frame_pending = None;
+        for i in self.hot.clone() {
+            self.make_persistent(ctx, i)?;
+        }
         self.reshape();
         let active = self.active_set();
         let eval = self.evaluate(&active);
@@ -942,23 +950,32 @@ impl Scheduler {
     /// One submission: the planned light kernels, then the reduce steps (a folded light summed
     /// by a step is rendered into a scratch buffer right before it).
     fn run(&mut self, ctx: &Context, plan: Plan, display: Option<(u32, f32)>) -> Result<FrameReport> {
-        // Buffers first: nodes summed for the first time, and enough scratch buffers.
+        // Subtrees over lights without buffers of their own, summed whole by tree batches (their
+        // inner nodes never stored), then nodes over such lights summed by the batch that
+        // renders them: which steps a batch does instead of a reduce dispatch.
+        let mut seen = self.batch_seen.clone();
+        let trees = self.tree_batches(ctx, &plan, &mut seen);
+        let mut by_batch = vec![false; plan.steps.len()];
+        let mut inner = vec![false; self.nodes.len()];
+        for t in &trees {
+            t.steps.iter().for_each(|&k| by_batch[k] = true);
+            t.inner.iter().for_each(|&j| inner[j] = true);
+        }
+        let summed = self.summing_batches(ctx, &plan, &by_batch, &mut seen);
+        for &(k, _) in summed.iter().flatten() {
+            by_batch[k] = true;
+        }
+        // Buffers first: nodes summed for the first time (not those a tree sums in registers
+        // only), and enough scratch buffers.
         for step in &plan.steps {
             if let Target::Node(j) = step.target {
-                if self.nodes[j].buf.is_none() {
+                if self.nodes[j].buf.is_none() && !inner[j] {
                     self.nodes[j].buf = Some(match self.spare.pop() {
                         Some(b) => b,
                         None => Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?,
                     });
                 }
             }
-        }
-        // Nodes over lights without buffers of their own, summed by the batch that renders them.
-        let mut seen = self.batch_seen.clone();
-        let summed = self.summing_batches(ctx, &plan, &mut seen);
-        let mut by_batch = vec![false; plan.steps.len()];
-        for &(k, _) in summed.iter().flatten() {
-            by_batch[k] = true;
         }
         let folded = |t: &Term| matches!(t, Term::Light(i) if self.slots[*i].out.is_none());
         let need = plan
@@ -1024,10 +1041,18 @@ impl Scheduler {
         let ranges: Vec<std::ops::Range<usize>> =
             std::iter::once(0..first_jobs).chain(step_jobs.iter().map(|&(first, end)| first..end)).collect();
         let mut units: Vec<Vec<Unit>> = ranges.into_iter().map(|r| self.batch_units(ctx, &light_jobs, r, &mut seen)).collect();
-        // The summing batches go first: their nodes' steps read no other sum.
-        let lights_summed: usize = summed.iter().flatten().map(|(_, run)| run.len()).sum();
-        let nodes_summed_by_batches: usize = summed.iter().map(Vec::len).sum();
+        // The tree and summing batches go first: they read no other sum.
+        let lights_summed: usize =
+            summed.iter().flatten().map(|(_, run)| run.len()).sum::<usize>() + trees.iter().map(|t| t.lights.len()).sum::<usize>();
+        let nodes_summed_by_batches: usize = summed.iter().map(Vec::len).sum::<usize>()
+            + trees.iter().map(|t| t.inner.len() + usize::from(matches!(t.target, Target::Node(_)))).sum::<usize>();
+        let frame_summed_by_batch = trees.iter().any(|t| matches!(t.target, Target::Frame | Target::Cold));
+        let tree_batches = trees.len();
+        // Whether the display pixels are written by a reduce step (a tree batch writes none:
+        // the caller displays the frame on its own).
+        let shown = plan.steps.iter().zip(&by_batch).any(|(s, &b)| s.show && !b);
         units[0].splice(0..0, summed.into_iter().map(Unit::Sums));
+        units[0].splice(0..0, trees.into_iter().map(Unit::Tree));
         let batches: Vec<gpu::LightBatch> = units
             .iter()
             .flatten()
@@ -1048,6 +1073,16 @@ impl Scheduler {
                         })
                         .collect();
                     Some(gpu::LightBatch::summing(ctx, &self.cache, &lights, &lens, &outs))
+                }
+                Unit::Tree(tree) => {
+                    let lights: Vec<&GpuLight> = tree.lights.iter().map(|&i| &slots[i].gpu).collect();
+                    let out = match tree.target {
+                        Target::Node(j) => nodes[j].buf.as_ref().expect("a tree's node has a buffer"),
+                        Target::Cold => &self.cold,
+                        Target::Frame => &self.frame,
+                    };
+                    let start = tree.ke.then(|| self.cache.ke());
+                    Some(gpu::LightBatch::tree(ctx, &self.cache, &lights, &tree.adds, start, out))
                 }
                 Unit::One(_) => None,
             })
@@ -1084,7 +1119,7 @@ impl Scheduler {
                         dispatches.push(Dispatch::new(pipeline, bindings, w, h).push(push));
                         light_of.push(Rendered::Light(light_jobs[*k].0));
                     }
-                    Unit::Batch(_) | Unit::Sums(_) => {
+                    Unit::Batch(_) | Unit::Sums(_) | Unit::Tree(_) => {
                         let batch = &batches[next_batch];
                         dispatches.push(batch.dispatch(&batch_bindings[next_batch]));
                         next_batch += 1;
@@ -1127,8 +1162,10 @@ impl Scheduler {
             reduce_dispatches: steps.len(),
             nodes_summed: plan.computed.len(),
             nodes_summed_by_batches,
+            tree_batches,
+            frame_summed_by_batch,
             general,
-            displayed: display.is_some(),
+            displayed: display.is_some() && shown,
             ..Default::default()
         };
         drop(dispatches);
@@ -1169,10 +1206,126 @@ impl Scheduler {
             self.slots[i].general_out = self.slots[i].general;
         }
         for &(j, sig) in &plan.computed {
-            self.nodes[j].sig = Some(sig);
+            // A tree's inner node was summed in registers: its buffer holds what it held.
+            self.nodes[j].sig = if inner[j] { None } else { Some(sig) };
         }
         self.batch_seen = seen;
         Ok(report)
+    }
+
+    /// The subtrees of the plan that tree batches sum whole ([`gpu::LightBatch::tree`]): a
+    /// target (a node, the cold sum or the frame) whose steps' items are all lights without a
+    /// buffer of their own, batchable without a shadow mask, not on their general kernel and of
+    /// one specialization, or nodes of such items summed in this plan, at most
+    /// [`gpu::TREE_CAPACITY`] lights and [`gpu::TREE_STACK`] values deep: the largest such
+    /// subtrees of at least a batch's worth of lights, where the tree pipeline pays (the rule of
+    /// [`Scheduler::batch_units`]). Their inner nodes are summed in registers only, so never in
+    /// a live session, whose later grabs and edits read the tree's inner sums: only where every
+    /// frame renders its lights again (a sequence with a cache per frame) or renders once.
+    fn tree_batches(&self, ctx: &Context, plan: &Plan, seen: &mut HashMap<gpu::LightSpec, usize>) -> Vec<TreeBatch> {
+        if self.live || self.batch < 2 {
+            return Vec::new();
+        }
+        // Each target's steps and items: its start's term (or the emission), then its terms.
+        let mut sums: HashMap<Target, Sum> = HashMap::new();
+        let mut order = Vec::new();
+        let mut refs = vec![0usize; self.nodes.len()];
+        for (k, step) in plan.steps.iter().enumerate() {
+            let sum = sums.entry(step.target).or_insert_with(|| {
+                order.push(step.target);
+                Sum::default()
+            });
+            match step.start {
+                // A second start: the target is summed twice (not a tree's).
+                Start::Ke | Start::Base(_) if !sum.steps.is_empty() => sum.twice = true,
+                Start::Ke => sum.ke = true,
+                Start::Base(t) => sum.items.push(t),
+                Start::Acc => {}
+            }
+            sum.steps.push(k);
+            sum.items.extend(step.terms.iter().copied());
+        }
+        for t in sums.values().flat_map(|s| &s.items) {
+            if let Term::Node(j) = *t {
+                refs[j] += 1;
+            }
+        }
+        let mut out = Vec::new();
+        let mut todo: Vec<Target> = order.into_iter().filter(|t| !matches!(t, Target::Node(j) if refs[*j] > 0)).collect();
+        while let Some(target) = todo.pop() {
+            let mut tree = TreeBatch { target, steps: Vec::new(), inner: Vec::new(), lights: Vec::new(), adds: Vec::new(), ke: false };
+            let mut spec = None;
+            let fits = self.tree_program(&sums, &refs, target, true, &mut spec, &mut tree)
+                && tree.lights.len() <= gpu::TREE_CAPACITY
+                && tree_depth(&tree.adds, tree.ke) <= gpu::TREE_STACK;
+            match spec {
+                Some(spec) if fits && tree.lights.len() >= gpu::BATCH_CAPACITY => {
+                    let key = gpu::LightSpec { multi: gpu::BatchKind::Tree as u32, ..spec };
+                    let count = seen.entry(key).or_default();
+                    *count += tree.lights.len();
+                    if *count >= BATCH_AFTER || gpu::is_batch_warm(ctx, spec, gpu::BatchKind::Tree) {
+                        out.push(tree);
+                    }
+                }
+                // Too small to pay for a dispatch of its own: the summing batches' part.
+                Some(_) if fits => {}
+                // Its children may be trees.
+                _ => todo.extend(sums[&target].items.iter().filter_map(|t| match *t {
+                    Term::Node(j) if sums.contains_key(&Target::Node(j)) => Some(Target::Node(j)),
+                    _ => None,
+                })),
+            }
+        }
+        out
+    }
+
+    /// Appends `target`'s sum to `tree` as a stack program (post-order: each item, then one
+    /// addition for every item after the first, or for every item after the emission at a
+    /// `root` that starts from it). False where an item cannot be a tree's: a light that is not
+    /// tree-batchable or of another specialization than `spec` (the first light's), a node not
+    /// summed in this plan or read twice, the cold sum.
+    fn tree_program(
+        &self,
+        sums: &HashMap<Target, Sum>,
+        refs: &[usize],
+        target: Target,
+        root: bool,
+        spec: &mut Option<gpu::LightSpec>,
+        tree: &mut TreeBatch,
+    ) -> bool {
+        let Some(sum) = sums.get(&target) else { return false };
+        if sum.twice || (sum.ke && !root) {
+            return false;
+        }
+        if root {
+            tree.ke = sum.ke;
+        }
+        tree.steps.extend(&sum.steps);
+        for (n, item) in sum.items.iter().enumerate() {
+            match *item {
+                Term::Light(i) => {
+                    let slot = &self.slots[i];
+                    let own = slot.gpu.spec();
+                    if slot.out.is_some() || slot.general || !gpu::tree_batchable(&self.cache, &slot.gpu) || *spec.get_or_insert(own) != own
+                    {
+                        return false;
+                    }
+                    tree.lights.push(i);
+                    tree.adds.push(0);
+                }
+                Term::Node(j) => {
+                    if refs[j] != 1 || !self.tree_program(sums, refs, Target::Node(j), false, spec, tree) {
+                        return false;
+                    }
+                    tree.inner.push(j);
+                }
+                Term::Cold => return false,
+            }
+            if n > 0 || sum.ke {
+                *tree.adds.last_mut().expect("an item pushed a light") += 1;
+            }
+        }
+        true
     }
 
     /// The plan's steps that summing batches do ([`gpu::LightBatch::summing`]), grouped into
@@ -1182,12 +1335,18 @@ impl Scheduler {
     /// worth; steps of one specialization share a batch while their lights fit. The same pays
     /// rule as [`Scheduler::batch_units`], on the summing pipeline. Each batch lists its steps
     /// with their lights (the step's start, then its terms).
-    fn summing_batches(&self, ctx: &Context, plan: &Plan, seen: &mut HashMap<gpu::LightSpec, usize>) -> Vec<Vec<(usize, Vec<usize>)>> {
+    fn summing_batches(
+        &self,
+        ctx: &Context,
+        plan: &Plan,
+        taken: &[bool],
+        seen: &mut HashMap<gpu::LightSpec, usize>,
+    ) -> Vec<Vec<(usize, Vec<usize>)>> {
         if self.batch < 2 {
             return Vec::new();
         }
         let mut groups: std::collections::BTreeMap<gpu::LightSpec, Vec<(usize, Vec<usize>)>> = Default::default();
-        for (k, step) in plan.steps.iter().enumerate() {
+        for (k, step) in plan.steps.iter().enumerate().filter(|&(k, _)| !taken[k]) {
             let (Target::Node(_), Start::Base(first)) = (step.target, step.start) else { continue };
             let lights: Option<Vec<usize>> =
                 std::iter::once(&first).chain(&step.terms).map(|t| if let Term::Light(i) = *t { Some(i) } else { None }).collect();
@@ -1498,6 +1657,44 @@ enum Unit {
     /// A summing batch: these plan steps (nodes over lights without buffers of their own) with
     /// their lights, each step's sum into its node.
     Sums(Vec<(usize, Vec<usize>)>),
+    /// A tree batch: a subtree's sum into its target.
+    Tree(TreeBatch),
+}
+
+/// A target's part of a plan ([`Scheduler::tree_batches`]): its steps, whether it starts from
+/// the emission, its items in order, and whether a later step starts it again.
+#[derive(Default)]
+struct Sum {
+    steps: Vec<usize>,
+    ke: bool,
+    items: Vec<Term>,
+    twice: bool,
+}
+
+/// A subtree summed by one tree batch ([`gpu::LightBatch::tree`]).
+struct TreeBatch {
+    target: Target,
+    /// The plan's steps it does instead of reduce dispatches: the target's and its nodes'.
+    steps: Vec<usize>,
+    /// The nodes under the target: summed in registers, their buffers not written.
+    inner: Vec<usize>,
+    /// The program: its lights (slot indices) with the additions after each.
+    lights: Vec<usize>,
+    adds: Vec<u32>,
+    /// Whether the stack starts with the emission.
+    ke: bool,
+}
+
+/// The most values a tree program holds on its stack (one to begin with when it starts from the
+/// emission).
+fn tree_depth(adds: &[u32], start: bool) -> usize {
+    let (mut depth, mut most) = (usize::from(start), usize::from(start));
+    for &a in adds {
+        depth += 1;
+        most = most.max(depth);
+        depth = depth.saturating_sub(a as usize);
+    }
+    most
 }
 
 /// What a submitted dispatch did.
@@ -1539,7 +1736,7 @@ enum Term {
 }
 
 /// What a reduce step writes.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 enum Target {
     Node(usize),
     Cold,

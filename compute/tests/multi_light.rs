@@ -11,7 +11,7 @@ use relit_compute::frame::PixelFormat;
 use relit_compute::light::gpu::{self, GpuCache, GpuLight, LightBatch, LightDispatch, BATCH_CAPACITY};
 use relit_compute::light::model::{Components, Linking, Shape};
 use relit_compute::light::{Light, LightType, Rig};
-use relit_compute::scheduler::{self, render_batch, Scheduler};
+use relit_compute::scheduler::{self, render_batch, BuildOptions, Scheduler};
 use relit_compute::{Buffer, Error};
 
 /// Light `k` of a batch of `kind` with `components` (a [`Components`] mask): the same
@@ -326,7 +326,10 @@ fn lights_without_buffers_are_summed_by_their_batches_and_change_no_bit() {
         })
         .collect();
     let rig = Rig { light_groups: Vec::new(), lights };
-    let mut s = Scheduler::with_budget(&ctx, &cache, &rig, 0).unwrap();
+    // Live: a session keeps the inner sums for its grabs, so no tree batch sums them (see the
+    // test below).
+    let options = BuildOptions { budget: Some(0), live: true, ..Default::default() };
+    let mut s = Scheduler::build(&ctx, &cache, &rig, options).unwrap();
     assert_eq!(s.persistent_lights(), 0);
     assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &rig).unwrap()), "the first frame");
     let mut summed_by_batches = 0;
@@ -350,10 +353,112 @@ fn lights_without_buffers_are_summed_by_their_batches_and_change_no_bit() {
         let r = s.settle(&ctx).unwrap();
         // A node is summed by a batch or by a reduce step (the frame's step is the other one).
         assert_eq!(r.nodes_summed_by_batches + r.reduce_dispatches, r.nodes_summed + 1, "frame {k}");
+        assert_eq!(r.tree_batches, 0, "frame {k}");
         summed_by_batches += r.nodes_summed_by_batches;
         assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &rig).unwrap()), "frame {k}");
     }
     assert!(summed_by_batches > 0, "no node was summed by a batch");
+}
+
+/// `n` lights of one specialization (omni, diffuse + specular + shadow), dim enough to add up.
+fn omni_rig(n: usize) -> Rig {
+    let lights = (0..n)
+        .map(|i| {
+            let l = variant(LightType::Omni, Components::DIFFUSE | Components::SPECULAR | Components::SHADOW, i % BATCH_CAPACITY);
+            Light { name: format!("l{i}"), intensity: l.intensity * 0.05, ..l }
+        })
+        .collect();
+    Rig { light_groups: Vec::new(), lights }
+}
+
+/// The frame of a scheduler with buffers for every light (the reduce steps' path), with a
+/// shadow mask on some lights.
+fn reference_frame(
+    ctx: &relit_compute::Context,
+    cache: &relit_compute::light::CacheData,
+    rig: &Rig,
+    masks: &[(usize, &[f32])],
+) -> Vec<f32> {
+    let mut s = Scheduler::new(ctx, cache, rig).unwrap();
+    for &(i, m) in masks {
+        s.set_shadow_mask(ctx, i, Some(m)).unwrap();
+    }
+    s.settle(ctx).unwrap();
+    s.read_frame(ctx).unwrap()
+}
+
+/// A scheduler that keeps no light buffers outside a live session (a sequence with a cache per
+/// frame) sums whole subtrees of one specialization with tree batches: a rig of one kind in
+/// one dispatch, frame included, after every kind of change; a mixed rig's and a shadowed
+/// light's neighbours in subtrees; a rig past TREE_CAPACITY in several. Every frame has the
+/// bits of the reduce steps' path, and the display pixels its bytes.
+#[test]
+fn subtrees_of_lights_without_buffers_are_summed_by_tree_batches_and_change_no_bit() {
+    let ctx = common::context();
+    let cache = ls::test_cache();
+    // More than BATCH_AFTER lights: the tree pipeline pays at once.
+    let mut rig = omni_rig(scheduler::BATCH_AFTER + 6);
+    let mut s = Scheduler::with_budget(&ctx, &cache, &rig, 0).unwrap();
+    let check = |s: &mut Scheduler, rig: &Rig, what: &str| {
+        let r = s.settle(&ctx).unwrap();
+        assert_eq!((r.tree_batches, r.light_dispatches, r.reduce_dispatches), (1, 1, 0), "{what}: the frame in one dispatch");
+        assert!(r.frame_summed_by_batch && r.nodes_summed_by_batches == r.nodes_summed, "{what}: {r:?}");
+        assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &reference_frame(&ctx, &cache, rig, &[])), "{what}");
+    };
+    s.invalidate();
+    check(&mut s, &rig, "the whole rig");
+    let mut l = rig.lights[9].clone();
+    l.position[0] += 0.3;
+    s.set_light(&ctx, 9, l.clone()).unwrap();
+    rig.lights[9] = l;
+    check(&mut s, &rig, "an edit");
+    let mut l = rig.lights[13].clone();
+    l.mute = true;
+    s.set_light(&ctx, 13, l.clone()).unwrap();
+    rig.lights[13] = l;
+    check(&mut s, &rig, "a mute");
+    let added = Light { name: "added".into(), ..rig.lights[3].clone() };
+    s.add_light(&ctx, added.clone()).unwrap();
+    rig.lights.push(added);
+    check(&mut s, &rig, "an added light");
+    s.remove_light(20).unwrap();
+    rig.lights.remove(20);
+    check(&mut s, &rig, "a removed light");
+    let other = ls::scene(ls::WIDTH, ls::HEIGHT, 11);
+    s.set_cache(&ctx, &other).unwrap();
+    let r = s.settle(&ctx).unwrap();
+    assert_eq!(r.tree_batches, 1);
+    assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &reference_frame(&ctx, &other, &rig, &[])), "another cache");
+    // The display pixels: a tree batch writes none, the frame is displayed after it.
+    s.invalidate();
+    let (pixels, r) = s.settle_pixels(&ctx, 0.5, PixelFormat::SRGB8).unwrap();
+    assert!(r.frame_summed_by_batch);
+    let mut reference = Scheduler::new(&ctx, &other, &rig).unwrap();
+    reference.invalidate();
+    let (want, rr) = reference.settle_pixels(&ctx, 0.5, PixelFormat::SRGB8).unwrap();
+    assert!(rr.displayed && rr.tree_batches == 0);
+    assert_eq!(pixels, want, "display pixels");
+
+    // A light that reads a shadow mask, and a spot among the omni lights: the subtrees without
+    // them are trees, the frame a reduce step.
+    let mut rig = omni_rig(scheduler::BATCH_AFTER + 6);
+    let at = rig.lights.len() / 2;
+    rig.lights[at] = Light { name: rig.lights[at].name.clone(), intensity: 0.2, ..ls::spot() };
+    let mask = ls::shadow_mask(cache.width, cache.height);
+    let mut s = Scheduler::with_budget(&ctx, &cache, &rig, 0).unwrap();
+    s.set_shadow_mask(&ctx, 5, Some(&mask)).unwrap();
+    s.invalidate();
+    let r = s.settle(&ctx).unwrap();
+    assert!(r.tree_batches >= 1 && !r.frame_summed_by_batch && r.reduce_dispatches >= 1, "{r:?}");
+    assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &reference_frame(&ctx, &cache, &rig, &[(5, &mask)])), "mixed");
+
+    // Past a tree batch's capacity: several subtrees, the top a reduce step.
+    let rig = omni_rig(gpu::TREE_CAPACITY * 5 / 2);
+    let mut s = Scheduler::with_budget(&ctx, &cache, &rig, 0).unwrap();
+    s.invalidate();
+    let r = s.settle(&ctx).unwrap();
+    assert!(r.tree_batches >= 3 && !r.frame_summed_by_batch, "{r:?}");
+    assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &reference_frame(&ctx, &cache, &rig, &[])), "big rig");
 }
 
 #[test]

@@ -337,10 +337,12 @@ fn folded_lights_over_the_buffer_budget_give_the_same_frames() {
     assert_eq!(s.persistent_lights(), 5);
     let batch = render_batch(&ctx, &c, &rig).unwrap();
     assert_eq!(bits(&s.read_frame(&ctx).unwrap()), bits(&batch));
-    // Dragging a folded light gives it a buffer; each edit then dispatches just that light.
+    // Dragging a folded light gives it a buffer (at the first drag frame: an edit settled at
+    // once keeps it folded); each edit then dispatches just that light.
     s.set_light(&ctx, 20, moved(&rig.lights[20], 0.1)).unwrap();
-    assert_eq!(s.persistent_lights(), 6);
+    assert_eq!(s.persistent_lights(), 5);
     let first = s.render(&ctx).unwrap();
+    assert_eq!(s.persistent_lights(), 6);
     assert!(first.cold_rebuilt);
     // The cold sum adds the largest subtrees without light 20 (their sums kept from the build):
     // only the folded lights among them that are lights, not nodes, are rendered again.

@@ -617,6 +617,12 @@ impl GpuLight {
         ]
     }
 
+    /// Whether this light's kernel reads its shadow mask over `cache` (it has the shadow
+    /// component and a mask of one value per slot).
+    pub fn reads_shadow_mask(&self, cache: &GpuCache) -> bool {
+        self.components() & Components::SHADOW != 0 && self.shadow_len == Some(cache.slots())
+    }
+
     /// The push constants for this light over `cache`. The shadow-mask flag is set only when the
     /// mask set has exactly one value per slot of `cache`, so the kernel can never read past it.
     pub fn push(&self, cache: &GpuCache) -> LightPush {
@@ -796,6 +802,13 @@ pub fn batchable(cache: &GpuCache, light: &GpuLight) -> bool {
     !cache.has_fragments() && batchable_spec(light.spec)
 }
 
+/// Whether `light` can be summed by a tree batch ([`LightBatch::tree`]) over `cache`: it can be
+/// batched and reads no shadow mask (a tree batch binds none: its lights are read in a loop,
+/// and a binding cannot be chosen per light).
+pub fn tree_batchable(cache: &GpuCache, light: &GpuLight) -> bool {
+    batchable(cache, light) && !light.reads_shadow_mask(cache)
+}
+
 /// Whether lights of `spec` bind nothing of their own a batch cannot hold (a cookie, a dome's
 /// environment).
 fn batchable_spec(spec: LightSpec) -> bool {
@@ -928,6 +941,9 @@ impl<'a> LightBatch<'a> {
                     got: s.len::<f32>(),
                 });
             }
+        }
+        if let Some(k) = lights.iter().position(|l| l.reads_shadow_mask(cache)) {
+            return invalid(format!("light {k} of the tree batch reads a shadow mask (a tree batch binds none)"));
         }
         let bits: Vec<u32> = adds.iter().map(|&a| a << TREE_ADDS_SHIFT).collect();
         let outs = vec![out; lights.len()];
