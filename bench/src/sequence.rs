@@ -7,7 +7,8 @@
 //! To save baking time ONE cache is baked and copied to a per-frame name for every frame; each
 //! copy is still read from disk and uploaded as its own cache. Two runs: per-frame caches (each
 //! swapped into the scheduler, as a moving camera needs: every light renders again) and one
-//! static cache (only changed lights re-render; here every light changes every frame). The
+//! static cache (only changed lights re-render; here every light changes every frame, so that
+//! scheduler keeps no light buffers either). The
 //! per-frame run twice: every light alone (`RELIT_LIGHT_BATCH=1`, the single-light-dispatch
 //! path) and with multi-light kernels (the default). RELIT_BENCH_SEQUENCE_FRAMES (default 100) shrinks the chunk;
 //! RELIT_BENCH_SEQUENCE=0 skips it. Figures only.

@@ -24,6 +24,12 @@ const AT_FRAME_2: &str = r#"{"relit_rig": 1, "lights": [
   {"name": "fill", "type": "omni", "position": [-2, 2, 3], "intensity": 4, "color": [0.625, 0.5, 0.625]}
 ]}"#;
 
+/// ANIMATED at frame 3: the last keys.
+const AT_FRAME_3: &str = r#"{"relit_rig": 1, "lights": [
+  {"name": "key", "type": "omni", "position": [3, 3, 4], "intensity": 20},
+  {"name": "fill", "type": "omni", "position": [-2, 2, 3], "intensity": 4, "color": [0.25, 0.5, 1]}
+]}"#;
+
 /// Bakes one small demo cache and copies it to shot.0001..3.exr (bake has no per-frame camera).
 fn caches(dir: &TempDir, frames: &[u32]) {
     let first = dir.path("base.exr");
@@ -98,6 +104,17 @@ fn a_chunk_renders_resumes_and_matches_single_frames() {
     assert!(o.status.success(), "{t}");
     // Frame 1 sets both lights; at frame 3 both have moved: two more updates.
     assert!(t.contains("1 schedulers, 4 light updates"), "{t}");
+    // Every light moves, so the scheduler keeps no light buffers; its frames are still the
+    // single-frame renders' bits.
+    let png = dir.path("out/static.@@@.png");
+    let o = relit(&["render", "--frames", "1,3", "--cache", &dir.path("base.exr"), "--rig", &rig, "--out", &png]);
+    assert!(o.status.success(), "{}", text(&o));
+    let last_rig = dir.path("last.json");
+    std::fs::write(&last_rig, AT_FRAME_3).unwrap();
+    let last = dir.path("last.png");
+    let o = relit(&["render", "--cache", &dir.path("base.exr"), "--rig", &last_rig, "--out", &last]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(png_pixels(&last) == png_pixels(&dir.path("out/static.003.png")), "static cache, frame 3");
     // A rig without keyframes: nothing changes after the first frame, nothing re-renders.
     let o = relit(&[
         "render",

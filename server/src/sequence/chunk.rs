@@ -106,6 +106,16 @@ impl Chunk {
         relit_compute::light::rig::parse_rig(&self.spec.rig.json_at(f as f64), &source, &*images).map_err(|e| Error::Rig(e.to_string()))
     }
 
+    /// Whether every light of the rig differs between the chunk's first two frames (an
+    /// animated rig whose every light moves: none is worth a buffer of its own).
+    fn every_light_moves(&self) -> bool {
+        let [a, b, ..] = self.spec.frames[..] else { return false };
+        match (self.rig_at(a), self.rig_at(b)) {
+            (Ok(a), Ok(b)) => a.lights.len() == b.lights.len() && a.lights.iter().zip(&b.lights).all(|(x, y)| x != y),
+            _ => false,
+        }
+    }
+
     /// Renders the next frame of the spec, which must be `f`, and settles it.
     pub fn render(&mut self, ctx: &Context, f: i64) -> Result<Split> {
         let expected = self.spec.frames.get(self.next).copied();
@@ -146,12 +156,13 @@ impl Chunk {
             (loaded, _) => {
                 let (cache, alpha, scheduler) = match loaded {
                     Some(l) => {
-                        // With a cache per frame every light renders again every frame, so a
-                        // buffer of its own would never be read again (unless for its AOV):
-                        // without them, the nodes over the lights are summed by the batches
-                        // that render them (scheduler::Scheduler::summing_batches), which
-                        // saves each light's store and the sums' loads.
-                        let scheduler = if self.spec.cache.is_padded() && !self.spec.light_aovs {
+                        // With a cache per frame, or a rig whose every light moves, every
+                        // light renders again every frame, so a buffer of its own would never
+                        // be read again (unless for its AOV): without them, the whole frame is
+                        // summed by the batches that render the lights (one tree batch where
+                        // the lights share a specialization: scheduler::Scheduler::tree_batches),
+                        // which saves each light's store and the sums' loads.
+                        let scheduler = if (self.spec.cache.is_padded() || self.every_light_moves()) && !self.spec.light_aovs {
                             Scheduler::with_budget(ctx, &l.data, &rig, 0)?
                         } else {
                             Scheduler::new(ctx, &l.data, &rig)?
