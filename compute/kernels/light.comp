@@ -87,7 +87,9 @@ layout(constant_id = 4) const uint GENERAL = 0u;
 // loop runs its count exactly (lavapipe at 720x301: ~17 ms + ~1.65 ms a light, against ~24 ms
 // for an unrolled batch of any size; the uniform buffer's entries are loaded lane by lane with a
 // dynamic index). The stack is TREE_STACK registers shifted on every push and pop (an indexed
-// array would be loaded lane by lane too); the host checks a program's depth.
+// array would be loaded lane by lane too); the host checks a program's depth. Every slot of a
+// pixel is shaded (a fragment cache's further slots have their surfaces read again for each
+// light, as one light's dispatch reads them); no shadow mask is bound.
 layout(constant_id = 5) const uint MULTI = 0u;
 const uint MULTI_CAPACITY = 8u;
 const uint TREE_CAPACITY = 128u;
@@ -724,7 +726,7 @@ void main_multi() {
     }
 }
 
-// MULTI = 3: the tree batch's stack machine (see MULTI), front slots only.
+// MULTI = 3: the tree batch's stack machine (see MULTI), every slot of a pixel.
 void main_tree() {
     uvec2 g = gl_GlobalInvocationID.xy;
     if (g.x >= pc.width || g.y >= pc.height) {
@@ -749,12 +751,22 @@ void main_tree() {
         top = vec3(cold[i], cold[n + i], cold[2u * n + i]);
     }
     uint count = min(pc.light, TREE_CAPACITY);
+    vec3 camera = batch[0].camera;
     for (uint k = 0u; k < count; ++k) {
         cur = batch[k];
-        // As relit_shade_pixel does for one light (precise: no FMA, the same bits).
+        // As relit_shade_pixel does for one light, the pixel's further fragments included
+        // (their surfaces read again for each light; precise: no FMA, the same bits).
         precise vec3 rgb = vec3(0.0);
         if (a != 0.0) {
             rgb = a * light(s, frame_of_cur());
+        }
+        if ((pc.flags & RELIT_FLAG_FRAGMENTS) != 0u) {
+            for (uint f = slot_next[i]; f != 0u; f = slot_next[f]) {
+                float w = cache_misc[2u * stride + f];
+                if (w != 0.0) {
+                    rgb += w * light(relit_surface(f, stride, camera, false), frame_of_cur());
+                }
+            }
         }
         s6 = s5;
         s5 = s4;

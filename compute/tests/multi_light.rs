@@ -247,43 +247,51 @@ fn run_program(values: &[&[f32]], adds: &[u32], start: Option<&[f32]>) -> (Vec<f
 fn a_tree_batch_sums_its_subtree_in_the_reduce_steps_order() {
     let ctx = common::context();
     let cache = ls::test_cache();
-    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
-    let ke = gcache.ke().read::<f32>().unwrap();
     let mut rng = common::Rng::new(15);
     let (mut cases, mut deepest) = (0, 0);
-    for kind in [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect] {
-        for mask in [Components::DIFFUSE, *masks(kind).last().unwrap()] {
-            let lights: Vec<GpuLight> = (0..40)
-                .map(|k| {
-                    let l = variant(kind, mask, k % BATCH_CAPACITY);
-                    let l = Light { intensity: l.intensity * (1.0 + 0.01 * k as f32), ..l };
-                    GpuLight::new(&ctx, &l, gcache.camera_position()).unwrap()
-                })
-                .collect();
-            let alone = each_alone(&ctx, &gcache, &lights);
-            let flat: Vec<u32> = (0..BATCH_CAPACITY).map(|k| u32::from(k > 0)).collect();
-            let programs = [
-                (flat, false),
-                (vec![1; BATCH_CAPACITY], true),
-                (random_program(&mut rng, 12, false), false),
-                (random_program(&mut rng, 40, true), true),
-                (random_program(&mut rng, 1, false), false),
-            ];
-            for (adds, with_start) in programs {
-                let n = adds.len();
-                let batch: Vec<&GpuLight> = lights[..n].iter().collect();
-                let values: Vec<&[f32]> = alone[..n].iter().map(Vec::as_slice).collect();
-                let (want, depth) = run_program(&values, &adds, with_start.then_some(ke.as_slice()));
-                deepest = deepest.max(depth);
-                let out = Buffer::from_slice(&ctx, &vec![f32::NAN; alone[0].len()]).unwrap();
-                LightBatch::tree(&ctx, &gcache, &batch, &adds, with_start.then(|| gcache.ke()), &out).unwrap().run(&ctx).unwrap();
-                let got = out.read::<f32>().unwrap();
-                assert!(common::bits_equal(&got, &want), "{kind:?} {mask:#x}: program {adds:?} (start: {with_start})");
-                cases += 1;
+    // A front-only cache and a fragment cache (a tree batch shades every slot).
+    for cache in [cache.clone(), common::with_fragments(&cache)] {
+        let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+        let ke = gcache.ke().read::<f32>().unwrap();
+        for kind in [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect] {
+            for mask in [Components::DIFFUSE, *masks(kind).last().unwrap()] {
+                let lights: Vec<GpuLight> = (0..40)
+                    .map(|k| {
+                        let l = variant(kind, mask, k % BATCH_CAPACITY);
+                        let l = Light { intensity: l.intensity * (1.0 + 0.01 * k as f32), ..l };
+                        GpuLight::new(&ctx, &l, gcache.camera_position()).unwrap()
+                    })
+                    .collect();
+                let alone = each_alone(&ctx, &gcache, &lights);
+                let flat: Vec<u32> = (0..BATCH_CAPACITY).map(|k| u32::from(k > 0)).collect();
+                let programs = [
+                    (flat, false),
+                    (vec![1; BATCH_CAPACITY], true),
+                    (random_program(&mut rng, 12, false), false),
+                    (random_program(&mut rng, 40, true), true),
+                    (random_program(&mut rng, 1, false), false),
+                ];
+                for (adds, with_start) in programs {
+                    let n = adds.len();
+                    let batch: Vec<&GpuLight> = lights[..n].iter().collect();
+                    let values: Vec<&[f32]> = alone[..n].iter().map(Vec::as_slice).collect();
+                    let (want, depth) = run_program(&values, &adds, with_start.then_some(ke.as_slice()));
+                    deepest = deepest.max(depth);
+                    let out = Buffer::from_slice(&ctx, &vec![f32::NAN; alone[0].len()]).unwrap();
+                    LightBatch::tree(&ctx, &gcache, &batch, &adds, with_start.then(|| gcache.ke()), &out).unwrap().run(&ctx).unwrap();
+                    let got = out.read::<f32>().unwrap();
+                    let fragments = gcache.has_fragments();
+                    assert!(
+                        common::bits_equal(&got, &want),
+                        "{kind:?} {mask:#x}: program {adds:?} (start: {with_start}, fragments: {fragments})"
+                    );
+                    cases += 1;
+                }
             }
         }
     }
-    assert!(cases >= 40 && deepest >= gpu::TREE_STACK - 1, "{cases} programs, the deepest {deepest} values");
+    assert!(cases >= 80 && deepest >= gpu::TREE_STACK - 1, "{cases} programs, the deepest {deepest} values");
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
 
     let l = GpuLight::new(&ctx, &variant(LightType::Omni, Components::DIFFUSE, 0), gcache.camera_position()).unwrap();
     let out = gpu::output_buffer(&ctx, &gcache).unwrap();
@@ -291,13 +299,17 @@ fn a_tree_batch_sums_its_subtree_in_the_reduce_steps_order() {
     let many = vec![&l; gpu::TREE_CAPACITY + 1];
     // (what, lights, additions, start, what the error says)
     type Case<'a> = (&'a str, Vec<&'a GpuLight>, Vec<u32>, Option<&'a Buffer>, &'a str);
-    let cases: [Case; 6] = [
+    let mut masked =
+        GpuLight::new(&ctx, &variant(LightType::Omni, Components::DIFFUSE | Components::SHADOW, 0), gcache.camera_position()).unwrap();
+    masked.set_shadow_mask(&ctx, Some(&ls::shadow_mask(cache.width, cache.height))).unwrap();
+    let cases: [Case; 7] = [
         ("too many lights", many.clone(), (0..many.len()).map(|k| u32::from(k > 0)).collect(), None, "129 lights"),
         ("a full stack", vec![&l; gpu::TREE_STACK + 1], vec![0; gpu::TREE_STACK + 1], None, "full stack"),
         ("an addition without two values", vec![&l], vec![1], None, "adds 1 times with 1 values"),
         ("two values left", vec![&l, &l], vec![0, 0], None, "leaves 2 values"),
         ("counts for another program", vec![&l, &l], vec![0], None, "2 lights and 1 addition counts"),
         ("a short start", vec![&l], vec![1], Some(&short), "tree batch start"),
+        ("a shadow mask", vec![&masked], vec![0], None, "shadow mask in one"),
     ];
     for (what, lights, adds, start, says) in cases {
         match LightBatch::tree(&ctx, &gcache, &lights, &adds, start, &out) {
@@ -390,8 +402,8 @@ fn reference_frame(
 /// A scheduler that keeps no light buffers outside a live session (a sequence with a cache per
 /// frame) sums whole subtrees of one specialization with tree batches: a rig of one kind in
 /// one dispatch, frame included, after every kind of change; a mixed rig's and a shadowed
-/// light's neighbours in subtrees; a rig past TREE_CAPACITY in several. Every frame has the
-/// bits of the reduce steps' path, and the display pixels its bytes.
+/// light's neighbours in subtrees; a rig past TREE_CAPACITY in several; a fragment cache's
+/// slots. Every frame has the bits of the reduce steps' path, and the display pixels its bytes.
 #[test]
 fn subtrees_of_lights_without_buffers_are_summed_by_tree_batches_and_change_no_bit() {
     let ctx = common::context();
@@ -459,6 +471,15 @@ fn subtrees_of_lights_without_buffers_are_summed_by_tree_batches_and_change_no_b
     let r = s.settle(&ctx).unwrap();
     assert!(r.tree_batches >= 3 && !r.frame_summed_by_batch, "{r:?}");
     assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &reference_frame(&ctx, &cache, &rig, &[])), "big rig");
+
+    // A fragment cache: the same, every slot shaded.
+    let deep = common::with_fragments(&cache);
+    let rig = omni_rig(scheduler::BATCH_AFTER + 6);
+    let mut s = Scheduler::with_budget(&ctx, &deep, &rig, 0).unwrap();
+    s.invalidate();
+    let r = s.settle(&ctx).unwrap();
+    assert!(r.frame_summed_by_batch && r.light_dispatches == 1, "{r:?}");
+    assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &reference_frame(&ctx, &deep, &rig, &[])), "fragment cache");
 }
 
 #[test]

@@ -802,11 +802,12 @@ pub fn batchable(cache: &GpuCache, light: &GpuLight) -> bool {
     !cache.has_fragments() && batchable_spec(light.spec)
 }
 
-/// Whether `light` can be summed by a tree batch ([`LightBatch::tree`]) over `cache`: it can be
-/// batched and reads no shadow mask (a tree batch binds none: its lights are read in a loop,
-/// and a binding cannot be chosen per light).
+/// Whether `light` can be summed by a tree batch ([`LightBatch::tree`]) over `cache`: it binds
+/// nothing of its own a batch cannot hold and reads no shadow mask (a tree batch binds none: its
+/// lights are read in a loop, and a binding cannot be chosen per light). A tree batch shades
+/// every slot, so a fragment cache is no obstacle.
 pub fn tree_batchable(cache: &GpuCache, light: &GpuLight) -> bool {
-    batchable(cache, light) && !light.reads_shadow_mask(cache)
+    batchable_spec(light.spec) && !light.reads_shadow_mask(cache)
 }
 
 /// Whether lights of `spec` bind nothing of their own a batch cannot hold (a cookie, a dome's
@@ -942,9 +943,6 @@ impl<'a> LightBatch<'a> {
                 });
             }
         }
-        if let Some(k) = lights.iter().position(|l| l.reads_shadow_mask(cache)) {
-            return invalid(format!("light {k} of the tree batch reads a shadow mask (a tree batch binds none)"));
-        }
         let bits: Vec<u32> = adds.iter().map(|&a| a << TREE_ADDS_SHIFT).collect();
         let outs = vec![out; lights.len()];
         let mut batch = Self::build(ctx, cache, lights, &outs, BatchKind::Tree, Some(&bits))?;
@@ -972,8 +970,11 @@ impl<'a> LightBatch<'a> {
         if let Some(k) = lights.iter().position(|l| l.spec != spec) {
             return invalid(format!("light {k} of the batch has another specialization than light 0"));
         }
-        if let Some(k) = lights.iter().position(|l| !batchable(cache, l)) {
-            return invalid(format!("light {k} of the batch cannot be batched (a cookie, a dome or a fragment cache)"));
+        let can = |l: &GpuLight| if kind == BatchKind::Tree { tree_batchable(cache, l) } else { batchable(cache, l) };
+        if let Some(k) = lights.iter().position(|l| !can(l)) {
+            return invalid(format!(
+                "light {k} of the batch cannot be batched (a cookie, a dome, a fragment cache outside a tree batch, or a shadow mask in one)"
+            ));
         }
         let mut frames = Vec::with_capacity(TREE_CAPACITY);
         let (mut params, mut blockers, mut links) = (Vec::new(), Vec::new(), Vec::new());
