@@ -172,8 +172,8 @@ pub struct Scheduler {
     live: bool,
     /// Most lights of one specialization rendered by one dispatch ([`Scheduler::set_batch_size`]).
     batch: usize,
-    /// Per specialization, how many of its lights frames rendered where a batch could have
-    /// (see [`BATCH_AFTER`]).
+    /// Per batch pipeline (a specialization with its [`gpu::BatchKind`]), how many lights frames
+    /// rendered where it could have (see [`BATCH_AFTER`]).
     batch_seen: HashMap<gpu::LightSpec, usize>,
 }
 
@@ -431,13 +431,23 @@ impl Scheduler {
     }
 
     /// Live: compiles the general kernels of the rig's light types (with the preview's variant
-    /// when there is a frame budget).
+    /// when there is a frame budget), and the summing batch pipeline of each specialization with
+    /// several lights over the buffer budget: a grab or a settle may sum nodes over them with it
+    /// at any frame, and its compile (~0.6 s on lavapipe) belongs to the load, not to that frame.
     fn warm_live(&self, ctx: &Context) -> Result<()> {
         if self.live {
             let mut kinds: Vec<LightType> = self.slots.iter().map(|s| s.light.kind).collect();
             kinds.sort_by_key(|k| k.code());
             kinds.dedup();
             gpu::warm_general(ctx, &kinds, self.preview.is_some())?;
+            let mut folded: HashMap<gpu::LightSpec, Vec<&Light>> = HashMap::new();
+            for s in self.slots.iter().filter(|s| s.out.is_none()) {
+                folded.entry(s.gpu.spec()).or_default().push(&s.light);
+            }
+            let several: Vec<&Light> = folded.into_values().filter(|l| l.len() > 1).flatten().collect();
+            if self.batch > 1 {
+                gpu::warm_batches(ctx, &several, gpu::BatchKind::Runs)?;
+            }
         }
         Ok(())
     }
@@ -1363,7 +1373,9 @@ impl Scheduler {
         }
         let mut out = Vec::new();
         for (spec, steps) in groups {
-            let count = seen.entry(spec).or_default();
+            // Counted apart from the plain batches' lights (each pipeline pays for itself): the
+            // lights of a declined step are counted again there, as scratch renders.
+            let count = seen.entry(gpu::LightSpec { multi: gpu::BatchKind::Runs as u32, ..spec }).or_default();
             *count += steps.iter().map(|(_, run)| run.len()).sum::<usize>();
             if *count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, gpu::BatchKind::Runs) {
                 continue;
@@ -1404,7 +1416,7 @@ impl Scheduler {
             }
         }
         for (spec, ks) in groups {
-            let count = seen.entry(spec).or_default();
+            let count = seen.entry(gpu::LightSpec { multi: gpu::BatchKind::Outputs as u32, ..spec }).or_default();
             if ks.len() > 1 {
                 *count += ks.len();
             }

@@ -370,6 +370,20 @@ fn lights_without_buffers_are_summed_by_their_batches_and_change_no_bit() {
         assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &rig).unwrap()), "frame {k}");
     }
     assert!(summed_by_batches > 0, "no node was summed by a batch");
+
+    // A live rig with a few folded lights of a kind (fewer than BATCH_AFTER: the first frames
+    // would not compile it) has their summing pipeline compiled by its load, so no later grab
+    // or settle compiles it.
+    let ctx = common::context();
+    let few = Rig { light_groups: Vec::new(), lights: rig.lights[..10].to_vec() };
+    let spec = gpu::LightSpec::of(&few.lights[0]);
+    assert!(!gpu::is_batch_warm(&ctx, spec, gpu::BatchKind::Runs));
+    let mut s = Scheduler::build(&ctx, &cache, &few, BuildOptions { budget: Some(0), live: true, ..Default::default() }).unwrap();
+    assert!(gpu::is_batch_warm(&ctx, spec, gpu::BatchKind::Runs), "the load compiled the summing pipeline");
+    s.invalidate();
+    let r = s.settle(&ctx).unwrap();
+    assert!(r.nodes_summed_by_batches > 0, "{r:?}");
+    assert!(common::bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &few).unwrap()));
 }
 
 /// `n` lights of one specialization (omni, diffuse + specular + shadow), dim enough to add up.
@@ -556,7 +570,7 @@ fn a_scheduler_batches_its_whole_rig_frames_and_changes_no_bit() {
     assert_eq!(rb.light_dispatches, rig.lights.len(), "no batch pipeline compiled for 10 lights of a kind");
     // Compiled, they are batched: 10 omni, 10 distant, 10 rect and 9 spot lights (one has a
     // cookie) in batches of up to 8, the cookie light and the dome alone.
-    assert_eq!(gpu::warm_batches(&ctx, &lights).unwrap(), 4);
+    assert_eq!(gpu::warm_batches(&ctx, &lights, gpu::BatchKind::Outputs).unwrap(), 4);
     batched.invalidate();
     let (_, rb) = batched.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     assert_eq!(rb.lights_dispatched, rig.lights.len());

@@ -1085,12 +1085,13 @@ pub fn is_batch_warm(ctx: &Context, spec: LightSpec, kind: BatchKind) -> bool {
     ctx.has_pipeline(light_kernel(), &LightSpec { multi: kind as u32, ..spec })
 }
 
-/// Compiles the batch pipeline ([`LightBatch`]) of every specialization of `lights` that can be
-/// batched; returns how many were new. A scheduler batches a specialization's lights at once
-/// when it is compiled (otherwise after [`crate::scheduler::BATCH_AFTER`] of them).
-pub fn warm_batches(ctx: &Context, lights: &[&Light]) -> Result<usize> {
+/// Compiles the batch pipeline ([`LightBatch`]) of `kind` of every specialization of `lights`
+/// that can be batched; returns how many were new. A scheduler batches a specialization's
+/// lights at once when it is compiled (otherwise after [`crate::scheduler::BATCH_AFTER`] of
+/// them).
+pub fn warm_batches(ctx: &Context, lights: &[&Light], kind: BatchKind) -> Result<usize> {
     let specs = lights.iter().map(|l| LightSpec::of(l)).filter(|&s| batchable_spec(s));
-    warm_specs(ctx, specs.map(|s| LightSpec { multi: 1, ..s }).collect())
+    warm_specs(ctx, specs.map(|s| LightSpec { multi: kind as u32, ..s }).collect())
 }
 
 /// Which kernel renders a light ([`GpuLight::pipeline_of`]).
