@@ -32,10 +32,16 @@ pub fn run(args: Args) -> CliResult {
         .map_err(|e| CliError::input(e.to_string()))?;
     let ctx = Context::from_env()?;
     let t_setup = Instant::now();
-    let mut scheduler = Scheduler::new(&ctx, &cache, &rig)?;
+    // One frame, no edits after it: a light's buffer of its own would be read once, so none is
+    // kept (the frame's subtrees are summed by the batches that render their lights: one tree
+    // batch per up to 128 lights of a kind), unless its AOV is written or a shadow mask is set
+    // after the first frame (a light without a buffer would render again with every other).
+    let shadowed = !args.no_shadows && rig.lights.iter().any(|l| relit_server::shadows::shadow_request(l, &[]).is_some());
+    let mut scheduler =
+        if args.light_aovs || shadowed { Scheduler::new(&ctx, &cache, &rig)? } else { Scheduler::with_budget(&ctx, &cache, &rig, 0)? };
     let setup = t_setup.elapsed();
     let mut shadow_note = String::new();
-    if !args.no_shadows && rig.lights.iter().any(|l| relit_server::shadows::shadow_request(l, &[]).is_some()) {
+    if shadowed {
         if let Some(geometry) = relit_server::shadows::load_geometry(&engine_cache, args.shadow_geometry.as_deref(), None)? {
             let (masks, secs) = relit_server::shadows::masks(&geometry, &engine_cache, &rig)?;
             let count = masks.iter().filter(|m| m.is_some()).count();
