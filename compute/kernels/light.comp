@@ -87,9 +87,12 @@ layout(constant_id = 4) const uint GENERAL = 0u;
 // loop runs its count exactly (lavapipe at 720x301: ~17 ms + ~1.65 ms a light, against ~24 ms
 // for an unrolled batch of any size; the uniform buffer's entries are loaded lane by lane with a
 // dynamic index). The stack is TREE_STACK registers shifted on every push and pop (an indexed
-// array would be loaded lane by lane too); the host checks a program's depth. Every slot of a
-// pixel is shaded (a fragment cache's further slots have their surfaces read again for each
-// light, as one light's dispatch reads them); no shadow mask is bound.
+// array would be loaded lane by lane too); the host checks a program's depth. No shadow mask is
+// bound. MULTI = 4 is the same over a fragment cache: every slot of a pixel is shaded (the
+// further slots' surfaces read again for each light, as one light's dispatch reads them). A
+// variant of its own, not a run-time flag: lavapipe runs a loop's body at least once, so the
+// slot loop behind a flag doubled the shading of every light on a front-only cache (a tree of
+// 64 lights at 720x301: 273 ms, 147 ms without it).
 layout(constant_id = 5) const uint MULTI = 0u;
 const uint MULTI_CAPACITY = 8u;
 const uint TREE_CAPACITY = 128u;
@@ -726,7 +729,7 @@ void main_multi() {
     }
 }
 
-// MULTI = 3: the tree batch's stack machine (see MULTI), every slot of a pixel.
+// MULTI = 3 and 4: the tree batch's stack machine (see MULTI).
 void main_tree() {
     uvec2 g = gl_GlobalInvocationID.xy;
     if (g.x >= pc.width || g.y >= pc.height) {
@@ -760,7 +763,7 @@ void main_tree() {
         if (a != 0.0) {
             rgb = a * light(s, frame_of_cur());
         }
-        if ((pc.flags & RELIT_FLAG_FRAGMENTS) != 0u) {
+        if (MULTI == 4u) {
             for (uint f = slot_next[i]; f != 0u; f = slot_next[f]) {
                 float w = cache_misc[2u * stride + f];
                 if (w != 0.0) {
@@ -793,7 +796,7 @@ void main_tree() {
 }
 
 void main() {
-    if (MULTI == 3u) {
+    if (MULTI == 3u || MULTI == 4u) {
         main_tree();
         return;
     }

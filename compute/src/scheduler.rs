@@ -1270,10 +1270,10 @@ impl Scheduler {
                 && tree_depth(&tree.adds, tree.ke) <= gpu::TREE_STACK;
             match spec {
                 Some(spec) if fits && tree.lights.len() >= gpu::BATCH_CAPACITY => {
-                    let key = gpu::LightSpec { multi: gpu::BatchKind::Tree as u32, ..spec };
-                    let count = seen.entry(key).or_default();
+                    let kind = gpu::BatchKind::tree_for(&self.cache);
+                    let count = seen.entry(gpu::LightSpec { multi: kind as u32, ..spec }).or_default();
                     *count += tree.lights.len();
-                    if *count >= BATCH_AFTER || gpu::is_batch_warm(ctx, spec, gpu::BatchKind::Tree) {
+                    if *count >= BATCH_AFTER || gpu::is_batch_warm(ctx, spec, kind) {
                         out.push(tree);
                     }
                 }

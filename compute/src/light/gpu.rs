@@ -824,16 +824,31 @@ pub enum BatchKind {
     Outputs = 1,
     /// Runs of lights, each run's sum into an output ([`LightBatch::summing`]).
     Runs = 2,
-    /// A subtree of sums, its root into one output ([`LightBatch::tree`]).
+    /// A subtree of sums, its root into one output ([`LightBatch::tree`]), over a cache
+    /// without fragments, and over one with fragments (every slot shaded).
     Tree = 3,
+    TreeSlots = 4,
 }
 
 impl BatchKind {
+    /// The tree batch kind for `cache`.
+    pub fn tree_for(cache: &GpuCache) -> BatchKind {
+        if cache.has_fragments() {
+            BatchKind::TreeSlots
+        } else {
+            BatchKind::Tree
+        }
+    }
+
+    fn is_tree(self) -> bool {
+        matches!(self, BatchKind::Tree | BatchKind::TreeSlots)
+    }
+
     /// Most lights a batch of this kind renders.
     pub fn capacity(self) -> usize {
         match self {
             BatchKind::Outputs | BatchKind::Runs => BATCH_CAPACITY,
-            BatchKind::Tree => TREE_CAPACITY,
+            BatchKind::Tree | BatchKind::TreeSlots => TREE_CAPACITY,
         }
     }
 }
@@ -900,7 +915,7 @@ impl<'a> LightBatch<'a> {
         Self::build(ctx, cache, lights, &per_light, BatchKind::Runs, Some(&bits))
     }
 
-    /// A tree batch (light.comp MULTI = 3): the sum of a subtree of sums into `out`, as the
+    /// A tree batch (light.comp MULTI = 3, or 4 over a fragment cache): the sum of a subtree of sums into `out`, as the
     /// program `lights` in post-order with `adds[k]` additions after light k's value is pushed
     /// (each pops the top two values and pushes their sum, the lower one first), on a stack that
     /// starts empty, or with `start` (3 planes of pixels: the emission). The program must leave
@@ -945,7 +960,7 @@ impl<'a> LightBatch<'a> {
         }
         let bits: Vec<u32> = adds.iter().map(|&a| a << TREE_ADDS_SHIFT).collect();
         let outs = vec![out; lights.len()];
-        let mut batch = Self::build(ctx, cache, lights, &outs, BatchKind::Tree, Some(&bits))?;
+        let mut batch = Self::build(ctx, cache, lights, &outs, BatchKind::tree_for(cache), Some(&bits))?;
         if start.is_some() {
             batch.push.flags |= FLAG_TREE_START;
         }
@@ -970,7 +985,7 @@ impl<'a> LightBatch<'a> {
         if let Some(k) = lights.iter().position(|l| l.spec != spec) {
             return invalid(format!("light {k} of the batch has another specialization than light 0"));
         }
-        let can = |l: &GpuLight| if kind == BatchKind::Tree { tree_batchable(cache, l) } else { batchable(cache, l) };
+        let can = |l: &GpuLight| if kind.is_tree() { tree_batchable(cache, l) } else { batchable(cache, l) };
         if let Some(k) = lights.iter().position(|l| !can(l)) {
             return invalid(format!(
                 "light {k} of the batch cannot be batched (a cookie, a dome, a fragment cache outside a tree batch, or a shadow mask in one)"
@@ -1025,7 +1040,7 @@ impl<'a> LightBatch<'a> {
         b[7] = &self.params;
         b[8] = &self.blockers;
         b[9] = &self.links;
-        if self.kind == BatchKind::Tree {
+        if self.kind.is_tree() {
             // One output; the start (unread without RELIT_FLAG_TREE_START) at binding 14.
             b[14] = self.start.unwrap_or(&self.cache.ke);
         } else {
