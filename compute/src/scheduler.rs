@@ -1183,12 +1183,16 @@ impl Scheduler {
         drop(singles);
         drop(batch_bindings);
         drop(batches);
+        // Every light rendered, into its own buffer or a scratch one (a folded light).
+        let mut rendered: Vec<usize> = light_jobs.iter().map(|&(i, _)| i).collect();
+        rendered.sort_unstable();
+        rendered.dedup();
         drop(light_jobs);
         // A shader light whose loops ran to their limit wrote an output not to be used: the
         // frame fails as a failed submission does, and the light renders again next time.
         // (Every light's status is read, so that each is cleared for the next frame.)
         let times = times.and_then(|t| {
-            let stopped: Vec<Error> = plan.render.iter().filter_map(|&i| self.slots[i].gpu.check_status().err()).collect();
+            let stopped: Vec<Error> = rendered.iter().filter_map(|&i| self.slots[i].gpu.check_status().err()).collect();
             stopped.into_iter().next().map_or(Ok(t), Err)
         });
         let times = match times {
@@ -1555,6 +1559,8 @@ impl Scheduler {
         }
         let tmp = Buffer::zeroed::<f32>(ctx, 3 * self.cache.pixels())?;
         gpu::render_light(ctx, &self.cache, &self.slots[index].gpu, &tmp)?;
+        // A shader light stopped at its loop limit gives no contribution to use.
+        self.slots[index].gpu.check_status()?;
         tmp.read::<f32>()
     }
 

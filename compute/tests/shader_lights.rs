@@ -305,8 +305,10 @@ fn a_looping_shader_light_fails_the_frame_until_it_is_replaced() {
     s.set_light(&ctx, 1, good.lights[1].clone()).unwrap();
     s.settle(&ctx).unwrap();
     assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &good).unwrap()));
-    // The batch render of the looping rig fails the same way.
+    // The batch render of the looping rig fails the same way, and so does a scheduler that
+    // keeps no light buffers (the light rendered into a scratch buffer by its sum).
     assert!(matches!(render_batch(&ctx, &cache, &bad), Err(Error::ShaderLoopLimit { .. })));
+    assert!(matches!(Scheduler::with_budget(&ctx, &cache, &bad, 0).map(|_| ()), Err(Error::ShaderLoopLimit { .. })));
 }
 
 #[test]
