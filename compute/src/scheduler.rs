@@ -1271,7 +1271,7 @@ impl Scheduler {
             let mut spec = None;
             let fits = self.tree_program(&sums, &refs, target, true, &mut spec, &mut tree)
                 && tree.lights.len() <= gpu::TREE_CAPACITY
-                && tree_depth(&tree.adds, tree.ke) <= gpu::TREE_STACK;
+                && gpu::check_tree_program(&tree.adds, tree.ke).is_none();
             match spec {
                 Some(spec) if fits && tree.lights.len() >= gpu::BATCH_CAPACITY => {
                     let kind = gpu::BatchKind::tree_for(&self.cache);
@@ -1701,18 +1701,6 @@ struct TreeBatch {
     adds: Vec<u32>,
     /// Whether the stack starts with the emission.
     ke: bool,
-}
-
-/// The most values a tree program holds on its stack (one to begin with when it starts from the
-/// emission).
-fn tree_depth(adds: &[u32], start: bool) -> usize {
-    let (mut depth, mut most) = (usize::from(start), usize::from(start));
-    for &a in adds {
-        depth += 1;
-        most = most.max(depth);
-        depth = depth.saturating_sub(a as usize);
-    }
-    most
 }
 
 /// What a submitted dispatch did.

@@ -802,6 +802,24 @@ pub fn batchable(cache: &GpuCache, light: &GpuLight) -> bool {
     !cache.has_fragments() && batchable_spec(light.spec)
 }
 
+/// Why `adds` is not a tree batch's program ([`LightBatch::tree`]: one push a light, then its
+/// additions, on a stack of at most [`TREE_STACK`] values that starts with one value when
+/// `start`, and must end with exactly one), or None when it is one.
+pub fn check_tree_program(adds: &[u32], start: bool) -> Option<String> {
+    let mut depth = usize::from(start);
+    for (k, &a) in adds.iter().enumerate() {
+        depth += 1;
+        if depth > TREE_STACK {
+            return Some(format!("light {k} pushes a value onto a full stack ({TREE_STACK} values at most)"));
+        }
+        if a as usize >= depth {
+            return Some(format!("light {k} adds {a} times with {depth} values on the stack (at most {})", depth - 1));
+        }
+        depth -= a as usize;
+    }
+    (depth != 1).then(|| format!("the program leaves {depth} values on the stack (one: the sum)"))
+}
+
 /// Whether `light` can be summed by a tree batch ([`LightBatch::tree`]) over `cache`: it binds
 /// nothing of its own a batch cannot hold and reads no shadow mask (a tree batch binds none: its
 /// lights are read in a loop, and a binding cannot be chosen per light). A tree batch shades
@@ -933,19 +951,8 @@ impl<'a> LightBatch<'a> {
         if adds.len() != lights.len() {
             return invalid(format!("{} lights and {} addition counts (one per light)", lights.len(), adds.len()));
         }
-        let mut depth = usize::from(start.is_some());
-        for (k, &a) in adds.iter().enumerate() {
-            depth += 1;
-            if depth > TREE_STACK {
-                return invalid(format!("light {k} pushes a value onto a full stack ({TREE_STACK} values at most)"));
-            }
-            if a as usize >= depth {
-                return invalid(format!("light {k} adds {a} times with {depth} values on the stack (at most {})", depth - 1));
-            }
-            depth -= a as usize;
-        }
-        if !lights.is_empty() && depth != 1 {
-            return invalid(format!("the program leaves {depth} values on the stack (one: the sum)"));
+        if let Some(reason) = check_tree_program(adds, start.is_some()).filter(|_| !lights.is_empty()) {
+            return invalid(reason);
         }
         if let Some(s) = start {
             if s.len::<f32>() < 3 * cache.pixels() {
