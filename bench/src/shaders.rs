@@ -98,14 +98,14 @@ pub fn compile_child() {
     let uber = Kernel { spirv: Spirv::runtime("light.comp (from source)", &words).expect("SPIR-V"), ..*gpu::light_kernel() };
     let lights = [simple(0), average(1), heavy(2)];
     let t = Instant::now();
-    gpu::warm_with(&ctx, &uber, &lights.iter().collect::<Vec<_>>()).expect("the uberlight's pipelines");
+    gpu::warm_with(&ctx, &uber, &lights.iter().collect::<Vec<_>>(), false).expect("the uberlight's pipelines");
     println!("uberlight (light.comp; the simple, average and heavy lights)\t{glsl}\t{}", t.elapsed().as_secs_f64() * 1e3);
     for (name, text) in SHADERS {
         let t = Instant::now();
         let k = Arc::new(compile(name, text));
         let glsl = t.elapsed().as_secs_f64() * 1e3;
         let t = Instant::now();
-        gpu::warm(&ctx, &[&shader_light(0, &k)]).expect("the shader's pipelines");
+        gpu::warm(&ctx, &[&shader_light(0, &k)], false).expect("the shader's pipelines");
         println!("{name}\t{glsl}\t{}", t.elapsed().as_secs_f64() * 1e3);
     }
     ctx.save_pipeline_cache().expect("the pipeline cache is written");

@@ -5,11 +5,12 @@
 //
 // its contribution at surface s (what reaches it and leaves towards the camera, before the
 // coverage weighting), and this file owns the rest: the cache's bindings, the push constants, the
-// Surface read from the cache, and relit_shade_pixel, the loop over a pixel's slots front to back
+// Surface read from the cache, and relit_shade_pixel, the sum over a pixel's slots front to back
 // (sum of A * light(slot)) that writes the light's output and, in the FUSE variant, the frame and
-// the display pixels. The including kernel declares what only it binds (light.comp: its
-// parameters, cookie, environment and batch; relit_shader.glsl: the shader's parameters, textures
-// and status word) and calls relit_shade_pixel from its main().
+// the display pixels (a fragment cache in two dispatches: see FRAGMENTS). The including kernel
+// declares what only it binds (light.comp: its parameters, cookie, environment and batch;
+// relit_shader.glsl: the shader's parameters, textures and status word) and calls
+// relit_shade_pixel from its main().
 //
 // Pixel layout (DESIGN.md): row-major, row 0 at the top, pixel (x, y) at i = y * width + x; a
 // plane of N = width * height floats; an RGB or XYZ quantity is three consecutive planes.
@@ -48,7 +49,8 @@ layout(std430, set = 0, binding = 13) writeonly buffer Result { float result[]; 
 layout(std430, set = 0, binding = 14) readonly buffer Cold { float cold[]; };
 layout(std430, set = 0, binding = 15) writeonly buffer Frame { float frame[]; };
 layout(std430, set = 0, binding = 16) writeonly buffer Out { uint outp[]; };
-// RELIT_FLAG_FRAGMENTS: per slot, the next slot of the same pixel (0: none).
+// RELIT_FLAG_FRAGMENTS: per slot, the next slot of the same pixel (0: none); then, at pc.slots,
+// the count of pixels with further fragments and their indices (the FRAGMENTS pass's list).
 layout(std430, set = 0, binding = 17) readonly buffer SlotNext { uint slot_next[]; };
 
 // FUSE = 1: this dispatch also finishes the frame for a single hot light (DESIGN.md, "The
@@ -59,6 +61,16 @@ layout(std430, set = 0, binding = 17) readonly buffer SlotNext { uint slot_next[
 // lavapipe runs every encoding a run-time flag could choose, and the two not wanted cost about a
 // tenth of an edit at 720x301; a frame in another format takes the unfused path (reduce.comp).
 layout(constant_id = 2) const uint FUSE = 0u;
+
+// FRAGMENTS = 0: each invocation shades its pixel's front slot only. FRAGMENTS = 1, the fragment
+// pass: invocation k (k = y * width + x) shades the k-th pixel of binding 17's list, the pixels
+// with further fragments, with all its slots, and writes what FRAGMENTS = 0 wrote there again. A
+// fragment cache's light is the first dispatch then the second over the list (about 1% of the
+// demo's pixels): lavapipe runs a loop's body at least once, even behind a uniform flag that is
+// off, so a slot loop in one pass shaded every pixel twice (720x301: a simple light 6-9%, a
+// heavy one 20% slower, on front-only caches too). Both dispatches compute a listed pixel alike
+// (its front slot, then the others, precise), so the output has the bits of one pass.
+layout(constant_id = 6) const uint FRAGMENTS = 0u;
 
 // Push constants: the grid and everything every pixel of a light reads (its frame, colour,
 // contribution multipliers, falloff), 128 bytes, the most every Vulkan device offers. On
@@ -180,12 +192,19 @@ void relit_shade_pixel(LightFrame f) {
     uint n = pc.pixels;
     uint stride = pc.slots;
     uint i = g.y * pc.width + g.x;
+    if (FRAGMENTS != 0u) {
+        // The fragment pass: the list after the links (see FRAGMENTS).
+        if (i >= slot_next[stride]) {
+            return;
+        }
+        i = slot_next[stride + 1u + i];
+    }
     float a = cache_misc[2u * stride + i];
     precise vec3 rgb = vec3(0.0);
     if (a != 0.0) {
         rgb = a * light(relit_surface(i, stride, pc.camera, false), f);
     }
-    if ((pc.flags & RELIT_FLAG_FRAGMENTS) != 0u) {
+    if (FRAGMENTS != 0u) {
         for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
             float w = cache_misc[2u * stride + s];
             a += w;

@@ -46,6 +46,9 @@ pub struct FrameReport {
     /// Light-kernel dispatches that rendered them: a batch of lights of one specialization
     /// ([`gpu::LightBatch`], whole-rig frames) is one.
     pub light_dispatches: usize,
+    /// Fragment passes that followed single-light dispatches over a fragment cache
+    /// ([`gpu::GpuLight::fragment_pass`]; not counted in `light_dispatches`).
+    pub fragment_passes: usize,
     /// Buffers the reduction added: the items of the tree nodes summed again, the cold sum's
     /// and the frame's (on an interactive frame the hot lights, the cold sum not counted).
     pub buffers_summed: usize,
@@ -305,7 +308,7 @@ impl Scheduler {
             s.check_abort()?;
             s.push_slot(ctx, light.clone(), keep)?;
         }
-        gpu::warm(ctx, &rig.lights.iter().collect::<Vec<_>>())?;
+        gpu::warm(ctx, &rig.lights.iter().collect::<Vec<_>>(), s.cache.has_fragments())?;
         s.frame_pipelines.warm(ctx)?;
         s.set_frame_budget(ctx, options.frame_budget_ms)?;
         s.force_preview_factor(options.preview_factor)?;
@@ -439,7 +442,7 @@ impl Scheduler {
             let mut kinds: Vec<LightType> = self.slots.iter().map(|s| s.light.kind).collect();
             kinds.sort_by_key(|k| k.code());
             kinds.dedup();
-            gpu::warm_general(ctx, &kinds, self.preview.is_some())?;
+            gpu::warm_general(ctx, &kinds, self.cache.has_fragments(), self.preview.is_some())?;
             let mut folded: HashMap<gpu::LightSpec, Vec<&Light>> = HashMap::new();
             for s in self.slots.iter().filter(|s| s.out.is_none()) {
                 folded.entry(s.gpu.spec()).or_default().push(&s.light);
@@ -456,8 +459,8 @@ impl Scheduler {
     /// its type's general kernel instead (live, its own not compiled, the general one is);
     /// otherwise its own are compiled now.
     fn prepare(&self, ctx: &Context, light: &Light) -> Result<bool> {
-        let reduced = self.preview.is_some();
-        if self.live && !gpu::is_warm(ctx, light, reduced) && gpu::is_general_warm(ctx, light.kind, reduced) {
+        let (fragments, reduced) = (self.cache.has_fragments(), self.preview.is_some());
+        if self.live && !gpu::is_warm(ctx, light, fragments, reduced) && gpu::is_general_warm(ctx, light.kind, fragments, reduced) {
             return Ok(true);
         }
         self.warm_own(ctx, light)?;
@@ -466,7 +469,7 @@ impl Scheduler {
 
     /// Compiles `light`'s own pipelines: plain and fused, and the preview's with a budget.
     fn warm_own(&self, ctx: &Context, light: &Light) -> Result<()> {
-        gpu::warm(ctx, &[light])?;
+        gpu::warm(ctx, &[light], self.cache.has_fragments())?;
         if self.preview.is_some() {
             gpu::warm_reduced(ctx, &[light])?;
         }
@@ -718,7 +721,15 @@ impl Scheduler {
         }
         // The frame a drag left unwritten is of the old cache.
         self.write_pending_frame(ctx)?;
+        let had_fragments = self.cache.has_fragments();
         self.cache = GpuCache::upload(ctx, cache)?;
+        if self.cache.has_fragments() && !had_fragments {
+            // The lights' fragment passes, not needed before (their other pipelines are warm;
+            // a light on its general kernel still compiles its own in the background).
+            let own: Vec<&Light> = self.slots.iter().filter(|s| !s.general).map(|s| &s.light).collect();
+            gpu::warm(ctx, &own, true)?;
+            self.warm_live(ctx)?;
+        }
         if let Some(p) = &mut self.preview {
             p.forget_weights();
         }
@@ -1108,6 +1119,7 @@ impl Scheduler {
                 let gpu = &slots[i].gpu;
                 singles.push((
                     gpu.pipeline_of(ctx, Variant::Plain, slots[i].general)?,
+                    gpu.fragment_pass(ctx, &self.cache, Variant::Plain, slots[i].general)?,
                     gpu.bindings(&self.cache, out),
                     gpu.push(&self.cache),
                 ));
@@ -1124,10 +1136,14 @@ impl Scheduler {
             for u in units {
                 match u {
                     Unit::One(k) => {
-                        let (pipeline, bindings, push) = &singles[next_single];
+                        let (pipeline, fragments, bindings, push) = &singles[next_single];
                         next_single += 1;
                         dispatches.push(Dispatch::new(pipeline, bindings, w, h).push(push));
                         light_of.push(Rendered::Light(light_jobs[*k].0));
+                        if let Some(f) = fragments {
+                            dispatches.push(f.dispatch(bindings, push));
+                            light_of.push(Rendered::Fragments);
+                        }
                     }
                     Unit::Batch(_) | Unit::Sums(_) | Unit::Tree(_) => {
                         let batch = &batches[next_batch];
@@ -1142,12 +1158,20 @@ impl Scheduler {
                 light_of.push(Rendered::Sum);
             }
         }
-        let light_dispatches = light_of.iter().filter(|r| !matches!(r, Rendered::Sum)).count();
+        let light_dispatches = light_of.iter().filter(|r| matches!(r, Rendered::Light(_) | Rendered::Batch(_))).count();
+        let fragment_passes = light_of.iter().filter(|r| matches!(r, Rendered::Fragments)).count();
         let times = if self.submit_slice == 0 {
             ctx.submit(&dispatches)
         } else {
             // Slices of about submit_slice lights: a batch weighs its lights.
-            let weights: Vec<usize> = light_of.iter().map(|r| if let Rendered::Batch(n) = r { *n } else { 1 }).collect();
+            let weights: Vec<usize> = light_of
+                .iter()
+                .map(|r| match r {
+                    Rendered::Batch(n) => *n,
+                    Rendered::Fragments => 0,
+                    _ => 1,
+                })
+                .collect();
             let mut all = Some(Vec::with_capacity(dispatches.len()));
             let mut r = Ok(());
             for slice in slices(&weights, self.submit_slice).into_iter().map(|s| &dispatches[s]) {
@@ -1164,6 +1188,7 @@ impl Scheduler {
         let mut report = FrameReport {
             lights_dispatched: light_jobs.len() + lights_summed,
             light_dispatches,
+            fragment_passes,
             buffers_summed: plan
                 .steps
                 .iter()
@@ -1209,10 +1234,17 @@ impl Scheduler {
             report.gpu_ns_reduce = Some(sum(|r| matches!(r, Rendered::Sum)));
             // A light's own kernel time, for the frame budget's predictions (a batch's share
             // of its dispatch is not what the light costs alone).
-            for (t, r) in t.iter().zip(&light_of) {
-                if let Rendered::Light(i) = *r {
-                    self.slots[i].full_ms = Some(preview::mean(self.slots[i].full_ms, *t as f64 / 1e6));
+            // (Both passes of a light over a fragment cache, which follow each other.)
+            let mut own: Vec<(usize, u64)> = Vec::new();
+            for (&t, r) in t.iter().zip(&light_of) {
+                match *r {
+                    Rendered::Light(i) => own.push((i, t)),
+                    Rendered::Fragments => own.last_mut().expect("a fragment pass follows its light").1 += t,
+                    _ => {}
                 }
+            }
+            for (i, t) in own {
+                self.slots[i].full_ms = Some(preview::mean(self.slots[i].full_ms, t as f64 / 1e6));
             }
         }
         for &i in &plan.render {
@@ -1443,33 +1475,38 @@ impl Scheduler {
         self.cold_for = None;
     }
 
-    /// One dispatch: light `index`'s kernel, fused with frame = cold + it and the display in
-    /// [`PixelFormat::SRGB8`] (compiled in: light_main.glsl FUSE).
+    /// One dispatch (and over a fragment cache its fragment pass): light `index`'s kernel, fused
+    /// with frame = cold + it and the display in [`PixelFormat::SRGB8`] (compiled in:
+    /// light_main.glsl FUSE).
     fn run_fused(&mut self, ctx: &Context, index: usize, scale: f32) -> Result<FrameReport> {
         let slot = &self.slots[index];
         let pipeline = slot.gpu.pipeline_of(ctx, Variant::Fused, slot.general)?;
         let general = slot.general;
         let out = slot.out.as_ref().expect("a hot light has a buffer of its own");
         let bindings = slot.gpu.fused_bindings(&self.cache, out, &self.cold, &self.frame, &self.pixels_out);
+        let fragments = slot.gpu.fragment_pass(ctx, &self.cache, Variant::Fused, slot.general)?;
         let mut push = slot.gpu.push(&self.cache);
         push.display_scale = scale;
+        let mut dispatches = vec![Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)];
+        dispatches.extend(fragments.as_ref().map(|f| f.dispatch(&bindings, &push)));
         let t = std::time::Instant::now();
-        let times = ctx.submit(&[Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)])?;
+        let time = ctx.submit(&dispatches)?.map(|t| t.iter().sum::<u64>());
         if let Err(e) = self.slots[index].gpu.check_status() {
             // The frame holds the stopped shader's output: sum it again next time.
             self.distrust_sums();
             return Err(e);
         }
-        let ms = times.as_ref().map_or(t.elapsed().as_secs_f64() * 1e3, |t| t[0] as f64 / 1e6);
+        let ms = time.map_or(t.elapsed().as_secs_f64() * 1e3, |t| t as f64 / 1e6);
         self.slots[index].full_ms = Some(preview::mean(self.slots[index].full_ms, ms));
         self.slots[index].rendered = Some(self.slots[index].version);
         self.slots[index].general_out = general;
         Ok(FrameReport {
             lights_dispatched: 1,
+            fragment_passes: usize::from(fragments.is_some()),
             buffers_summed: 1,
             displayed: true,
             general: usize::from(general),
-            gpu_ns_lights: times.map(|t| t[0]),
+            gpu_ns_lights: time,
             ..Default::default()
         })
     }
@@ -1707,6 +1744,8 @@ struct TreeBatch {
 enum Rendered {
     /// Rendered this light (slot index) alone.
     Light(usize),
+    /// The fragment pass of the light just before ([`gpu::GpuLight::fragment_pass`]).
+    Fragments,
     /// Rendered a batch of this many lights.
     Batch(usize),
     /// A reduce step.

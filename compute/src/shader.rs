@@ -529,9 +529,18 @@ impl ShaderKernel {
         buffers[13] = out;
         buffers[17] = cache.next();
         buffers[32] = &block;
-        let time = ctx.dispatch(&Dispatch::new(&pipeline, &buffers, cache.width(), cache.height()).push(&push))?;
+        let mut dispatches = vec![Dispatch::new(&pipeline, &buffers, cache.width(), cache.height()).push(&push)];
+        // Over a fragment cache, the fragment pass (light_main.glsl FRAGMENTS).
+        let fragment_pass = match cache.fragment_pixels() {
+            0 => None,
+            _ => Some(self.pipeline(ctx, LightSpec { fragments: 1, ..LightSpec::of(light) })?),
+        };
+        if let Some(p) = &fragment_pass {
+            dispatches.push(Dispatch::new(p, &buffers, cache.width(), cache.fragment_rows()).push(&push));
+        }
+        let times = ctx.submit(&dispatches)?;
         self.check_status(&mut status)?;
-        Ok(time)
+        Ok(times.map(|t| t.iter().sum()))
     }
 
     /// The kernel (the light kernel's interface: [`gpu::STORAGE_BINDINGS`] storage buffers and
@@ -540,7 +549,8 @@ impl ShaderKernel {
         &self.kernel
     }
 
-    /// The cached pipeline for `spec` (of the light's [`LightSpec`], the shader reads only `fuse`).
+    /// The cached pipeline for `spec` (of the light's [`LightSpec`], the shader reads only `fuse`
+    /// and `fragments`).
     pub fn pipeline(&self, ctx: &Context, spec: LightSpec) -> Result<std::sync::Arc<Pipeline>> {
         ctx.pipeline(&self.kernel, &spec)
     }

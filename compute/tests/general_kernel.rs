@@ -168,7 +168,10 @@ fn a_component_switched_on_during_a_live_drag_renders_at_once_and_settles_exactl
         r.lights[2].noise = Some(ls::noise());
         r.lights[2].barndoors = Some(ls::barn_doors());
         r.lights[2].shape = Some(Shape { width: 0.61, ..ls::square_shape() });
-        assert!(!gpu::is_warm(&ctx, &r.lights[2], budget.is_some()), "the test needs a component set not compiled yet");
+        assert!(
+            !gpu::is_warm(&ctx, &r.lights[2], cache.has_fragments(), budget.is_some()),
+            "the test needs a component set not compiled yet"
+        );
         let before = ctx.cached_pipelines();
         s.set_light(&ctx, 2, r.lights[2].clone()).unwrap();
         assert_eq!(ctx.cached_pipelines(), before, "the edit compiled nothing");
@@ -178,7 +181,7 @@ fn a_component_switched_on_during_a_live_drag_renders_at_once_and_settles_exactl
         // The settle compiles the light's own pipeline and renders with it: the batch render's bits.
         let (_, report) = s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
         assert_eq!(report.general, 0);
-        assert!(gpu::is_warm(&ctx, &r.lights[2], budget.is_some()));
+        assert!(gpu::is_warm(&ctx, &r.lights[2], cache.has_fragments(), budget.is_some()));
         let batch = render_batch(&ctx, &cache, &r).unwrap();
         let frame = s.read_frame(&ctx).unwrap();
         assert!(common::bits_equal(&frame, &batch), "settled frame (budget {budget:?}) equals the batch render");
@@ -202,7 +205,7 @@ fn without_live_an_edit_compiles_the_light_s_own_pipeline() {
     r.lights[1].blockers = ls::blockers(3.0);
     r.lights[1].zrange = Some(ls::zrange(4.0, 0.5, 6.5, 0.5));
     s.set_light(&ctx, 1, r.lights[1].clone()).unwrap();
-    assert!(gpu::is_warm(&ctx, &r.lights[1], false));
+    assert!(gpu::is_warm(&ctx, &r.lights[1], cache.has_fragments(), false));
     let (_, report) = s.render_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     assert_eq!(report.general, 0);
 }

@@ -40,7 +40,7 @@ fn compile(decl: ShaderDecl) -> Result<ShaderKernel, String> {
     })
 }
 
-/// TINTED evaluated on the CPU for every pixel of `cache` (front slots only: no fragments here).
+/// TINTED evaluated on the CPU for every pixel of `cache`, every slot of it.
 fn cpu_tinted(
     cache: &relit_compute::light::CacheData,
     light: &relit_compute::light::Light,
@@ -62,8 +62,6 @@ fn cpu_tinted(
 #[test]
 fn a_shader_renders_what_its_function_computes() {
     let ctx = common::context();
-    let cache = ls::test_cache();
-    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
     let decl = ShaderDecl::parse("lights/tinted.glsl", TINTED).unwrap();
     assert_eq!(
         decl.params.iter().map(|p| (p.name.as_str(), p.kind)).collect::<Vec<_>>(),
@@ -74,11 +72,19 @@ fn a_shader_renders_what_its_function_computes() {
     let kernel = compile(decl.clone()).unwrap();
     let mut light = ls::omni();
     light.intensity = 3.0;
-    let mask = ls::shadow_mask(cache.width, cache.height);
-    let mask_buffer = Buffer::from_slice(&ctx, &mask).unwrap();
-    let ones = vec![1.0f32; cache.slots()];
-    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
-    for (tint, power, highlight, with_mask) in [([1.0, 0.5, 0.25], 2.0, true, false), ([0.2, 0.9, 0.4], 1.3, false, true)] {
+    // Over a cache of one surface a pixel, and over one with fragments (pixels of two and three
+    // surfaces: the kernel's fragment pass, light_main.glsl FRAGMENTS).
+    let flat = ls::test_cache();
+    let layered = common::with_fragments(&flat);
+    let cases = [([1.0, 0.5, 0.25], 2.0, true, false), ([0.2, 0.9, 0.4], 1.3, false, true)];
+    for (cache, (tint, power, highlight, with_mask)) in [&flat, &layered].into_iter().flat_map(|c| cases.map(|case| (c, case))) {
+        let gcache = GpuCache::upload(&ctx, cache).unwrap();
+        let mut mask = ls::shadow_mask(cache.width, cache.height);
+        // A value per slot: the further fragments' too.
+        mask.extend((mask.len()..cache.slots()).map(|s| (s as f32 * 0.37).sin() * 0.5 + 0.5));
+        let mask_buffer = Buffer::from_slice(&ctx, &mask).unwrap();
+        let ones = vec![1.0f32; cache.slots()];
+        let out = gpu::output_buffer(&ctx, &gcache).unwrap();
         let mut given = BTreeMap::new();
         given.insert("tint".to_string(), ParamValue::Vec3(tint));
         given.insert("power".to_string(), ParamValue::Float(power));
@@ -86,13 +92,15 @@ fn a_shader_renders_what_its_function_computes() {
         let block = decl.values(&given).unwrap();
         kernel.render(&ctx, &gcache, &light, &block, with_mask.then_some(&mask_buffer), &out).unwrap();
         let gpu = out.read::<f32>().unwrap();
-        let cpu = cpu_tinted(&cache, &light, tint, power, highlight, if with_mask { &mask } else { &ones });
+        let cpu = cpu_tinted(cache, &light, tint, power, highlight, if with_mask { &mask } else { &ones });
         let peak = cpu.iter().fold(0.0f32, |m, v| m.max(v.abs()));
         assert!(peak > 0.0);
         for (k, (g, c)) in gpu.iter().zip(&cpu).enumerate() {
             // 1e-4 relative + 1e-6 of the peak: lavapipe's pow() against Rust's powf (a few
-            // ULP of exp2/log2), GGX in another evaluation order (compute/tests/lights.rs).
-            assert!((g - c).abs() <= 1e-4 * c.abs() + 1e-6 * peak, "value {k}: shader {g}, CPU {c} (power {power})");
+            // ULP of exp2/log2), GGX in another evaluation order (compute/tests/lights.rs); a
+            // sum over fragments adds positive terms, so its relative error is its worst term's.
+            let what = if cache.has_fragments() { "over fragments" } else { "one surface a pixel" };
+            assert!((g - c).abs() <= 1e-4 * c.abs() + 1e-6 * peak, "{what}, value {k}: shader {g}, CPU {c} (power {power})");
         }
     }
 }
@@ -211,16 +219,19 @@ fn cpu_render(
     let cam = Vec3::from_array(cache.camera_position);
     let mut out = vec![0.0f32; 3 * n];
     for i in 0..n {
-        let a = cache.a[i];
-        if a == 0.0 {
-            continue;
-        }
-        let p = v3(&cache.p, i);
-        let s =
-            Surf { p, n: v3(&cache.n, i), v: unit(cam - p), kd: v3(&cache.kd, i), ks: v3(&cache.ks, i), rough: cache.rough[i], slot: i };
-        let c = shade(&s, &frame).map_or([f32::NAN; 3], |c| (c * a).to_array());
-        for k in 0..3 {
-            out[k * n + i] = c[k];
+        // The pixel's slots front to back (one without fragments), weighted by their A.
+        for slot in cache.slots_of(i) {
+            let a = cache.a[slot];
+            if a == 0.0 {
+                continue;
+            }
+            let p = v3(&cache.p, slot);
+            let (kd, ks, rough) = (v3(&cache.kd, slot), v3(&cache.ks, slot), cache.rough[slot]);
+            let s = Surf { p, n: v3(&cache.n, slot), v: unit(cam - p), kd, ks, rough, slot };
+            let c = shade(&s, &frame).map_or([f32::NAN; 3], |c| (c * a).to_array());
+            for k in 0..3 {
+                out[k * n + i] += c[k];
+            }
         }
     }
     out

@@ -650,10 +650,14 @@ fn warm_creates_and_runs_each_new_pipeline_once() {
     let d = ls::dome();
     let before = ctx.cached_pipelines();
     // Three specializations, each in its plain and its fused (single hot light) variant.
-    assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d]).unwrap(), 6);
+    assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d], false).unwrap(), 6);
     assert_eq!(ctx.cached_pipelines(), before + 6);
-    assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d]).unwrap(), 0);
+    assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d], false).unwrap(), 0);
     assert_eq!(ctx.cached_pipelines(), before + 6);
+    // Over a fragment cache, the fragment passes of both as well (light_main.glsl FRAGMENTS).
+    assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d], true).unwrap(), 6);
+    assert_eq!(ctx.cached_pipelines(), before + 12);
+    assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d], true).unwrap(), 0);
 }
 
 /// Several lights' dispatches built with LightDispatch and submitted together give the same
@@ -667,7 +671,7 @@ fn batched_light_dispatches_match_single_renders() {
         [ls::spot(), ls::rect(), ls::dome(), ls::distant()].iter().map(|l| GpuLight::new(&ctx, l, ls::CAMERA).unwrap()).collect();
     let outs: Vec<_> = lights.iter().map(|_| gpu::output_buffer(&ctx, &gcache).unwrap()).collect();
     let parts: Vec<LightDispatch> = lights.iter().zip(&outs).map(|(l, o)| LightDispatch::new(&ctx, &gcache, l, o).unwrap()).collect();
-    let dispatches: Vec<Dispatch> = parts.iter().map(LightDispatch::dispatch).collect();
+    let dispatches: Vec<Dispatch> = parts.iter().flat_map(LightDispatch::dispatches).collect();
     let times = ctx.submit(&dispatches).unwrap();
     if let Some(t) = times {
         assert_eq!(t.len(), lights.len());
@@ -811,7 +815,7 @@ fn kernel_time_report() {
         ("dome (SH9 + reflection)", ls::dome(), None),
     ];
     let refs: Vec<&Light> = lights.iter().map(|(_, l, _)| l).collect();
-    gpu::warm(&ctx, &refs).unwrap();
+    gpu::warm(&ctx, &refs, gcache.has_fragments()).unwrap();
     println!("light kernel at {w}x{h} on {}:", ctx.describe());
     let out = gpu::output_buffer(&ctx, &gcache).unwrap();
     let gpu_lights: Vec<GpuLight> = lights

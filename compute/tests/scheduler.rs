@@ -298,6 +298,20 @@ fn a_fragment_cache_gives_the_same_bits_on_every_path() {
     assert!(c.slots() > c.pixels() + 100, "{} slots for {} pixels", c.slots(), c.pixels());
     let rig = rig(6);
     let batch = render_batch(&ctx, &c, &rig).unwrap();
+    // Against the host reference, which shades every slot of each pixel: the cache's emission
+    // plus each light. The lights are point-like without noise or cookie, so each term is
+    // within compute/tests/lights.rs's POINT tolerance (relative 2e-5, 1e-5 of the peak); the
+    // terms are positive, so the sum's relative error is at most its worst term's, plus the
+    // host sum's 6 f32 roundings (6 * 6e-8, far under 2e-5).
+    let n = c.pixels();
+    let mut want = c.emission();
+    for l in &rig.lights {
+        for (sum, term) in want.iter_mut().zip(light_scenes::cpu_shade(&c, l, None)) {
+            sum.iter_mut().zip(term).for_each(|(s, t)| *s += t);
+        }
+    }
+    let got: [Vec<f32>; 3] = std::array::from_fn(|ch| batch[ch * n..(ch + 1) * n].to_vec());
+    light_scenes::assert_close("the batch frame over fragments", &got, &want, light_scenes::Tolerance { rel: 2e-5, abs: 1e-5 });
     let mut fused = Scheduler::new(&ctx, &c, &rig).unwrap();
     let mut plain = Scheduler::new(&ctx, &c, &rig).unwrap();
     let fmt = PixelFormat::Rgba8 { srgb: false, straight: false };
@@ -320,7 +334,6 @@ fn a_fragment_cache_gives_the_same_bits_on_every_path() {
         assert_eq!(px[3], want, "alpha of pixel {i} (coverage {})", coverage[i]);
     }
     let front_only = render_batch(&ctx, &flat, &rig).unwrap();
-    let n = c.pixels();
     let changed = (0..n).filter(|&i| (0..3).any(|ch| batch[ch * n + i] != front_only[ch * n + i])).count();
     let layered = (0..c.pixels()).filter(|&i| c.slots_of(i).count() > 1).count();
     assert!(changed >= layered * 9 / 10, "{changed} pixels changed, {layered} have fragments");

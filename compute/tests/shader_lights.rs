@@ -223,49 +223,54 @@ fn deltas_set_shader_parameters_by_name_with_the_declarations_checks() {
 #[test]
 fn the_scheduler_renders_a_shader_light_with_its_kernels_bits_on_every_path() {
     let ctx = common::context();
-    let cache = ls::test_cache();
     let rig = rig_with(RIG).unwrap();
-    // The shader light alone, through its kernel directly.
-    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
-    let shader = rig.lights[1].shader.as_ref().unwrap();
-    let out = gpu::output_buffer(&ctx, &gcache).unwrap();
-    shader.kernel.render(&ctx, &gcache, &rig.lights[1], &shader.block().unwrap(), None, &out).unwrap();
-    let alone = out.read::<f32>().unwrap();
-    let peak = alone.iter().fold(0.0f32, |m, v| m.max(v.abs()));
-    assert!(peak > 1e-3, "the shader light lights the scene (peak {peak})");
+    let flat = ls::test_cache();
+    // Over a cache with fragments too (its kernels' fragment passes, light_main.glsl FRAGMENTS).
+    for cache in [common::with_fragments(&flat), flat.clone()] {
+        // The shader light alone, through its kernel directly.
+        let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+        let shader = rig.lights[1].shader.as_ref().unwrap();
+        let out = gpu::output_buffer(&ctx, &gcache).unwrap();
+        shader.kernel.render(&ctx, &gcache, &rig.lights[1], &shader.block().unwrap(), None, &out).unwrap();
+        let alone = out.read::<f32>().unwrap();
+        let peak = alone.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        assert!(peak > 1e-3, "the shader light lights the scene (peak {peak})");
 
-    let mut s = Scheduler::new(&ctx, &cache, &rig).unwrap();
-    s.settle(&ctx).unwrap();
-    assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &rig).unwrap()), "settled = batch");
-    assert!(bits_equal(&s.light_contribution(&ctx, 1).unwrap(), &alone[..3 * cache.width as usize * cache.height as usize]));
+        let mut s = Scheduler::new(&ctx, &cache, &rig).unwrap();
+        s.settle(&ctx).unwrap();
+        assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &render_batch(&ctx, &cache, &rig).unwrap()), "settled = batch");
+        assert!(bits_equal(&s.light_contribution(&ctx, 1).unwrap(), &alone[..3 * cache.width as usize * cache.height as usize]));
 
-    // A drag of the shader light: the fused edit path (after the first edit built the cold sum)
-    // gives the frame the separate path gives, and the settle the batch render's bits.
-    let mut plain = Scheduler::new(&ctx, &cache, &rig).unwrap();
-    let mut edited = rig.clone();
-    let fmt = PixelFormat::SRGB8;
-    for k in 0..3 {
-        let mut l = rig.lights[1].clone();
-        l.position[0] += 0.2 * k as f32;
-        l.shader.as_mut().unwrap().values.insert("power".into(), ParamValue::Float(1.0 + 0.25 * k as f32));
-        s.set_light(&ctx, 1, l.clone()).unwrap();
-        plain.set_light(&ctx, 1, l.clone()).unwrap();
-        let (px_fused, report) = s.render_pixels(&ctx, 0.0, fmt).unwrap();
-        if k > 0 {
-            assert_eq!((report.lights_dispatched, report.buffers_summed, report.cold_rebuilt), (1, 1, false), "one fused dispatch");
-            assert_eq!(report.gpu_ns_reduce, None);
+        // A drag of the shader light: the fused edit path (after the first edit built the cold sum)
+        // gives the frame the separate path gives, and the settle the batch render's bits.
+        let mut plain = Scheduler::new(&ctx, &cache, &rig).unwrap();
+        let mut edited = rig.clone();
+        let fmt = PixelFormat::SRGB8;
+        for k in 0..3 {
+            let mut l = rig.lights[1].clone();
+            l.position[0] += 0.2 * k as f32;
+            l.shader.as_mut().unwrap().values.insert("power".into(), ParamValue::Float(1.0 + 0.25 * k as f32));
+            s.set_light(&ctx, 1, l.clone()).unwrap();
+            plain.set_light(&ctx, 1, l.clone()).unwrap();
+            let (px_fused, report) = s.render_pixels(&ctx, 0.0, fmt).unwrap();
+            if k > 0 {
+                assert_eq!((report.lights_dispatched, report.buffers_summed, report.cold_rebuilt), (1, 1, false), "one fused dispatch");
+                assert_eq!(report.gpu_ns_reduce, None);
+            }
+            plain.render(&ctx).unwrap();
+            let (px_plain, _) = plain.read_pixels(&ctx, 0.0, fmt).unwrap();
+            assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &plain.read_frame(&ctx).unwrap()), "edit {k}");
+            assert_eq!(px_fused, px_plain, "edit {k}");
+            edited.lights[1] = l;
         }
-        plain.render(&ctx).unwrap();
-        let (px_plain, _) = plain.read_pixels(&ctx, 0.0, fmt).unwrap();
-        assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &plain.read_frame(&ctx).unwrap()), "edit {k}");
-        assert_eq!(px_fused, px_plain, "edit {k}");
-        edited.lights[1] = l;
+        let before = s.read_frame(&ctx).unwrap();
+        s.settle(&ctx).unwrap();
+        let batch = render_batch(&ctx, &cache, &edited).unwrap();
+        assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &batch), "settled after the drag = batch");
+        assert!(!bits_equal(&before, &render_batch(&ctx, &cache, &rig).unwrap()), "the drag changed the frame");
     }
-    let before = s.read_frame(&ctx).unwrap();
-    s.settle(&ctx).unwrap();
-    let batch = render_batch(&ctx, &cache, &edited).unwrap();
-    assert!(bits_equal(&s.read_frame(&ctx).unwrap(), &batch), "settled after the drag = batch");
-    assert!(!bits_equal(&before, &render_batch(&ctx, &cache, &rig).unwrap()), "the drag changed the frame");
+    let cache = flat;
+    let fmt = PixelFormat::SRGB8;
 
     // A frame budget never previews a shader light at reduced resolution.
     let mut budget = Scheduler::new(&ctx, &cache, &rig).unwrap();

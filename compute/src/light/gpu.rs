@@ -84,6 +84,10 @@ crate::spec_constants! {
         /// A batch of lights of this specialization in one dispatch ([`LightBatch`],
         /// light.comp MULTI): a [`BatchKind`] code, 0 for one light.
         pub multi: u32,
+        #[id = 6]
+        /// 1: the fragment pass of a light over a fragment cache, after its dispatch over the
+        /// front slots ([`GpuLight::fragment_pass`], light_main.glsl FRAGMENTS).
+        pub fragments: u32,
     }
 }
 
@@ -98,17 +102,33 @@ impl LightSpec {
             reduced: 0,
             general: 0,
             multi: 0,
+            fragments: 0,
         }
     }
 
     /// The general kernel of `kind`: renders any light of that type.
     pub fn general(kind: LightType) -> Self {
-        LightSpec { light_type: kind.code(), components: allowed_components(kind), fuse: 0, reduced: 0, general: 1, multi: 0 }
+        LightSpec { light_type: kind.code(), components: allowed_components(kind), fuse: 0, reduced: 0, general: 1, multi: 0, fragments: 0 }
     }
 
     /// The three variants a live edit may need: plain, fused and reduced.
     fn variants(self) -> [LightSpec; 3] {
         [self, LightSpec { fuse: 1, ..self }, LightSpec { reduced: 1, ..self }]
+    }
+
+    /// The pipelines a light of this specialization renders with: plain and fused, reduced with
+    /// `reduced` (never for a shader light: it has no reduced variant), and over a cache with
+    /// `fragments` the fragment passes of the plain and fused ones.
+    fn pipelines(self, fragments: bool, reduced: bool, shader: bool) -> Vec<LightSpec> {
+        let [plain, fused, low] = self.variants();
+        let mut specs = vec![plain, fused];
+        if reduced && !shader {
+            specs.push(low);
+        }
+        if fragments {
+            specs.extend([plain, fused].map(|s| LightSpec { fragments: 1, ..s }));
+        }
+        specs
     }
 }
 
@@ -157,8 +177,12 @@ pub struct GpuCache {
     /// rough, ao, A (the slot's weight), Z planes.
     misc: Buffer,
     ids: Buffer,
-    /// Slot links, or a 1-value dummy when every pixel has one slot.
+    /// Slot links, then the count of pixels with further fragments and their indices (the
+    /// fragment pass's list, light_main.glsl FRAGMENTS); a 1-value dummy when every pixel has
+    /// one slot.
     next: Buffer,
+    /// Pixels with further fragments (the list's length).
+    fragment_pixels: usize,
     /// Per pixel: [`CacheData::emission`], three planes.
     ke: Buffer,
     /// Per pixel: [`CacheData::coverage`].
@@ -203,7 +227,16 @@ impl GpuCache {
         for (k, plane) in [&cache.rough, &cache.ao, &cache.a, &cache.z].into_iter().enumerate() {
             misc.write_at((k * slots * 4) as u64, plane)?;
         }
-        let next = if cache.has_fragments() { Buffer::from_slice(ctx, &cache.next)? } else { Buffer::zeroed::<u32>(ctx, 1)? };
+        let listed: Vec<u32> = (0..pixels).filter(|&i| cache.next.get(i).is_some_and(|&s| s != 0)).map(|i| i as u32).collect();
+        let next = if cache.has_fragments() {
+            let mut words = Vec::with_capacity(slots + 1 + listed.len());
+            words.extend_from_slice(&cache.next);
+            words.push(listed.len() as u32);
+            words.extend_from_slice(&listed);
+            Buffer::from_slice(ctx, &words)?
+        } else {
+            Buffer::zeroed::<u32>(ctx, 1)?
+        };
         Ok(GpuCache {
             width: cache.width,
             height: cache.height,
@@ -217,6 +250,7 @@ impl GpuCache {
             misc,
             ids: Buffer::from_slice(ctx, &cache.ids)?,
             next,
+            fragment_pixels: listed.len(),
             ke: planes3(&cache.emission())?,
             coverage: Buffer::from_slice(ctx, &cache.coverage())?,
         })
@@ -258,6 +292,17 @@ impl GpuCache {
     /// Whether some pixel has more than one slot (the links are real).
     pub fn has_fragments(&self) -> bool {
         self.slots > self.pixels()
+    }
+
+    /// Pixels with further fragments: what a light's fragment pass shades
+    /// ([`GpuLight::fragment_pass`]).
+    pub fn fragment_pixels(&self) -> usize {
+        self.fragment_pixels
+    }
+
+    /// The fragment pass's grid: the list's entries in rows of the image's width.
+    pub fn fragment_rows(&self) -> u32 {
+        self.fragment_pixels.div_ceil(self.width as usize) as u32
     }
 
     /// World-space camera position of the cache header (V points towards it).
@@ -527,10 +572,28 @@ impl GpuLight {
     /// reduced one: [`crate::preview`]), this light's own or (`general`) its type's general
     /// kernel.
     pub fn pipeline_of(&self, ctx: &Context, variant: Variant, general: bool) -> Result<Arc<Pipeline>> {
+        self.pipeline_with(ctx, variant, general, 0)
+    }
+
+    /// The fragment pass that follows the dispatch of [`GpuLight::pipeline_of`]'s pipeline over
+    /// a cache with fragments (light_main.glsl FRAGMENTS: the pixels with further fragments
+    /// shaded again, with all their slots): its pipeline and grid, with the same bindings and
+    /// push constants. None over a cache without fragments, and for the reduced variant (which
+    /// shades every slot of its samples in one pass).
+    pub fn fragment_pass(&self, ctx: &Context, cache: &GpuCache, variant: Variant, general: bool) -> Result<Option<FragmentPass>> {
+        if cache.fragment_pixels() == 0 || variant == Variant::Reduced {
+            return Ok(None);
+        }
+        let pipeline = self.pipeline_with(ctx, variant, general, 1)?;
+        Ok(Some(FragmentPass { pipeline, width: cache.width(), rows: cache.fragment_rows() }))
+    }
+
+    fn pipeline_with(&self, ctx: &Context, variant: Variant, general: bool, fragments: u32) -> Result<Arc<Pipeline>> {
         if let Some(shader) = self.shader() {
+            let spec = LightSpec { fragments, ..self.spec };
             return match variant {
-                Variant::Plain => shader.pipeline(ctx, self.spec),
-                Variant::Fused => shader.pipeline(ctx, LightSpec { fuse: 1, ..self.spec }),
+                Variant::Plain => shader.pipeline(ctx, spec),
+                Variant::Fused => shader.pipeline(ctx, LightSpec { fuse: 1, ..spec }),
                 Variant::Reduced => Err(Error::InvalidOption(format!(
                     "{}: a shader light has no reduced-resolution preview (it renders at full resolution)",
                     shader.decl.file
@@ -538,7 +601,7 @@ impl GpuLight {
             };
         }
         let base = if general { LightSpec::general(self.kind) } else { self.spec };
-        let [plain, fused, reduced] = base.variants();
+        let [plain, fused, reduced] = LightSpec { fragments, ..base }.variants();
         light_pipeline(
             ctx,
             match variant {
@@ -722,19 +785,21 @@ pub fn read_planes(buffer: &Buffer, pixels: usize) -> Result<[Vec<f32>; 3]> {
     Ok(planes)
 }
 
-/// One light's dispatch over a cache into an output buffer, checked and ready to submit. Holds
-/// the pipeline and borrows the buffers; [`LightDispatch::dispatch`] gives the [`Dispatch`] for
-/// `ctx.submit`, so a scheduler can collect many and submit them in one go:
+/// One light's dispatch over a cache into an output buffer, checked and ready to submit (over a
+/// fragment cache two: the front slots, then the fragment pass, [`GpuLight::fragment_pass`]).
+/// Holds the pipelines and borrows the buffers; [`LightDispatch::dispatches`] gives the
+/// [`Dispatch`]es for `ctx.submit`, so a scheduler can collect many and submit them in one go:
 ///
 /// ```ignore
 /// let parts = lights.iter().zip(&outs)
 ///     .map(|(l, out)| LightDispatch::new(ctx, &cache, l, out))
 ///     .collect::<Result<Vec<_>>>()?;
-/// let dispatches: Vec<Dispatch> = parts.iter().map(LightDispatch::dispatch).collect();
+/// let dispatches: Vec<Dispatch> = parts.iter().flat_map(LightDispatch::dispatches).collect();
 /// let times = ctx.submit(&dispatches)?;
 /// ```
 pub struct LightDispatch<'a> {
     pipeline: Arc<Pipeline>,
+    fragment: Option<FragmentPass>,
     buffers: [&'a Buffer; BINDINGS],
     push: LightPush,
     width: u32,
@@ -761,6 +826,7 @@ impl<'a> LightDispatch<'a> {
         Self::check(cache, light, out)?;
         Ok(LightDispatch {
             pipeline: light.pipeline_of(ctx, Variant::Plain, general)?,
+            fragment: light.fragment_pass(ctx, cache, Variant::Plain, general)?,
             buffers: light.bindings(cache, out),
             push: light.push(cache),
             width: cache.width,
@@ -784,14 +850,15 @@ impl<'a> LightDispatch<'a> {
         Ok(())
     }
 
-    /// The dispatch, borrowing this value.
-    pub fn dispatch(&self) -> Dispatch<'_> {
-        Dispatch::new(&self.pipeline, &self.buffers, self.width, self.height).push(&self.push)
+    /// The dispatches (one, or two over a fragment cache), borrowing this value.
+    pub fn dispatches(&self) -> Vec<Dispatch<'_>> {
+        let first = Dispatch::new(&self.pipeline, &self.buffers, self.width, self.height).push(&self.push);
+        std::iter::once(first).chain(self.fragment.as_ref().map(|f| f.dispatch(&self.buffers, &self.push))).collect()
     }
 
-    /// Runs it alone; the GPU time in ns when the device has timestamps.
+    /// Runs it alone; the GPU time in ns (both passes) when the device has timestamps.
     pub fn run(&self, ctx: &Context) -> Result<Option<u64>> {
-        ctx.dispatch(&self.dispatch())
+        Ok(ctx.submit(&self.dispatches())?.map(|t| t.iter().sum()))
     }
 }
 
@@ -1083,13 +1150,15 @@ pub fn render_light(ctx: &Context, cache: &GpuCache, light: &GpuLight, out: &Buf
 /// lavapipe's JIT compilation (at the first dispatch of a pipeline) is paid here rather than on
 /// the first edit. Returns how many pipelines were new. "Not cached yet" stands for "not
 /// compiled yet": a light pipeline is otherwise only created right before its first dispatch
-/// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline_of`]).
-pub fn warm(ctx: &Context, lights: &[&Light]) -> Result<usize> {
+/// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline_of`]). With
+/// `fragments` (the lights render over a cache with fragments) their fragment passes too
+/// ([`GpuLight::fragment_pass`]).
+pub fn warm(ctx: &Context, lights: &[&Light], fragments: bool) -> Result<usize> {
     // Both variants of each: the fused one serves the edit path of a single hot light.
     let (shaders, builtin): (Vec<&Light>, Vec<&Light>) = lights.iter().partition(|l| l.shader.is_some());
-    let mut new = warm_with(ctx, light_kernel(), &builtin)?;
+    let mut new = warm_with(ctx, light_kernel(), &builtin, fragments)?;
     for l in shaders {
-        new += warm_with(ctx, kernel_of(l), &[l])?;
+        new += warm_with(ctx, kernel_of(l), &[l], fragments)?;
     }
     Ok(new)
 }
@@ -1116,6 +1185,20 @@ pub fn warm_batches(ctx: &Context, lights: &[&Light], kind: BatchKind) -> Result
     warm_specs(ctx, specs.map(|s| LightSpec { multi: kind as u32, ..s }).collect())
 }
 
+/// A light's second dispatch over a fragment cache ([`GpuLight::fragment_pass`]).
+pub struct FragmentPass {
+    pub pipeline: Arc<Pipeline>,
+    width: u32,
+    rows: u32,
+}
+
+impl FragmentPass {
+    /// The dispatch, with the bindings and push constants of the light's first.
+    pub fn dispatch<'a>(&'a self, bindings: &'a [&'a Buffer], push: &'a LightPush) -> Dispatch<'a> {
+        Dispatch::new(&self.pipeline, bindings, self.width, self.rows).push(push)
+    }
+}
+
 /// Which kernel renders a light ([`GpuLight::pipeline_of`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Variant {
@@ -1128,27 +1211,26 @@ pub enum Variant {
     Reduced,
 }
 
-/// Whether `light`'s own pipelines for the variants a live edit uses (plain and fused, and
-/// reduced with `reduced`) were created (and, by [`warm`], compiled) already.
-pub fn is_warm(ctx: &Context, light: &Light, reduced: bool) -> bool {
-    // A shader light has no reduced variant.
-    let n = if reduced && light.shader.is_none() { 3 } else { 2 };
-    LightSpec::of(light).variants().iter().take(n).all(|s| ctx.has_pipeline(kernel_of(light), s))
+/// Whether `light`'s own pipelines for the variants a live edit uses (plain and fused, reduced
+/// with `reduced`, and with `fragments` their fragment passes) were created (and, by [`warm`],
+/// compiled) already.
+pub fn is_warm(ctx: &Context, light: &Light, fragments: bool, reduced: bool) -> bool {
+    LightSpec::of(light).pipelines(fragments, reduced, light.shader.is_some()).iter().all(|s| ctx.has_pipeline(kernel_of(light), s))
 }
 
 /// Whether the general kernel of `kind` is compiled for those variants ([`warm_general`]).
 /// Never for a shader light: its own kernel is compiled with the shader, it has no general one.
-pub fn is_general_warm(ctx: &Context, kind: LightType, reduced: bool) -> bool {
+pub fn is_general_warm(ctx: &Context, kind: LightType, fragments: bool, reduced: bool) -> bool {
     kind != LightType::Shader
-        && LightSpec::general(kind).variants().iter().take(if reduced { 3 } else { 2 }).all(|s| ctx.has_pipeline(light_kernel(), s))
+        && LightSpec::general(kind).pipelines(fragments, reduced, false).iter().all(|s| ctx.has_pipeline(light_kernel(), s))
 }
 
-/// Compiles the general kernels of `kinds` (plain and fused, and reduced with `reduced`) and
-/// pays lavapipe's JIT for them, as [`warm`] does (none for shader lights: they have no general
-/// kernel). Returns how many pipelines were new.
-pub fn warm_general(ctx: &Context, kinds: &[LightType], reduced: bool) -> Result<usize> {
+/// Compiles the general kernels of `kinds` (plain and fused, reduced with `reduced`, fragment
+/// passes with `fragments`) and pays lavapipe's JIT for them, as [`warm`] does (none for shader
+/// lights: they have no general kernel). Returns how many pipelines were new.
+pub fn warm_general(ctx: &Context, kinds: &[LightType], fragments: bool, reduced: bool) -> Result<usize> {
     let kinds = kinds.iter().filter(|&&k| k != LightType::Shader);
-    warm_specs(ctx, kinds.flat_map(|&k| LightSpec::general(k).variants().into_iter().take(if reduced { 3 } else { 2 })).collect())
+    warm_specs(ctx, kinds.flat_map(|&k| LightSpec::general(k).pipelines(fragments, reduced, false)).collect())
 }
 
 /// [`warm`] for the reduced-resolution preview variant of each light ([`crate::preview`]): a
@@ -1164,8 +1246,8 @@ fn warm_specs(ctx: &Context, specs: BTreeSet<LightSpec>) -> Result<usize> {
 
 /// [`warm`] for `lights` rendered with `kernel` (a module with the light kernel's interface: the
 /// uberlight compiled at run time, for a benchmark); returns how many pipelines were new.
-pub fn warm_with(ctx: &Context, kernel: &Kernel, lights: &[&Light]) -> Result<usize> {
-    warm_pipelines(ctx, kernel, lights.iter().flat_map(|l| [LightSpec::of(l), LightSpec { fuse: 1, ..LightSpec::of(l) }]).collect())
+pub fn warm_with(ctx: &Context, kernel: &Kernel, lights: &[&Light], fragments: bool) -> Result<usize> {
+    warm_pipelines(ctx, kernel, lights.iter().flat_map(|l| LightSpec::of(l).pipelines(fragments, false, true)).collect())
 }
 
 fn warm_pipelines(ctx: &Context, kernel: &Kernel, specs: BTreeSet<LightSpec>) -> Result<usize> {
@@ -1206,7 +1288,9 @@ impl WarmBuffers {
         Ok(WarmBuffers {
             planes3: Buffer::zeroed::<f32>(ctx, 3)?,
             misc: Buffer::zeroed::<f32>(ctx, 4)?,
-            ids: Buffer::zeroed::<u32>(ctx, 1)?,
+            // Two words: also the slot links of a fragment pass, whose list count it reads
+            // at index `slots` = 1 (0: nothing to shade).
+            ids: Buffer::zeroed::<u32>(ctx, 2)?,
             params: Buffer::zeroed::<LightParams>(ctx, 1)?,
             blockers: Buffer::zeroed::<BlockerParams>(ctx, 1)?,
             scalar: Buffer::zeroed::<[f32; 4]>(ctx, 1)?,
