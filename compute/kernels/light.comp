@@ -62,8 +62,8 @@ layout(constant_id = 4) const uint GENERAL = 0u;
 // as a loop, 13.9 s one light a dispatch; the unrolled pipeline takes ~0.6 s to compile, see
 // scheduler::BATCH_AFTER). Every light runs the same shading code on the same values as
 // alone, so each output is bit-identical to its single-light dispatch
-// (compute/tests/multi_light.rs). For caches without fragments and lights without cookie or
-// environment (the scheduler sends the others alone).
+// (compute/tests/multi_light.rs). For lights without cookie or environment (the scheduler sends
+// the others alone).
 // MULTI = 2, a summing batch: the batch's lights are runs of consecutive lights (the scheduler's
 // partial-sum nodes whose items are all lights), flagged in their batch entry's flags
 // (RELIT_FLAG_RUN_START on a run's first light, RELIT_FLAG_RUN_END on its last), and the light
@@ -88,11 +88,12 @@ layout(constant_id = 4) const uint GENERAL = 0u;
 // for an unrolled batch of any size; the uniform buffer's entries are loaded lane by lane with a
 // dynamic index). The stack is TREE_STACK registers shifted on every push and pop (an indexed
 // array would be loaded lane by lane too); the host checks a program's depth. No shadow mask is
-// bound. MULTI = 4 is the same over a fragment cache: every slot of a pixel is shaded (the
-// further slots' surfaces read again for each light, as one light's dispatch reads them). A
-// variant of its own, not a run-time flag: lavapipe runs a loop's body at least once, so the
-// slot loop behind a flag doubled the shading of every light on a front-only cache (a tree of
-// 64 lights at 720x301: 273 ms, 147 ms without it).
+// bound.
+// Every batch shades front slots only; over a fragment cache its dispatch is followed by its
+// fragment pass (light_main.glsl FRAGMENTS = 1: the pixels with further fragments, each light
+// over all their slots, the further slots' surfaces read again for each light as one light's
+// dispatch reads them), which writes those pixels of every output again with the bits of one
+// light's pass.
 layout(constant_id = 5) const uint MULTI = 0u;
 const uint MULTI_CAPACITY = 8u;
 const uint TREE_CAPACITY = 128u;
@@ -692,19 +693,19 @@ void store_light(uint k, uint i, uint n, vec3 rgb) {
     }
 }
 
-// MULTI: pc.light lights (see MULTI), front slots only: the slot's Surface is read once for
-// all of them.
+// MULTI: pc.light lights (see MULTI): the front slot's Surface is read once for all of them
+// (the fragment pass reads the further slots' for each light).
 void main_multi() {
-    uvec2 g = gl_GlobalInvocationID.xy;
-    if (g.x >= pc.width || g.y >= pc.height) {
-        return;
-    }
     uint n = pc.pixels;
     uint stride = pc.slots;
-    uint i = g.y * pc.width + g.x;
+    uint i = relit_pixel_index(gl_GlobalInvocationID.xy, stride);
+    if (i == RELIT_NO_PIXEL) {
+        return;
+    }
     float a = cache_misc[2u * stride + i];
     // Every light of a batch sees the same camera (one cache).
-    Surface s = relit_surface(i, stride, batch[0].camera, false);
+    vec3 camera = batch[0].camera;
+    Surface s = relit_surface(i, stride, camera, false);
     uint count = min(pc.light, MULTI_CAPACITY);
     // MULTI = 2: the current run's sum.
     precise vec3 run = vec3(0.0);
@@ -716,6 +717,10 @@ void main_multi() {
             precise vec3 rgb = vec3(0.0);
             if (a != 0.0) {
                 rgb = a * light(s, frame_of_cur());
+            }
+            if (FRAGMENTS != 0u) {
+                float weights = a;
+                relit_add_further_slots(i, stride, camera, frame_of_cur(), rgb, weights);
             }
             if (MULTI == 2u) {
                 run = ((cur.flags & RELIT_FLAG_RUN_START) != 0u) ? rgb : run + rgb;
@@ -729,15 +734,14 @@ void main_multi() {
     }
 }
 
-// MULTI = 3 and 4: the tree batch's stack machine (see MULTI).
+// MULTI = 3: the tree batch's stack machine (see MULTI).
 void main_tree() {
-    uvec2 g = gl_GlobalInvocationID.xy;
-    if (g.x >= pc.width || g.y >= pc.height) {
-        return;
-    }
     uint n = pc.pixels;
     uint stride = pc.slots;
-    uint i = g.y * pc.width + g.x;
+    uint i = relit_pixel_index(gl_GlobalInvocationID.xy, stride);
+    if (i == RELIT_NO_PIXEL) {
+        return;
+    }
     float a = cache_misc[2u * stride + i];
     Surface s = relit_surface(i, stride, batch[0].camera, false);
     // The stack: `top` over s0 (next), s1, ..., s6 (deepest). Values under the bottom are never
@@ -763,13 +767,9 @@ void main_tree() {
         if (a != 0.0) {
             rgb = a * light(s, frame_of_cur());
         }
-        if (MULTI == 4u) {
-            for (uint f = slot_next[i]; f != 0u; f = slot_next[f]) {
-                float w = cache_misc[2u * stride + f];
-                if (w != 0.0) {
-                    rgb += w * light(relit_surface(f, stride, camera, false), frame_of_cur());
-                }
-            }
+        if (FRAGMENTS != 0u) {
+            float weights = a;
+            relit_add_further_slots(i, stride, camera, frame_of_cur(), rgb, weights);
         }
         s6 = s5;
         s5 = s4;
@@ -796,7 +796,7 @@ void main_tree() {
 }
 
 void main() {
-    if (MULTI == 3u || MULTI == 4u) {
+    if (MULTI == 3u) {
         main_tree();
         return;
     }

@@ -180,24 +180,48 @@ float shadow(Surface s) {
     return ((pc.flags & RELIT_FLAG_SHADOW_MASK) != 0u) ? shadow_mask[s.slot] : 1.0;
 }
 
+// What relit_pixel_index gives an invocation with nothing to shade.
+const uint RELIT_NO_PIXEL = 0xffffffffu;
+
+// The pixel this invocation shades (its front slot's index): its own, i = y * width + x, or in
+// the fragment pass (FRAGMENTS) entry k = y * width + x of binding 17's list; RELIT_NO_PIXEL
+// past the image (the grid is rounded up to whole workgroups: those invocations must not touch
+// memory) or past the list.
+uint relit_pixel_index(uvec2 g, uint stride) {
+    if (g.x >= pc.width || g.y >= pc.height) {
+        return RELIT_NO_PIXEL;
+    }
+    uint k = g.y * pc.width + g.x;
+    if (FRAGMENTS == 0u) {
+        return k;
+    }
+    return k < slot_next[stride] ? slot_next[stride + 1u + k] : RELIT_NO_PIXEL;
+}
+
+// The fragment pass's part of pixel i's sum: its further slots front to back, each
+// w * light(slot) added to rgb (precise: one rounding each, as the reference adds them) and
+// each weight w to a.
+void relit_add_further_slots(uint i, uint stride, vec3 camera, LightFrame f, inout vec3 rgb, inout float a) {
+    precise vec3 sum = rgb;
+    for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
+        float w = cache_misc[2u * stride + s];
+        a += w;
+        if (w != 0.0) {
+            sum += w * light(relit_surface(s, stride, camera, false), f);
+        }
+    }
+    rgb = sum;
+}
+
 // The light's output at this invocation's pixel: its slots front to back, each light(slot)
 // weighted by the slot's A (precise: the CPU reference adds the weighted terms one by one, no
 // FMA); with FUSE also frame = cold + output and the display pixel.
 void relit_shade_pixel(LightFrame f) {
-    uvec2 g = gl_GlobalInvocationID.xy;
-    // The grid is rounded up to whole workgroups: the extra invocations must not touch memory.
-    if (g.x >= pc.width || g.y >= pc.height) {
-        return;
-    }
     uint n = pc.pixels;
     uint stride = pc.slots;
-    uint i = g.y * pc.width + g.x;
-    if (FRAGMENTS != 0u) {
-        // The fragment pass: the list after the links (see FRAGMENTS).
-        if (i >= slot_next[stride]) {
-            return;
-        }
-        i = slot_next[stride + 1u + i];
+    uint i = relit_pixel_index(gl_GlobalInvocationID.xy, stride);
+    if (i == RELIT_NO_PIXEL) {
+        return;
     }
     float a = cache_misc[2u * stride + i];
     precise vec3 rgb = vec3(0.0);
@@ -205,13 +229,7 @@ void relit_shade_pixel(LightFrame f) {
         rgb = a * light(relit_surface(i, stride, pc.camera, false), f);
     }
     if (FRAGMENTS != 0u) {
-        for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
-            float w = cache_misc[2u * stride + s];
-            a += w;
-            if (w != 0.0) {
-                rgb += w * light(relit_surface(s, stride, pc.camera, false), f);
-            }
-        }
+        relit_add_further_slots(i, stride, pc.camera, f, rgb, a);
     }
     result[i] = rgb.r;
     result[n + i] = rgb.g;

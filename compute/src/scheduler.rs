@@ -46,8 +46,8 @@ pub struct FrameReport {
     /// Light-kernel dispatches that rendered them: a batch of lights of one specialization
     /// ([`gpu::LightBatch`], whole-rig frames) is one.
     pub light_dispatches: usize,
-    /// Fragment passes that followed single-light dispatches over a fragment cache
-    /// ([`gpu::GpuLight::fragment_pass`]; not counted in `light_dispatches`).
+    /// Fragment passes that followed light dispatches (single lights' and batches') over a
+    /// fragment cache ([`gpu::GpuLight::fragment_pass`]; not counted in `light_dispatches`).
     pub fragment_passes: usize,
     /// Buffers the reduction added: the items of the tree nodes summed again, the cold sum's
     /// and the frame's (on an interactive frame the hot lights, the cold sum not counted).
@@ -449,7 +449,7 @@ impl Scheduler {
             }
             let several: Vec<&Light> = folded.into_values().filter(|l| l.len() > 1).flatten().collect();
             if self.batch > 1 {
-                gpu::warm_batches(ctx, &several, gpu::BatchKind::Runs)?;
+                gpu::warm_batches(ctx, &several, gpu::BatchKind::Runs, self.cache.has_fragments())?;
             }
         }
         Ok(())
@@ -1147,9 +1147,11 @@ impl Scheduler {
                     }
                     Unit::Batch(_) | Unit::Sums(_) | Unit::Tree(_) => {
                         let batch = &batches[next_batch];
-                        dispatches.push(batch.dispatch(&batch_bindings[next_batch]));
+                        for (k, d) in batch.dispatches(&batch_bindings[next_batch]).into_iter().enumerate() {
+                            dispatches.push(d);
+                            light_of.push(if k == 0 { Rendered::Batch(batch.len()) } else { Rendered::BatchFragments });
+                        }
                         next_batch += 1;
-                        light_of.push(Rendered::Batch(batch.len()));
                     }
                 }
             }
@@ -1159,7 +1161,7 @@ impl Scheduler {
             }
         }
         let light_dispatches = light_of.iter().filter(|r| matches!(r, Rendered::Light(_) | Rendered::Batch(_))).count();
-        let fragment_passes = light_of.iter().filter(|r| matches!(r, Rendered::Fragments)).count();
+        let fragment_passes = light_of.iter().filter(|r| matches!(r, Rendered::Fragments | Rendered::BatchFragments)).count();
         let times = if self.submit_slice == 0 {
             ctx.submit(&dispatches)
         } else {
@@ -1168,7 +1170,7 @@ impl Scheduler {
                 .iter()
                 .map(|r| match r {
                     Rendered::Batch(n) => *n,
-                    Rendered::Fragments => 0,
+                    Rendered::Fragments | Rendered::BatchFragments => 0,
                     _ => 1,
                 })
                 .collect();
@@ -1306,10 +1308,10 @@ impl Scheduler {
                 && gpu::check_tree_program(&tree.adds, tree.ke).is_none();
             match spec {
                 Some(spec) if fits && tree.lights.len() >= gpu::BATCH_CAPACITY => {
-                    let kind = gpu::BatchKind::tree_for(&self.cache);
+                    let kind = gpu::BatchKind::Tree;
                     let count = seen.entry(gpu::LightSpec { multi: kind as u32, ..spec }).or_default();
                     *count += tree.lights.len();
-                    if *count >= BATCH_AFTER || gpu::is_batch_warm(ctx, spec, kind) {
+                    if *count >= BATCH_AFTER || gpu::is_batch_warm(ctx, spec, kind, self.cache.has_fragments()) {
                         out.push(tree);
                     }
                 }
@@ -1413,7 +1415,7 @@ impl Scheduler {
             // lights of a declined step are counted again there, as scratch renders.
             let count = seen.entry(gpu::LightSpec { multi: gpu::BatchKind::Runs as u32, ..spec }).or_default();
             *count += steps.iter().map(|(_, run)| run.len()).sum::<usize>();
-            if *count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, gpu::BatchKind::Runs) {
+            if *count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, gpu::BatchKind::Runs, self.cache.has_fragments()) {
                 continue;
             }
             let (mut group, mut lights) = (Vec::new(), 0);
@@ -1456,7 +1458,9 @@ impl Scheduler {
             if ks.len() > 1 {
                 *count += ks.len();
             }
-            if ks.len() == 1 || (*count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, gpu::BatchKind::Outputs)) {
+            if ks.len() == 1
+                || (*count < BATCH_AFTER && !gpu::is_batch_warm(ctx, spec, gpu::BatchKind::Outputs, self.cache.has_fragments()))
+            {
                 units.extend(ks.into_iter().map(Unit::One));
                 continue;
             }
@@ -1746,6 +1750,8 @@ enum Rendered {
     Light(usize),
     /// The fragment pass of the light just before ([`gpu::GpuLight::fragment_pass`]).
     Fragments,
+    /// The fragment pass of the batch just before.
+    BatchFragments,
     /// Rendered a batch of this many lights.
     Batch(usize),
     /// A reduce step.

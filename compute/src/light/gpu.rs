@@ -862,11 +862,11 @@ impl<'a> LightDispatch<'a> {
     }
 }
 
-/// Whether `light` can be rendered in a [`LightBatch`] over `cache`: light.comp MULTI shades
-/// front slots only (no fragment cache) and binds no cookie or environment per light (no cookie
-/// component, not a dome).
-pub fn batchable(cache: &GpuCache, light: &GpuLight) -> bool {
-    !cache.has_fragments() && batchable_spec(light.spec)
+/// Whether `light` can be rendered in a [`LightBatch`] over `cache`: light.comp MULTI binds no
+/// cookie or environment per light (no cookie component, not a dome). Any cache: over one with
+/// fragments a batch has a fragment pass, as a light alone has.
+pub fn batchable(_cache: &GpuCache, light: &GpuLight) -> bool {
+    batchable_spec(light.spec)
 }
 
 /// Why `adds` is not a tree batch's program ([`LightBatch::tree`]: one push a light, then its
@@ -889,8 +889,7 @@ pub fn check_tree_program(adds: &[u32], start: bool) -> Option<String> {
 
 /// Whether `light` can be summed by a tree batch ([`LightBatch::tree`]) over `cache`: it binds
 /// nothing of its own a batch cannot hold and reads no shadow mask (a tree batch binds none: its
-/// lights are read in a loop, and a binding cannot be chosen per light). A tree batch shades
-/// every slot, so a fragment cache is no obstacle.
+/// lights are read in a loop, and a binding cannot be chosen per light).
 pub fn tree_batchable(cache: &GpuCache, light: &GpuLight) -> bool {
     batchable_spec(light.spec) && !light.reads_shadow_mask(cache)
 }
@@ -909,31 +908,20 @@ pub enum BatchKind {
     Outputs = 1,
     /// Runs of lights, each run's sum into an output ([`LightBatch::summing`]).
     Runs = 2,
-    /// A subtree of sums, its root into one output ([`LightBatch::tree`]), over a cache
-    /// without fragments, and over one with fragments (every slot shaded).
+    /// A subtree of sums, its root into one output ([`LightBatch::tree`]).
     Tree = 3,
-    TreeSlots = 4,
 }
 
 impl BatchKind {
-    /// The tree batch kind for `cache`.
-    pub fn tree_for(cache: &GpuCache) -> BatchKind {
-        if cache.has_fragments() {
-            BatchKind::TreeSlots
-        } else {
-            BatchKind::Tree
-        }
-    }
-
     fn is_tree(self) -> bool {
-        matches!(self, BatchKind::Tree | BatchKind::TreeSlots)
+        self == BatchKind::Tree
     }
 
     /// Most lights a batch of this kind renders.
     pub fn capacity(self) -> usize {
         match self {
             BatchKind::Outputs | BatchKind::Runs => BATCH_CAPACITY,
-            BatchKind::Tree | BatchKind::TreeSlots => TREE_CAPACITY,
+            BatchKind::Tree => TREE_CAPACITY,
         }
     }
 }
@@ -942,12 +930,16 @@ impl BatchKind {
 /// its own output: the cache's front slot is read once for all of them, and each output has the
 /// bits its light's own [`LightDispatch`] would write (compute/tests/multi_light.rs). The batch
 /// gathers its lights' push constants into a uniform buffer and their parameters, blockers and
-/// link ids into buffers of its own; their shadow masks are bound as they are.
+/// link ids into buffers of its own; their shadow masks are bound as they are. Over a fragment
+/// cache it is two dispatches, as one light is: the front slots, then the pixels with further
+/// fragments (light_main.glsl FRAGMENTS).
 pub struct LightBatch<'a> {
     cache: &'a GpuCache,
     lights: Vec<&'a GpuLight>,
     outs: Vec<&'a Buffer>,
     pipeline: Arc<Pipeline>,
+    /// The fragment pass's pipeline, over a cache with fragments.
+    fragment: Option<Arc<Pipeline>>,
     frames: Buffer,
     params: Buffer,
     blockers: Buffer,
@@ -1000,7 +992,7 @@ impl<'a> LightBatch<'a> {
         Self::build(ctx, cache, lights, &per_light, BatchKind::Runs, Some(&bits))
     }
 
-    /// A tree batch (light.comp MULTI = 3, or 4 over a fragment cache): the sum of a subtree of sums into `out`, as the
+    /// A tree batch (light.comp MULTI = 3): the sum of a subtree of sums into `out`, as the
     /// program `lights` in post-order with `adds[k]` additions after light k's value is pushed
     /// (each pops the top two values and pushes their sum, the lower one first), on a stack that
     /// starts empty, or with `start` (3 planes of pixels: the emission). The program must leave
@@ -1034,7 +1026,7 @@ impl<'a> LightBatch<'a> {
         }
         let bits: Vec<u32> = adds.iter().map(|&a| a << TREE_ADDS_SHIFT).collect();
         let outs = vec![out; lights.len()];
-        let mut batch = Self::build(ctx, cache, lights, &outs, BatchKind::tree_for(cache), Some(&bits))?;
+        let mut batch = Self::build(ctx, cache, lights, &outs, BatchKind::Tree, Some(&bits))?;
         if start.is_some() {
             batch.push.flags |= FLAG_TREE_START;
         }
@@ -1062,7 +1054,7 @@ impl<'a> LightBatch<'a> {
         let can = |l: &GpuLight| if kind.is_tree() { tree_batchable(cache, l) } else { batchable(cache, l) };
         if let Some(k) = lights.iter().position(|l| !can(l)) {
             return invalid(format!(
-                "light {k} of the batch cannot be batched (a cookie, a dome, a fragment cache outside a tree batch, or a shadow mask in one)"
+                "light {k} of the batch cannot be batched (a cookie, a dome, or in a tree batch a shadow mask in one of its lights)"
             ));
         }
         let mut frames = Vec::with_capacity(TREE_CAPACITY);
@@ -1083,11 +1075,17 @@ impl<'a> LightBatch<'a> {
         // entries zero.
         frames.resize(TREE_CAPACITY, LightPush::default());
         let push = LightPush { light: lights.len() as u32, ..lights[0].push(cache) };
+        let batch_spec = LightSpec { multi: kind as u32, ..spec };
+        let fragment = match cache.fragment_pixels() {
+            0 => None,
+            _ => Some(light_pipeline(ctx, LightSpec { fragments: 1, ..batch_spec })?),
+        };
         Ok(LightBatch {
             cache,
             lights: lights.to_vec(),
             outs: outs.to_vec(),
-            pipeline: light_pipeline(ctx, LightSpec { multi: kind as u32, ..spec })?,
+            pipeline: light_pipeline(ctx, batch_spec)?,
+            fragment,
             frames: Buffer::from_slice(ctx, &frames)?,
             params: Buffer::from_slice(ctx, &params)?,
             blockers: Buffer::from_slice(ctx, &blockers)?,
@@ -1127,15 +1125,19 @@ impl<'a> LightBatch<'a> {
         b
     }
 
-    /// The dispatch over `bindings` (this batch's [`LightBatch::bindings`]).
-    pub fn dispatch<'b>(&'b self, bindings: &'b [&'b Buffer; BINDINGS]) -> Dispatch<'b> {
-        Dispatch::new(&self.pipeline, bindings, self.cache.width, self.cache.height).push(&self.push)
+    /// The dispatches over `bindings` (this batch's [`LightBatch::bindings`]): one, or over a
+    /// fragment cache two (the second its fragment pass).
+    pub fn dispatches<'b>(&'b self, bindings: &'b [&'b Buffer; BINDINGS]) -> Vec<Dispatch<'b>> {
+        let first = Dispatch::new(&self.pipeline, bindings, self.cache.width, self.cache.height).push(&self.push);
+        let pass =
+            self.fragment.as_ref().map(|p| Dispatch::new(p, bindings, self.cache.width, self.cache.fragment_rows()).push(&self.push));
+        std::iter::once(first).chain(pass).collect()
     }
 
-    /// Runs it alone; the GPU time in ns when the device has timestamps.
+    /// Runs it alone; the GPU time in ns (both passes) when the device has timestamps.
     pub fn run(&self, ctx: &Context) -> Result<Option<u64>> {
         let bindings = self.bindings();
-        ctx.dispatch(&self.dispatch(&bindings))
+        Ok(ctx.submit(&self.dispatches(&bindings))?.map(|t| t.iter().sum()))
     }
 }
 
@@ -1171,18 +1173,29 @@ pub fn kernel_of(light: &Light) -> &Kernel {
     }
 }
 
-/// Whether the batch pipeline of `spec` ([`LightBatch`]) of this kind is compiled.
-pub fn is_batch_warm(ctx: &Context, spec: LightSpec, kind: BatchKind) -> bool {
-    ctx.has_pipeline(light_kernel(), &LightSpec { multi: kind as u32, ..spec })
+/// The batch pipelines of `spec` of this kind: with `fragments` its fragment pass's too.
+fn batch_specs(spec: LightSpec, kind: BatchKind, fragments: bool) -> Vec<LightSpec> {
+    let batch = LightSpec { multi: kind as u32, ..spec };
+    if fragments {
+        vec![batch, LightSpec { fragments: 1, ..batch }]
+    } else {
+        vec![batch]
+    }
+}
+
+/// Whether the batch pipeline of `spec` ([`LightBatch`]) of this kind is compiled, and with
+/// `fragments` (over a cache with fragments) its fragment pass's.
+pub fn is_batch_warm(ctx: &Context, spec: LightSpec, kind: BatchKind, fragments: bool) -> bool {
+    batch_specs(spec, kind, fragments).iter().all(|s| ctx.has_pipeline(light_kernel(), s))
 }
 
 /// Compiles the batch pipeline ([`LightBatch`]) of `kind` of every specialization of `lights`
-/// that can be batched; returns how many were new. A scheduler batches a specialization's
-/// lights at once when it is compiled (otherwise after [`crate::scheduler::BATCH_AFTER`] of
-/// them).
-pub fn warm_batches(ctx: &Context, lights: &[&Light], kind: BatchKind) -> Result<usize> {
+/// that can be batched (with `fragments` their fragment passes too); returns how many were new.
+/// A scheduler batches a specialization's lights at once when it is compiled (otherwise after
+/// [`crate::scheduler::BATCH_AFTER`] of them).
+pub fn warm_batches(ctx: &Context, lights: &[&Light], kind: BatchKind, fragments: bool) -> Result<usize> {
     let specs = lights.iter().map(|l| LightSpec::of(l)).filter(|&s| batchable_spec(s));
-    warm_specs(ctx, specs.map(|s| LightSpec { multi: kind as u32, ..s }).collect())
+    warm_specs(ctx, specs.flat_map(|s| batch_specs(s, kind, fragments)).collect())
 }
 
 /// A light's second dispatch over a fragment cache ([`GpuLight::fragment_pass`]).
