@@ -715,12 +715,11 @@ void main_multi() {
             cur = batch[k];
             // As relit_shade_pixel does for one light (precise: no FMA, the same bits).
             precise vec3 rgb = vec3(0.0);
-            if (a != 0.0) {
-                rgb = a * light(s, frame_of_cur());
-            }
             if (FRAGMENTS != 0u) {
-                float weights = a;
-                relit_add_further_slots(i, stride, camera, frame_of_cur(), rgb, weights);
+                float weights;
+                relit_shade_slots(i, stride, camera, frame_of_cur(), rgb, weights);
+            } else if (a != 0.0) {
+                rgb = a * light(s, frame_of_cur());
             }
             if (MULTI == 2u) {
                 run = ((cur.flags & RELIT_FLAG_RUN_START) != 0u) ? rgb : run + rgb;
@@ -764,12 +763,11 @@ void main_tree() {
         // As relit_shade_pixel does for one light, the pixel's further fragments included
         // (their surfaces read again for each light; precise: no FMA, the same bits).
         precise vec3 rgb = vec3(0.0);
-        if (a != 0.0) {
-            rgb = a * light(s, frame_of_cur());
-        }
         if (FRAGMENTS != 0u) {
-            float weights = a;
-            relit_add_further_slots(i, stride, camera, frame_of_cur(), rgb, weights);
+            float weights;
+            relit_shade_slots(i, stride, camera, frame_of_cur(), rgb, weights);
+        } else if (a != 0.0) {
+            rgb = a * light(s, frame_of_cur());
         }
         s6 = s5;
         s5 = s4;

@@ -198,19 +198,29 @@ uint relit_pixel_index(uvec2 g, uint stride) {
     return k < slot_next[stride] ? slot_next[stride + 1u + k] : RELIT_NO_PIXEL;
 }
 
-// The fragment pass's part of pixel i's sum: its further slots front to back, each
-// w * light(slot) added to rgb (precise: one rounding each, as the reference adds them) and
-// each weight w to a.
-void relit_add_further_slots(uint i, uint stride, vec3 camera, LightFrame f, inout vec3 rgb, inout float a) {
-    precise vec3 sum = rgb;
-    for (uint s = slot_next[i]; s != 0u; s = slot_next[s]) {
+// The fragment pass's sum over pixel i's slots front to back: rgb = A * light(front), then
+// rgb += w * light(slot) for each further slot whose weight w is not 0 (precise: one rounding
+// each, as the reference adds them, and the additions of relit_shade_pixel's front-only sum),
+// and a = the weights' sum. One loop with a single call of light(): the pass's pipeline is
+// compiled no bigger than the front pass's (a call before the loop and one in it doubled the
+// inlined light, and lavapipe's compile time with it).
+void relit_shade_slots(uint i, uint stride, vec3 camera, LightFrame f, out vec3 rgb, out float a) {
+    precise vec3 sum = vec3(0.0);
+    float weights = 0.0;
+    bool front = true;
+    uint s = i;
+    do {
         float w = cache_misc[2u * stride + s];
-        a += w;
         if (w != 0.0) {
-            sum += w * light(relit_surface(s, stride, camera, false), f);
+            precise vec3 term = w * light(relit_surface(s, stride, camera, false), f);
+            sum = front ? term : sum + term;
         }
-    }
+        weights = front ? w : weights + w;
+        front = false;
+        s = slot_next[s];
+    } while (s != 0u);
     rgb = sum;
+    a = weights;
 }
 
 // The light's output at this invocation's pixel: its slots front to back, each light(slot)
@@ -225,11 +235,10 @@ void relit_shade_pixel(LightFrame f) {
     }
     float a = cache_misc[2u * stride + i];
     precise vec3 rgb = vec3(0.0);
-    if (a != 0.0) {
-        rgb = a * light(relit_surface(i, stride, pc.camera, false), f);
-    }
     if (FRAGMENTS != 0u) {
-        relit_add_further_slots(i, stride, pc.camera, f, rgb, a);
+        relit_shade_slots(i, stride, pc.camera, f, rgb, a);
+    } else if (a != 0.0) {
+        rgb = a * light(relit_surface(i, stride, pc.camera, false), f);
     }
     result[i] = rgb.r;
     result[n + i] = rgb.g;
