@@ -1,14 +1,12 @@
 //! Fragment caches (docs/cache.md "Version 2"): the demo at 720x301 baked at 1, 4 and 16 samples
 //! per pixel, and for each: fragments per covered pixel, the file on disk, the cache on the
-//! device, the bake time, one light kernel's GPU time, one edit's latency with 100 lights and
-//! the whole rig of 100 lights rendered again, batched (multi-light kernels, each batch with its
-//! fragment pass) and every light alone, each next to the 1-spp figure measured in the same run
-//! (the baseline: one surface a pixel, the old code path's cost). Figures only.
+//! device, the bake time, one light kernel's GPU time and one edit's latency with 100 lights,
+//! each next to the 1-spp figure measured in the same run (the baseline: one surface a pixel,
+//! the old code path's cost). Figures only.
 use std::time::Instant;
 
 use relit_compute::frame::PixelFormat;
-use relit_compute::light::gpu::{self, GpuCache};
-use relit_compute::light::Light;
+use relit_compute::light::gpu::GpuCache;
 use relit_compute::scheduler::Scheduler;
 use relit_compute::Context;
 use relit_engine::{BakeOptions, Scene};
@@ -25,9 +23,6 @@ struct Figures {
     kernel_ms: Option<f64>,
     edit_ms: f64,
     edit_p95: f64,
-    /// The whole rig rendered and summed again: batched, then every light alone (ms), and the
-    /// batched frame's light dispatches.
-    whole: (f64, f64, usize),
 }
 
 fn measure(ctx: &Context, scene: &Scene, spp: u32, edits: usize) -> Figures {
@@ -46,8 +41,7 @@ fn measure(ctx: &Context, scene: &Scene, spp: u32, edits: usize) -> Figures {
     let gpu = GpuCache::upload(ctx, &data).expect("upload");
     let kernel = kernel_ms(ctx, &gpu, &simple(0), data.camera_position, None).map(|(med, _)| med);
     drop(gpu);
-    let rig = rig_of(100);
-    let mut s = Scheduler::new(ctx, &data, &rig).expect("scheduler");
+    let mut s = Scheduler::new(ctx, &data, &rig_of(100)).expect("scheduler");
     let mut lat = Vec::new();
     for k in 0..edits {
         let mut l = s.lights().next().unwrap().clone();
@@ -60,27 +54,6 @@ fn measure(ctx: &Context, scene: &Scene, spp: u32, edits: usize) -> Figures {
         }
     }
     let (edit_ms, edit_p95, _, _) = stats(lat);
-    // The whole rig again, batched (the batch pipelines compiled first: 100 lights are too few
-    // for a scheduler to compile them itself) and every light alone, alternating, medians of 3.
-    let lights: Vec<&Light> = rig.lights.iter().collect();
-    gpu::warm_batches(ctx, &lights, gpu::BatchKind::Outputs, data.has_fragments()).expect("batch pipelines");
-    let (mut batched, mut alone, mut dispatches) = (Vec::new(), Vec::new(), 0);
-    for _ in 0..3 {
-        for batch in [gpu::BATCH_CAPACITY, 1] {
-            s.set_batch_size(batch);
-            s.invalidate();
-            let t = Instant::now();
-            let (_, r) = s.settle_pixels(ctx, 0.0, PixelFormat::SRGB8).expect("whole rig");
-            let ms = t.elapsed().as_secs_f64() * 1e3;
-            if batch == 1 {
-                alone.push(ms);
-            } else {
-                batched.push(ms);
-                dispatches = r.light_dispatches;
-            }
-        }
-    }
-    let whole = (stats(batched).0, stats(alone).0, dispatches);
     Figures {
         spp,
         fragments_per_pixel: stats_.fragments as f64 / covered as f64,
@@ -91,7 +64,6 @@ fn measure(ctx: &Context, scene: &Scene, spp: u32, edits: usize) -> Figures {
         kernel_ms: kernel,
         edit_ms,
         edit_p95,
-        whole,
     }
 }
 
@@ -106,8 +78,7 @@ pub fn run(ctx: &Context, scene: &Scene, edits: usize) {
         };
         println!(
             "{:2} spp: {:.3} fragments per covered pixel (most {}); file {:.1} MB ({:.2}x); device {:.1} MB ({:.2}x); \
-             bake {:.2} s ({:.2}x); {kernel}; one edit with 100 lights: median {:.2} ms ({:.2}x), p95 {:.2} ms; \
-             the whole rig again: batched {:.1} ms in {} light dispatches ({:.2}x), every light alone {:.1} ms ({:.2}x; {:.2}x batched)",
+             bake {:.2} s ({:.2}x); {kernel}; one edit with 100 lights: median {:.2} ms ({:.2}x), p95 {:.2} ms",
             f.spp,
             f.fragments_per_pixel,
             f.most,
@@ -119,13 +90,7 @@ pub fn run(ctx: &Context, scene: &Scene, edits: usize) {
             f.bake_s / base.bake_s,
             f.edit_ms,
             f.edit_ms / base.edit_ms,
-            f.edit_p95,
-            f.whole.0,
-            f.whole.2,
-            f.whole.0 / base.whole.0,
-            f.whole.1,
-            f.whole.1 / base.whole.1,
-            f.whole.1 / f.whole.0
+            f.edit_p95
         );
     }
 }

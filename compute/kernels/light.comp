@@ -62,8 +62,8 @@ layout(constant_id = 4) const uint GENERAL = 0u;
 // as a loop, 13.9 s one light a dispatch; the unrolled pipeline takes ~0.6 s to compile, see
 // scheduler::BATCH_AFTER). Every light runs the same shading code on the same values as
 // alone, so each output is bit-identical to its single-light dispatch
-// (compute/tests/multi_light.rs). For lights without cookie or environment (the scheduler sends
-// the others alone).
+// (compute/tests/multi_light.rs). For caches without fragments and lights without cookie or
+// environment (the scheduler sends the others alone).
 // MULTI = 2, a summing batch: the batch's lights are runs of consecutive lights (the scheduler's
 // partial-sum nodes whose items are all lights), flagged in their batch entry's flags
 // (RELIT_FLAG_RUN_START on a run's first light, RELIT_FLAG_RUN_END on its last), and the light
@@ -89,11 +89,10 @@ layout(constant_id = 4) const uint GENERAL = 0u;
 // dynamic index). The stack is TREE_STACK registers shifted on every push and pop (an indexed
 // array would be loaded lane by lane too); the host checks a program's depth. No shadow mask is
 // bound.
-// Every batch shades front slots only; over a fragment cache its dispatch is followed by its
-// fragment pass (light_main.glsl FRAGMENTS = 1: the pixels with further fragments, each light
-// over all their slots, the further slots' surfaces read again for each light as one light's
-// dispatch reads them), which writes those pixels of every output again with the bits of one
-// light's pass.
+// Over a fragment cache (light_main.glsl FRAGMENTS = 1) a tree batch shades each light over all
+// the pixel's slots (relit_shade_slots, the surfaces read again for each light, as one light's
+// dispatch reads them), with the bits of one light's dispatch; MULTI = 1 and 2 shade front slots
+// only (the scheduler sends a fragment cache's lights alone or in tree batches).
 layout(constant_id = 5) const uint MULTI = 0u;
 const uint MULTI_CAPACITY = 8u;
 const uint TREE_CAPACITY = 128u;
@@ -693,12 +692,14 @@ void store_light(uint k, uint i, uint n, vec3 rgb) {
     }
 }
 
-// MULTI: pc.light lights (see MULTI): the front slot's Surface is read once for all of them
-// (the fragment pass reads the further slots' for each light).
+// MULTI: pc.light lights (see MULTI), front slots only: the slot's Surface is read once for
+// all of them. (A FRAGMENTS variant here, a second call of light() in the unrolled loop, made
+// every light pipeline's compile 15-20% slower: lavapipe inlines before it drops the dead
+// variant.)
 void main_multi() {
     uint n = pc.pixels;
     uint stride = pc.slots;
-    uint i = relit_pixel_index(gl_GlobalInvocationID.xy, stride);
+    uint i = relit_pixel_index(gl_GlobalInvocationID.xy);
     if (i == RELIT_NO_PIXEL) {
         return;
     }
@@ -715,10 +716,7 @@ void main_multi() {
             cur = batch[k];
             // As relit_shade_pixel does for one light (precise: no FMA, the same bits).
             precise vec3 rgb = vec3(0.0);
-            if (FRAGMENTS != 0u) {
-                float weights;
-                relit_shade_slots(i, stride, camera, frame_of_cur(), rgb, weights);
-            } else if (a != 0.0) {
+            if (a != 0.0) {
                 rgb = a * light(s, frame_of_cur());
             }
             if (MULTI == 2u) {
@@ -737,7 +735,7 @@ void main_multi() {
 void main_tree() {
     uint n = pc.pixels;
     uint stride = pc.slots;
-    uint i = relit_pixel_index(gl_GlobalInvocationID.xy, stride);
+    uint i = relit_pixel_index(gl_GlobalInvocationID.xy);
     if (i == RELIT_NO_PIXEL) {
         return;
     }

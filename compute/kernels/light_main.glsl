@@ -6,10 +6,10 @@
 // its contribution at surface s (what reaches it and leaves towards the camera, before the
 // coverage weighting), and this file owns the rest: the cache's bindings, the push constants, the
 // Surface read from the cache, and relit_shade_pixel, the sum over a pixel's slots front to back
-// (sum of A * light(slot)) that writes the light's output and, in the FUSE variant, the frame and
-// the display pixels (a fragment cache in two dispatches: see FRAGMENTS). The including kernel
-// declares what only it binds (light.comp: its parameters, cookie, environment and batch;
-// relit_shader.glsl: the shader's parameters, textures and status word) and calls
+// (sum of A * light(slot); the front slot alone on a cache without fragments, see FRAGMENTS)
+// that writes the light's output and, in the FUSE variant, the frame and the display pixels. The
+// including kernel declares what only it binds (light.comp: its parameters, cookie, environment
+// and batch; relit_shader.glsl: the shader's parameters, textures and status word) and calls
 // relit_shade_pixel from its main().
 //
 // Pixel layout (DESIGN.md): row-major, row 0 at the top, pixel (x, y) at i = y * width + x; a
@@ -49,8 +49,7 @@ layout(std430, set = 0, binding = 13) writeonly buffer Result { float result[]; 
 layout(std430, set = 0, binding = 14) readonly buffer Cold { float cold[]; };
 layout(std430, set = 0, binding = 15) writeonly buffer Frame { float frame[]; };
 layout(std430, set = 0, binding = 16) writeonly buffer Out { uint outp[]; };
-// RELIT_FLAG_FRAGMENTS: per slot, the next slot of the same pixel (0: none); then, at pc.slots,
-// the count of pixels with further fragments and their indices (the FRAGMENTS pass's list).
+// RELIT_FLAG_FRAGMENTS: per slot, the next slot of the same pixel (0: none).
 layout(std430, set = 0, binding = 17) readonly buffer SlotNext { uint slot_next[]; };
 
 // FUSE = 1: this dispatch also finishes the frame for a single hot light (DESIGN.md, "The
@@ -62,14 +61,15 @@ layout(std430, set = 0, binding = 17) readonly buffer SlotNext { uint slot_next[
 // tenth of an edit at 720x301; a frame in another format takes the unfused path (reduce.comp).
 layout(constant_id = 2) const uint FUSE = 0u;
 
-// FRAGMENTS = 0: each invocation shades its pixel's front slot only. FRAGMENTS = 1, the fragment
-// pass: invocation k (k = y * width + x) shades the k-th pixel of binding 17's list, the pixels
-// with further fragments, with all its slots, and writes what FRAGMENTS = 0 wrote there again. A
-// fragment cache's light is the first dispatch then the second over the list (about 1% of the
-// demo's pixels): lavapipe runs a loop's body at least once, even behind a uniform flag that is
-// off, so a slot loop in one pass shaded every pixel twice (720x301: a simple light 6-9%, a
-// heavy one 20% slower, on front-only caches too). Both dispatches compute a listed pixel alike
-// (its front slot, then the others, precise), so the output has the bits of one pass.
+// FRAGMENTS = 1: the cache has fragments, and each pixel's slots are summed front to back
+// (relit_shade_slots); FRAGMENTS = 0: the front slot only, for a cache of one surface a pixel.
+// A specialization constant, not the run-time flag it was: lavapipe runs a loop's body at least
+// once, even behind a uniform flag that is off, so the slot loop shaded every pixel of a
+// front-only cache twice (720x301: an average light 15 -> 9.5 ms, a heavy one 31 -> 18 ms
+// without it; bench/). Over a fragment cache every pixel still pays the loop; shading only the
+// pixels with further fragments in a second dispatch was faster per frame (about 1% of the
+// demo's pixels) but doubled the pipelines a rig compiles at load (the demo rig's warm-up, 3-4 s
+// of CPU, took 7-9).
 layout(constant_id = 6) const uint FRAGMENTS = 0u;
 
 // Push constants: the grid and everything every pixel of a light reads (its frame, colour,
@@ -183,27 +183,18 @@ float shadow(Surface s) {
 // What relit_pixel_index gives an invocation with nothing to shade.
 const uint RELIT_NO_PIXEL = 0xffffffffu;
 
-// The pixel this invocation shades (its front slot's index): its own, i = y * width + x, or in
-// the fragment pass (FRAGMENTS) entry k = y * width + x of binding 17's list; RELIT_NO_PIXEL
+// The pixel this invocation shades (its front slot's index), i = y * width + x; RELIT_NO_PIXEL
 // past the image (the grid is rounded up to whole workgroups: those invocations must not touch
-// memory) or past the list.
-uint relit_pixel_index(uvec2 g, uint stride) {
-    if (g.x >= pc.width || g.y >= pc.height) {
-        return RELIT_NO_PIXEL;
-    }
-    uint k = g.y * pc.width + g.x;
-    if (FRAGMENTS == 0u) {
-        return k;
-    }
-    return k < slot_next[stride] ? slot_next[stride + 1u + k] : RELIT_NO_PIXEL;
+// memory).
+uint relit_pixel_index(uvec2 g) {
+    return (g.x >= pc.width || g.y >= pc.height) ? RELIT_NO_PIXEL : g.y * pc.width + g.x;
 }
 
-// The fragment pass's sum over pixel i's slots front to back: rgb = A * light(front), then
+// FRAGMENTS: the sum over pixel i's slots front to back: rgb = A * light(front), then
 // rgb += w * light(slot) for each further slot whose weight w is not 0 (precise: one rounding
-// each, as the reference adds them, and the additions of relit_shade_pixel's front-only sum),
-// and a = the weights' sum. One loop with a single call of light(): the pass's pipeline is
-// compiled no bigger than the front pass's (a call before the loop and one in it doubled the
-// inlined light, and lavapipe's compile time with it).
+// each, as the reference adds them), and a = the weights' sum. One loop with a single call of
+// light(): a call before the loop and one in it doubled the inlined light, and lavapipe's
+// compile time with it.
 void relit_shade_slots(uint i, uint stride, vec3 camera, LightFrame f, out vec3 rgb, out float a) {
     precise vec3 sum = vec3(0.0);
     float weights = 0.0;
@@ -229,7 +220,7 @@ void relit_shade_slots(uint i, uint stride, vec3 camera, LightFrame f, out vec3 
 void relit_shade_pixel(LightFrame f) {
     uint n = pc.pixels;
     uint stride = pc.slots;
-    uint i = relit_pixel_index(gl_GlobalInvocationID.xy, stride);
+    uint i = relit_pixel_index(gl_GlobalInvocationID.xy);
     if (i == RELIT_NO_PIXEL) {
         return;
     }

@@ -46,9 +46,6 @@ pub struct FrameReport {
     /// Light-kernel dispatches that rendered them: a batch of lights of one specialization
     /// ([`gpu::LightBatch`], whole-rig frames) is one.
     pub light_dispatches: usize,
-    /// Fragment passes that followed light dispatches (single lights' and batches') over a
-    /// fragment cache ([`gpu::GpuLight::fragment_pass`]; not counted in `light_dispatches`).
-    pub fragment_passes: usize,
     /// Buffers the reduction added: the items of the tree nodes summed again, the cold sum's
     /// and the frame's (on an interactive frame the hot lights, the cold sum not counted).
     pub buffers_summed: usize,
@@ -723,11 +720,11 @@ impl Scheduler {
         self.write_pending_frame(ctx)?;
         let had_fragments = self.cache.has_fragments();
         self.cache = GpuCache::upload(ctx, cache)?;
-        if self.cache.has_fragments() && !had_fragments {
-            // The lights' fragment passes, not needed before (their other pipelines are warm;
-            // a light on its general kernel still compiles its own in the background).
+        if self.cache.has_fragments() != had_fragments {
+            // The lights' pipelines for the other kind of cache (light_main.glsl FRAGMENTS; a
+            // light on its general kernel still compiles its own in the background).
             let own: Vec<&Light> = self.slots.iter().filter(|s| !s.general).map(|s| &s.light).collect();
-            gpu::warm(ctx, &own, true)?;
+            gpu::warm(ctx, &own, self.cache.has_fragments())?;
             self.warm_live(ctx)?;
         }
         if let Some(p) = &mut self.preview {
@@ -1118,8 +1115,7 @@ impl Scheduler {
                 let (i, out) = light_jobs[k];
                 let gpu = &slots[i].gpu;
                 singles.push((
-                    gpu.pipeline_of(ctx, Variant::Plain, slots[i].general)?,
-                    gpu.fragment_pass(ctx, &self.cache, Variant::Plain, slots[i].general)?,
+                    gpu.pipeline_of(ctx, &self.cache, Variant::Plain, slots[i].general)?,
                     gpu.bindings(&self.cache, out),
                     gpu.push(&self.cache),
                 ));
@@ -1136,22 +1132,16 @@ impl Scheduler {
             for u in units {
                 match u {
                     Unit::One(k) => {
-                        let (pipeline, fragments, bindings, push) = &singles[next_single];
+                        let (pipeline, bindings, push) = &singles[next_single];
                         next_single += 1;
                         dispatches.push(Dispatch::new(pipeline, bindings, w, h).push(push));
                         light_of.push(Rendered::Light(light_jobs[*k].0));
-                        if let Some(f) = fragments {
-                            dispatches.push(f.dispatch(bindings, push));
-                            light_of.push(Rendered::Fragments);
-                        }
                     }
                     Unit::Batch(_) | Unit::Sums(_) | Unit::Tree(_) => {
                         let batch = &batches[next_batch];
-                        for (k, d) in batch.dispatches(&batch_bindings[next_batch]).into_iter().enumerate() {
-                            dispatches.push(d);
-                            light_of.push(if k == 0 { Rendered::Batch(batch.len()) } else { Rendered::BatchFragments });
-                        }
+                        dispatches.push(batch.dispatch(&batch_bindings[next_batch]));
                         next_batch += 1;
+                        light_of.push(Rendered::Batch(batch.len()));
                     }
                 }
             }
@@ -1160,20 +1150,12 @@ impl Scheduler {
                 light_of.push(Rendered::Sum);
             }
         }
-        let light_dispatches = light_of.iter().filter(|r| matches!(r, Rendered::Light(_) | Rendered::Batch(_))).count();
-        let fragment_passes = light_of.iter().filter(|r| matches!(r, Rendered::Fragments | Rendered::BatchFragments)).count();
+        let light_dispatches = light_of.iter().filter(|r| !matches!(r, Rendered::Sum)).count();
         let times = if self.submit_slice == 0 {
             ctx.submit(&dispatches)
         } else {
             // Slices of about submit_slice lights: a batch weighs its lights.
-            let weights: Vec<usize> = light_of
-                .iter()
-                .map(|r| match r {
-                    Rendered::Batch(n) => *n,
-                    Rendered::Fragments | Rendered::BatchFragments => 0,
-                    _ => 1,
-                })
-                .collect();
+            let weights: Vec<usize> = light_of.iter().map(|r| if let Rendered::Batch(n) = r { *n } else { 1 }).collect();
             let mut all = Some(Vec::with_capacity(dispatches.len()));
             let mut r = Ok(());
             for slice in slices(&weights, self.submit_slice).into_iter().map(|s| &dispatches[s]) {
@@ -1190,7 +1172,6 @@ impl Scheduler {
         let mut report = FrameReport {
             lights_dispatched: light_jobs.len() + lights_summed,
             light_dispatches,
-            fragment_passes,
             buffers_summed: plan
                 .steps
                 .iter()
@@ -1236,17 +1217,10 @@ impl Scheduler {
             report.gpu_ns_reduce = Some(sum(|r| matches!(r, Rendered::Sum)));
             // A light's own kernel time, for the frame budget's predictions (a batch's share
             // of its dispatch is not what the light costs alone).
-            // (Both passes of a light over a fragment cache, which follow each other.)
-            let mut own: Vec<(usize, u64)> = Vec::new();
-            for (&t, r) in t.iter().zip(&light_of) {
-                match *r {
-                    Rendered::Light(i) => own.push((i, t)),
-                    Rendered::Fragments => own.last_mut().expect("a fragment pass follows its light").1 += t,
-                    _ => {}
+            for (t, r) in t.iter().zip(&light_of) {
+                if let Rendered::Light(i) = *r {
+                    self.slots[i].full_ms = Some(preview::mean(self.slots[i].full_ms, *t as f64 / 1e6));
                 }
-            }
-            for (i, t) in own {
-                self.slots[i].full_ms = Some(preview::mean(self.slots[i].full_ms, t as f64 / 1e6));
             }
         }
         for &i in &plan.render {
@@ -1479,38 +1453,33 @@ impl Scheduler {
         self.cold_for = None;
     }
 
-    /// One dispatch (and over a fragment cache its fragment pass): light `index`'s kernel, fused
-    /// with frame = cold + it and the display in [`PixelFormat::SRGB8`] (compiled in:
-    /// light_main.glsl FUSE).
+    /// One dispatch: light `index`'s kernel, fused with frame = cold + it and the display in
+    /// [`PixelFormat::SRGB8`] (compiled in: light_main.glsl FUSE).
     fn run_fused(&mut self, ctx: &Context, index: usize, scale: f32) -> Result<FrameReport> {
         let slot = &self.slots[index];
-        let pipeline = slot.gpu.pipeline_of(ctx, Variant::Fused, slot.general)?;
+        let pipeline = slot.gpu.pipeline_of(ctx, &self.cache, Variant::Fused, slot.general)?;
         let general = slot.general;
         let out = slot.out.as_ref().expect("a hot light has a buffer of its own");
         let bindings = slot.gpu.fused_bindings(&self.cache, out, &self.cold, &self.frame, &self.pixels_out);
-        let fragments = slot.gpu.fragment_pass(ctx, &self.cache, Variant::Fused, slot.general)?;
         let mut push = slot.gpu.push(&self.cache);
         push.display_scale = scale;
-        let mut dispatches = vec![Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)];
-        dispatches.extend(fragments.as_ref().map(|f| f.dispatch(&bindings, &push)));
         let t = std::time::Instant::now();
-        let time = ctx.submit(&dispatches)?.map(|t| t.iter().sum::<u64>());
+        let times = ctx.submit(&[Dispatch::new(&pipeline, &bindings, self.cache.width(), self.cache.height()).push(&push)])?;
         if let Err(e) = self.slots[index].gpu.check_status() {
             // The frame holds the stopped shader's output: sum it again next time.
             self.distrust_sums();
             return Err(e);
         }
-        let ms = time.map_or(t.elapsed().as_secs_f64() * 1e3, |t| t as f64 / 1e6);
+        let ms = times.as_ref().map_or(t.elapsed().as_secs_f64() * 1e3, |t| t[0] as f64 / 1e6);
         self.slots[index].full_ms = Some(preview::mean(self.slots[index].full_ms, ms));
         self.slots[index].rendered = Some(self.slots[index].version);
         self.slots[index].general_out = general;
         Ok(FrameReport {
             lights_dispatched: 1,
-            fragment_passes: usize::from(fragments.is_some()),
             buffers_summed: 1,
             displayed: true,
             general: usize::from(general),
-            gpu_ns_lights: time,
+            gpu_ns_lights: times.map(|t| t[0]),
             ..Default::default()
         })
     }
@@ -1522,7 +1491,7 @@ impl Scheduler {
     fn run_reduced(&mut self, ctx: &Context, index: usize, factor: u32, display_flags: u32, scale: f32) -> Result<FrameReport> {
         let ready = self.preview.as_mut().expect("a frame budget makes the preview").prepare(ctx, factor)?;
         let slot = &self.slots[index];
-        let pipeline = slot.gpu.pipeline_of(ctx, Variant::Reduced, slot.general)?;
+        let pipeline = slot.gpu.pipeline_of(ctx, &self.cache, Variant::Reduced, slot.general)?;
         let general = usize::from(slot.general);
         let preview = self.preview.as_ref().expect("a frame budget makes the preview");
         let bindings = slot.gpu.bindings(&self.cache, &preview.low);
@@ -1748,10 +1717,6 @@ struct TreeBatch {
 enum Rendered {
     /// Rendered this light (slot index) alone.
     Light(usize),
-    /// The fragment pass of the light just before ([`gpu::GpuLight::fragment_pass`]).
-    Fragments,
-    /// The fragment pass of the batch just before.
-    BatchFragments,
     /// Rendered a batch of this many lights.
     Batch(usize),
     /// A reduce step.

@@ -497,7 +497,8 @@ impl ShaderKernel {
         mask: Option<&Buffer>,
         out: &Buffer,
     ) -> Result<Option<u64>> {
-        let pipeline = self.pipeline(ctx, LightSpec::of(light))?;
+        // Over a fragment cache, the variant that shades every slot (light_main.glsl FRAGMENTS).
+        let pipeline = self.pipeline(ctx, LightSpec { fragments: u32::from(cache.has_fragments()), ..LightSpec::of(light) })?;
         let block = Buffer::from_slice(ctx, params)?;
         // The light's textures (a shader light's), else each texture at its default colour.
         let texels = match &light.shader {
@@ -529,18 +530,9 @@ impl ShaderKernel {
         buffers[13] = out;
         buffers[17] = cache.next();
         buffers[32] = &block;
-        let mut dispatches = vec![Dispatch::new(&pipeline, &buffers, cache.width(), cache.height()).push(&push)];
-        // Over a fragment cache, the fragment pass (light_main.glsl FRAGMENTS).
-        let fragment_pass = match cache.fragment_pixels() {
-            0 => None,
-            _ => Some(self.pipeline(ctx, LightSpec { fragments: 1, ..LightSpec::of(light) })?),
-        };
-        if let Some(p) = &fragment_pass {
-            dispatches.push(Dispatch::new(p, &buffers, cache.width(), cache.fragment_rows()).push(&push));
-        }
-        let times = ctx.submit(&dispatches)?;
+        let time = ctx.dispatch(&Dispatch::new(&pipeline, &buffers, cache.width(), cache.height()).push(&push))?;
         self.check_status(&mut status)?;
-        Ok(times.map(|t| t.iter().sum()))
+        Ok(time)
     }
 
     /// The kernel (the light kernel's interface: [`gpu::STORAGE_BINDINGS`] storage buffers and

@@ -73,7 +73,7 @@ fn a_shader_renders_what_its_function_computes() {
     let mut light = ls::omni();
     light.intensity = 3.0;
     // Over a cache of one surface a pixel, and over one with fragments (pixels of two and three
-    // surfaces: the kernel's fragment pass, light_main.glsl FRAGMENTS).
+    // surfaces: the kernel variant that shades every slot, light_main.glsl FRAGMENTS).
     let flat = ls::test_cache();
     let layered = common::with_fragments(&flat);
     let cases = [([1.0, 0.5, 0.25], 2.0, true, false), ([0.2, 0.9, 0.4], 1.3, false, true)];

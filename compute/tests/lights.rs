@@ -632,7 +632,7 @@ fn specialization_makes_distinct_cached_pipelines() {
     let mask = ls::shadow_mask(ls::WIDTH, ls::HEIGHT);
     for (light, m) in [(&simple, None), (&heavy, Some(&mask[..]))] {
         let g = GpuLight::new(&ctx, light, ls::CAMERA).unwrap();
-        assert!(Arc::ptr_eq(&g.pipeline_of(&ctx, gpu::Variant::Plain, false).unwrap(), if light == &simple { &a } else { &b }));
+        assert!(Arc::ptr_eq(&g.pipeline_of(&ctx, &gcache, gpu::Variant::Plain, false).unwrap(), if light == &simple { &a } else { &b }));
         let gpu = ls::gpu_shade(&ctx, &gcache, light, m);
         ls::assert_close("specialized", &gpu, &ls::cpu_shade(&cache, light, m), LOOKUP);
     }
@@ -654,7 +654,7 @@ fn warm_creates_and_runs_each_new_pipeline_once() {
     assert_eq!(ctx.cached_pipelines(), before + 6);
     assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d], false).unwrap(), 0);
     assert_eq!(ctx.cached_pipelines(), before + 6);
-    // Over a fragment cache, the fragment passes of both as well (light_main.glsl FRAGMENTS).
+    // Over a fragment cache, their variants that shade every slot (light_main.glsl FRAGMENTS).
     assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d], true).unwrap(), 6);
     assert_eq!(ctx.cached_pipelines(), before + 12);
     assert_eq!(gpu::warm(&ctx, &[&a, &b, &c, &d], true).unwrap(), 0);
@@ -671,7 +671,7 @@ fn batched_light_dispatches_match_single_renders() {
         [ls::spot(), ls::rect(), ls::dome(), ls::distant()].iter().map(|l| GpuLight::new(&ctx, l, ls::CAMERA).unwrap()).collect();
     let outs: Vec<_> = lights.iter().map(|_| gpu::output_buffer(&ctx, &gcache).unwrap()).collect();
     let parts: Vec<LightDispatch> = lights.iter().zip(&outs).map(|(l, o)| LightDispatch::new(&ctx, &gcache, l, o).unwrap()).collect();
-    let dispatches: Vec<Dispatch> = parts.iter().flat_map(LightDispatch::dispatches).collect();
+    let dispatches: Vec<Dispatch> = parts.iter().map(LightDispatch::dispatch).collect();
     let times = ctx.submit(&dispatches).unwrap();
     if let Some(t) = times {
         assert_eq!(t.len(), lights.len());

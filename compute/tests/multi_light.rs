@@ -78,13 +78,6 @@ fn masks(kind: LightType) -> Vec<u32> {
     m
 }
 
-/// A shadow mask with a value per slot of `cache` (the further fragments' too).
-fn slot_mask(cache: &relit_compute::light::CacheData) -> Vec<f32> {
-    let mut mask = ls::shadow_mask(cache.width, cache.height);
-    mask.extend((mask.len()..cache.slots()).map(|s| (s as f32 * 0.37).sin() * 0.5 + 0.5));
-    mask
-}
-
 /// Each light's output from its own dispatch.
 fn each_alone(ctx: &relit_compute::Context, cache: &GpuCache, lights: &[GpuLight]) -> Vec<Vec<f32>> {
     lights
@@ -100,21 +93,13 @@ fn each_alone(ctx: &relit_compute::Context, cache: &GpuCache, lights: &[GpuLight
 #[test]
 fn each_light_of_a_batch_gets_the_bits_of_its_own_dispatch() {
     let ctx = common::context();
-    let flat = ls::test_cache();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let shadow = ls::shadow_mask(cache.width, cache.height);
+    let other: Vec<f32> = shadow.iter().map(|v| 1.0 - 0.5 * v).collect();
     let mut cases = 0;
-    // Every component set over a cache of one surface a pixel; over one with fragments (pixels
-    // of two and three surfaces: the batch's fragment pass) none but diffuse and all together.
-    let kinds = [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect];
-    let flat_cases = kinds.iter().flat_map(|&k| masks(k).into_iter().map(move |m| (false, k, m)));
-    let layered_cases = kinds.iter().flat_map(|&k| [(true, k, Components::DIFFUSE), (true, k, *masks(k).last().unwrap())]);
-    let layered = common::with_fragments(&flat);
-    let (flat_gpu, layered_gpu) = (GpuCache::upload(&ctx, &flat).unwrap(), GpuCache::upload(&ctx, &layered).unwrap());
-    let mut fragment_cases = 0;
-    for (fragments, kind, mask) in flat_cases.chain(layered_cases) {
-        {
-            let (cache, gcache) = if fragments { (&layered, &layered_gpu) } else { (&flat, &flat_gpu) };
-            let shadow = slot_mask(cache);
-            let other: Vec<f32> = shadow.iter().map(|v| 1.0 - 0.5 * v).collect();
+    for kind in [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect] {
+        for mask in masks(kind) {
             let lights: Vec<GpuLight> = (0..BATCH_CAPACITY)
                 .map(|k| {
                     let mut g = GpuLight::new(&ctx, &variant(kind, mask, k), gcache.camera_position()).unwrap();
@@ -124,30 +109,29 @@ fn each_light_of_a_batch_gets_the_bits_of_its_own_dispatch() {
                     g
                 })
                 .collect();
-            let alone = each_alone(&ctx, gcache, &lights);
+            let alone = each_alone(&ctx, &gcache, &lights);
             let peak = alone.iter().flatten().fold(0.0f32, |m, v| m.max(v.abs()));
             assert!(peak > 0.0, "{kind:?} {mask:#x}: the lights light something");
             // Every batch size, and the first light of a batch in different places.
             for n in [1, 2, 3, 5, BATCH_CAPACITY] {
                 let first = (BATCH_CAPACITY - n) / 2;
                 let batch: Vec<&GpuLight> = lights[first..first + n].iter().collect();
-                let outs: Vec<Buffer> = (0..n).map(|_| gpu::output_buffer(&ctx, gcache).unwrap()).collect();
+                let outs: Vec<Buffer> = (0..n).map(|_| gpu::output_buffer(&ctx, &gcache).unwrap()).collect();
                 let out_refs: Vec<&Buffer> = outs.iter().collect();
-                LightBatch::new(&ctx, gcache, &batch, &out_refs).unwrap().run(&ctx).unwrap();
+                LightBatch::new(&ctx, &gcache, &batch, &out_refs).unwrap().run(&ctx).unwrap();
                 for (k, out) in outs.iter().enumerate() {
                     let got = out.read::<f32>().unwrap();
                     assert!(
                         common::bits_equal(&got, &alone[first + k]),
-                        "{kind:?} components {mask:#x} (fragments: {fragments}): light {} as light {k} of a batch of {n} differs from its own dispatch",
+                        "{kind:?} components {mask:#x}: light {} as light {k} of a batch of {n} differs from its own dispatch",
                         first + k
                     );
                 }
                 cases += 1;
-                fragment_cases += usize::from(fragments);
             }
         }
     }
-    assert!(cases > 100 && fragment_cases >= 40, "{cases} batches compared, {fragment_cases} over fragments");
+    assert!(cases > 100, "{cases} batches compared");
 }
 
 /// A summing batch (light.comp MULTI = 2) writes each run's sum, and nothing of a light that
@@ -157,53 +141,44 @@ fn each_light_of_a_batch_gets_the_bits_of_its_own_dispatch() {
 #[test]
 fn a_summing_batch_writes_each_runs_sum_in_the_reduce_steps_order() {
     let ctx = common::context();
-    let flat = ls::test_cache();
+    let cache = ls::test_cache();
+    let gcache = GpuCache::upload(&ctx, &cache).unwrap();
+    let shadow = ls::shadow_mask(cache.width, cache.height);
     let mut cases = 0;
-    // Over a cache with fragments too (the batch's fragment pass).
-    for cache in [common::with_fragments(&flat), flat.clone()] {
-        let gcache = GpuCache::upload(&ctx, &cache).unwrap();
-        let shadow = slot_mask(&cache);
-        for kind in [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect] {
-            for mask in [Components::DIFFUSE, *masks(kind).last().unwrap()] {
-                let lights: Vec<GpuLight> = (0..BATCH_CAPACITY)
-                    .map(|k| {
-                        let mut g = GpuLight::new(&ctx, &variant(kind, mask, k), gcache.camera_position()).unwrap();
-                        g.set_shadow_mask(&ctx, (k % 2 == 0).then_some(shadow.as_slice())).unwrap();
-                        g
-                    })
-                    .collect();
-                let alone = each_alone(&ctx, &gcache, &lights);
-                for runs in [vec![BATCH_CAPACITY], vec![3, 1, 4], vec![2, 2, 2, 2], vec![1, 6]] {
-                    let n: usize = runs.iter().sum();
-                    let batch: Vec<&GpuLight> = lights[..n].iter().collect();
-                    // Outputs start as NaN: a run's output holds its sum and nothing else wrote it.
-                    let outs: Vec<Buffer> =
-                        runs.iter().map(|_| Buffer::from_slice(&ctx, &vec![f32::NAN; alone[0].len()]).unwrap()).collect();
-                    let out_refs: Vec<&Buffer> = outs.iter().collect();
-                    LightBatch::summing(&ctx, &gcache, &batch, &runs, &out_refs).unwrap().run(&ctx).unwrap();
-                    let mut first = 0;
-                    for (r, &len) in runs.iter().enumerate() {
-                        let mut want = alone[first].clone();
-                        for other in &alone[first + 1..first + len] {
-                            for (w, v) in want.iter_mut().zip(other) {
-                                *w += *v;
-                            }
+    for kind in [LightType::Spot, LightType::Omni, LightType::Distant, LightType::Rect] {
+        for mask in [Components::DIFFUSE, *masks(kind).last().unwrap()] {
+            let lights: Vec<GpuLight> = (0..BATCH_CAPACITY)
+                .map(|k| {
+                    let mut g = GpuLight::new(&ctx, &variant(kind, mask, k), gcache.camera_position()).unwrap();
+                    g.set_shadow_mask(&ctx, (k % 2 == 0).then_some(shadow.as_slice())).unwrap();
+                    g
+                })
+                .collect();
+            let alone = each_alone(&ctx, &gcache, &lights);
+            for runs in [vec![BATCH_CAPACITY], vec![3, 1, 4], vec![2, 2, 2, 2], vec![1, 6]] {
+                let n: usize = runs.iter().sum();
+                let batch: Vec<&GpuLight> = lights[..n].iter().collect();
+                // Outputs start as NaN: a run's output holds its sum and nothing else wrote it.
+                let outs: Vec<Buffer> = runs.iter().map(|_| Buffer::from_slice(&ctx, &vec![f32::NAN; alone[0].len()]).unwrap()).collect();
+                let out_refs: Vec<&Buffer> = outs.iter().collect();
+                LightBatch::summing(&ctx, &gcache, &batch, &runs, &out_refs).unwrap().run(&ctx).unwrap();
+                let mut first = 0;
+                for (r, &len) in runs.iter().enumerate() {
+                    let mut want = alone[first].clone();
+                    for other in &alone[first + 1..first + len] {
+                        for (w, v) in want.iter_mut().zip(other) {
+                            *w += *v;
                         }
-                        let got = outs[r].read::<f32>().unwrap();
-                        let fragments = cache.has_fragments();
-                        assert!(
-                            common::bits_equal(&got, &want),
-                            "{kind:?} {mask:#x} (fragments: {fragments}): run {r} of {runs:?} is not the sum of its lights"
-                        );
-                        first += len;
-                        cases += 1;
                     }
+                    let got = outs[r].read::<f32>().unwrap();
+                    assert!(common::bits_equal(&got, &want), "{kind:?} {mask:#x}: run {r} of {runs:?} is not the sum of its lights");
+                    first += len;
+                    cases += 1;
                 }
             }
         }
     }
-    let gcache = GpuCache::upload(&ctx, &flat).unwrap();
-    assert!(cases > 100, "{cases} runs compared");
+    assert!(cases > 50, "{cases} runs compared");
     // Runs must cover the lights, one output each.
     let l = GpuLight::new(&ctx, &variant(LightType::Omni, Components::DIFFUSE, 0), gcache.camera_position()).unwrap();
     let out = gpu::output_buffer(&ctx, &gcache).unwrap();
@@ -551,6 +526,12 @@ fn a_batch_refuses_what_it_cannot_render() {
             Ok(_) => panic!("{what}: accepted"),
         }
     }
+    // A fragment cache: front slots only in a batch.
+    let deep = GpuCache::upload(&ctx, &common::with_fragments(&cache)).unwrap();
+    let light = GpuLight::new(&ctx, &ls::spot(), deep.camera_position()).unwrap();
+    let out = gpu::output_buffer(&ctx, &deep).unwrap();
+    assert!(!gpu::batchable(&deep, &light));
+    assert!(matches!(LightBatch::new(&ctx, &deep, &[&light], &[&out]), Err(Error::InvalidBatch(_))));
 }
 
 /// 40 lights in 4 specializations, a few with cookies or as a dome (rendered alone).
@@ -595,8 +576,7 @@ fn a_scheduler_batches_its_whole_rig_frames_and_changes_no_bit() {
     assert_eq!(rb.lights_dispatched, rig.lights.len());
     assert_eq!(rb.light_dispatches, 4 * 2 + 2, "{} dispatches for {} lights", rb.light_dispatches, rig.lights.len());
     let fb = batched.read_frame(&ctx).unwrap();
-    let fa = alone.read_frame(&ctx).unwrap();
-    assert!(common::bits_equal(&fb, &fa), "batched and unbatched whole-rig frames are equal");
+    assert!(common::bits_equal(&fb, &alone.read_frame(&ctx).unwrap()), "batched and unbatched whole-rig frames are equal");
     assert!(common::bits_equal(&fb, &render_batch(&ctx, &cache, &rig).unwrap()), "and equal the batch render");
     // Edits after a batched frame read the lights' buffers the batch wrote.
     for s in [&mut batched, &mut alone] {
@@ -606,24 +586,6 @@ fn a_scheduler_batches_its_whole_rig_frames_and_changes_no_bit() {
         s.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
     }
     assert!(common::bits_equal(&batched.read_frame(&ctx).unwrap(), &alone.read_frame(&ctx).unwrap()), "after an edit");
-
-    // Over a cache with fragments: each batch and each light alone is followed by its fragment
-    // pass, and the frames keep the bits of every light alone.
-    let ctx = common::context();
-    let deep = common::with_fragments(&cache);
-    assert_eq!(gpu::warm_batches(&ctx, &lights, gpu::BatchKind::Outputs, true).unwrap(), 8, "4 batch pipelines and their fragment passes");
-    let mut alone = Scheduler::new(&ctx, &deep, &rig).unwrap();
-    alone.set_batch_size(1);
-    alone.invalidate();
-    let (_, ra) = alone.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
-    assert_eq!((ra.light_dispatches, ra.fragment_passes), (rig.lights.len(), rig.lights.len()));
-    let mut batched = Scheduler::new(&ctx, &deep, &rig).unwrap();
-    batched.invalidate();
-    let (_, rb) = batched.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();
-    assert_eq!((rb.light_dispatches, rb.fragment_passes), (4 * 2 + 2, 4 * 2 + 2), "{rb:?}");
-    let fb = batched.read_frame(&ctx).unwrap();
-    assert!(common::bits_equal(&fb, &alone.read_frame(&ctx).unwrap()), "over fragments: batched and unbatched frames are equal");
-    assert!(!common::bits_equal(&fb, &fa), "the fragments change the frame");
 }
 
 /// Without a compiled batch pipeline, a specialization is batched once BATCH_AFTER of its lights

@@ -225,7 +225,7 @@ fn the_scheduler_renders_a_shader_light_with_its_kernels_bits_on_every_path() {
     let ctx = common::context();
     let rig = rig_with(RIG).unwrap();
     let flat = ls::test_cache();
-    // Over a cache with fragments too (its kernels' fragment passes, light_main.glsl FRAGMENTS).
+    // Over a cache with fragments too (its kernels that shade every slot, light_main.glsl FRAGMENTS).
     for cache in [common::with_fragments(&flat), flat.clone()] {
         // The shader light alone, through its kernel directly.
         let gcache = GpuCache::upload(&ctx, &cache).unwrap();

@@ -85,8 +85,8 @@ crate::spec_constants! {
         /// light.comp MULTI): a [`BatchKind`] code, 0 for one light.
         pub multi: u32,
         #[id = 6]
-        /// 1: the fragment pass of a light over a fragment cache, after its dispatch over the
-        /// front slots ([`GpuLight::fragment_pass`], light_main.glsl FRAGMENTS).
+        /// 1: the light renders over a fragment cache, every slot of each pixel
+        /// (light_main.glsl FRAGMENTS); 0: front slots only.
         pub fragments: u32,
     }
 }
@@ -116,17 +116,14 @@ impl LightSpec {
         [self, LightSpec { fuse: 1, ..self }, LightSpec { reduced: 1, ..self }]
     }
 
-    /// The pipelines a light of this specialization renders with: plain and fused, reduced with
-    /// `reduced` (never for a shader light: it has no reduced variant), and over a cache with
-    /// `fragments` the fragment passes of the plain and fused ones.
+    /// The pipelines a light of this specialization renders with: plain and fused (over a cache
+    /// with `fragments`, their FRAGMENTS variants), and reduced with `reduced` (never for a
+    /// shader light: it has no reduced variant; the reduced kernel reads a flag for fragments).
     fn pipelines(self, fragments: bool, reduced: bool, shader: bool) -> Vec<LightSpec> {
         let [plain, fused, low] = self.variants();
-        let mut specs = vec![plain, fused];
+        let mut specs: Vec<LightSpec> = [plain, fused].into_iter().map(|s| LightSpec { fragments: u32::from(fragments), ..s }).collect();
         if reduced && !shader {
             specs.push(low);
-        }
-        if fragments {
-            specs.extend([plain, fused].map(|s| LightSpec { fragments: 1, ..s }));
         }
         specs
     }
@@ -177,12 +174,8 @@ pub struct GpuCache {
     /// rough, ao, A (the slot's weight), Z planes.
     misc: Buffer,
     ids: Buffer,
-    /// Slot links, then the count of pixels with further fragments and their indices (the
-    /// fragment pass's list, light_main.glsl FRAGMENTS); a 1-value dummy when every pixel has
-    /// one slot.
+    /// Slot links, or a 1-value dummy when every pixel has one slot.
     next: Buffer,
-    /// Pixels with further fragments (the list's length).
-    fragment_pixels: usize,
     /// Per pixel: [`CacheData::emission`], three planes.
     ke: Buffer,
     /// Per pixel: [`CacheData::coverage`].
@@ -227,16 +220,7 @@ impl GpuCache {
         for (k, plane) in [&cache.rough, &cache.ao, &cache.a, &cache.z].into_iter().enumerate() {
             misc.write_at((k * slots * 4) as u64, plane)?;
         }
-        let listed: Vec<u32> = (0..pixels).filter(|&i| cache.next.get(i).is_some_and(|&s| s != 0)).map(|i| i as u32).collect();
-        let next = if cache.has_fragments() {
-            let mut words = Vec::with_capacity(slots + 1 + listed.len());
-            words.extend_from_slice(&cache.next);
-            words.push(listed.len() as u32);
-            words.extend_from_slice(&listed);
-            Buffer::from_slice(ctx, &words)?
-        } else {
-            Buffer::zeroed::<u32>(ctx, 1)?
-        };
+        let next = if cache.has_fragments() { Buffer::from_slice(ctx, &cache.next)? } else { Buffer::zeroed::<u32>(ctx, 1)? };
         Ok(GpuCache {
             width: cache.width,
             height: cache.height,
@@ -250,7 +234,6 @@ impl GpuCache {
             misc,
             ids: Buffer::from_slice(ctx, &cache.ids)?,
             next,
-            fragment_pixels: listed.len(),
             ke: planes3(&cache.emission())?,
             coverage: Buffer::from_slice(ctx, &cache.coverage())?,
         })
@@ -292,17 +275,6 @@ impl GpuCache {
     /// Whether some pixel has more than one slot (the links are real).
     pub fn has_fragments(&self) -> bool {
         self.slots > self.pixels()
-    }
-
-    /// Pixels with further fragments: what a light's fragment pass shades
-    /// ([`GpuLight::fragment_pass`]).
-    pub fn fragment_pixels(&self) -> usize {
-        self.fragment_pixels
-    }
-
-    /// The fragment pass's grid: the list's entries in rows of the image's width.
-    pub fn fragment_rows(&self) -> u32 {
-        self.fragment_pixels.div_ceil(self.width as usize) as u32
     }
 
     /// World-space camera position of the cache header (V points towards it).
@@ -568,27 +540,12 @@ impl GpuLight {
         self.shadow_len
     }
 
-    /// The cached pipeline of `variant` (the fused one: see [`GpuLight::fused_bindings`]; the
-    /// reduced one: [`crate::preview`]), this light's own or (`general`) its type's general
-    /// kernel.
-    pub fn pipeline_of(&self, ctx: &Context, variant: Variant, general: bool) -> Result<Arc<Pipeline>> {
-        self.pipeline_with(ctx, variant, general, 0)
-    }
-
-    /// The fragment pass that follows the dispatch of [`GpuLight::pipeline_of`]'s pipeline over
-    /// a cache with fragments (light_main.glsl FRAGMENTS: the pixels with further fragments
-    /// shaded again, with all their slots): its pipeline and grid, with the same bindings and
-    /// push constants. None over a cache without fragments, and for the reduced variant (which
-    /// shades every slot of its samples in one pass).
-    pub fn fragment_pass(&self, ctx: &Context, cache: &GpuCache, variant: Variant, general: bool) -> Result<Option<FragmentPass>> {
-        if cache.fragment_pixels() == 0 || variant == Variant::Reduced {
-            return Ok(None);
-        }
-        let pipeline = self.pipeline_with(ctx, variant, general, 1)?;
-        Ok(Some(FragmentPass { pipeline, width: cache.width(), rows: cache.fragment_rows() }))
-    }
-
-    fn pipeline_with(&self, ctx: &Context, variant: Variant, general: bool, fragments: u32) -> Result<Arc<Pipeline>> {
+    /// The cached pipeline of `variant` over `cache` (the fused one: see
+    /// [`GpuLight::fused_bindings`]; the reduced one: [`crate::preview`]), this light's own or
+    /// (`general`) its type's general kernel; over a cache with fragments the FRAGMENTS variant
+    /// (light_main.glsl: every slot of each pixel).
+    pub fn pipeline_of(&self, ctx: &Context, cache: &GpuCache, variant: Variant, general: bool) -> Result<Arc<Pipeline>> {
+        let fragments = u32::from(cache.has_fragments() && variant != Variant::Reduced);
         if let Some(shader) = self.shader() {
             let spec = LightSpec { fragments, ..self.spec };
             return match variant {
@@ -785,21 +742,19 @@ pub fn read_planes(buffer: &Buffer, pixels: usize) -> Result<[Vec<f32>; 3]> {
     Ok(planes)
 }
 
-/// One light's dispatch over a cache into an output buffer, checked and ready to submit (over a
-/// fragment cache two: the front slots, then the fragment pass, [`GpuLight::fragment_pass`]).
-/// Holds the pipelines and borrows the buffers; [`LightDispatch::dispatches`] gives the
-/// [`Dispatch`]es for `ctx.submit`, so a scheduler can collect many and submit them in one go:
+/// One light's dispatch over a cache into an output buffer, checked and ready to submit. Holds
+/// the pipeline and borrows the buffers; [`LightDispatch::dispatch`] gives the [`Dispatch`] for
+/// `ctx.submit`, so a scheduler can collect many and submit them in one go:
 ///
 /// ```ignore
 /// let parts = lights.iter().zip(&outs)
 ///     .map(|(l, out)| LightDispatch::new(ctx, &cache, l, out))
 ///     .collect::<Result<Vec<_>>>()?;
-/// let dispatches: Vec<Dispatch> = parts.iter().flat_map(LightDispatch::dispatches).collect();
+/// let dispatches: Vec<Dispatch> = parts.iter().map(LightDispatch::dispatch).collect();
 /// let times = ctx.submit(&dispatches)?;
 /// ```
 pub struct LightDispatch<'a> {
     pipeline: Arc<Pipeline>,
-    fragment: Option<FragmentPass>,
     buffers: [&'a Buffer; BINDINGS],
     push: LightPush,
     width: u32,
@@ -825,8 +780,7 @@ impl<'a> LightDispatch<'a> {
     ) -> Result<LightDispatch<'a>> {
         Self::check(cache, light, out)?;
         Ok(LightDispatch {
-            pipeline: light.pipeline_of(ctx, Variant::Plain, general)?,
-            fragment: light.fragment_pass(ctx, cache, Variant::Plain, general)?,
+            pipeline: light.pipeline_of(ctx, cache, Variant::Plain, general)?,
             buffers: light.bindings(cache, out),
             push: light.push(cache),
             width: cache.width,
@@ -850,23 +804,22 @@ impl<'a> LightDispatch<'a> {
         Ok(())
     }
 
-    /// The dispatches (one, or two over a fragment cache), borrowing this value.
-    pub fn dispatches(&self) -> Vec<Dispatch<'_>> {
-        let first = Dispatch::new(&self.pipeline, &self.buffers, self.width, self.height).push(&self.push);
-        std::iter::once(first).chain(self.fragment.as_ref().map(|f| f.dispatch(&self.buffers, &self.push))).collect()
+    /// The dispatch, borrowing this value.
+    pub fn dispatch(&self) -> Dispatch<'_> {
+        Dispatch::new(&self.pipeline, &self.buffers, self.width, self.height).push(&self.push)
     }
 
-    /// Runs it alone; the GPU time in ns (both passes) when the device has timestamps.
+    /// Runs it alone; the GPU time in ns when the device has timestamps.
     pub fn run(&self, ctx: &Context) -> Result<Option<u64>> {
-        Ok(ctx.submit(&self.dispatches())?.map(|t| t.iter().sum()))
+        ctx.dispatch(&self.dispatch())
     }
 }
 
-/// Whether `light` can be rendered in a [`LightBatch`] over `cache`: light.comp MULTI binds no
-/// cookie or environment per light (no cookie component, not a dome). Any cache: over one with
-/// fragments a batch has a fragment pass, as a light alone has.
-pub fn batchable(_cache: &GpuCache, light: &GpuLight) -> bool {
-    batchable_spec(light.spec)
+/// Whether `light` can be rendered in a [`LightBatch`] over `cache`: light.comp MULTI shades
+/// front slots only (no fragment cache) and binds no cookie or environment per light (no cookie
+/// component, not a dome).
+pub fn batchable(cache: &GpuCache, light: &GpuLight) -> bool {
+    !cache.has_fragments() && batchable_spec(light.spec)
 }
 
 /// Why `adds` is not a tree batch's program ([`LightBatch::tree`]: one push a light, then its
@@ -889,7 +842,9 @@ pub fn check_tree_program(adds: &[u32], start: bool) -> Option<String> {
 
 /// Whether `light` can be summed by a tree batch ([`LightBatch::tree`]) over `cache`: it binds
 /// nothing of its own a batch cannot hold and reads no shadow mask (a tree batch binds none: its
-/// lights are read in a loop, and a binding cannot be chosen per light).
+/// lights are read in a loop, and a binding cannot be chosen per light). A tree batch shades
+/// every slot of a fragment cache (light_main.glsl FRAGMENTS), so a fragment cache is no
+/// obstacle.
 pub fn tree_batchable(cache: &GpuCache, light: &GpuLight) -> bool {
     batchable_spec(light.spec) && !light.reads_shadow_mask(cache)
 }
@@ -931,15 +886,13 @@ impl BatchKind {
 /// bits its light's own [`LightDispatch`] would write (compute/tests/multi_light.rs). The batch
 /// gathers its lights' push constants into a uniform buffer and their parameters, blockers and
 /// link ids into buffers of its own; their shadow masks are bound as they are. Over a fragment
-/// cache it is two dispatches, as one light is: the front slots, then the pixels with further
-/// fragments (light_main.glsl FRAGMENTS).
+/// cache only a tree batch: it shades every slot, as one light does (light_main.glsl
+/// FRAGMENTS).
 pub struct LightBatch<'a> {
     cache: &'a GpuCache,
     lights: Vec<&'a GpuLight>,
     outs: Vec<&'a Buffer>,
     pipeline: Arc<Pipeline>,
-    /// The fragment pass's pipeline, over a cache with fragments.
-    fragment: Option<Arc<Pipeline>>,
     frames: Buffer,
     params: Buffer,
     blockers: Buffer,
@@ -1054,7 +1007,7 @@ impl<'a> LightBatch<'a> {
         let can = |l: &GpuLight| if kind.is_tree() { tree_batchable(cache, l) } else { batchable(cache, l) };
         if let Some(k) = lights.iter().position(|l| !can(l)) {
             return invalid(format!(
-                "light {k} of the batch cannot be batched (a cookie, a dome, or in a tree batch a shadow mask in one of its lights)"
+                "light {k} of the batch cannot be batched (a cookie, a dome, a fragment cache outside a tree batch, or a shadow mask in one)"
             ));
         }
         let mut frames = Vec::with_capacity(TREE_CAPACITY);
@@ -1075,17 +1028,11 @@ impl<'a> LightBatch<'a> {
         // entries zero.
         frames.resize(TREE_CAPACITY, LightPush::default());
         let push = LightPush { light: lights.len() as u32, ..lights[0].push(cache) };
-        let batch_spec = LightSpec { multi: kind as u32, ..spec };
-        let fragment = match cache.fragment_pixels() {
-            0 => None,
-            _ => Some(light_pipeline(ctx, LightSpec { fragments: 1, ..batch_spec })?),
-        };
         Ok(LightBatch {
             cache,
             lights: lights.to_vec(),
             outs: outs.to_vec(),
-            pipeline: light_pipeline(ctx, batch_spec)?,
-            fragment,
+            pipeline: light_pipeline(ctx, batch_spec(spec, kind, cache.has_fragments()))?,
             frames: Buffer::from_slice(ctx, &frames)?,
             params: Buffer::from_slice(ctx, &params)?,
             blockers: Buffer::from_slice(ctx, &blockers)?,
@@ -1125,19 +1072,15 @@ impl<'a> LightBatch<'a> {
         b
     }
 
-    /// The dispatches over `bindings` (this batch's [`LightBatch::bindings`]): one, or over a
-    /// fragment cache two (the second its fragment pass).
-    pub fn dispatches<'b>(&'b self, bindings: &'b [&'b Buffer; BINDINGS]) -> Vec<Dispatch<'b>> {
-        let first = Dispatch::new(&self.pipeline, bindings, self.cache.width, self.cache.height).push(&self.push);
-        let pass =
-            self.fragment.as_ref().map(|p| Dispatch::new(p, bindings, self.cache.width, self.cache.fragment_rows()).push(&self.push));
-        std::iter::once(first).chain(pass).collect()
+    /// The dispatch over `bindings` (this batch's [`LightBatch::bindings`]).
+    pub fn dispatch<'b>(&'b self, bindings: &'b [&'b Buffer; BINDINGS]) -> Dispatch<'b> {
+        Dispatch::new(&self.pipeline, bindings, self.cache.width, self.cache.height).push(&self.push)
     }
 
-    /// Runs it alone; the GPU time in ns (both passes) when the device has timestamps.
+    /// Runs it alone; the GPU time in ns when the device has timestamps.
     pub fn run(&self, ctx: &Context) -> Result<Option<u64>> {
         let bindings = self.bindings();
-        Ok(ctx.submit(&self.dispatches(&bindings))?.map(|t| t.iter().sum()))
+        ctx.dispatch(&self.dispatch(&bindings))
     }
 }
 
@@ -1153,8 +1096,7 @@ pub fn render_light(ctx: &Context, cache: &GpuCache, light: &GpuLight, out: &Buf
 /// the first edit. Returns how many pipelines were new. "Not cached yet" stands for "not
 /// compiled yet": a light pipeline is otherwise only created right before its first dispatch
 /// (by [`LightDispatch::new`] or a scheduler calling [`GpuLight::pipeline_of`]). With
-/// `fragments` (the lights render over a cache with fragments) their fragment passes too
-/// ([`GpuLight::fragment_pass`]).
+/// `fragments` (the lights render over a cache with fragments) their FRAGMENTS variants instead.
 pub fn warm(ctx: &Context, lights: &[&Light], fragments: bool) -> Result<usize> {
     // Both variants of each: the fused one serves the edit path of a single hot light.
     let (shaders, builtin): (Vec<&Light>, Vec<&Light>) = lights.iter().partition(|l| l.shader.is_some());
@@ -1173,43 +1115,24 @@ pub fn kernel_of(light: &Light) -> &Kernel {
     }
 }
 
-/// The batch pipelines of `spec` of this kind: with `fragments` its fragment pass's too.
-fn batch_specs(spec: LightSpec, kind: BatchKind, fragments: bool) -> Vec<LightSpec> {
-    let batch = LightSpec { multi: kind as u32, ..spec };
-    if fragments {
-        vec![batch, LightSpec { fragments: 1, ..batch }]
-    } else {
-        vec![batch]
-    }
+/// The batch pipeline of `spec` of this kind, over a cache with `fragments` or without.
+fn batch_spec(spec: LightSpec, kind: BatchKind, fragments: bool) -> LightSpec {
+    LightSpec { multi: kind as u32, fragments: u32::from(fragments), ..spec }
 }
 
-/// Whether the batch pipeline of `spec` ([`LightBatch`]) of this kind is compiled, and with
-/// `fragments` (over a cache with fragments) its fragment pass's.
+/// Whether the batch pipeline of `spec` ([`LightBatch`]) of this kind is compiled (its
+/// FRAGMENTS variant with `fragments`: for a cache with fragments).
 pub fn is_batch_warm(ctx: &Context, spec: LightSpec, kind: BatchKind, fragments: bool) -> bool {
-    batch_specs(spec, kind, fragments).iter().all(|s| ctx.has_pipeline(light_kernel(), s))
+    ctx.has_pipeline(light_kernel(), &batch_spec(spec, kind, fragments))
 }
 
 /// Compiles the batch pipeline ([`LightBatch`]) of `kind` of every specialization of `lights`
-/// that can be batched (with `fragments` their fragment passes too); returns how many were new.
+/// that can be batched (their FRAGMENTS variants with `fragments`); returns how many were new.
 /// A scheduler batches a specialization's lights at once when it is compiled (otherwise after
 /// [`crate::scheduler::BATCH_AFTER`] of them).
 pub fn warm_batches(ctx: &Context, lights: &[&Light], kind: BatchKind, fragments: bool) -> Result<usize> {
     let specs = lights.iter().map(|l| LightSpec::of(l)).filter(|&s| batchable_spec(s));
-    warm_specs(ctx, specs.flat_map(|s| batch_specs(s, kind, fragments)).collect())
-}
-
-/// A light's second dispatch over a fragment cache ([`GpuLight::fragment_pass`]).
-pub struct FragmentPass {
-    pub pipeline: Arc<Pipeline>,
-    width: u32,
-    rows: u32,
-}
-
-impl FragmentPass {
-    /// The dispatch, with the bindings and push constants of the light's first.
-    pub fn dispatch<'a>(&'a self, bindings: &'a [&'a Buffer], push: &'a LightPush) -> Dispatch<'a> {
-        Dispatch::new(&self.pipeline, bindings, self.width, self.rows).push(push)
-    }
+    warm_specs(ctx, specs.map(|s| batch_spec(s, kind, fragments)).collect())
 }
 
 /// Which kernel renders a light ([`GpuLight::pipeline_of`]).
@@ -1225,7 +1148,7 @@ pub enum Variant {
 }
 
 /// Whether `light`'s own pipelines for the variants a live edit uses (plain and fused, reduced
-/// with `reduced`, and with `fragments` their fragment passes) were created (and, by [`warm`],
+/// with `reduced`; with `fragments` the FRAGMENTS variants) were created (and, by [`warm`],
 /// compiled) already.
 pub fn is_warm(ctx: &Context, light: &Light, fragments: bool, reduced: bool) -> bool {
     LightSpec::of(light).pipelines(fragments, reduced, light.shader.is_some()).iter().all(|s| ctx.has_pipeline(kernel_of(light), s))
@@ -1239,7 +1162,7 @@ pub fn is_general_warm(ctx: &Context, kind: LightType, fragments: bool, reduced:
 }
 
 /// Compiles the general kernels of `kinds` (plain and fused, reduced with `reduced`, fragment
-/// passes with `fragments`) and pays lavapipe's JIT for them, as [`warm`] does (none for shader
+/// variants with `fragments`) and pays lavapipe's JIT for them, as [`warm`] does (none for shader
 /// lights: they have no general kernel). Returns how many pipelines were new.
 pub fn warm_general(ctx: &Context, kinds: &[LightType], fragments: bool, reduced: bool) -> Result<usize> {
     let kinds = kinds.iter().filter(|&&k| k != LightType::Shader);
@@ -1301,9 +1224,7 @@ impl WarmBuffers {
         Ok(WarmBuffers {
             planes3: Buffer::zeroed::<f32>(ctx, 3)?,
             misc: Buffer::zeroed::<f32>(ctx, 4)?,
-            // Two words: also the slot links of a fragment pass, whose list count it reads
-            // at index `slots` = 1 (0: nothing to shade).
-            ids: Buffer::zeroed::<u32>(ctx, 2)?,
+            ids: Buffer::zeroed::<u32>(ctx, 1)?,
             params: Buffer::zeroed::<LightParams>(ctx, 1)?,
             blockers: Buffer::zeroed::<BlockerParams>(ctx, 1)?,
             scalar: Buffer::zeroed::<[f32; 4]>(ctx, 1)?,
