@@ -705,8 +705,7 @@ void main_multi() {
     }
     float a = cache_misc[2u * stride + i];
     // Every light of a batch sees the same camera (one cache).
-    vec3 camera = batch[0].camera;
-    Surface s = relit_surface(i, stride, camera, false);
+    Surface s = relit_surface(i, stride, batch[0].camera, false);
     uint count = min(pc.light, MULTI_CAPACITY);
     // MULTI = 2: the current run's sum.
     precise vec3 run = vec3(0.0);

@@ -570,6 +570,8 @@ fn a_scheduler_batches_its_whole_rig_frames_and_changes_no_bit() {
     assert_eq!(rb.light_dispatches, rig.lights.len(), "no batch pipeline compiled for 10 lights of a kind");
     // Compiled, they are batched: 10 omni, 10 distant, 10 rect and 9 spot lights (one has a
     // cookie) in batches of up to 8, the cookie light and the dome alone.
+    // Over a fragment cache no batch of outputs renders (batchable): nothing to compile.
+    assert_eq!(gpu::warm_batches(&ctx, &lights, gpu::BatchKind::Outputs, true).unwrap(), 0);
     assert_eq!(gpu::warm_batches(&ctx, &lights, gpu::BatchKind::Outputs, false).unwrap(), 4);
     batched.invalidate();
     let (_, rb) = batched.settle_pixels(&ctx, 0.0, PixelFormat::SRGB8).unwrap();

@@ -1115,9 +1115,11 @@ pub fn kernel_of(light: &Light) -> &Kernel {
     }
 }
 
-/// The batch pipeline of `spec` of this kind, over a cache with `fragments` or without.
+/// The batch pipeline of `spec` of this kind, over a cache with `fragments` or without (only a
+/// tree batch has a FRAGMENTS variant: the others never render over a fragment cache,
+/// [`batchable`]).
 fn batch_spec(spec: LightSpec, kind: BatchKind, fragments: bool) -> LightSpec {
-    LightSpec { multi: kind as u32, fragments: u32::from(fragments), ..spec }
+    LightSpec { multi: kind as u32, fragments: u32::from(fragments && kind.is_tree()), ..spec }
 }
 
 /// Whether the batch pipeline of `spec` ([`LightBatch`]) of this kind is compiled (its
@@ -1127,10 +1129,15 @@ pub fn is_batch_warm(ctx: &Context, spec: LightSpec, kind: BatchKind, fragments:
 }
 
 /// Compiles the batch pipeline ([`LightBatch`]) of `kind` of every specialization of `lights`
-/// that can be batched (their FRAGMENTS variants with `fragments`); returns how many were new.
+/// that can be batched (with `fragments`, over a fragment cache: a tree batch's FRAGMENTS
+/// variants, no other kind's); returns how many were new.
 /// A scheduler batches a specialization's lights at once when it is compiled (otherwise after
 /// [`crate::scheduler::BATCH_AFTER`] of them).
 pub fn warm_batches(ctx: &Context, lights: &[&Light], kind: BatchKind, fragments: bool) -> Result<usize> {
+    if fragments && !kind.is_tree() {
+        // No batch of this kind renders over a fragment cache: nothing to compile.
+        return Ok(0);
+    }
     let specs = lights.iter().map(|l| LightSpec::of(l)).filter(|&s| batchable_spec(s));
     warm_specs(ctx, specs.map(|s| batch_spec(s, kind, fragments)).collect())
 }
@@ -1183,7 +1190,7 @@ fn warm_specs(ctx: &Context, specs: BTreeSet<LightSpec>) -> Result<usize> {
 /// [`warm`] for `lights` rendered with `kernel` (a module with the light kernel's interface: the
 /// uberlight compiled at run time, for a benchmark); returns how many pipelines were new.
 pub fn warm_with(ctx: &Context, kernel: &Kernel, lights: &[&Light], fragments: bool) -> Result<usize> {
-    warm_pipelines(ctx, kernel, lights.iter().flat_map(|l| LightSpec::of(l).pipelines(fragments, false, true)).collect())
+    warm_pipelines(ctx, kernel, lights.iter().flat_map(|l| LightSpec::of(l).pipelines(fragments, false, false)).collect())
 }
 
 fn warm_pipelines(ctx: &Context, kernel: &Kernel, specs: BTreeSet<LightSpec>) -> Result<usize> {
